@@ -1,0 +1,2 @@
+//! The `tire` tool.
+fn main() {}

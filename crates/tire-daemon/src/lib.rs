@@ -1,0 +1,1 @@
+//! tire-daemon (work in progress).

@@ -1,0 +1,1 @@
+//! tire-io (work in progress).

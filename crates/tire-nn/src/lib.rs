@@ -1,0 +1,1 @@
+//! tire-nn (work in progress).

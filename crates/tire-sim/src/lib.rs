@@ -1,0 +1,1 @@
+//! tire-sim (work in progress).

@@ -1,0 +1,3 @@
+//! Cross-crate integration tests (placeholder until the chain lands).
+#[test]
+fn workspace_builds() {}

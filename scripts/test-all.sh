@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Runs every check this project has, on a fresh machine: formatting, clippy, all Rust tests,
+# then the Python package built and installed into a venv and its pytest suite (which uses
+# scipy, numpy, the PyPI mcap reader and the iceoryx2 Python client as oracles).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+VENV=${VENV:-.venv}
+step() { printf '\n==> %s\n' "$*"; }
+
+step "python venv ($VENV) with the test oracles"
+if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+fi
+"$VENV/bin/python" -m pip install --quiet --upgrade pip
+"$VENV/bin/python" -m pip install --quiet \
+    "maturin>=1.8,<2" pytest numpy scipy matplotlib "mcap>=1.1" "iceoryx2==0.10.0"
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy (all targets, warnings are errors)"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "cargo build (binaries the Python tests drive)"
+cargo build --workspace --bins
+
+step "cargo test --workspace"
+# The Python tests below start the daemon and the `tire` tool from target/debug.
+PATH="$PWD/$VENV/bin:$PATH" cargo test --workspace
+
+step "pip install ./python (builds the extension with maturin)"
+"$VENV/bin/python" -m pip install --quiet --force-reinstall --no-deps ./python
+
+step "pytest python/tests"
+TIRE_BIN_DIR="$PWD/target/debug" "$VENV/bin/python" -m pytest -q python/tests

@@ -1,0 +1,557 @@
+//! The 5-7-1 network: normalisation, forward pass, out-of-domain check and confidence.
+//!
+//! Everything here is `no_std`, works on fixed arrays and allocates nothing, so one
+//! [`Network`] (a plain `Copy` value of about 120 floats) can be shared by the four wheel
+//! estimators of a vehicle and called once per tire revolution on the hot path.
+
+use core::fmt;
+
+use tire_dsp::{FEATURE_COUNT, FeatureVector};
+
+/// Number of network inputs: the five features of SPEC §3, in [`tire_dsp::FEATURE_NAMES`] order.
+pub const INPUTS: usize = FEATURE_COUNT;
+/// Number of hidden neurons. The paper's network is 5-7-1 (its quoted rule of thumb,
+/// 2 × inputs + 1, would give 11; we follow the topology it actually reports).
+pub const HIDDEN: usize = 7;
+/// Largest number of surface classes a model may describe for the confidence value.
+pub const MAX_CLASSES: usize = 8;
+
+/// RMS z-distance (in class standard deviations) inside which a feature vector counts as
+/// fully "like the training data"; beyond it the distance part of the confidence decays as a
+/// half-Gaussian of unit width. 2.5 keeps essentially every training vector at full score
+/// (a 5-D diagonal Gaussian has RMS z > 2.5 with probability ≈ 1e-6) while a vector a few
+/// spreads away from every class is marked down quickly.
+pub const DEFAULT_FREE_DISTANCE: f32 = 2.5;
+
+/// Smallest class spread (in normalised units) the confidence model works with: guards the
+/// z-distance against a feature that happens to be constant within a class.
+pub const MIN_SPREAD: f32 = 1e-3;
+
+/// Min–max normalisation bounds, one pair per feature, taken from the training set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeatureBounds {
+    /// Lower bound of each feature (maps to 0), in the feature's own unit.
+    pub min: [f32; INPUTS],
+    /// Upper bound of each feature (maps to 1), in the feature's own unit.
+    pub max: [f32; INPUTS],
+}
+
+impl FeatureBounds {
+    /// Scales `x` into the unit box without clamping (values outside the training range fall
+    /// outside [0, 1]). A non-finite feature maps to NaN.
+    #[inline]
+    pub fn scale(&self, x: &[f32; INPUTS]) -> [f32; INPUTS] {
+        let mut z = [0.0; INPUTS];
+        for i in 0..INPUTS {
+            z[i] = (x[i] - self.min[i]) / (self.max[i] - self.min[i]);
+        }
+        z
+    }
+
+    /// Smallest and largest raw values from a set of feature arrays.
+    ///
+    /// Returns `None` for an empty set or one where a feature has no spread (min == max),
+    /// since such bounds cannot normalise.
+    pub fn from_data<'a, I>(rows: I) -> Option<Self>
+    where
+        I: IntoIterator<Item = &'a [f32; INPUTS]>,
+    {
+        let mut min = [f32::INFINITY; INPUTS];
+        let mut max = [f32::NEG_INFINITY; INPUTS];
+        for row in rows {
+            for i in 0..INPUTS {
+                min[i] = min[i].min(row[i]);
+                max[i] = max[i].max(row[i]);
+            }
+        }
+        (0..INPUTS)
+            .all(|i| min[i].is_finite() && max[i].is_finite() && min[i] < max[i])
+            .then_some(Self { min, max })
+    }
+}
+
+/// Weights and biases of the 5-7-1 network (hidden tanh, output sigmoid).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Weights {
+    /// Hidden-layer weights, `hidden_weights[j][i]` from input `i` to hidden neuron `j`.
+    pub hidden_weights: [[f32; INPUTS]; HIDDEN],
+    /// Hidden-layer biases.
+    pub hidden_biases: [f32; HIDDEN],
+    /// Output weights, from hidden neuron `j` to the single output.
+    pub output_weights: [f32; HIDDEN],
+    /// Output bias.
+    pub output_bias: f32,
+}
+
+impl Weights {
+    /// Forward pass on an already normalised input: μ = σ(w₂ · tanh(W₁ z + b₁) + b₂).
+    #[inline]
+    pub fn forward(&self, z: &[f32; INPUTS]) -> f32 {
+        let mut out = self.output_bias;
+        for j in 0..HIDDEN {
+            let mut a = self.hidden_biases[j];
+            for i in 0..INPUTS {
+                a += self.hidden_weights[j][i] * z[i];
+            }
+            out += self.output_weights[j] * libm::tanhf(a);
+        }
+        sigmoid(out)
+    }
+
+    /// True when every weight and bias is a finite number.
+    pub fn is_finite(&self) -> bool {
+        self.hidden_weights.iter().flatten().all(|w| w.is_finite())
+            && self.hidden_biases.iter().all(|b| b.is_finite())
+            && self.output_weights.iter().all(|w| w.is_finite())
+            && self.output_bias.is_finite()
+    }
+}
+
+/// Logistic sigmoid, written so that neither tail overflows.
+#[inline]
+fn sigmoid(x: f32) -> f32 {
+    if x >= 0.0 {
+        1.0 / (1.0 + libm::expf(-x))
+    } else {
+        let e = libm::expf(x);
+        e / (1.0 + e)
+    }
+}
+
+/// One surface class of the training set, as the confidence model sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SurfaceClass {
+    /// Mean μ label of the class (e.g. 0.75 for dry cement).
+    pub mu: f32,
+    /// Mean of each normalised feature over the class's training vectors.
+    pub centroid: [f32; INPUTS],
+    /// Standard deviation of each normalised feature over the class (≥ [`MIN_SPREAD`]).
+    pub spread: [f32; INPUTS],
+}
+
+/// Why a [`ConfidenceModel`] could not be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfidenceError {
+    /// No class was given, or more than [`MAX_CLASSES`].
+    ClassCount {
+        /// Number of classes given.
+        found: usize,
+    },
+    /// A class has a non-finite number, a μ outside (0, 1) or a spread below [`MIN_SPREAD`].
+    BadClass {
+        /// Index of the offending class.
+        index: usize,
+    },
+    /// Two classes have the same μ, so there is no decision boundary between them.
+    DuplicateMu {
+        /// Index of the second class with that μ.
+        index: usize,
+    },
+    /// The free distance is not a finite positive number.
+    FreeDistance,
+}
+
+impl fmt::Display for ConfidenceError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::ClassCount { found } => {
+                write!(f, "{found} surface classes given, need 1..={MAX_CLASSES}")
+            }
+            Self::BadClass { index } => write!(
+                f,
+                "surface class {index} has a non-finite value, μ outside (0, 1) or a spread below {MIN_SPREAD}"
+            ),
+            Self::DuplicateMu { index } => {
+                write!(f, "surface class {index} repeats the μ of another class")
+            }
+            Self::FreeDistance => write!(f, "free distance must be finite and > 0"),
+        }
+    }
+}
+
+impl core::error::Error for ConfidenceError {}
+
+/// The training distribution, summarised per surface class, from which the confidence of a
+/// prediction is derived (see [`Network::predict`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConfidenceModel {
+    /// Classes sorted by ascending μ; only the first `len` are meaningful.
+    classes: [SurfaceClass; MAX_CLASSES],
+    len: usize,
+    free_distance: f32,
+}
+
+impl ConfidenceModel {
+    /// Builds the model from 1..=[`MAX_CLASSES`] classes (any order; kept sorted by μ).
+    pub fn new(classes: &[SurfaceClass], free_distance: f32) -> Result<Self, ConfidenceError> {
+        if classes.is_empty() || classes.len() > MAX_CLASSES {
+            return Err(ConfidenceError::ClassCount {
+                found: classes.len(),
+            });
+        }
+        if !(free_distance.is_finite() && free_distance > 0.0) {
+            return Err(ConfidenceError::FreeDistance);
+        }
+        for (index, c) in classes.iter().enumerate() {
+            let ok = c.mu.is_finite()
+                && c.mu > 0.0
+                && c.mu < 1.0
+                && c.centroid.iter().all(|v| v.is_finite())
+                && c.spread.iter().all(|s| s.is_finite() && *s >= MIN_SPREAD);
+            if !ok {
+                return Err(ConfidenceError::BadClass { index });
+            }
+            if classes[..index].iter().any(|o| o.mu == c.mu) {
+                return Err(ConfidenceError::DuplicateMu { index });
+            }
+        }
+        let mut sorted = [SurfaceClass::default(); MAX_CLASSES];
+        sorted[..classes.len()].copy_from_slice(classes);
+        sorted[..classes.len()].sort_unstable_by(|a, b| a.mu.total_cmp(&b.mu));
+        Ok(Self {
+            classes: sorted,
+            len: classes.len(),
+            free_distance,
+        })
+    }
+
+    /// The classes, sorted by ascending μ.
+    pub fn classes(&self) -> &[SurfaceClass] {
+        &self.classes[..self.len]
+    }
+
+    /// RMS z-distance inside which the distance score is 1.
+    pub fn free_distance(&self) -> f32 {
+        self.free_distance
+    }
+
+    /// Smallest RMS z-distance from the normalised (unclamped) input to any class centroid.
+    #[inline]
+    pub fn distance(&self, z: &[f32; INPUTS]) -> f32 {
+        let mut best = f32::INFINITY;
+        for c in self.classes() {
+            let mut sum = 0.0;
+            for i in 0..INPUTS {
+                let d = (z[i] - c.centroid[i]) / c.spread[i];
+                sum += d * d;
+            }
+            best = best.min(libm::sqrtf(sum / INPUTS as f32));
+        }
+        best
+    }
+
+    /// Distance score in [0, 1]: 1 within the free distance, then exp(−½ (d − d₀)²).
+    #[inline]
+    pub fn distance_score(&self, distance: f32) -> f32 {
+        let excess = distance - self.free_distance;
+        if excess <= 0.0 {
+            1.0
+        } else {
+            libm::expf(-0.5 * excess * excess)
+        }
+    }
+
+    /// Margin score in [0, 1]: 1 − (|μ̂ − μₖ| / h)², clamped at 0, where μₖ is the nearest
+    /// class μ and h is half the gap from μₖ to its neighbour class on μ̂'s side (the
+    /// decision boundary). A μ̂ on the boundary between two surfaces scores 0. Beyond the
+    /// outermost class the half gap to its only neighbour is used; with one class the score
+    /// is 1.
+    #[inline]
+    pub fn margin_score(&self, mu: f32) -> f32 {
+        let classes = self.classes();
+        if classes.len() < 2 {
+            return 1.0;
+        }
+        let mut k = 0;
+        for (i, c) in classes.iter().enumerate() {
+            if libm::fabsf(mu - c.mu) < libm::fabsf(mu - classes[k].mu) {
+                k = i;
+            }
+        }
+        let neighbour = if mu >= classes[k].mu {
+            if k + 1 < classes.len() { k + 1 } else { k - 1 }
+        } else if k > 0 {
+            k - 1
+        } else {
+            k + 1
+        };
+        let half_gap = 0.5 * libm::fabsf(classes[neighbour].mu - classes[k].mu);
+        let r = libm::fabsf(mu - classes[k].mu) / half_gap;
+        (1.0 - r * r).max(0.0)
+    }
+}
+
+/// The result of one forward pass.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Prediction {
+    /// Estimated friction coefficient μ in [0, 1].
+    pub mu: f32,
+    /// How far the estimate can be trusted, in [0, 1]: distance score × margin score.
+    pub confidence: f32,
+    /// True when at least one feature lay outside the training bounds (it was clamped before
+    /// the net) or was not a finite number.
+    pub out_of_domain: bool,
+    /// Bit `i` set when feature `i` (in [`tire_dsp::FEATURE_NAMES`] order) was clamped or
+    /// replaced because it was not finite.
+    pub clamped_features: u8,
+    /// RMS z-distance from the nearest training class (NaN-free; +∞ for a non-finite input).
+    pub distance: f32,
+}
+
+/// A slice passed to [`Network::predict_batch`] had the wrong length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BatchLengthMismatch {
+    /// Number of feature vectors.
+    pub features: usize,
+    /// Number of output slots.
+    pub outputs: usize,
+}
+
+impl fmt::Display for BatchLengthMismatch {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "batch of {} feature vectors but {} output slots",
+            self.features, self.outputs
+        )
+    }
+}
+
+impl core::error::Error for BatchLengthMismatch {}
+
+/// A trained 5-7-1 network with its normalisation bounds and confidence model.
+///
+/// `predict` is the whole inference: min–max scaling with the training bounds, clamping
+/// into them, the forward pass, and the confidence. It allocates nothing and cannot panic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Network {
+    weights: Weights,
+    bounds: FeatureBounds,
+    confidence: ConfidenceModel,
+}
+
+/// Why [`Network::new`] refused its parts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NetworkError {
+    /// A weight or bias is not finite.
+    NonFiniteWeight,
+    /// Feature `feature` has a non-finite bound or `min >= max`.
+    Bounds {
+        /// Index of the feature, in input order.
+        feature: usize,
+    },
+}
+
+impl fmt::Display for NetworkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::NonFiniteWeight => write!(f, "a weight or bias is not finite"),
+            Self::Bounds { feature } => write!(
+                f,
+                "feature {} ({}) needs finite bounds with min < max",
+                feature,
+                tire_dsp::FEATURE_NAMES.get(*feature).copied().unwrap_or("?")
+            ),
+        }
+    }
+}
+
+impl core::error::Error for NetworkError {}
+
+impl Network {
+    /// Assembles a network, checking that weights are finite and bounds are usable.
+    pub fn new(
+        weights: Weights,
+        bounds: FeatureBounds,
+        confidence: ConfidenceModel,
+    ) -> Result<Self, NetworkError> {
+        if !weights.is_finite() {
+            return Err(NetworkError::NonFiniteWeight);
+        }
+        for feature in 0..INPUTS {
+            let (lo, hi) = (bounds.min[feature], bounds.max[feature]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(NetworkError::Bounds { feature });
+            }
+        }
+        Ok(Self {
+            weights,
+            bounds,
+            confidence,
+        })
+    }
+
+    /// The weights.
+    pub fn weights(&self) -> &Weights {
+        &self.weights
+    }
+
+    /// The normalisation bounds (the training domain).
+    pub fn bounds(&self) -> &FeatureBounds {
+        &self.bounds
+    }
+
+    /// The confidence model.
+    pub fn confidence_model(&self) -> &ConfidenceModel {
+        &self.confidence
+    }
+
+    /// Estimates μ from one feature vector.
+    ///
+    /// Each feature is min–max scaled with the training bounds. A value outside [0, 1] is
+    /// clamped into it before the net (the net never extrapolates) and the prediction is
+    /// marked out of domain; a non-finite feature is replaced by the middle of its range,
+    /// marked, and forces the confidence to 0.
+    ///
+    /// Confidence = distance score × margin score (both in [0, 1]):
+    /// - distance score: from the RMS z-distance of the *unclamped* scaled input to the
+    ///   nearest training class centroid (z in units of that class's per-feature spread);
+    ///   1 within [`ConfidenceModel::free_distance`], then a half-Gaussian decay;
+    /// - margin score: how far μ̂ sits from the decision boundary between the surface
+    ///   classes, see [`ConfidenceModel::margin_score`].
+    #[inline]
+    pub fn predict(&self, features: &FeatureVector) -> Prediction {
+        self.predict_array(&features.to_array())
+    }
+
+    /// [`predict`](Self::predict) on a raw array in input order.
+    #[inline]
+    pub fn predict_array(&self, x: &[f32; INPUTS]) -> Prediction {
+        let scaled = self.bounds.scale(x);
+        let mut clamped = scaled;
+        let mut mask = 0u8;
+        let mut finite = true;
+        for i in 0..INPUTS {
+            let z = scaled[i];
+            if z.is_nan() {
+                finite = false;
+                clamped[i] = 0.5;
+                mask |= 1 << i;
+            } else if !(0.0..=1.0).contains(&z) {
+                if z.is_infinite() {
+                    finite = false;
+                }
+                clamped[i] = z.clamp(0.0, 1.0);
+                mask |= 1 << i;
+            }
+        }
+        let mu = self.weights.forward(&clamped);
+        let (distance, confidence) = if finite {
+            let d = self.confidence.distance(&scaled);
+            let c = self.confidence.distance_score(d) * self.confidence.margin_score(mu);
+            (d, c.clamp(0.0, 1.0))
+        } else {
+            (f32::INFINITY, 0.0)
+        };
+        Prediction {
+            mu,
+            confidence,
+            out_of_domain: mask != 0,
+            clamped_features: mask,
+            distance,
+        }
+    }
+
+    /// Batch form: `out[i] = predict(&features[i])`. The slices must have equal lengths.
+    pub fn predict_batch(
+        &self,
+        features: &[FeatureVector],
+        out: &mut [Prediction],
+    ) -> Result<(), BatchLengthMismatch> {
+        if features.len() != out.len() {
+            return Err(BatchLengthMismatch {
+                features: features.len(),
+                outputs: out.len(),
+            });
+        }
+        for (f, o) in features.iter().zip(out.iter_mut()) {
+            *o = self.predict(f);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn two_class() -> ConfidenceModel {
+        let snow = SurfaceClass {
+            mu: 0.23,
+            centroid: [0.5; INPUTS],
+            spread: [0.1; INPUTS],
+        };
+        let cement = SurfaceClass {
+            mu: 0.75,
+            centroid: [0.2; INPUTS],
+            spread: [0.1; INPUTS],
+        };
+        ConfidenceModel::new(&[cement, snow], DEFAULT_FREE_DISTANCE).unwrap()
+    }
+
+    fn net() -> Network {
+        let mut w = Weights::default();
+        w.hidden_weights[0] = [1.0, -1.0, 0.5, 0.0, 2.0];
+        w.output_weights[0] = 1.5;
+        Network::new(
+            w,
+            FeatureBounds {
+                min: [0.0; INPUTS],
+                max: [10.0; INPUTS],
+            },
+            two_class(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn classes_are_sorted_by_mu() {
+        let m = two_class();
+        assert!(m.classes()[0].mu < m.classes()[1].mu);
+    }
+
+    #[test]
+    fn margin_is_one_on_a_class_and_zero_on_the_boundary() {
+        let m = two_class();
+        assert_eq!(m.margin_score(0.75), 1.0);
+        assert_eq!(m.margin_score(0.23), 1.0);
+        assert!(m.margin_score(0.49) < 1e-6);
+        assert!(m.margin_score(0.6) > 0.0 && m.margin_score(0.6) < 1.0);
+    }
+
+    #[test]
+    fn out_of_bounds_feature_is_clamped_and_flagged() {
+        let n = net();
+        let inside = n.predict_array(&[10.0, 0.0, 0.0, 0.0, 0.0]);
+        let outside = n.predict_array(&[1e6, 0.0, 0.0, 0.0, 0.0]);
+        assert!(!inside.out_of_domain);
+        assert!(outside.out_of_domain);
+        assert_eq!(outside.clamped_features, 1);
+        assert_eq!(inside.mu, outside.mu);
+        assert!(outside.confidence < 1e-6);
+    }
+
+    #[test]
+    fn nan_feature_gives_zero_confidence_and_finite_mu() {
+        let p = net().predict_array(&[f32::NAN, 1.0, 1.0, 1.0, 1.0]);
+        assert!(p.mu.is_finite());
+        assert_eq!(p.confidence, 0.0);
+        assert!(p.out_of_domain);
+    }
+
+    #[test]
+    fn sigmoid_tails_do_not_overflow() {
+        assert_eq!(sigmoid(-1e30), 0.0);
+        assert_eq!(sigmoid(1e30), 1.0);
+    }
+
+    #[test]
+    fn batch_rejects_length_mismatch() {
+        let mut out = [Prediction::default(); 2];
+        assert!(
+            net()
+                .predict_batch(&[FeatureVector::default()], &mut out)
+                .is_err()
+        );
+    }
+}

@@ -1,7 +1,19 @@
-//! Streaming, allocation-free signal chain for an in-tire sensor (SPEC §3).
+#![doc = include_str!("../README.md")]
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![forbid(unsafe_code)]
 
+pub mod chain;
+pub mod edges;
+pub mod error;
 pub mod features;
+pub mod history;
+pub mod real;
+pub mod savgol;
 
-pub use features::{FeatureVector, FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS};
+pub use chain::{ChainConfig, FeatureChain, Pass, PassFlags, STANDARD_GRAVITY_MPS2, Sample};
+pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector};
+pub use error::ConfigError;
+pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};
+pub use history::{HISTORY_SAMPLES, History};
+pub use real::Real;
+pub use savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs};

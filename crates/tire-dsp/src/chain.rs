@@ -1,0 +1,346 @@
+//! [`FeatureChain`]: the per-wheel streaming chain smoothing → edges → features.
+
+use core::ops::{BitOr, BitOrAssign};
+
+use crate::edges::{ContactPatch, EdgeConfig, EdgeDetector};
+use crate::error::ConfigError;
+use crate::features::{FeatureExtractor, FeatureVector};
+use crate::history::{History, sample_bits};
+use crate::savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs, check_window};
+
+/// Standard gravity, m/s².
+pub const STANDARD_GRAVITY_MPS2: f32 = 9.80665;
+
+/// Configuration of a [`FeatureChain`]. `Default` gives the SPEC values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ChainConfig {
+    /// Sample rate, Hz (8000).
+    pub sample_rate_hz: f32,
+    /// Savitzky–Golay window, samples, odd (51).
+    pub smoothing_window: usize,
+    /// Savitzky–Golay polynomial order, `< smoothing_window` (2).
+    pub smoothing_order: usize,
+    /// Rolling circumference for `V` = circumference / revolution period, m (1.99).
+    pub circumference_m: f32,
+    /// |raw radial| at or above this marks the sample clipped, m/s². Default: the ADXL372
+    /// range, 2000 counts × 0.980665 m/s² less half a count (1960.84).
+    pub clip_level_mps2: f32,
+    /// Edge-timing derivative window as a fraction of the patch duration (0.15).
+    pub edge_window_fraction: f32,
+}
+
+impl Default for ChainConfig {
+    fn default() -> Self {
+        Self {
+            sample_rate_hz: 8000.0,
+            smoothing_window: 51,
+            smoothing_order: 2,
+            circumference_m: 1.99,
+            clip_level_mps2: 1999.5 * 0.980665,
+            edge_window_fraction: 0.15,
+        }
+    }
+}
+
+impl ChainConfig {
+    /// Checks every field; the chain calls this in [`FeatureChain::new`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
+            return Err(ConfigError::SampleRate { hz: self.sample_rate_hz });
+        }
+        if !(self.circumference_m.is_finite() && self.circumference_m > 0.0) {
+            return Err(ConfigError::Circumference { m: self.circumference_m });
+        }
+        if !(self.clip_level_mps2.is_finite() && self.clip_level_mps2 > 0.0) {
+            return Err(ConfigError::SaturationLevel { mps2: self.clip_level_mps2 });
+        }
+        check_window(self.smoothing_window, self.smoothing_order, DEFAULT_MAX_WINDOW)
+    }
+}
+
+/// One input sample of one wheel.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sample {
+    /// Radial acceleration, m/s², positive toward the wheel axis (≈ +v²/r off the patch).
+    pub radial_mps2: f32,
+    /// Strain, µε.
+    pub strain_ue: f32,
+    /// The source reports this sample saturated (e.g. ADXL372 at ±200 g).
+    pub saturated: bool,
+}
+
+/// Condition flags of a [`Pass`]. Features of a pass that is not [`trusted`](Self::trusted)
+/// must not be used as if they were fine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct PassFlags(u8);
+
+impl PassFlags {
+    /// No flag set.
+    pub const NONE: Self = Self(0);
+    /// A sample in the pass window was marked saturated by the source.
+    pub const SATURATED: Self = Self(1);
+    /// A gap (or the chain start) cuts the pass window: features are not trusted.
+    pub const GAP: Self = Self(1 << 1);
+    /// No previous entry (first pass, or the first after a gap): no period.
+    pub const NO_PERIOD: Self = Self(1 << 2);
+    /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`].
+    pub const CLIPPED: Self = Self(1 << 3);
+    /// A non-finite input (NaN/±∞) in the pass window was replaced by the previous value.
+    pub const NON_FINITE: Self = Self(1 << 4);
+    /// No speed available (no period and no external speed): `V` and `W` are 0.
+    pub const NO_SPEED: Self = Self(1 << 5);
+    /// `V` is the external speed given by [`FeatureChain::set_external_speed`].
+    pub const EXTERNAL_SPEED: Self = Self(1 << 6);
+
+    /// Flags that make the features untrustworthy.
+    pub const UNTRUSTED: Self = Self(
+        Self::SATURATED.0 | Self::GAP.0 | Self::CLIPPED.0 | Self::NON_FINITE.0 | Self::NO_SPEED.0,
+    );
+
+    /// Raw bits.
+    #[inline]
+    pub const fn bits(self) -> u8 {
+        self.0
+    }
+    /// From raw bits (unknown bits kept).
+    #[inline]
+    pub const fn from_bits(bits: u8) -> Self {
+        Self(bits)
+    }
+    /// True when every flag of `other` is set.
+    #[inline]
+    pub const fn contains(self, other: Self) -> bool {
+        self.0 & other.0 == other.0
+    }
+    /// True when any flag of `other` is set.
+    #[inline]
+    pub const fn intersects(self, other: Self) -> bool {
+        self.0 & other.0 != 0
+    }
+    /// Sets the flags of `other`.
+    #[inline]
+    pub fn insert(&mut self, other: Self) {
+        self.0 |= other.0;
+    }
+    /// True when no flag is set.
+    #[inline]
+    pub const fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+    /// True when no flag of [`UNTRUSTED`](Self::UNTRUSTED) is set.
+    #[inline]
+    pub const fn trusted(self) -> bool {
+        !self.intersects(Self::UNTRUSTED)
+    }
+}
+
+impl BitOr for PassFlags {
+    type Output = Self;
+    fn bitor(self, rhs: Self) -> Self {
+        Self(self.0 | rhs.0)
+    }
+}
+
+impl BitOrAssign for PassFlags {
+    fn bitor_assign(&mut self, rhs: Self) {
+        self.0 |= rhs.0;
+    }
+}
+
+/// Everything the chain knows about one pass through the contact patch.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pass {
+    /// Edge times and levels.
+    pub patch: ContactPatch,
+    /// The five features (SPEC §3, SI units).
+    pub features: FeatureVector,
+    /// Conditions under which they were measured.
+    pub flags: PassFlags,
+}
+
+/// Length of the delay line aligning strain and sample bits with the smoothed output.
+const DELAY_RING: usize = 256;
+
+/// The per-wheel chain: Savitzky–Golay smoothing → contact-patch edges → five features.
+///
+/// Fixed arrays only (about 110 KB, mostly the one-second [`History`]); nothing allocates
+/// after construction and no input makes it panic.
+#[derive(Debug, Clone)]
+pub struct FeatureChain {
+    config: ChainConfig,
+    coeffs: SavGolCoeffs<f32, DEFAULT_MAX_WINDOW>,
+    smoother: SavGol<f32, DEFAULT_MAX_WINDOW>,
+    delay_strain: [f32; DELAY_RING],
+    delay_bits: [u8; DELAY_RING],
+    history: History,
+    detector: EdgeDetector,
+    extractor: FeatureExtractor,
+    next_index: u64,
+    last_raw: f32,
+    last_strain: f32,
+    external_speed_mps: Option<f32>,
+    /// Index of the first sample after the latest gap; a pass window reaching before it, or
+    /// a period spanning it, is flagged.
+    gap_end: Option<u64>,
+}
+
+impl FeatureChain {
+    /// Builds the chain (coefficients computed here).
+    pub fn new(config: &ChainConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let coeffs = SavGolCoeffs::new(config.smoothing_window, config.smoothing_order)?;
+        let smoother = SavGol::new(&coeffs);
+        let detector = EdgeDetector::new(EdgeConfig {
+            sample_rate_hz: config.sample_rate_hz,
+            circumference_m: config.circumference_m,
+            edge_window_fraction: config.edge_window_fraction,
+            max_edge_window: config.smoothing_window.max(7),
+        });
+        Ok(Self {
+            config: *config,
+            coeffs,
+            smoother,
+            delay_strain: [0.0; DELAY_RING],
+            delay_bits: [0; DELAY_RING],
+            history: History::new(),
+            detector,
+            extractor: FeatureExtractor,
+            next_index: 0,
+            last_raw: 0.0,
+            last_strain: 0.0,
+            external_speed_mps: None,
+            gap_end: None,
+        })
+    }
+
+    /// The configuration the chain was built with.
+    pub fn config(&self) -> &ChainConfig {
+        &self.config
+    }
+
+    /// Smoothing lag, samples: a sample pushed now is smoothed `(W−1)/2` pushes later. Passes
+    /// come out one patch length plus about one smoothing window after their exit.
+    pub fn delay_samples(&self) -> usize {
+        self.coeffs.delay_samples()
+    }
+
+    /// Index the next pushed sample will get (samples since start, gaps included).
+    pub fn sample_index(&self) -> u64 {
+        self.next_index
+    }
+
+    /// The edge detector (levels it has measured).
+    pub fn detector(&self) -> &EdgeDetector {
+        &self.detector
+    }
+
+    /// Use `speed_mps` for `V` (e.g. wheel speed from CAN) instead of circumference / period;
+    /// `None` goes back to the tire's own period.
+    pub fn set_external_speed(&mut self, speed_mps: Option<f32>) {
+        self.external_speed_mps = speed_mps.filter(|v| v.is_finite() && *v >= 0.0);
+    }
+
+    /// `missing_samples` samples were lost: time advances, smoothing restarts, the pass in
+    /// progress is dropped and the next pass has no period. Only the revolution the gap
+    /// touches is affected.
+    pub fn gap(&mut self, missing_samples: u64) {
+        if missing_samples == 0 {
+            return;
+        }
+        self.next_index = self.next_index.saturating_add(missing_samples);
+        self.smoother.reset();
+        self.detector.invalidate();
+        self.gap_end = Some(self.next_index);
+    }
+
+    /// Back to the freshly constructed state (time restarts at 0).
+    pub fn reset(&mut self) {
+        self.smoother.reset();
+        self.history.clear();
+        self.history = History::new();
+        self.detector.reset();
+        self.next_index = 0;
+        self.last_raw = 0.0;
+        self.last_strain = 0.0;
+        self.gap_end = None;
+    }
+
+    /// Feeds one sample; returns a pass when one has just been completed (at most one).
+    pub fn push(&mut self, sample: Sample) -> Option<Pass> {
+        let n = self.next_index;
+        self.next_index += 1;
+        let mut bits = 0u8;
+        let raw = if sample.radial_mps2.is_finite() {
+            self.last_raw = sample.radial_mps2;
+            sample.radial_mps2
+        } else {
+            bits |= sample_bits::NON_FINITE;
+            self.last_raw
+        };
+        let strain = if sample.strain_ue.is_finite() {
+            self.last_strain = sample.strain_ue;
+            sample.strain_ue
+        } else {
+            bits |= sample_bits::NON_FINITE;
+            self.last_strain
+        };
+        if sample.saturated {
+            bits |= sample_bits::SATURATED;
+        }
+        if raw.abs() >= self.config.clip_level_mps2 {
+            bits |= sample_bits::CLIPPED;
+        }
+        let slot = (n as usize) % DELAY_RING;
+        self.delay_strain[slot] = strain;
+        self.delay_bits[slot] = bits;
+
+        let y = self.smoother.process(&self.coeffs, raw)?;
+        let m = self.coeffs.delay_samples() as u64;
+        let c = n - m;
+        let raw_c = self.smoother.centre().unwrap_or(raw);
+        let cslot = (c as usize) % DELAY_RING;
+        self.history
+            .write(c, raw_c, y, self.delay_strain[cslot], self.delay_bits[cslot]);
+        let det = self.detector.push(&self.history, c)?;
+        Some(self.assemble(det))
+    }
+
+    fn assemble(&self, det: crate::edges::DetectedPass) -> Pass {
+        let mut flags = PassFlags::NONE;
+        if !det.window_complete {
+            flags |= PassFlags::GAP;
+        }
+        let patch = det.patch;
+        let speed = match (self.external_speed_mps, patch.period_s) {
+            (Some(v), _) => {
+                flags |= PassFlags::EXTERNAL_SPEED;
+                Some(v)
+            }
+            (None, Some(t)) if t > 0.0 => Some((self.config.circumference_m as f64 / t) as f32),
+            _ => None,
+        };
+        if patch.period_s.is_none() {
+            flags |= PassFlags::NO_PERIOD;
+        }
+        if speed.is_none() {
+            flags |= PassFlags::NO_SPEED;
+        }
+        let (features, bits) = self.extractor.extract_with_bits(
+            &self.history,
+            det.window_start,
+            det.window_end,
+            patch.duration_s(),
+            speed,
+        );
+        if bits.0 & sample_bits::SATURATED != 0 {
+            flags |= PassFlags::SATURATED;
+        }
+        if bits.0 & sample_bits::CLIPPED != 0 {
+            flags |= PassFlags::CLIPPED;
+        }
+        if bits.0 & sample_bits::NON_FINITE != 0 {
+            flags |= PassFlags::NON_FINITE;
+        }
+        Pass { patch, features, flags }
+    }
+}

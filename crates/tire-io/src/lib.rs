@@ -1,1 +1,65 @@
-//! tire-io (work in progress).
+//! # tire-io — how bytes from the tyre reach the chain, and how runs are recorded
+//!
+//! The in-tyre sensor node streams frames (protocol v1, `docs/protocol.md`): a 16-byte header
+//! with version, data id, node id, wheel, flags, sequence counter, sample rate and the counter
+//! of the first sample, up to 27 samples of ADXL372 x/y/z counts plus strain, and a CRC-32C,
+//! COBS-framed with `0x00` delimiters so a receiver re-aligns after garbage.
+//!
+//! * [`Encoder`] (node side) and the sans-io [`Decoder`] (receiver side) are `no_std` and
+//!   allocation-free: fixed buffers, bounded memory whatever the input, never a panic.
+//!   The decoder counts CRC failures, resyncs, gaps (with the number of missing samples),
+//!   duplicates and reordering in [`DecoderStats`].
+//! * With feature `std` (default): [`serial::SerialSource`] (a tty read on its own thread
+//!   into a bounded queue, reopened with backoff when the device goes away),
+//!   [`record::Recorder`] / [`record::Replay`] (MCAP), [`node::SensorNode`] (a paced writer
+//!   that frames any iterator of [`RawSample`]s) and the JSON records of features and
+//!   estimates ([`records`]).
+//!
+//! ```
+//! use tire_io::{Continuity, Decoder, Encoder, EncoderConfig, RawSample, WheelPosition};
+//!
+//! let mut encoder = Encoder::new(EncoderConfig {
+//!     wheel: WheelPosition::REAR_LEFT,
+//!     ..EncoderConfig::default()
+//! })
+//! .unwrap();
+//! let mut wire = Vec::new();
+//! for i in 0..270 {
+//!     let sample = RawSample::from_si([0.0, 0.0, 250.0], 120.0 + i as f32);
+//!     if let Some(frame) = encoder.push(sample) {
+//!         wire.extend_from_slice(frame.as_bytes());
+//!     }
+//! }
+//! let mut decoder = Decoder::default();
+//! let mut samples = 0;
+//! for item in decoder.feed(&wire) {
+//!     let decoded = item.unwrap();
+//!     assert!(matches!(decoded.continuity, Continuity::First | Continuity::InOrder));
+//!     samples += decoded.frame.samples().len();
+//! }
+//! assert_eq!(samples, 270);
+//! ```
+#![cfg_attr(not(any(test, feature = "std")), no_std)]
+
+pub mod decode;
+pub mod encode;
+pub mod protocol;
+
+#[cfg(feature = "std")]
+pub mod node;
+#[cfg(feature = "std")]
+pub mod record;
+#[cfg(feature = "std")]
+pub mod records;
+#[cfg(feature = "std")]
+pub mod serial;
+
+pub use decode::{
+    Continuity, DecodedFrame, Decoder, DecoderConfig, DecoderStats, FrameError, Freshness,
+    Watchdog,
+};
+pub use encode::{Encoder, EncoderConfig, EncoderConfigError, WireFrame};
+pub use protocol::{
+    Frame, FrameFlags, FrameHeader, MAX_SAMPLES_PER_FRAME, MAX_WIRE_FRAME_LEN, ParseError,
+    RawSample, WheelPosition,
+};

@@ -1,0 +1,486 @@
+//! Wire format of the sensor frame, version 1 (normative text: `docs/protocol.md`).
+//!
+//! A frame is a 16-byte header, `sample_count` samples of 8 bytes and a CRC-32C, all
+//! little-endian, then COBS-encoded and terminated by one `0x00` byte. With at most
+//! [`MAX_SAMPLES_PER_FRAME`] samples the encoded frame plus its delimiter is at most
+//! [`MAX_WIRE_FRAME_LEN`] = 238 bytes, inside one 244-byte BLE notification.
+
+use crc::{CRC_32_ISCSI, Crc};
+
+/// Protocol version carried in byte 0 of every frame.
+pub const PROTOCOL_VERSION: u8 = 1;
+
+/// Data id of the only payload layout defined so far: ADXL372 x/y/z counts (i16) and strain
+/// (i16, [`STRAIN_UE_PER_COUNT`] µε per count), 8 bytes per sample.
+pub const DATA_ID_ADXL372_STRAIN: u8 = 0x01;
+
+/// Header length in bytes.
+pub const HEADER_LEN: usize = 16;
+/// Bytes per sample (x, y, z, strain: four little-endian i16).
+pub const SAMPLE_LEN: usize = 8;
+/// CRC-32C length in bytes.
+pub const CRC_LEN: usize = 4;
+/// Most samples one frame may carry: 27 × 8 + 16 + 4 = 236 raw bytes, 237 after COBS, 238
+/// with the delimiter, which leaves room in a 244-byte BLE payload.
+pub const MAX_SAMPLES_PER_FRAME: usize = 27;
+/// Largest un-stuffed frame (header + samples + CRC), bytes.
+pub const MAX_FRAME_LEN: usize = HEADER_LEN + MAX_SAMPLES_PER_FRAME * SAMPLE_LEN + CRC_LEN;
+/// Largest COBS-encoded frame without the delimiter (one code byte per 254 data bytes).
+pub const MAX_ENCODED_LEN: usize = MAX_FRAME_LEN + MAX_FRAME_LEN.div_ceil(254);
+/// Largest frame on the wire: COBS-encoded frame plus the `0x00` delimiter.
+pub const MAX_WIRE_FRAME_LEN: usize = MAX_ENCODED_LEN + 1;
+/// BLE notification payload limit with data length extension (ATT MTU 247 − 3).
+pub const BLE_MAX_PAYLOAD: usize = 244;
+
+const _: () = assert!(MAX_WIRE_FRAME_LEN <= BLE_MAX_PAYLOAD);
+
+/// ADXL372 sensitivity: 100 mg per count, in m/s² per count.
+pub const ACCEL_MPS2_PER_COUNT: f32 = 0.1 * 9.806_65;
+/// Largest magnitude an ADXL372 12-bit count may have on the wire (−2048..=2047 is the
+/// converter's range; anything outside is rejected by the decoder).
+pub const ACCEL_COUNT_MIN: i16 = -2048;
+/// See [`ACCEL_COUNT_MIN`].
+pub const ACCEL_COUNT_MAX: i16 = 2047;
+/// Magnitude at or above which a count is treated as clipped (±200 g, the sensor's rated
+/// range; the project's convention in ARCHITECTURE.md).
+pub const ACCEL_CLIP_COUNTS: i16 = 2000;
+
+/// Strain resolution on the wire: 0.5 µε per count, so an i16 covers ±16 383.5 µε (±1.6 %),
+/// well above inner-liner strains of a passenger tyre.
+pub const STRAIN_UE_PER_COUNT: f32 = 0.5;
+
+/// The CRC used by the protocol: CRC-32C (Castagnoli), reflected, init and xorout
+/// `0xFFFF_FFFF`, check value `0xE306_9283` over `"123456789"`.
+pub const FRAME_CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+
+/// Where the wheel carrying the node sits on the vehicle (header byte 4).
+///
+/// Values 0–3 are the four wheels of a two-axle car; 4–254 are free for further axles
+/// (`axle * 2 + side`); 255 means "not yet assigned" (a fresh node before pairing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
+pub struct WheelPosition(pub u8);
+
+impl WheelPosition {
+    /// Front left.
+    pub const FRONT_LEFT: Self = Self(0);
+    /// Front right.
+    pub const FRONT_RIGHT: Self = Self(1);
+    /// Rear left.
+    pub const REAR_LEFT: Self = Self(2);
+    /// Rear right.
+    pub const REAR_RIGHT: Self = Self(3);
+    /// Not assigned.
+    pub const UNASSIGNED: Self = Self(255);
+    /// The four wheels of a car, in index order.
+    pub const CAR: [Self; 4] = [
+        Self::FRONT_LEFT,
+        Self::FRONT_RIGHT,
+        Self::REAR_LEFT,
+        Self::REAR_RIGHT,
+    ];
+
+    /// Short name used in MCAP topics (`FL`, `FR`, `RL`, `RR`, `W4`…, `UNASSIGNED`).
+    pub fn short_name(self) -> WheelName {
+        WheelName(self.0)
+    }
+}
+
+/// Display helper returned by [`WheelPosition::short_name`].
+#[derive(Debug, Clone, Copy)]
+pub struct WheelName(u8);
+
+impl core::fmt::Display for WheelName {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.0 {
+            0 => f.write_str("FL"),
+            1 => f.write_str("FR"),
+            2 => f.write_str("RL"),
+            3 => f.write_str("RR"),
+            255 => f.write_str("UNASSIGNED"),
+            n => write!(f, "W{n}"),
+        }
+    }
+}
+
+impl core::fmt::Display for WheelPosition {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        self.short_name().fmt(f)
+    }
+}
+
+/// Header byte 5: status bits set by the node for this frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct FrameFlags(pub u8);
+
+impl FrameFlags {
+    /// At least one accelerometer count in this frame is at the clip level (|c| ≥ 2000).
+    pub const ACCEL_SATURATED: Self = Self(1 << 0);
+    /// At least one strain count is at the i16 limit (the bridge amplifier clipped).
+    pub const STRAIN_CLIPPED: Self = Self(1 << 1);
+    /// First frame after power-on or reset: counters start afresh, no gap is implied.
+    pub const STREAM_START: Self = Self(1 << 2);
+    /// The node dropped samples before this frame (its FIFO overran); the jump in the sample
+    /// counter says how many.
+    pub const SOURCE_OVERRUN: Self = Self(1 << 3);
+    /// The node's self-test or supply monitor reports a fault; samples are not trusted.
+    pub const SENSOR_FAULT: Self = Self(1 << 4);
+    /// Bits defined by version 1; the others are reserved, sent as 0 and ignored.
+    pub const DEFINED: Self = Self(0x1F);
+
+    /// No flag set.
+    pub const fn empty() -> Self {
+        Self(0)
+    }
+    /// Raw bits.
+    pub const fn bits(self) -> u8 {
+        self.0
+    }
+    /// True when every bit of `other` is set in `self`.
+    pub const fn contains(self, other: Self) -> bool {
+        self.0 & other.0 == other.0
+    }
+    /// `self` with the bits of `other` added.
+    #[must_use]
+    pub const fn union(self, other: Self) -> Self {
+        Self(self.0 | other.0)
+    }
+    /// Sets or clears the bits of `other`.
+    pub fn set(&mut self, other: Self, on: bool) {
+        if on {
+            self.0 |= other.0;
+        } else {
+            self.0 &= !other.0;
+        }
+    }
+}
+
+impl core::ops::BitOr for FrameFlags {
+    type Output = Self;
+    fn bitor(self, rhs: Self) -> Self {
+        self.union(rhs)
+    }
+}
+
+/// Rounds half away from zero (core has no `f32::round`); `as` saturates at the i16 limits
+/// and maps NaN to 0, which is the node's behaviour.
+fn round_to_i16(x: f32) -> i16 {
+    if x >= 0.0 {
+        (x + 0.5) as i16
+    } else {
+        (x - 0.5) as i16
+    }
+}
+
+/// One synchronous sample as it travels on the wire: ADXL372 counts for the three axes and the
+/// strain in counts of [`STRAIN_UE_PER_COUNT`].
+///
+/// Axes follow the project convention: x tangential (rolling direction), y lateral, z radial
+/// (positive toward the wheel axis).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+#[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
+pub struct RawSample {
+    /// x, y, z acceleration in ADXL372 counts (100 mg each), −2048..=2047.
+    pub accel_counts: [i16; 3],
+    /// Strain in counts of 0.5 µε.
+    pub strain_counts: i16,
+}
+
+impl RawSample {
+    /// Quantises SI values the way the node does: acceleration in m/s² to the nearest count,
+    /// clamped to ±[`ACCEL_CLIP_COUNTS`]; strain in µε to the nearest 0.5 µε, clamped to i16.
+    /// NaN maps to 0 (a node never sends NaN; the simulator should not produce it either).
+    pub fn from_si(accel_mps2: [f32; 3], strain_ue: f32) -> Self {
+        let clip = f32::from(ACCEL_CLIP_COUNTS);
+        let quantise = |a: f32| round_to_i16((a / ACCEL_MPS2_PER_COUNT).clamp(-clip, clip));
+        Self {
+            accel_counts: [
+                quantise(accel_mps2[0]),
+                quantise(accel_mps2[1]),
+                quantise(accel_mps2[2]),
+            ],
+            strain_counts: round_to_i16(strain_ue / STRAIN_UE_PER_COUNT),
+        }
+    }
+
+    /// Acceleration in m/s² (x tangential, y lateral, z radial).
+    pub fn accel_mps2(&self) -> [f32; 3] {
+        self.accel_counts
+            .map(|c| f32::from(c) * ACCEL_MPS2_PER_COUNT)
+    }
+
+    /// Radial acceleration (z) in m/s², positive toward the wheel axis.
+    pub fn radial_mps2(&self) -> f32 {
+        f32::from(self.accel_counts[2]) * ACCEL_MPS2_PER_COUNT
+    }
+
+    /// Strain in µε.
+    pub fn strain_ue(&self) -> f32 {
+        f32::from(self.strain_counts) * STRAIN_UE_PER_COUNT
+    }
+
+    /// True when any axis is at the ±200 g clip level.
+    pub fn accel_saturated(&self) -> bool {
+        self.accel_counts
+            .iter()
+            .any(|&c| c.unsigned_abs() >= ACCEL_CLIP_COUNTS.unsigned_abs())
+    }
+
+    /// True when the strain count sits at an i16 limit.
+    pub fn strain_clipped(&self) -> bool {
+        self.strain_counts == i16::MIN || self.strain_counts == i16::MAX
+    }
+
+    fn accel_in_range(&self) -> bool {
+        self.accel_counts
+            .iter()
+            .all(|c| (ACCEL_COUNT_MIN..=ACCEL_COUNT_MAX).contains(c))
+    }
+
+    fn write_to(&self, out: &mut [u8]) {
+        out[0..2].copy_from_slice(&self.accel_counts[0].to_le_bytes());
+        out[2..4].copy_from_slice(&self.accel_counts[1].to_le_bytes());
+        out[4..6].copy_from_slice(&self.accel_counts[2].to_le_bytes());
+        out[6..8].copy_from_slice(&self.strain_counts.to_le_bytes());
+    }
+
+    fn read_from(b: &[u8]) -> Self {
+        let i = |k: usize| i16::from_le_bytes([b[k], b[k + 1]]);
+        Self {
+            accel_counts: [i(0), i(2), i(4)],
+            strain_counts: i(6),
+        }
+    }
+}
+
+/// The 16-byte frame header (offsets in `docs/protocol.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FrameHeader {
+    /// Byte 0: protocol version, [`PROTOCOL_VERSION`].
+    pub version: u8,
+    /// Byte 1: payload layout, [`DATA_ID_ADXL372_STRAIN`].
+    pub data_id: u8,
+    /// Bytes 2–3: node id (the sensor's provisioning serial); with `wheel` it names a stream.
+    pub node_id: u16,
+    /// Byte 4: wheel position.
+    pub wheel: WheelPosition,
+    /// Byte 5: status flags.
+    pub flags: FrameFlags,
+    /// Bytes 6–7: frame sequence counter, +1 per frame, wraps at 2¹⁶.
+    pub sequence: u16,
+    /// Bytes 8–9: sample rate, Hz (per channel; all channels synchronous).
+    pub sample_rate_hz: u16,
+    /// Bytes 10–13: sample counter of the first sample in this frame, wraps at 2³².
+    pub first_sample: u32,
+    /// Byte 14: number of samples, 1..=[`MAX_SAMPLES_PER_FRAME`].
+    pub sample_count: u8,
+}
+
+impl FrameHeader {
+    fn write_to(&self, out: &mut [u8]) {
+        out[0] = self.version;
+        out[1] = self.data_id;
+        out[2..4].copy_from_slice(&self.node_id.to_le_bytes());
+        out[4] = self.wheel.0;
+        out[5] = self.flags.0;
+        out[6..8].copy_from_slice(&self.sequence.to_le_bytes());
+        out[8..10].copy_from_slice(&self.sample_rate_hz.to_le_bytes());
+        out[10..14].copy_from_slice(&self.first_sample.to_le_bytes());
+        out[14] = self.sample_count;
+        out[15] = 0; // reserved
+    }
+
+    fn read_from(b: &[u8]) -> Self {
+        Self {
+            version: b[0],
+            data_id: b[1],
+            node_id: u16::from_le_bytes([b[2], b[3]]),
+            wheel: WheelPosition(b[4]),
+            flags: FrameFlags(b[5]),
+            sequence: u16::from_le_bytes([b[6], b[7]]),
+            sample_rate_hz: u16::from_le_bytes([b[8], b[9]]),
+            first_sample: u32::from_le_bytes([b[10], b[11], b[12], b[13]]),
+            sample_count: b[14],
+        }
+    }
+
+    /// Time of the first sample since the node's counter origin, s (ignores wrap-around).
+    pub fn first_sample_time_s(&self) -> f64 {
+        f64::from(self.first_sample) / f64::from(self.sample_rate_hz.max(1))
+    }
+}
+
+/// A decoded (or to-be-encoded) frame: header and its samples, in fixed storage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Frame {
+    /// The header.
+    pub header: FrameHeader,
+    samples: [RawSample; MAX_SAMPLES_PER_FRAME],
+}
+
+/// Why a byte slice is not a valid un-stuffed frame (see [`Frame::parse`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParseError {
+    /// Shorter than the smallest valid frame (header + one sample + CRC = 28 bytes).
+    TooShort {
+        /// Length seen.
+        len: usize,
+    },
+    /// The CRC-32C does not match.
+    Crc {
+        /// CRC carried in the frame.
+        saved: u32,
+        /// CRC computed over header and samples.
+        calculated: u32,
+    },
+    /// Version byte other than [`PROTOCOL_VERSION`].
+    UnsupportedVersion {
+        /// Version seen.
+        version: u8,
+    },
+    /// Data id other than [`DATA_ID_ADXL372_STRAIN`].
+    UnknownDataId {
+        /// Data id seen.
+        data_id: u8,
+    },
+    /// `sample_count` is 0, above the maximum, or disagrees with the frame length.
+    LengthMismatch {
+        /// Sample count in the header.
+        sample_count: u8,
+        /// Frame length seen.
+        len: usize,
+    },
+    /// The sample rate field is 0.
+    ZeroSampleRate,
+    /// An accelerometer count outside the 12-bit range.
+    SampleOutOfRange {
+        /// Index of the offending sample within the frame.
+        index: u8,
+    },
+}
+
+impl core::fmt::Display for ParseError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            Self::TooShort { len } => write!(f, "frame of {len} bytes is shorter than 28"),
+            Self::Crc { saved, calculated } => write!(
+                f,
+                "CRC-32C mismatch: frame carries {saved:#010x}, computed {calculated:#010x}"
+            ),
+            Self::UnsupportedVersion { version } => {
+                write!(f, "unsupported protocol version {version} (expected 1)")
+            }
+            Self::UnknownDataId { data_id } => write!(f, "unknown data id {data_id:#04x}"),
+            Self::LengthMismatch { sample_count, len } => write!(
+                f,
+                "header says {sample_count} samples but the frame has {len} bytes"
+            ),
+            Self::ZeroSampleRate => f.write_str("sample rate field is 0"),
+            Self::SampleOutOfRange { index } => {
+                write!(f, "sample {index}: accelerometer count outside −2048..=2047")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ParseError {}
+
+impl Frame {
+    /// A frame with the given header fields and samples. `header.sample_count` is overwritten
+    /// with `samples.len()`. Returns `None` when `samples` is empty or longer than
+    /// [`MAX_SAMPLES_PER_FRAME`].
+    pub fn new(mut header: FrameHeader, samples: &[RawSample]) -> Option<Self> {
+        if samples.is_empty() || samples.len() > MAX_SAMPLES_PER_FRAME {
+            return None;
+        }
+        let mut store = [RawSample::default(); MAX_SAMPLES_PER_FRAME];
+        store[..samples.len()].copy_from_slice(samples);
+        header.sample_count = samples.len() as u8;
+        Some(Self {
+            header,
+            samples: store,
+        })
+    }
+
+    /// The samples carried by this frame.
+    pub fn samples(&self) -> &[RawSample] {
+        &self.samples[..usize::from(self.header.sample_count).min(MAX_SAMPLES_PER_FRAME)]
+    }
+
+    /// Un-stuffed frame length in bytes (header + samples + CRC).
+    pub fn len_bytes(&self) -> usize {
+        HEADER_LEN + self.samples().len() * SAMPLE_LEN + CRC_LEN
+    }
+
+    /// Writes the un-stuffed frame (header, samples, CRC-32C) into `out` and returns its
+    /// length. This is the byte string stored in MCAP and covered by the CRC.
+    pub fn write_bytes(&self, out: &mut [u8; MAX_FRAME_LEN]) -> usize {
+        self.header.write_to(&mut out[..HEADER_LEN]);
+        let mut at = HEADER_LEN;
+        for s in self.samples() {
+            s.write_to(&mut out[at..at + SAMPLE_LEN]);
+            at += SAMPLE_LEN;
+        }
+        let crc = FRAME_CRC.checksum(&out[..at]);
+        out[at..at + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+        at + CRC_LEN
+    }
+
+    /// Parses and checks an un-stuffed frame: length, CRC, version, data id, sample count,
+    /// sample rate and accelerometer range, in that order (so corruption shows as a CRC error).
+    pub fn parse(bytes: &[u8]) -> Result<Self, ParseError> {
+        let len = bytes.len();
+        if len < HEADER_LEN + SAMPLE_LEN + CRC_LEN {
+            return Err(ParseError::TooShort { len });
+        }
+        let (body, crc) = bytes.split_at(len - CRC_LEN);
+        let saved = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
+        let calculated = FRAME_CRC.checksum(body);
+        if saved != calculated {
+            return Err(ParseError::Crc { saved, calculated });
+        }
+        let header = FrameHeader::read_from(&body[..HEADER_LEN]);
+        if header.version != PROTOCOL_VERSION {
+            return Err(ParseError::UnsupportedVersion {
+                version: header.version,
+            });
+        }
+        if header.data_id != DATA_ID_ADXL372_STRAIN {
+            return Err(ParseError::UnknownDataId {
+                data_id: header.data_id,
+            });
+        }
+        let n = usize::from(header.sample_count);
+        if n == 0 || n > MAX_SAMPLES_PER_FRAME || body.len() != HEADER_LEN + n * SAMPLE_LEN {
+            return Err(ParseError::LengthMismatch {
+                sample_count: header.sample_count,
+                len,
+            });
+        }
+        if header.sample_rate_hz == 0 {
+            return Err(ParseError::ZeroSampleRate);
+        }
+        let mut samples = [RawSample::default(); MAX_SAMPLES_PER_FRAME];
+        for (i, (slot, chunk)) in samples
+            .iter_mut()
+            .zip(body[HEADER_LEN..].chunks_exact(SAMPLE_LEN))
+            .enumerate()
+        {
+            *slot = RawSample::read_from(chunk);
+            if !slot.accel_in_range() {
+                return Err(ParseError::SampleOutOfRange { index: i as u8 });
+            }
+        }
+        Ok(Self { header, samples })
+    }
+
+    /// COBS-encodes the frame and appends the `0x00` delimiter; returns the wire length.
+    pub fn encode_wire(&self, out: &mut [u8; MAX_WIRE_FRAME_LEN]) -> usize {
+        let mut raw = [0u8; MAX_FRAME_LEN];
+        let n = self.write_bytes(&mut raw);
+        // The output buffer is sized for the worst case of MAX_FRAME_LEN, so this cannot fail.
+        let used = cobs::try_encode(&raw[..n], &mut out[..MAX_ENCODED_LEN]).unwrap_or(0);
+        out[used] = 0;
+        used + 1
+    }
+}

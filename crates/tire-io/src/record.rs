@@ -1,0 +1,537 @@
+//! MCAP recording and replay.
+//!
+//! Topics, per wheel `W` (`FL`, `FR`, `RL`, `RR`, …):
+//!
+//! | topic | message encoding | schema | payload |
+//! |---|---|---|---|
+//! | `/tire/W/frames` | `x-tire-frame-v1` | `tire_io.Frame.v1` (encoding `x-tire-frame-v1`, data = layout text) | the un-stuffed frame exactly as covered by its CRC: 16-byte header, samples, CRC-32C (`docs/protocol.md`) |
+//! | `/tire/W/features` | `json` | `tire_io.FeatureRecord` (`jsonschema`) | [`FeatureRecord`] |
+//! | `/tire/W/estimate` | `json` | `tire_io.EstimateRecord` (`jsonschema`) | [`EstimateRecord`] |
+//!
+//! The MCAP `sequence` of a frame message is the frame's sequence counter; `publish_time` is
+//! the time of the frame's first sample on the node's clock (ns); `log_time` is what the
+//! caller passes (arrival time for live data, sample time for simulated data).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use mcap::records::MessageHeader;
+
+use crate::protocol::{Frame, MAX_FRAME_LEN, ParseError, WheelPosition};
+use crate::records::{
+    ESTIMATE_JSON_SCHEMA, ESTIMATE_SCHEMA_NAME, EstimateRecord, FEATURES_JSON_SCHEMA,
+    FEATURES_SCHEMA_NAME, FeatureRecord, NonFinite,
+};
+
+/// Message and schema encoding of raw frame channels.
+pub const FRAME_ENCODING: &str = "x-tire-frame-v1";
+/// Schema name of raw frame channels.
+pub const FRAME_SCHEMA_NAME: &str = "tire_io.Frame.v1";
+/// Schema data of raw frame channels: a plain-text summary of the layout.
+pub const FRAME_SCHEMA_TEXT: &str = "tire-io sensor frame v1 (docs/protocol.md), little-endian, \
+un-stuffed (no COBS, no delimiter): u8 version=1, u8 data_id=1, u16 node_id, u8 wheel, u8 flags, \
+u16 sequence, u16 sample_rate_hz, u32 first_sample, u8 sample_count (1..=27), u8 reserved=0; \
+then sample_count x (i16 accel_x, i16 accel_y, i16 accel_z [ADXL372 counts, 0.1 g], \
+i16 strain [0.5 microstrain]); then u32 CRC-32C (Castagnoli) over all preceding bytes.";
+
+/// Kind of an MCAP channel written by the [`Recorder`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum ChannelKind {
+    /// Raw frames.
+    Frames,
+    /// Feature vectors.
+    Features,
+    /// Friction estimates.
+    Estimate,
+}
+
+impl ChannelKind {
+    fn suffix(self) -> &'static str {
+        match self {
+            Self::Frames => "frames",
+            Self::Features => "features",
+            Self::Estimate => "estimate",
+        }
+    }
+}
+
+/// Topic name of a channel (`/tire/FL/frames`, …).
+pub fn topic(wheel: WheelPosition, kind: ChannelKind) -> String {
+    format!("/tire/{}/{}", wheel.short_name(), kind.suffix())
+}
+
+/// Errors while recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The output file could not be created.
+    #[error("cannot create recording {path}: {source}")]
+    Create {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed (I/O or format).
+    #[error("MCAP write failed: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// A record held NaN or infinity; it was not written (counted in
+    /// [`RecorderStats::rejected_non_finite`]).
+    #[error("record for wheel {wheel} rejected: {source}")]
+    NonFinite {
+        /// Wheel of the record.
+        wheel: WheelPosition,
+        /// Which field.
+        source: NonFinite,
+    },
+    /// JSON encoding failed.
+    #[error("JSON encoding failed: {0}")]
+    Json(#[from] serde_json::Error),
+    /// The recorder was already finished.
+    #[error("recorder already finished")]
+    Finished,
+}
+
+/// Chunk compression of a recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compression {
+    /// zstd (default; what Foxglove and the PyPI reader expect).
+    Zstd,
+    /// LZ4.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+/// Consuming builder of a [`Recorder`].
+#[derive(Debug, Clone)]
+pub struct RecorderBuilder {
+    compression: Compression,
+    chunk_size_bytes: u64,
+    profile: String,
+}
+
+impl Default for RecorderBuilder {
+    fn default() -> Self {
+        Self {
+            compression: Compression::Zstd,
+            chunk_size_bytes: 1 << 20,
+            profile: String::new(),
+        }
+    }
+}
+
+impl RecorderBuilder {
+    /// Builder with zstd chunks of 1 MiB.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// Chunk compression.
+    pub fn compression(mut self, compression: Compression) -> Self {
+        self.compression = compression;
+        self
+    }
+    /// Target uncompressed chunk size, bytes.
+    pub fn chunk_size_bytes(mut self, bytes: u64) -> Self {
+        self.chunk_size_bytes = bytes;
+        self
+    }
+    /// MCAP profile string (empty by default: no ROS profile applies).
+    pub fn profile(mut self, profile: impl Into<String>) -> Self {
+        self.profile = profile.into();
+        self
+    }
+
+    /// Creates (truncates) `path` and starts a recording.
+    pub fn create(self, path: impl AsRef<Path>) -> Result<Recorder<BufWriter<File>>, RecordError> {
+        let path = path.as_ref();
+        let file = File::create(path).map_err(|source| RecordError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        self.create_on(BufWriter::new(file))
+    }
+
+    /// Starts a recording on any seekable writer.
+    pub fn create_on<W: Write + Seek>(self, w: W) -> Result<Recorder<W>, RecordError> {
+        let compression = match self.compression {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        };
+        let writer = mcap::WriteOptions::new()
+            .compression(compression)
+            .chunk_size(Some(self.chunk_size_bytes))
+            .profile(self.profile)
+            .library(concat!("tire-io ", env!("CARGO_PKG_VERSION")))
+            .create(w)?;
+        Ok(Recorder {
+            writer: Some(writer),
+            channels: BTreeMap::new(),
+            schemas: [None; 3],
+            sequences: BTreeMap::new(),
+            stats: RecorderStats::default(),
+        })
+    }
+}
+
+/// Counters of a [`Recorder`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RecorderStats {
+    /// Frames written.
+    pub frames: u64,
+    /// Feature records written.
+    pub features: u64,
+    /// Estimate records written.
+    pub estimates: u64,
+    /// Records refused because a number was NaN or infinite.
+    pub rejected_non_finite: u64,
+}
+
+/// An MCAP recording in progress. Close it with [`Recorder::finish`]; dropping it finishes
+/// the file too, but swallows any error.
+pub struct Recorder<W: Write + Seek> {
+    writer: Option<mcap::Writer<W>>,
+    channels: BTreeMap<(WheelPosition, ChannelKind), u16>,
+    schemas: [Option<u16>; 3],
+    sequences: BTreeMap<(WheelPosition, ChannelKind), u32>,
+    stats: RecorderStats,
+}
+
+impl<W: Write + Seek> std::fmt::Debug for Recorder<W> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("channels", &self.channels.len())
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl<W: Write + Seek> Recorder<W> {
+    /// Counters so far.
+    pub fn stats(&self) -> &RecorderStats {
+        &self.stats
+    }
+
+    fn channel(&mut self, wheel: WheelPosition, kind: ChannelKind) -> Result<u16, RecordError> {
+        if let Some(&id) = self.channels.get(&(wheel, kind)) {
+            return Ok(id);
+        }
+        let writer = self.writer.as_mut().ok_or(RecordError::Finished)?;
+        let slot = kind as usize;
+        let schema_id = match self.schemas[slot] {
+            Some(id) => id,
+            None => {
+                let id = match kind {
+                    ChannelKind::Frames => writer.add_schema(
+                        FRAME_SCHEMA_NAME,
+                        FRAME_ENCODING,
+                        FRAME_SCHEMA_TEXT.as_bytes(),
+                    )?,
+                    ChannelKind::Features => writer.add_schema(
+                        FEATURES_SCHEMA_NAME,
+                        "jsonschema",
+                        FEATURES_JSON_SCHEMA.as_bytes(),
+                    )?,
+                    ChannelKind::Estimate => writer.add_schema(
+                        ESTIMATE_SCHEMA_NAME,
+                        "jsonschema",
+                        ESTIMATE_JSON_SCHEMA.as_bytes(),
+                    )?,
+                };
+                self.schemas[slot] = Some(id);
+                id
+            }
+        };
+        let encoding = match kind {
+            ChannelKind::Frames => FRAME_ENCODING,
+            _ => "json",
+        };
+        let mut metadata = BTreeMap::new();
+        metadata.insert("wheel".to_string(), wheel.0.to_string());
+        metadata.insert("wheel_name".to_string(), wheel.short_name().to_string());
+        let id = writer.add_channel(schema_id, &topic(wheel, kind), encoding, &metadata)?;
+        self.channels.insert((wheel, kind), id);
+        Ok(id)
+    }
+
+    fn write(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), RecordError> {
+        let writer = self.writer.as_mut().ok_or(RecordError::Finished)?;
+        writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id,
+                sequence,
+                log_time: log_time_ns,
+                publish_time: publish_time_ns,
+            },
+            data,
+        )?;
+        Ok(())
+    }
+
+    /// Records a frame on its wheel's frame channel at `log_time_ns`.
+    pub fn write_frame(&mut self, log_time_ns: u64, frame: &Frame) -> Result<(), RecordError> {
+        let id = self.channel(frame.header.wheel, ChannelKind::Frames)?;
+        let mut bytes = [0u8; MAX_FRAME_LEN];
+        let n = frame.write_bytes(&mut bytes);
+        let publish_ns = (frame.header.first_sample_time_s() * 1e9) as u64;
+        self.write(
+            id,
+            u32::from(frame.header.sequence),
+            log_time_ns,
+            publish_ns,
+            &bytes[..n],
+        )?;
+        self.stats.frames += 1;
+        Ok(())
+    }
+
+    fn next_sequence(&mut self, wheel: WheelPosition, kind: ChannelKind) -> u32 {
+        let s = self.sequences.entry((wheel, kind)).or_insert(0);
+        let out = *s;
+        *s = s.wrapping_add(1);
+        out
+    }
+
+    /// Records a feature vector. NaN or infinity is refused and counted.
+    pub fn write_features(
+        &mut self,
+        log_time_ns: u64,
+        record: &FeatureRecord,
+    ) -> Result<(), RecordError> {
+        let wheel = WheelPosition(record.wheel);
+        if let Err(source) = record.validate() {
+            self.stats.rejected_non_finite += 1;
+            return Err(RecordError::NonFinite { wheel, source });
+        }
+        let json = serde_json::to_vec(record)?;
+        let id = self.channel(wheel, ChannelKind::Features)?;
+        let seq = self.next_sequence(wheel, ChannelKind::Features);
+        self.write(id, seq, log_time_ns, (record.time_s * 1e9) as u64, &json)?;
+        self.stats.features += 1;
+        Ok(())
+    }
+
+    /// Records an estimate. NaN or infinity is refused and counted.
+    pub fn write_estimate(
+        &mut self,
+        log_time_ns: u64,
+        record: &EstimateRecord,
+    ) -> Result<(), RecordError> {
+        let wheel = WheelPosition(record.wheel);
+        if let Err(source) = record.validate() {
+            self.stats.rejected_non_finite += 1;
+            return Err(RecordError::NonFinite { wheel, source });
+        }
+        let json = serde_json::to_vec(record)?;
+        let id = self.channel(wheel, ChannelKind::Estimate)?;
+        let seq = self.next_sequence(wheel, ChannelKind::Estimate);
+        self.write(id, seq, log_time_ns, (record.time_s * 1e9) as u64, &json)?;
+        self.stats.estimates += 1;
+        Ok(())
+    }
+
+    /// Writes the last chunk, indexes and summary, and returns the counters.
+    pub fn finish(mut self) -> Result<RecorderStats, RecordError> {
+        let mut writer = self.writer.take().ok_or(RecordError::Finished)?;
+        writer.finish()?;
+        // Flush the BufWriter now so a write error surfaces here rather than in Drop.
+        writer.into_inner().flush().map_err(mcap::McapError::from)?;
+        Ok(self.stats)
+    }
+}
+
+impl<W: Write + Seek> Drop for Recorder<W> {
+    fn drop(&mut self) {
+        if let Some(mut writer) = self.writer.take() {
+            // Fallback only: errors cannot be reported from Drop; call `finish()` to see them.
+            let _ = writer.finish();
+        }
+    }
+}
+
+/// Errors while replaying.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The recording could not be opened.
+    #[error("cannot open recording {path}: {source}")]
+    Open {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The MCAP reader failed.
+    #[error("MCAP read failed: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// A frame message did not parse.
+    #[error("bad frame on {topic} (MCAP sequence {sequence}): {source}")]
+    BadFrame {
+        /// Topic.
+        topic: String,
+        /// MCAP sequence of the message.
+        sequence: u32,
+        /// Why.
+        source: ParseError,
+    },
+    /// A JSON message did not parse.
+    #[error("bad JSON on {topic}: {source}")]
+    BadJson {
+        /// Topic.
+        topic: String,
+        /// Why.
+        source: serde_json::Error,
+    },
+}
+
+/// One message of a recording, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReplayItem {
+    /// A raw frame.
+    Frame(Frame),
+    /// A feature vector.
+    Features(FeatureRecord),
+    /// An estimate.
+    Estimate(EstimateRecord),
+}
+
+/// A replayed message with its times.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replayed {
+    /// MCAP log time, ns.
+    pub log_time_ns: u64,
+    /// MCAP publish time, ns.
+    pub publish_time_ns: u64,
+    /// Topic.
+    pub topic: String,
+    /// The message.
+    pub item: ReplayItem,
+}
+
+/// Replay speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// Yield messages as fast as they are read.
+    AsFastAsPossible,
+    /// Sleep so that log times are reproduced in wall-clock time, scaled by `speed`
+    /// (1.0 = recorded pace, 2.0 = twice as fast).
+    Recorded {
+        /// Speed factor, > 0.
+        speed: f64,
+    },
+}
+
+/// Streams a recording back, message by message in file order, without loading it whole.
+/// Messages on topics this crate does not know are skipped.
+pub struct Replay<R: Read> {
+    reader: mcap::io::MessageReader<R>,
+    pace: Pace,
+    start: Option<(Instant, u64)>,
+}
+
+impl Replay<BufReader<File>> {
+    /// Opens a recording file.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, ReplayError> {
+        let path = path.as_ref();
+        let file = File::open(path).map_err(|source| ReplayError::Open {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self::from_reader(BufReader::new(file)))
+    }
+}
+
+impl<R: Read> Replay<R> {
+    /// Replays from any reader.
+    pub fn from_reader(reader: R) -> Self {
+        Self {
+            reader: mcap::io::MessageReader::new(reader),
+            pace: Pace::AsFastAsPossible,
+            start: None,
+        }
+    }
+
+    /// Sets the pace (default as fast as possible).
+    pub fn pace(mut self, pace: Pace) -> Self {
+        self.pace = pace;
+        self
+    }
+
+    /// Only the frames, with their log times.
+    pub fn frames(self) -> impl Iterator<Item = Result<(u64, Frame), ReplayError>> {
+        self.filter_map(|r| match r {
+            Ok(Replayed {
+                log_time_ns,
+                item: ReplayItem::Frame(f),
+                ..
+            }) => Some(Ok((log_time_ns, f))),
+            Ok(_) => None,
+            Err(e) => Some(Err(e)),
+        })
+    }
+
+    fn wait_for(&mut self, log_time_ns: u64) {
+        let Pace::Recorded { speed } = self.pace else {
+            return;
+        };
+        let (t0, log0) = *self.start.get_or_insert((Instant::now(), log_time_ns));
+        let offset_s = log_time_ns.saturating_sub(log0) as f64 * 1e-9 / speed.max(1e-9);
+        let due = t0 + Duration::from_secs_f64(offset_s);
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+    }
+}
+
+impl<R: Read> Iterator for Replay<R> {
+    type Item = Result<Replayed, ReplayError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            let message = match self.reader.next()? {
+                Ok(m) => m,
+                Err(e) => return Some(Err(e.into())),
+            };
+            let topic = message.channel.topic.clone();
+            let schema = message.channel.schema.as_ref().map(|s| s.name.as_str());
+            let item = match schema {
+                Some(FRAME_SCHEMA_NAME) => match Frame::parse(&message.data) {
+                    Ok(f) => ReplayItem::Frame(f),
+                    Err(source) => {
+                        return Some(Err(ReplayError::BadFrame {
+                            topic,
+                            sequence: message.sequence,
+                            source,
+                        }));
+                    }
+                },
+                Some(FEATURES_SCHEMA_NAME) => match serde_json::from_slice(&message.data) {
+                    Ok(r) => ReplayItem::Features(r),
+                    Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
+                },
+                Some(ESTIMATE_SCHEMA_NAME) => match serde_json::from_slice(&message.data) {
+                    Ok(r) => ReplayItem::Estimate(r),
+                    Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
+                },
+                _ => continue,
+            };
+            self.wait_for(message.log_time);
+            return Some(Ok(Replayed {
+                log_time_ns: message.log_time,
+                publish_time_ns: message.publish_time,
+                topic,
+                item,
+            }));
+        }
+    }
+}

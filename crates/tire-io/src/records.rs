@@ -1,0 +1,192 @@
+//! JSON records for MCAP channels of features and estimates (plottable in Foxglove).
+//!
+//! These are plain serde structs so that tire-io depends on neither tire-dsp nor tire-nn:
+//! callers convert their `FeatureVector` / `FrictionEstimate` into them. Field names carry
+//! units; the JSON Schemas ([`FEATURES_JSON_SCHEMA`], [`ESTIMATE_JSON_SCHEMA`]) name the
+//! paper's symbols (`V`, `eps_peak`, `W`, `A_pp`, `sigma`) and the units in each description.
+
+use serde::{Deserialize, Serialize};
+
+/// The five features of one contact-patch pass (SPEC §3), in network input order.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FeatureRecord {
+    /// Wheel position (`0` FL, `1` FR, `2` RL, `3` RR).
+    pub wheel: u8,
+    /// Node id of the stream the pass came from.
+    pub node_id: u16,
+    /// Time of the pass (patch entry), s on the stream's sample clock.
+    pub time_s: f64,
+    /// `V`: vehicle speed, m/s.
+    pub speed_mps: f32,
+    /// `eps_peak`: peak |strain| of the pass, µε.
+    pub strain_peak_ue: f32,
+    /// `W`: contact-patch length, m.
+    pub contact_length_m: f32,
+    /// `A_pp`: peak-to-peak smoothed radial acceleration over the pass window, m/s².
+    pub accel_pp_mps2: f32,
+    /// `sigma`: standard deviation of the high-frequency residual, m/s².
+    pub sigma_mps2: f32,
+    /// Pass flags as raw bits (meaning defined by the producer, e.g. tire-dsp `PassFlags`).
+    pub flags: u32,
+}
+
+/// One friction estimate (one per revolution and wheel).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EstimateRecord {
+    /// Wheel position (`0` FL, `1` FR, `2` RL, `3` RR).
+    pub wheel: u8,
+    /// Node id of the stream.
+    pub node_id: u16,
+    /// Time the estimate refers to, s on the stream's sample clock.
+    pub time_s: f64,
+    /// Estimated friction coefficient μ, 0..1.
+    pub mu: f32,
+    /// Confidence, 0..1.
+    pub confidence: f32,
+    /// Estimate flags as raw bits (e.g. tire-nn `EstimateFlags`).
+    pub flags: u32,
+    /// Names of the set flags, for people reading the recording.
+    pub flag_names: Vec<String>,
+    /// The features the estimate was made from.
+    pub features: FeatureRecord,
+}
+
+/// A record field that is NaN or infinite (JSON has no such numbers; serde_json would write
+/// `null`, which a plot cannot tell from a missing value).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NonFinite {
+    /// Name of the offending field.
+    pub field: &'static str,
+}
+
+impl core::fmt::Display for NonFinite {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "field `{}` is not a finite number", self.field)
+    }
+}
+
+impl std::error::Error for NonFinite {}
+
+fn finite(field: &'static str, x: f64) -> Result<(), NonFinite> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(NonFinite { field })
+    }
+}
+
+impl FeatureRecord {
+    /// Checks that every number is finite.
+    pub fn validate(&self) -> Result<(), NonFinite> {
+        finite("time_s", self.time_s)?;
+        finite("speed_mps", f64::from(self.speed_mps))?;
+        finite("strain_peak_ue", f64::from(self.strain_peak_ue))?;
+        finite("contact_length_m", f64::from(self.contact_length_m))?;
+        finite("accel_pp_mps2", f64::from(self.accel_pp_mps2))?;
+        finite("sigma_mps2", f64::from(self.sigma_mps2))
+    }
+
+    /// The features in network input order (`V`, `eps_peak`, `W`, `A_pp`, `sigma`).
+    pub fn to_array(&self) -> [f32; 5] {
+        [
+            self.speed_mps,
+            self.strain_peak_ue,
+            self.contact_length_m,
+            self.accel_pp_mps2,
+            self.sigma_mps2,
+        ]
+    }
+}
+
+impl EstimateRecord {
+    /// Checks that every number is finite.
+    pub fn validate(&self) -> Result<(), NonFinite> {
+        finite("time_s", self.time_s)?;
+        finite("mu", f64::from(self.mu))?;
+        finite("confidence", f64::from(self.confidence))?;
+        self.features.validate().map_err(|e| NonFinite {
+            field: match e.field {
+                "time_s" => "features.time_s",
+                "speed_mps" => "features.speed_mps",
+                "strain_peak_ue" => "features.strain_peak_ue",
+                "contact_length_m" => "features.contact_length_m",
+                "accel_pp_mps2" => "features.accel_pp_mps2",
+                _ => "features.sigma_mps2",
+            },
+        })
+    }
+}
+
+/// MCAP schema name of [`FeatureRecord`].
+pub const FEATURES_SCHEMA_NAME: &str = "tire_io.FeatureRecord";
+/// MCAP schema name of [`EstimateRecord`].
+pub const ESTIMATE_SCHEMA_NAME: &str = "tire_io.EstimateRecord";
+
+macro_rules! feature_properties {
+    () => {
+        r#""wheel": { "type": "integer", "minimum": 0, "maximum": 255, "description": "wheel position: 0 FL, 1 FR, 2 RL, 3 RR" },
+    "node_id": { "type": "integer", "minimum": 0, "maximum": 65535, "description": "sensor node id" },
+    "time_s": { "type": "number", "description": "time of the pass (patch entry) on the stream's sample clock, s" },
+    "speed_mps": { "type": "number", "description": "V: vehicle speed, m/s" },
+    "strain_peak_ue": { "type": "number", "description": "eps_peak: peak absolute strain of the pass, microstrain" },
+    "contact_length_m": { "type": "number", "description": "W: contact-patch length along the rolling direction, m" },
+    "accel_pp_mps2": { "type": "number", "description": "A_pp: peak-to-peak smoothed radial acceleration over the pass window, m/s^2" },
+    "sigma_mps2": { "type": "number", "description": "sigma: standard deviation of raw minus smoothed radial acceleration, m/s^2" },
+    "flags": { "type": "integer", "minimum": 0, "description": "pass flag bits" }"#
+    };
+}
+
+macro_rules! feature_required {
+    () => {
+        r#"["wheel", "node_id", "time_s", "speed_mps", "strain_peak_ue", "contact_length_m", "accel_pp_mps2", "sigma_mps2", "flags"]"#
+    };
+}
+
+/// JSON Schema (draft 2020-12) of [`FeatureRecord`].
+pub const FEATURES_JSON_SCHEMA: &str = concat!(
+    r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "tire_io.FeatureRecord",
+  "description": "The five features of one contact-patch pass (one per tire revolution)",
+  "type": "object",
+  "properties": {
+    "#,
+    feature_properties!(),
+    r#"
+  },
+  "required": "#,
+    feature_required!(),
+    r#"
+}"#
+);
+
+/// JSON Schema (draft 2020-12) of [`EstimateRecord`].
+pub const ESTIMATE_JSON_SCHEMA: &str = concat!(
+    r#"{
+  "$schema": "https://json-schema.org/draft/2020-12/schema",
+  "title": "tire_io.EstimateRecord",
+  "description": "One road-friction estimate per revolution and wheel",
+  "type": "object",
+  "properties": {
+    "wheel": { "type": "integer", "minimum": 0, "maximum": 255, "description": "wheel position: 0 FL, 1 FR, 2 RL, 3 RR" },
+    "node_id": { "type": "integer", "minimum": 0, "maximum": 65535, "description": "sensor node id" },
+    "time_s": { "type": "number", "description": "time the estimate refers to on the stream's sample clock, s" },
+    "mu": { "type": "number", "minimum": 0, "maximum": 1, "description": "estimated friction coefficient" },
+    "confidence": { "type": "number", "minimum": 0, "maximum": 1, "description": "confidence of the estimate" },
+    "flags": { "type": "integer", "minimum": 0, "description": "estimate flag bits" },
+    "flag_names": { "type": "array", "items": { "type": "string" }, "description": "names of the set flags" },
+    "features": {
+      "type": "object",
+      "properties": {
+    "#,
+    feature_properties!(),
+    r#"
+      },
+      "required": "#,
+    feature_required!(),
+    r#"
+    }
+  },
+  "required": ["wheel", "node_id", "time_s", "mu", "confidence", "flags", "flag_names", "features"]
+}"#
+);

@@ -1,0 +1,478 @@
+//! Serial source: a tty opened raw at a configured baud rate, read on its own thread into a
+//! bounded queue that the chain drains without blocking.
+//!
+//! Buffers circulate in a fixed pool: the reader thread takes a free buffer, fills it from
+//! the tty and sends it; the consumer decodes it and dropping the [`Chunk`] returns the
+//! buffer to the pool. After start-up nothing is allocated per read. When the consumer falls
+//! behind and the pool is empty, [`OnFull`] decides: drop the newest bytes (counted) or stop
+//! reading (back-pressure to the device).
+//!
+//! When the device goes away (USB dongle unplugged, pty master closed) the thread reports
+//! [`SourceEvent::Disconnected`] and reopens the same path with exponential backoff,
+//! reporting each attempt; a new device at that path (a udev symlink, say) is picked up.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// What to do when the consumer has not returned any buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnFull {
+    /// Keep reading and discard what was read (counted in [`SourceStats::dropped_bytes`]).
+    /// Right for live control: the chain never lags behind the sensor.
+    DropNewest,
+    /// Stop reading until a buffer comes back; the device (or the kernel's tty buffer) then
+    /// holds or loses the data. Right for recording and tests.
+    Block,
+}
+
+/// Configuration of a [`SerialSource`].
+#[derive(Debug, Clone)]
+pub struct SerialConfig {
+    /// Device path (`/dev/ttyACM0`, a pty slave, or a symlink to either).
+    pub path: PathBuf,
+    /// Baud rate (ignored by ptys). One wheel at 8 kHz needs 70.5 kB/s = 705 kbit/s with 8N1
+    /// framing, so the default is 921 600.
+    pub baud_rate: u32,
+    /// Longest a read waits before the thread checks for shutdown.
+    pub read_timeout: Duration,
+    /// Number of buffers in the pool (queue depth).
+    pub queue_chunks: usize,
+    /// Size of each buffer, bytes.
+    pub chunk_bytes: usize,
+    /// Behaviour when the pool is empty.
+    pub on_full: OnFull,
+    /// First reopen delay after a failure.
+    pub backoff_initial: Duration,
+    /// Upper bound of the reopen delay (doubles per failed attempt).
+    pub backoff_max: Duration,
+}
+
+impl SerialConfig {
+    /// Defaults for `path`: 921 600 baud, 50 ms read timeout, 64 × 4 KiB buffers (≈ 3.7 s of
+    /// one wheel), drop newest when full, backoff 50 ms doubling to 2 s.
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        Self {
+            path: path.into(),
+            baud_rate: 921_600,
+            read_timeout: Duration::from_millis(50),
+            queue_chunks: 64,
+            chunk_bytes: 4096,
+            on_full: OnFull::DropNewest,
+            backoff_initial: Duration::from_millis(50),
+            backoff_max: Duration::from_secs(2),
+        }
+    }
+}
+
+/// A state change of the source.
+#[derive(Debug)]
+pub enum SourceEvent {
+    /// The device was opened (first time or after a reconnect).
+    Connected {
+        /// Path opened.
+        path: PathBuf,
+        /// How many times it had been opened before.
+        reconnects: u64,
+    },
+    /// The device stopped working (unplugged, hang-up, I/O error).
+    Disconnected {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        error: std::io::Error,
+    },
+    /// An open attempt failed; the next one follows after `retry_in`.
+    OpenFailed {
+        /// Path.
+        path: PathBuf,
+        /// Consecutive failed attempts so far.
+        attempt: u32,
+        /// Delay before the next attempt.
+        retry_in: Duration,
+        /// Cause.
+        error: std::io::Error,
+    },
+    /// The reader thread ended (after [`SerialSource::stop`] or drop of the source).
+    Stopped,
+}
+
+/// Bytes read from the device. Dropping it returns the buffer to the pool.
+pub struct Chunk {
+    buf: Vec<u8>,
+    len: usize,
+    pool: SyncSender<Vec<u8>>,
+}
+
+impl std::ops::Deref for Chunk {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.buf[..self.len]
+    }
+}
+
+impl std::fmt::Debug for Chunk {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Chunk").field("len", &self.len).finish()
+    }
+}
+
+impl Drop for Chunk {
+    fn drop(&mut self) {
+        // The pool has room for every buffer, so this never blocks; if the source is gone
+        // the buffer is simply freed.
+        let _ = self.pool.try_send(std::mem::take(&mut self.buf));
+    }
+}
+
+/// What the queue delivers.
+#[derive(Debug)]
+pub enum SourceMessage {
+    /// Bytes, in device order.
+    Data(Chunk),
+    /// A state change.
+    Event(SourceEvent),
+}
+
+/// Counters shared with the reader thread.
+#[derive(Debug, Default)]
+pub struct SourceStats {
+    bytes_read: AtomicU64,
+    dropped_bytes: AtomicU64,
+    connects: AtomicU64,
+    disconnects: AtomicU64,
+}
+
+impl SourceStats {
+    /// Bytes read from the device.
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read.load(Ordering::Relaxed)
+    }
+    /// Bytes discarded because the pool was empty ([`OnFull::DropNewest`]).
+    pub fn dropped_bytes(&self) -> u64 {
+        self.dropped_bytes.load(Ordering::Relaxed)
+    }
+    /// Successful opens.
+    pub fn connects(&self) -> u64 {
+        self.connects.load(Ordering::Relaxed)
+    }
+    /// Disconnections seen.
+    pub fn disconnects(&self) -> u64 {
+        self.disconnects.load(Ordering::Relaxed)
+    }
+}
+
+/// Errors starting a [`SerialSource`].
+#[derive(Debug, thiserror::Error)]
+pub enum SerialError {
+    /// `queue_chunks` or `chunk_bytes` is zero.
+    #[error("serial source for {path}: queue_chunks and chunk_bytes must be > 0")]
+    EmptyQueue {
+        /// Path.
+        path: PathBuf,
+    },
+    /// The thread could not be spawned.
+    #[error("cannot spawn the reader thread for {path}: {source}")]
+    Spawn {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+}
+
+/// A tty read on its own thread. See the module docs.
+pub struct SerialSource {
+    rx: Receiver<SourceMessage>,
+    stop: Arc<AtomicBool>,
+    stats: Arc<SourceStats>,
+    thread: Option<JoinHandle<()>>,
+    path: PathBuf,
+}
+
+impl std::fmt::Debug for SerialSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SerialSource")
+            .field("path", &self.path)
+            .field("stats", &self.stats)
+            .finish()
+    }
+}
+
+impl SerialSource {
+    /// Starts the reader thread; the device is opened on that thread (failures arrive as
+    /// [`SourceEvent::OpenFailed`] and are retried), so this returns at once.
+    pub fn spawn(config: SerialConfig) -> Result<Self, SerialError> {
+        if config.queue_chunks == 0 || config.chunk_bytes == 0 {
+            return Err(SerialError::EmptyQueue { path: config.path });
+        }
+        // Data queue: one slot per buffer plus room for events, so a send of data never
+        // fails for lack of space while the pool still had a buffer.
+        let (tx, rx) = mpsc::sync_channel(config.queue_chunks + 16);
+        let (pool_tx, pool_rx) = mpsc::sync_channel(config.queue_chunks);
+        for _ in 0..config.queue_chunks {
+            let _ = pool_tx.try_send(vec![0u8; config.chunk_bytes]);
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let stats = Arc::new(SourceStats::default());
+        let path = config.path.clone();
+        let worker = Worker {
+            config,
+            tx,
+            pool_tx,
+            pool_rx,
+            stop: Arc::clone(&stop),
+            stats: Arc::clone(&stats),
+            scratch: Vec::new(),
+        };
+        let thread = std::thread::Builder::new()
+            .name(format!("serial {}", path.display()))
+            .spawn(move || worker.run())
+            .map_err(|source| SerialError::Spawn {
+                path: path.clone(),
+                source,
+            })?;
+        Ok(Self {
+            rx,
+            stop,
+            stats,
+            thread: Some(thread),
+            path,
+        })
+    }
+
+    /// The next message if one is queued; never blocks.
+    pub fn try_recv(&self) -> Option<SourceMessage> {
+        match self.rx.try_recv() {
+            Ok(m) => Some(m),
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
+        }
+    }
+
+    /// The next message, waiting up to `timeout`.
+    pub fn recv_timeout(&self, timeout: Duration) -> Option<SourceMessage> {
+        match self.rx.recv_timeout(timeout) {
+            Ok(m) => Some(m),
+            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
+        }
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> &SourceStats {
+        &self.stats
+    }
+
+    /// Device path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Stops the thread and waits for it (at most about one read timeout).
+    pub fn stop(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        // Drain so a thread blocked on a full queue can make progress and see the flag.
+        while self.rx.try_recv().is_ok() {}
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for SerialSource {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+struct Worker {
+    config: SerialConfig,
+    tx: SyncSender<SourceMessage>,
+    pool_tx: SyncSender<Vec<u8>>,
+    pool_rx: Receiver<Vec<u8>>,
+    stop: Arc<AtomicBool>,
+    stats: Arc<SourceStats>,
+    scratch: Vec<u8>,
+}
+
+enum ReadEnd {
+    Stop,
+    Lost(std::io::Error),
+}
+
+impl Worker {
+    fn stopping(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+
+    /// Sends an event; waits for room (events are rare and must not be lost) but gives up
+    /// when the source is stopping or gone.
+    fn event(&self, event: SourceEvent) -> bool {
+        let mut msg = SourceMessage::Event(event);
+        loop {
+            match self.tx.try_send(msg) {
+                Ok(()) => return true,
+                Err(mpsc::TrySendError::Disconnected(_)) => return false,
+                Err(mpsc::TrySendError::Full(m)) => {
+                    if self.stopping() {
+                        return false;
+                    }
+                    msg = m;
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+            }
+        }
+    }
+
+    fn sleep_unless_stopped(&self, d: Duration) {
+        let step = Duration::from_millis(10);
+        let mut left = d;
+        while !left.is_zero() && !self.stopping() {
+            let s = left.min(step);
+            std::thread::sleep(s);
+            left -= s;
+        }
+    }
+
+    fn run(mut self) {
+        let mut backoff = self.config.backoff_initial;
+        let mut attempt = 0u32;
+        while !self.stopping() {
+            let opened = serialport::new(self.config.path.to_string_lossy(), self.config.baud_rate)
+                .timeout(self.config.read_timeout)
+                .open_native();
+            match opened {
+                Ok(mut port) => {
+                    attempt = 0;
+                    backoff = self.config.backoff_initial;
+                    let reconnects = self.stats.connects.fetch_add(1, Ordering::Relaxed);
+                    if !self.event(SourceEvent::Connected {
+                        path: self.config.path.clone(),
+                        reconnects,
+                    }) {
+                        break;
+                    }
+                    match self.read_loop(&mut port) {
+                        ReadEnd::Stop => break,
+                        ReadEnd::Lost(error) => {
+                            self.stats.disconnects.fetch_add(1, Ordering::Relaxed);
+                            drop(port);
+                            if !self.event(SourceEvent::Disconnected {
+                                path: self.config.path.clone(),
+                                error,
+                            }) {
+                                break;
+                            }
+                        }
+                    }
+                }
+                Err(e) => {
+                    attempt = attempt.saturating_add(1);
+                    if !self.event(SourceEvent::OpenFailed {
+                        path: self.config.path.clone(),
+                        attempt,
+                        retry_in: backoff,
+                        error: e.into(),
+                    }) {
+                        break;
+                    }
+                    self.sleep_unless_stopped(backoff);
+                    backoff = (backoff * 2).min(self.config.backoff_max);
+                }
+            }
+        }
+        let _ = self.tx.try_send(SourceMessage::Event(SourceEvent::Stopped));
+    }
+
+    fn take_buffer(&mut self) -> Option<Vec<u8>> {
+        match self.config.on_full {
+            OnFull::DropNewest => self.pool_rx.try_recv().ok(),
+            OnFull::Block => loop {
+                match self.pool_rx.recv_timeout(self.config.read_timeout) {
+                    Ok(b) => return Some(b),
+                    Err(RecvTimeoutError::Timeout) if !self.stopping() => continue,
+                    Err(_) => return None,
+                }
+            },
+        }
+    }
+
+    fn read_loop(&mut self, port: &mut serialport::TTYPort) -> ReadEnd {
+        loop {
+            if self.stopping() {
+                return ReadEnd::Stop;
+            }
+            let buffer = self.take_buffer();
+            let pooled = buffer.is_some();
+            let mut buf = match buffer {
+                Some(b) => b,
+                None if self.stopping() => return ReadEnd::Stop,
+                None => {
+                    // Pool empty: read into the scratch buffer so the device keeps being
+                    // drained, and count what is discarded.
+                    let mut s = std::mem::take(&mut self.scratch);
+                    s.resize(self.config.chunk_bytes, 0);
+                    s
+                }
+            };
+            let result = port.read(&mut buf);
+            let n = match result {
+                Ok(0) => {
+                    self.give_back(buf, pooled);
+                    return ReadEnd::Lost(std::io::Error::new(
+                        std::io::ErrorKind::UnexpectedEof,
+                        "device returned end of file",
+                    ));
+                }
+                Ok(n) => n,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut | std::io::ErrorKind::Interrupted
+                    ) =>
+                {
+                    self.give_back(buf, pooled);
+                    continue;
+                }
+                Err(e) => {
+                    self.give_back(buf, pooled);
+                    return ReadEnd::Lost(e);
+                }
+            };
+            self.stats.bytes_read.fetch_add(n as u64, Ordering::Relaxed);
+            if !pooled {
+                self.stats.dropped_bytes.fetch_add(n as u64, Ordering::Relaxed);
+                self.scratch = buf;
+                continue;
+            }
+            let chunk = Chunk {
+                buf,
+                len: n,
+                pool: self.pool_tx.clone(),
+            };
+            match self.tx.try_send(SourceMessage::Data(chunk)) {
+                Ok(()) => {}
+                Err(mpsc::TrySendError::Full(_)) => {
+                    // Only events can fill the spare slots; the chunk went back to the pool.
+                    self.stats.dropped_bytes.fetch_add(n as u64, Ordering::Relaxed);
+                }
+                Err(mpsc::TrySendError::Disconnected(_)) => return ReadEnd::Stop,
+            }
+        }
+    }
+
+    fn give_back(&mut self, buf: Vec<u8>, pooled: bool) {
+        if pooled {
+            let _ = self.pool_tx.try_send(buf);
+        } else {
+            self.scratch = buf;
+        }
+    }
+}

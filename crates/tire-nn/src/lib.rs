@@ -26,12 +26,14 @@
 //! ```
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 
+pub mod estimator;
 #[cfg(feature = "std")]
 pub mod model;
 pub mod network;
 #[cfg(feature = "train")]
 pub mod train;
 
+pub use estimator::{DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate};
 #[cfg(feature = "std")]
 pub use model::{Model, ModelError, ModelFile, Problem, Provenance};
 pub use network::{

@@ -50,14 +50,16 @@ pub struct TrainConfig {
     pub epsilon: f64,
     /// Epoch limit (paper: 500).
     pub max_epochs: usize,
-    /// Mini-batch size. The paper does not say; 32 gives ~26 Adam steps per epoch on 840
-    /// vectors, enough to converge well inside 500 epochs (full batch would need far more
-    /// epochs at lr 0.001).
+    /// Mini-batch size. The paper does not say. At lr 0.001 the number of Adam steps, not
+    /// the epochs, limits convergence: 8 gives 105 steps per epoch on 840 vectors and
+    /// reaches the noise floor inside 500 epochs, where full batch (1 step per epoch) would
+    /// not come close. The work per epoch is the same for any batch size.
     pub batch_size: usize,
-    /// Stop when the epoch-to-epoch change of the training MSE is below this (paper: 1e-5)…
+    /// Stop when the training MSE improved by less than this (paper: 1e-5)…
     pub early_stop_delta: f64,
-    /// …for this many consecutive epochs. Mini-batch noise makes a single small change a
-    /// poor signal; 1 reproduces the literal rule.
+    /// …over this many epochs, measured on the best loss so far. A slowly improving net can
+    /// gain < 1e-5 in one epoch while still falling by several % over twenty; 1 is the
+    /// literal epoch-to-epoch rule.
     pub early_stop_patience: usize,
     /// Fractions for train / validation / test (paper: 70/10/20).
     pub split: [f64; 3],
@@ -79,9 +81,9 @@ impl Default for TrainConfig {
             beta2: 0.999,
             epsilon: 1e-8,
             max_epochs: 500,
-            batch_size: 32,
+            batch_size: 8,
             early_stop_delta: 1e-5,
-            early_stop_patience: 10,
+            early_stop_patience: 20,
             split: [0.7, 0.1, 0.2],
             folds: 10,
             seed: 1,
@@ -95,14 +97,14 @@ impl TrainConfig {
     /// The optimiser, as recorded in the model's provenance.
     pub fn optimizer_description(&self) -> String {
         format!(
-            "adam lr={} beta1={} beta2={} eps={} batch={} loss=mse early_stop=|dloss|<{} for {} epochs, best-validation weights kept",
+            "adam lr={} beta1={} beta2={} eps={} batch={} loss=mse early_stop=best-loss gain over {} epochs < {}, best-validation weights kept",
             self.learning_rate,
             self.beta1,
             self.beta2,
             self.epsilon,
             self.batch_size,
-            self.early_stop_delta,
-            self.early_stop_patience
+            self.early_stop_patience,
+            self.early_stop_delta
         )
     }
 }
@@ -419,8 +421,8 @@ fn fit_rows(
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut history = Vec::with_capacity(config.max_epochs);
     let mut best = (f64::INFINITY, params, 0usize);
-    let mut calm_epochs = 0;
     let mut stopped_early = false;
+    let mut best_train: Vec<f64> = Vec::with_capacity(config.max_epochs);
     let batch = config.batch_size.max(1);
 
     for epoch in 1..=config.max_epochs {
@@ -452,20 +454,21 @@ fn fit_rows(
         if select < best.0 {
             best = (select, params, epoch);
         }
-        let delta = history
-            .last()
-            .map_or(f64::INFINITY, |prev: &EpochLoss| (prev.train - loss.train).abs());
         history.push(loss);
         bar.inc(1);
-        calm_epochs = if delta < config.early_stop_delta {
-            calm_epochs + 1
-        } else {
-            0
-        };
-        if calm_epochs >= config.early_stop_patience.max(1) && epoch < config.max_epochs {
-            stopped_early = true;
-            bar.inc((config.max_epochs - epoch) as u64);
-            break;
+        // Early stop: the best training loss so far improved by less than
+        // `early_stop_delta` over the last `early_stop_patience` epochs. Best-so-far rather
+        // than the raw epoch loss, because mini-batch noise makes the raw loss wander by more
+        // than 1e-5 up and down while the net is still improving.
+        best_train.push(best_train.last().map_or(loss.train, |b: &f64| b.min(loss.train)));
+        let p = config.early_stop_patience.max(1);
+        if best_train.len() > p && epoch < config.max_epochs {
+            let improvement = best_train[best_train.len() - 1 - p] - best_train[best_train.len() - 1];
+            if improvement < config.early_stop_delta {
+                stopped_early = true;
+                bar.inc((config.max_epochs - epoch) as u64);
+                break;
+            }
         }
     }
     Fit {

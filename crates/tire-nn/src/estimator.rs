@@ -1,0 +1,251 @@
+//! [`Estimator`]: THE per-wheel chain, samples in, one [`FrictionEstimate`] per revolution out.
+//!
+//! It is [`tire_dsp::FeatureChain`] (Savitzky–Golay smoothing → contact-patch edges → five
+//! features) followed by the [`Network`] (normalisation → 5-7-1 → μ, confidence), plus the
+//! rule that decides whether the estimate may be trusted. The daemon, the `tire` tool and the
+//! Python package all go through this type, so the chain exists exactly once.
+//!
+//! `no_std`, fixed arrays only; `push` allocates nothing and cannot panic on any input.
+
+use core::ops::{BitOr, BitOrAssign};
+
+use tire_dsp::{ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, PassFlags, Sample};
+
+use crate::network::{Network, Prediction};
+
+/// Confidence below which an estimate is not [`EstimateFlags::VALID`] by default.
+///
+/// On the simulated test set ≥ 99 % of correctly classified vectors score above 0.5, while a
+/// μ̂ half-way between cement and snow scores 0 (see [`Network::predict`]).
+pub const DEFAULT_MIN_CONFIDENCE: f32 = 0.5;
+
+/// Condition flags of a [`FrictionEstimate`]. Publish μ as trustworthy only when
+/// [`VALID`](Self::VALID) is set; every other bit says why it is not (or how V was measured).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct EstimateFlags(u16);
+
+impl EstimateFlags {
+    /// No flag set.
+    pub const NONE: Self = Self(0);
+    /// The estimate can be trusted: features trusted by the chain (no gap, saturation,
+    /// clipping or non-finite input, speed known), every feature inside the training domain,
+    /// and confidence ≥ the estimator's threshold.
+    pub const VALID: Self = Self(1);
+    /// At least one feature lay outside the training bounds and was clamped.
+    pub const OUT_OF_DOMAIN: Self = Self(1 << 1);
+    /// The source marked a sample of the pass window saturated.
+    pub const SATURATED: Self = Self(1 << 2);
+    /// A raw sample of the pass window reached the clip level.
+    pub const CLIPPED: Self = Self(1 << 3);
+    /// A gap cut the pass window (or the chain had just started).
+    pub const GAP: Self = Self(1 << 4);
+    /// No speed: no revolution period yet and no external speed (V and W unknown).
+    pub const NO_SPEED: Self = Self(1 << 5);
+    /// A NaN/∞ input sample in the pass window was replaced.
+    pub const NON_FINITE: Self = Self(1 << 6);
+    /// Confidence below the estimator's threshold.
+    pub const LOW_CONFIDENCE: Self = Self(1 << 7);
+    /// V came from [`Estimator::set_external_speed`] rather than the revolution period.
+    pub const EXTERNAL_SPEED: Self = Self(1 << 8);
+    /// No previous contact-patch entry (first pass or first after a gap).
+    pub const NO_PERIOD: Self = Self(1 << 9);
+
+    /// Raw bits (stable: part of the daemon's payload).
+    #[inline]
+    pub const fn bits(self) -> u16 {
+        self.0
+    }
+    /// From raw bits.
+    #[inline]
+    pub const fn from_bits(bits: u16) -> Self {
+        Self(bits)
+    }
+    /// True when every flag of `other` is set.
+    #[inline]
+    pub const fn contains(self, other: Self) -> bool {
+        self.0 & other.0 == other.0
+    }
+    /// True when any flag of `other` is set.
+    #[inline]
+    pub const fn intersects(self, other: Self) -> bool {
+        self.0 & other.0 != 0
+    }
+    /// Sets the flags of `other`.
+    #[inline]
+    pub fn insert(&mut self, other: Self) {
+        self.0 |= other.0;
+    }
+    /// Shorthand for `contains(VALID)`.
+    #[inline]
+    pub const fn is_valid(self) -> bool {
+        self.contains(Self::VALID)
+    }
+}
+
+impl BitOr for EstimateFlags {
+    type Output = Self;
+    fn bitor(self, rhs: Self) -> Self {
+        Self(self.0 | rhs.0)
+    }
+}
+
+impl BitOrAssign for EstimateFlags {
+    fn bitor_assign(&mut self, rhs: Self) {
+        self.0 |= rhs.0;
+    }
+}
+
+/// One friction estimate, produced once per contact-patch pass (tire revolution).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrictionEstimate {
+    /// When the estimate became available: index of the sample whose push produced it,
+    /// divided by the sample rate, s since the estimator started (gaps included). Latency
+    /// after a road change is `time_s` minus the true change time.
+    pub time_s: f64,
+    /// Estimated μ in [0, 1].
+    pub mu: f32,
+    /// Confidence in [0, 1] (see [`Network::predict`]).
+    pub confidence: f32,
+    /// Conditions; [`EstimateFlags::VALID`] only when the estimate can be trusted.
+    pub flags: EstimateFlags,
+    /// The features the net saw (before clamping).
+    pub features: FeatureVector,
+    /// Bit `i` set when feature `i` was clamped into the training bounds.
+    pub clamped_features: u8,
+    /// The contact patch the features came from.
+    pub patch: ContactPatch,
+}
+
+/// The per-wheel estimator: [`FeatureChain`] + [`Network`] + trust rule.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    chain: FeatureChain,
+    network: Network,
+    min_confidence: f32,
+    sample_period_s: f64,
+}
+
+impl Estimator {
+    /// Builds an estimator for one wheel. Fails only on an invalid chain configuration.
+    pub fn new(network: Network, config: &ChainConfig) -> Result<Self, ConfigError> {
+        Ok(Self {
+            chain: FeatureChain::new(config)?,
+            network,
+            min_confidence: DEFAULT_MIN_CONFIDENCE,
+            sample_period_s: 1.0 / f64::from(config.sample_rate_hz),
+        })
+    }
+
+    /// Sets the confidence below which an estimate is not VALID (clamped to [0, 1]; NaN
+    /// keeps the current value).
+    pub fn with_min_confidence(mut self, min_confidence: f32) -> Self {
+        if !min_confidence.is_nan() {
+            self.min_confidence = min_confidence.clamp(0.0, 1.0);
+        }
+        self
+    }
+
+    /// The confidence threshold for VALID.
+    pub fn min_confidence(&self) -> f32 {
+        self.min_confidence
+    }
+
+    /// The network.
+    pub fn network(&self) -> &Network {
+        &self.network
+    }
+
+    /// The feature chain.
+    pub fn chain(&self) -> &FeatureChain {
+        &self.chain
+    }
+
+    /// Smoothing lag of the chain, samples.
+    pub fn delay_samples(&self) -> usize {
+        self.chain.delay_samples()
+    }
+
+    /// Feeds one sample; returns an estimate when a contact-patch pass has just completed.
+    #[inline]
+    pub fn push(&mut self, sample: Sample) -> Option<FrictionEstimate> {
+        let index = self.chain.sample_index();
+        let pass = self.chain.push(sample)?;
+        let p = self.network.predict(&pass.features);
+        Some(self.estimate(index, &pass.patch, &pass.features, pass.flags, &p))
+    }
+
+    /// Feeds a block of samples, writing up to `out.len()` estimates; returns how many were
+    /// written. All samples are consumed even when `out` fills up (later estimates are then
+    /// dropped), so time never slips.
+    pub fn block(&mut self, samples: &[Sample], out: &mut [FrictionEstimate]) -> usize {
+        let mut n = 0;
+        for s in samples {
+            if let Some(e) = self.push(*s) {
+                if let Some(slot) = out.get_mut(n) {
+                    *slot = e;
+                    n += 1;
+                }
+            }
+        }
+        n
+    }
+
+    /// `missing_samples` samples were lost (e.g. corrupt frames): time advances and only the
+    /// revolution the gap touches is invalidated.
+    pub fn gap(&mut self, missing_samples: u64) {
+        self.chain.gap(missing_samples);
+    }
+
+    /// Use an external speed (wheel speed, CAN) for V; `None` returns to the tire's period.
+    pub fn set_external_speed(&mut self, speed_mps: Option<f32>) {
+        self.chain.set_external_speed(speed_mps);
+    }
+
+    /// Back to the freshly constructed state.
+    pub fn reset(&mut self) {
+        self.chain.reset();
+    }
+
+    fn estimate(
+        &self,
+        index: u64,
+        patch: &ContactPatch,
+        features: &FeatureVector,
+        pass: PassFlags,
+        p: &Prediction,
+    ) -> FrictionEstimate {
+        let mut flags = EstimateFlags::NONE;
+        for (from, to) in [
+            (PassFlags::SATURATED, EstimateFlags::SATURATED),
+            (PassFlags::CLIPPED, EstimateFlags::CLIPPED),
+            (PassFlags::GAP, EstimateFlags::GAP),
+            (PassFlags::NO_SPEED, EstimateFlags::NO_SPEED),
+            (PassFlags::NON_FINITE, EstimateFlags::NON_FINITE),
+            (PassFlags::EXTERNAL_SPEED, EstimateFlags::EXTERNAL_SPEED),
+            (PassFlags::NO_PERIOD, EstimateFlags::NO_PERIOD),
+        ] {
+            if pass.contains(from) {
+                flags |= to;
+            }
+        }
+        if p.out_of_domain {
+            flags |= EstimateFlags::OUT_OF_DOMAIN;
+        }
+        // NaN-safe: a NaN confidence (impossible by construction) would also fail this test.
+        if !(p.confidence >= self.min_confidence) {
+            flags |= EstimateFlags::LOW_CONFIDENCE;
+        }
+        if pass.trusted() && !p.out_of_domain && !flags.contains(EstimateFlags::LOW_CONFIDENCE) {
+            flags |= EstimateFlags::VALID;
+        }
+        FrictionEstimate {
+            time_s: index as f64 * self.sample_period_s,
+            mu: p.mu,
+            confidence: p.confidence,
+            flags,
+            features: *features,
+            clamped_features: p.clamped_features,
+            patch: *patch,
+        }
+    }
+}

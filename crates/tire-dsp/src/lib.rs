@@ -7,6 +7,7 @@ pub mod edges;
 pub mod error;
 pub mod features;
 pub mod history;
+pub mod moments;
 pub mod real;
 pub mod savgol;
 
@@ -15,5 +16,6 @@ pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector};
 pub use error::ConfigError;
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};
 pub use history::{HISTORY_SAMPLES, History};
+pub use moments::{IntSavGol, IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, PrefixMoments, Ratio};
 pub use real::Real;
 pub use savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs};

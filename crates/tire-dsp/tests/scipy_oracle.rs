@@ -163,3 +163,29 @@ fn f32_path_tracks_scipy_to_single_precision() {
         }
     }
 }
+
+#[test]
+fn integer_path_on_counts_equals_savgol_filter_to_1e_12_scaled() {
+    use tire_dsp::{IntSavGol, IntSavGolCoeffs};
+    let doc = oracle();
+    let counts: Vec<i16> = doc["counts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_i64().unwrap() as i16)
+        .collect();
+    let scale = counts.iter().map(|v| v.unsigned_abs() as f64).fold(1.0, f64::max);
+    for f in doc["filters"].as_array().unwrap() {
+        let (w, p, d) = case(f);
+        let want = f64s(&f["counts"]);
+        let ic = IntSavGolCoeffs::new(w, p).unwrap();
+        let mut st = IntSavGol::<256>::new(&ic);
+        for &x in &counts {
+            if let Some(o) = st.process(&ic, x) {
+                let got = if d == 0 { o.value } else { o.slope }.to_f64();
+                let b = want[o.index as usize];
+                assert!((got - b).abs() <= 1e-12 * scale, "({w},{p}) d{d} @{}: {got} vs {b}", o.index);
+            }
+        }
+    }
+}

@@ -311,7 +311,8 @@ impl FrameHeader {
 }
 
 /// A decoded (or to-be-encoded) frame: header and its samples, in fixed storage.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Equality compares the header and the carried samples only.
+#[derive(Debug, Clone, Copy)]
 pub struct Frame {
     /// The header.
     pub header: FrameHeader,
@@ -384,6 +385,14 @@ impl core::fmt::Display for ParseError {
 }
 
 impl core::error::Error for ParseError {}
+
+impl PartialEq for Frame {
+    fn eq(&self, other: &Self) -> bool {
+        self.header == other.header && self.samples() == other.samples()
+    }
+}
+
+impl Eq for Frame {}
 
 impl Frame {
     /// A frame with the given header fields and samples. `header.sample_count` is overwritten

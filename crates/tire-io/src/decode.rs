@@ -259,6 +259,16 @@ impl Decoder {
         self.streams = [None; MAX_STREAMS];
     }
 
+    /// Drops a partly received frame but keeps every stream's counters, so a gap across a
+    /// device reconnect is still measured. Call it when the byte source reconnects.
+    pub fn discard_partial(&mut self) {
+        if self.len > 0 {
+            self.stats.discarded_bytes += self.len as u64;
+        }
+        self.len = 0;
+        self.discarding = false;
+    }
+
     /// Bytes of an unfinished frame held in the buffer.
     pub fn buffered_len(&self) -> usize {
         self.len

@@ -448,9 +448,20 @@ impl Worker {
             };
             self.stats.bytes_read.fetch_add(n as u64, Ordering::Relaxed);
             if !pooled {
-                self.stats.dropped_bytes.fetch_add(n as u64, Ordering::Relaxed);
-                self.scratch = buf;
-                continue;
+                // A buffer may have come back while the read was blocked: use it rather
+                // than dropping bytes needlessly.
+                match self.pool_rx.try_recv() {
+                    Ok(mut b) => {
+                        b[..n].copy_from_slice(&buf[..n]);
+                        self.scratch = buf;
+                        buf = b;
+                    }
+                    Err(_) => {
+                        self.stats.dropped_bytes.fetch_add(n as u64, Ordering::Relaxed);
+                        self.scratch = buf;
+                        continue;
+                    }
+                }
             }
             let chunk = Chunk {
                 buf,

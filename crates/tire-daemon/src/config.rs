@@ -1,0 +1,695 @@
+//! Daemon configuration: a TOML file (see `config/tire-daemon.toml` for the documented
+//! example), command-line overrides, and validation that names the file and the field.
+//!
+//! Unknown keys are errors (`deny_unknown_fields` everywhere): a misspelt `stale_afer_ms` must
+//! stop start-up, not silently fall back to a default on a vehicle.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::payload::{MAX_WHEELS, SERVICE_NAME, STATUS_SERVICE_NAME};
+
+/// Default model file, relative to the working directory (the committed trained model).
+pub const DEFAULT_MODEL_PATH: &str = "models/default.json";
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// The trained network.
+    pub model: ModelConfig,
+    /// Signal-chain parameters shared by every wheel.
+    pub chain: ChainSettings,
+    /// Iceoryx2 service names and status timing.
+    pub publish: PublishConfig,
+    /// Optional MCAP recording.
+    pub record: RecordConfig,
+    /// Real-time scheduling.
+    pub realtime: RealtimeConfig,
+    /// Up to four wheels, each with its own source.
+    #[serde(rename = "wheel")]
+    pub wheels: Vec<WheelConfig>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            model: ModelConfig::default(),
+            chain: ChainSettings::default(),
+            publish: PublishConfig::default(),
+            record: RecordConfig::default(),
+            realtime: RealtimeConfig::default(),
+            wheels: Vec::new(),
+        }
+    }
+}
+
+/// `[model]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Model file written by `tire train` (JSON).
+    pub path: PathBuf,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self {
+            path: PathBuf::from(DEFAULT_MODEL_PATH),
+        }
+    }
+}
+
+/// `[chain]`: SPEC §3 defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ChainSettings {
+    /// Sample rate of every channel, Hz.
+    pub sample_rate_hz: f32,
+    /// Savitzky–Golay window, samples (odd).
+    pub smoothing_window: usize,
+    /// Savitzky–Golay polynomial order (< window).
+    pub smoothing_order: usize,
+    /// Rolling circumference used to turn the revolution period into speed, m.
+    pub circumference_m: f32,
+}
+
+impl Default for ChainSettings {
+    fn default() -> Self {
+        Self {
+            sample_rate_hz: 8000.0,
+            smoothing_window: 51,
+            smoothing_order: 2,
+            circumference_m: 1.99,
+        }
+    }
+}
+
+/// `[publish]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PublishConfig {
+    /// Iceoryx2 service of the estimates (and of their event service).
+    pub service: String,
+    /// Iceoryx2 service of the status (and of its event service).
+    pub status_service: String,
+    /// Status period, ms.
+    pub status_period_ms: u64,
+    /// A wheel with no new sample for this long is stale, ms.
+    pub stale_after_ms: u64,
+}
+
+impl Default for PublishConfig {
+    fn default() -> Self {
+        Self {
+            service: SERVICE_NAME.to_owned(),
+            status_service: STATUS_SERVICE_NAME.to_owned(),
+            status_period_ms: 100,
+            stale_after_ms: 100,
+        }
+    }
+}
+
+/// `[record]`.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordConfig {
+    /// MCAP file to write (raw frames, features and estimates); none when absent.
+    pub path: Option<PathBuf>,
+}
+
+/// `[realtime]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// Ask for `SCHED_FIFO` and `mlockall` at start-up.
+    pub enabled: bool,
+    /// `SCHED_FIFO` priority of the processing thread (1..=99).
+    pub priority: i32,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            priority: 50,
+        }
+    }
+}
+
+/// `[[wheel]]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelConfig {
+    /// Short name printed in logs (`FL`, `FR`, `RL`, `RR`).
+    pub name: String,
+    /// Wheel index 0..4 carried in every estimate.
+    pub index: u32,
+    /// Where this wheel's frames come from.
+    pub source: SourceConfig,
+}
+
+/// How fast a recording is replayed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReplayPace {
+    /// At the pace the frames were recorded (their log times).
+    Recorded,
+    /// As fast as the chain takes them.
+    Fast,
+}
+
+/// Built-in simulated sensor node scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SimScenario {
+    /// Paper site (cement, 5 m fresh snow, cement), braking from `speed_kmh` on the snow.
+    PaperBraking,
+    /// Paper site at constant `speed_kmh`.
+    PaperConstant,
+}
+
+/// A wheel's source.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum SourceConfig {
+    /// A serial device (BLE central dongle, UART bridge, or a pty).
+    Serial {
+        /// Device path, e.g. `/dev/ttyUSB0`.
+        device: PathBuf,
+        /// Baud rate (ignored by ptys and USB CDC devices).
+        #[serde(default = "default_baud")]
+        baud_rate: u32,
+    },
+    /// An MCAP recording of raw frames written by the daemon or `tire`.
+    Mcap {
+        /// Recording file.
+        path: PathBuf,
+        /// Replay pace.
+        #[serde(default = "default_pace")]
+        pace: ReplayPace,
+        /// Wheel index in the recording to replay (default: this wheel's `index`).
+        #[serde(default)]
+        recorded_wheel: Option<u32>,
+    },
+    /// The built-in simulated sensor node: simulator + frame encoder writing to a pty master,
+    /// the daemon reading the slave through the same serial path as real hardware.
+    Sim {
+        /// Scenario.
+        #[serde(default = "default_scenario")]
+        scenario: SimScenario,
+        /// Initial speed, km/h.
+        #[serde(default = "default_speed_kmh")]
+        speed_kmh: f32,
+        /// Simulator seed.
+        #[serde(default)]
+        seed: u64,
+        /// Distance of this wheel behind the front axle, m (wheelbase for a rear wheel): the
+        /// road reaches it that much later.
+        #[serde(default)]
+        axle_offset_m: f32,
+        /// Start a new run (next seed) when one ends, until the daemon stops.
+        #[serde(default)]
+        repeat: bool,
+        /// Stream at sensor pace (`true`) or as fast as the pty takes bytes.
+        #[serde(default = "default_true")]
+        realtime: bool,
+    },
+}
+
+fn default_baud() -> u32 {
+    921_600
+}
+fn default_pace() -> ReplayPace {
+    ReplayPace::Recorded
+}
+fn default_scenario() -> SimScenario {
+    SimScenario::PaperBraking
+}
+fn default_speed_kmh() -> f32 {
+    35.0
+}
+fn default_true() -> bool {
+    true
+}
+
+/// Where a configuration error was found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    /// A configuration file.
+    File(PathBuf),
+    /// A command-line option.
+    CommandLine,
+}
+
+impl fmt::Display for Origin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::File(p) => write!(f, "{}", p.display()),
+            Self::CommandLine => f.write_str("command line"),
+        }
+    }
+}
+
+/// A configuration that cannot be used. Every variant names the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// TOML syntax, an unknown key or a value of the wrong type.
+    #[error("config file {path}, line {line}, column {column}, field `{field}`: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line of the offending text.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// Dotted field path (`wheel[1].source.device`), or `?` when TOML gave no position.
+        field: String,
+        /// What the parser said.
+        message: String,
+    },
+    /// A value parsed but is not acceptable.
+    #[error("{origin}: field `{field}`: {reason}")]
+    Invalid {
+        /// The file or the command line.
+        origin: Origin,
+        /// Dotted field path.
+        field: String,
+        /// Why it is rejected.
+        reason: String,
+    },
+}
+
+impl Config {
+    /// Reads and parses a configuration file (unknown keys and wrong types are errors);
+    /// call [`Config::validate`] after applying command-line overrides.
+    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parses TOML text (not yet validated); `path` is only used in messages.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e: toml::de::Error| {
+            let offset = e.span().map(|s| s.start).unwrap_or(0);
+            let (line, column) = line_column(text, offset);
+            let field = match e.span() {
+                Some(span) => field_path_at(text, span.start, e.message()),
+                None => "?".to_owned(),
+            };
+            ConfigError::Parse {
+                path: path.to_owned(),
+                line,
+                column,
+                field,
+                message: e.message().trim().to_owned(),
+            }
+        })
+    }
+
+    /// The configuration of `tire-daemon --demo`: four simulated wheels along the paper's
+    /// site, braking from 35 km/h on the snow; the rear axle meets the snow a wheelbase
+    /// (2.79 m, VW Magotan) after the front one.
+    pub fn demo() -> Self {
+        const WHEELBASE_M: f32 = 2.79;
+        let names = ["FL", "FR", "RL", "RR"];
+        let wheels = names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| WheelConfig {
+                name: (*name).to_owned(),
+                index: i as u32,
+                source: SourceConfig::Sim {
+                    scenario: SimScenario::PaperBraking,
+                    speed_kmh: 35.0,
+                    seed: 1 + i as u64,
+                    axle_offset_m: if i >= 2 { WHEELBASE_M } else { 0.0 },
+                    repeat: true,
+                    realtime: true,
+                },
+            })
+            .collect();
+        Self {
+            wheels,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every value that parsed but may still be unusable.
+    pub fn validate(&self, origin: &Origin) -> Result<(), ConfigError> {
+        let bad = |field: &str, reason: String| ConfigError::Invalid {
+            origin: origin.clone(),
+            field: field.to_owned(),
+            reason,
+        };
+        let c = &self.chain;
+        if !(c.sample_rate_hz.is_finite() && c.sample_rate_hz > 0.0) {
+            return Err(bad(
+                "chain.sample_rate_hz",
+                format!("must be a positive number of Hz, got {}", c.sample_rate_hz),
+            ));
+        }
+        if c.smoothing_window % 2 == 0 || c.smoothing_window < 3 {
+            return Err(bad(
+                "chain.smoothing_window",
+                format!("must be odd and at least 3, got {}", c.smoothing_window),
+            ));
+        }
+        if c.smoothing_order >= c.smoothing_window {
+            return Err(bad(
+                "chain.smoothing_order",
+                format!(
+                    "must be below smoothing_window ({}), got {}",
+                    c.smoothing_window, c.smoothing_order
+                ),
+            ));
+        }
+        if !(c.circumference_m.is_finite() && c.circumference_m > 0.0) {
+            return Err(bad(
+                "chain.circumference_m",
+                format!("must be a positive length in m, got {}", c.circumference_m),
+            ));
+        }
+        let p = &self.publish;
+        for (field, name) in [
+            ("publish.service", &p.service),
+            ("publish.status_service", &p.status_service),
+        ] {
+            if let Err(e) = iceoryx2::prelude::ServiceName::new(name) {
+                return Err(bad(field, format!("not a valid iceoryx2 service name: {e:?}")));
+            }
+        }
+        if p.service == p.status_service {
+            return Err(bad(
+                "publish.status_service",
+                "must differ from publish.service".to_owned(),
+            ));
+        }
+        if !(10..=10_000).contains(&p.status_period_ms) {
+            return Err(bad(
+                "publish.status_period_ms",
+                format!("must be within 10..=10000 ms, got {}", p.status_period_ms),
+            ));
+        }
+        if !(10..=60_000).contains(&p.stale_after_ms) {
+            return Err(bad(
+                "publish.stale_after_ms",
+                format!("must be within 10..=60000 ms, got {}", p.stale_after_ms),
+            ));
+        }
+        if !(1..=99).contains(&self.realtime.priority) {
+            return Err(bad(
+                "realtime.priority",
+                format!(
+                    "SCHED_FIFO priority must be 1..=99, got {}",
+                    self.realtime.priority
+                ),
+            ));
+        }
+        if self.wheels.is_empty() {
+            return Err(bad(
+                "wheel",
+                "no [[wheel]] configured (use --demo for simulated wheels)".to_owned(),
+            ));
+        }
+        if self.wheels.len() > MAX_WHEELS {
+            return Err(bad(
+                "wheel",
+                format!(
+                    "at most {MAX_WHEELS} wheels, got {}",
+                    self.wheels.len()
+                ),
+            ));
+        }
+        for (i, w) in self.wheels.iter().enumerate() {
+            if w.index as usize >= MAX_WHEELS {
+                return Err(bad(
+                    &format!("wheel[{i}].index"),
+                    format!("must be 0..{MAX_WHEELS}, got {}", w.index),
+                ));
+            }
+            if let Some(j) = self.wheels[..i].iter().position(|o| o.index == w.index) {
+                return Err(bad(
+                    &format!("wheel[{i}].index"),
+                    format!("index {} already used by wheel[{j}]", w.index),
+                ));
+            }
+            if w.name.is_empty() || w.name.len() > 8 {
+                return Err(bad(
+                    &format!("wheel[{i}].name"),
+                    format!("must be 1..=8 characters, got {:?}", w.name),
+                ));
+            }
+            match &w.source {
+                SourceConfig::Serial { baud_rate, .. } if *baud_rate == 0 => {
+                    return Err(bad(
+                        &format!("wheel[{i}].source.baud_rate"),
+                        "must be positive".to_owned(),
+                    ));
+                }
+                SourceConfig::Mcap {
+                    recorded_wheel: Some(r),
+                    ..
+                } if *r as usize >= MAX_WHEELS => {
+                    return Err(bad(
+                        &format!("wheel[{i}].source.recorded_wheel"),
+                        format!("must be 0..{MAX_WHEELS}, got {r}"),
+                    ));
+                }
+                SourceConfig::Sim {
+                    speed_kmh,
+                    axle_offset_m,
+                    ..
+                } => {
+                    if !(speed_kmh.is_finite() && (5.0..=120.0).contains(speed_kmh)) {
+                        return Err(bad(
+                            &format!("wheel[{i}].source.speed_kmh"),
+                            format!("must be within 5..=120 km/h, got {speed_kmh}"),
+                        ));
+                    }
+                    if !(axle_offset_m.is_finite() && (0.0..=10.0).contains(axle_offset_m)) {
+                        return Err(bad(
+                            &format!("wheel[{i}].source.axle_offset_m"),
+                            format!("must be within 0..=10 m, got {axle_offset_m}"),
+                        ));
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+/// 1-based line and column of a byte offset.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rfind('\n').map_or(offset, |nl| offset - nl - 1) + 1;
+    (line, column)
+}
+
+/// Reconstructs the dotted path of the field at `offset`: the innermost table header above it
+/// (`[[wheel]]` headers counted into `wheel[n]`), an inline-table prefix on the same line, and
+/// the key on that line. Serde reports unknown fields with the key's span and type errors with
+/// the value's span; both land on the key's line in a hand-written file.
+fn field_path_at(text: &str, offset: usize, message: &str) -> String {
+    let offset = offset.min(text.len());
+    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
+    let line = &text[line_start..line_end];
+
+    let mut table = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for l in text[..line_start].lines() {
+        let t = l.trim();
+        if let Some(name) = t.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
+            let name = name.trim().to_owned();
+            let n = match counts.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, n)) => {
+                    *n += 1;
+                    *n
+                }
+                None => {
+                    counts.push((name.clone(), 0));
+                    0
+                }
+            };
+            table = format!("{name}[{n}]");
+        } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.split(']').next()) {
+            table = name.trim().to_owned();
+        }
+    }
+
+    // An unknown-field message names the key itself; prefer it to guessing from the line.
+    let unknown = message
+        .split("unknown field `")
+        .nth(1)
+        .and_then(|r| r.split('`').next())
+        .map(str::to_owned);
+    let in_line = offset - line_start;
+    let key = unknown.or_else(|| key_of_offending_value(&text[offset..], message)).or_else(|| {
+        // The key is the identifier right before the last `=` that precedes the offset.
+        let head = &line[..in_line.min(line.len())];
+        let eq = head.rfind('=')?;
+        let k = head[..eq]
+            .rsplit(|ch: char| ch == '{' || ch == ',')
+            .next()?
+            .trim()
+            .trim_matches('"');
+        (!k.is_empty()).then(|| k.to_owned())
+    });
+    // `source = { kind = "serial", devise = ".." }`: the inline table's own key prefixes.
+    let trimmed = line.trim_start();
+    let inline = trimmed
+        .split_once('=')
+        .filter(|(_, rest)| rest.trim_start().starts_with('{'))
+        .map(|(k, _)| k.trim().to_owned());
+    let header_line = trimmed.starts_with('[');
+    let mut parts: Vec<String> = Vec::new();
+    if !table.is_empty() && !header_line {
+        parts.push(table);
+    }
+    match (inline, key) {
+        (Some(i), Some(k)) if i != k => {
+            parts.push(i);
+            parts.push(k);
+        }
+        (_, Some(k)) => parts.push(k),
+        (Some(i), None) => parts.push(i),
+        (None, None) if header_line => parts.push(trimmed.trim_matches(['[', ']']).to_owned()),
+        (None, None) => {}
+    }
+    if parts.is_empty() {
+        "?".to_owned()
+    } else {
+        parts.join(".")
+    }
+}
+
+/// Inline tables (`source = { ... }`) are deserialised as a whole, so a type error inside
+/// one carries the span of the table, not of the value. The message quotes the value
+/// (`invalid type: string "three"`, ``integer `5` ``); find `key = <that value>` in the table.
+fn key_of_offending_value(from_span: &str, message: &str) -> Option<String> {
+    let rest = message.strip_prefix("invalid type: ")?;
+    let literal = if let Some(r) = rest.strip_prefix("string \"") {
+        format!("\"{}\"", r.split('"').next()?)
+    } else {
+        rest.split('`').nth(1)?.to_owned()
+    };
+    let table = &from_span[..from_span.find('}').map_or(from_span.len(), |i| i + 1)];
+    let at = table.find(&literal)?;
+    let head = table[..at].trim_end().strip_suffix('=')?;
+    let key = head
+        .rsplit(|c: char| c == '{' || c == ',')
+        .next()?
+        .trim()
+        .trim_matches('"');
+    (!key.is_empty()).then(|| key.to_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Config, ConfigError> {
+        let c = Config::from_toml(text, Path::new("test.toml"))?;
+        c.validate(&Origin::File("test.toml".into()))?;
+        Ok(c)
+    }
+
+    const GOOD: &str = r#"
+[chain]
+smoothing_window = 51
+
+[[wheel]]
+name = "FL"
+index = 0
+source = { kind = "serial", device = "/dev/ttyUSB0" }
+
+[[wheel]]
+name = "FR"
+index = 1
+source = { kind = "sim", seed = 3 }
+"#;
+
+    #[test]
+    fn a_good_file_parses_with_defaults_filled_in() {
+        let c = parse(GOOD).unwrap();
+        assert_eq!(c.wheels.len(), 2);
+        assert_eq!(c.chain, ChainSettings::default());
+        assert_eq!(c.publish.service, SERVICE_NAME);
+        assert!(matches!(
+            c.wheels[0].source,
+            SourceConfig::Serial {
+                baud_rate: 921_600,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn an_unknown_top_level_key_names_file_and_field() {
+        let e = parse("[publish]\nstale_afer_ms = 200\n").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("test.toml"), "{msg}");
+        assert!(msg.contains("publish.stale_afer_ms"), "{msg}");
+        assert!(matches!(e, ConfigError::Parse { line: 2, .. }), "{e:?}");
+    }
+
+    #[test]
+    fn an_unknown_key_in_an_inline_source_table_is_named_with_its_path() {
+        let text = GOOD.replace("device = ", "devise = ");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(msg.contains("wheel[0].source"), "{msg}");
+        assert!(msg.contains("devise"), "{msg}");
+    }
+
+    #[test]
+    fn a_wrong_type_names_the_field_of_the_second_wheel() {
+        let text = GOOD.replace("seed = 3", "seed = \"three\"");
+        let msg = parse(&text).unwrap_err().to_string();
+        assert!(msg.contains("wheel[1].source.seed"), "{msg}");
+    }
+
+    #[test]
+    fn an_even_smoothing_window_is_rejected_by_validation() {
+        let e = parse(&GOOD.replace("= 51", "= 50")).unwrap_err();
+        match e {
+            ConfigError::Invalid { field, .. } => assert_eq!(field, "chain.smoothing_window"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn duplicate_wheel_indices_are_rejected() {
+        let e = parse(&GOOD.replace("index = 1", "index = 0")).unwrap_err();
+        assert!(e.to_string().contains("wheel[1].index"), "{e}");
+    }
+
+    #[test]
+    fn the_demo_configuration_is_valid() {
+        Config::demo().validate(&Origin::CommandLine).unwrap();
+    }
+
+    #[test]
+    fn the_committed_example_file_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/tire-daemon.toml");
+        let c = Config::from_file(&path).unwrap();
+        c.validate(&Origin::File(path)).unwrap();
+    }
+}

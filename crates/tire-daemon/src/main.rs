@@ -1,0 +1,197 @@
+//! `tire-daemon`: the command line. Parses options, loads and validates the configuration and
+//! model (exit code 2 on a bad file, naming file and field), then runs the service.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Parser, ValueEnum};
+use tire_daemon::config::{Config, ConfigError, Origin, SourceConfig, WheelConfig};
+use tire_daemon::payload::MAX_WHEELS;
+use tire_daemon::{DaemonError, RunOptions};
+
+/// Real-time road-friction service: sensor frames in, μ out over iceoryx2 shared memory.
+///
+/// Without --config it uses the committed model (models/default.json) and SPEC's filter;
+/// give wheels with --serial (FL, FR, RL, RR in order) or run --demo.
+#[derive(Debug, Parser)]
+#[command(name = "tire-daemon", version, about, long_about = None)]
+struct Cli {
+    /// Configuration file (TOML; documented example: config/tire-daemon.toml).
+    #[arg(short, long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Model file (overrides [model] path).
+    #[arg(long, value_name = "PATH")]
+    model: Option<PathBuf>,
+    /// Four simulated wheels on pseudo-terminals along the paper's site (cement, 5 m snow,
+    /// cement; braking from 35 km/h), printing one line per estimate. Replaces the wheels of
+    /// --config.
+    #[arg(long)]
+    demo: bool,
+    /// Validate the configuration and the model, then exit (0 = fine, 2 = not).
+    #[arg(long)]
+    check_config: bool,
+    /// Stop by itself after this many seconds.
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+    /// SCHED_FIFO + mlockall when permitted (overrides [realtime] enabled).
+    #[arg(long)]
+    realtime: bool,
+    /// Serial device of the next wheel (repeat for up to four: FL, FR, RL, RR).
+    #[arg(long, value_name = "DEVICE")]
+    serial: Vec<PathBuf>,
+    /// Estimate service name (overrides [publish] service).
+    #[arg(long, value_name = "NAME")]
+    service: Option<String>,
+    /// Status service name (overrides [publish] status_service).
+    #[arg(long, value_name = "NAME")]
+    status_service: Option<String>,
+    /// Stale timeout, ms (overrides [publish] stale_after_ms).
+    #[arg(long, value_name = "MS")]
+    stale_after_ms: Option<u64>,
+    /// Record raw frames, features and estimates to this MCAP file (overrides [record] path).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Print one line per estimate (default with --demo).
+    #[arg(long)]
+    print: bool,
+    /// Do not print estimates (even with --demo).
+    #[arg(long, conflicts_with = "print")]
+    quiet: bool,
+    /// Colour of the printout.
+    #[arg(long, value_enum, default_value_t = Colour::Auto)]
+    colour: Colour,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Colour {
+    Auto,
+    Always,
+    Never,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match try_main(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tire-daemon: error: {e}");
+            let mut source = std::error::Error::source(&e);
+            while let Some(s) = source {
+                eprintln!("  caused by: {s}");
+                source = s.source();
+            }
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+/// The configuration after command-line overrides, with the fields they touched.
+fn load_config(cli: &Cli) -> Result<(Config, Origin, Vec<&'static str>), DaemonError> {
+    let (mut config, origin) = match &cli.config {
+        Some(path) => (Config::from_file(path)?, Origin::File(path.clone())),
+        None => (Config::default(), Origin::CommandLine),
+    };
+    let mut overridden = Vec::new();
+    if let Some(m) = &cli.model {
+        config.model.path = m.clone();
+        overridden.push("model");
+    }
+    if let Some(s) = &cli.service {
+        config.publish.service = s.clone();
+        overridden.push("publish.service");
+    }
+    if let Some(s) = &cli.status_service {
+        config.publish.status_service = s.clone();
+        overridden.push("publish.status_service");
+    }
+    if let Some(ms) = cli.stale_after_ms {
+        config.publish.stale_after_ms = ms;
+        overridden.push("publish.stale_after_ms");
+    }
+    if let Some(r) = &cli.record {
+        config.record.path = Some(r.clone());
+        overridden.push("record");
+    }
+    if cli.realtime {
+        config.realtime.enabled = true;
+    }
+    if cli.demo {
+        config.wheels = Config::demo().wheels;
+        overridden.push("wheel");
+    } else if !cli.serial.is_empty() {
+        const NAMES: [&str; MAX_WHEELS] = ["FL", "FR", "RL", "RR"];
+        config.wheels = cli
+            .serial
+            .iter()
+            .enumerate()
+            .map(|(i, device)| WheelConfig {
+                name: NAMES.get(i).copied().unwrap_or("W?").to_owned(),
+                index: i as u32,
+                source: SourceConfig::Serial {
+                    device: device.clone(),
+                    baud_rate: 921_600,
+                },
+            })
+            .collect();
+        overridden.push("wheel");
+    }
+    Ok((config, origin, overridden))
+}
+
+fn try_main(cli: &Cli) -> Result<(), DaemonError> {
+    let (config, origin, overridden) = load_config(cli)?;
+    let prepared = tire_daemon::prepare(config, &origin).map_err(|e| match e {
+        // An invalid value that came from an option is the command line's fault, not the
+        // file's.
+        DaemonError::Config(ConfigError::Invalid { field, reason, .. })
+            if overridden.iter().any(|o| field.starts_with(o)) =>
+        {
+            DaemonError::Config(ConfigError::Invalid {
+                origin: Origin::CommandLine,
+                field,
+                reason,
+            })
+        }
+        other => other,
+    })?;
+    if cli.check_config {
+        println!(
+            "{}: configuration valid: {} wheel(s), model {}, service {:?}",
+            origin,
+            prepared.config.wheels.len(),
+            prepared.config.model.path.display(),
+            prepared.config.publish.service
+        );
+        return Ok(());
+    }
+    let options = RunOptions {
+        duration: cli
+            .duration
+            .filter(|d| d.is_finite() && *d >= 0.0)
+            .map(Duration::from_secs_f64),
+        print: (cli.demo || cli.print) && !cli.quiet,
+        colour: match cli.colour {
+            Colour::Auto => None,
+            Colour::Always => Some(true),
+            Colour::Never => Some(false),
+        },
+    };
+    let summary = tire_daemon::run(prepared, &options)?;
+    eprintln!(
+        "tire-daemon: stopped ({}): estimates per wheel {:?}, frames per wheel {:?}, \
+         send failures {}, records dropped {}",
+        summary.stop_reason,
+        summary.estimates,
+        summary.frames,
+        summary.send_failures,
+        summary.records_dropped
+    );
+    if let Some(r) = summary.recorder {
+        eprintln!(
+            "tire-daemon: recording closed: {} frames, {} feature and {} estimate records",
+            r.frames, r.features, r.estimates
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,309 @@
+//! The wire contract of the daemon: the payloads it publishes over iceoryx2 and the service
+//! settings every process must use when it opens them.
+//!
+//! Everything here is `#[repr(C)]` with fixed-size fields only and explicit padding, so a C,
+//! C++ or Python (ctypes) reader sees the same bytes. `python/tirefriction/ipc.py` mirrors these
+//! types field for field and returns the same `type_name()`; `docs/ipc.md` documents them.
+//! A change of layout must change the type name (the `v1` suffix), so that iceoryx2 refuses to
+//! connect an old reader to a new writer instead of letting it misread the bytes.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Default name of the publish-subscribe service that carries [`FrictionEstimate`]s. An event
+/// service of the same name signals [`EVENT_ESTIMATE`] after every estimate.
+pub const SERVICE_NAME: &str = "tire/friction";
+
+/// Default name of the publish-subscribe service that carries [`DaemonStatus`] (about 10 Hz).
+/// An event service of the same name signals [`EVENT_STATUS`].
+pub const STATUS_SERVICE_NAME: &str = "tire/friction/status";
+
+/// Number of wheel slots in [`DaemonStatus`]: a passenger car.
+pub const MAX_WHEELS: usize = 4;
+
+/// Iceoryx2 quality-of-service settings of the estimate service. Every process that opens the
+/// service (daemon, Rust and Python subscribers) uses these exact numbers: iceoryx2 refuses to
+/// open a service whose settings are below the caller's, and a subscriber left at the iceoryx2
+/// default buffer of 2 silently loses estimates.
+pub mod qos {
+    /// Subscriber buffer, samples. Four wheels at 50 km/h give 28 estimates/s, so 64 holds
+    /// more than two seconds of output for a subscriber that is slow to wake up.
+    pub const SUBSCRIBER_BUFFER_SIZE: usize = 64;
+    /// Samples a subscriber may ask to receive on connecting (one second at 50 km/h, 4 wheels).
+    pub const HISTORY_SIZE: usize = 28;
+    /// Samples a subscriber may hold at once.
+    pub const SUBSCRIBER_MAX_BORROWED_SAMPLES: usize = 4;
+    /// Subscribers of the service.
+    pub const MAX_SUBSCRIBERS: usize = 16;
+    /// One publisher: a second daemon on the same service fails to start instead of
+    /// interleaving two sequence counters.
+    pub const MAX_PUBLISHERS: usize = 1;
+    /// Processes (nodes) that may open the service.
+    pub const MAX_NODES: usize = 20;
+    /// Status service subscriber buffer (2 s at 10 Hz).
+    pub const STATUS_BUFFER_SIZE: usize = 20;
+    /// Status service history: the newest status, so a subscriber sees the state at once.
+    pub const STATUS_HISTORY_SIZE: usize = 1;
+    /// Listeners of each event service.
+    pub const MAX_LISTENERS: usize = 16;
+    /// Notifiers of each event service.
+    pub const MAX_NOTIFIERS: usize = 2;
+    /// Largest event id used ([`super::EVENT_STATUS`]).
+    pub const EVENT_ID_MAX_VALUE: usize = 2;
+}
+
+/// Event id notified on the estimate event service after each published estimate.
+pub const EVENT_ESTIMATE: usize = 1;
+/// Event id notified on the status event service after each published status.
+pub const EVENT_STATUS: usize = 2;
+
+/// Bits of [`FrictionEstimate::flags`]. Stable IPC values: bits are only ever added.
+pub mod flags {
+    /// The estimate is usable: none of the disqualifying conditions below holds and the
+    /// network judged its input inside the training domain.
+    pub const VALID: u32 = 1 << 0;
+    /// A feature lay outside the model's training bounds; μ is an extrapolation.
+    pub const OUT_OF_DOMAIN: u32 = 1 << 1;
+    /// The accelerometer clipped (±200 g) during the pass; features are biased.
+    pub const SATURATED: u32 = 1 << 2;
+    /// Samples were lost (sequence or sample-counter gap) in this pass; its features are not
+    /// trusted. Only the revolution that touches the gap carries this flag.
+    pub const GAP: u32 = 1 << 3;
+    /// The samples of this pass reached the daemon more than `stale_after_ms` later than
+    /// timely samples do (a link stall delivered them in a late burst): μ describes road the
+    /// tire has long left. Never set together with [`VALID`].
+    pub const STALE: u32 = 1 << 4;
+    /// No speed was available yet (first revolution: no previous contact-patch entry).
+    pub const NO_SPEED: u32 = 1 << 5;
+    /// The model's confidence was below its threshold (μ between two known surfaces).
+    pub const LOW_CONFIDENCE: u32 = 1 << 6;
+    /// A NaN/∞ sample in the pass window was replaced.
+    pub const NON_FINITE: u32 = 1 << 7;
+
+    /// Flag names in bit order, for printing.
+    pub const NAMES: [(u32, &str); 8] = [
+        (VALID, "valid"),
+        (OUT_OF_DOMAIN, "out-of-domain"),
+        (SATURATED, "saturated"),
+        (GAP, "gap"),
+        (STALE, "stale"),
+        (NO_SPEED, "no-speed"),
+        (LOW_CONFIDENCE, "low-confidence"),
+        (NON_FINITE, "non-finite"),
+    ];
+}
+
+/// One friction estimate: one contact-patch pass (one revolution) of one wheel.
+///
+/// 64 bytes, 8-byte aligned, no implicit padding. Times are nanoseconds: `sensor_time_ns` on
+/// the sensor's own clock (its sample counter divided by the sample rate), `monotonic_ns` on
+/// the daemon host's `CLOCK_MONOTONIC` when the estimate was published.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("tire_friction::FrictionEstimate::v1")]
+pub struct FrictionEstimate {
+    /// Sensor time of the contact-patch entry of this pass, ns since the sensor's sample 0.
+    pub sensor_time_ns: u64,
+    /// Host `CLOCK_MONOTONIC` at publication, ns.
+    pub monotonic_ns: u64,
+    /// Per-wheel sequence number, starting at 0 and incremented by one for every published
+    /// estimate of this wheel (flagged ones included): a jump means the subscriber lost one.
+    pub sequence: u64,
+    /// Wheel index 0..4 (0 FL, 1 FR, 2 RL, 3 RR by convention; see the daemon config).
+    pub wheel: u32,
+    /// [`flags`] bits.
+    pub flags: u32,
+    /// Friction coefficient μ estimated for this pass, in [0, 1].
+    pub mu: f32,
+    /// Confidence of the estimate in [0, 1] (from the model's domain check).
+    pub confidence: f32,
+    /// Feature `V`: speed, m/s.
+    pub speed_mps: f32,
+    /// Feature `eps_peak`: peak strain of the pass, µε.
+    pub strain_peak_ue: f32,
+    /// Feature `W`: contact-patch length, m.
+    pub contact_length_m: f32,
+    /// Feature `A_pp`: peak-to-peak smoothed radial acceleration, m/s².
+    pub accel_pp_mps2: f32,
+    /// Feature `sigma`: high-frequency residual standard deviation, m/s².
+    pub sigma_mps2: f32,
+    /// Explicit padding to 64 bytes; always 0.
+    pub reserved: u32,
+}
+
+impl FrictionEstimate {
+    /// True when [`flags::VALID`] is set.
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        self.flags & flags::VALID != 0
+    }
+
+    /// Sensor time in seconds.
+    #[inline]
+    pub fn sensor_time_s(&self) -> f64 {
+        self.sensor_time_ns as f64 * 1e-9
+    }
+}
+
+/// State of one wheel's data source, as carried in [`WheelStatus::source_state`].
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SourceState {
+    /// Slot not configured.
+    #[default]
+    Unused = 0,
+    /// Opening the device / waiting for the first bytes.
+    Connecting = 1,
+    /// Bytes are arriving.
+    Streaming = 2,
+    /// The device was lost; the source retries with back-off.
+    Disconnected = 3,
+    /// A finite source (a recording) reached its end.
+    Finished = 4,
+    /// The source failed for good (see the daemon log).
+    Failed = 5,
+}
+
+impl SourceState {
+    /// Decodes the IPC value; unknown values map to `None`.
+    pub fn from_u32(value: u32) -> Option<Self> {
+        Some(match value {
+            0 => Self::Unused,
+            1 => Self::Connecting,
+            2 => Self::Streaming,
+            3 => Self::Disconnected,
+            4 => Self::Finished,
+            5 => Self::Failed,
+            _ => return None,
+        })
+    }
+
+    /// Lower-case name for logs and the status printout.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Unused => "unused",
+            Self::Connecting => "connecting",
+            Self::Streaming => "streaming",
+            Self::Disconnected => "disconnected",
+            Self::Finished => "finished",
+            Self::Failed => "failed",
+        }
+    }
+}
+
+/// Per-wheel counters and health in [`DaemonStatus`]. 72 bytes, no implicit padding.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("tire_friction::WheelStatus::v1")]
+pub struct WheelStatus {
+    /// Frames decoded.
+    pub frames: u64,
+    /// Frames rejected by the CRC check (counted and skipped).
+    pub crc_errors: u64,
+    /// Sequence/sample-counter gaps seen.
+    pub gaps: u64,
+    /// Samples lost in those gaps.
+    pub missing_samples: u64,
+    /// Contact-patch passes (= estimates published for this wheel).
+    pub passes: u64,
+    /// Bytes received from the source.
+    pub bytes: u64,
+    /// Age of the last published estimate at status time, ns; `u64::MAX` if none yet.
+    pub last_estimate_age_ns: u64,
+    /// μ of the last published estimate (NaN if none).
+    pub last_mu: f32,
+    /// [`SourceState`] as `u32`.
+    pub source_state: u32,
+    /// 1 when no sample arrived for more than `stale_after_ms` (or never): the wheel
+    /// publishes nothing new and its last μ must not be used.
+    pub stale: u32,
+    /// 1 when this slot is configured.
+    pub configured: u32,
+}
+
+/// The daemon's status, published about every 100 ms. 320 bytes, no implicit padding.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("tire_friction::DaemonStatus::v1")]
+pub struct DaemonStatus {
+    /// Host `CLOCK_MONOTONIC` at publication, ns.
+    pub monotonic_ns: u64,
+    /// Status sequence number (0, 1, 2, ...).
+    pub sequence: u64,
+    /// Time since the daemon started processing, ns.
+    pub uptime_ns: u64,
+    /// Configured wheels (slots `0..wheel_count` of `wheels` may be used; see `configured`).
+    pub wheel_count: u32,
+    /// Explicit padding; always 0.
+    pub reserved: u32,
+    /// One entry per wheel slot.
+    pub wheels: [WheelStatus; MAX_WHEELS],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, offset_of, size_of};
+
+    // The Python mirror and docs/ipc.md quote these offsets; a change here must change both
+    // and the `v1` type names.
+    #[test]
+    fn friction_estimate_layout_is_the_documented_one() {
+        assert_eq!(size_of::<FrictionEstimate>(), 64);
+        assert_eq!(align_of::<FrictionEstimate>(), 8);
+        assert_eq!(offset_of!(FrictionEstimate, sensor_time_ns), 0);
+        assert_eq!(offset_of!(FrictionEstimate, monotonic_ns), 8);
+        assert_eq!(offset_of!(FrictionEstimate, sequence), 16);
+        assert_eq!(offset_of!(FrictionEstimate, wheel), 24);
+        assert_eq!(offset_of!(FrictionEstimate, flags), 28);
+        assert_eq!(offset_of!(FrictionEstimate, mu), 32);
+        assert_eq!(offset_of!(FrictionEstimate, confidence), 36);
+        assert_eq!(offset_of!(FrictionEstimate, speed_mps), 40);
+        assert_eq!(offset_of!(FrictionEstimate, strain_peak_ue), 44);
+        assert_eq!(offset_of!(FrictionEstimate, contact_length_m), 48);
+        assert_eq!(offset_of!(FrictionEstimate, accel_pp_mps2), 52);
+        assert_eq!(offset_of!(FrictionEstimate, sigma_mps2), 56);
+        assert_eq!(offset_of!(FrictionEstimate, reserved), 60);
+    }
+
+    #[test]
+    fn status_layout_is_the_documented_one() {
+        assert_eq!(size_of::<WheelStatus>(), 72);
+        assert_eq!(align_of::<WheelStatus>(), 8);
+        assert_eq!(offset_of!(WheelStatus, last_mu), 56);
+        assert_eq!(offset_of!(WheelStatus, configured), 68);
+        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 72);
+        assert_eq!(offset_of!(DaemonStatus, wheels), 32);
+    }
+
+    #[test]
+    fn type_names_carry_the_layout_version() {
+        // SAFETY-free: `type_name` is an `unsafe fn` only because implementors promise a
+        // unique name; calling it has no preconditions.
+        #[allow(unsafe_code)]
+        let names = unsafe {
+            [
+                FrictionEstimate::type_name(),
+                WheelStatus::type_name(),
+                DaemonStatus::type_name(),
+            ]
+        };
+        assert_eq!(names[0], "tire_friction::FrictionEstimate::v1");
+        assert_eq!(names[2], "tire_friction::DaemonStatus::v1");
+        assert!(names.iter().all(|n| n.ends_with("::v1")));
+    }
+
+    #[test]
+    fn source_state_round_trips_through_u32() {
+        for s in [
+            SourceState::Unused,
+            SourceState::Connecting,
+            SourceState::Streaming,
+            SourceState::Disconnected,
+            SourceState::Finished,
+            SourceState::Failed,
+        ] {
+            assert_eq!(SourceState::from_u32(s as u32), Some(s));
+        }
+        assert_eq!(SourceState::from_u32(99), None);
+    }
+}

@@ -1,0 +1,462 @@
+//! Wheel sources, each on its own thread, each handing bytes to the processing loop through a
+//! bounded queue that the loop drains without blocking:
+//!
+//! - **serial**: [`tire_io::serial::SerialSource`] on a tty (BLE dongle, UART bridge, pty);
+//! - **sim**: the built-in simulated sensor node. A thread runs [`tire_sim::Simulator`]
+//!   through [`tire_io::node::SensorNode`] (frame encoder, paced at 8 kHz) into the master of
+//!   a pseudo-terminal; the wheel then reads the pty *slave* with the same `SerialSource` as
+//!   real hardware, so everything from the tty onward is the production path;
+//! - **mcap**: a recording replayed by one thread per file (at recorded pace or as fast as
+//!   possible), frames re-encoded to wire bytes so they pass the same decoder and continuity
+//!   checks as live data.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use serialport::{SerialPort, TTYPort};
+use tire_io::node::{Pacing, SensorNode};
+use tire_io::record::{Pace, Replay};
+use tire_io::serial::{OnFull, SerialConfig, SerialSource, SourceEvent, SourceMessage};
+use tire_io::{EncoderConfig, RawSample, WheelPosition, WireFrame};
+use tire_sim::{BrakeStart, Scenario, SpeedProfile};
+
+use crate::config::{ReplayPace, SimScenario, SourceConfig, WheelConfig};
+use crate::payload::SourceState;
+
+/// Frames queued per wheel between a replay thread and the loop (about 0.9 s at 8 kHz).
+const REPLAY_QUEUE_FRAMES: usize = 256;
+
+/// Starting a source failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The serial reader could not start.
+    #[error("wheel {wheel}: {source}")]
+    Serial {
+        /// Wheel name.
+        wheel: String,
+        /// Cause.
+        source: tire_io::serial::SerialError,
+    },
+    /// No pseudo-terminal could be created for the simulated node.
+    #[error("wheel {wheel}: cannot create a pseudo-terminal for the simulated node: {source}")]
+    Pty {
+        /// Wheel name.
+        wheel: String,
+        /// Cause.
+        source: serialport::Error,
+    },
+    /// The simulator scenario is invalid.
+    #[error("wheel {wheel}: simulator: {source}")]
+    Sim {
+        /// Wheel name.
+        wheel: String,
+        /// Cause.
+        source: tire_sim::SimError,
+    },
+    /// The recording could not be opened.
+    #[error("wheel {wheel}: {source}")]
+    Replay {
+        /// Wheel name.
+        wheel: String,
+        /// Cause.
+        source: tire_io::record::ReplayError,
+    },
+    /// A thread could not be spawned.
+    #[error("cannot spawn thread {name}: {source}")]
+    Spawn {
+        /// Thread name.
+        name: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+}
+
+/// What a replay thread sends. Frames travel by value (no allocation per frame on either
+/// side of the queue).
+#[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
+pub enum ReplayMessage {
+    /// One frame as wire bytes.
+    Frame(WireFrame),
+    /// The recording ended.
+    Finished,
+    /// The recording could not be read further.
+    Failed(String),
+}
+
+/// What the loop got from a source in one poll.
+#[derive(Debug)]
+#[allow(clippy::large_enum_variant)]
+pub enum Input {
+    /// Bytes from a serial device (dropping returns the buffer to the pool).
+    Chunk(tire_io::serial::Chunk),
+    /// One re-encoded recorded frame.
+    Frame(WireFrame),
+    /// A state change, with a line for the log.
+    State(SourceState, String),
+}
+
+/// The loop's end of one wheel's source.
+pub enum WheelInput {
+    /// A serial reader (also used for the simulated node's pty slave).
+    Serial(SerialSource),
+    /// Frames from a replay thread.
+    Replay(Receiver<ReplayMessage>),
+    /// The recording's thread has ended; nothing more will come.
+    Done,
+}
+
+impl WheelInput {
+    /// The next input if one is queued; never blocks.
+    pub fn poll(&mut self) -> Option<Input> {
+        match self {
+            Self::Serial(s) => match s.try_recv()? {
+                SourceMessage::Data(chunk) => Some(Input::Chunk(chunk)),
+                SourceMessage::Event(e) => Some(event_state(&e)),
+            },
+            Self::Replay(rx) => match rx.try_recv() {
+                Ok(ReplayMessage::Frame(f)) => Some(Input::Frame(f)),
+                Ok(ReplayMessage::Finished) => {
+                    *self = Self::Done;
+                    Some(Input::State(
+                        SourceState::Finished,
+                        "recording finished".to_owned(),
+                    ))
+                }
+                Ok(ReplayMessage::Failed(why)) => {
+                    *self = Self::Done;
+                    Some(Input::State(SourceState::Failed, why))
+                }
+                Err(TryRecvError::Empty) => None,
+                Err(TryRecvError::Disconnected) => {
+                    *self = Self::Done;
+                    Some(Input::State(
+                        SourceState::Failed,
+                        "replay thread ended".to_owned(),
+                    ))
+                }
+            },
+            Self::Done => None,
+        }
+    }
+}
+
+fn event_state(e: &SourceEvent) -> Input {
+    match e {
+        SourceEvent::Connected { path, reconnects } => Input::State(
+            SourceState::Connecting,
+            format!("{} opened (reconnects: {reconnects})", path.display()),
+        ),
+        SourceEvent::Disconnected { path, error } => Input::State(
+            SourceState::Disconnected,
+            format!("{} lost: {error}", path.display()),
+        ),
+        SourceEvent::OpenFailed {
+            path,
+            attempt,
+            retry_in,
+            error,
+        } => Input::State(
+            SourceState::Disconnected,
+            format!(
+                "{} cannot be opened (attempt {attempt}, retry in {retry_in:?}): {error}",
+                path.display()
+            ),
+        ),
+        SourceEvent::Stopped => Input::State(SourceState::Finished, "reader stopped".to_owned()),
+    }
+}
+
+/// Threads behind the wheel inputs (simulated nodes, replays), stopped on drop.
+#[derive(Default)]
+pub struct SourceThreads {
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    /// Pty slave paths of the simulated nodes, by wheel name (for logs and tests).
+    pub pty_paths: Vec<(String, PathBuf)>,
+}
+
+impl SourceThreads {
+    /// Asks every thread to stop and waits for them.
+    pub fn stop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for SourceThreads {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn serial_config(path: &Path, baud_rate: u32) -> SerialConfig {
+    let mut c = SerialConfig::new(path);
+    c.baud_rate = baud_rate;
+    // Live control: never let the chain lag behind the sensor; drops are counted.
+    c.on_full = OnFull::DropNewest;
+    // Short read timeout: the reader notices a stop request quickly.
+    c.read_timeout = Duration::from_millis(20);
+    c
+}
+
+/// Starts every wheel's source; returns the loop's inputs in wheel order plus the helper
+/// threads.
+pub fn start(
+    wheels: &[WheelConfig],
+    sample_rate_hz: f32,
+) -> Result<(Vec<WheelInput>, SourceThreads), SourceError> {
+    let mut threads = SourceThreads::default();
+    let mut inputs: Vec<Option<WheelInput>> = (0..wheels.len()).map(|_| None).collect();
+    // Recordings: one reader thread per (file, pace), routing frames to the wheels that
+    // replay it.
+    let mut replays: BTreeMap<(PathBuf, bool), Vec<(usize, u8)>> = BTreeMap::new();
+
+    for (i, w) in wheels.iter().enumerate() {
+        match &w.source {
+            SourceConfig::Serial { device, baud_rate } => {
+                let s = SerialSource::spawn(serial_config(device, *baud_rate)).map_err(
+                    |source| SourceError::Serial {
+                        wheel: w.name.clone(),
+                        source,
+                    },
+                )?;
+                inputs[i] = Some(WheelInput::Serial(s));
+            }
+            SourceConfig::Sim {
+                scenario,
+                speed_kmh,
+                seed,
+                axle_offset_m,
+                repeat,
+                realtime,
+            } => {
+                let (master, slave) = TTYPort::pair().map_err(|source| SourceError::Pty {
+                    wheel: w.name.clone(),
+                    source,
+                })?;
+                let slave_path = PathBuf::from(slave.name().unwrap_or_default());
+                let plan = SimPlan {
+                    scenario: *scenario,
+                    speed_kmh: *speed_kmh,
+                    seed: *seed,
+                    axle_offset_m: *axle_offset_m,
+                    repeat: *repeat,
+                    pacing: if *realtime {
+                        Pacing::RealTime
+                    } else {
+                        Pacing::Unpaced
+                    },
+                    wheel: w.index as u8,
+                    sample_rate_hz,
+                };
+                // Check the scenario now, so a bad one stops start-up instead of a thread.
+                plan.scenario_for(0).map_err(|source| SourceError::Sim {
+                    wheel: w.name.clone(),
+                    source,
+                })?;
+                let stop = Arc::clone(&threads.stop);
+                let name = format!("sim node {}", w.name);
+                let t = std::thread::Builder::new()
+                    .name(name.clone())
+                    .spawn(move || plan.run(master, slave, &stop))
+                    .map_err(|source| SourceError::Spawn { name, source })?;
+                threads.threads.push(t);
+                threads.pty_paths.push((w.name.clone(), slave_path.clone()));
+                let s = SerialSource::spawn(serial_config(&slave_path, 921_600)).map_err(
+                    |source| SourceError::Serial {
+                        wheel: w.name.clone(),
+                        source,
+                    },
+                )?;
+                inputs[i] = Some(WheelInput::Serial(s));
+            }
+            SourceConfig::Mcap {
+                path,
+                pace,
+                recorded_wheel,
+            } => {
+                let recorded = recorded_wheel.unwrap_or(w.index) as u8;
+                replays
+                    .entry((path.clone(), *pace == ReplayPace::Recorded))
+                    .or_default()
+                    .push((i, recorded));
+            }
+        }
+    }
+
+    for ((path, recorded_pace), targets) in replays {
+        let replay = Replay::open(&path).map_err(|source| SourceError::Replay {
+            wheel: wheels[targets[0].0].name.clone(),
+            source,
+        })?;
+        let replay = replay.pace(if recorded_pace {
+            Pace::Recorded { speed: 1.0 }
+        } else {
+            Pace::AsFastAsPossible
+        });
+        let mut senders: Vec<(u8, SyncSender<ReplayMessage>)> = Vec::new();
+        for &(i, recorded) in &targets {
+            let (tx, rx) = mpsc::sync_channel(REPLAY_QUEUE_FRAMES);
+            senders.push((recorded, tx));
+            inputs[i] = Some(WheelInput::Replay(rx));
+        }
+        let stop = Arc::clone(&threads.stop);
+        let name = format!("replay {}", path.display());
+        let t = std::thread::Builder::new()
+            .name(name.clone())
+            .spawn(move || run_replay(replay, &senders, &stop, recorded_pace))
+            .map_err(|source| SourceError::Spawn { name, source })?;
+        threads.threads.push(t);
+    }
+
+    let inputs = inputs
+        .into_iter()
+        .map(|i| i.unwrap_or(WheelInput::Done))
+        .collect();
+    Ok((inputs, threads))
+}
+
+fn run_replay<R: std::io::Read>(
+    replay: Replay<R>,
+    senders: &[(u8, SyncSender<ReplayMessage>)],
+    stop: &AtomicBool,
+    recorded_pace: bool,
+) {
+    let send = |tx: &SyncSender<ReplayMessage>, mut msg: ReplayMessage| {
+        // At recorded pace a full queue means the loop is behind: drop (the decoder counts the
+        // gap) rather than slow the replay clock. As fast as possible, wait for room.
+        loop {
+            match tx.try_send(msg) {
+                Ok(()) => return true,
+                Err(mpsc::TrySendError::Disconnected(_)) => return false,
+                Err(mpsc::TrySendError::Full(m)) => {
+                    if recorded_pace || stop.load(Ordering::Relaxed) {
+                        return !stop.load(Ordering::Relaxed);
+                    }
+                    msg = m;
+                    std::thread::sleep(Duration::from_micros(200));
+                }
+            }
+        }
+    };
+    for item in replay.frames() {
+        if stop.load(Ordering::Relaxed) {
+            return;
+        }
+        match item {
+            Ok((_, frame)) => {
+                let wheel = frame.header.wheel.0;
+                if let Some((_, tx)) = senders.iter().find(|(w, _)| *w == wheel) {
+                    send(tx, ReplayMessage::Frame(WireFrame::new(frame)));
+                }
+            }
+            Err(e) => {
+                for (_, tx) in senders {
+                    let _ = tx.send(ReplayMessage::Failed(e.to_string()));
+                }
+                return;
+            }
+        }
+    }
+    for (_, tx) in senders {
+        let _ = tx.send(ReplayMessage::Finished);
+    }
+}
+
+/// What the simulated node of one wheel plays.
+#[derive(Debug, Clone, Copy)]
+struct SimPlan {
+    scenario: SimScenario,
+    speed_kmh: f32,
+    seed: u64,
+    axle_offset_m: f32,
+    repeat: bool,
+    pacing: Pacing,
+    wheel: u8,
+    sample_rate_hz: f32,
+}
+
+impl SimPlan {
+    /// Scenario of run `run` (0, 1, ...): the seed advances per run so laps differ.
+    fn scenario_for(&self, run: u64) -> Result<Scenario, tire_sim::SimError> {
+        let seed = self.seed.wrapping_add(run.wrapping_mul(1_000_003));
+        let v = f64::from(self.speed_kmh);
+        let mut s = match self.scenario {
+            SimScenario::PaperBraking => Scenario::paper_braking(v, seed),
+            SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
+        };
+        s.sample_rate_hz = f64::from(self.sample_rate_hz);
+        // A rear wheel starts the wheelbase behind the front one and so meets every road
+        // feature that much later; braking starts at the same moment for the whole car.
+        let offset = f64::from(self.axle_offset_m);
+        s.start_position_m -= offset;
+        if let SpeedProfile::Braking {
+            start: BrakeStart::AtPosition { position_m },
+            ..
+        } = &mut s.speed
+        {
+            *position_m -= offset;
+        }
+        if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
+            s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
+        }
+        tire_sim::Simulator::new(&s)?;
+        Ok(s)
+    }
+
+    /// Thread body: one SensorNode per run into the pty master; a new run starts a new
+    /// encoder (the receiver sees a node restart).
+    fn run(self, master: TTYPort, slave: TTYPort, stop: &AtomicBool) {
+        let mut master = master;
+        // A write that cannot complete within a second means nobody reads the slave; the
+        // node drops that frame (as a radio would) and goes on.
+        let _ = master.set_timeout(Duration::from_secs(1));
+        let mut run = 0u64;
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let Ok(scenario) = self.scenario_for(run) else {
+                break;
+            };
+            let Ok(sim) = tire_sim::Simulator::new(&scenario) else {
+                break;
+            };
+            let samples = sim.map(|s| RawSample {
+                accel_counts: s.accel_counts,
+                strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
+            });
+            let config = EncoderConfig {
+                node_id: 0x5100 + u16::from(self.wheel),
+                wheel: WheelPosition(self.wheel),
+                sample_rate_hz: self.sample_rate_hz as u16,
+                ..EncoderConfig::default()
+            };
+            let node = match SensorNode::new(&mut master, self.pacing).stream(config, samples) {
+                Ok(n) => n,
+                Err(_) => break,
+            };
+            if node.run(Some(stop)).is_err() {
+                break;
+            }
+            run += 1;
+            if !self.repeat {
+                break;
+            }
+        }
+        // Keep the pty open until stopped, so the reader sees silence (stale), not a hang-up,
+        // when a finite run ends.
+        while !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        drop(slave);
+    }
+}

@@ -1,0 +1,326 @@
+//! One wheel's processing: bytes from its source → frame decoder → gap handling →
+//! [`tire_nn::Estimator`] → [`FrictionEstimate`] payloads.
+//!
+//! This is the per-sample path. It holds fixed-size state only and allocates nothing after
+//! [`WheelProcessor::new`] (the `no_alloc` test drives it under a counting allocator). It
+//! never blocks: it is handed bytes that a source thread already read.
+
+use tire_dsp::{ChainConfig, Sample};
+use tire_io::{Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags};
+use tire_nn::{EstimateFlags, Estimator, FrictionEstimate as ChainEstimate, Network};
+
+use crate::payload::{FrictionEstimate, SourceState, WheelStatus, flags};
+
+/// Lateness tracking lets the sensor clock run up to this much slower than the host clock
+/// (crystal tolerance, ppm) before the drift itself would read as lateness.
+const CLOCK_DRIFT_ALLOWANCE_PPM: u64 = 200;
+
+/// What happened to a wheel's stream that the caller may want to log or record.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WheelEvent<'a> {
+    /// A checked frame (for the recorder).
+    Frame(&'a Frame),
+    /// An estimate was made: `published` is the payload, `chain` what the estimator said.
+    Estimate {
+        /// The payload to publish.
+        published: &'a FrictionEstimate,
+        /// The estimator's output (features, patch, detailed flags).
+        chain: &'a ChainEstimate,
+        /// Node id of the stream.
+        node_id: u16,
+    },
+    /// The node restarted (counters reset); the chain was reset too.
+    Restart,
+    /// A frame from a second stream (another node id or wheel) on this wheel's source was
+    /// skipped.
+    ForeignStream {
+        /// Node id of the skipped frame.
+        node_id: u16,
+        /// Wheel byte of the skipped frame.
+        wheel: u8,
+    },
+}
+
+/// Per-wheel counters kept besides the decoder's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct WheelCounters {
+    /// Estimates made (one per contact-patch pass).
+    pub passes: u64,
+    /// Frames of another stream skipped.
+    pub foreign_frames: u64,
+    /// Node restarts.
+    pub restarts: u64,
+    /// Estimates flagged [`flags::STALE`].
+    pub stale_estimates: u64,
+}
+
+/// The per-wheel chain with its decoder, counters and health.
+#[derive(Debug, Clone)]
+pub struct WheelProcessor {
+    index: u32,
+    decoder: Decoder,
+    estimator: Estimator,
+    sample_rate_hz: f64,
+    /// The stream (node id, wheel byte) this wheel follows: the first one seen.
+    stream: Option<(u16, u8)>,
+    /// Sensor sample counter (unwrapped) of the estimator's sample 0.
+    origin_sample: u64,
+    /// Sensor sample counter (unwrapped) of the next sample to push.
+    next_sample: u64,
+    sequence: u64,
+    counters: WheelCounters,
+    state: SourceState,
+    stale_after_ns: u64,
+    last_data_ns: Option<u64>,
+    last_estimate_ns: Option<u64>,
+    last_mu: f32,
+    /// Smallest (host time − sensor time) seen, ns, drifting up by the allowance: the
+    /// delivery delay of a timely sample. Current offset minus this = lateness.
+    baseline_offset_ns: Option<i64>,
+    baseline_at_ns: u64,
+    lateness_ns: u64,
+}
+
+impl WheelProcessor {
+    /// A processor for wheel `index` with its own estimator (start-up: may allocate).
+    pub fn new(
+        index: u32,
+        network: Network,
+        chain: &ChainConfig,
+        stale_after_ns: u64,
+    ) -> Result<Self, tire_dsp::ConfigError> {
+        Ok(Self {
+            index,
+            decoder: Decoder::default(),
+            estimator: Estimator::new(network, chain)?,
+            sample_rate_hz: f64::from(chain.sample_rate_hz),
+            stream: None,
+            origin_sample: 0,
+            next_sample: 0,
+            sequence: 0,
+            counters: WheelCounters::default(),
+            state: SourceState::Connecting,
+            stale_after_ns,
+            last_data_ns: None,
+            last_estimate_ns: None,
+            last_mu: f32::NAN,
+            baseline_offset_ns: None,
+            baseline_at_ns: 0,
+            lateness_ns: 0,
+        })
+    }
+
+    /// Wheel index carried in the payload.
+    pub fn index(&self) -> u32 {
+        self.index
+    }
+
+    /// Decoder counters (frames, CRC errors, gaps, missing samples...).
+    pub fn decoder_stats(&self) -> &DecoderStats {
+        self.decoder.stats()
+    }
+
+    /// Own counters.
+    pub fn counters(&self) -> &WheelCounters {
+        &self.counters
+    }
+
+    /// Sets the source state (from the source thread's events).
+    pub fn set_state(&mut self, state: SourceState) {
+        self.state = state;
+        if state == SourceState::Disconnected {
+            // Bytes of a half-received frame belong to the old connection.
+            self.decoder.reset();
+            self.stream = None;
+        }
+    }
+
+    /// Current source state.
+    pub fn state(&self) -> SourceState {
+        self.state
+    }
+
+    /// True when no byte has arrived for more than the stale timeout (or none ever).
+    pub fn is_stale(&self, now_ns: u64) -> bool {
+        self.last_data_ns
+            .is_none_or(|t| now_ns.saturating_sub(t) > self.stale_after_ns)
+    }
+
+    /// Feeds bytes received at `now_ns` (host monotonic clock); `on_event` sees every frame
+    /// and estimate. Allocation-free.
+    pub fn process_bytes(
+        &mut self,
+        bytes: &[u8],
+        now_ns: u64,
+        on_event: &mut impl FnMut(WheelEvent<'_>),
+    ) {
+        if bytes.is_empty() {
+            return;
+        }
+        self.last_data_ns = Some(now_ns);
+        if matches!(self.state, SourceState::Connecting | SourceState::Disconnected) {
+            self.state = SourceState::Streaming;
+        }
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            let (used, outcome) = self.decoder.push(rest);
+            rest = &rest[used..];
+            // Errors (CRC, COBS, duplicates, late frames) are counted by the decoder and
+            // the bytes skipped; nothing else to do here.
+            if let Some(Ok(decoded)) = outcome {
+                self.process_frame(&decoded, now_ns, on_event);
+            }
+        }
+    }
+
+    fn process_frame(
+        &mut self,
+        decoded: &DecodedFrame,
+        now_ns: u64,
+        on_event: &mut impl FnMut(WheelEvent<'_>),
+    ) {
+        let frame = &decoded.frame;
+        let h = frame.header;
+        let id = (h.node_id, h.wheel.0);
+        match self.stream {
+            None => self.stream = Some(id),
+            Some(s) if s != id => {
+                self.counters.foreign_frames += 1;
+                on_event(WheelEvent::ForeignStream {
+                    node_id: h.node_id,
+                    wheel: h.wheel.0,
+                });
+                return;
+            }
+            Some(_) => {}
+        }
+        match decoded.continuity {
+            Continuity::First => self.start_at(h.first_sample),
+            Continuity::Restart => {
+                self.counters.restarts += 1;
+                self.estimator.reset();
+                self.baseline_offset_ns = None;
+                self.start_at(h.first_sample);
+                on_event(WheelEvent::Restart);
+            }
+            Continuity::InOrder => {}
+            Continuity::Gap {
+                missing_samples, ..
+            } => {
+                // Time advances by the lost samples; only the revolution they touch is
+                // flagged GAP by the chain.
+                self.estimator.gap(u64::from(missing_samples));
+                self.next_sample += u64::from(missing_samples);
+            }
+        }
+        on_event(WheelEvent::Frame(frame));
+        let frame_saturated = h.flags.contains(FrameFlags::ACCEL_SATURATED);
+        for raw in frame.samples() {
+            let sample = Sample {
+                radial_mps2: raw.radial_mps2(),
+                strain_ue: raw.strain_ue(),
+                // The per-sample check sees the clip count; the frame flag is the node's own
+                // word that its sensor saturated somewhere in this frame, trusted as given.
+                saturated: raw.accel_saturated() || frame_saturated,
+            };
+            self.next_sample += 1;
+            if let Some(estimate) = self.estimator.push(sample) {
+                self.update_lateness(now_ns);
+                let published = self.to_payload(&estimate, now_ns);
+                on_event(WheelEvent::Estimate {
+                    published: &published,
+                    chain: &estimate,
+                    node_id: h.node_id,
+                });
+            }
+        }
+        self.update_lateness(now_ns);
+    }
+
+    fn start_at(&mut self, first_sample: u32) {
+        self.origin_sample = u64::from(first_sample);
+        self.next_sample = u64::from(first_sample);
+    }
+
+    /// Host time minus sensor time of the newest sample, compared with its running minimum.
+    fn update_lateness(&mut self, now_ns: u64) {
+        let sensor_ns = (self.next_sample as f64 / self.sample_rate_hz * 1e9) as i64;
+        let offset = now_ns as i64 - sensor_ns;
+        let baseline = match self.baseline_offset_ns {
+            None => offset,
+            Some(b) => {
+                let drift = (now_ns.saturating_sub(self.baseline_at_ns) / 1_000_000
+                    * CLOCK_DRIFT_ALLOWANCE_PPM) as i64;
+                (b + drift).min(offset)
+            }
+        };
+        self.baseline_offset_ns = Some(baseline);
+        self.baseline_at_ns = now_ns;
+        self.lateness_ns = (offset - baseline) as u64;
+    }
+
+    fn to_payload(&mut self, e: &ChainEstimate, now_ns: u64) -> FrictionEstimate {
+        let mut bits = 0u32;
+        for (from, to) in [
+            (EstimateFlags::VALID, flags::VALID),
+            (EstimateFlags::OUT_OF_DOMAIN, flags::OUT_OF_DOMAIN),
+            (EstimateFlags::SATURATED, flags::SATURATED),
+            (EstimateFlags::CLIPPED, flags::SATURATED),
+            (EstimateFlags::GAP, flags::GAP),
+            (EstimateFlags::NO_SPEED, flags::NO_SPEED),
+            (EstimateFlags::LOW_CONFIDENCE, flags::LOW_CONFIDENCE),
+            (EstimateFlags::NON_FINITE, flags::NON_FINITE),
+        ] {
+            if e.flags.contains(from) {
+                bits |= to;
+            }
+        }
+        if self.lateness_ns > self.stale_after_ns {
+            bits |= flags::STALE;
+            bits &= !flags::VALID;
+            self.counters.stale_estimates += 1;
+        }
+        let entry_s = self.origin_sample as f64 / self.sample_rate_hz + e.patch.entry_s;
+        let f = e.features;
+        let out = FrictionEstimate {
+            sensor_time_ns: (entry_s.max(0.0) * 1e9) as u64,
+            monotonic_ns: now_ns,
+            sequence: self.sequence,
+            wheel: self.index,
+            flags: bits,
+            mu: e.mu,
+            confidence: e.confidence,
+            speed_mps: f.speed_mps,
+            strain_peak_ue: f.strain_peak_ue,
+            contact_length_m: f.contact_length_m,
+            accel_pp_mps2: f.accel_pp_mps2,
+            sigma_mps2: f.sigma_mps2,
+            reserved: 0,
+        };
+        self.sequence += 1;
+        self.counters.passes += 1;
+        self.last_estimate_ns = Some(now_ns);
+        self.last_mu = e.mu;
+        out
+    }
+
+    /// The status entry of this wheel at `now_ns`.
+    pub fn status(&self, now_ns: u64) -> WheelStatus {
+        let d = self.decoder.stats();
+        WheelStatus {
+            frames: d.frames,
+            crc_errors: d.crc_errors,
+            gaps: d.gaps,
+            missing_samples: d.missing_samples,
+            passes: self.counters.passes,
+            bytes: d.bytes,
+            last_estimate_age_ns: self
+                .last_estimate_ns
+                .map_or(u64::MAX, |t| now_ns.saturating_sub(t)),
+            last_mu: self.last_mu,
+            source_state: self.state as u32,
+            stale: u32::from(self.is_stale(now_ns)),
+            configured: 1,
+        }
+    }
+}

@@ -85,6 +85,10 @@ pub struct TireParams {
     pub pulse_offset_widths: f64,
     /// Half-width of the sharp edge pulse, in units of the transition half-width.
     pub pulse_half_width_widths: f64,
+    /// Share of the liner curvature missing in the patch that the free part of the
+    /// circumference takes up uniformly (raising the off-patch level slightly); the rest
+    /// returns in the edge pulses and tails.
+    pub closure_global_share: f64,
 }
 
 impl Default for TireParams {
@@ -100,6 +104,7 @@ impl Default for TireParams {
             edge_transition_m: 0.008,
             pulse_offset_widths: 1.0,
             pulse_half_width_widths: 1.8,
+            closure_global_share: 0.4,
         }
     }
 }
@@ -466,6 +471,7 @@ impl Scenario {
         check("tire.edge_transition_m", t.edge_transition_m, t.edge_transition_m > 0.0 && t.edge_transition_m < 0.25 * t.contact_length_m, "must be in (0, contact length / 4)")?;
         check("tire.pulse_offset_widths", t.pulse_offset_widths, (0.0..=4.0).contains(&t.pulse_offset_widths), "must be in [0, 4]")?;
         check("tire.pulse_half_width_widths", t.pulse_half_width_widths, (0.3..=6.0).contains(&t.pulse_half_width_widths), "must be in [0.3, 6]")?;
+        check("tire.closure_global_share", t.closure_global_share, (0.0..=0.9).contains(&t.closure_global_share), "must be in [0, 0.9]")?;
         check("tire.contact_load_exponent", t.contact_load_exponent, (0.0..=2.0).contains(&t.contact_load_exponent), "must be in [0, 2]")?;
         check("tire.contact_pressure_exponent", t.contact_pressure_exponent, (0.0..=2.0).contains(&t.contact_pressure_exponent), "must be in [0, 2]")?;
         let v = &self.vehicle;

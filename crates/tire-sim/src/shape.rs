@@ -10,12 +10,10 @@
 //! support and is a polynomial: the per-sample cost is a handful of multiplies, and zero off
 //! the patch region.
 
-/// Integral of the unit shoulder shape over its length (per metre of shoulder length).
-const SHOULDER_AREA: f64 = (1.0 / 60.0) / SHOULDER_PEAK;
-/// Peak of y²(1 − y)³ on [0, 1] (at y = 2/5), used to normalise the shoulder to height 1.
-const SHOULDER_PEAK: f64 = 0.16 * 0.216;
 /// Integral of (1 − z²)³ over [−1, 1].
 const PULSE_AREA: f64 = 32.0 / 35.0;
+/// Points of the numeric tail integral (done once per pass).
+const TAIL_POINTS: usize = 2000;
 
 /// Geometry of one edge, in the outward coordinate y (m) measured from the transition centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,6 +41,7 @@ pub(crate) struct Edge {
     p: f64,
     q: f64,
     inv_ell: f64,
+    w: f64,
     /// Outermost y with a non-zero term, m.
     pub reach: f64,
 }
@@ -63,6 +62,34 @@ fn smootherstep_slope(u: f64) -> f64 {
     30.0 * t * t * (1.0 - t) * (1.0 - t)
 }
 
+/// Unit ring-bending tail: a smooth onset across the transition (from y = −w to the pulse
+/// centre), then a monotone (1 − y/ℓ)⁴ decay back to the free curvature at y = ℓ.
+#[inline]
+fn tail_unit(y: f64, w: f64, pulse_offset: f64, inv_ell: f64) -> f64 {
+    let s = y * inv_ell;
+    if y <= -w || s >= 1.0 {
+        return 0.0;
+    }
+    let onset = smootherstep((2.0 * y - pulse_offset + w) / (pulse_offset + w));
+    let r = 1.0 - s;
+    let r2 = r * r;
+    onset * r2 * r2
+}
+
+#[inline]
+fn tail_unit_slope(y: f64, w: f64, pulse_offset: f64, ell: f64) -> f64 {
+    let s = y / ell;
+    if y <= -w || s >= 1.0 {
+        return 0.0;
+    }
+    let span = pulse_offset + w;
+    let u = (2.0 * y - pulse_offset + w) / span;
+    let onset = smootherstep(u);
+    let d_onset = smootherstep_slope(u) * 0.5 * 2.0 / span;
+    let r = 1.0 - s;
+    d_onset * r * r * r * r - onset * 4.0 * r * r * r / ell
+}
+
 /// Terms of one edge at outward coordinate y: (gate, sharp pulse, shoulder).
 #[inline]
 fn terms(e: &Edge, y: f64) -> (f64, f64, f64) {
@@ -74,13 +101,7 @@ fn terms(e: &Edge, y: f64) -> (f64, f64, f64) {
     } else {
         0.0
     };
-    let s = y * e.inv_ell;
-    let shoulder = if s > 0.0 && s < 1.0 {
-        let r = 1.0 - s;
-        e.q * s * s * r * r * r * (1.0 / SHOULDER_PEAK)
-    } else {
-        0.0
-    };
+    let shoulder = e.q * tail_unit(y, e.w, e.pulse_offset, e.inv_ell);
     (gate, pulse, shoulder)
 }
 
@@ -89,7 +110,14 @@ impl EdgeShape {
     /// curvature × m) missing on this half of the patch.
     fn amplitudes(&self, area: f64) -> (f64, f64) {
         let p = self.sharp_fraction * area / (self.pulse_half * PULSE_AREA);
-        let q = (1.0 - self.sharp_fraction) * area / (self.shoulder * SHOULDER_AREA);
+        let lo = -self.w;
+        let step = (self.shoulder - lo) / TAIL_POINTS as f64;
+        let inv_ell = 1.0 / self.shoulder;
+        let tail_area: f64 = (0..TAIL_POINTS)
+            .map(|i| tail_unit(lo + step * (i as f64 + 0.5), self.w, self.pulse_offset, inv_ell))
+            .sum::<f64>()
+            * step;
+        let q = (1.0 - self.sharp_fraction) * area / tail_area;
         (p, q)
     }
 
@@ -101,12 +129,7 @@ impl EdgeShape {
             let b = 1.0 - z * z;
             s += p * (-6.0 * z * b * b) / self.pulse_half;
         }
-        let u = y / self.shoulder;
-        if u > 0.0 && u < 1.0 {
-            let r = 1.0 - u;
-            s += q / SHOULDER_PEAK * (2.0 * u * r * r * r - 3.0 * u * u * r * r) / self.shoulder;
-        }
-        s
+        s + q * tail_unit_slope(y, self.w, self.pulse_offset, self.shoulder)
     }
 
     /// Position (outward from the transition centre) of the steepest slope of the isolated
@@ -142,9 +165,11 @@ impl EdgeShape {
 
     /// Resolves the edge for a patch of half-length `half_len` (distance from the contact
     /// centre to the steepest point) and dip depth `depth`.
-    pub(crate) fn resolve(&self, half_len: f64, depth: f64) -> Edge {
-        let (p, q) = self.amplitudes(depth * half_len);
-        let y_star = self.steepest_offset(depth, p, q);
+    /// `step` is the full dip (off-patch level − floor), `edge_depth · half_len` the curvature
+    /// area this edge returns.
+    pub(crate) fn resolve(&self, half_len: f64, step: f64, edge_depth: f64) -> Edge {
+        let (p, q) = self.amplitudes(edge_depth * half_len);
+        let y_star = self.steepest_offset(step, p, q);
         Edge {
             centre: half_len - y_star,
             inv_w: 1.0 / self.w,
@@ -153,6 +178,7 @@ impl EdgeShape {
             p,
             q,
             inv_ell: 1.0 / self.shoulder,
+            w: self.w,
             reach: (self.pulse_offset + self.pulse_half).max(self.shoulder).max(self.w),
         }
     }
@@ -177,6 +203,8 @@ pub(crate) struct PatchProfile {
     pub lead: Edge,
     pub trail: Edge,
     pub depth: f64,
+    /// Off-patch level g (1 + the share of the closure spread over the free circumference).
+    pub level: f64,
     /// x beyond which (ahead of the patch) every term is zero, m.
     pub support_ahead: f64,
     /// −x beyond which (behind the patch) every term is zero, m.
@@ -184,10 +212,23 @@ pub(crate) struct PatchProfile {
 }
 
 impl PatchProfile {
-    pub(crate) fn new(lead: &EdgeShape, trail: &EdgeShape, half_len: f64, depth: f64) -> Self {
-        let lead = lead.resolve(half_len, depth);
-        let trail = trail.resolve(half_len, depth);
+    /// `global_share` of the missing curvature is spread uniformly over the free part of the
+    /// circumference `circumference` (it raises the off-patch level); the rest returns in the
+    /// edge pulses and tails.
+    pub(crate) fn new(
+        lead: &EdgeShape,
+        trail: &EdgeShape,
+        half_len: f64,
+        depth: f64,
+        global_share: f64,
+        circumference: f64,
+    ) -> Self {
+        let excess = global_share * depth * 2.0 * half_len / (circumference - 2.0 * half_len);
+        let edge_depth = depth * (1.0 - global_share);
+        let lead = lead.resolve(half_len, depth + excess, edge_depth);
+        let trail = trail.resolve(half_len, depth + excess, edge_depth);
         PatchProfile {
+            level: 1.0 + excess,
             support_ahead: lead.centre + lead.reach,
             support_behind: trail.centre + trail.reach,
             lead,
@@ -212,7 +253,7 @@ impl PatchProfile {
         let pulse = pl + pt;
         let shoulder = sl + st;
         ProfilePoint {
-            g: 1.0 - self.depth * gate + pulse + shoulder,
+            g: self.level - (self.level - 1.0 + self.depth) * gate + pulse + shoulder,
             gate,
             pulse,
             shoulder,
@@ -245,7 +286,7 @@ mod tests {
     fn curvature_area_is_conserved() {
         // ∫ (g − 1) dx = 0: the liner closes on itself.
         let (l, t) = cement();
-        let p = PatchProfile::new(&l, &t, 0.06, 1.0);
+        let p = PatchProfile::new(&l, &t, 0.06, 1.0, 0.4, 1.99);
         let dx = 1e-5;
         let mut x = -p.support_behind - 0.01;
         let mut area = 0.0;
@@ -253,6 +294,8 @@ mod tests {
             area += (p.eval(x).g - 1.0) * dx;
             x += dx;
         }
+        // The free rest of the circumference carries the global share.
+        area += (p.level - 1.0) * (1.99 - (p.support_ahead + p.support_behind + 0.02));
         // The dip area is depth · (centre_lead + centre_trail), the excess depth · L: they
         // differ only by the steepest-point offset, a few % of the dip.
         assert!(area.abs() < 0.05 * 0.12, "area {area}");
@@ -262,7 +305,7 @@ mod tests {
     fn steepest_slope_sits_at_the_nominal_edges() {
         let (l, t) = cement();
         let half = 0.06;
-        let p = PatchProfile::new(&l, &t, half, 1.0);
+        let p = PatchProfile::new(&l, &t, half, 1.0, 0.4, 1.99);
         let dx = 1e-6;
         let (mut best_lead, mut best_lead_x) = (0.0, 0.0);
         let (mut best_trail, mut best_trail_x) = (0.0, 0.0);
@@ -286,8 +329,9 @@ mod tests {
     #[test]
     fn flat_patch_reads_zero_and_free_liner_reads_one() {
         let (l, t) = cement();
-        let p = PatchProfile::new(&l, &t, 0.06, 1.0);
+        let p = PatchProfile::new(&l, &t, 0.06, 1.0, 0.4, 1.99);
         assert!(p.eval(0.0).g.abs() < 1e-12);
-        assert_eq!(p.eval(p.support_ahead + 1e-9).g, 1.0);
+        assert_eq!(p.eval(p.support_ahead + 1e-9).g, p.level);
+        assert!(p.level > 1.0 && p.level < 1.05);
     }
 }

@@ -372,6 +372,8 @@ impl Simulator {
                 },
                 0.05,
                 0.0,
+                0.0,
+                2.0,
             ),
             half_len: 0.05,
             contact_length: 0.1,
@@ -504,7 +506,14 @@ impl Simulator {
         let lead = edge(sp.edge_width_factor_lead, p.lead_width_scale);
         let trail = edge(sp.edge_width_factor_trail, p.trail_width_scale);
         let depth = 1.0 - sp.patch_curvature_retained;
-        let profile = PatchProfile::new(&lead, &trail, half_len, depth);
+        let profile = PatchProfile::new(
+            &lead,
+            &trail,
+            half_len,
+            depth,
+            tire.closure_global_share,
+            tire.rolling_circumference_m,
+        );
         let exponent = (sp.vibration_speed_exponent + p.vibration_exponent_delta).max(0.0);
         let vib_rms = sc.vibration.radial_rms_ref_mps2
             * sp.vibration_gain
@@ -565,7 +574,7 @@ impl Simulator {
             };
             (pt.g, pt.gate, pt.pulse, pt.shoulder, w)
         } else {
-            (1.0, 0.0, 0.0, 0.0, 0.0)
+            (pass.profile.level, 0.0, 0.0, 0.0, 0.0)
         };
         let base = self.sc.vibration.envelope_baseline;
         let env = base + (1.0 - base) * env;

@@ -25,8 +25,16 @@ pub struct ChainConfig {
     /// |raw radial| at or above this marks the sample clipped, m/s². Default: the ADXL372
     /// range, 2000 counts × 0.980665 m/s² less half a count (1960.84).
     pub clip_level_mps2: f32,
-    /// Edge-timing derivative window as a fraction of the patch duration (0.15).
+    /// Edge-timing derivative window as a fraction of the patch duration (0.35).
     pub edge_window_fraction: f32,
+    /// Largest edge-timing derivative window, samples (odd).
+    pub edge_window_max: usize,
+    /// Pass detection depth as a fraction of the measured centripetal level (0.15).
+    pub detect_fraction: f32,
+    /// Off-patch level tracker time constant as a fraction of the revolution period (1/24).
+    pub level_tau_fraction: f32,
+    /// Remove the edge-timing window bias with a running mean edge shape (true).
+    pub edge_bias_correction: bool,
 }
 
 impl Default for ChainConfig {
@@ -37,7 +45,11 @@ impl Default for ChainConfig {
             smoothing_order: 2,
             circumference_m: 1.99,
             clip_level_mps2: 1999.5 * 0.980665,
-            edge_window_fraction: 0.15,
+            edge_window_fraction: 0.35,
+            edge_window_max: 255,
+            detect_fraction: 0.15,
+            level_tau_fraction: 1.0 / 24.0,
+            edge_bias_correction: true,
         }
     }
 }
@@ -194,7 +206,10 @@ impl FeatureChain {
             sample_rate_hz: config.sample_rate_hz,
             circumference_m: config.circumference_m,
             edge_window_fraction: config.edge_window_fraction,
-            max_edge_window: config.smoothing_window.max(7),
+            max_edge_window: config.edge_window_max.max(7),
+            detect_fraction: config.detect_fraction,
+            level_tau_fraction: config.level_tau_fraction,
+            bias_correction: config.edge_bias_correction,
         });
         Ok(Self {
             config: *config,

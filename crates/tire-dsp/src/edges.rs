@@ -1,26 +1,36 @@
 //! Contact-patch edge detection: one [`ContactPatch`] per pass of the sensor through the patch.
 //!
-//! Two stages, both allocation-free:
+//! Three stages, all allocation-free:
 //!
 //! 1. **Coarse detection** on the smoothed radial acceleration `y`. An off-patch level `R`
-//!    follows `y` with a time constant of 1/40 of the revolution period (fast enough to follow
-//!    the ±1 g gravity wobble, which changes `y` by at most g·ω·τ = v/40·g/v·… ≈ 0.16 g within τ
-//!    slower than the edge itself) and is frozen inside the patch. The centripetal level `C`
-//!    (≈ v²/r) is the mean of `y` over about two revolutions, where gravity averages out. A
-//!    pass starts when `y` falls more than `C/2` below `R` and ends when it comes back above
-//!    that line. No fixed g levels: every threshold scales with the measured `C`, so the same
-//!    code runs from 5 to 60 km/h. A candidate is kept only if its duration is plausible
-//!    against the previous passes (or, before the first pass, against the speed implied by
-//!    `C`), which rejects single-sample spikes: the 51-sample smoothing turns a spike into a
-//!    short shallow dip.
-//! 2. **Edge timing.** The entry is the steepest fall and the exit the steepest rise (SPEC §3),
-//!    but *not* of the 51-smoothed signal: at 30–50 km/h that window is as wide as the edge
-//!    pulses and its slope extrema move inward by 10–20 % of the patch. The slope is instead a
-//!    local least-squares (Savitzky–Golay order 1/2) derivative of the 3-point-median raw
-//!    signal over a window scaled to the patch: `2h+1 ≈ edge_window_fraction × patch length`
-//!    (clamped to 7…`max` samples). The median removes single-sample spikes without moving a
-//!    monotone edge. The extremum is refined to sub-sample precision by a parabola through the
-//!    three slope values around it.
+//!    follows `y` (Brown's double exponential smoothing, time constant 1/24 of the revolution
+//!    period, so it follows the ±1 g gravity wobble without lag) and is frozen inside the
+//!    patch. The centripetal level `C` (≈ v²/r) is the mean of `y` over about two
+//!    revolutions, where gravity averages out. A pass starts when `y` falls more than
+//!    `0.15·C` below `R` (fresh snow keeps ~70 % of the liner curvature, so its dip is only
+//!    ≈ 0.3 C) and ends when it comes back above that line. No fixed g levels: every
+//!    threshold scales with the measured `C`. A candidate is kept only if its duration is
+//!    plausible against the previous passes (or, before the first pass, against the speed
+//!    implied by `C`); this rejects single-sample spikes, which the 51-sample smoothing turns
+//!    into short shallow dips.
+//! 2. **Edge timing.** Entry = steepest fall, exit = steepest rise (SPEC §3), but *not* of the
+//!    51-smoothed signal: at 30–50 km/h that window is as wide as the edge pulses and its
+//!    slope extrema move inward by 10–20 % of the patch. The slope is a local least-squares
+//!    derivative (`Σ k·x / Σ k²`, the Savitzky–Golay first-derivative weights of order 1/2) of
+//!    the 3-point-median raw signal, over a window scaled to the patch: `2h+1 ≈ 0.35 ×` the
+//!    coarse patch duration (7…255 samples). The median removes single-sample spikes and
+//!    leaves every monotone stretch (an edge) untouched. The extremum is refined by a
+//!    least-squares parabola through the top of the slope curve.
+//! 3. **Bias correction.** A window that wide rejects noise and the tread-block tone but, on
+//!    an asymmetric edge (pulse on one side, flat patch on the other), moves the extremum by
+//!    several samples. The bias belongs to the edge *shape*, so each edge keeps a running
+//!    mean shape in units of the patch duration (speed-invariant), and the difference between
+//!    the wide-window and a narrow-window (0.16 P) extremum on that quiet mean is subtracted.
+//!    The mean restarts when the patch duration jumps by > 25 % (new surface).
+//!
+//! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
+//! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`
+//! at the workspace root; the crate README lists the numbers and the limits.
 
 use crate::history::History;
 
@@ -70,6 +80,15 @@ pub struct EdgeConfig {
     pub edge_window_fraction: f32,
     /// Largest edge-timing derivative window, samples (odd).
     pub max_edge_window: usize,
+    /// A pass starts when the smoothed signal falls this fraction of the centripetal level
+    /// below the off-patch level. Below the shallowest dip expected: fresh snow keeps about
+    /// 70 % of the liner curvature in the patch, so its dip is only ≈ 0.3 v²/r.
+    pub detect_fraction: f32,
+    /// Time constant of the off-patch level tracker as a fraction of the revolution period.
+    pub level_tau_fraction: f32,
+    /// Remove the window bias of the edge times with a running mean edge shape (see
+    /// [`EdgeDetector`]).
+    pub bias_correction: bool,
 }
 
 impl Default for EdgeConfig {
@@ -77,8 +96,11 @@ impl Default for EdgeConfig {
         Self {
             sample_rate_hz: 8000.0,
             circumference_m: 1.99,
-            edge_window_fraction: 0.15,
-            max_edge_window: 51,
+            edge_window_fraction: 0.35,
+            max_edge_window: 255,
+            detect_fraction: 0.15,
+            level_tau_fraction: 1.0 / 24.0,
+            bias_correction: true,
         }
     }
 }
@@ -111,8 +133,11 @@ pub struct EdgeDetector {
     /// Liner radius guess, m (circumference / 2π × 0.95), only for the start-up period guess.
     radius_m: f32,
     initialised: bool,
-    /// Off-patch level `R`, m/s² (frozen inside the patch).
+    /// Off-patch level `R`, m/s² (frozen inside the patch): Brown's double exponential
+    /// smoothing `2·s1 − s2`, which follows a ramp (the gravity wobble) without lag.
     level: f32,
+    s1: f32,
+    s2: f32,
     /// Centripetal level `C`, m/s².
     centripetal: f32,
     phase: Phase,
@@ -121,6 +146,8 @@ pub struct EdgeDetector {
     /// Smoothed patch duration, samples.
     patch_est: Option<f64>,
     last_entry_s: Option<f64>,
+    entry_template: EdgeTemplate,
+    exit_template: EdgeTemplate,
 }
 
 /// Typical rigid-road contact length, m, for the start-up plausibility window only.
@@ -137,11 +164,15 @@ impl EdgeDetector {
             radius_m: config.circumference_m / core::f32::consts::TAU * 0.95,
             initialised: false,
             level: 0.0,
+            s1: 0.0,
+            s2: 0.0,
             centripetal: 0.0,
             phase: Phase::Off,
             period_est_s: None,
             patch_est: None,
             last_entry_s: None,
+            entry_template: EdgeTemplate::new(),
+            exit_template: EdgeTemplate::new(),
         }
     }
 
@@ -154,6 +185,8 @@ impl EdgeDetector {
     /// Level estimates are kept (the road and speed rarely change during a short gap).
     pub fn invalidate(&mut self) {
         self.phase = Phase::Off;
+        self.entry_template.count = 0;
+        self.exit_template.count = 0;
         self.last_entry_s = None;
     }
 
@@ -194,14 +227,16 @@ impl EdgeDetector {
         if !self.initialised {
             self.initialised = true;
             self.level = y;
+            self.s1 = y;
+            self.s2 = y;
             self.centripetal = y.abs();
         }
         let period = self.period_estimate_s();
         let a_c = (1.0 / (2.0 * period * self.fs)).min(1.0) as f32;
         self.centripetal += a_c * (y - self.centripetal);
-        let tau = (period / 40.0).clamp(0.5e-3, 0.04);
+        let tau = (period * self.config.level_tau_fraction as f64).clamp(0.5e-3, 0.06);
         let a_r = (1.0 / (tau * self.fs)).min(1.0) as f32;
-        let threshold = 0.5 * self.centripetal.max(0.0);
+        let threshold = self.config.detect_fraction * self.centripetal.max(0.0);
         let max_patch = (5.0 * self.expected_patch_samples()).min(H as f64 / 4.0);
 
         match self.phase {
@@ -209,7 +244,7 @@ impl EdgeDetector {
                 if self.level - y > threshold && threshold > 0.0 {
                     self.phase = Phase::In { entry: index, min: y };
                 } else {
-                    self.level += a_r * (y - self.level);
+                    self.track_level(a_r, y);
                 }
                 None
             }
@@ -228,14 +263,14 @@ impl EdgeDetector {
                 } else if dur > max_patch {
                     // Stuck below the line (speed collapsed, or a bad level): start afresh.
                     self.phase = Phase::Off;
-                    self.level = y;
+                    self.restart_level(y);
                 } else {
                     self.phase = Phase::In { entry, min };
                 }
                 None
             }
             Phase::Tail { entry, exit, ready_at } => {
-                self.level += a_r * (y - self.level);
+                self.track_level(a_r, y);
                 if index < ready_at {
                     return None;
                 }
@@ -245,41 +280,17 @@ impl EdgeDetector {
         }
     }
 
-    /// Least-squares slope (per sample) of the despiked raw signal at `c`, half-width `h`.
-    fn slope_at<const H: usize>(hist: &History<H>, c: u64, h: u64) -> f32 {
-        let mut acc = 0.0f32;
-        for k in 1..=h {
-            acc += k as f32 * (hist.raw_despiked(c + k) - hist.raw_despiked(c - k));
-        }
-        let s2 = (h * (h + 1) * (2 * h + 1) / 3) as f32;
-        acc / s2
+    #[inline]
+    fn track_level(&mut self, a: f32, y: f32) {
+        self.s1 += a * (y - self.s1);
+        self.s2 += a * (self.s1 - self.s2);
+        self.level = 2.0 * self.s1 - self.s2;
     }
 
-    /// Sub-sample extremum of the slope over `[lo, hi]`; `sign` −1 for the steepest fall, +1
-    /// for the steepest rise. Returns (position in samples, slope per sample).
-    fn steepest<const H: usize>(hist: &History<H>, lo: u64, hi: u64, h: u64, sign: f32) -> (f64, f32) {
-        let mut best = lo;
-        let mut best_v = f32::NEG_INFINITY;
-        for c in lo..=hi {
-            let v = sign * Self::slope_at(hist, c, h);
-            if v > best_v {
-                best_v = v;
-                best = c;
-            }
-        }
-        let mut pos = best as f64;
-        let mut val = best_v;
-        if best > lo && best < hi {
-            let sm = sign * Self::slope_at(hist, best - 1, h);
-            let sp = sign * Self::slope_at(hist, best + 1, h);
-            let den = sm - 2.0 * best_v + sp;
-            if den < 0.0 {
-                let d = (0.5 * (sm - sp) / den).clamp(-0.5, 0.5);
-                pos += d as f64;
-                val = best_v - 0.25 * (sm - sp) * d;
-            }
-        }
-        (pos, sign * val)
+    fn restart_level(&mut self, y: f32) {
+        self.s1 = y;
+        self.s2 = y;
+        self.level = y;
     }
 
     fn finish<const H: usize>(&mut self, hist: &History<H>, entry: u64, exit: u64) -> Option<DetectedPass> {
@@ -291,12 +302,24 @@ impl EdgeDetector {
         let e_hi = entry + reach;
         let x_lo = exit.saturating_sub(reach);
         let x_hi = exit + reach + h;
+        let h2 = 2 * h;
         // Slopes need h + 1 samples either side (median + derivative half-width).
-        if !hist.holds(e_lo.saturating_sub(h + 2), x_hi + h + 2) || e_lo < h + 2 {
+        if !hist.holds(e_lo.saturating_sub(h2 + 2), x_hi + h2 + 2) || e_lo < h2 + 2 {
             return None;
         }
-        let (entry_pos, entry_slope) = Self::steepest(hist, e_lo, e_hi, h, -1.0);
-        let (exit_pos, exit_slope) = Self::steepest(hist, x_lo, x_hi, h, 1.0);
+        let despiked = |i: u64| hist.raw_despiked(i);
+        let (mut entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, h, -1.0);
+        let (mut exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, h, 1.0);
+        if self.config.bias_correction {
+            let p = exit_pos - entry_pos;
+            let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
+            if let Some(c) = self.entry_template.correct(hist, entry_pos, p, h, scale, -1.0) {
+                entry_pos += c;
+            }
+            if let Some(c) = self.exit_template.correct(hist, exit_pos, p, h, scale, 1.0) {
+                exit_pos += c;
+            }
+        }
         if exit_pos <= entry_pos {
             return None;
         }
@@ -361,5 +384,171 @@ impl EdgeDetector {
             window_end,
             window_complete,
         })
+    }
+}
+
+/// Least-squares slope (per sample) of the signal `x` at `c`, half-width `h` (the SG
+/// first-derivative weights of order 1 and 2 are the same: `k / Σk²`).
+fn slope_at<F: Fn(u64) -> f32>(x: &F, c: u64, h: u64) -> f32 {
+    let mut acc = 0.0f32;
+    for k in 1..=h {
+        acc += k as f32 * (x(c + k) - x(c - k));
+    }
+    let s2 = (h * (h + 1) * (2 * h + 1) / 3) as f32;
+    acc / s2
+}
+
+/// Sub-sample extremum of the slope over `[lo, hi]`; `sign` −1 for the steepest fall, +1
+/// for the steepest rise. Returns (position in samples, slope per sample).
+fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f64, f32) {
+    let mut best = lo;
+    let mut best_v = f32::NEG_INFINITY;
+    for c in lo..=hi {
+        let v = sign * slope_at(x, c, h);
+        if v > best_v {
+            best_v = v;
+            best = c;
+        }
+    }
+    // Sub-sample vertex: least-squares parabola through the slope values around the
+    // maximum, over the stretch where the slope stays above 70 % of its peak (at least
+    // ±1 sample, at most ±2h). On broad, noisy edges (fresh snow) the top of the slope
+    // curve is flat and a 3-point parabola mostly fits noise; the wider fit averages it.
+    let mut pos = best as f64;
+    let mut val = best_v;
+    if best > lo && best < hi && best_v > 0.0 {
+        let floor = 0.7 * best_v;
+        let span = 2 * h;
+        let mut l = 1u64;
+        while l < span && best - l > lo && sign * slope_at(x, best - l - 1, h) > floor {
+            l += 1;
+        }
+        let mut r = 1u64;
+        while r < span && best + r < hi && sign * slope_at(x, best + r + 1, h) > floor {
+            r += 1;
+        }
+        // Fit v(t) = a + b t + c t² on t = −l..r (t relative to `best`).
+        let (mut s0, mut s1, mut s2, mut s3, mut s4) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        let (mut y0, mut y1, mut y2) = (0.0f64, 0.0, 0.0);
+        for i in 0..=(l + r) {
+            let t = i as f64 - l as f64;
+            let v = (sign * slope_at(x, best - l + i, h)) as f64;
+            let t2 = t * t;
+            s0 += 1.0;
+            s1 += t;
+            s2 += t2;
+            s3 += t2 * t;
+            s4 += t2 * t2;
+            y0 += v;
+            y1 += v * t;
+            y2 += v * t2;
+        }
+        // Solve the 3×3 normal equations by Cramer's rule.
+        let det3 = |m: [[f64; 3]; 3]| {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        };
+        let a = [[s0, s1, s2], [s1, s2, s3], [s2, s3, s4]];
+        let d = det3(a);
+        if d.abs() > 1e-12 {
+            let db = det3([[s0, y0, s2], [s1, y1, s3], [s2, y2, s4]]);
+            let dc = det3([[s0, s1, y0], [s1, s2, y1], [s2, s3, y2]]);
+            let da = det3([[y0, s1, s2], [y1, s2, s3], [y2, s3, s4]]);
+            let (ca, cb, cc) = (da / d, db / d, dc / d);
+            if cc < 0.0 {
+                let t = (-cb / (2.0 * cc)).clamp(-(l as f64), r as f64);
+                pos += t;
+                val = (ca + cb * t + cc * t * t) as f32;
+            }
+        }
+    }
+    (pos, sign * val)
+}
+
+/// Grid points of an edge template.
+const TEMPLATE_POINTS: usize = 257;
+/// Half-span of an edge template, in patch durations.
+const TEMPLATE_HALF_SPAN: f64 = 0.4;
+/// Derivative half-width used to locate the steepest point on the averaged template, in patch
+/// durations (window ≈ 16 % of the patch). Narrower windows have less bias on noise-free
+/// edges (0.025 P: < 0.3 samples) but lock onto the tread-block tone, which is phase-locked
+/// to the tread and therefore does *not* average out over revolutions; 0.08 P was the best
+/// compromise measured on simulated cement and fresh snow at 10–50 km/h (see the crate README).
+const TEMPLATE_FINE_HALF: f64 = 0.08;
+
+/// Running mean shape of one edge, on a grid in units of the patch duration, used to remove
+/// the bias of the wide edge-timing derivative.
+///
+/// Why: a derivative window wide enough to reject tread-block tones and sensor noise (a
+/// quarter of the patch) moves the slope extremum by several samples on asymmetric edges
+/// (edge pulse on one side, patch on the other) — the SPEC §3 caution. The bias depends on
+/// the edge *shape* only, which changes slowly (surface, load), while the noise changes every
+/// pass. So each pass is resampled around its wide-window edge time in units of its own patch
+/// duration (speed-invariant), normalised by the centripetal level, and averaged; on the quiet
+/// average the wide-window and a narrow-window extremum are both measured, and their
+/// difference is the bias to remove. The template restarts when the patch duration jumps by
+/// more than 25 % (a new surface), so the first pass on snow uses its own shape.
+#[derive(Debug, Clone)]
+struct EdgeTemplate {
+    values: [f32; TEMPLATE_POINTS],
+    count: u32,
+    ref_patch: f64,
+}
+
+impl EdgeTemplate {
+    fn new() -> Self {
+        Self {
+            values: [0.0; TEMPLATE_POINTS],
+            count: 0,
+            ref_patch: 0.0,
+        }
+    }
+
+    /// Updates the template with the pass around `pos` (samples) and returns the correction
+    /// to add to `pos`, samples.
+    fn correct<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        pos: f64,
+        patch: f64,
+        h: u64,
+        scale: f32,
+        sign: f32,
+    ) -> Option<f64> {
+        let du = 2.0 * TEMPLATE_HALF_SPAN / (TEMPLATE_POINTS - 1) as f64;
+        let lo = pos - TEMPLATE_HALF_SPAN * patch;
+        let hi = pos + TEMPLATE_HALF_SPAN * patch;
+        if !(patch > 4.0) || lo < 2.0 || !hist.holds(lo as u64 - 1, hi as u64 + 3) {
+            return None;
+        }
+        if self.count == 0 || (patch / self.ref_patch - 1.0).abs() > 0.25 {
+            self.count = 0;
+            self.ref_patch = patch;
+        }
+        let alpha = (1.0 / (self.count + 1) as f32).max(0.1);
+        for (g, v) in self.values.iter_mut().enumerate() {
+            let t = lo + g as f64 * du * patch;
+            let i = libm::floor(t);
+            let f = (t - i) as f32;
+            let i = i as u64;
+            let x = (hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f) / scale;
+            *v = if self.count == 0 { x } else { *v + alpha * (x - *v) };
+        }
+        self.count = self.count.saturating_add(1);
+        self.ref_patch += 0.2 * (patch - self.ref_patch);
+
+        let centre = (TEMPLATE_POINTS / 2) as u64;
+        let wide = libm::round(h as f64 / (patch * du)).max(1.0) as u64;
+        let fine = libm::round(TEMPLATE_FINE_HALF / du).max(1.0) as u64;
+        let reach = (wide + wide / 2).min(centre - wide - 2);
+        let vals = &self.values;
+        let x = |i: u64| vals[i as usize];
+        let (u_wide, _) = steepest(&x, centre - reach, centre + reach, wide, sign);
+        let fine_reach = reach.min(centre - fine - 2);
+        let (u_fine, _) = steepest(&x, centre - fine_reach, centre + fine_reach, fine, sign);
+        let c = (u_fine - u_wide) * du * patch;
+        // Never move an edge by more than the wide window itself.
+        (c.abs() <= h as f64).then_some(c)
     }
 }

@@ -423,7 +423,12 @@ impl Scenario {
     }
 
     pub(crate) fn validate(&self) -> Result<(), SimError> {
-        fn check(field: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), SimError> {
+        fn check(
+            field: &'static str,
+            value: f64,
+            ok: bool,
+            reason: &'static str,
+        ) -> Result<(), SimError> {
             if ok && value.is_finite() {
                 Ok(())
             } else {
@@ -435,19 +440,44 @@ impl Scenario {
             }
         }
         let fs = self.sample_rate_hz;
-        check("sample_rate_hz", fs, fs >= 1000.0, "must be at least 1000 Hz")?;
-        check("duration_s", self.duration_s, self.duration_s >= 0.0, "must be >= 0")?;
-        check("start_position_m", self.start_position_m, true, "must be finite")?;
+        check(
+            "sample_rate_hz",
+            fs,
+            fs >= 1000.0,
+            "must be at least 1000 Hz",
+        )?;
+        check(
+            "duration_s",
+            self.duration_s,
+            self.duration_s >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "start_position_m",
+            self.start_position_m,
+            true,
+            "must be finite",
+        )?;
         match self.speed {
             SpeedProfile::Constant { speed_mps } => {
-                check("speed.speed_mps", speed_mps, (0.0..=100.0).contains(&speed_mps), "must be in [0, 100] m/s")?;
+                check(
+                    "speed.speed_mps",
+                    speed_mps,
+                    (0.0..=100.0).contains(&speed_mps),
+                    "must be in [0, 100] m/s",
+                )?;
             }
             SpeedProfile::Braking {
                 initial_mps,
                 start,
                 ramp_s,
             } => {
-                check("speed.initial_mps", initial_mps, (0.0..=100.0).contains(&initial_mps), "must be in [0, 100] m/s")?;
+                check(
+                    "speed.initial_mps",
+                    initial_mps,
+                    (0.0..=100.0).contains(&initial_mps),
+                    "must be in [0, 100] m/s",
+                )?;
                 check("speed.ramp_s", ramp_s, ramp_s >= 0.0, "must be >= 0")?;
                 match start {
                     BrakeStart::AtPosition { position_m } => {
@@ -463,44 +493,204 @@ impl Scenario {
             check("initial_angle_rad", a, true, "must be finite")?;
         }
         let t = &self.tire;
-        check("tire.rolling_circumference_m", t.rolling_circumference_m, (0.5..=5.0).contains(&t.rolling_circumference_m), "must be in [0.5, 5] m")?;
-        check("tire.liner_radius_m", t.liner_radius_m, t.liner_radius_m > 0.0 && t.liner_radius_m <= t.rolling_radius_m(), "must be in (0, rolling radius]")?;
-        check("tire.static_load_n", t.static_load_n, t.static_load_n > 0.0, "must be > 0")?;
-        check("tire.inflation_kpa", t.inflation_kpa, t.inflation_kpa > 0.0, "must be > 0")?;
-        check("tire.contact_length_m", t.contact_length_m, t.contact_length_m > 0.0 && t.contact_length_m < 0.2 * t.rolling_circumference_m, "must be in (0, circumference / 5)")?;
-        check("tire.edge_transition_m", t.edge_transition_m, t.edge_transition_m > 0.0 && t.edge_transition_m < 0.25 * t.contact_length_m, "must be in (0, contact length / 4)")?;
-        check("tire.pulse_offset_widths", t.pulse_offset_widths, (0.0..=4.0).contains(&t.pulse_offset_widths), "must be in [0, 4]")?;
-        check("tire.pulse_half_width_widths", t.pulse_half_width_widths, (0.3..=6.0).contains(&t.pulse_half_width_widths), "must be in [0.3, 6]")?;
-        check("tire.closure_global_share", t.closure_global_share, (0.0..=0.9).contains(&t.closure_global_share), "must be in [0, 0.9]")?;
-        check("tire.contact_load_exponent", t.contact_load_exponent, (0.0..=2.0).contains(&t.contact_load_exponent), "must be in [0, 2]")?;
-        check("tire.contact_pressure_exponent", t.contact_pressure_exponent, (0.0..=2.0).contains(&t.contact_pressure_exponent), "must be in [0, 2]")?;
+        check(
+            "tire.rolling_circumference_m",
+            t.rolling_circumference_m,
+            (0.5..=5.0).contains(&t.rolling_circumference_m),
+            "must be in [0.5, 5] m",
+        )?;
+        check(
+            "tire.liner_radius_m",
+            t.liner_radius_m,
+            t.liner_radius_m > 0.0 && t.liner_radius_m <= t.rolling_radius_m(),
+            "must be in (0, rolling radius]",
+        )?;
+        check(
+            "tire.static_load_n",
+            t.static_load_n,
+            t.static_load_n > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "tire.inflation_kpa",
+            t.inflation_kpa,
+            t.inflation_kpa > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "tire.contact_length_m",
+            t.contact_length_m,
+            t.contact_length_m > 0.0 && t.contact_length_m < 0.2 * t.rolling_circumference_m,
+            "must be in (0, circumference / 5)",
+        )?;
+        check(
+            "tire.edge_transition_m",
+            t.edge_transition_m,
+            t.edge_transition_m > 0.0 && t.edge_transition_m < 0.25 * t.contact_length_m,
+            "must be in (0, contact length / 4)",
+        )?;
+        check(
+            "tire.pulse_offset_widths",
+            t.pulse_offset_widths,
+            (0.0..=4.0).contains(&t.pulse_offset_widths),
+            "must be in [0, 4]",
+        )?;
+        check(
+            "tire.pulse_half_width_widths",
+            t.pulse_half_width_widths,
+            (0.3..=6.0).contains(&t.pulse_half_width_widths),
+            "must be in [0.3, 6]",
+        )?;
+        check(
+            "tire.closure_global_share",
+            t.closure_global_share,
+            (0.0..=0.9).contains(&t.closure_global_share),
+            "must be in [0, 0.9]",
+        )?;
+        check(
+            "tire.contact_load_exponent",
+            t.contact_load_exponent,
+            (0.0..=2.0).contains(&t.contact_load_exponent),
+            "must be in [0, 2]",
+        )?;
+        check(
+            "tire.contact_pressure_exponent",
+            t.contact_pressure_exponent,
+            (0.0..=2.0).contains(&t.contact_pressure_exponent),
+            "must be in [0, 2]",
+        )?;
         let v = &self.vehicle;
         check("vehicle.mass_kg", v.mass_kg, v.mass_kg > 0.0, "must be > 0")?;
-        check("vehicle.cg_height_m", v.cg_height_m, v.cg_height_m >= 0.0, "must be >= 0")?;
-        check("vehicle.wheelbase_m", v.wheelbase_m, v.wheelbase_m > 0.0, "must be > 0")?;
+        check(
+            "vehicle.cg_height_m",
+            v.cg_height_m,
+            v.cg_height_m >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "vehicle.wheelbase_m",
+            v.wheelbase_m,
+            v.wheelbase_m > 0.0,
+            "must be > 0",
+        )?;
         let s = &self.sensor;
-        check("sensor.noise_density_g_per_rthz", s.noise_density_g_per_rthz, s.noise_density_g_per_rthz >= 0.0, "must be >= 0")?;
-        check("sensor.noise_bandwidth_hz", s.noise_bandwidth_hz, s.noise_bandwidth_hz >= 0.0, "must be >= 0")?;
+        check(
+            "sensor.noise_density_g_per_rthz",
+            s.noise_density_g_per_rthz,
+            s.noise_density_g_per_rthz >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "sensor.noise_bandwidth_hz",
+            s.noise_bandwidth_hz,
+            s.noise_bandwidth_hz >= 0.0,
+            "must be >= 0",
+        )?;
         check("sensor.gain", s.gain, s.gain > 0.0, "must be > 0")?;
-        check("sensor.lsb_mps2", s.lsb_mps2, s.lsb_mps2 > 0.0, "must be > 0")?;
-        check("sensor.clip_counts", f64::from(s.clip_counts), s.clip_counts > 0, "must be > 0")?;
-        check("sensor.strain_noise_ue", s.strain_noise_ue, s.strain_noise_ue >= 0.0, "must be >= 0")?;
-        check("sensor.strain_bandwidth_hz", s.strain_bandwidth_hz, s.strain_bandwidth_hz > 0.0, "must be > 0")?;
+        check(
+            "sensor.lsb_mps2",
+            s.lsb_mps2,
+            s.lsb_mps2 > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "sensor.clip_counts",
+            f64::from(s.clip_counts),
+            s.clip_counts > 0,
+            "must be > 0",
+        )?;
+        check(
+            "sensor.strain_noise_ue",
+            s.strain_noise_ue,
+            s.strain_noise_ue >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "sensor.strain_bandwidth_hz",
+            s.strain_bandwidth_hz,
+            s.strain_bandwidth_hz > 0.0,
+            "must be > 0",
+        )?;
         let b = &self.vibration;
-        check("vibration.radial_rms_ref_mps2", b.radial_rms_ref_mps2, b.radial_rms_ref_mps2 >= 0.0, "must be >= 0")?;
-        check("vibration.texture_centre_hz", b.texture_centre_hz, b.texture_centre_hz > 0.0 && b.texture_centre_hz < 0.45 * fs, "must be in (0, 0.45 fs)")?;
-        check("vibration.texture_q", b.texture_q, b.texture_q > 0.1, "must be > 0.1")?;
-        check("vibration.tread_pitch_m", b.tread_pitch_m, b.tread_pitch_m > 0.005, "must be > 5 mm")?;
-        check("vibration.tread_tone_share", b.tread_tone_share, (0.0..=1.0).contains(&b.tread_tone_share), "must be in [0, 1]")?;
-        check("vibration.envelope_baseline", b.envelope_baseline, (0.0..=1.0).contains(&b.envelope_baseline), "must be in [0, 1]")?;
-        check("vibration.envelope_taper_m", b.envelope_taper_m, b.envelope_taper_m > 0.0 && b.envelope_taper_m < 0.5, "must be in (0, 0.5) m")?;
-        check("vibration.tangential_ratio", b.tangential_ratio, b.tangential_ratio >= 0.0, "must be >= 0")?;
-        check("vibration.lateral_ratio", b.lateral_ratio, b.lateral_ratio >= 0.0, "must be >= 0")?;
+        check(
+            "vibration.radial_rms_ref_mps2",
+            b.radial_rms_ref_mps2,
+            b.radial_rms_ref_mps2 >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "vibration.texture_centre_hz",
+            b.texture_centre_hz,
+            b.texture_centre_hz > 0.0 && b.texture_centre_hz < 0.45 * fs,
+            "must be in (0, 0.45 fs)",
+        )?;
+        check(
+            "vibration.texture_q",
+            b.texture_q,
+            b.texture_q > 0.1,
+            "must be > 0.1",
+        )?;
+        check(
+            "vibration.tread_pitch_m",
+            b.tread_pitch_m,
+            b.tread_pitch_m > 0.005,
+            "must be > 5 mm",
+        )?;
+        check(
+            "vibration.tread_tone_share",
+            b.tread_tone_share,
+            (0.0..=1.0).contains(&b.tread_tone_share),
+            "must be in [0, 1]",
+        )?;
+        check(
+            "vibration.envelope_baseline",
+            b.envelope_baseline,
+            (0.0..=1.0).contains(&b.envelope_baseline),
+            "must be in [0, 1]",
+        )?;
+        check(
+            "vibration.envelope_taper_m",
+            b.envelope_taper_m,
+            b.envelope_taper_m > 0.0 && b.envelope_taper_m < 0.5,
+            "must be in (0, 0.5) m",
+        )?;
+        check(
+            "vibration.tangential_ratio",
+            b.tangential_ratio,
+            b.tangential_ratio >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "vibration.lateral_ratio",
+            b.lateral_ratio,
+            b.lateral_ratio >= 0.0,
+            "must be >= 0",
+        )?;
         let e = &self.strain;
-        check("strain.bending_ue", e.bending_ue, e.bending_ue >= 0.0, "must be >= 0")?;
-        check("strain.membrane_ue", e.membrane_ue, e.membrane_ue >= 0.0, "must be >= 0")?;
-        check("strain.gauge_pulse_share", e.gauge_pulse_share, (0.0..=1.0).contains(&e.gauge_pulse_share), "must be in [0, 1]")?;
-        check("pass_buffer", self.pass_buffer as f64, self.pass_buffer > 0, "must be > 0")?;
+        check(
+            "strain.bending_ue",
+            e.bending_ue,
+            e.bending_ue >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "strain.membrane_ue",
+            e.membrane_ue,
+            e.membrane_ue >= 0.0,
+            "must be >= 0",
+        )?;
+        check(
+            "strain.gauge_pulse_share",
+            e.gauge_pulse_share,
+            (0.0..=1.0).contains(&e.gauge_pulse_share),
+            "must be in [0, 1]",
+        )?;
+        check(
+            "pass_buffer",
+            self.pass_buffer as f64,
+            self.pass_buffer > 0,
+            "must be > 0",
+        )?;
         Ok(())
     }
 }

@@ -114,7 +114,14 @@ impl EdgeShape {
         let step = (self.shoulder - lo) / TAIL_POINTS as f64;
         let inv_ell = 1.0 / self.shoulder;
         let tail_area: f64 = (0..TAIL_POINTS)
-            .map(|i| tail_unit(lo + step * (i as f64 + 0.5), self.w, self.pulse_offset, inv_ell))
+            .map(|i| {
+                tail_unit(
+                    lo + step * (i as f64 + 0.5),
+                    self.w,
+                    self.pulse_offset,
+                    inv_ell,
+                )
+            })
             .sum::<f64>()
             * step;
         let q = (1.0 - self.sharp_fraction) * area / tail_area;
@@ -179,7 +186,9 @@ impl EdgeShape {
             q,
             inv_ell: 1.0 / self.shoulder,
             w: self.w,
-            reach: (self.pulse_offset + self.pulse_half).max(self.shoulder).max(self.w),
+            reach: (self.pulse_offset + self.pulse_half)
+                .max(self.shoulder)
+                .max(self.w),
         }
     }
 }

@@ -583,10 +583,9 @@ impl Simulator {
         // Specific force in the sensor frame (kinematic acceleration minus gravity).
         let radial_clean = a_c * g + g0 * cphi - a_b * sphi;
         // Polar kinematics of the deflected liner: a_θ = 2 ṙ ω, with dr/dφ ≈ r φ · depth.
-        let tangential_clean = -2.0 * a_c * pass.profile.depth * gate * (x / big_r)
-            + g0 * sphi
-            + a_b * cphi
-            - a_b * r_l / big_r;
+        let tangential_clean =
+            -2.0 * a_c * pass.profile.depth * gate * (x / big_r) + g0 * sphi + a_b * cphi
+                - a_b * r_l / big_r;
         let lateral_clean = 0.02 * a_c * gate;
 
         // Vibration: texture band + tread-block tone, enveloped, porous low-pass.
@@ -678,7 +677,8 @@ impl Simulator {
                 } else {
                     1.0
                 };
-                self.decel_mps2 = self.params.mu[surface_now.index()] * STANDARD_GRAVITY_MPS2 * ramp;
+                self.decel_mps2 =
+                    self.params.mu[surface_now.index()] * STANDARD_GRAVITY_MPS2 * ramp;
             }
         }
         let v0 = self.speed_mps;
@@ -757,7 +757,9 @@ impl Iterator for Simulator {
             self.finished = true;
             return None;
         }
-        let surface_now = self.centre_cursor.surface_at(&self.sc.road, self.position_m);
+        let surface_now = self
+            .centre_cursor
+            .surface_at(&self.sc.road, self.position_m);
         let sample = self.emit(surface_now);
         self.advance(surface_now);
         self.index += 1;

@@ -93,15 +93,30 @@ impl SurfaceParams {
         let checks: [(&'static str, f64, f64, f64); 11] = [
             ("mu", self.mu, 0.0, 2.0),
             ("mu_sd", self.mu_sd, 0.0, 0.5),
-            ("contact_length_factor", self.contact_length_factor, 0.2, 5.0),
+            (
+                "contact_length_factor",
+                self.contact_length_factor,
+                0.2,
+                5.0,
+            ),
             (
                 "patch_curvature_retained",
                 self.patch_curvature_retained,
                 0.0,
                 0.95,
             ),
-            ("edge_width_factor_lead", self.edge_width_factor_lead, 0.2, 6.0),
-            ("edge_width_factor_trail", self.edge_width_factor_trail, 0.2, 6.0),
+            (
+                "edge_width_factor_lead",
+                self.edge_width_factor_lead,
+                0.2,
+                6.0,
+            ),
+            (
+                "edge_width_factor_trail",
+                self.edge_width_factor_trail,
+                0.2,
+                6.0,
+            ),
             ("sharp_pulse_fraction", self.sharp_pulse_fraction, 0.0, 1.0),
             ("shoulder_length_m", self.shoulder_length_m, 0.02, 0.6),
             ("vibration_gain", self.vibration_gain, 0.0, 10.0),
@@ -111,7 +126,12 @@ impl SurfaceParams {
                 0.0,
                 4.0,
             ),
-            ("vibration_lowpass_hz", self.vibration_lowpass_hz, 0.0, 1.0e5),
+            (
+                "vibration_lowpass_hz",
+                self.vibration_lowpass_hz,
+                0.0,
+                1.0e5,
+            ),
         ];
         for (field, value, min, max) in checks {
             if !(value.is_finite() && value >= min && value <= max) {

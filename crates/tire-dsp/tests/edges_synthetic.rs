@@ -1,0 +1,61 @@
+//! Edge timing on synthetic edge shapes tire-sim does not produce (raised cosine, linear
+//! ramp, asymmetric pulses), with gravity, sensor noise and quantisation, 10–60 km/h.
+
+mod common;
+
+use common::{Shape, Synth, evaluate, generate, percentile, run_chain};
+use tire_dsp::ChainConfig;
+
+fn check(shape: Shape, kmh: f64, retained: f64, med_max: f64, p99_max: f64) -> Vec<String> {
+    let mut s = Synth::new(kmh, shape);
+    s.retained = retained;
+    if retained > 0.0 {
+        // Soft medium: longer patch, broader edges.
+        s.contact_m = 0.25;
+        s.transition_half_m = 0.025;
+    }
+    let run = generate(&s);
+    let passes = run_chain(&run.radial, &ChainConfig::default());
+    let st = evaluate(&run.truth, &passes, s.duration_s);
+    let med = percentile(&st.errors, 0.5);
+    let p99 = percentile(&st.errors, 0.99);
+    println!(
+        "{shape:?} {kmh} km/h retained {retained}: {} passes, missed {}, spurious {}, |err| median {med:.2} p99 {p99:.2} samples",
+        st.matched, st.missed, st.spurious
+    );
+    let mut bad = Vec::new();
+    if st.missed != 0 || st.spurious != 0 || st.matched < 3 {
+        bad.push(format!("{shape:?} {kmh} km/h: {} matched, {} missed, {} spurious", st.matched, st.missed, st.spurious));
+    }
+    if med > med_max || p99 > p99_max {
+        bad.push(format!("{shape:?} {kmh} km/h: |err| median {med:.2} (max {med_max}), p99 {p99:.2} (max {p99_max}) samples"));
+    }
+    bad
+}
+
+fn check_all(shape: Shape, retained: f64, speeds: &[f64], med_max: f64, p99_max: f64) {
+    let bad: Vec<String> = speeds.iter().flat_map(|&v| check(shape, v, retained, med_max, p99_max)).collect();
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
+const SPEEDS: [f64; 6] = [10.0, 20.0, 30.0, 40.0, 50.0, 60.0];
+
+#[test]
+fn raised_cosine_edges_are_timed_within_one_sample() {
+    check_all(Shape::RaisedCosine, 0.0, &SPEEDS, 1.0, 3.0);
+}
+
+#[test]
+fn linear_ramp_edges_are_timed_within_one_sample() {
+    check_all(Shape::LinearRamp, 0.0, &SPEEDS, 1.0, 3.0);
+}
+
+#[test]
+fn asymmetric_pulsed_edges_are_timed_within_one_sample() {
+    check_all(Shape::Asymmetric, 0.0, &SPEEDS, 1.0, 3.0);
+}
+
+#[test]
+fn soft_medium_edges_with_shallow_dip_are_found_and_timed() {
+    check_all(Shape::Asymmetric, 0.7, &SPEEDS, 1.0, 3.0);
+}

@@ -13,7 +13,7 @@
 /// Integral of (1 − z²)³ over [−1, 1].
 const PULSE_AREA: f64 = 32.0 / 35.0;
 /// Points of the numeric tail integral (done once per pass).
-const TAIL_POINTS: usize = 2000;
+const TAIL_POINTS: usize = 500;
 
 /// Geometry of one edge, in the outward coordinate y (m) measured from the transition centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,10 +143,10 @@ impl EdgeShape {
     /// noise-free edge profile: this is where the simulator puts the true patch edge.
     fn steepest_offset(&self, depth: f64, p: f64, q: f64) -> f64 {
         // Dense search then a parabola through the best three points: the profile is a fixed
-        // polynomial, so 4000 points over the edge resolve the maximum to < 1e-7 m.
+        // polynomial, so 1000 points over the edge (about 40 µm apart) resolve the maximum to < 1e-6 m.
         let lo = -self.w;
         let hi = self.pulse_offset + self.pulse_half;
-        const N: usize = 4000;
+        const N: usize = 1000;
         let step = (hi - lo) / N as f64;
         let mut best = 0;
         let mut best_s = f64::NEG_INFINITY;

@@ -72,6 +72,8 @@ enum Colour {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // iceoryx2 warns on stderr that it runs with its built-in defaults; that is intended.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     match try_main(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

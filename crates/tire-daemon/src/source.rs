@@ -385,31 +385,15 @@ struct SimPlan {
 }
 
 impl SimPlan {
-    /// Scenario of run `run` (0, 1, ...): the seed advances per run so laps differ.
     fn scenario_for(&self, run: u64) -> Result<Scenario, tire_sim::SimError> {
-        let seed = self.seed.wrapping_add(run.wrapping_mul(1_000_003));
-        let v = f64::from(self.speed_kmh);
-        let mut s = match self.scenario {
-            SimScenario::PaperBraking => Scenario::paper_braking(v, seed),
-            SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
-        };
-        s.sample_rate_hz = f64::from(self.sample_rate_hz);
-        // A rear wheel starts the wheelbase behind the front one and so meets every road
-        // feature that much later; braking starts at the same moment for the whole car.
-        let offset = f64::from(self.axle_offset_m);
-        s.start_position_m -= offset;
-        if let SpeedProfile::Braking {
-            start: BrakeStart::AtPosition { position_m },
-            ..
-        } = &mut s.speed
-        {
-            *position_m -= offset;
-        }
-        if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
-            s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
-        }
-        tire_sim::Simulator::new(&s)?;
-        Ok(s)
+        simulated_scenario(
+            self.scenario,
+            self.speed_kmh,
+            self.seed,
+            self.axle_offset_m,
+            self.sample_rate_hz,
+            run,
+        )
     }
 
     /// Thread body: one SensorNode per run into the pty master; a new run starts a new
@@ -459,4 +443,41 @@ impl SimPlan {
         }
         drop(slave);
     }
+}
+
+/// The scenario the built-in simulated node plays for run `run` (0, 1, ... when repeating):
+/// public so that tests can rebuild the ground truth of what the daemon was fed.
+///
+/// The seed advances per run so laps differ. A wheel `axle_offset_m` behind the front axle
+/// starts that much further back and so meets every road feature later, while braking starts
+/// at the same moment for the whole car.
+pub fn simulated_scenario(
+    scenario: SimScenario,
+    speed_kmh: f32,
+    seed: u64,
+    axle_offset_m: f32,
+    sample_rate_hz: f32,
+    run: u64,
+) -> Result<Scenario, tire_sim::SimError> {
+    let seed = seed.wrapping_add(run.wrapping_mul(1_000_003));
+    let v = f64::from(speed_kmh);
+    let mut s = match scenario {
+        SimScenario::PaperBraking => Scenario::paper_braking(v, seed),
+        SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
+    };
+    s.sample_rate_hz = f64::from(sample_rate_hz);
+    let offset = f64::from(axle_offset_m);
+    s.start_position_m -= offset;
+    if let SpeedProfile::Braking {
+        start: BrakeStart::AtPosition { position_m },
+        ..
+    } = &mut s.speed
+    {
+        *position_m -= offset;
+    }
+    if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
+        s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
+    }
+    tire_sim::Simulator::new(&s)?;
+    Ok(s)
 }

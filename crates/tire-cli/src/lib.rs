@@ -1,1 +1,66 @@
-//! Library side of the `tire` tool.
+//! Library side of the `tire` tool: it composes the simulator, the signal chain and the
+//! network into datasets, training, evaluation, prediction and the paper's table.
+//!
+//! - [`dataset`]: feature vectors extracted by [`tire_dsp::FeatureChain`] from
+//!   [`tire_sim`] runs, labelled with the simulator's truth; CSV in and out.
+//! - [`trace`]: a scenario pushed through [`tire_nn::Estimator`] (the per-wheel chain), with
+//!   the truth beside every estimate — the μ trace across a road change.
+//! - [`reproduce`]: regenerates `docs/reproduction.md` (SPEC §4 rows, ours beside the
+//!   paper's, and the command that produced each number).
+//!
+//! All data here are simulated: there is no public in-tire recording.
+
+use std::path::PathBuf;
+
+pub mod dataset;
+pub mod reproduce;
+pub mod trace;
+pub mod training;
+
+/// Errors of the `tire` tool's library.
+#[derive(Debug, thiserror::Error)]
+pub enum CliError {
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A CSV file is malformed.
+    #[error("{}:{line}: {message}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The simulator rejected a scenario.
+    #[error("simulator ({what}): {source}")]
+    Simulator {
+        /// Which run.
+        what: String,
+        /// The simulator's error.
+        #[source]
+        source: tire_sim::SimError,
+    },
+    /// The chain configuration is invalid.
+    #[error("signal chain configuration: {0}")]
+    Chain(tire_dsp::ConfigError),
+    /// The model file is bad.
+    #[error(transparent)]
+    Model(#[from] tire_nn::ModelError),
+    /// Training failed.
+    #[error("training: {0}")]
+    Train(#[from] tire_nn::train::TrainError),
+    /// Dataset generation could not meet its quota.
+    #[error("dataset: {0}")]
+    Dataset(String),
+    /// Bad command-line input.
+    #[error("{0}")]
+    Usage(String),
+}

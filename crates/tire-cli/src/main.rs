@@ -1,2 +1,330 @@
-//! The `tire` tool.
-fn main() {}
+//! The `tire` tool: build datasets from the simulator, train and evaluate the 5-7-1 network,
+//! predict μ from feature vectors, and regenerate the paper's table (docs/reproduction.md).
+//!
+//! Every command works from the repository root with its defaults. Each subcommand is one
+//! variant of [`Command`] with its own `Args` struct and `run` function; a new subcommand is
+//! a module, a variant and a match arm.
+
+use std::error::Error;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+
+mod sim_cmd;
+use tire_cli::dataset::{self, DatasetConfig};
+use tire_cli::reproduce::{self, ReproduceConfig};
+use tire_cli::training::{self, DatasetOrigin};
+use tire_dsp::FeatureVector;
+use tire_nn::Model;
+use tire_nn::train::{self as trainer, TrainConfig};
+
+/// Road-friction estimation from an in-tire accelerometer and strain gauge (simulated data).
+#[derive(Debug, Parser)]
+#[command(name = "tire", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Sensor emulator: simulated frames for 1–4 wheels to MCAP (--out), a new pty (--pty) or a tty.
+    Sim(sim_cmd::SimArgs),
+    /// Simulate runs, extract features with the signal chain, write a labelled CSV.
+    Dataset(DatasetArgs),
+    /// Train the 5-7-1 network (Adam, 10-fold CV) and write the model file.
+    Train(TrainArgs),
+    /// Evaluate a model file on a dataset (by default a freshly simulated, independent one).
+    Eval(EvalArgs),
+    /// Predict μ, confidence and the out-of-domain flag for feature vectors.
+    Predict(PredictArgs),
+    /// Regenerate docs/reproduction.md: the paper's results beside ours, with commands.
+    Reproduce(ReproduceArgs),
+}
+
+/// How to simulate a dataset.
+#[derive(Debug, Args)]
+struct GenArgs {
+    /// Number of feature vectors.
+    #[arg(long, default_value_t = 1200)]
+    size: usize,
+    /// Seed of the simulated runs.
+    #[arg(long, default_value_t = 1)]
+    data_seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+impl GenArgs {
+    fn config(&self) -> DatasetConfig {
+        DatasetConfig {
+            size: self.size,
+            seed: self.data_seed,
+            ..DatasetConfig::default()
+        }
+    }
+}
+
+fn threads(t: Option<usize>) -> usize {
+    t.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1)
+}
+
+#[derive(Debug, Args)]
+struct DatasetArgs {
+    #[command(flatten)]
+    gen_args: GenArgs,
+    /// Output CSV.
+    #[arg(long, short, default_value = "data/dataset.csv")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct TrainArgs {
+    /// Dataset CSV to train on; by default one is simulated (see --size, --data-seed).
+    #[arg(long)]
+    dataset: Option<PathBuf>,
+    #[command(flatten)]
+    gen_args: GenArgs,
+    /// Model file to write.
+    #[arg(long, short, default_value = "models/default.json")]
+    out: PathBuf,
+    /// Seed of initialisation, shuffling and the split.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Epoch limit.
+    #[arg(long, default_value_t = 500)]
+    epochs: usize,
+    /// Mini-batch size.
+    #[arg(long, default_value_t = TrainConfig::default().batch_size)]
+    batch_size: usize,
+    /// Cross-validation folds (0 to skip).
+    #[arg(long, default_value_t = 10)]
+    folds: usize,
+    /// Hide the progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Args)]
+struct EvalArgs {
+    /// Model file.
+    #[arg(long, short, default_value = "models/default.json")]
+    model: PathBuf,
+    /// Dataset CSV; by default an independent one is simulated with --data-seed 2.
+    #[arg(long)]
+    dataset: Option<PathBuf>,
+    /// Number of vectors to simulate when no dataset is given.
+    #[arg(long, default_value_t = 1200)]
+    size: usize,
+    /// Seed of the simulated evaluation set (the model is trained on seed 1).
+    #[arg(long, default_value_t = 2)]
+    data_seed: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+struct PredictArgs {
+    /// Model file.
+    #[arg(long, short, default_value = "models/default.json")]
+    model: PathBuf,
+    /// One feature vector "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2" (repeatable).
+    #[arg(long, short, value_name = "V,EPS,W,APP,SIGMA")]
+    features: Vec<String>,
+    /// A CSV with columns V_mps, eps_peak_ue, W_m, A_pp_mps2, sigma_mps2 (e.g. a dataset).
+    #[arg(long, short)]
+    input: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct ReproduceArgs {
+    /// Markdown file to write.
+    #[arg(long, short, default_value = "docs/reproduction.md")]
+    out: PathBuf,
+    /// The committed model, compared bit for bit with the retrained one.
+    #[arg(long, default_value = "models/default.json")]
+    model: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+fn run_dataset(a: DatasetArgs) -> Result<(), Box<dyn Error>> {
+    let t0 = Instant::now();
+    let rows = dataset::generate(&a.gen_args.config(), threads(a.gen_args.threads))?;
+    dataset::write_csv(&a.out, &rows)?;
+    eprint!("{}", dataset::describe(&rows));
+    eprintln!(
+        "wrote {} in {:.1} s (simulated data)",
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn run_train(a: TrainArgs) -> Result<(), Box<dyn Error>> {
+    let t0 = Instant::now();
+    let (rows, seed) = match &a.dataset {
+        Some(path) => (dataset::read_csv(path)?, a.gen_args.data_seed),
+        None => (
+            dataset::generate(&a.gen_args.config(), threads(a.gen_args.threads))?,
+            a.gen_args.data_seed,
+        ),
+    };
+    eprint!("{}", dataset::describe(&rows));
+    let t_data = t0.elapsed();
+    let config = TrainConfig {
+        max_epochs: a.epochs,
+        batch_size: a.batch_size,
+        folds: a.folds,
+        seed: a.seed,
+        threads: threads(a.gen_args.threads),
+        progress: !a.quiet,
+        ..TrainConfig::default()
+    };
+    let outcome = training::train_model(&rows, &DatasetOrigin { seed }, &config)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    outcome.model.save(&a.out)?;
+    let t = &outcome.trained;
+    println!(
+        "epochs run: {} (kept epoch {}, early stop: {})",
+        t.fit.epochs_run(),
+        t.fit.kept_epoch,
+        t.fit.stopped_early
+    );
+    println!("test split ({} vectors, simulated):", t.split.test.len());
+    print!("{}", training::evaluation_table(&t.test));
+    if let Some(cv) = &outcome.cross_validation {
+        println!("{}", training::cv_line(cv));
+    }
+    println!(
+        "wrote {} — dataset {:.1} s, training + CV {:.1} s, total {:.1} s",
+        a.out.display(),
+        t_data.as_secs_f64(),
+        (t0.elapsed() - t_data).as_secs_f64(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
+    let model = Model::load(&a.model)?;
+    let rows = match &a.dataset {
+        Some(path) => dataset::read_csv(path)?,
+        None => dataset::generate(
+            &DatasetConfig {
+                size: a.size,
+                seed: a.data_seed,
+                ..DatasetConfig::default()
+            },
+            threads(a.threads),
+        )?,
+    };
+    let data: Vec<_> = rows.iter().map(|r| r.labelled()).collect();
+    let all: Vec<usize> = (0..data.len()).collect();
+    let e = trainer::evaluate(&model.network, &data, &all);
+    println!(
+        "{} on {} vectors (simulated{}):",
+        a.model.display(),
+        data.len(),
+        a.dataset
+            .as_ref()
+            .map_or(format!(", data seed {}", a.data_seed), |p| format!(
+                ", {}",
+                p.display()
+            ))
+    );
+    print!("{}", training::evaluation_table(&e));
+    Ok(())
+}
+
+fn parse_features(text: &str) -> Result<FeatureVector, Box<dyn Error>> {
+    let v: Vec<f32> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("--features {text:?}: {e}"))?;
+    let a: [f32; 5] = v
+        .try_into()
+        .map_err(|v: Vec<f32>| format!("--features {text:?}: expected 5 values, got {}", v.len()))?;
+    Ok(FeatureVector::from_array(a))
+}
+
+fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
+    let model = Model::load(&a.model)?;
+    let mut vectors = Vec::new();
+    for f in &a.features {
+        vectors.push(parse_features(f)?);
+    }
+    if let Some(path) = &a.input {
+        vectors.extend(dataset::read_feature_csv(path)?);
+    }
+    if vectors.is_empty() {
+        return Err("give --features V,EPS,W,APP,SIGMA or --input FILE.csv".into());
+    }
+    println!("V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,confidence,out_of_domain,clamped_features");
+    for f in vectors {
+        let p = model.network.predict(&f);
+        let x = f.to_array();
+        println!(
+            "{},{},{},{},{},{:.6},{:.6},{},{}",
+            x[0], x[1], x[2], x[3], x[4], p.mu, p.confidence, p.out_of_domain, p.clamped_features
+        );
+    }
+    Ok(())
+}
+
+fn run_reproduce(a: ReproduceArgs) -> Result<(), Box<dyn Error>> {
+    let t0 = Instant::now();
+    let config = ReproduceConfig {
+        committed_model: a.model,
+        threads: threads(a.threads),
+        ..ReproduceConfig::default()
+    };
+    let text = reproduce::run(&config)?;
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&a.out, text)?;
+    eprintln!("wrote {} in {:.1} s", a.out.display(), t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn try_main() -> Result<(), Box<dyn Error>> {
+    match Cli::parse().command {
+        Command::Sim(a) => sim_cmd::run(a),
+        Command::Dataset(a) => run_dataset(a),
+        Command::Train(a) => run_train(a),
+        Command::Eval(a) => run_eval(a),
+        Command::Predict(a) => run_predict(a),
+        Command::Reproduce(a) => run_reproduce(a),
+    }
+}
+
+fn main() -> ExitCode {
+    match try_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            let mut shown = e.to_string();
+            let mut source = e.source();
+            while let Some(s) = source {
+                // Our errors already quote their source; print only what is new.
+                let text = s.to_string();
+                if !shown.contains(&text) {
+                    eprintln!("  caused by: {text}");
+                    shown.push_str(&text);
+                }
+                source = s.source();
+            }
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,548 @@
+//! Training data: feature vectors extracted by the real chain from simulated signals.
+//!
+//! Features are never drawn directly. Every vector is one contact-patch pass of a
+//! [`tire_sim::Simulator`] run pushed sample by sample through [`tire_dsp::FeatureChain`] — the
+//! same chain [`tire_nn::Estimator`] wraps — and labelled with the simulator's ground truth
+//! for that pass (surface, μ). μ is drawn per run from the paper's reference values
+//! (cement 0.75 ± 0.013, fresh snow 0.23 ± 0.011), and every run draws its own nuisance
+//! parameters (contact length, pulse shape, vibration spectrum, noise, load, pressure, gain).
+//!
+//! The default recipe (1200 vectors) is balanced over the paper's nine driving conditions
+//! (constant 10/20/30/40/50 km/h, braking from 35/40/45/50 km/h) × two surfaces. Each run
+//! rolls on one surface only, so every label is unambiguous; the cement→snow transition is
+//! kept for the μ trace in `tire reproduce`, which the net never sees in training.
+
+use std::fmt::Write as _;
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+use tire_dsp::{ChainConfig, FeatureChain, FeatureVector, Pass, Sample};
+use tire_nn::train::LabelledVector;
+use tire_sim::{
+    BrakeStart, PassTruth, Road, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
+    kmh_to_mps,
+};
+
+use crate::CliError;
+
+/// A driving condition of the paper (§2.2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Condition {
+    /// Constant speed, km/h.
+    Constant {
+        /// Speed, km/h.
+        speed_kmh: f64,
+    },
+    /// Braking from this speed, km/h.
+    Braking {
+        /// Initial speed, km/h.
+        initial_kmh: f64,
+    },
+}
+
+impl Condition {
+    /// The paper's nine conditions.
+    pub const PAPER: [Condition; 9] = [
+        Condition::Constant { speed_kmh: 10.0 },
+        Condition::Constant { speed_kmh: 20.0 },
+        Condition::Constant { speed_kmh: 30.0 },
+        Condition::Constant { speed_kmh: 40.0 },
+        Condition::Constant { speed_kmh: 50.0 },
+        Condition::Braking { initial_kmh: 35.0 },
+        Condition::Braking { initial_kmh: 40.0 },
+        Condition::Braking { initial_kmh: 45.0 },
+        Condition::Braking { initial_kmh: 50.0 },
+    ];
+
+    /// `"constant"` or `"braking"`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Condition::Constant { .. } => "constant",
+            Condition::Braking { .. } => "braking",
+        }
+    }
+
+    /// Nominal (initial) speed, km/h.
+    pub fn nominal_kmh(&self) -> f64 {
+        match *self {
+            Condition::Constant { speed_kmh } => speed_kmh,
+            Condition::Braking { initial_kmh } => initial_kmh,
+        }
+    }
+}
+
+/// How a dataset is generated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetConfig {
+    /// Number of feature vectors (paper: 1200).
+    pub size: usize,
+    /// Seed of every run (each run derives its own from it).
+    pub seed: u64,
+    /// Surfaces, each with an equal share.
+    pub surfaces: Vec<SurfaceKind>,
+    /// Driving conditions, each with an equal share.
+    pub conditions: Vec<Condition>,
+    /// At most this many vectors from one run, so that the set spans many nuisance draws.
+    pub passes_per_run: usize,
+    /// Passes slower than this are not used (the paper's range starts at 10 km/h), km/h.
+    pub min_speed_kmh: f64,
+    /// The signal chain (same defaults as the daemon).
+    pub chain: ChainConfig,
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        Self {
+            size: 1200,
+            seed: 1,
+            surfaces: vec![SurfaceKind::Cement, SurfaceKind::FreshSnow],
+            conditions: Condition::PAPER.to_vec(),
+            passes_per_run: 8,
+            min_speed_kmh: 8.0,
+            chain: ChainConfig::default(),
+        }
+    }
+}
+
+/// One row of the dataset: features from the chain plus the simulator's truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DatasetRow {
+    /// Run number within the dataset.
+    pub run: u32,
+    /// Seed of that run's simulation.
+    pub run_seed: u64,
+    /// `"constant"` or `"braking"`.
+    pub condition: String,
+    /// Nominal (initial) speed of the run, km/h.
+    pub nominal_kmh: f64,
+    /// Surface name ([`SurfaceKind::name`]).
+    pub surface: String,
+    /// Entry time of the pass, s since the start of the run (chain's estimate).
+    pub entry_s: f64,
+    /// Exit time of the pass, s (chain's estimate).
+    pub exit_s: f64,
+    /// The five features, as the chain extracted them.
+    pub features: FeatureVector,
+    /// Truth: μ of the surface for this run (the label).
+    pub mu: f32,
+    /// Truth: vehicle speed at mid-pass, m/s.
+    pub true_speed_mps: f32,
+    /// Truth: contact length, m.
+    pub true_contact_length_m: f32,
+    /// Truth: entry time, s.
+    pub true_entry_s: f64,
+    /// Truth: exit time, s.
+    pub true_exit_s: f64,
+}
+
+impl DatasetRow {
+    /// The trainer's view of the row.
+    pub fn labelled(&self) -> LabelledVector {
+        LabelledVector {
+            features: self.features,
+            mu: self.mu,
+            surface: self.surface.clone(),
+        }
+    }
+}
+
+/// Converts a simulator sample into the chain's input (radial channel, strain, clip flag).
+#[inline]
+pub fn chain_sample(s: &SimSample) -> Sample {
+    Sample {
+        radial_mps2: s.accel_mps2[2],
+        strain_ue: s.strain_ue,
+        saturated: s.saturated,
+    }
+}
+
+/// The chain's pass matched to the simulator's truth by entry time, if one lies within half
+/// a contact duration of it.
+pub fn match_truth<'a>(pass: &Pass, truths: &'a [PassTruth]) -> Option<&'a PassTruth> {
+    let tol = 0.5 * pass.patch.duration_s().abs().max(1e-3);
+    truths
+        .iter()
+        .filter(|t| (t.entry_s - pass.patch.entry_s).abs() <= tol)
+        .min_by(|a, b| {
+            (a.entry_s - pass.patch.entry_s)
+                .abs()
+                .total_cmp(&(b.entry_s - pass.patch.entry_s).abs())
+        })
+}
+
+/// The scenario of one dataset run: `condition` on a road of one `surface`.
+pub fn run_scenario(condition: Condition, surface: SurfaceKind, passes: usize, seed: u64) -> Scenario {
+    let road = Road::uniform(surface);
+    match condition {
+        Condition::Constant { speed_kmh } => {
+            let v = kmh_to_mps(speed_kmh);
+            // Two revolutions for the chain to lock on (first pass has no period), then
+            // `passes` revolutions, plus one for the last pass window to complete.
+            let revs = passes as f64 + 3.0;
+            Scenario::constant(v, road, revs * 1.99 / v, seed)
+        }
+        Condition::Braking { initial_kmh } => {
+            let v = kmh_to_mps(initial_kmh);
+            let mut s = Scenario::constant(0.0, road, 30.0, seed);
+            // Brakes on after two revolutions, so the chain knows the period when
+            // deceleration starts; the run ends at standstill.
+            s.speed = SpeedProfile::Braking {
+                initial_mps: v,
+                start: BrakeStart::AtTime {
+                    time_s: 2.0 * 1.99 / v,
+                },
+                ramp_s: 0.0,
+            };
+            s
+        }
+    }
+}
+
+/// Simulates one run and returns its trusted, truth-matched passes (at most `max_rows`).
+fn run_rows(
+    config: &DatasetConfig,
+    run: u32,
+    condition: Condition,
+    surface: SurfaceKind,
+    seed: u64,
+    max_rows: usize,
+) -> Result<Vec<DatasetRow>, CliError> {
+    let scenario = run_scenario(condition, surface, config.passes_per_run, seed);
+    let mut sim = Simulator::new(&scenario).map_err(|source| CliError::Simulator {
+        what: format!("dataset run {run}"),
+        source,
+    })?;
+    let mut chain = FeatureChain::new(&config.chain).map_err(CliError::Chain)?;
+    let mut passes = Vec::new();
+    for s in sim.by_ref() {
+        if let Some(p) = chain.push(chain_sample(&s)) {
+            passes.push(p);
+        }
+    }
+    let truths = sim.take_passes();
+    let mut rows = Vec::new();
+    for p in passes {
+        if rows.len() >= max_rows {
+            break;
+        }
+        if !p.flags.trusted() {
+            continue;
+        }
+        let Some(t) = match_truth(&p, &truths) else {
+            continue;
+        };
+        if f64::from(t.speed_mps) * 3.6 < config.min_speed_kmh || t.surface != surface {
+            continue;
+        }
+        rows.push(DatasetRow {
+            run,
+            run_seed: seed,
+            condition: condition.kind().to_owned(),
+            nominal_kmh: condition.nominal_kmh(),
+            surface: surface.name().to_owned(),
+            entry_s: p.patch.entry_s,
+            exit_s: p.patch.exit_s,
+            features: p.features,
+            mu: t.mu,
+            true_speed_mps: t.speed_mps,
+            true_contact_length_m: t.contact_length_m,
+            true_entry_s: t.entry_s,
+            true_exit_s: t.exit_s,
+        });
+    }
+    Ok(rows)
+}
+
+/// SplitMix64 step: derives independent run seeds from the dataset seed.
+fn mix(seed: u64, k: u64) -> u64 {
+    let mut z = seed
+        .wrapping_add(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(k.wrapping_mul(0xBF58_476D_1CE4_E5B9));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Generates the dataset: for every (condition, surface) cell, runs with fresh seeds until
+/// its share of `size` vectors is collected. Cells are simulated on up to `threads` threads;
+/// the result does not depend on the thread count.
+pub fn generate(config: &DatasetConfig, threads: usize) -> Result<Vec<DatasetRow>, CliError> {
+    if config.size == 0 || config.surfaces.is_empty() || config.conditions.is_empty() {
+        return Err(CliError::Usage(
+            "a dataset needs size > 0, at least one surface and one condition".into(),
+        ));
+    }
+    let cells: Vec<(usize, Condition, SurfaceKind)> = config
+        .conditions
+        .iter()
+        .flat_map(|c| config.surfaces.iter().map(move |s| (*c, *s)))
+        .enumerate()
+        .map(|(i, (c, s))| (i, c, s))
+        .collect();
+    let per_cell = config.size / cells.len();
+    let extra = config.size % cells.len();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, cells.len()) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(cell, condition, surface)) = cells.get(i) else {
+                        break;
+                    };
+                    let quota = per_cell + usize::from(cell < extra);
+                    let r = cell_rows(config, cell, condition, surface, quota);
+                    if let Ok(mut guard) = results.lock() {
+                        guard.push((cell, r));
+                    }
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(cell, _)| *cell);
+    let mut rows = Vec::with_capacity(config.size);
+    for (_, r) in results {
+        rows.extend(r?);
+    }
+    // Number runs globally in cell order, so the CSV reads naturally.
+    let mut last = None;
+    let mut run = 0u32;
+    for row in &mut rows {
+        if last != Some(row.run_seed) {
+            last = Some(row.run_seed);
+            run += 1;
+        }
+        row.run = run - 1;
+    }
+    Ok(rows)
+}
+
+fn cell_rows(
+    config: &DatasetConfig,
+    cell: usize,
+    condition: Condition,
+    surface: SurfaceKind,
+    quota: usize,
+) -> Result<Vec<DatasetRow>, CliError> {
+    let mut rows = Vec::with_capacity(quota);
+    // A braking run on cement yields only a few passes above 8 km/h; allow plenty of runs.
+    let max_runs = 20 * quota.max(1);
+    for k in 0..max_runs {
+        if rows.len() >= quota {
+            break;
+        }
+        let seed = mix(config.seed, ((cell as u64) << 32) | k as u64);
+        let take = (quota - rows.len()).min(config.passes_per_run);
+        rows.extend(run_rows(config, k as u32, condition, surface, seed, take)?);
+    }
+    if rows.len() < quota {
+        return Err(CliError::Dataset(format!(
+            "{} {} km/h on {}: only {} of {} vectors after {} runs",
+            condition.kind(),
+            condition.nominal_kmh(),
+            surface,
+            rows.len(),
+            quota,
+            max_runs
+        )));
+    }
+    Ok(rows)
+}
+
+/// CSV header of a dataset file, in column order.
+pub const CSV_HEADER: &str = "run,run_seed,condition,nominal_kmh,surface,entry_s,exit_s,V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,true_speed_mps,true_contact_length_m,true_entry_s,true_exit_s";
+
+/// Writes rows as CSV with [`CSV_HEADER`]. Floats use the shortest text that reads back to
+/// the same bits.
+pub fn write_csv(path: &Path, rows: &[DatasetRow]) -> Result<(), CliError> {
+    let io = |source| CliError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let mut text = String::with_capacity(rows.len() * 160);
+    text.push_str(CSV_HEADER);
+    text.push('\n');
+    for r in rows {
+        let f = r.features;
+        let _ = writeln!(
+            text,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.run,
+            r.run_seed,
+            r.condition,
+            r.nominal_kmh,
+            r.surface,
+            r.entry_s,
+            r.exit_s,
+            f.speed_mps,
+            f.strain_peak_ue,
+            f.contact_length_m,
+            f.accel_pp_mps2,
+            f.sigma_mps2,
+            r.mu,
+            r.true_speed_mps,
+            r.true_contact_length_m,
+            r.true_entry_s,
+            r.true_exit_s
+        );
+    }
+    let mut file = std::fs::File::create(path).map_err(io)?;
+    file.write_all(text.as_bytes()).map_err(io)
+}
+
+/// Reads a dataset CSV written by [`write_csv`]. Columns are found by header name; an error
+/// names the file, line and column.
+pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
+    let file = std::fs::File::open(path).map_err(|source| CliError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut lines = std::io::BufReader::new(file).lines();
+    let bad = |line: usize, message: String| CliError::Csv {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let header = match lines.next() {
+        Some(Ok(h)) => h,
+        Some(Err(source)) => {
+            return Err(CliError::Io {
+                path: path.to_path_buf(),
+                source,
+            });
+        }
+        None => return Err(bad(1, "empty file, expected a header".into())),
+    };
+    let names: Vec<&str> = header.trim().split(',').collect();
+    let col = |name: &str| {
+        names
+            .iter()
+            .position(|n| *n == name)
+            .ok_or_else(|| bad(1, format!("missing column `{name}`")))
+    };
+    let idx: Vec<usize> = CSV_HEADER.split(',').map(col).collect::<Result<_, _>>()?;
+    let mut rows = Vec::new();
+    for (k, line) in lines.enumerate() {
+        let lineno = k + 2;
+        let line = line.map_err(|source| CliError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.trim().split(',').collect();
+        let get = |c: usize| -> Result<&str, CliError> {
+            cells
+                .get(idx[c])
+                .copied()
+                .ok_or_else(|| bad(lineno, format!("missing value for `{}`", CSV_HEADER.split(',').nth(c).unwrap_or("?"))))
+        };
+        fn num<T: std::str::FromStr>(
+            s: &str,
+            name: &str,
+            lineno: usize,
+            bad: &dyn Fn(usize, String) -> CliError,
+        ) -> Result<T, CliError> {
+            s.trim()
+                .parse()
+                .map_err(|_| bad(lineno, format!("column `{name}`: {s:?} is not a number")))
+        }
+        let name = |c: usize| CSV_HEADER.split(',').nth(c).unwrap_or("?");
+        let f32c = |c: usize| -> Result<f32, CliError> { num(get(c)?, name(c), lineno, &bad) };
+        let f64c = |c: usize| -> Result<f64, CliError> { num(get(c)?, name(c), lineno, &bad) };
+        rows.push(DatasetRow {
+            run: num(get(0)?, name(0), lineno, &bad)?,
+            run_seed: num(get(1)?, name(1), lineno, &bad)?,
+            condition: get(2)?.to_owned(),
+            nominal_kmh: f64c(3)?,
+            surface: get(4)?.to_owned(),
+            entry_s: f64c(5)?,
+            exit_s: f64c(6)?,
+            features: FeatureVector::from_array([f32c(7)?, f32c(8)?, f32c(9)?, f32c(10)?, f32c(11)?]),
+            mu: f32c(12)?,
+            true_speed_mps: f32c(13)?,
+            true_contact_length_m: f32c(14)?,
+            true_entry_s: f64c(15)?,
+            true_exit_s: f64c(16)?,
+        });
+    }
+    Ok(rows)
+}
+
+/// Summary line of a dataset (counts per surface and condition).
+pub fn describe(rows: &[DatasetRow]) -> String {
+    let mut counts = std::collections::BTreeMap::<(String, String, String), usize>::new();
+    for r in rows {
+        *counts
+            .entry((r.surface.clone(), r.condition.clone(), format!("{:>2}", r.nominal_kmh)))
+            .or_default() += 1;
+    }
+    let runs = rows
+        .iter()
+        .map(|r| r.run_seed)
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    let mut s = format!("{} vectors from {} simulated runs\n", rows.len(), runs);
+    for ((surface, cond, v), n) in counts {
+        let _ = writeln!(s, "  {surface:<10} {cond:<8} {v} km/h: {n}");
+    }
+    s
+}
+
+/// The default dataset path, relative to the repository root.
+pub fn default_path() -> PathBuf {
+    PathBuf::from("data/dataset.csv")
+}
+
+/// Reads feature vectors from any CSV whose header has the columns `V_mps`, `eps_peak_ue`,
+/// `W_m`, `A_pp_mps2` and `sigma_mps2` (a dataset file qualifies); other columns are ignored.
+pub fn read_feature_csv(path: &Path) -> Result<Vec<FeatureVector>, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CliError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let bad = |line: usize, message: String| CliError::Csv {
+        path: path.to_path_buf(),
+        line,
+        message,
+    };
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| bad(1, "empty file, expected a header".into()))?
+        .trim()
+        .split(',')
+        .collect();
+    const COLUMNS: [&str; 5] = ["V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2"];
+    let mut idx = [0usize; 5];
+    for (i, name) in COLUMNS.iter().enumerate() {
+        idx[i] = header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(1, format!("missing column `{name}`")))?;
+    }
+    let mut out = Vec::new();
+    for (k, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.trim().split(',').collect();
+        let mut a = [0.0f32; 5];
+        for i in 0..5 {
+            let cell = cells
+                .get(idx[i])
+                .ok_or_else(|| bad(k + 2, format!("missing value for `{}`", COLUMNS[i])))?;
+            a[i] = cell.trim().parse().map_err(|_| {
+                bad(k + 2, format!("column `{}`: {cell:?} is not a number", COLUMNS[i]))
+            })?;
+        }
+        out.push(FeatureVector::from_array(a));
+    }
+    Ok(out)
+}

@@ -1,0 +1,552 @@
+//! `tire reproduce`: regenerates `docs/reproduction.md` — the rows of SPEC §4, the paper's
+//! value beside ours and the command that produced ours — from nothing but seeds.
+//!
+//! Everything is recomputed: the dataset is simulated, features are extracted by the chain,
+//! the network is retrained with the default recipe (and compared bit for bit with the
+//! committed model), cross-validation and ablation are rerun, and the cement→snow entry is
+//! driven through [`tire_nn::Estimator`]. No number in the output is typed in by hand.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use tire_dsp::{ChainConfig, FEATURE_NAMES};
+use tire_nn::train::{self, LabelledVector, TrainConfig};
+use tire_nn::{EstimateFlags, Model, Network};
+use tire_sim::{Scenario, SurfaceKind};
+
+use crate::CliError;
+use crate::dataset::{self, DatasetConfig, DatasetRow};
+use crate::trace::{self, EntryResponse, Trace};
+use crate::training::{self, DatasetOrigin};
+
+/// Settings of a reproduction run. `Default` is the recipe behind the committed files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReproduceConfig {
+    /// The committed model, compared bit for bit with the retrained one.
+    pub committed_model: PathBuf,
+    /// Dataset recipe (default: 1200 vectors, seed 1).
+    pub dataset: DatasetConfig,
+    /// Training recipe (default: the paper's, seed 1).
+    pub train: TrainConfig,
+    /// Seeds of the simulated braking runs over the paper's site.
+    pub entry_seeds: Vec<u64>,
+    /// Worker threads.
+    pub threads: usize,
+}
+
+impl Default for ReproduceConfig {
+    fn default() -> Self {
+        Self {
+            committed_model: PathBuf::from("models/default.json"),
+            dataset: DatasetConfig::default(),
+            train: TrainConfig {
+                progress: false,
+                ..TrainConfig::default()
+            },
+            entry_seeds: (1..=10).collect(),
+            threads: 2,
+        }
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let k = ((v.len() - 1) as f64 * p).round() as usize;
+    v[k.min(v.len() - 1)]
+}
+
+fn mean(v: impl IntoIterator<Item = f64>) -> f64 {
+    let (s, n) = v.into_iter().fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    if n == 0 { f64::NAN } else { s / n as f64 }
+}
+
+const CEMENT: &str = "cement";
+const SNOW: &str = "fresh_snow";
+
+/// Mean of a feature over constant-speed rows of one surface and speed.
+fn feature_mean(rows: &[DatasetRow], surface: &str, kmh: f64, f: impl Fn(&DatasetRow) -> f64) -> f64 {
+    mean(
+        rows.iter()
+            .filter(|r| r.surface == surface && r.condition == "constant" && r.nominal_kmh == kmh)
+            .map(f),
+    )
+}
+
+/// A_pp of the first pass on snow relative to the last cement pass before it.
+fn app_drop(trace: &Trace) -> Option<f64> {
+    let idx = trace
+        .points
+        .iter()
+        .position(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::FreshSnow))?;
+    let before = trace.points[..idx]
+        .iter()
+        .rev()
+        .find(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::Cement))?;
+    Some(f64::from(trace.points[idx].estimate.features.accel_pp_mps2 / before.estimate.features.accel_pp_mps2))
+}
+
+struct EntryRun {
+    v0_kmh: f64,
+    seed: u64,
+    trace: Trace,
+    response: Option<EntryResponse>,
+}
+
+fn entry_runs(
+    network: &Network,
+    chain: &ChainConfig,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<Vec<EntryRun>, CliError> {
+    let jobs: Vec<(f64, u64)> = [35.0, 40.0, 45.0, 50.0]
+        .iter()
+        .flat_map(|v| seeds.iter().map(move |s| (*v, *s)))
+        .collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, jobs.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&(v0_kmh, seed)) = jobs.get(i) else { break };
+                    let scenario = Scenario::paper_braking(v0_kmh, seed);
+                    let r = trace::run(&scenario, *network, chain).map(|trace| {
+                        let response = trace::entry_response(
+                            &trace,
+                            SurfaceKind::FreshSnow,
+                            0.75,
+                            0.23,
+                            f64::from(chain.circumference_m),
+                        );
+                        EntryRun { v0_kmh, seed, trace, response }
+                    });
+                    if let Ok(mut g) = out.lock() {
+                        g.push((i, r));
+                    }
+                }
+            });
+        }
+    });
+    let mut v = out.into_inner().unwrap_or_default();
+    v.sort_by_key(|(i, _)| *i);
+    v.into_iter().map(|(_, r)| r).collect()
+}
+
+fn flags_text(f: EstimateFlags) -> String {
+    let names = [
+        (EstimateFlags::VALID, "VALID"),
+        (EstimateFlags::OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
+        (EstimateFlags::SATURATED, "SATURATED"),
+        (EstimateFlags::CLIPPED, "CLIPPED"),
+        (EstimateFlags::GAP, "GAP"),
+        (EstimateFlags::NO_SPEED, "NO_SPEED"),
+        (EstimateFlags::NON_FINITE, "NON_FINITE"),
+        (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
+        (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
+    ];
+    let v: Vec<&str> = names.iter().filter(|(b, _)| f.contains(*b)).map(|(_, n)| *n).collect();
+    if v.is_empty() { "–".into() } else { v.join(" ") }
+}
+
+/// Runs the whole reproduction and returns the Markdown of docs/reproduction.md.
+pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
+    let rows = dataset::generate(&config.dataset, config.threads)?;
+    let data: Vec<LabelledVector> = rows.iter().map(DatasetRow::labelled).collect();
+    let tc = TrainConfig {
+        threads: config.threads,
+        ..config.train.clone()
+    };
+    let outcome = training::train_model(&rows, &DatasetOrigin { seed: config.dataset.seed }, &tc)?;
+    let (ablation_cv, ablation) = train::ablation(&data, &tc)?;
+    let pearson = train::pearson(&data);
+    let t = &outcome.trained;
+    let m = t.test.overall;
+    let cv = outcome.cross_validation.as_ref();
+
+    let committed = Model::load(&config.committed_model).ok();
+    let identical = committed.as_ref().map(|c| c.network == outcome.model.network);
+
+    // Feature statistics from the dataset's constant-speed rows.
+    let sigma = |s: &str, v: f64| feature_mean(&rows, s, v, |r| f64::from(r.features.sigma_mps2));
+    let w_gain: Vec<f64> = [10.0, 20.0, 30.0, 40.0, 50.0]
+        .iter()
+        .map(|&v| {
+            let w = |s: &str| feature_mean(&rows, s, v, |r| f64::from(r.features.contact_length_m));
+            100.0 * (w(SNOW) / w(CEMENT) - 1.0)
+        })
+        .collect();
+    let entry_err: Vec<f64> = rows.iter().map(|r| 1e3 * (r.entry_s - r.true_entry_s).abs()).collect();
+    let exit_err: Vec<f64> = rows.iter().map(|r| 1e3 * (r.exit_s - r.true_exit_s).abs()).collect();
+
+    // The cement→snow entry while braking, through the Estimator.
+    let entries = entry_runs(&outcome.model.network, &config.dataset.chain, &config.entry_seeds, config.threads)?;
+    let lag_ms = |v0: f64| -> Vec<f64> {
+        entries
+            .iter()
+            .filter(|e| e.v0_kmh == v0)
+            .filter_map(|e| e.response.and_then(|r| r.first_lag_s))
+            .map(|s| 1e3 * s)
+            .collect()
+    };
+    let lag_revs = |v0: f64| -> Vec<f64> {
+        entries
+            .iter()
+            .filter(|e| e.v0_kmh == v0)
+            .filter_map(|e| e.response.and_then(|r| r.first_lag_revs))
+            .collect()
+    };
+    let first_mu = |v0: f64| -> Vec<f64> {
+        entries
+            .iter()
+            .filter(|e| e.v0_kmh == v0)
+            .filter_map(|e| e.response.and_then(|r| r.first_on_surface))
+            .map(|p| f64::from(p.estimate.mu))
+            .collect()
+    };
+    let valid_lag_ms = |v0: f64| -> Vec<f64> {
+        entries
+            .iter()
+            .filter(|e| e.v0_kmh == v0)
+            .filter_map(|e| e.response.and_then(|r| r.first_valid_lag_s))
+            .map(|s| 1e3 * s)
+            .collect()
+    };
+    let drops: Vec<f64> = entries.iter().filter(|e| e.v0_kmh == 35.0).filter_map(|e| app_drop(&e.trace)).collect();
+    let snow_mu: Vec<f64> = entries
+        .iter()
+        .flat_map(|e| e.trace.points.iter())
+        .filter(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::FreshSnow))
+        .map(|p| f64::from(p.estimate.mu))
+        .collect();
+    let example = entries.iter().find(|e| e.v0_kmh == 35.0);
+
+    let mut s = String::new();
+    let w = &mut s;
+    let _ = writeln!(w, "# Reproduction of the paper's results — on simulated data\n");
+    let _ = writeln!(
+        w,
+        "> **The data here are simulated.** There is no public in-tire recording, so every signal \
+         below comes from `tire-sim` (a physics-based simulator calibrated to the paper's \
+         ratios) and every feature from the real signal chain (`tire-dsp`). Agreement with the \
+         paper shows that the method works on signals *like* the paper's, not that our \
+         simulator is the paper's tire.\n"
+    );
+    let _ = writeln!(
+        w,
+        "Regenerate this page with `tire reproduce` (from the repository root; the same as \
+         `cargo run --release -p tire-cli -- reproduce`). Everything is recomputed from seeds: \
+         dataset seed {}, training seed {}, braking runs seeds {}–{}.\n",
+        config.dataset.seed,
+        tc.seed,
+        config.entry_seeds.first().copied().unwrap_or(0),
+        config.entry_seeds.last().copied().unwrap_or(0)
+    );
+
+    let _ = writeln!(w, "## Setup\n");
+    let _ = writeln!(w, "- Dataset (`tire dataset`): {}", dataset::describe(&rows).lines().next().unwrap_or(""));
+    let _ = writeln!(
+        w,
+        "  balanced over the paper's nine conditions (constant 10–50 km/h, braking from \
+         35/40/45/50 km/h) × cement and fresh snow; μ drawn per run from 0.75 ± 0.013 and \
+         0.23 ± 0.011; nuisance parameters drawn per run; passes below {} km/h dropped.",
+        config.dataset.min_speed_kmh
+    );
+    let _ = writeln!(
+        w,
+        "- Chain: Savitzky–Golay {}/{}, sample rate {} Hz, circumference {} m.",
+        config.dataset.chain.smoothing_window,
+        config.dataset.chain.smoothing_order,
+        config.dataset.chain.sample_rate_hz,
+        config.dataset.chain.circumference_m
+    );
+    let _ = writeln!(w, "- Training (`tire train`): {}.", tc.optimizer_description());
+    let _ = writeln!(
+        w,
+        "- Split {}/{}/{} (train/validation/test); {} epochs run (limit {}), weights of epoch {} kept{}.",
+        t.split.train.len(),
+        t.split.validation.len(),
+        t.split.test.len(),
+        t.fit.epochs_run(),
+        tc.max_epochs,
+        t.fit.kept_epoch,
+        if t.fit.stopped_early { ", early stop fired" } else { "" }
+    );
+    let _ = writeln!(
+        w,
+        "- Retrained model bit-identical to `{}`: {}.\n",
+        config.committed_model.display(),
+        match identical {
+            Some(true) => "**yes**",
+            Some(false) => "**no** (the committed model is stale: run `tire train`)",
+            None => "(committed model missing or unreadable)",
+        }
+    );
+
+    let _ = writeln!(w, "## SPEC §4, side by side\n");
+    let _ = writeln!(w, "| claim | paper | ours (simulated) | command |");
+    let _ = writeln!(w, "|---|---|---|---|");
+    let _ = writeln!(w, "| test RMSE | < 0.015 (≈ 0.012) | {:.4} | `tire train` |", m.rmse);
+    let _ = writeln!(w, "| R² | > 0.96 | {:.4} | `tire train` |", m.r2);
+    let _ = writeln!(
+        w,
+        "| identification accuracy 1 − mean(\\|μ̂ − μ\\|/μ) | 96.2 % | {:.2} % | `tire train` |",
+        100.0 * m.accuracy
+    );
+    if let Some(cv) = cv {
+        let _ = writeln!(
+            w,
+            "| 10-fold cross-validation | \"favorable stability\" (no figures) | RMSE {:.4} ± {:.4}, R² {:.4} ± {:.4}, accuracy {:.2} ± {:.2} % (mean ± sample s.d. over folds) | `tire train` |",
+            cv.rmse.mean, cv.rmse.std, cv.r2.mean, cv.r2.std, 100.0 * cv.accuracy.mean, 100.0 * cv.accuracy.std
+        );
+    }
+    let (sc20, ss20, ss10) = (sigma(CEMENT, 20.0), sigma(SNOW, 20.0), sigma(SNOW, 10.0));
+    let _ = writeln!(
+        w,
+        "| σ, cement vs snow, 20 km/h | 15.4 vs 4.2 (−73 %); snow at 10 km/h 0.6 | {sc20:.1} vs {ss20:.1} m/s² ({:+.0} %); snow at 10 km/h {ss10:.1} m/s² | `tire dataset` |",
+        100.0 * (ss20 / sc20 - 1.0)
+    );
+    let _ = writeln!(
+        w,
+        "| W on snow vs cement, same speed | +105.8 % | {:+.1} % (mean of 10–50 km/h; {}) | `tire dataset` |",
+        mean(w_gain.iter().copied()),
+        w_gain.iter().map(|g| format!("{g:+.0} %")).collect::<Vec<_>>().join(", ")
+    );
+    let _ = writeln!(
+        w,
+        "| A_pp at snow entry, 35 km/h braking | falls to ≈ 30 % within one revolution | first snow pass at {:.0} % of the last cement pass (median of {} runs; range {:.0}–{:.0} %) | `tire reproduce` |",
+        100.0 * median(drops.clone()),
+        drops.len(),
+        100.0 * drops.iter().copied().fold(f64::INFINITY, f64::min),
+        100.0 * drops.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+    );
+    let l35 = lag_ms(35.0);
+    let r35 = lag_revs(35.0);
+    let _ = writeln!(
+        w,
+        "| μ trace at snow entry (35 km/h braking) | 0.75 → 0.23 within the first revolution | first estimate from a snow pass: μ = {:.3} (median of {} runs), available {:.0} ms = {:.2} revolutions after the contact centre reached the snow (median; max {:.0} ms = {:.2} rev) | `tire reproduce` |",
+        median(first_mu(35.0)),
+        l35.len(),
+        median(l35.clone()),
+        median(r35.clone()),
+        l35.iter().copied().fold(f64::NAN, f64::max),
+        r35.iter().copied().fold(f64::NAN, f64::max)
+    );
+    let mut order: Vec<_> = ablation.iter().collect();
+    order.sort_by(|a, b| b.contribution_pct.total_cmp(&a.contribution_pct));
+    let _ = writeln!(
+        w,
+        "| feature contributions (ablation) | W 32.7 % > sigma 24.1 % > A_pp 18.5 % > eps_peak 15.3 % > V 9.4 % | {} | `tire reproduce` |",
+        order.iter().map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct)).collect::<Vec<_>>().join(" > ")
+    );
+    let mut max_r = (0.0f64, 0, 0);
+    for i in 0..5 {
+        for j in (i + 1)..5 {
+            if pearson[i][j].abs() > max_r.0.abs() {
+                max_r = (pearson[i][j], i, j);
+            }
+        }
+    }
+    let below = (0..5).flat_map(|i| ((i + 1)..5).map(move |j| (i, j))).filter(|&(i, j)| pearson[i][j].abs() < 0.6).count();
+    let _ = writeln!(
+        w,
+        "| pairwise Pearson correlation | all below 0.6 | {below} of 10 pairs below 0.6; largest {:+.2} ({}–{}) | `tire reproduce` |",
+        max_r.0, FEATURE_NAMES[max_r.1], FEATURE_NAMES[max_r.2]
+    );
+    let _ = writeln!(
+        w,
+        "| pulse timing error | < 0.1 ms | entry: median {:.3} ms, 95th pct {:.3} ms; exit: median {:.3} ms, 95th pct {:.3} ms (chain vs simulator truth, all {} dataset passes) | `tire dataset` |",
+        median(entry_err.clone()),
+        percentile(entry_err.clone(), 0.95),
+        median(exit_err.clone()),
+        percentile(exit_err.clone(), 0.95),
+        rows.len()
+    );
+    let _ = writeln!(
+        w,
+        "| traditional estimators (Pacejka, brush, slip-based) | RMSE > 0.035, need large slip | not reproduced: the simulator rolls without slip, so a slip-based baseline has nothing to work on | – |\n"
+    );
+
+    let _ = writeln!(w, "## Test split, per surface and speed\n");
+    let _ = writeln!(w, "{}", training::evaluation_table(&t.test));
+    let _ = writeln!(
+        w,
+        "Within one surface the label varies only by the per-run μ draw (s.d. 0.013 cement, \
+         0.011 snow), which no feature carries: an RMSE of about 0.012 is the floor, and the \
+         per-surface R² would be ≤ 0 by construction, so it is not shown.\n"
+    );
+    if let Some(cv) = cv {
+        let _ = writeln!(w, "### Cross-validation folds\n");
+        let _ = writeln!(w, "| fold | n | RMSE | R² | accuracy | epochs |");
+        let _ = writeln!(w, "|---:|---:|---:|---:|---:|---:|");
+        for (k, (f, e)) in cv.folds.iter().zip(&cv.epochs).enumerate() {
+            let _ = writeln!(w, "| {} | {} | {:.4} | {:.4} | {:.2} % | {} |", k + 1, f.count, f.rmse, f.r2, 100.0 * f.accuracy, e);
+        }
+        let _ = writeln!(w, "\n{}\n", training::cv_line(cv));
+    }
+
+    let _ = writeln!(w, "## Feature ablation\n");
+    let _ = writeln!(
+        w,
+        "Each feature in turn is held at 0 (normalised) through training and test and the net \
+         retrained under the same 10 folds; contribution = its RMSE increase over the full \
+         model's CV RMSE ({:.4}), as a share of the summed positive increases.\n",
+        ablation_cv.rmse.mean
+    );
+    let _ = writeln!(w, "| feature removed | CV RMSE | increase | contribution | paper |");
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|");
+    let paper = [9.4, 15.3, 32.7, 18.5, 24.1];
+    for (a, p) in ablation.iter().zip(paper) {
+        let _ = writeln!(
+            w,
+            "| {} | {:.4} ± {:.4} | {:+.4} | {:.1} % | {p} % |",
+            a.feature, a.rmse.mean, a.rmse.std, a.rmse_increase, a.contribution_pct
+        );
+    }
+    let top = order.first().map_or("?", |a| a.feature);
+    let cement_braking = |f: &dyn Fn(&DatasetRow) -> f64| {
+        mean(rows.iter().filter(|r| r.surface == CEMENT && r.condition == "braking").map(f))
+    };
+    let strain = |s: &str| mean(rows.iter().filter(|r| r.surface == s).map(|r| f64::from(r.features.strain_peak_ue)));
+    let _ = writeln!(
+        w,
+        "\nWhy ours differs: the net leans on whichever feature separates the surfaces most \
+         cleanly, and in our simulator that is {top}. The strain peak averages {:.0} µε on \
+         cement and {:.0} µε on snow at every speed, with little spread, so without it the \
+         net must separate the classes with the others; W is the next best, but the chain's W \
+         on braking cement runs averages {:.0} mm against {:.0} mm true contact length (V comes \
+         from the previous revolution's period, which lags a wheel braking at μ·g), \
+         so cement and snow W overlap in their tails. Removing a feature that another one \
+         duplicates (A_pp and σ, Pearson {:+.2}; V, which both encode) costs little, and \
+         increases smaller than the ± column are fold-to-fold noise. The paper's order comes \
+         from field data whose strain gauge, snow and noise we do not know; our contributions \
+         measure our simulator's redundancy, not the physical importance.\n",
+        strain(CEMENT),
+        strain(SNOW),
+        1e3 * cement_braking(&|r| f64::from(r.features.contact_length_m)),
+        1e3 * cement_braking(&|r| f64::from(r.true_contact_length_m)),
+        pearson[3][4]
+    );
+
+    let _ = writeln!(w, "## Pearson correlation of the features (whole dataset)\n");
+    let _ = writeln!(w, "| | {} |", FEATURE_NAMES.join(" | "));
+    let _ = writeln!(w, "|---|{}", "---:|".repeat(5));
+    for i in 0..5 {
+        let _ = writeln!(
+            w,
+            "| {} | {} |",
+            FEATURE_NAMES[i],
+            (0..5).map(|j| format!("{:+.2}", pearson[i][j])).collect::<Vec<_>>().join(" | ")
+        );
+    }
+    let _ = writeln!(
+        w,
+        "\nWhy ours may differ: A_pp and σ both grow with speed (centripetal level ∝ V², tread \
+         vibration ∝ V^k) on either surface, so over 10–50 km/h they correlate strongly with \
+         each other and with V; eps_peak and W are both set mainly by the surface, so across a \
+         two-surface dataset they anti-correlate. The paper does not say over which data its \
+         coefficients were computed (per surface, per speed, or pooled); pooled over our \
+         balanced dataset they are not all below 0.6.\n"
+    );
+
+    let _ = writeln!(w, "## μ across the cement→snow entry, braking\n");
+    let _ = writeln!(
+        w,
+        "`Scenario::paper_braking(v0, seed)`: the paper's site (cement, 5 m of fresh snow, \
+         cement), brakes applied 3.2 m before the snow. Each run is pushed sample by sample \
+         through `tire_nn::Estimator`, the same per-wheel chain the daemon runs. Lag = time the \
+         estimate became available (the sample that completed its pass, SG delay included) \
+         minus the time the contact centre reached the snow; revolutions at the speed of \
+         that moment.\n"
+    );
+    let _ = writeln!(w, "| v0 | runs | first snow-pass μ (median) | lag, ms (median / max) | lag, revolutions (median / max) | first VALID snow estimate: runs, lag ms (median) | μ on snow passes |");
+    let _ = writeln!(w, "|---:|---:|---:|---:|---:|---:|---:|");
+    for v0 in [35.0, 40.0, 45.0, 50.0] {
+        let l = lag_ms(v0);
+        let r = lag_revs(v0);
+        let on_snow: Vec<f64> = entries
+            .iter()
+            .filter(|e| e.v0_kmh == v0)
+            .flat_map(|e| e.trace.points.iter())
+            .filter(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::FreshSnow))
+            .map(|p| f64::from(p.estimate.mu))
+            .collect();
+        let vl = valid_lag_ms(v0);
+        let _ = writeln!(
+            w,
+            "| {v0} km/h | {} | {:.3} | {:.0} / {:.0} | {:.2} / {:.2} | {}, {:.0} | {:.3} (n = {}) |",
+            l.len(),
+            median(first_mu(v0)),
+            median(l.clone()),
+            l.iter().copied().fold(f64::NAN, f64::max),
+            median(r.clone()),
+            r.iter().copied().fold(f64::NAN, f64::max),
+            vl.len(),
+            median(vl.clone()),
+            mean(on_snow.iter().copied()),
+            on_snow.len()
+        );
+    }
+    let _ = writeln!(
+        w,
+        "\nAll snow passes of all runs: mean μ̂ = {:.3} (reference 0.23).\n",
+        mean(snow_mu.iter().copied())
+    );
+    if let Some(e) = example {
+        let _ = writeln!(w, "### One run: 35 km/h, seed {}\n", e.seed);
+        if let Some(r) = e.response {
+            let _ = writeln!(
+                w,
+                "Contact centre on snow at t = {:.4} s; revolution period there {:.0} ms.\n",
+                r.entry_s,
+                1e3 * r.period_s
+            );
+        }
+        let _ = writeln!(w, "| available at t, s | pass entry, s | true surface | true μ | μ̂ | confidence | A_pp, m/s² | W, mm | σ, m/s² | flags |");
+        let _ = writeln!(w, "|---:|---:|---|---:|---:|---:|---:|---:|---:|---|");
+        for p in &e.trace.points {
+            let f = p.estimate.features;
+            let _ = writeln!(
+                w,
+                "| {:.4} | {:.4} | {} | {} | {:.3} | {:.2} | {:.0} | {:.0} | {:.1} | {} |",
+                p.estimate.time_s,
+                p.estimate.patch.entry_s,
+                p.truth.map_or("?".into(), |t| t.surface.to_string()),
+                p.truth.map_or("?".into(), |t| format!("{:.3}", t.mu)),
+                p.estimate.mu,
+                p.estimate.confidence,
+                f.accel_pp_mps2,
+                1e3 * f.contact_length_m,
+                f.sigma_mps2,
+                flags_text(p.estimate.flags)
+            );
+        }
+        let _ = writeln!(w);
+    }
+    let _ = writeln!(
+        w,
+        "Where ours differs from the paper's one-revolution claim, the reason is mechanical: an \
+         estimate needs a complete pass through the patch on the new surface, plus one patch \
+         length of window after it and the smoothing delay. Depending on where the sensor is \
+         on the wheel when the patch meets the snow, that pass starts 0 to 1 revolution after \
+         the entry, so the lag lies between about one patch duration and a little over one \
+         revolution."
+    );
+    Ok(s)
+}

@@ -1,0 +1,319 @@
+//! `tire sim`: the sensor emulator. It composes the simulator (tire-sim, which knows nothing
+//! of frames) with the frame encoder (tire-io): each wheel's simulated samples become
+//! [`RawSample`]s, are framed like a node would frame them, and go to an MCAP file
+//! (`--out`), a new pseudo-terminal (`--pty`) or an existing serial device (`--tty`).
+//!
+//! All data are simulated. Four wheels share one road: the rear wheels start one wheelbase
+//! behind the front ones, so they meet a surface change later, as on a car; each wheel has
+//! its own seed (nuisance draw, phase, noise).
+
+use std::collections::BTreeMap;
+use std::error::Error;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use tire_io::node::{Interleaver, NodeStats, Pacing, SensorNode};
+use tire_io::record::RecorderBuilder;
+use tire_io::serial::{Pty, open_writer};
+use tire_io::{EncoderConfig, RawSample, WheelPosition};
+use tire_sim::{
+    BrakeStart, Road, RoadSegment, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
+    kmh_to_mps,
+};
+
+/// Write timeout of pty/tty output: a frame that cannot be written within it is dropped
+/// (counted), as a node's radio would drop it, instead of stalling the emulator.
+const WRITE_TIMEOUT: Duration = Duration::from_millis(50);
+
+/// Options of `tire sim`.
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// Write the frames of every wheel to this MCAP file (as fast as possible).
+    #[arg(long, value_name = "FILE.mcap", group = "sink")]
+    pub out: Option<PathBuf>,
+    /// Create a pseudo-terminal, print its device path on stdout, and stream frames into it
+    /// in real time like a sensor node (all wheels interleaved on one line).
+    #[arg(long, group = "sink")]
+    pub pty: bool,
+    /// Stream frames in real time to an existing serial device.
+    #[arg(long, value_name = "PATH", group = "sink")]
+    pub tty: Option<PathBuf>,
+    /// Baud rate for --tty (one wheel at 8 kHz needs about 705 kbit/s).
+    #[arg(long, default_value_t = 921_600)]
+    pub baud: u32,
+    /// With --pty/--tty: write as fast as the device accepts instead of in real time.
+    #[arg(long)]
+    pub unpaced: bool,
+    /// Vehicle speed, km/h (the initial speed when braking).
+    #[arg(long, default_value_t = 30.0)]
+    pub speed_kmh: f64,
+    /// Brake at μ·g from --speed-kmh, starting --brake-at-m along the road.
+    #[arg(long)]
+    pub braking: bool,
+    /// Road position where braking starts (front axle), m (paper: 3.2 m before the snow).
+    #[arg(long, default_value_t = tire_sim::PAPER_SNOW_START_M - 3.2)]
+    pub brake_at_m: f64,
+    /// Road layout: `paper` (cement, 5 m of fresh snow from 10 m, cement) or segments
+    /// `SURFACE@START_M,…`, e.g. `cement@0,ice@20,cement@30`. Surfaces: cement, fresh_snow,
+    /// wet_asphalt, compacted_snow, ice.
+    #[arg(long, default_value = "paper")]
+    pub road: String,
+    /// Seed of the run (wheel k uses seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Duration, s (default: long enough to cross the paper's site and 6 m beyond; braking:
+    /// until standstill or 30 s).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Number of wheels: 1 = FL, 2 = FL FR, 3 = FL FR RL, 4 = all.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=4))]
+    pub wheels: u8,
+    /// Sample rate, Hz.
+    #[arg(long, default_value_t = 8000)]
+    pub sample_rate_hz: u16,
+    /// Node id of the front-left node; wheel k gets node id + k.
+    #[arg(long, default_value_t = 1)]
+    pub node_id: u16,
+    /// Samples per frame (1..=27; 27 fills a BLE notification).
+    #[arg(long, default_value_t = 27)]
+    pub samples_per_frame: u8,
+    /// Nominal tire and sensor (no nuisance draw).
+    #[arg(long)]
+    pub nominal: bool,
+}
+
+/// The sample as the node puts it on the wire: the simulator already produces ADXL372
+/// counts (quantised, clipped); strain goes to 0.5 µε counts.
+pub fn raw_sample(s: &SimSample) -> RawSample {
+    RawSample {
+        accel_counts: s.accel_counts,
+        strain_counts: RawSample::strain_counts_from_ue(s.strain_ue),
+    }
+}
+
+fn surface_named(name: &str) -> Option<SurfaceKind> {
+    SurfaceKind::ALL.into_iter().find(|k| k.name() == name)
+}
+
+/// Parses `--road`.
+pub fn parse_road(text: &str) -> Result<Road, Box<dyn Error>> {
+    if text == "paper" {
+        return Ok(Road::paper_site());
+    }
+    let mut segments = Vec::new();
+    for part in text.split(',') {
+        let (name, start) = part
+            .split_once('@')
+            .ok_or_else(|| format!("--road {text:?}: segment {part:?} is not SURFACE@START_M"))?;
+        let surface = surface_named(name.trim()).ok_or_else(|| {
+            format!("--road {text:?}: unknown surface {name:?} (cement, fresh_snow, wet_asphalt, compacted_snow, ice)")
+        })?;
+        let start_m: f64 = start
+            .trim()
+            .parse()
+            .map_err(|e| format!("--road {text:?}: start of {part:?}: {e}"))?;
+        segments.push(RoadSegment { start_m, surface });
+    }
+    Ok(Road::new(segments).map_err(|e| format!("--road {text:?}: {e}"))?)
+}
+
+/// The scenario of wheel `k` (0 FL, 1 FR, 2 RL, 3 RR).
+pub fn wheel_scenario(a: &SimArgs, k: u8) -> Result<Scenario, Box<dyn Error>> {
+    let road = parse_road(&a.road)?;
+    let seed = a.seed.wrapping_add(u64::from(k));
+    let mut s = if a.braking {
+        let mut s = Scenario::paper_braking(a.speed_kmh, seed);
+        s.road = road;
+        s
+    } else {
+        let mut s = Scenario::paper_constant(a.speed_kmh, seed);
+        s.road = road;
+        s
+    };
+    if a.braking {
+        s.speed = SpeedProfile::Braking {
+            initial_mps: kmh_to_mps(a.speed_kmh),
+            start: BrakeStart::AtPosition {
+                position_m: a.brake_at_m,
+            },
+            ramp_s: 0.0,
+        };
+    }
+    s.sample_rate_hz = f64::from(a.sample_rate_hz);
+    if let Some(d) = a.duration_s {
+        s.duration_s = d;
+    }
+    if k >= 2 {
+        // Rear axle: one wheelbase behind, so it reaches every road position (and the brake
+        // point, which the front axle defines) later. The simulator's braking load transfer
+        // is a front-wheel model; rear wheels run without it.
+        let wheelbase = s.vehicle.wheelbase_m;
+        s.start_position_m -= wheelbase;
+        if let SpeedProfile::Braking {
+            start: BrakeStart::AtPosition { position_m },
+            ..
+        } = &mut s.speed
+        {
+            *position_m -= wheelbase;
+        }
+        s.vehicle.load_transfer = false;
+    }
+    if a.nominal {
+        s = s.without_nuisance();
+    }
+    Ok(s)
+}
+
+type Samples = Box<dyn Iterator<Item = RawSample> + Send>;
+
+fn streams(a: &SimArgs) -> Result<Vec<(EncoderConfig, Samples, Scenario)>, Box<dyn Error>> {
+    (0..a.wheels)
+        .map(|k| {
+            let scenario = wheel_scenario(a, k)?;
+            let sim = Simulator::new(&scenario)
+                .map_err(|e| format!("simulator, wheel {}: {e}", WheelPosition(k)))?;
+            let config = EncoderConfig {
+                node_id: a.node_id.wrapping_add(u16::from(k)),
+                wheel: WheelPosition(k),
+                sample_rate_hz: a.sample_rate_hz,
+                samples_per_frame: a.samples_per_frame,
+            };
+            let samples: Samples = Box::new(sim.map(|s| raw_sample(&s)));
+            Ok((config, samples, scenario))
+        })
+        .collect()
+}
+
+fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
+    let t0 = Instant::now();
+    let mut frames = Interleaver::new();
+    let mut rec = RecorderBuilder::new().create(path)?;
+    let mut meta = BTreeMap::new();
+    meta.insert(
+        "note".to_string(),
+        "simulated data (tire-sim); no real sensor".to_string(),
+    );
+    meta.insert("command".to_string(), std::env::args().collect::<Vec<_>>().join(" "));
+    for (config, samples, scenario) in streams(a)? {
+        meta.insert(
+            format!("scenario_{}", config.wheel.short_name()),
+            serde_json::to_string(&scenario)?,
+        );
+        frames = frames.stream(config, samples)?;
+    }
+    rec.write_metadata("tire_sim", meta)?;
+    let mut samples = 0u64;
+    for f in frames {
+        // Log time: when the frame's last sample is acquired, on the run's clock.
+        rec.write_frame(f.due.as_nanos() as u64, f.wire.frame())?;
+        samples += f.wire.frame().samples().len() as u64;
+    }
+    let stats = rec.finish()?;
+    eprintln!(
+        "wrote {} frames ({samples} samples, {} wheel(s), simulated) to {} in {:.2} s",
+        stats.frames,
+        a.wheels,
+        path.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn stream_to(a: &SimArgs, out: impl std::io::Write) -> Result<NodeStats, Box<dyn Error>> {
+    let pacing = if a.unpaced {
+        Pacing::Unpaced
+    } else {
+        Pacing::RealTime
+    };
+    let mut node = SensorNode::new(out, pacing);
+    for (config, samples, _) in streams(a)? {
+        node = node.stream(config, samples)?;
+    }
+    Ok(node.run(None)?)
+}
+
+fn report(stats: &NodeStats, t0: Instant) {
+    eprintln!(
+        "sent {} frames ({} bytes, {} samples; {} dropped because the reader was not draining) in {:.2} s (simulated data)",
+        stats.frames_written,
+        stats.bytes_written,
+        stats.samples,
+        stats.frames_dropped,
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+/// Runs `tire sim`.
+pub fn run(a: SimArgs) -> Result<(), Box<dyn Error>> {
+    if let Some(path) = &a.out {
+        return record(&a, path);
+    }
+    let t0 = Instant::now();
+    if let Some(path) = &a.tty {
+        let port = open_writer(path, a.baud, WRITE_TIMEOUT)?;
+        let stats = stream_to(&a, port)?;
+        report(&stats, t0);
+        return Ok(());
+    }
+    if a.pty {
+        let mut pty = Pty::create(WRITE_TIMEOUT)?;
+        // The path is the only thing on stdout, so scripts can read it.
+        println!("{}", pty.path().display());
+        use std::io::Write as _;
+        std::io::stdout().flush()?;
+        let stats = stream_to(&a, &mut pty.master)?;
+        report(&stats, t0);
+        return Ok(());
+    }
+    Err("tire sim needs one of --out FILE.mcap, --pty, --tty PATH".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        sim: SimArgs,
+    }
+
+    fn args(extra: &[&str]) -> SimArgs {
+        let mut v = vec!["tire-sim"];
+        v.extend_from_slice(extra);
+        Cli::parse_from(v).sim
+    }
+
+    #[test]
+    fn sim_samples_keep_their_counts_and_strain_to_half_microstrain() {
+        let scenario = wheel_scenario(&args(&["--duration-s", "0.05"]), 0).unwrap();
+        for s in Simulator::new(&scenario).unwrap() {
+            let r = raw_sample(&s);
+            assert_eq!(r.accel_counts, s.accel_counts);
+            assert!((r.strain_ue() - s.strain_ue).abs() <= 0.25 + 1e-3);
+            assert_eq!(r.accel_saturated(), s.saturated);
+        }
+    }
+
+    #[test]
+    fn road_layouts_parse_and_bad_ones_name_the_problem() {
+        let r = parse_road("cement@0,ice@20,cement@30").unwrap();
+        assert_eq!(r.segments().len(), 3);
+        assert_eq!(r.surface_at(25.0), SurfaceKind::Ice);
+        let e = parse_road("cement@0,lava@3").unwrap_err().to_string();
+        assert!(e.contains("lava"), "{e}");
+        assert!(parse_road("cement@5,ice@1").is_err());
+    }
+
+    #[test]
+    fn rear_wheels_start_one_wheelbase_behind() {
+        let a = args(&["--wheels", "4", "--braking"]);
+        let front = wheel_scenario(&a, 0).unwrap();
+        let rear = wheel_scenario(&a, 3).unwrap();
+        let wb = front.vehicle.wheelbase_m;
+        assert_eq!(rear.start_position_m, front.start_position_m - wb);
+        assert_ne!(front.seed, rear.seed);
+    }
+}

@@ -78,6 +78,16 @@ impl<const H: usize> History<H> {
         self.end = index + 1;
     }
 
+    /// Records sample `index` with no condition bits (not saturated, clipped or replaced),
+    /// for driving [`EdgeDetector`](crate::EdgeDetector) and
+    /// [`FeatureExtractor`](crate::FeatureExtractor) on their own, e.g. in the per-stage
+    /// benchmarks (`benches/stages.rs`). Indices must increase; a jump marks everything before
+    /// it as unavailable. [`FeatureChain`](crate::FeatureChain) fills its history itself.
+    #[inline]
+    pub fn record(&mut self, index: u64, raw_mps2: f32, smooth_mps2: f32, strain_ue: f32) {
+        self.write(index, raw_mps2, smooth_mps2, strain_ue, 0);
+    }
+
     /// Forgets everything (time keeps running).
     pub(crate) fn clear(&mut self) {
         self.valid_from = self.end;

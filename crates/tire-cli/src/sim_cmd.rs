@@ -14,9 +14,12 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use tire_io::node::{Interleaver, NodeStats, Pacing, SensorNode};
-use tire_io::record::RecorderBuilder;
+use tire_io::record::{RecordError, RecorderBuilder};
 use tire_io::serial::{Pty, open_writer};
+use tire_dsp::{ChainConfig, Sample};
+use tire_io::records::{EstimateRecord, FeatureRecord};
 use tire_io::{EncoderConfig, RawSample, WheelPosition};
+use tire_nn::{EstimateFlags, Estimator, FrictionEstimate, Model};
 use tire_sim::{
     BrakeStart, Road, RoadSegment, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
     kmh_to_mps,
@@ -81,6 +84,71 @@ pub struct SimArgs {
     /// Nominal tire and sensor (no nuisance draw).
     #[arg(long)]
     pub nominal: bool,
+    /// With --out: model file for the feature and estimate channels, which the recording
+    /// gets by running each wheel's decoded samples through the estimator (tire-nn).
+    #[arg(long, default_value = "models/default.json")]
+    pub model: PathBuf,
+    /// With --out: record only the raw frames (no features, no estimates, no model needed).
+    #[arg(long)]
+    pub frames_only: bool,
+}
+
+/// Names of the estimate flags, for the `flag_names` field of the JSON records.
+const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
+    (EstimateFlags::VALID, "VALID"),
+    (EstimateFlags::OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
+    (EstimateFlags::SATURATED, "SATURATED"),
+    (EstimateFlags::CLIPPED, "CLIPPED"),
+    (EstimateFlags::GAP, "GAP"),
+    (EstimateFlags::NO_SPEED, "NO_SPEED"),
+    (EstimateFlags::NON_FINITE, "NON_FINITE"),
+    (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
+    (EstimateFlags::EXTERNAL_SPEED, "EXTERNAL_SPEED"),
+    (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
+];
+
+/// What the chain sees of a wire sample (the receiver's view: counts back to SI).
+pub fn chain_sample(r: &RawSample) -> Sample {
+    Sample {
+        radial_mps2: r.radial_mps2(),
+        strain_ue: r.strain_ue(),
+        saturated: r.accel_saturated(),
+    }
+}
+
+/// The JSON records of one estimate.
+pub fn estimate_records(
+    wheel: WheelPosition,
+    node_id: u16,
+    e: &FrictionEstimate,
+) -> (FeatureRecord, EstimateRecord) {
+    let f = e.features;
+    let features = FeatureRecord {
+        wheel: wheel.0,
+        node_id,
+        time_s: e.patch.entry_s,
+        speed_mps: f.speed_mps,
+        strain_peak_ue: f.strain_peak_ue,
+        contact_length_m: f.contact_length_m,
+        accel_pp_mps2: f.accel_pp_mps2,
+        sigma_mps2: f.sigma_mps2,
+        flags: u32::from(e.flags.bits()),
+    };
+    let estimate = EstimateRecord {
+        wheel: wheel.0,
+        node_id,
+        time_s: e.time_s,
+        mu: e.mu,
+        confidence: e.confidence,
+        flags: u32::from(e.flags.bits()),
+        flag_names: ESTIMATE_FLAG_NAMES
+            .iter()
+            .filter(|(flag, _)| e.flags.contains(*flag))
+            .map(|(_, name)| (*name).to_string())
+            .collect(),
+        features,
+    };
+    (features, estimate)
 }
 
 /// The sample as the node puts it on the wire: the simulator already produces ADXL372
@@ -203,17 +271,55 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
         frames = frames.stream(config, samples)?;
     }
     rec.write_metadata("tire_sim", meta)?;
+    let mut estimators = if a.frames_only {
+        Vec::new()
+    } else {
+        let model = Model::load(&a.model)
+            .map_err(|e| format!("{e} (use --frames-only to record without a model)"))?;
+        let config = ChainConfig {
+            sample_rate_hz: f32::from(a.sample_rate_hz),
+            ..ChainConfig::default()
+        };
+        (0..a.wheels)
+            .map(|_| Estimator::new(model.network.clone(), &config))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| format!("signal chain configuration: {e}"))?
+    };
     let mut samples = 0u64;
+    let mut estimates = 0u64;
     for f in frames {
         // Log time: when the frame's last sample is acquired, on the run's clock.
-        rec.write_frame(f.due.as_nanos() as u64, f.wire.frame())?;
-        samples += f.wire.frame().samples().len() as u64;
+        let frame = f.wire.frame();
+        rec.write_frame(f.due.as_nanos() as u64, frame)?;
+        samples += frame.samples().len() as u64;
+        let Some(estimator) = estimators.get_mut(f.stream) else {
+            continue;
+        };
+        for raw in frame.samples() {
+            if let Some(e) = estimator.push(chain_sample(raw)) {
+                let (features, estimate) =
+                    estimate_records(frame.header.wheel, frame.header.node_id, &e);
+                let t_ns = (e.time_s * 1e9) as u64;
+                // A non-finite record is refused and counted by the recorder; keep going.
+                for written in [
+                    rec.write_features(t_ns, &features),
+                    rec.write_estimate(t_ns, &estimate),
+                ] {
+                    match written {
+                        Ok(()) | Err(RecordError::NonFinite { .. }) => {}
+                        Err(e) => return Err(e.into()),
+                    }
+                }
+                estimates += 1;
+            }
+        }
     }
     let stats = rec.finish()?;
     eprintln!(
-        "wrote {} frames ({samples} samples, {} wheel(s), simulated) to {} in {:.2} s",
+        "wrote {} frames ({samples} samples, {} wheel(s)) and {estimates} estimates ({} refused as non-finite), simulated, to {} in {:.2} s",
         stats.frames,
         a.wheels,
+        stats.rejected_non_finite,
         path.display(),
         t0.elapsed().as_secs_f64()
     );

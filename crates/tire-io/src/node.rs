@@ -98,6 +98,87 @@ impl<I: Iterator<Item = RawSample>> Stream<I> {
     }
 }
 
+/// A frame and when it is due.
+#[derive(Debug, Clone, Copy)]
+pub struct ScheduledFrame {
+    /// When the frame's last sample is acquired, since the start of the streams.
+    pub due: Duration,
+    /// Index of the stream (order of [`Interleaver::stream`] calls).
+    pub stream: usize,
+    /// The frame, ready for the wire.
+    pub wire: WireFrame,
+}
+
+/// Frames several sample streams and yields the frames of all of them in the order they
+/// would leave the nodes (by the acquisition time of their last sample; ties by stream).
+/// Used by [`SensorNode`], and directly where frames rather than bytes are wanted (MCAP).
+pub struct Interleaver<I> {
+    streams: Vec<Stream<I>>,
+    primed: bool,
+}
+
+impl<I> Default for Interleaver<I> {
+    fn default() -> Self {
+        Self {
+            streams: Vec::new(),
+            primed: false,
+        }
+    }
+}
+
+impl<I: Iterator<Item = RawSample>> Interleaver<I> {
+    /// No streams yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a stream (one wheel). Its frames carry `config`'s node id, wheel and rate.
+    pub fn stream(mut self, config: EncoderConfig, samples: I) -> Result<Self, NodeError> {
+        let encoder = Encoder::new(config).map_err(|source| NodeError::Config {
+            index: self.streams.len(),
+            source,
+        })?;
+        self.streams.push(Stream {
+            encoder,
+            samples,
+            pulled: 0,
+            next: None,
+            exhausted: false,
+        });
+        self.primed = false;
+        Ok(self)
+    }
+}
+
+impl<I: Iterator<Item = RawSample>> Iterator for Interleaver<I> {
+    type Item = ScheduledFrame;
+
+    fn next(&mut self) -> Option<ScheduledFrame> {
+        if !self.primed {
+            for s in &mut self.streams {
+                if s.next.is_none() {
+                    s.refill();
+                }
+            }
+            self.primed = true;
+        }
+        let (index, due) = self
+            .streams
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.due().map(|d| (i, d)))
+            .min_by_key(|&(_, d)| d)?;
+        let stream = &mut self.streams[index];
+        let (_, wire) = stream.next.take()?;
+        stream.refill();
+        Some(ScheduledFrame {
+            due,
+            stream: index,
+            wire,
+        })
+    }
+}
+
 /// Frames one or more sample streams onto one writer. See the module docs.
 ///
 /// ```
@@ -116,7 +197,7 @@ impl<I: Iterator<Item = RawSample>> Stream<I> {
 pub struct SensorNode<W, I> {
     out: W,
     pacing: Pacing,
-    streams: Vec<Stream<I>>,
+    frames: Interleaver<I>,
     stats: NodeStats,
 }
 
@@ -126,24 +207,14 @@ impl<W: Write, I: Iterator<Item = RawSample>> SensorNode<W, I> {
         Self {
             out,
             pacing,
-            streams: Vec::new(),
+            frames: Interleaver::new(),
             stats: NodeStats::default(),
         }
     }
 
     /// Adds a stream (one wheel). Its frames carry `config`'s node id, wheel and rate.
     pub fn stream(mut self, config: EncoderConfig, samples: I) -> Result<Self, NodeError> {
-        let encoder = Encoder::new(config).map_err(|source| NodeError::Config {
-            index: self.streams.len(),
-            source,
-        })?;
-        self.streams.push(Stream {
-            encoder,
-            samples,
-            pulled: 0,
-            next: None,
-            exhausted: false,
-        });
+        self.frames = self.frames.stream(config, samples)?;
         Ok(self)
     }
 
@@ -154,54 +225,39 @@ impl<W: Write, I: Iterator<Item = RawSample>> SensorNode<W, I> {
 
     /// Runs until every stream is exhausted or `stop` becomes true; returns the counters.
     pub fn run(mut self, stop: Option<&AtomicBool>) -> Result<NodeStats, NodeError> {
-        for s in &mut self.streams {
-            s.refill();
-        }
         let start = Instant::now();
-        loop {
-            if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-                break;
-            }
-            let Some((index, due)) = self
-                .streams
-                .iter()
-                .enumerate()
-                .filter_map(|(i, s)| s.due().map(|d| (i, d)))
-                .min_by_key(|&(_, d)| d)
-            else {
+        while !stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            let Some(next) = self.frames.next() else {
                 break;
             };
             if self.pacing == Pacing::RealTime {
                 let now = start.elapsed();
-                if due > now {
-                    std::thread::sleep(due - now);
+                if next.due > now {
+                    std::thread::sleep(next.due - now);
                 }
             }
-            let stream = &mut self.streams[index];
-            if let Some((_, frame)) = stream.next.take() {
-                self.stats.samples += frame.frame().samples().len() as u64;
-                match self.out.write_all(frame.as_bytes()) {
-                    Ok(()) => {
-                        self.stats.frames_written += 1;
-                        self.stats.bytes_written += frame.as_bytes().len() as u64;
-                    }
-                    Err(e)
-                        if matches!(
-                            e.kind(),
-                            std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
-                        ) =>
-                    {
-                        self.stats.frames_dropped += 1;
-                    }
-                    Err(source) => {
-                        return Err(NodeError::Write {
-                            frames_written: self.stats.frames_written,
-                            source,
-                        });
-                    }
+            let bytes = next.wire.as_bytes();
+            self.stats.samples += next.wire.frame().samples().len() as u64;
+            match self.out.write_all(bytes) {
+                Ok(()) => {
+                    self.stats.frames_written += 1;
+                    self.stats.bytes_written += bytes.len() as u64;
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::TimedOut | std::io::ErrorKind::WouldBlock
+                    ) =>
+                {
+                    self.stats.frames_dropped += 1;
+                }
+                Err(source) => {
+                    return Err(NodeError::Write {
+                        frames_written: self.stats.frames_written,
+                        source,
+                    });
                 }
             }
-            stream.refill();
         }
         self.out.flush().map_err(|source| NodeError::Write {
             frames_written: self.stats.frames_written,

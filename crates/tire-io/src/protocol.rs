@@ -199,8 +199,13 @@ impl RawSample {
                 quantise(accel_mps2[1]),
                 quantise(accel_mps2[2]),
             ],
-            strain_counts: round_to_i16(strain_ue / STRAIN_UE_PER_COUNT),
+            strain_counts: Self::strain_counts_from_ue(strain_ue),
         }
+    }
+
+    /// Strain in µε quantised to the wire's 0.5 µε counts (nearest, saturating at i16).
+    pub fn strain_counts_from_ue(strain_ue: f32) -> i16 {
+        round_to_i16(strain_ue / STRAIN_UE_PER_COUNT)
     }
 
     /// Acceleration in m/s² (x tangential, y lateral, z radial).

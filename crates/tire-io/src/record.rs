@@ -340,6 +340,20 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(())
     }
 
+    /// Writes an MCAP metadata record (e.g. the scenario of a simulated run).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        let writer = self.writer.as_mut().ok_or(RecordError::Finished)?;
+        writer.write_metadata(&mcap::records::Metadata {
+            name: name.to_string(),
+            metadata,
+        })?;
+        Ok(())
+    }
+
     /// Writes the last chunk, indexes and summary, and returns the counters.
     pub fn finish(mut self) -> Result<RecorderStats, RecordError> {
         let mut writer = self.writer.take().ok_or(RecordError::Finished)?;

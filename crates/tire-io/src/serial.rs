@@ -175,6 +175,20 @@ pub enum SerialError {
         /// Path.
         path: PathBuf,
     },
+    /// A pseudo-terminal could not be created.
+    #[error("cannot create a pseudo-terminal: {source}")]
+    Pty {
+        /// Cause.
+        source: serialport::Error,
+    },
+    /// A device could not be opened.
+    #[error("cannot open {path}: {source}")]
+    Open {
+        /// Path.
+        path: PathBuf,
+        /// Cause.
+        source: serialport::Error,
+    },
     /// The thread could not be spawned.
     #[error("cannot spawn the reader thread for {path}: {source}")]
     Spawn {
@@ -183,6 +197,67 @@ pub enum SerialError {
         /// Cause.
         source: std::io::Error,
     },
+}
+
+/// A pseudo-terminal for emulating a device: bytes written to [`Pty::master`] are read from
+/// the slave at [`Pty::path`]. The slave end is held open for the life of the `Pty`, so the
+/// path stays valid while readers come and go.
+pub struct Pty {
+    /// Master side: write the device's bytes here.
+    pub master: serialport::TTYPort,
+    _slave: serialport::TTYPort,
+    path: PathBuf,
+}
+
+impl std::fmt::Debug for Pty {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Pty").field("path", &self.path).finish()
+    }
+}
+
+impl Pty {
+    /// Creates a pty pair (raw mode). Writes to the master give up after `write_timeout`
+    /// when nobody drains the slave (the kernel buffer is a few KiB).
+    pub fn create(write_timeout: Duration) -> Result<Self, SerialError> {
+        let (mut master, slave) =
+            serialport::TTYPort::pair().map_err(|source| SerialError::Pty { source })?;
+        serialport::SerialPort::set_timeout(&mut master, write_timeout)
+            .map_err(|source| SerialError::Pty { source })?;
+        let path = serialport::SerialPort::name(&slave)
+            .map(PathBuf::from)
+            .ok_or_else(|| SerialError::Pty {
+                source: serialport::Error::new(
+                    serialport::ErrorKind::Unknown,
+                    "pty slave has no path",
+                ),
+            })?;
+        Ok(Self {
+            master,
+            _slave: slave,
+            path,
+        })
+    }
+
+    /// Path of the slave device, for readers.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// Opens an existing serial device for writing (a sensor-node emulator's output), raw, at
+/// `baud_rate`, with writes giving up after `write_timeout`.
+pub fn open_writer(
+    path: &Path,
+    baud_rate: u32,
+    write_timeout: Duration,
+) -> Result<serialport::TTYPort, SerialError> {
+    serialport::new(path.to_string_lossy(), baud_rate)
+        .timeout(write_timeout)
+        .open_native()
+        .map_err(|source| SerialError::Open {
+            path: path.to_path_buf(),
+            source,
+        })
 }
 
 /// A tty read on its own thread. See the module docs.

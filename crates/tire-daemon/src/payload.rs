@@ -65,8 +65,10 @@ pub mod flags {
     pub const OUT_OF_DOMAIN: u32 = 1 << 1;
     /// The accelerometer clipped (±200 g) during the pass; features are biased.
     pub const SATURATED: u32 = 1 << 2;
-    /// Samples were lost (sequence or sample-counter gap) in this pass; its features are not
-    /// trusted. Only the revolution that touches the gap carries this flag.
+    /// Samples were lost (sequence or sample-counter gap) in this pass's window or since the
+    /// previous estimate of this wheel. The chain drops the pass a gap cuts, so the estimate
+    /// after it carries this flag (a revolution is missing before it); only the revolution
+    /// that touches the gap is affected, the next ones are clean again.
     pub const GAP: u32 = 1 << 3;
     /// The samples of this pass reached the daemon more than `stale_after_ms` later than
     /// timely samples do (a link stall delivered them in a late burst): μ describes road the

@@ -68,6 +68,8 @@ pub struct WheelProcessor {
     /// Sensor sample counter (unwrapped) of the next sample to push.
     next_sample: u64,
     sequence: u64,
+    /// Samples were lost since the last estimate (the chain drops the pass they touch).
+    gap_pending: bool,
     counters: WheelCounters,
     state: SourceState,
     stale_after_ns: u64,
@@ -98,6 +100,7 @@ impl WheelProcessor {
             origin_sample: 0,
             next_sample: 0,
             sequence: 0,
+            gap_pending: false,
             counters: WheelCounters::default(),
             state: SourceState::Connecting,
             stale_after_ns,
@@ -211,6 +214,7 @@ impl WheelProcessor {
                 // flagged GAP by the chain.
                 self.estimator.gap(u64::from(missing_samples));
                 self.next_sample += u64::from(missing_samples);
+                self.gap_pending = true;
             }
         }
         on_event(WheelEvent::Frame(frame));
@@ -274,6 +278,12 @@ impl WheelProcessor {
             if e.flags.contains(from) {
                 bits |= to;
             }
+        }
+        // The chain drops the pass a gap touches; the first estimate after it carries GAP so a
+        // subscriber knows why a revolution is missing (its speed, from the period across the
+        // gap, is unknown, so it is not VALID either unless an external speed is used).
+        if std::mem::take(&mut self.gap_pending) {
+            bits |= flags::GAP;
         }
         if self.lateness_ns > self.stale_after_ns {
             bits |= flags::STALE;

@@ -1,0 +1,176 @@
+//! The per-sample path allocates nothing after start-up: bytes → decoder (including a CRC
+//! error and a lost frame) → gap handling → estimator → payload, plus the status snapshot,
+//! under a counting global allocator. Publishing through iceoryx2 0.10 is measured apart:
+//! its `loan` allocates (and `send` frees) one small block per sample, which this test pins.
+
+mod common;
+
+use std::alloc::System;
+
+use iceoryx2::prelude::*;
+use stats_alloc::{INSTRUMENTED_SYSTEM, Region, Stats, StatsAlloc};
+use tire_daemon::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, flags};
+use tire_daemon::publish::{DaemonPublisher, EstimateSubscriber};
+use tire_daemon::wheel::{WheelEvent, WheelProcessor};
+use tire_dsp::ChainConfig;
+use tire_io::{Decoder, Encoder, EncoderConfig, RawSample};
+use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
+
+fn add(total: &mut Stats, d: Stats) {
+    total.allocations += d.allocations;
+    total.deallocations += d.deallocations;
+    total.reallocations += d.reallocations;
+    total.bytes_allocated += d.bytes_allocated;
+    total.bytes_deallocated += d.bytes_deallocated;
+    total.bytes_reallocated += d.bytes_reallocated;
+}
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+#[test]
+fn the_processing_loop_body_allocates_nothing_after_start_up() {
+    // Start-up: allocate freely.
+    let model = tire_nn::Model::load(common::any_model()).unwrap();
+    let mut wheel =
+        WheelProcessor::new(0, model.network, &ChainConfig::default(), 100_000_000).unwrap();
+    let service = common::unique_service("noalloc");
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let status_service = format!("{service}/status");
+    let publisher = DaemonPublisher::new(&node, &service, &status_service).unwrap();
+    let subscriber = EstimateSubscriber::new(&node, &service).unwrap();
+
+    // 4 s of cement at 30 km/h (16 revolutions) on the wire. The frame holding the patch
+    // entry of pass 7 loses a byte to corruption (CRC error) and the one holding the entry of
+    // pass 11 is lost altogether: two gaps, each inside a pass window (simulator truth).
+    let scenario = Scenario::constant(30.0 / 3.6, Road::uniform(SurfaceKind::Cement), 4.0, 5);
+    let mut sim = Simulator::new(&scenario).unwrap();
+    let samples: Vec<_> = sim.by_ref().collect();
+    let passes = sim.take_passes();
+    let frame_of = |pass: usize| (passes[pass].entry_s * 8000.0) as usize / 27;
+    let (corrupt, lose) = (frame_of(7), frame_of(11));
+    let mut encoder = Encoder::new(EncoderConfig::default()).unwrap();
+    let mut wire = Vec::new();
+    let mut frame_index = 0;
+    for s in samples {
+        let raw = RawSample {
+            accel_counts: s.accel_counts,
+            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
+        };
+        if let Some(frame) = encoder.push(raw) {
+            let mut bytes = frame.as_bytes().to_vec();
+            if frame_index == corrupt {
+                // Flip a payload byte (not a COBS code byte): the first flip that a fresh
+                // decoder rejects with a CRC error.
+                let original = bytes.clone();
+                for at in 20..bytes.len() - 1 {
+                    bytes = original.clone();
+                    bytes[at] ^= 0x01;
+                    let mut probe = Decoder::default();
+                    let _ = probe.feed(&bytes).count();
+                    if bytes[at] != 0 && probe.stats().crc_errors == 1 {
+                        break;
+                    }
+                }
+            }
+            if frame_index != lose {
+                wire.extend_from_slice(&bytes);
+            }
+            frame_index += 1;
+        }
+    }
+    let warm_up = wire.len() / 6;
+
+    // Estimates of one chunk are buffered in a fixed array, so processing and publishing can
+    // be measured apart.
+    let mut pending = [FrictionEstimate::default(); 64];
+    let process = |wheel: &mut WheelProcessor, bytes: &[u8], pending: &mut [FrictionEstimate; 64]| {
+        let now = tire_daemon::monotonic_ns();
+        let mut n = 0;
+        wheel.process_bytes(bytes, now, &mut |event| {
+            if let WheelEvent::Estimate { published: e, .. } = event {
+                pending[n % 64] = *e;
+                n += 1;
+            }
+        });
+        let mut status = DaemonStatus {
+            monotonic_ns: now,
+            wheel_count: 1,
+            ..DaemonStatus::default()
+        };
+        status.wheels[wheel.index() as usize % MAX_WHEELS] = wheel.status(now);
+        let _ = wheel.is_stale(now);
+        (n.min(64), status)
+    };
+    let publish = |estimates: &[FrictionEstimate], status: &DaemonStatus| {
+        for e in estimates {
+            publisher.publish_estimate(e).unwrap();
+        }
+        publisher.publish_status(status).unwrap();
+        estimates.len() + 1
+    };
+
+    // Warm-up pass: iceoryx2 connects the subscriber on the first sends.
+    for chunk in wire[..warm_up].chunks(4096) {
+        let (n, status) = process(&mut wheel, chunk, &mut pending);
+        publish(&pending[..n], &status);
+    }
+
+    let mut processing = Stats::default();
+    let mut publishing = Stats::default();
+    let mut estimates = 0usize;
+    let mut gap_flagged = 0usize;
+    let mut valid = 0usize;
+    let mut sends = 0usize;
+    for chunk in wire[warm_up..].chunks(4096) {
+        let region = Region::new(GLOBAL);
+        let (n, status) = process(&mut wheel, chunk, &mut pending);
+        add(&mut processing, region.change());
+        let region = Region::new(GLOBAL);
+        sends += publish(&pending[..n], &status);
+        add(&mut publishing, region.change());
+        estimates += n;
+        gap_flagged += pending[..n]
+            .iter()
+            .filter(|e| e.flags & flags::GAP != 0)
+            .count();
+        valid += pending[..n].iter().filter(|e| e.is_valid()).count();
+        // A gapped revolution yields no estimate; none may pretend to be near one.
+        for e in &pending[..n] {
+            for gapped in [7, 11] {
+                assert!((e.sensor_time_s() - passes[gapped].entry_s).abs() > 0.05);
+            }
+        }
+    }
+
+    // Our path: nothing at all.
+    assert_eq!(
+        (processing.allocations, processing.reallocations, processing.bytes_allocated),
+        (0, 0, 0),
+        "processing: {processing:?}"
+    );
+    // iceoryx2 0.10's loan allocates one small reference-counted block per sample
+    // (ChunkMutSharedState) and frees it on send: pinned here so a change shows up.
+    assert_eq!(publishing.allocations, sends, "publishing: {publishing:?}");
+    assert_eq!(publishing.deallocations, sends, "publishing: {publishing:?}");
+    assert!(publishing.bytes_allocated <= 64 * sends, "publishing: {publishing:?}");
+    eprintln!(
+        "{estimates} estimates, {sends} sends; processing {processing:?}; publishing {publishing:?}"
+    );
+
+    // The paths that matter were exercised inside the regions.
+    let stats = *wheel.decoder_stats();
+    assert!(estimates >= 10, "estimates in region: {estimates}");
+    assert_eq!(stats.crc_errors, 1, "{stats:?}");
+    // The corrupted frame and the lost frame are both gaps of one frame (27 samples) each; only
+    // the revolutions they touch are flagged.
+    assert_eq!((stats.gaps, stats.missing_samples), (2, 54), "{stats:?}");
+    // The chain drops each gapped revolution; the next estimate carries GAP (and is not
+    // VALID: its period spans the gap); every other one is clean.
+    assert_eq!(gap_flagged, 2, "gap-flagged estimates");
+    assert_eq!(valid, estimates - 2, "valid estimates");
+    assert!(!subscriber.wait_and_receive(core::time::Duration::ZERO).is_empty());
+}

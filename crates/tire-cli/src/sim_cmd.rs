@@ -369,6 +369,10 @@ pub fn run(a: SimArgs) -> Result<(), Box<dyn Error>> {
         use std::io::Write as _;
         std::io::stdout().flush()?;
         let stats = stream_to(&a, &mut pty.master)?;
+        // Closing the pty discards what the reader has not read yet; give it a moment.
+        if !pty.drain(Duration::from_secs(2)) {
+            eprintln!("warning: the reader did not take the last bytes within 2 s");
+        }
         report(&stats, t0);
         return Ok(());
     }

@@ -242,6 +242,20 @@ impl Pty {
     pub fn path(&self) -> &Path {
         &self.path
     }
+
+    /// Waits until readers of the slave have taken every byte written (or `timeout`
+    /// passes); returns whether they did. Closing the master hangs the pty up and discards
+    /// unread input, so an emulator calls this before it exits.
+    pub fn drain(&self, timeout: Duration) -> bool {
+        let t0 = std::time::Instant::now();
+        loop {
+            match serialport::SerialPort::bytes_to_read(&self._slave) {
+                Ok(0) => return true,
+                Ok(_) if t0.elapsed() < timeout => std::thread::sleep(Duration::from_millis(5)),
+                _ => return false,
+            }
+        }
+    }
 }
 
 /// Opens an existing serial device for writing (a sensor-node emulator's output), raw, at

@@ -171,7 +171,12 @@ pub fn match_truth<'a>(pass: &Pass, truths: &'a [PassTruth]) -> Option<&'a PassT
 }
 
 /// The scenario of one dataset run: `condition` on a road of one `surface`.
-pub fn run_scenario(condition: Condition, surface: SurfaceKind, passes: usize, seed: u64) -> Scenario {
+pub fn run_scenario(
+    condition: Condition,
+    surface: SurfaceKind,
+    passes: usize,
+    seed: u64,
+) -> Scenario {
     let road = Road::uniform(surface);
     match condition {
         Condition::Constant { speed_kmh } => {
@@ -438,10 +443,15 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
         }
         let cells: Vec<&str> = line.trim().split(',').collect();
         let get = |c: usize| -> Result<&str, CliError> {
-            cells
-                .get(idx[c])
-                .copied()
-                .ok_or_else(|| bad(lineno, format!("missing value for `{}`", CSV_HEADER.split(',').nth(c).unwrap_or("?"))))
+            cells.get(idx[c]).copied().ok_or_else(|| {
+                bad(
+                    lineno,
+                    format!(
+                        "missing value for `{}`",
+                        CSV_HEADER.split(',').nth(c).unwrap_or("?")
+                    ),
+                )
+            })
         };
         fn num<T: std::str::FromStr>(
             s: &str,
@@ -464,7 +474,13 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
             surface: get(4)?.to_owned(),
             entry_s: f64c(5)?,
             exit_s: f64c(6)?,
-            features: FeatureVector::from_array([f32c(7)?, f32c(8)?, f32c(9)?, f32c(10)?, f32c(11)?]),
+            features: FeatureVector::from_array([
+                f32c(7)?,
+                f32c(8)?,
+                f32c(9)?,
+                f32c(10)?,
+                f32c(11)?,
+            ]),
             mu: f32c(12)?,
             true_speed_mps: f32c(13)?,
             true_contact_length_m: f32c(14)?,
@@ -480,7 +496,11 @@ pub fn describe(rows: &[DatasetRow]) -> String {
     let mut counts = std::collections::BTreeMap::<(String, String, String), usize>::new();
     for r in rows {
         *counts
-            .entry((r.surface.clone(), r.condition.clone(), format!("{:>2}", r.nominal_kmh)))
+            .entry((
+                r.surface.clone(),
+                r.condition.clone(),
+                format!("{:>2}", r.nominal_kmh),
+            ))
             .or_default() += 1;
     }
     let runs = rows
@@ -539,7 +559,10 @@ pub fn read_feature_csv(path: &Path) -> Result<Vec<FeatureVector>, CliError> {
                 .get(idx[i])
                 .ok_or_else(|| bad(k + 2, format!("missing value for `{}`", COLUMNS[i])))?;
             a[i] = cell.trim().parse().map_err(|_| {
-                bad(k + 2, format!("column `{}`: {cell:?} is not a number", COLUMNS[i]))
+                bad(
+                    k + 2,
+                    format!("column `{}`: {cell:?} is not a number", COLUMNS[i]),
+                )
             })?;
         }
         out.push(FeatureVector::from_array(a));

@@ -251,9 +251,9 @@ fn parse_features(text: &str) -> Result<FeatureVector, Box<dyn Error>> {
         .map(|s| s.trim().parse::<f32>())
         .collect::<Result<_, _>>()
         .map_err(|e| format!("--features {text:?}: {e}"))?;
-    let a: [f32; 5] = v
-        .try_into()
-        .map_err(|v: Vec<f32>| format!("--features {text:?}: expected 5 values, got {}", v.len()))?;
+    let a: [f32; 5] = v.try_into().map_err(|v: Vec<f32>| {
+        format!("--features {text:?}: expected 5 values, got {}", v.len())
+    })?;
     Ok(FeatureVector::from_array(a))
 }
 
@@ -269,7 +269,9 @@ fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
     if vectors.is_empty() {
         return Err("give --features V,EPS,W,APP,SIGMA or --input FILE.csv".into());
     }
-    println!("V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,confidence,out_of_domain,clamped_features");
+    println!(
+        "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,confidence,out_of_domain,clamped_features"
+    );
     for f in vectors {
         let p = model.network.predict(&f);
         let x = f.to_array();
@@ -293,7 +295,11 @@ fn run_reproduce(a: ReproduceArgs) -> Result<(), Box<dyn Error>> {
         std::fs::create_dir_all(dir)?;
     }
     std::fs::write(&a.out, text)?;
-    eprintln!("wrote {} in {:.1} s", a.out.display(), t0.elapsed().as_secs_f64());
+    eprintln!(
+        "wrote {} in {:.1} s",
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 

@@ -72,7 +72,9 @@ fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
 }
 
 fn mean(v: impl IntoIterator<Item = f64>) -> f64 {
-    let (s, n) = v.into_iter().fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
+    let (s, n) = v
+        .into_iter()
+        .fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
     if n == 0 { f64::NAN } else { s / n as f64 }
 }
 
@@ -80,7 +82,12 @@ const CEMENT: &str = "cement";
 const SNOW: &str = "fresh_snow";
 
 /// Mean of a feature over constant-speed rows of one surface and speed.
-fn feature_mean(rows: &[DatasetRow], surface: &str, kmh: f64, f: impl Fn(&DatasetRow) -> f64) -> f64 {
+fn feature_mean(
+    rows: &[DatasetRow],
+    surface: &str,
+    kmh: f64,
+    f: impl Fn(&DatasetRow) -> f64,
+) -> f64 {
     mean(
         rows.iter()
             .filter(|r| r.surface == surface && r.condition == "constant" && r.nominal_kmh == kmh)
@@ -98,7 +105,9 @@ fn app_drop(trace: &Trace) -> Option<f64> {
         .iter()
         .rev()
         .find(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::Cement))?;
-    Some(f64::from(trace.points[idx].estimate.features.accel_pp_mps2 / before.estimate.features.accel_pp_mps2))
+    Some(f64::from(
+        trace.points[idx].estimate.features.accel_pp_mps2 / before.estimate.features.accel_pp_mps2,
+    ))
 }
 
 struct EntryRun {
@@ -125,7 +134,9 @@ fn entry_runs(
             scope.spawn(|| {
                 loop {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(v0_kmh, seed)) = jobs.get(i) else { break };
+                    let Some(&(v0_kmh, seed)) = jobs.get(i) else {
+                        break;
+                    };
                     let scenario = Scenario::paper_braking(v0_kmh, seed);
                     let r = trace::run(&scenario, *network, chain).map(|trace| {
                         let response = trace::entry_response(
@@ -135,7 +146,12 @@ fn entry_runs(
                             0.23,
                             f64::from(chain.circumference_m),
                         );
-                        EntryRun { v0_kmh, seed, trace, response }
+                        EntryRun {
+                            v0_kmh,
+                            seed,
+                            trace,
+                            response,
+                        }
                     });
                     if let Ok(mut g) = out.lock() {
                         g.push((i, r));
@@ -161,8 +177,16 @@ fn flags_text(f: EstimateFlags) -> String {
         (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
         (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
     ];
-    let v: Vec<&str> = names.iter().filter(|(b, _)| f.contains(*b)).map(|(_, n)| *n).collect();
-    if v.is_empty() { "–".into() } else { v.join(" ") }
+    let v: Vec<&str> = names
+        .iter()
+        .filter(|(b, _)| f.contains(*b))
+        .map(|(_, n)| *n)
+        .collect();
+    if v.is_empty() {
+        "–".into()
+    } else {
+        v.join(" ")
+    }
 }
 
 /// Runs the whole reproduction and returns the Markdown of docs/reproduction.md.
@@ -173,7 +197,13 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         threads: config.threads,
         ..config.train.clone()
     };
-    let outcome = training::train_model(&rows, &DatasetOrigin { seed: config.dataset.seed }, &tc)?;
+    let outcome = training::train_model(
+        &rows,
+        &DatasetOrigin {
+            seed: config.dataset.seed,
+        },
+        &tc,
+    )?;
     let (ablation_cv, ablation) = train::ablation(&data, &tc)?;
     let pearson = train::pearson(&data);
     let t = &outcome.trained;
@@ -181,7 +211,9 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let cv = outcome.cross_validation.as_ref();
 
     let committed = Model::load(&config.committed_model).ok();
-    let identical = committed.as_ref().map(|c| c.network == outcome.model.network);
+    let identical = committed
+        .as_ref()
+        .map(|c| c.network == outcome.model.network);
 
     // Feature statistics from the dataset's constant-speed rows.
     let sigma = |s: &str, v: f64| feature_mean(&rows, s, v, |r| f64::from(r.features.sigma_mps2));
@@ -192,11 +224,22 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
             100.0 * (w(SNOW) / w(CEMENT) - 1.0)
         })
         .collect();
-    let entry_err: Vec<f64> = rows.iter().map(|r| 1e3 * (r.entry_s - r.true_entry_s).abs()).collect();
-    let exit_err: Vec<f64> = rows.iter().map(|r| 1e3 * (r.exit_s - r.true_exit_s).abs()).collect();
+    let entry_err: Vec<f64> = rows
+        .iter()
+        .map(|r| 1e3 * (r.entry_s - r.true_entry_s).abs())
+        .collect();
+    let exit_err: Vec<f64> = rows
+        .iter()
+        .map(|r| 1e3 * (r.exit_s - r.true_exit_s).abs())
+        .collect();
 
     // The cement→snow entry while braking, through the Estimator.
-    let entries = entry_runs(&outcome.model.network, &config.dataset.chain, &config.entry_seeds, config.threads)?;
+    let entries = entry_runs(
+        &outcome.model.network,
+        &config.dataset.chain,
+        &config.entry_seeds,
+        config.threads,
+    )?;
     let lag_ms = |v0: f64| -> Vec<f64> {
         entries
             .iter()
@@ -228,7 +271,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
             .map(|s| 1e3 * s)
             .collect()
     };
-    let drops: Vec<f64> = entries.iter().filter(|e| e.v0_kmh == 35.0).filter_map(|e| app_drop(&e.trace)).collect();
+    let drops: Vec<f64> = entries
+        .iter()
+        .filter(|e| e.v0_kmh == 35.0)
+        .filter_map(|e| app_drop(&e.trace))
+        .collect();
     let snow_mu: Vec<f64> = entries
         .iter()
         .flat_map(|e| e.trace.points.iter())
@@ -239,7 +286,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
 
     let mut s = String::new();
     let w = &mut s;
-    let _ = writeln!(w, "# Reproduction of the paper's results — on simulated data\n");
+    let _ = writeln!(
+        w,
+        "# Reproduction of the paper's results — on simulated data\n"
+    );
     let _ = writeln!(
         w,
         "> **The data here are simulated.** There is no public in-tire recording, so every signal \
@@ -260,7 +310,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     );
 
     let _ = writeln!(w, "## Setup\n");
-    let _ = writeln!(w, "- Dataset (`tire dataset`): {}", dataset::describe(&rows).lines().next().unwrap_or(""));
+    let _ = writeln!(
+        w,
+        "- Dataset (`tire dataset`): {}",
+        dataset::describe(&rows).lines().next().unwrap_or("")
+    );
     let _ = writeln!(
         w,
         "  balanced over the paper's nine conditions (constant 10–50 km/h, braking from \
@@ -276,7 +330,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         config.dataset.chain.sample_rate_hz,
         config.dataset.chain.circumference_m
     );
-    let _ = writeln!(w, "- Training (`tire train`): {}.", tc.optimizer_description());
+    let _ = writeln!(
+        w,
+        "- Training (`tire train`): {}.",
+        tc.optimizer_description()
+    );
     let _ = writeln!(
         w,
         "- Split {}/{}/{} (train/validation/test); {} epochs run (limit {}), weights of epoch {} kept{}.",
@@ -286,7 +344,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         t.fit.epochs_run(),
         tc.max_epochs,
         t.fit.kept_epoch,
-        if t.fit.stopped_early { ", early stop fired" } else { "" }
+        if t.fit.stopped_early {
+            ", early stop fired"
+        } else {
+            ""
+        }
     );
     let _ = writeln!(
         w,
@@ -302,7 +364,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let _ = writeln!(w, "## SPEC §4, side by side\n");
     let _ = writeln!(w, "| claim | paper | ours (simulated) | command |");
     let _ = writeln!(w, "|---|---|---|---|");
-    let _ = writeln!(w, "| test RMSE | < 0.015 (≈ 0.012) | {:.4} | `tire train` |", m.rmse);
+    let _ = writeln!(
+        w,
+        "| test RMSE | < 0.015 (≈ 0.012) | {:.4} | `tire train` |",
+        m.rmse
+    );
     let _ = writeln!(w, "| R² | > 0.96 | {:.4} | `tire train` |", m.r2);
     let _ = writeln!(
         w,
@@ -313,7 +379,12 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         let _ = writeln!(
             w,
             "| 10-fold cross-validation | \"favorable stability\" (no figures) | RMSE {:.4} ± {:.4}, R² {:.4} ± {:.4}, accuracy {:.2} ± {:.2} % (mean ± sample s.d. over folds) | `tire train` |",
-            cv.rmse.mean, cv.rmse.std, cv.r2.mean, cv.r2.std, 100.0 * cv.accuracy.mean, 100.0 * cv.accuracy.std
+            cv.rmse.mean,
+            cv.rmse.std,
+            cv.r2.mean,
+            cv.r2.std,
+            100.0 * cv.accuracy.mean,
+            100.0 * cv.accuracy.std
         );
     }
     let (sc20, ss20, ss10) = (sigma(CEMENT, 20.0), sigma(SNOW, 20.0), sigma(SNOW, 10.0));
@@ -326,7 +397,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         w,
         "| W on snow vs cement, same speed | +105.8 % | {:+.1} % (mean of 10–50 km/h; {}) | `tire dataset` |",
         mean(w_gain.iter().copied()),
-        w_gain.iter().map(|g| format!("{g:+.0} %")).collect::<Vec<_>>().join(", ")
+        w_gain
+            .iter()
+            .map(|g| format!("{g:+.0} %"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let _ = writeln!(
         w,
@@ -353,17 +428,22 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let _ = writeln!(
         w,
         "| feature contributions (ablation) | W 32.7 % > sigma 24.1 % > A_pp 18.5 % > eps_peak 15.3 % > V 9.4 % | {} | `tire reproduce` |",
-        order.iter().map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct)).collect::<Vec<_>>().join(" > ")
+        order
+            .iter()
+            .map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct))
+            .collect::<Vec<_>>()
+            .join(" > ")
     );
-    let mut max_r = (0.0f64, 0, 0);
-    for i in 0..5 {
-        for j in (i + 1)..5 {
-            if pearson[i][j].abs() > max_r.0.abs() {
-                max_r = (pearson[i][j], i, j);
-            }
-        }
-    }
-    let below = (0..5).flat_map(|i| ((i + 1)..5).map(move |j| (i, j))).filter(|&(i, j)| pearson[i][j].abs() < 0.6).count();
+    let max_r = (0..5)
+        .flat_map(|i| ((i + 1)..5).map(move |j| (i, j)))
+        .map(|(i, j)| (pearson[i][j], i, j))
+        .fold((0.0f64, 0, 0), |best, c| {
+            if c.0.abs() > best.0.abs() { c } else { best }
+        });
+    let below = (0..5)
+        .flat_map(|i| ((i + 1)..5).map(move |j| (i, j)))
+        .filter(|&(i, j)| pearson[i][j].abs() < 0.6)
+        .count();
     let _ = writeln!(
         w,
         "| pairwise Pearson correlation | all below 0.6 | {below} of 10 pairs below 0.6; largest {:+.2} ({}–{}) | `tire reproduce` |",
@@ -396,7 +476,16 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         let _ = writeln!(w, "| fold | n | RMSE | R² | accuracy | epochs |");
         let _ = writeln!(w, "|---:|---:|---:|---:|---:|---:|");
         for (k, (f, e)) in cv.folds.iter().zip(&cv.epochs).enumerate() {
-            let _ = writeln!(w, "| {} | {} | {:.4} | {:.4} | {:.2} % | {} |", k + 1, f.count, f.rmse, f.r2, 100.0 * f.accuracy, e);
+            let _ = writeln!(
+                w,
+                "| {} | {} | {:.4} | {:.4} | {:.2} % | {} |",
+                k + 1,
+                f.count,
+                f.rmse,
+                f.r2,
+                100.0 * f.accuracy,
+                e
+            );
         }
         let _ = writeln!(w, "\n{}\n", training::cv_line(cv));
     }
@@ -409,7 +498,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
          model's CV RMSE ({:.4}), as a share of the summed positive increases.\n",
         ablation_cv.rmse.mean
     );
-    let _ = writeln!(w, "| feature removed | CV RMSE | increase | contribution | paper |");
+    let _ = writeln!(
+        w,
+        "| feature removed | CV RMSE | increase | contribution | paper |"
+    );
     let _ = writeln!(w, "|---|---:|---:|---:|---:|");
     let paper = [9.4, 15.3, 32.7, 18.5, 24.1];
     for (a, p) in ablation.iter().zip(paper) {
@@ -421,9 +513,19 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     }
     let top = order.first().map_or("?", |a| a.feature);
     let cement_braking = |f: &dyn Fn(&DatasetRow) -> f64| {
-        mean(rows.iter().filter(|r| r.surface == CEMENT && r.condition == "braking").map(f))
+        mean(
+            rows.iter()
+                .filter(|r| r.surface == CEMENT && r.condition == "braking")
+                .map(f),
+        )
     };
-    let strain = |s: &str| mean(rows.iter().filter(|r| r.surface == s).map(|r| f64::from(r.features.strain_peak_ue)));
+    let strain = |s: &str| {
+        mean(
+            rows.iter()
+                .filter(|r| r.surface == s)
+                .map(|r| f64::from(r.features.strain_peak_ue)),
+        )
+    };
     let _ = writeln!(
         w,
         "\nWhy ours differs: the net leans on whichever feature separates the surfaces most \
@@ -444,7 +546,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         pearson[3][4]
     );
 
-    let _ = writeln!(w, "## Pearson correlation of the features (whole dataset)\n");
+    let _ = writeln!(
+        w,
+        "## Pearson correlation of the features (whole dataset)\n"
+    );
     let _ = writeln!(w, "| | {} |", FEATURE_NAMES.join(" | "));
     let _ = writeln!(w, "|---|{}", "---:|".repeat(5));
     for i in 0..5 {
@@ -452,7 +557,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
             w,
             "| {} | {} |",
             FEATURE_NAMES[i],
-            (0..5).map(|j| format!("{:+.2}", pearson[i][j])).collect::<Vec<_>>().join(" | ")
+            (0..5)
+                .map(|j| format!("{:+.2}", pearson[i][j]))
+                .collect::<Vec<_>>()
+                .join(" | ")
         );
     }
     let _ = writeln!(
@@ -475,7 +583,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
          minus the time the contact centre reached the snow; revolutions at the speed of \
          that moment.\n"
     );
-    let _ = writeln!(w, "| v0 | runs | first snow-pass μ (median) | lag, ms (median / max) | lag, revolutions (median / max) | first VALID snow estimate: runs, lag ms (median) | μ on snow passes |");
+    let _ = writeln!(
+        w,
+        "| v0 | runs | first snow-pass μ (median) | lag, ms (median / max) | lag, revolutions (median / max) | first VALID snow estimate: runs, lag ms (median) | μ on snow passes |"
+    );
     let _ = writeln!(w, "|---:|---:|---:|---:|---:|---:|---:|");
     for v0 in [35.0, 40.0, 45.0, 50.0] {
         let l = lag_ms(v0);
@@ -518,7 +629,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
                 1e3 * r.period_s
             );
         }
-        let _ = writeln!(w, "| available at t, s | pass entry, s | true surface | true μ | μ̂ | confidence | A_pp, m/s² | W, mm | σ, m/s² | flags |");
+        let _ = writeln!(
+            w,
+            "| available at t, s | pass entry, s | true surface | true μ | μ̂ | confidence | A_pp, m/s² | W, mm | σ, m/s² | flags |"
+        );
         let _ = writeln!(w, "|---:|---:|---|---:|---:|---:|---:|---:|---:|---|");
         for p in &e.trace.points {
             let f = p.estimate.features;

@@ -120,7 +120,11 @@ pub fn entry_response(
         .points
         .iter()
         .filter_map(|p| p.truth)
-        .min_by(|a, b| (a.entry_s - entry_s).abs().total_cmp(&(b.entry_s - entry_s).abs()))
+        .min_by(|a, b| {
+            (a.entry_s - entry_s)
+                .abs()
+                .total_cmp(&(b.entry_s - entry_s).abs())
+        })
         .map_or(f64::NAN, |t| f64::from(t.speed_mps));
     let period_s = circumference_m / speed;
     let first_on_surface = trace
@@ -138,7 +142,13 @@ pub fn entry_response(
         })
         .copied();
     let mid = 0.5 * (mu_before + mu_after);
-    let reads_new = |mu: f32| if mu_after < mu_before { mu < mid } else { mu > mid };
+    let reads_new = |mu: f32| {
+        if mu_after < mu_before {
+            mu < mid
+        } else {
+            mu > mid
+        }
+    };
     let first_reading_new = trace
         .points
         .iter()

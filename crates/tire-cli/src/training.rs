@@ -4,7 +4,9 @@
 use std::fmt::Write as _;
 
 use tire_nn::model::{CrossValidationSpec, MetricsSpec, SpreadSpec};
-use tire_nn::train::{self, CrossValidation, Evaluation, LabelledVector, Spread, TrainConfig, Trained};
+use tire_nn::train::{
+    self, CrossValidation, Evaluation, LabelledVector, Spread, TrainConfig, Trained,
+};
 use tire_nn::{Model, Provenance};
 
 use crate::CliError;

@@ -12,7 +12,12 @@ fn committed_model_meets_targets_on_unseen_simulated_runs() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/default.json");
     let model = Model::load(&path).expect("models/default.json loads");
     assert_eq!(model.provenance.dataset_size, 1200);
-    assert!(model.provenance.cross_validation.is_some_and(|cv| cv.folds == 10));
+    assert!(
+        model
+            .provenance
+            .cross_validation
+            .is_some_and(|cv| cv.folds == 10)
+    );
     let rows = dataset::generate(
         &DatasetConfig {
             size: 360,
@@ -29,5 +34,9 @@ fn committed_model_meets_targets_on_unseen_simulated_runs() {
     // fresh runs with new nuisance draws allow a little slack on RMSE and accuracy.
     assert!(e.overall.rmse <= 0.02, "RMSE {}", e.overall.rmse);
     assert!(e.overall.r2 >= 0.96, "R² {}", e.overall.r2);
-    assert!(e.overall.accuracy >= 0.95, "accuracy {}", e.overall.accuracy);
+    assert!(
+        e.overall.accuracy >= 0.95,
+        "accuracy {}",
+        e.overall.accuracy
+    );
 }

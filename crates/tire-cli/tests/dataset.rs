@@ -18,16 +18,33 @@ fn rows_are_balanced_labelled_and_match_the_truth() {
     let snow = rows.iter().filter(|r| r.surface == "fresh_snow").count();
     assert_eq!(snow, 36);
     for r in &rows {
-        let (mu, sd) = if r.surface == "cement" { (0.75, 0.013) } else { (0.23, 0.011) };
-        assert!((r.mu - mu).abs() < 5.0 * sd, "label {} on {}", r.mu, r.surface);
+        let (mu, sd) = if r.surface == "cement" {
+            (0.75, 0.013)
+        } else {
+            (0.23, 0.011)
+        };
+        assert!(
+            (r.mu - mu).abs() < 5.0 * sd,
+            "label {} on {}",
+            r.mu,
+            r.surface
+        );
         // Features are measured, not copied: V and W agree with the truth only as closely
         // as the chain can measure them. (While braking, V is the mean over the previous
         // revolution, which lags the true speed by up to μ·g × one period.)
         let v = r.features.speed_mps;
         if r.condition == "constant" {
-            assert!((v - r.true_speed_mps).abs() < 0.02 * r.true_speed_mps, "V {v} vs {}", r.true_speed_mps);
+            assert!(
+                (v - r.true_speed_mps).abs() < 0.02 * r.true_speed_mps,
+                "V {v} vs {}",
+                r.true_speed_mps
+            );
         } else {
-            assert!(v >= 0.9 * r.true_speed_mps, "braking: V {v} vs {}", r.true_speed_mps);
+            assert!(
+                v >= 0.9 * r.true_speed_mps,
+                "braking: V {v} vs {}",
+                r.true_speed_mps
+            );
         }
         assert_ne!(r.features.contact_length_m, r.true_contact_length_m);
         assert!(r.features.is_finite());
@@ -53,7 +70,10 @@ fn csv_round_trips_bit_for_bit() {
     let text = std::fs::read_to_string(&path).expect("read");
     assert!(text.starts_with(dataset::CSV_HEADER));
     assert_eq!(dataset::read_csv(&path).expect("parse"), rows);
-    assert_eq!(dataset::read_feature_csv(&path).expect("features").len(), rows.len());
+    assert_eq!(
+        dataset::read_feature_csv(&path).expect("features").len(),
+        rows.len()
+    );
 }
 
 #[test]

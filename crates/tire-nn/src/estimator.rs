@@ -9,7 +9,9 @@
 
 use core::ops::{BitOr, BitOrAssign};
 
-use tire_dsp::{ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, PassFlags, Sample};
+use tire_dsp::{
+    ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, PassFlags, Sample,
+};
 
 use crate::network::{Network, Prediction};
 
@@ -180,11 +182,11 @@ impl Estimator {
     pub fn block(&mut self, samples: &[Sample], out: &mut [FrictionEstimate]) -> usize {
         let mut n = 0;
         for s in samples {
-            if let Some(e) = self.push(*s) {
-                if let Some(slot) = out.get_mut(n) {
-                    *slot = e;
-                    n += 1;
-                }
+            if let Some(e) = self.push(*s)
+                && let Some(slot) = out.get_mut(n)
+            {
+                *slot = e;
+                n += 1;
             }
         }
         n
@@ -231,8 +233,10 @@ impl Estimator {
         if p.out_of_domain {
             flags |= EstimateFlags::OUT_OF_DOMAIN;
         }
-        // NaN-safe: a NaN confidence (impossible by construction) would also fail this test.
-        if !(p.confidence >= self.min_confidence) {
+        // NaN-safe: a NaN confidence (impossible by construction) also counts as low.
+        if p.confidence.partial_cmp(&self.min_confidence) == Some(core::cmp::Ordering::Less)
+            || p.confidence.is_nan()
+        {
             flags |= EstimateFlags::LOW_CONFIDENCE;
         }
         if pass.trusted() && !p.out_of_domain && !flags.contains(EstimateFlags::LOW_CONFIDENCE) {

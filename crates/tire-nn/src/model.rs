@@ -12,8 +12,7 @@ use serde::{Deserialize, Serialize};
 use tire_dsp::{FEATURE_NAMES, FEATURE_UNITS};
 
 use crate::network::{
-    ConfidenceError, ConfidenceModel, FeatureBounds, HIDDEN, INPUTS, Network, SurfaceClass,
-    Weights,
+    ConfidenceError, ConfidenceModel, FeatureBounds, HIDDEN, INPUTS, Network, SurfaceClass, Weights,
 };
 
 /// Value of the `format` field.

@@ -89,10 +89,11 @@ impl Weights {
     pub fn forward(&self, z: &[f32; INPUTS]) -> f32 {
         let mut out = self.output_bias;
         for j in 0..HIDDEN {
-            let mut a = self.hidden_biases[j];
-            for i in 0..INPUTS {
-                a += self.hidden_weights[j][i] * z[i];
-            }
+            // Accumulated in input order, as the numpy oracle and the trainer do.
+            let a = self.hidden_weights[j]
+                .iter()
+                .zip(z)
+                .fold(self.hidden_biases[j], |a, (w, x)| a + w * x);
             out += self.output_weights[j] * libm::tanhf(a);
         }
         sigmoid(out)
@@ -230,11 +231,14 @@ impl ConfidenceModel {
     pub fn distance(&self, z: &[f32; INPUTS]) -> f32 {
         let mut best = f32::INFINITY;
         for c in self.classes() {
-            let mut sum = 0.0;
-            for i in 0..INPUTS {
-                let d = (z[i] - c.centroid[i]) / c.spread[i];
-                sum += d * d;
-            }
+            let sum = z
+                .iter()
+                .zip(&c.centroid)
+                .zip(&c.spread)
+                .fold(0.0, |sum, ((x, m), s)| {
+                    let d = (x - m) / s;
+                    sum + d * d
+                });
             best = best.min(libm::sqrtf(sum / INPUTS as f32));
         }
         best
@@ -350,7 +354,10 @@ impl fmt::Display for NetworkError {
                 f,
                 "feature {} ({}) needs finite bounds with min < max",
                 feature,
-                tire_dsp::FEATURE_NAMES.get(*feature).copied().unwrap_or("?")
+                tire_dsp::FEATURE_NAMES
+                    .get(*feature)
+                    .copied()
+                    .unwrap_or("?")
             ),
         }
     }

@@ -439,7 +439,8 @@ fn fit_rows(
             for k in 0..N_PARAMS {
                 m[k] = config.beta1 * m[k] + (1.0 - config.beta1) * g[k];
                 v[k] = config.beta2 * v[k] + (1.0 - config.beta2) * g[k] * g[k];
-                params.0[k] -= config.learning_rate * (m[k] / c1) / ((v[k] / c2).sqrt() + config.epsilon);
+                params.0[k] -=
+                    config.learning_rate * (m[k] / c1) / ((v[k] / c2).sqrt() + config.epsilon);
             }
         }
         let loss = EpochLoss {
@@ -460,10 +461,15 @@ fn fit_rows(
         // `early_stop_delta` over the last `early_stop_patience` epochs. Best-so-far rather
         // than the raw epoch loss, because mini-batch noise makes the raw loss wander by more
         // than 1e-5 up and down while the net is still improving.
-        best_train.push(best_train.last().map_or(loss.train, |b: &f64| b.min(loss.train)));
+        best_train.push(
+            best_train
+                .last()
+                .map_or(loss.train, |b: &f64| b.min(loss.train)),
+        );
         let p = config.early_stop_patience.max(1);
         if best_train.len() > p && epoch < config.max_epochs {
-            let improvement = best_train[best_train.len() - 1 - p] - best_train[best_train.len() - 1];
+            let improvement =
+                best_train[best_train.len() - 1 - p] - best_train[best_train.len() - 1];
             if improvement < config.early_stop_delta {
                 stopped_early = true;
                 bar.inc((config.max_epochs - epoch) as u64);
@@ -517,7 +523,9 @@ fn bounds_of(data: &[LabelledVector], rows: &[usize]) -> Result<FeatureBounds, T
             .find(|&i| {
                 let mut it = arrays.iter().map(|a| a[i]);
                 let first = it.next().unwrap_or(f32::NAN);
-                !first.is_finite() || it.all(|x| x == first) || arrays.iter().any(|a| !a[i].is_finite())
+                !first.is_finite()
+                    || it.all(|x| x == first)
+                    || arrays.iter().any(|a| !a[i].is_finite())
             })
             .unwrap_or(0);
         TrainError::DegenerateFeature {
@@ -684,7 +692,12 @@ pub struct Trained {
 /// One network trained with the paper's split: bounds and confidence classes from the
 /// training split, weights selected on the validation split, metrics on the test split.
 pub fn train(data: &[LabelledVector], config: &TrainConfig) -> Result<Trained, TrainError> {
-    train_masked(data, config, [true; INPUTS], &progress_bar(config, config.max_epochs as u64, "training"))
+    train_masked(
+        data,
+        config,
+        [true; INPUTS],
+        &progress_bar(config, config.max_epochs as u64, "training"),
+    )
 }
 
 fn train_masked(
@@ -700,9 +713,10 @@ fn train_masked(
     let train_rows = normalised_rows(data, &split.train, &bounds, mask);
     let val_rows = normalised_rows(data, &split.validation, &bounds, mask);
     let fit = fit_rows(&train_rows, &val_rows, config, config.seed, bar);
-    let network = Network::new(fit.weights, bounds, confidence).map_err(|_| TrainError::Config {
-        what: "training diverged (non-finite weights)",
-    })?;
+    let network =
+        Network::new(fit.weights, bounds, confidence).map_err(|_| TrainError::Config {
+            what: "training diverged (non-finite weights)",
+        })?;
     let test = evaluate(&network, data, &split.test);
     let train = evaluate(&network, data, &split.train);
     Ok(Trained {
@@ -796,7 +810,9 @@ fn cv_fold(
     Ok((Metrics::compute(&pred, &truth), fit.epochs_run()))
 }
 
-fn summarise(results: Vec<Result<(Metrics, usize), TrainError>>) -> Result<CrossValidation, TrainError> {
+fn summarise(
+    results: Vec<Result<(Metrics, usize), TrainError>>,
+) -> Result<CrossValidation, TrainError> {
     let results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
     let folds: Vec<Metrics> = results.iter().map(|r| r.0).collect();
     Ok(CrossValidation {
@@ -858,7 +874,11 @@ pub fn ablation(
     check(data, config, 3 * k)?;
     let folds = fold_assignment(data.len(), k, config.seed);
     let variants = INPUTS + 1;
-    let bar = progress_bar(config, (variants * k * config.max_epochs) as u64, "ablation");
+    let bar = progress_bar(
+        config,
+        (variants * k * config.max_epochs) as u64,
+        "ablation",
+    );
     let results = parallel(variants * k, config.threads, |job| {
         let (variant, fold) = (job / k, job % k);
         let mut mask = [true; INPUTS];
@@ -977,8 +997,17 @@ mod tests {
     #[test]
     fn split_is_a_partition() {
         let s = split_indices(1200, [0.7, 0.1, 0.2], 3);
-        assert_eq!((s.train.len(), s.validation.len(), s.test.len()), (840, 120, 240));
-        let mut all: Vec<_> = s.train.iter().chain(&s.validation).chain(&s.test).copied().collect();
+        assert_eq!(
+            (s.train.len(), s.validation.len(), s.test.len()),
+            (840, 120, 240)
+        );
+        let mut all: Vec<_> = s
+            .train
+            .iter()
+            .chain(&s.validation)
+            .chain(&s.test)
+            .copied()
+            .collect();
         all.sort_unstable();
         assert_eq!(all, (0..1200).collect::<Vec<_>>());
     }
@@ -1012,13 +1041,17 @@ mod tests {
             let e = q.forward(&z, &mut h) - t;
             e * e
         };
-        for k in 0..N_PARAMS {
+        for (k, gk) in g.iter().enumerate() {
             let mut a = p;
             let mut b = p;
             a.0[k] += 1e-6;
             b.0[k] -= 1e-6;
             let numeric = (loss(&a) - loss(&b)) / 2e-6;
-            assert!((numeric - g[k]).abs() < 1e-7, "param {k}: {numeric} vs {}", g[k]);
+            assert!(
+                (numeric - *gk).abs() < 1e-7,
+                "param {k}: {numeric} vs {}",
+                *gk
+            );
         }
     }
 }

@@ -24,7 +24,10 @@ fn load_broken(edit: impl FnOnce(&mut Value)) -> (ModelError, PathBuf) {
 fn assert_names(edit: impl FnOnce(&mut Value), field: &str) {
     let (err, path) = load_broken(edit);
     let msg = err.to_string();
-    assert!(msg.contains(&path.display().to_string()), "no file name in: {msg}");
+    assert!(
+        msg.contains(&path.display().to_string()),
+        "no file name in: {msg}"
+    );
     assert!(msg.contains(field), "field `{field}` not named in: {msg}");
     assert_eq!(err.field(), Some(field), "{msg}");
 }
@@ -56,17 +59,26 @@ fn unknown_version() {
 
 #[test]
 fn four_features() {
-    assert_names(|v| v["features"].as_array_mut().unwrap().truncate(4), "features");
+    assert_names(
+        |v| v["features"].as_array_mut().unwrap().truncate(4),
+        "features",
+    );
 }
 
 #[test]
 fn features_out_of_order() {
-    assert_names(|v| v["features"][2]["name"] = json!("sigma"), "features[2].name");
+    assert_names(
+        |v| v["features"][2]["name"] = json!("sigma"),
+        "features[2].name",
+    );
 }
 
 #[test]
 fn wrong_unit() {
-    assert_names(|v| v["features"][2]["unit"] = json!("mm"), "features[2].unit");
+    assert_names(
+        |v| v["features"][2]["unit"] = json!("mm"),
+        "features[2].unit",
+    );
 }
 
 #[test]
@@ -81,7 +93,10 @@ fn bound_beyond_f32() {
 
 #[test]
 fn one_layer() {
-    assert_names(|v| v["layers"].as_array_mut().unwrap().truncate(1), "layers");
+    assert_names(
+        |v| v["layers"].as_array_mut().unwrap().truncate(1),
+        "layers",
+    );
 }
 
 #[test]
@@ -91,7 +106,10 @@ fn hidden_inputs_not_five() {
 
 #[test]
 fn hidden_outputs_not_seven() {
-    assert_names(|v| v["layers"][0]["outputs"] = json!(8), "layers[0].outputs");
+    assert_names(
+        |v| v["layers"][0]["outputs"] = json!(8),
+        "layers[0].outputs",
+    );
 }
 
 #[test]
@@ -101,12 +119,18 @@ fn output_inputs_not_seven() {
 
 #[test]
 fn unknown_hidden_activation() {
-    assert_names(|v| v["layers"][0]["activation"] = json!("relu"), "layers[0].activation");
+    assert_names(
+        |v| v["layers"][0]["activation"] = json!("relu"),
+        "layers[0].activation",
+    );
 }
 
 #[test]
 fn output_activation_not_sigmoid() {
-    assert_names(|v| v["layers"][1]["activation"] = json!("tanh"), "layers[1].activation");
+    assert_names(
+        |v| v["layers"][1]["activation"] = json!("tanh"),
+        "layers[1].activation",
+    );
 }
 
 #[test]
@@ -147,7 +171,10 @@ fn weight_beyond_f32() {
 
 #[test]
 fn bias_beyond_f32() {
-    assert_names(|v| v["layers"][0]["biases"][6] = json!(1e39), "layers[0].biases[6]");
+    assert_names(
+        |v| v["layers"][0]["biases"][6] = json!(1e39),
+        "layers[0].biases[6]",
+    );
 }
 
 #[test]
@@ -157,17 +184,26 @@ fn missing_output_bias() {
 
 #[test]
 fn negative_free_distance() {
-    assert_names(|v| v["confidence"]["free_distance"] = json!(-1.0), "confidence.free_distance");
+    assert_names(
+        |v| v["confidence"]["free_distance"] = json!(-1.0),
+        "confidence.free_distance",
+    );
 }
 
 #[test]
 fn no_classes() {
-    assert_names(|v| v["confidence"]["classes"] = json!([]), "confidence.classes");
+    assert_names(
+        |v| v["confidence"]["classes"] = json!([]),
+        "confidence.classes",
+    );
 }
 
 #[test]
 fn class_mu_above_one() {
-    assert_names(|v| v["confidence"]["classes"][1]["mu"] = json!(1.5), "confidence.classes[1].mu");
+    assert_names(
+        |v| v["confidence"]["classes"][1]["mu"] = json!(1.5),
+        "confidence.classes[1].mu",
+    );
 }
 
 #[test]
@@ -196,7 +232,10 @@ fn short_centroid() {
 
 #[test]
 fn split_does_not_add_up() {
-    assert_names(|v| v["provenance"]["dataset_size"] = json!(1200), "provenance.split");
+    assert_names(
+        |v| v["provenance"]["dataset_size"] = json!(1200),
+        "provenance.split",
+    );
 }
 
 #[test]
@@ -204,7 +243,10 @@ fn missing_section_is_named() {
     let (err, _) = load_broken(|v| {
         v.as_object_mut().unwrap().remove("provenance");
     });
-    assert!(err.to_string().contains("missing field `provenance`"), "{err}");
+    assert!(
+        err.to_string().contains("missing field `provenance`"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -223,8 +265,14 @@ fn missing_file_names_the_path() {
 
 #[test]
 fn truncated_json_is_a_parse_error_with_position() {
-    let err = Model::from_json("{\"format\": \"tire-friction-model\", \"format_ver", Path::new("t.json"))
-        .expect_err("truncated");
+    let err = Model::from_json(
+        "{\"format\": \"tire-friction-model\", \"format_ver",
+        Path::new("t.json"),
+    )
+    .expect_err("truncated");
     assert!(matches!(err, ModelError::Parse { .. }), "{err}");
-    assert!(err.to_string().contains("t.json") && err.to_string().contains("line 1"), "{err}");
+    assert!(
+        err.to_string().contains("t.json") && err.to_string().contains("line 1"),
+        "{err}"
+    );
 }

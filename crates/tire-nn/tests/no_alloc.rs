@@ -1,7 +1,8 @@
 //! Inference and the per-sample estimator path allocate nothing (counting global allocator).
 //!
-//! One test function only: the allocator is global to this test binary, and a second test
-//! running in parallel would be counted too.
+//! Runs without the libtest harness (`harness = false`): the allocator is global to the
+//! binary, and the harness's own threads (result channel, timers, output capture) allocate
+//! now and then while a test runs, which showed up here as sporadic counts.
 
 use std::alloc::System;
 use std::path::PathBuf;
@@ -29,7 +30,11 @@ fn signal(n: usize, speed_mps: f32, fs: f32) -> Vec<Sample> {
             let pulse = (-((phase.abs() - 0.5 * patch - edge) / edge).powi(2)).exp();
             lcg = lcg.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             let noise = ((lcg >> 8) as f32 / (1 << 24) as f32 - 0.5) * 0.05 * level;
-            let radial = if inside { 0.02 * level } else { level * (1.0 + 0.4 * pulse) } + noise;
+            let radial = if inside {
+                0.02 * level
+            } else {
+                level * (1.0 + 0.4 * pulse)
+            } + noise;
             let strain = if inside { 500.0 } else { 20.0 };
             Sample {
                 radial_mps2: radial,
@@ -40,7 +45,11 @@ fn signal(n: usize, speed_mps: f32, fs: f32) -> Vec<Sample> {
         .collect()
 }
 
-#[test]
+fn main() {
+    inference_and_estimator_push_allocate_nothing();
+    println!("no_alloc: inference, batch inference, Estimator::push/block/gap: 0 allocations");
+}
+
 fn inference_and_estimator_push_allocate_nothing() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/oracle_model.json");
     let model = Model::load(path).expect("fixture model");
@@ -71,7 +80,10 @@ fn inference_and_estimator_push_allocate_nothing() {
     let change = region.change();
 
     assert!(acc.is_finite());
-    assert!(produced >= 5, "the synthetic signal gave only {produced} estimates");
+    assert!(
+        produced >= 5,
+        "the synthetic signal gave only {produced} estimates"
+    );
     assert_eq!(change.allocations, 0, "{change:?}");
     assert_eq!(change.reallocations, 0, "{change:?}");
 }

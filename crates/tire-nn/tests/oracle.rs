@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use tire_nn::Model;
 
 fn data(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
 }
 
 #[derive(serde::Deserialize)]

@@ -59,7 +59,11 @@ fn loss_falls_and_metrics_are_sane() {
     assert_eq!(m.count, t.split.test.len());
     assert!(m.rmse < 0.04, "test RMSE {}", m.rmse);
     assert!(m.r2 > 0.9 && m.r2 <= 1.0, "R² {}", m.r2);
-    assert!(m.accuracy > 0.9 && m.accuracy <= 1.0, "accuracy {}", m.accuracy);
+    assert!(
+        m.accuracy > 0.9 && m.accuracy <= 1.0,
+        "accuracy {}",
+        m.accuracy
+    );
     assert_eq!(t.surfaces, ["snow", "cement"]);
     assert!(t.test.per_surface.contains_key("snow") && t.test.per_surface.contains_key("cement"));
 }
@@ -82,7 +86,11 @@ fn same_seed_gives_bit_identical_weights() {
     };
     assert_eq!(bits(&a), bits(&b));
     let c = train::train(&data, &config(6)).expect("trains");
-    assert_ne!(bits(&a), bits(&c), "a different seed must give different weights");
+    assert_ne!(
+        bits(&a),
+        bits(&c),
+        "a different seed must give different weights"
+    );
 }
 
 #[test]
@@ -110,17 +118,20 @@ fn ablation_reports_every_feature_and_shares_sum_to_100() {
     let (_, entries) = train::ablation(&data, &c).expect("ablation");
     assert_eq!(entries.len(), 5);
     let total: f64 = entries.iter().map(|e| e.contribution_pct).sum();
-    assert!(total == 0.0 || (total - 100.0).abs() < 1e-9, "total {total}");
+    assert!(
+        total == 0.0 || (total - 100.0).abs() < 1e-9,
+        "total {total}"
+    );
 }
 
 #[test]
 fn pearson_diagonal_is_one_and_matrix_symmetric() {
     let r = train::pearson(&dataset(100, 19));
-    for i in 0..5 {
-        assert!((r[i][i] - 1.0).abs() < 1e-12);
-        for j in 0..5 {
-            assert!((r[i][j] - r[j][i]).abs() < 1e-12);
-            assert!(r[i][j].abs() <= 1.0 + 1e-12);
+    for (i, row) in r.iter().enumerate() {
+        assert!((row[i] - 1.0).abs() < 1e-12);
+        for (j, v) in row.iter().enumerate() {
+            assert!((v - r[j][i]).abs() < 1e-12);
+            assert!(v.abs() <= 1.0 + 1e-12);
         }
     }
 }

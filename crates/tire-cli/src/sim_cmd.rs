@@ -13,11 +13,11 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use clap::Args;
+use tire_dsp::{ChainConfig, Sample};
 use tire_io::node::{Interleaver, NodeStats, Pacing, SensorNode};
 use tire_io::record::{RecordError, RecorderBuilder};
-use tire_io::serial::{Pty, open_writer};
-use tire_dsp::{ChainConfig, Sample};
 use tire_io::records::{EstimateRecord, FeatureRecord};
+use tire_io::serial::{Pty, open_writer};
 use tire_io::{EncoderConfig, RawSample, WheelPosition};
 use tire_nn::{EstimateFlags, Estimator, FrictionEstimate, Model};
 use tire_sim::{
@@ -262,7 +262,10 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
         "note".to_string(),
         "simulated data (tire-sim); no real sensor".to_string(),
     );
-    meta.insert("command".to_string(), std::env::args().collect::<Vec<_>>().join(" "));
+    meta.insert(
+        "command".to_string(),
+        std::env::args().collect::<Vec<_>>().join(" "),
+    );
     for (config, samples, scenario) in streams(a)? {
         meta.insert(
             format!("scenario_{}", config.wheel.short_name()),

@@ -42,7 +42,11 @@ fn pty_mode_streams_four_wheels_in_real_time() {
         }
     }
     let elapsed = t0.elapsed();
-    assert_eq!(samples, [expected; 4]);
+    let status = child.wait().unwrap();
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(status.success(), "{stderr}");
+    assert_eq!(samples, [expected; 4], "{stderr}");
     // Paced like a node: 1.5 s of data cannot all have arrived much sooner than 1.5 s after
     // the path was printed (the reader attached within milliseconds of it).
     assert!(
@@ -50,5 +54,4 @@ fn pty_mode_streams_four_wheels_in_real_time() {
         "{elapsed:?}"
     );
     assert_eq!(decoder.stats().gaps, 0);
-    assert!(child.wait().unwrap().success());
 }

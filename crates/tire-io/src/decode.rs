@@ -2,9 +2,7 @@
 //! together with what the counters say about the stream (in order, gap, restart). Memory is
 //! fixed: one encoded-frame buffer and a table of [`MAX_STREAMS`] streams.
 
-use crate::protocol::{
-    Frame, FrameFlags, MAX_ENCODED_LEN, ParseError, WheelPosition,
-};
+use crate::protocol::{Frame, FrameFlags, MAX_ENCODED_LEN, ParseError, WheelPosition};
 
 /// Streams (node id, wheel) the decoder tracks at once; the least recently seen is evicted
 /// when a further one appears (a car has four, a trailer adds a few).
@@ -107,7 +105,10 @@ impl core::fmt::Display for FrameError {
                 node_id,
                 wheel,
                 sequence,
-            } => write!(f, "duplicate frame {sequence} from node {node_id} ({wheel})"),
+            } => write!(
+                f,
+                "duplicate frame {sequence} from node {node_id} ({wheel})"
+            ),
             Self::Late {
                 node_id,
                 wheel,

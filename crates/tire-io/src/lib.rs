@@ -55,8 +55,7 @@ pub mod records;
 pub mod serial;
 
 pub use decode::{
-    Continuity, DecodedFrame, Decoder, DecoderConfig, DecoderStats, FrameError, Freshness,
-    Watchdog,
+    Continuity, DecodedFrame, Decoder, DecoderConfig, DecoderStats, FrameError, Freshness, Watchdog,
 };
 pub use encode::{Encoder, EncoderConfig, EncoderConfigError, WireFrame};
 pub use protocol::{

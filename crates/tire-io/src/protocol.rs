@@ -383,7 +383,10 @@ impl core::fmt::Display for ParseError {
             ),
             Self::ZeroSampleRate => f.write_str("sample rate field is 0"),
             Self::SampleOutOfRange { index } => {
-                write!(f, "sample {index}: accelerometer count outside −2048..=2047")
+                write!(
+                    f,
+                    "sample {index}: accelerometer count outside −2048..=2047"
+                )
             }
         }
     }

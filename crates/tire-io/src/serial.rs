@@ -15,7 +15,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TryRecvError};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -247,13 +247,26 @@ impl Pty {
     /// passes); returns whether they did. Closing the master hangs the pty up and discards
     /// unread input, so an emulator calls this before it exits.
     pub fn drain(&self, timeout: Duration) -> bool {
+        // The kernel moves written bytes to the slave's input queue asynchronously, so an
+        // empty queue counts only once it has stayed empty for a while.
+        const SETTLE: Duration = Duration::from_millis(100);
         let t0 = std::time::Instant::now();
+        let mut empty_since: Option<std::time::Instant> = None;
         loop {
             match serialport::SerialPort::bytes_to_read(&self._slave) {
-                Ok(0) => return true,
-                Ok(_) if t0.elapsed() < timeout => std::thread::sleep(Duration::from_millis(5)),
-                _ => return false,
+                Ok(0) => {
+                    let since = *empty_since.get_or_insert_with(std::time::Instant::now);
+                    if since.elapsed() >= SETTLE {
+                        return true;
+                    }
+                }
+                Ok(_) => empty_since = None,
+                Err(_) => return false,
             }
+            if t0.elapsed() >= timeout {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(5));
         }
     }
 }
@@ -336,18 +349,12 @@ impl SerialSource {
 
     /// The next message if one is queued; never blocks.
     pub fn try_recv(&self) -> Option<SourceMessage> {
-        match self.rx.try_recv() {
-            Ok(m) => Some(m),
-            Err(TryRecvError::Empty | TryRecvError::Disconnected) => None,
-        }
+        self.rx.try_recv().ok()
     }
 
     /// The next message, waiting up to `timeout`.
     pub fn recv_timeout(&self, timeout: Duration) -> Option<SourceMessage> {
-        match self.rx.recv_timeout(timeout) {
-            Ok(m) => Some(m),
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
-        }
+        self.rx.recv_timeout(timeout).ok()
     }
 
     /// Counters.
@@ -546,7 +553,9 @@ impl Worker {
                         buf = b;
                     }
                     Err(_) => {
-                        self.stats.dropped_bytes.fetch_add(n as u64, Ordering::Relaxed);
+                        self.stats
+                            .dropped_bytes
+                            .fetch_add(n as u64, Ordering::Relaxed);
                         self.scratch = buf;
                         continue;
                     }
@@ -561,7 +570,9 @@ impl Worker {
                 Ok(()) => {}
                 Err(mpsc::TrySendError::Full(_)) => {
                     // Only events can fill the spare slots; the chunk went back to the pool.
-                    self.stats.dropped_bytes.fetch_add(n as u64, Ordering::Relaxed);
+                    self.stats
+                        .dropped_bytes
+                        .fetch_add(n as u64, Ordering::Relaxed);
                 }
                 Err(mpsc::TrySendError::Disconnected(_)) => return ReadEnd::Stop,
             }

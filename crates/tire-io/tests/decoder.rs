@@ -107,12 +107,20 @@ fn duplicates_and_late_frames_are_dropped_and_counted() {
         bytes.extend_from_slice(f[i].as_bytes());
     }
     let out = feed_all(&mut dec, &bytes);
-    assert!(matches!(out[2], Err(FrameError::Duplicate { sequence: 1, .. })));
-    assert!(matches!(out[3], Ok(ref d) if matches!(d.continuity, Continuity::Gap { missing_samples: 27, .. })));
+    assert!(matches!(
+        out[2],
+        Err(FrameError::Duplicate { sequence: 1, .. })
+    ));
+    assert!(
+        matches!(out[3], Ok(ref d) if matches!(d.continuity, Continuity::Gap { missing_samples: 27, .. }))
+    );
     assert!(matches!(out[4], Err(FrameError::Late { sequence: 2, .. })));
     assert_eq!(out[5].as_ref().unwrap().continuity, Continuity::InOrder);
     // The late frame 2 arriving a second time is now a duplicate.
-    assert!(matches!(out[6], Err(FrameError::Duplicate { sequence: 2, .. })));
+    assert!(matches!(
+        out[6],
+        Err(FrameError::Duplicate { sequence: 2, .. })
+    ));
     let s = dec.stats();
     assert_eq!((s.duplicates, s.reordered, s.frames), (2, 1, 4));
 }
@@ -134,7 +142,13 @@ fn a_node_overrun_is_a_gap_without_lost_frames() {
             last = Some(f);
         }
     }
-    assert!(last.unwrap().frame().header.flags.contains(FrameFlags::SOURCE_OVERRUN));
+    assert!(
+        last.unwrap()
+            .frame()
+            .header
+            .flags
+            .contains(FrameFlags::SOURCE_OVERRUN)
+    );
     let mut dec = Decoder::default();
     let out = feed_all(&mut dec, &wire);
     assert_eq!(
@@ -169,11 +183,18 @@ fn counters_wrap_without_a_gap() {
     let mut dec = Decoder::default();
     for (i, w) in f.iter().enumerate() {
         let out = feed_all(&mut dec, w.as_bytes());
-        let want = if i == 0 { Continuity::First } else { Continuity::InOrder };
+        let want = if i == 0 {
+            Continuity::First
+        } else {
+            Continuity::InOrder
+        };
         assert_eq!(out[0].as_ref().unwrap().continuity, want, "frame {i}");
     }
     assert_eq!(f[65_536].frame().header.sequence, 0);
-    assert_eq!(dec.stats().gaps + dec.stats().duplicates + dec.stats().reordered, 0);
+    assert_eq!(
+        dec.stats().gaps + dec.stats().duplicates + dec.stats().reordered,
+        0
+    );
 }
 
 #[test]

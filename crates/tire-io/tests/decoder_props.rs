@@ -56,7 +56,9 @@ fn plan() -> impl Strategy<Value = Plan> {
 }
 
 fn sample(seed: u16, i: u32) -> RawSample {
-    let x = (u32::from(seed)).wrapping_mul(2_654_435_761).wrapping_add(i.wrapping_mul(40_503));
+    let x = (u32::from(seed))
+        .wrapping_mul(2_654_435_761)
+        .wrapping_add(i.wrapping_mul(40_503));
     RawSample {
         accel_counts: [
             ((x % 4096) as i16) - 2048,
@@ -131,11 +133,7 @@ fn run_plan(p: &Plan) -> Result<(), TestCaseError> {
     while at < wire.len() {
         let n = p.chunk_sizes[c % p.chunk_sizes.len()].min(wire.len() - at);
         c += 1;
-        for item in dec.feed(&wire[at..at + n]) {
-            if let Ok(d) = item {
-                delivered.push(d);
-            }
-        }
+        delivered.extend(dec.feed(&wire[at..at + n]).flatten());
         prop_assert!(dec.buffered_len() <= MAX_ENCODED_LEN);
         at += n;
     }
@@ -148,7 +146,9 @@ fn run_plan(p: &Plan) -> Result<(), TestCaseError> {
     let mut seen = vec![false; originals.len()];
     for d in &delivered {
         let key = (d.frame.header.wheel.0, d.frame.header.sequence);
-        let i = *by_key.get(&key).ok_or_else(|| TestCaseError::fail("unknown frame"))?;
+        let i = *by_key
+            .get(&key)
+            .ok_or_else(|| TestCaseError::fail("unknown frame"))?;
         prop_assert_eq!(&d.frame, &originals[i], "corrupt frame accepted");
         prop_assert!(!seen[i], "frame delivered twice");
         seen[i] = true;

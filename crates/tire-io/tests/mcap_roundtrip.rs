@@ -102,7 +102,10 @@ fn record_then_replay_returns_identical_frames_and_records() {
         assert_eq!(got_frames, expected_frames, "{compression:?}");
         // Bit for bit, including the f32 fields that went through JSON text.
         for (a, b) in got_features.iter().zip(&expected_features) {
-            assert_eq!(a.to_array().map(f32::to_bits), b.to_array().map(f32::to_bits));
+            assert_eq!(
+                a.to_array().map(f32::to_bits),
+                b.to_array().map(f32::to_bits)
+            );
             assert_eq!(a.time_s.to_bits(), b.time_s.to_bits());
         }
         assert_eq!(got_features, expected_features);
@@ -151,7 +154,10 @@ fn dropping_a_recorder_still_leaves_a_readable_file() {
     let path = dir.path().join("dropped.mcap");
     {
         let mut rec = RecorderBuilder::new().create(&path).unwrap();
-        for (i, f) in frames_for(WheelPosition::FRONT_LEFT, 270).iter().enumerate() {
+        for (i, f) in frames_for(WheelPosition::FRONT_LEFT, 270)
+            .iter()
+            .enumerate()
+        {
             rec.write_frame(i as u64, f).unwrap();
         }
     }
@@ -166,7 +172,10 @@ fn recorded_pace_reproduces_log_time_spacing() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("paced.mcap");
     let mut rec = RecorderBuilder::new().create(&path).unwrap();
-    for (i, f) in frames_for(WheelPosition::FRONT_LEFT, 27 * 5).iter().enumerate() {
+    for (i, f) in frames_for(WheelPosition::FRONT_LEFT, 27 * 5)
+        .iter()
+        .enumerate()
+    {
         rec.write_frame(i as u64 * 20_000_000, f).unwrap(); // 20 ms apart
     }
     rec.finish().unwrap();

@@ -67,7 +67,10 @@ fn frame_of(v: &Vector) -> Frame {
 
 #[test]
 fn crc_parameters_match_the_documented_check_value() {
-    assert_eq!(FRAME_CRC.checksum(b"123456789"), vectors().crc32c_check_123456789);
+    assert_eq!(
+        FRAME_CRC.checksum(b"123456789"),
+        vectors().crc32c_check_123456789
+    );
     assert_eq!(FRAME_CRC.checksum(b"123456789"), 0xE306_9283);
 }
 
@@ -81,7 +84,12 @@ fn encoder_output_equals_the_oracle_bytes() {
         let crc = u32::from_le_bytes(raw[n - 4..n].try_into().unwrap());
         assert_eq!(crc, v.crc32c, "CRC of {}", v.name);
         let wire = WireFrame::new(frame);
-        assert_eq!(wire.as_bytes(), &hex(&v.wire_hex)[..], "wire bytes of {}", v.name);
+        assert_eq!(
+            wire.as_bytes(),
+            &hex(&v.wire_hex)[..],
+            "wire bytes of {}",
+            v.name
+        );
         assert!(wire.as_bytes().len() <= MAX_WIRE_FRAME_LEN);
     }
 }
@@ -118,7 +126,11 @@ fn encoder_sets_the_flags_the_oracle_expects() {
         }
         let flags = out.unwrap().frame().header.flags;
         let derived = FrameFlags(v.flags & !FrameFlags::STREAM_START.bits());
-        assert!(flags.contains(derived), "{}: {flags:?} vs {derived:?}", v.name);
+        assert!(
+            flags.contains(derived),
+            "{}: {flags:?} vs {derived:?}",
+            v.name
+        );
         assert!(flags.contains(FrameFlags::STREAM_START));
     }
 }

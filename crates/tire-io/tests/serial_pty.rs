@@ -80,7 +80,11 @@ fn sixty_seconds_of_four_wheels_arrive_complete() {
         ..config(&path)
     })
     .unwrap();
-    wait_event(&source, |_| {}, |e| matches!(e, SourceEvent::Connected { .. }));
+    wait_event(
+        &source,
+        |_| {},
+        |e| matches!(e, SourceEvent::Connected { .. }),
+    );
 
     // One pty carries all four wheels, interleaved as a BLE dongle would forward them;
     // unpaced, so the minute of data takes as long as the pty and reader take.
@@ -119,7 +123,10 @@ fn sixty_seconds_of_four_wheels_arrive_complete() {
             let d = item.expect("no corrupt frame on a clean pty");
             let w = usize::from(d.frame.header.wheel.0);
             assert_eq!(d.frame.header.first_sample, next_sample[w], "wheel {w}");
-            assert!(matches!(d.continuity, Continuity::First | Continuity::InOrder));
+            assert!(matches!(
+                d.continuity,
+                Continuity::First | Continuity::InOrder
+            ));
             for (j, s) in d.frame.samples().iter().enumerate() {
                 if *s != sample(w as u8, next_sample[w] + j as u32) {
                     bad_samples += 1;
@@ -130,8 +137,14 @@ fn sixty_seconds_of_four_wheels_arrive_complete() {
     }
     let elapsed = t0.elapsed();
     let (node_stats, _master) = writer.join().unwrap();
-    eprintln!("60 s of 4-wheel data ({} bytes) through one pty in {elapsed:?}", node_stats.bytes_written);
-    assert_eq!(next_sample, [total; 4], "every sample of every wheel arrived");
+    eprintln!(
+        "60 s of 4-wheel data ({} bytes) through one pty in {elapsed:?}",
+        node_stats.bytes_written
+    );
+    assert_eq!(
+        next_sample, [total; 4],
+        "every sample of every wheel arrived"
+    );
     assert_eq!(bad_samples, 0);
     let frames_per_wheel = u64::from(total.div_ceil(27));
     assert_eq!(node_stats.frames_written, 4 * frames_per_wheel);
@@ -153,8 +166,15 @@ fn unplug_and_replug_reconnects_and_reports_each_state_change() {
     let (mut master, slave, slave_path) = pty();
     point(&link, &slave_path);
     let source = SerialSource::spawn(config(&link)).unwrap();
-    let connected = wait_event(&source, |_| {}, |e| matches!(e, SourceEvent::Connected { .. }));
-    assert!(matches!(connected, SourceEvent::Connected { reconnects: 0, .. }));
+    let connected = wait_event(
+        &source,
+        |_| {},
+        |e| matches!(e, SourceEvent::Connected { .. }),
+    );
+    assert!(matches!(
+        connected,
+        SourceEvent::Connected { reconnects: 0, .. }
+    ));
 
     let mut enc = Encoder::new(EncoderConfig::default()).unwrap();
     let push_frames = |out: &mut dyn std::io::Write, n: usize, enc: &mut Encoder| {
@@ -177,8 +197,7 @@ fn unplug_and_replug_reconnects_and_reports_each_state_change() {
     let mut frames = Vec::new();
     let t0 = Instant::now();
     while frames.len() < 10 && t0.elapsed() < DEADLINE {
-        if let Some(SourceMessage::Data(chunk)) = source.recv_timeout(Duration::from_millis(50))
-        {
+        if let Some(SourceMessage::Data(chunk)) = source.recv_timeout(Duration::from_millis(50)) {
             frames.extend(decoder.feed(&chunk).map(Result::unwrap));
         }
     }
@@ -193,7 +212,11 @@ fn unplug_and_replug_reconnects_and_reports_each_state_change() {
         |e| matches!(e, SourceEvent::Disconnected { .. }),
     );
     decoder.discard_partial();
-    wait_event(&source, |_| {}, |e| matches!(e, SourceEvent::OpenFailed { .. }));
+    wait_event(
+        &source,
+        |_| {},
+        |e| matches!(e, SourceEvent::OpenFailed { .. }),
+    );
 
     // Five frames are lost while unplugged; the node keeps counting.
     for _ in 0..5 * 27 {
@@ -202,14 +225,20 @@ fn unplug_and_replug_reconnects_and_reports_each_state_change() {
     // Replug: a new pty at the same path.
     let (mut master2, _slave2, slave2_path) = pty();
     point(&link, &slave2_path);
-    let connected = wait_event(&source, |_| {}, |e| matches!(e, SourceEvent::Connected { .. }));
-    assert!(matches!(connected, SourceEvent::Connected { reconnects: 1, .. }));
+    let connected = wait_event(
+        &source,
+        |_| {},
+        |e| matches!(e, SourceEvent::Connected { .. }),
+    );
+    assert!(matches!(
+        connected,
+        SourceEvent::Connected { reconnects: 1, .. }
+    ));
     push_frames(&mut master2, 10, &mut enc);
     let mut after = Vec::new();
     let t0 = Instant::now();
     while after.len() < 10 && t0.elapsed() < DEADLINE {
-        if let Some(SourceMessage::Data(chunk)) = source.recv_timeout(Duration::from_millis(50))
-        {
+        if let Some(SourceMessage::Data(chunk)) = source.recv_timeout(Duration::from_millis(50)) {
             after.extend(decoder.feed(&chunk).map(Result::unwrap));
         }
     }
@@ -221,7 +250,11 @@ fn unplug_and_replug_reconnects_and_reports_each_state_change() {
             missing_frames: 5
         }
     );
-    assert!(after[1..].iter().all(|d| d.continuity == Continuity::InOrder));
+    assert!(
+        after[1..]
+            .iter()
+            .all(|d| d.continuity == Continuity::InOrder)
+    );
     assert_eq!(source.stats().connects(), 2);
     assert_eq!(source.stats().disconnects(), 1);
 }
@@ -236,7 +269,11 @@ fn a_stalled_consumer_loses_counted_bytes_not_the_reader() {
         ..config(&path)
     })
     .unwrap();
-    wait_event(&source, |_| {}, |e| matches!(e, SourceEvent::Connected { .. }));
+    wait_event(
+        &source,
+        |_| {},
+        |e| matches!(e, SourceEvent::Connected { .. }),
+    );
     // Hold both buffers, then write more than they can take.
     let mut held = Vec::new();
     master.write_all(&[1u8; 256]).unwrap();
@@ -285,8 +322,11 @@ fn a_missing_device_is_retried_with_growing_backoff() {
     while delays.len() < 5 {
         if let SourceEvent::OpenFailed {
             attempt, retry_in, ..
-        } = wait_event(&source, |_| {}, |e| matches!(e, SourceEvent::OpenFailed { .. }))
-        {
+        } = wait_event(
+            &source,
+            |_| {},
+            |e| matches!(e, SourceEvent::OpenFailed { .. }),
+        ) {
             assert_eq!(attempt as usize, delays.len() + 1);
             delays.push(retry_in);
         }

@@ -189,6 +189,61 @@ fn flags_text(f: EstimateFlags) -> String {
     }
 }
 
+/// The deceleration baseline against our network, on the dataset's passes.
+struct Baseline {
+    braking_passes: usize,
+    decel_rmse: f64,
+    decel_mae: f64,
+    tire_decel_rmse: f64,
+    ours_braking_rmse: f64,
+    constant_passes: usize,
+    decel_constant_rmse: f64,
+    ours_constant_rmse: f64,
+}
+
+fn deceleration_baseline(rows: &[DatasetRow], net: &Network) -> Baseline {
+    let g = tire_sim::STANDARD_GRAVITY_MPS2;
+    let (mut braking, mut constant) = (Vec::new(), Vec::new());
+    for pair in rows.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        if a.run_seed != b.run_seed || b.entry_s <= a.entry_s {
+            continue;
+        }
+        // Ideal wheel speed: the simulator's true speed at the two passes.
+        let decel =
+            f64::from(a.true_speed_mps - b.true_speed_mps) / (b.true_entry_s - a.true_entry_s);
+        let mu_decel = (decel / g).max(0.0) as f32;
+        // The tire's own speed: V of the two passes (a revolution-mean, so it lags).
+        let decel_tire =
+            f64::from(a.features.speed_mps - b.features.speed_mps) / (b.entry_s - a.entry_s);
+        let mu_tire = (decel_tire / g).max(0.0) as f32;
+        let ours = net.predict(&b.features).mu;
+        let truly_braking = b.true_speed_mps < 0.99 * a.true_speed_mps;
+        if truly_braking {
+            braking.push((mu_decel, ours, b.mu, mu_tire));
+        } else if b.condition == "constant" {
+            constant.push((mu_decel, ours, b.mu, mu_tire));
+        }
+    }
+    type Row = (f32, f32, f32, f32);
+    let metric = |v: &[Row], pick: fn(&Row) -> f32| {
+        let p: Vec<f32> = v.iter().map(pick).collect();
+        let t: Vec<f32> = v.iter().map(|x| x.2).collect();
+        train::Metrics::compute(&p, &t)
+    };
+    let d = metric(&braking, |x| x.0);
+    Baseline {
+        braking_passes: braking.len(),
+        decel_rmse: d.rmse,
+        decel_mae: d.mae,
+        tire_decel_rmse: metric(&braking, |x| x.3).rmse,
+        ours_braking_rmse: metric(&braking, |x| x.1).rmse,
+        constant_passes: constant.len(),
+        decel_constant_rmse: metric(&constant, |x| x.0).rmse,
+        ours_constant_rmse: metric(&constant, |x| x.1).rmse,
+    }
+}
+
 /// Runs the whole reproduction and returns the Markdown of docs/reproduction.md.
 pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let rows = dataset::generate(&config.dataset, config.threads)?;
@@ -283,6 +338,7 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         .map(|p| f64::from(p.estimate.mu))
         .collect();
     let example = entries.iter().find(|e| e.v0_kmh == 35.0);
+    let base = deceleration_baseline(&rows, &outcome.model.network);
 
     let mut s = String::new();
     let w = &mut s;
@@ -460,7 +516,39 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     );
     let _ = writeln!(
         w,
-        "| traditional estimators (Pacejka, brush, slip-based) | RMSE > 0.035, need large slip | not reproduced: the simulator rolls without slip, so a slip-based baseline has nothing to work on | – |\n"
+        "| traditional estimators (Pacejka, brush, slip-based) | RMSE > 0.035, need large slip | slip-based and brush models not reproduced (the simulator rolls without slip); a vehicle-dynamics baseline μ̂ = deceleration / g: RMSE {:.4} on {} passes while braking, from an ideal wheel-speed signal (ours on the same passes: {:.4}); at constant speed it has no excitation and cannot identify μ at all (ours: RMSE {:.4} on {} passes) — see below | `tire reproduce` |\n",
+        base.decel_rmse,
+        base.braking_passes,
+        base.ours_braking_rmse,
+        base.ours_constant_rmse,
+        base.constant_passes
+    );
+
+    let _ = writeln!(
+        w,
+        "## Baseline: μ from the deceleration (vehicle dynamics)\n"
+    );
+    let _ = writeln!(
+        w,
+        "A conventional estimator without slip: assume the tire is at its friction limit while \
+         braking (ABS) and read μ̂ = −dV/dt / g, with dV/dt between consecutive passes of the \
+         same run from an ideal wheel-speed sensor (the simulator's true speed). The \
+         simulator brakes at exactly μ·g, which favours this baseline: its error comes only \
+         from passes where the brake was applied part-way through the interval. Evaluated on \
+         the {} dataset passes whose true speed fell by more than 1 % since the previous pass: \
+         RMSE {:.4} (MAE {:.4}); with the tire's own revolution-mean speed V instead of the \
+         ideal one, RMSE {:.4} (V lags by a revolution); our network on the same passes: \
+         RMSE {:.4}. On the {} \
+         constant-speed passes the deceleration is ≈ 0 and the baseline would report μ̂ ≈ 0 \
+         (RMSE {:.4}): it has no information until the tire is pushed to its limit, which is the \
+         paper's argument for sensing in the tire.\n",
+        base.braking_passes,
+        base.decel_rmse,
+        base.decel_mae,
+        base.tire_decel_rmse,
+        base.ours_braking_rmse,
+        base.constant_passes,
+        base.decel_constant_rmse
     );
 
     let _ = writeln!(w, "## Test split, per surface and speed\n");
@@ -520,7 +608,7 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         )
     };
     let strain = |s: &str| {
-        mean(
+        train::Spread::of(
             rows.iter()
                 .filter(|r| r.surface == s)
                 .map(|r| f64::from(r.features.strain_peak_ue)),
@@ -529,8 +617,8 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let _ = writeln!(
         w,
         "\nWhy ours differs: the net leans on whichever feature separates the surfaces most \
-         cleanly, and in our simulator that is {top}. The strain peak averages {:.0} µε on \
-         cement and {:.0} µε on snow at every speed, with little spread, so without it the \
+         cleanly, and in our simulator that is {top}. The strain peak is {:.0} ± {:.0} µε on \
+         cement and {:.0} ± {:.0} µε on snow (mean ± s.d. over all speeds), so without it the \
          net must separate the classes with the others; W is the next best, but the chain's W \
          on braking cement runs averages {:.0} mm against {:.0} mm true contact length (V comes \
          from the previous revolution's period, which lags a wheel braking at μ·g), \
@@ -539,8 +627,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
          increases smaller than the ± column are fold-to-fold noise. The paper's order comes \
          from field data whose strain gauge, snow and noise we do not know; our contributions \
          measure our simulator's redundancy, not the physical importance.\n",
-        strain(CEMENT),
-        strain(SNOW),
+        strain(CEMENT).mean,
+        strain(CEMENT).std,
+        strain(SNOW).mean,
+        strain(SNOW).std,
         1e3 * cement_braking(&|r| f64::from(r.features.contact_length_m)),
         1e3 * cement_braking(&|r| f64::from(r.true_contact_length_m)),
         pearson[3][4]

@@ -1,5 +1,96 @@
-"""Real-time road-friction estimation from intelligent-tire signals."""
+"""Real-time road-friction estimation from intelligent-tire signals.
 
-from tirefriction._tirefriction import __version__
+The Rust chain of the ``tire-friction`` project with numpy arrays in and out (float64; the
+chain itself runs in f32, as on the ECU):
 
-__all__ = ["__version__"]
+- :func:`savgol_coeffs`, :func:`savgol`, :class:`SavitzkyGolay` — Savitzky–Golay smoothing
+  (equal to scipy's coefficients and interior);
+- :func:`detect_contact_patches`, :func:`extract_features` — contact-patch edges and the five
+  per-revolution features (``FEATURE_NAMES``, SI units: W in metres);
+- :class:`Model`, :class:`Estimator`, :class:`Estimate`, :func:`train` — the 5-7-1 network
+  and THE per-wheel chain the daemon runs;
+- :func:`simulate` — the in-tire signal simulator with ground truth (all data simulated);
+- :func:`read_mcap` — MCAP recordings of the daemon or ``tire sim --out``.
+
+Every error derives from :class:`TireFrictionError`.
+"""
+
+from __future__ import annotations
+
+import enum as _enum
+
+from tirefriction._tirefriction import (
+    DEFAULT_MIN_CONFIDENCE,
+    ESTIMATE_FLAG_BITS,
+    FEATURE_NAMES,
+    FEATURE_UNITS,
+    PASS_FLAG_BITS,
+    SURFACE_NAMES,
+    ConfigError,
+    ContactPatch,
+    Estimate,
+    Estimator,
+    Model,
+    ModelFormatError,
+    ProtocolError,
+    RecordingError,
+    SavitzkyGolay,
+    SimulationError,
+    TireFrictionError,
+    TrainingError,
+    __version__,
+    detect_contact_patches,
+    extract_features,
+    read_mcap,
+    savgol,
+    savgol_coeffs,
+    simulate,
+    train,
+)
+
+#: Flags of an :class:`Estimate` (``EstimateFlag(estimate.flags)``); bit values are those of
+#: the Rust ``tire_nn::EstimateFlags`` and of the daemon's payload.
+EstimateFlag = _enum.IntFlag("EstimateFlag", dict(ESTIMATE_FLAG_BITS), module=__name__)
+
+#: Flags of a :class:`ContactPatch` (``PassFlag(patch.flags)``), Rust ``tire_dsp::PassFlags``.
+PassFlag = _enum.IntFlag("PassFlag", dict(PASS_FLAG_BITS), module=__name__)
+
+__all__ = [
+    "DEFAULT_MIN_CONFIDENCE",
+    "FEATURE_NAMES",
+    "FEATURE_UNITS",
+    "SURFACE_NAMES",
+    "ConfigError",
+    "ContactPatch",
+    "Estimate",
+    "EstimateFlag",
+    "Estimator",
+    "Model",
+    "ModelFormatError",
+    "PassFlag",
+    "ProtocolError",
+    "RecordingError",
+    "SavitzkyGolay",
+    "SimulationError",
+    "TireFrictionError",
+    "TrainingError",
+    "__version__",
+    "detect_contact_patches",
+    "extract_features",
+    "read_mcap",
+    "savgol",
+    "savgol_coeffs",
+    "simulate",
+    "train",
+]
+
+
+def __getattr__(name: str):
+    # `ipc` needs the optional iceoryx2 client; import it only when asked for.
+    if name == "ipc":
+        import importlib
+
+        module = importlib.import_module("tirefriction.ipc")
+        globals()["ipc"] = module
+        return module
+    raise AttributeError(f"module 'tirefriction' has no attribute {name!r}")

@@ -1,0 +1,321 @@
+//! Reading MCAP recordings (tire-io `Replay`) into numpy arrays.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use numpy::IntoPyArray;
+use numpy::ndarray::Array2;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use tire_io::record::{Replay, ReplayItem};
+use tire_io::records::{EstimateRecord, FeatureRecord};
+use tire_io::{Frame, FrameFlags};
+
+use crate::errors;
+
+/// Samples and frame headers of one `/tire/W/frames` topic.
+#[derive(Default)]
+struct FrameColumns {
+    wheel: u8,
+    node_id: u16,
+    sample_rate_hz: u16,
+    sample_index: Vec<i64>,
+    accel_counts: Vec<i16>,
+    strain_ue: Vec<f64>,
+    saturated: Vec<bool>,
+    frame_sequence: Vec<u16>,
+    frame_first_sample: Vec<i64>,
+    frame_flags: Vec<u8>,
+    frame_sample_count: Vec<u8>,
+    frame_log_time_ns: Vec<u64>,
+    frame_publish_time_ns: Vec<u64>,
+    /// Unwrapping of the 32-bit sample counter.
+    last_counter: Option<u32>,
+    wraps: i64,
+}
+
+impl FrameColumns {
+    fn push(&mut self, log_time_ns: u64, publish_time_ns: u64, frame: &Frame) {
+        let h = &frame.header;
+        self.wheel = h.wheel.0;
+        self.node_id = h.node_id;
+        self.sample_rate_hz = h.sample_rate_hz;
+        // The counter wraps at 2³² (6.2 days at 8 kHz); a large backward step is a wrap,
+        // a small one a reordered or repeated frame.
+        if let Some(last) = self.last_counter
+            && h.first_sample < last
+            && last - h.first_sample > u32::MAX / 2
+        {
+            self.wraps += 1;
+        }
+        self.last_counter = Some(h.first_sample);
+        let first = i64::from(h.first_sample) + (self.wraps << 32);
+        let frame_saturated = h.flags.contains(FrameFlags::ACCEL_SATURATED);
+        for (k, s) in frame.samples().iter().enumerate() {
+            self.sample_index.push(first + k as i64);
+            self.accel_counts.extend_from_slice(&s.accel_counts);
+            self.strain_ue.push(f64::from(s.strain_ue()));
+            self.saturated.push(frame_saturated || s.accel_saturated());
+        }
+        self.frame_sequence.push(h.sequence);
+        self.frame_first_sample.push(first);
+        self.frame_flags.push(h.flags.bits());
+        self.frame_sample_count.push(h.sample_count);
+        self.frame_log_time_ns.push(log_time_ns);
+        self.frame_publish_time_ns.push(publish_time_ns);
+    }
+
+    fn into_dict(self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+        let d = PyDict::new(py);
+        let fs = f64::from(self.sample_rate_hz.max(1));
+        let n = self.sample_index.len();
+        d.set_item("kind", "frames")?;
+        d.set_item("wheel", self.wheel)?;
+        d.set_item("node_id", self.node_id)?;
+        d.set_item("fs", fs)?;
+        let time_s: Vec<f64> = self.sample_index.iter().map(|&i| i as f64 / fs).collect();
+        d.set_item("time_s", time_s.into_pyarray(py))?;
+        let accel_mps2: Vec<f64> = self
+            .accel_counts
+            .iter()
+            .map(|&c| f64::from(c) * f64::from(tire_io::protocol::ACCEL_MPS2_PER_COUNT))
+            .collect();
+        let radial: Vec<f64> = accel_mps2.iter().skip(2).step_by(3).copied().collect();
+        let shape_err = |e: numpy::ndarray::ShapeError| {
+            pyo3::exceptions::PyRuntimeError::new_err(e.to_string())
+        };
+        d.set_item(
+            "accel_counts",
+            Array2::from_shape_vec((n, 3), self.accel_counts)
+                .map_err(shape_err)?
+                .into_pyarray(py),
+        )?;
+        d.set_item(
+            "accel_mps2",
+            Array2::from_shape_vec((n, 3), accel_mps2)
+                .map_err(shape_err)?
+                .into_pyarray(py),
+        )?;
+        d.set_item("radial_mps2", radial.into_pyarray(py))?;
+        d.set_item("sample_index", self.sample_index.into_pyarray(py))?;
+        d.set_item("strain_ue", self.strain_ue.into_pyarray(py))?;
+        d.set_item("saturated", self.saturated.into_pyarray(py))?;
+        d.set_item("frame_sequence", self.frame_sequence.into_pyarray(py))?;
+        d.set_item(
+            "frame_first_sample",
+            self.frame_first_sample.into_pyarray(py),
+        )?;
+        d.set_item("frame_flags", self.frame_flags.into_pyarray(py))?;
+        d.set_item(
+            "frame_sample_count",
+            self.frame_sample_count.into_pyarray(py),
+        )?;
+        d.set_item("frame_log_time_ns", self.frame_log_time_ns.into_pyarray(py))?;
+        d.set_item(
+            "frame_publish_time_ns",
+            self.frame_publish_time_ns.into_pyarray(py),
+        )?;
+        Ok(d)
+    }
+}
+
+/// The five feature columns of feature records, `(n, 5)` in `FEATURE_NAMES` order.
+fn feature_matrix<'py>(
+    py: Python<'py>,
+    records: &[&FeatureRecord],
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let flat: Vec<f64> = records
+        .iter()
+        .flat_map(|r| r.to_array().map(f64::from))
+        .collect();
+    Ok(Array2::from_shape_vec((records.len(), 5), flat)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?
+        .into_pyarray(py))
+}
+
+fn features_dict<'py>(
+    py: Python<'py>,
+    rows: &[(u64, FeatureRecord)],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("kind", "features")?;
+    let col = |f: fn(&FeatureRecord) -> f64| rows.iter().map(|(_, r)| f(r)).collect::<Vec<_>>();
+    d.set_item("time_s", col(|r| r.time_s).into_pyarray(py))?;
+    d.set_item(
+        "speed_mps",
+        col(|r| f64::from(r.speed_mps)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "strain_peak_ue",
+        col(|r| f64::from(r.strain_peak_ue)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "contact_length_m",
+        col(|r| f64::from(r.contact_length_m)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "accel_pp_mps2",
+        col(|r| f64::from(r.accel_pp_mps2)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "sigma_mps2",
+        col(|r| f64::from(r.sigma_mps2)).into_pyarray(py),
+    )?;
+    let recs: Vec<&FeatureRecord> = rows.iter().map(|(_, r)| r).collect();
+    d.set_item("features", feature_matrix(py, &recs)?)?;
+    d.set_item(
+        "flags",
+        rows.iter()
+            .map(|(_, r)| r.flags)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "wheel",
+        rows.iter()
+            .map(|(_, r)| r.wheel)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "log_time_ns",
+        rows.iter()
+            .map(|(t, _)| *t)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    Ok(d)
+}
+
+fn estimates_dict<'py>(
+    py: Python<'py>,
+    rows: &[(u64, EstimateRecord)],
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("kind", "estimate")?;
+    d.set_item(
+        "time_s",
+        rows.iter()
+            .map(|(_, r)| r.time_s)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "mu",
+        rows.iter()
+            .map(|(_, r)| f64::from(r.mu))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "confidence",
+        rows.iter()
+            .map(|(_, r)| f64::from(r.confidence))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "flags",
+        rows.iter()
+            .map(|(_, r)| r.flags)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "flag_names",
+        rows.iter()
+            .map(|(_, r)| r.flag_names.clone())
+            .collect::<Vec<_>>(),
+    )?;
+    let recs: Vec<&FeatureRecord> = rows.iter().map(|(_, r)| &r.features).collect();
+    d.set_item("features", feature_matrix(py, &recs)?)?;
+    d.set_item(
+        "wheel",
+        rows.iter()
+            .map(|(_, r)| r.wheel)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "log_time_ns",
+        rows.iter()
+            .map(|(t, _)| *t)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    Ok(d)
+}
+
+enum Topic {
+    Frames(Box<FrameColumns>),
+    Features(Vec<(u64, FeatureRecord)>),
+    Estimate(Vec<(u64, EstimateRecord)>),
+}
+
+/// Reads every tire-io channel of an MCAP recording into numpy arrays.
+///
+/// Returns:
+///     dict topic → dict. ``/tire/W/frames``: ``kind="frames"``, ``wheel``, ``node_id``,
+///     ``fs``; per sample ``sample_index`` (the node's counter, unwrapped), ``time_s``
+///     (= sample_index / fs), ``accel_counts`` (n, 3) int16, ``accel_mps2`` (n, 3),
+///     ``radial_mps2``, ``strain_ue``, ``saturated``; per frame ``frame_sequence``,
+///     ``frame_first_sample``, ``frame_flags``, ``frame_sample_count``,
+///     ``frame_log_time_ns``, ``frame_publish_time_ns``. ``/tire/W/features``:
+///     ``kind="features"``, ``time_s``, one column per feature, ``features`` (n, 5),
+///     ``flags``, ``wheel``, ``log_time_ns``. ``/tire/W/estimate``: ``kind="estimate"``,
+///     ``time_s``, ``mu``, ``confidence``, ``flags``, ``flag_names``, ``features`` (n, 5),
+///     ``wheel``, ``log_time_ns``. Samples are in file order; gaps show in
+///     ``sample_index`` (pass it to ``Estimator.process``).
+///
+/// Raises:
+///     RecordingError: the file cannot be opened or is not valid MCAP, or a JSON record
+///         does not parse.
+///     ProtocolError: a frame message does not parse (``.topic``, ``.sequence``).
+#[pyfunction]
+fn read_mcap(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    let topics = py.detach(|| -> PyResult<BTreeMap<String, Topic>> {
+        let replay = Replay::open(&path).map_err(|e| errors::replay(&path, e))?;
+        let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+        for item in replay {
+            let m = item.map_err(|e| errors::replay(&path, e))?;
+            let entry = topics.entry(m.topic.clone());
+            match m.item {
+                ReplayItem::Frame(f) => {
+                    if let Topic::Frames(c) = entry.or_insert_with(|| Topic::Frames(Box::default()))
+                    {
+                        c.push(m.log_time_ns, m.publish_time_ns, &f);
+                    }
+                }
+                ReplayItem::Features(r) => {
+                    if let Topic::Features(v) = entry.or_insert_with(|| Topic::Features(Vec::new()))
+                    {
+                        v.push((m.log_time_ns, r));
+                    }
+                }
+                ReplayItem::Estimate(r) => {
+                    if let Topic::Estimate(v) = entry.or_insert_with(|| Topic::Estimate(Vec::new()))
+                    {
+                        v.push((m.log_time_ns, r));
+                    }
+                }
+            }
+        }
+        Ok(topics)
+    })?;
+    let out = PyDict::new(py);
+    for (topic, t) in topics {
+        let d = match t {
+            Topic::Frames(c) => c.into_dict(py)?,
+            Topic::Features(v) => features_dict(py, &v)?,
+            Topic::Estimate(v) => estimates_dict(py, &v)?,
+        };
+        out.set_item(topic, d)?;
+    }
+    Ok(out)
+}
+
+/// Registers this module's items.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(read_mcap, m)?)?;
+    Ok(())
+}

@@ -236,3 +236,39 @@ fn empty_blocks_are_ignored() {
     assert_eq!(out.len(), 1);
     assert_eq!(dec.stats().resyncs, 0);
 }
+
+#[test]
+fn the_sample_counter_wraps_without_a_gap_and_gaps_across_the_wrap_are_exact() {
+    let header = |sequence: u16, first_sample: u32| tire_io::FrameHeader {
+        version: 1,
+        data_id: 1,
+        node_id: 9,
+        wheel: WheelPosition::FRONT_LEFT,
+        flags: FrameFlags::empty(),
+        sequence,
+        sample_rate_hz: 8000,
+        first_sample,
+        sample_count: 0,
+    };
+    let samples = [sample(1); 27];
+    let wire =
+        |seq, first| WireFrame::new(tire_io::Frame::new(header(seq, first), &samples).unwrap());
+    let start = u32::MAX - 26 - 27; // two frames end exactly at the wrap
+    let mut dec = Decoder::default();
+    let mut bytes = Vec::new();
+    bytes.extend_from_slice(wire(100, start).as_bytes());
+    bytes.extend_from_slice(wire(101, start.wrapping_add(27)).as_bytes());
+    bytes.extend_from_slice(wire(102, start.wrapping_add(54)).as_bytes()); // first = 0
+    bytes.extend_from_slice(wire(105, start.wrapping_add(54 + 81)).as_bytes());
+    let out = feed_all(&mut dec, &bytes);
+    assert_eq!(out[2].as_ref().unwrap().frame.header.first_sample, 0);
+    assert_eq!(out[1].as_ref().unwrap().continuity, Continuity::InOrder);
+    assert_eq!(out[2].as_ref().unwrap().continuity, Continuity::InOrder);
+    assert_eq!(
+        out[3].as_ref().unwrap().continuity,
+        Continuity::Gap {
+            missing_samples: 54,
+            missing_frames: 2
+        }
+    );
+}

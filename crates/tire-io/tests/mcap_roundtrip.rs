@@ -188,3 +188,55 @@ fn recorded_pace_reproduces_log_time_spacing() {
     assert_eq!(n, 5);
     assert!(t0.elapsed() >= std::time::Duration::from_millis(80));
 }
+
+#[test]
+fn json_records_round_trip_every_float_bit_for_bit() {
+    // serde_json's default float parser can be one ulp off; tire-io enables its exact
+    // `float_roundtrip` parser. Check on many awkward values, through a real recording.
+    let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut next = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        x
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("floats.mcap");
+    let mut rec = RecorderBuilder::new().create(&path).unwrap();
+    let mut written = Vec::new();
+    while written.len() < 5000 {
+        let time_s = f64::from_bits(next() >> 2) % 1e6;
+        let f = |r: u64| f32::from_bits((r >> 33) as u32 & 0x7F7F_FFFF);
+        let record = FeatureRecord {
+            wheel: 1,
+            node_id: 2,
+            time_s,
+            speed_mps: f(next()),
+            strain_peak_ue: f(next()),
+            contact_length_m: f(next()),
+            accel_pp_mps2: f(next()),
+            sigma_mps2: f(next()),
+            flags: 0,
+        };
+        if record.validate().is_ok() {
+            rec.write_features(written.len() as u64, &record).unwrap();
+            written.push(record);
+        }
+    }
+    rec.finish().unwrap();
+    let read: Vec<FeatureRecord> = Replay::open(&path)
+        .unwrap()
+        .map(|r| match r.unwrap().item {
+            ReplayItem::Features(f) => f,
+            other => panic!("{other:?}"),
+        })
+        .collect();
+    assert_eq!(read.len(), written.len());
+    for (a, b) in read.iter().zip(&written) {
+        assert_eq!(a.time_s.to_bits(), b.time_s.to_bits());
+        assert_eq!(
+            a.to_array().map(f32::to_bits),
+            b.to_array().map(f32::to_bits)
+        );
+    }
+}

@@ -206,8 +206,8 @@ pub enum SourceConfig {
         /// Simulator seed.
         #[serde(default)]
         seed: u64,
-        /// Distance of this wheel behind the front axle, m (wheelbase for a rear wheel): the
-        /// road reaches it that much later.
+        /// Distance of this wheel behind the front axle, m (wheelbase for a rear wheel): it
+        /// starts that much further back and meets the road (and the brakes) that much later.
         #[serde(default)]
         axle_offset_m: f32,
         /// Start a new run (next seed) when one ends, until the daemon stops.
@@ -322,7 +322,8 @@ impl Config {
 
     /// The configuration of `tire-daemon --demo`: four simulated wheels along the paper's
     /// site, braking from 35 km/h on the snow; the rear axle meets the snow a wheelbase
-    /// (2.79 m, VW Magotan) after the front one.
+    /// (2.79 m, VW Magotan) after the front one. Each wheel repeats its run with a new seed
+    /// until the daemon stops.
     pub fn demo() -> Self {
         const WHEELBASE_M: f32 = 2.79;
         let names = ["FL", "FR", "RL", "RR"];

@@ -23,7 +23,7 @@ use tire_io::node::{Pacing, SensorNode};
 use tire_io::record::{Pace, Replay};
 use tire_io::serial::{OnFull, SerialConfig, SerialSource, SourceEvent, SourceMessage};
 use tire_io::{EncoderConfig, RawSample, WheelPosition, WireFrame};
-use tire_sim::{BrakeStart, Scenario, SpeedProfile};
+use tire_sim::{Scenario, SpeedProfile};
 
 use crate::config::{ReplayPace, SimScenario, SourceConfig, WheelConfig};
 use crate::payload::SourceState;
@@ -449,8 +449,11 @@ impl SimPlan {
 /// public so that tests can rebuild the ground truth of what the daemon was fed.
 ///
 /// The seed advances per run so laps differ. A wheel `axle_offset_m` behind the front axle
-/// starts that much further back and so meets every road feature later, while braking starts
-/// at the same moment for the whole car.
+/// starts that much further back and so meets every road feature later. The simulator has no
+/// vehicle model (each wheel brakes at μ·g of its own surface), so a rear wheel replays the
+/// front wheel's run delayed by the wheelbase: it brakes at the same road position, 3.2 m
+/// before the snow. Braking both axles at the same moment would stop a rear wheel that brakes
+/// on cement before it ever reaches the snow.
 pub fn simulated_scenario(
     scenario: SimScenario,
     speed_kmh: f32,
@@ -468,13 +471,6 @@ pub fn simulated_scenario(
     s.sample_rate_hz = f64::from(sample_rate_hz);
     let offset = f64::from(axle_offset_m);
     s.start_position_m -= offset;
-    if let SpeedProfile::Braking {
-        start: BrakeStart::AtPosition { position_m },
-        ..
-    } = &mut s.speed
-    {
-        *position_m -= offset;
-    }
     if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
         s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
     }

@@ -1,0 +1,152 @@
+//! Link faults on a live daemon (issue 8 §2): four wheels on pseudo-terminals, one clean and
+//! three whose byte streams are damaged on purpose — random byte corruption at 1e-3 per byte,
+//! dropped bytes, bursts of garbage. The nodes log exactly which frames cannot arrive, so the
+//! daemon's counters are checked for equality, not plausibility.
+//!
+//! One test per binary: ptys created while another test spawns a daemon would leak into it.
+
+mod common;
+mod faults_support;
+
+use std::time::{Duration, Instant};
+
+use common::{Daemon, unique_service};
+use faults_support::{
+    Fate, FaultyNode, Fault, NodeSpec, Observed, flag_names, release_when_open, serial_config,
+    valid_across_gaps,
+};
+use iceoryx2::prelude::*;
+use tire_daemon::payload::flags;
+use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
+
+/// Seconds of streaming per wheel (30 km/h: about 33 revolutions).
+const STREAM_S: f64 = 8.0;
+
+#[test]
+fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap() {
+    let service = unique_service("faults-link");
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let est = EstimateSubscriber::new(&node, &service).unwrap();
+    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let links: Vec<_> = (0..4).map(|i| dir.path().join(format!("wheel{i}"))).collect();
+    let config = serial_config(dir.path(), &service, &links, "");
+    // The daemon starts before the ptys exist, so it cannot inherit their descriptors.
+    let daemon = Daemon::start(&config, &["--duration", "60"]);
+    std::thread::sleep(Duration::from_millis(200));
+
+    let specs = [
+        Fault::None,
+        Fault::Corrupt { per_byte: 1e-3 },
+        Fault::DropBytes { per_byte: 2e-4 },
+        Fault::GarbageBursts {
+            every_frames: 40,
+            max_len: 400,
+        },
+    ];
+    let nodes: Vec<FaultyNode> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, &fault)| {
+            let spec = NodeSpec {
+                wheel: i as u8,
+                speed_kmh: 30.0,
+                seed: 11 + i as u64,
+                fault,
+            };
+            FaultyNode::start(spec, &links[i], STREAM_S)
+        })
+        .collect();
+    let mut obs = Observed::default();
+    release_when_open(&nodes, &mut obs, &est, &status);
+    while !nodes.iter().all(FaultyNode::finished) {
+        obs.poll(&est, &status);
+    }
+    let settle = Instant::now() + Duration::from_millis(400);
+    while Instant::now() < settle {
+        obs.poll(&est, &status);
+    }
+    let logs: Vec<_> = nodes.into_iter().map(FaultyNode::stop).collect();
+    let s = obs.last_status();
+
+    for (i, log) in logs.iter().enumerate() {
+        let w = &s.wheels[i];
+        let mine = obs.of(i as u32);
+        let intact = log.frames.iter().filter(|f| f.fate == Fate::Intact).count() as u64;
+        eprintln!(
+            "wheel {i} {:?}: frames sent {} intact {intact} lost {} damaged bytes {} | status \
+             frames {} crc {} gaps {} missing {} (expected {}) passes {} | estimates {} valid {}",
+            specs[i],
+            log.frames.len(),
+            log.lost_frames(),
+            log.damaged_bytes,
+            w.frames,
+            w.crc_errors,
+            w.gaps,
+            w.missing_samples,
+            log.expected_missing_samples(),
+            w.passes,
+            mine.len(),
+            mine.iter().filter(|e| e.is_valid()).count()
+        );
+        // Every intact frame decoded, no damaged one accepted.
+        assert_eq!(w.frames, intact, "wheel {i}: decoded frames vs intact frames sent");
+        // Every lost sample counted.
+        assert_eq!(
+            w.missing_samples,
+            log.expected_missing_samples(),
+            "wheel {i}: missing samples"
+        );
+        // Nothing valid computed across a gap.
+        let crossing = valid_across_gaps(&mine, log);
+        assert!(crossing.is_empty(), "wheel {i}: VALID estimates across a gap: {crossing:?}");
+        // Every pass reached the subscriber, in sequence.
+        assert_eq!(w.passes, mine.len() as u64, "wheel {i}: passes vs estimates received");
+        for (k, e) in mine.iter().enumerate() {
+            assert_eq!(e.sequence, k as u64, "wheel {i}: sequence");
+        }
+        assert_eq!(w.stale, 1, "wheel {i}: silent after the run, so stale");
+    }
+
+    // The clean wheel is unaffected by its neighbours: no error, μ of cement, all valid
+    // after the first revolutions (the first has no period).
+    let clean = obs.of(0);
+    let w0 = &s.wheels[0];
+    assert_eq!((w0.crc_errors, w0.gaps, w0.missing_samples), (0, 0, 0));
+    assert!(clean.len() >= 25, "clean wheel: {} estimates", clean.len());
+    let invalid: Vec<_> = clean[2..]
+        .iter()
+        .filter(|e| !e.is_valid())
+        .map(|e| (e.sequence, flag_names(e)))
+        .collect();
+    assert!(invalid.is_empty(), "clean wheel flagged: {invalid:?}");
+    let mut mu: Vec<f32> = clean[2..].iter().map(|e| e.mu).collect();
+    mu.sort_by(f32::total_cmp);
+    let median = mu[mu.len() / 2];
+    assert!((0.6..=0.9).contains(&median), "clean wheel median μ {median}");
+
+    // Corruption: CRC failures counted; damaged revolutions are flagged GAP.
+    assert!(s.wheels[1].crc_errors > 0);
+    assert!(s.wheels[1].gaps > 0 && s.wheels[2].gaps > 0 && s.wheels[3].gaps > 0);
+    for i in 1..4 {
+        let gap_flagged = obs.of(i).iter().filter(|e| e.flags & flags::GAP != 0).count();
+        assert!(gap_flagged > 0, "wheel {i}: no estimate carries GAP");
+    }
+    // Garbage: resynchronised within one frame — each burst costs at most the frame after it.
+    assert!(logs[3].garbage_bursts >= 50);
+    assert!(
+        logs[3].lost_frames() as u64 <= logs[3].garbage_bursts,
+        "{} frames lost to {} bursts",
+        logs[3].lost_frames(),
+        logs[3].garbage_bursts
+    );
+    // Dropped bytes at 2e-4 leave most revolutions whole: estimates keep coming, valid.
+    assert!(obs.of(2).iter().filter(|e| e.is_valid()).count() >= 5);
+
+    daemon.terminate();
+    let (code, stderr) = daemon.wait(Duration::from_secs(10));
+    assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
+}

@@ -1,0 +1,177 @@
+//! Implausible signals on a live daemon (issue 8 §2): four wheels on pseudo-terminals — one
+//! clean, one node that runs at the wrong sample rate (16 kHz, and says so in every header,
+//! against the configured 8 kHz), one whose accelerometer saturates (100 km/h: v²/r ≈ 262 g
+//! is beyond the ADXL372's ±200 g), one whose sensor sticks at a constant output for 2 s.
+//!
+//! The main test asserts what holds today; the `#[ignore]`d one asserts what is missing
+//! (see docs/reliability.md) and fails until the daemon implements it.
+
+mod common;
+mod faults_support;
+
+use std::time::{Duration, Instant};
+
+use common::{Daemon, unique_service};
+use faults_support::{
+    Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open,
+    serial_config,
+};
+use iceoryx2::prelude::*;
+use tire_daemon::payload::flags;
+use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
+
+const STREAM_S: f64 = 8.0;
+const STUCK_FROM_S: f64 = 3.0;
+const STUCK_FOR_S: f64 = 2.0;
+
+struct Run {
+    obs: Observed,
+    logs: Vec<NodeLog>,
+    /// Host time (daemon clock) when the nodes were released.
+    released_ns: u64,
+}
+
+fn run() -> Run {
+    let service = unique_service("faults-signal");
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let est = EstimateSubscriber::new(&node, &service).unwrap();
+    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let links: Vec<_> = (0..4).map(|i| dir.path().join(format!("wheel{i}"))).collect();
+    let config = serial_config(dir.path(), &service, &links, "");
+    let daemon = Daemon::start(&config, &["--duration", "60"]);
+    std::thread::sleep(Duration::from_millis(200));
+    let specs = [
+        (30.0, Fault::None),
+        (30.0, Fault::WrongRate { hz: 16_000 }),
+        (100.0, Fault::None),
+        (
+            30.0,
+            Fault::Stuck {
+                from_s: STUCK_FROM_S,
+                for_s: STUCK_FOR_S,
+            },
+        ),
+    ];
+    let nodes: Vec<FaultyNode> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, &(speed_kmh, fault))| {
+            let spec = NodeSpec {
+                wheel: i as u8,
+                speed_kmh,
+                seed: 21 + i as u64,
+                fault,
+            };
+            FaultyNode::start(spec, &links[i], STREAM_S)
+        })
+        .collect();
+    let mut obs = Observed::default();
+    release_when_open(&nodes, &mut obs, &est, &status);
+    let released_ns = tire_daemon::monotonic_ns();
+    while !nodes.iter().all(FaultyNode::finished) {
+        obs.poll(&est, &status);
+    }
+    let settle = Instant::now() + Duration::from_millis(400);
+    while Instant::now() < settle {
+        obs.poll(&est, &status);
+    }
+    let logs: Vec<_> = nodes.into_iter().map(FaultyNode::stop).collect();
+    daemon.terminate();
+    let (code, stderr) = daemon.wait(Duration::from_secs(10));
+    assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
+    for i in 0..4u32 {
+        let mine = obs.of(i);
+        eprintln!(
+            "wheel {i}: {} estimates, {} valid; flags of the first five: {:?}",
+            mine.len(),
+            mine.iter().filter(|e| e.is_valid()).count(),
+            mine.iter().take(5).map(flag_names).collect::<Vec<_>>()
+        );
+    }
+    Run {
+        obs,
+        logs,
+        released_ns,
+    }
+}
+
+#[test]
+fn saturation_and_a_stuck_sensor_never_yield_a_valid_mu_and_other_wheels_carry_on() {
+    let Run { obs, logs, .. } = run();
+    let s = obs.last_status();
+
+    // Clean wheel: unaffected.
+    let clean = obs.of(0);
+    assert!(clean.len() >= 25, "clean wheel: {} estimates", clean.len());
+    assert!(clean[2..].iter().all(|e| e.is_valid()), "clean wheel flagged");
+    assert_eq!((s.wheels[0].crc_errors, s.wheels[0].gaps), (0, 0));
+
+    // Saturated accelerometer: every estimate says SATURATED and none is VALID.
+    let sat = obs.of(2);
+    assert!(!sat.is_empty(), "saturated wheel produced no estimate at all");
+    for e in &sat {
+        assert!(
+            e.flags & flags::SATURATED != 0 && !e.is_valid(),
+            "saturated wheel estimate {}: {}",
+            e.sequence,
+            flag_names(e)
+        );
+    }
+
+    // Stuck sensor: no estimate describes the stuck stretch, the first one after it is not
+    // VALID (its period spans the stuck time), and estimates resume.
+    let stuck = obs.of(3);
+    let (a, b) = logs[3].stuck.expect("stuck range logged");
+    let (a_s, b_s) = (a as f64 / 8000.0, b as f64 / 8000.0);
+    let inside: Vec<_> = stuck
+        .iter()
+        .filter(|e| e.sensor_time_s() > a_s + 0.05 && e.sensor_time_s() < b_s)
+        .map(|e| (e.sequence, e.sensor_time_s()))
+        .collect();
+    assert!(inside.is_empty(), "estimates from a constant signal: {inside:?}");
+    let after: Vec<_> = stuck.iter().filter(|e| e.sensor_time_s() >= b_s).collect();
+    assert!(after.len() >= 5, "estimates should resume after the sensor recovers");
+    assert!(
+        !after[0].is_valid(),
+        "first estimate after the stuck stretch is VALID: {}",
+        flag_names(after[0])
+    );
+    assert!(after[2..].iter().all(|e| e.is_valid()), "stuck wheel did not recover");
+    // Data kept flowing, so the link counters stay clean.
+    assert_eq!((s.wheels[3].crc_errors, s.wheels[3].gaps), (0, 0));
+}
+
+/// What a controller needs but the daemon does not do yet (docs/reliability.md, "missing"):
+/// a node at another sample rate than configured must not yield VALID μ (its speed and
+/// timing are off by the rate ratio) and must be counted; a stuck sensor must be flagged in
+/// the status while it is stuck (today only `last_estimate_age_ns` grows).
+#[test]
+#[ignore = "bug: tire-daemon ignores the header sample rate (wheel.rs process_frame) and has no stuck-sensor status"]
+fn a_wrong_rate_node_is_rejected_and_a_stuck_sensor_is_flagged_in_status() {
+    let Run {
+        obs,
+        logs,
+        released_ns,
+    } = run();
+    let wrong = obs.of(1);
+    let valid: Vec<_> = wrong.iter().filter(|e| e.is_valid()).map(|e| (e.sequence, e.mu, e.speed_mps)).collect();
+    assert!(valid.is_empty(), "16 kHz node on an 8 kHz daemon: VALID μ published {valid:?}");
+
+    let (a, b) = logs[3].stuck.unwrap();
+    let from_ns = released_ns + ((a as f64 / 8000.0 + 1.0) * 1e9) as u64;
+    let to_ns = released_ns + ((b as f64 / 8000.0) * 1e9) as u64;
+    let during: Vec<_> = obs
+        .statuses
+        .iter()
+        .filter(|s| s.monotonic_ns > from_ns && s.monotonic_ns < to_ns)
+        .collect();
+    assert!(!during.is_empty());
+    assert!(
+        during.iter().all(|s| s.wheels[3].stale != 0),
+        "a sensor stuck for over a second is still reported fresh"
+    );
+}

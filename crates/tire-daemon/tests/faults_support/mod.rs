@@ -1,0 +1,486 @@
+//! Fault injection for the live-daemon tests (`faults_*.rs`): a simulated sensor node that
+//! writes real-time frames into a pseudo-terminal and damages its own byte stream on purpose,
+//! keeping an exact log of which samples can no longer reach the daemon, plus a recorder of
+//! everything the daemon publishes. Daemon start/stop and service names come from
+//! `tests/common` (the daemon agent's helpers).
+#![allow(dead_code)]
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use serialport::{SerialPort, TTYPort};
+use tire_daemon::payload::{DaemonStatus, FrictionEstimate, flags};
+use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
+use tire_io::{Encoder, EncoderConfig, RawSample, WheelPosition};
+use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
+
+/// What the node does wrong. Times are seconds of node time since streaming began.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fault {
+    /// A clean reference stream.
+    None,
+    /// Each byte is XORed with a random non-zero mask with this probability.
+    Corrupt { per_byte: f64 },
+    /// Each byte is left out with this probability.
+    DropBytes { per_byte: f64 },
+    /// Every `every_frames` frames, a burst of 1..=`max_len` random bytes goes out first.
+    GarbageBursts { every_frames: u64, max_len: usize },
+    /// The node runs (and says it runs, in every header) at this rate.
+    WrongRate { hz: u16 },
+    /// Outputs one constant sample (the last good one) from `from_s` for `for_s`.
+    Stuck { from_s: f64, for_s: f64 },
+    /// Sends nothing from `at_s` for `for_s`; samples measured meanwhile are lost (the sample
+    /// counter jumps), as when the radio link drops while the node keeps sampling.
+    Pause { at_s: f64, for_s: f64 },
+    /// The device disappears (pty closed, link removed) at `at_s` and a new one appears at
+    /// the same path `for_s` later; the node's counters run on meanwhile.
+    Unplug { at_s: f64, for_s: f64 },
+}
+
+/// One wheel's simulated node.
+#[derive(Debug, Clone, Copy)]
+pub struct NodeSpec {
+    /// Wheel byte (and daemon wheel index).
+    pub wheel: u8,
+    /// Constant speed on cement, km/h.
+    pub speed_kmh: f64,
+    /// Simulator seed.
+    pub seed: u64,
+    /// The fault.
+    pub fault: Fault,
+}
+
+/// What happened to one frame on its way out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fate {
+    /// Sent untouched after an untouched delimiter: the daemon must receive it.
+    Intact,
+    /// Its bytes (or the delimiter before it) were damaged, or it was not sent: lost.
+    Lost,
+}
+
+/// Log of one frame.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameLog {
+    /// Sample counter of its first sample.
+    pub first_sample: u64,
+    /// Samples in it.
+    pub samples: u64,
+    /// Fate.
+    pub fate: Fate,
+}
+
+/// Everything a node did.
+#[derive(Debug, Default)]
+pub struct NodeLog {
+    /// Every frame, in order.
+    pub frames: Vec<FrameLog>,
+    /// Sample ranges `[a, b)` the node never framed (pauses, unplugged time).
+    pub skipped: Vec<(u64, u64)>,
+    /// Sample range `[a, b)` of constant output (stuck sensor).
+    pub stuck: Option<(u64, u64)>,
+    /// Garbage bursts sent.
+    pub garbage_bursts: u64,
+    /// Bytes changed or dropped on purpose.
+    pub damaged_bytes: u64,
+    /// Host time the device re-appeared (unplug), ns on `tire_daemon::monotonic_ns`.
+    pub replugged_ns: Option<u64>,
+    /// Host time the device disappeared (unplug) or the pause began, ns.
+    pub outage_start_ns: Option<u64>,
+    /// Sample rate the node ran at.
+    pub rate_hz: f64,
+}
+
+impl NodeLog {
+    /// Samples the decoder must report missing: lost frames and skipped samples between the
+    /// first and the last intact frame (losses after the last one are never seen).
+    pub fn expected_missing_samples(&self) -> u64 {
+        let (Some(first), Some(last)) = (
+            self.frames.iter().position(|f| f.fate == Fate::Intact),
+            self.frames.iter().rposition(|f| f.fate == Fate::Intact),
+        ) else {
+            return 0;
+        };
+        let lo = self.frames[first].first_sample;
+        let hi = self.frames[last].first_sample;
+        let lost: u64 = self.frames[first..=last]
+            .iter()
+            .filter(|f| f.fate == Fate::Lost)
+            .map(|f| f.samples)
+            .sum();
+        let skipped: u64 = self
+            .skipped
+            .iter()
+            .filter(|(a, _)| *a > lo && *a < hi)
+            .map(|(a, b)| b - a)
+            .sum();
+        lost + skipped
+    }
+
+    /// Sample ranges `[a, b)` the daemon never saw.
+    pub fn lost_ranges(&self) -> Vec<(u64, u64)> {
+        let mut r: Vec<(u64, u64)> = self
+            .frames
+            .iter()
+            .filter(|f| f.fate == Fate::Lost)
+            .map(|f| (f.first_sample, f.first_sample + f.samples))
+            .collect();
+        r.extend(self.skipped.iter().copied());
+        r
+    }
+
+    /// Lost frames.
+    pub fn lost_frames(&self) -> usize {
+        self.frames.iter().filter(|f| f.fate == Fate::Lost).count()
+    }
+}
+
+/// A running faulty node.
+pub struct FaultyNode {
+    /// Set when the daemon has opened the device (status shows bytes): real frames start.
+    pub go: Arc<AtomicBool>,
+    stop: Arc<AtomicBool>,
+    handle: JoinHandle<NodeLog>,
+    /// The spec.
+    pub spec: NodeSpec,
+}
+
+impl FaultyNode {
+    /// Creates the pty, points `link` at its slave and starts the node thread. Until `go` is
+    /// set it sends single `0x00` bytes (empty blocks, ignored by the decoder) so the test can
+    /// see in the status when the daemon has opened the device.
+    pub fn start(spec: NodeSpec, link: &Path, duration_s: f64) -> FaultyNode {
+        let go = Arc::new(AtomicBool::new(false));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (g, s, l) = (Arc::clone(&go), Arc::clone(&stop), link.to_owned());
+        let handle = std::thread::Builder::new()
+            .name(format!("faulty node {}", spec.wheel))
+            .spawn(move || run_node(spec, &l, duration_s, &g, &s))
+            .unwrap();
+        FaultyNode {
+            go,
+            stop,
+            handle,
+            spec,
+        }
+    }
+
+    /// True when the node has sent everything.
+    pub fn finished(&self) -> bool {
+        self.handle.is_finished()
+    }
+
+    /// Stops the node and returns its log.
+    pub fn stop(self) -> NodeLog {
+        self.stop.store(true, Ordering::Relaxed);
+        self.handle.join().expect("node thread")
+    }
+}
+
+/// A pty whose slave is reachable through `link` (re-pointed atomically).
+fn open_pty(link: &Path) -> (TTYPort, TTYPort) {
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    master.set_timeout(Duration::from_secs(1)).unwrap();
+    let target = slave.name().expect("pty slave name");
+    let tmp = link.with_extension("new");
+    let _ = std::fs::remove_file(&tmp);
+    std::os::unix::fs::symlink(target, &tmp).unwrap();
+    std::fs::rename(&tmp, link).unwrap();
+    (master, slave)
+}
+
+/// xorshift64*: the fault pattern is reproducible from the seed.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn chance(&mut self, p: f64) -> bool {
+        ((self.next() >> 11) as f64 / (1u64 << 53) as f64) < p
+    }
+}
+
+fn sleep_until(t: Instant) {
+    let now = Instant::now();
+    if t > now {
+        std::thread::sleep(t - now);
+    }
+}
+
+fn run_node(spec: NodeSpec, link: &Path, duration_s: f64, go: &AtomicBool, stop: &AtomicBool) -> NodeLog {
+    let rate_hz = match spec.fault {
+        Fault::WrongRate { hz } => f64::from(hz),
+        _ => 8000.0,
+    };
+    let mut scenario = Scenario::constant(
+        spec.speed_kmh / 3.6,
+        Road::uniform(SurfaceKind::Cement),
+        duration_s + 1.0,
+        spec.seed,
+    );
+    scenario.sample_rate_hz = rate_hz;
+    let mut sim = Simulator::new(&scenario)
+        .unwrap()
+        .map(|s| RawSample {
+            accel_counts: s.accel_counts,
+            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
+        });
+    let mut encoder = Encoder::new(EncoderConfig {
+        node_id: 0x7700 + u16::from(spec.wheel),
+        wheel: WheelPosition(spec.wheel),
+        sample_rate_hz: rate_hz as u16,
+        ..EncoderConfig::default()
+    })
+    .unwrap();
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (spec.seed << 8) ^ u64::from(spec.wheel));
+    let mut log = NodeLog {
+        rate_hz,
+        ..NodeLog::default()
+    };
+    let mut pty = Some(open_pty(link));
+
+    // Handshake: one delimiter every 10 ms until the test sees bytes in the status.
+    while !go.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
+        if let Some((m, _)) = pty.as_mut() {
+            let _ = m.write_all(&[0]);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+
+    let total = (duration_s * rate_hz) as u64;
+    let start = Instant::now();
+    let mut pulled = 0u64; // samples taken from the simulator (= node time)
+    let mut last = RawSample::default();
+    let mut frame_index = 0u64;
+    // The delimiter ending the previous frame reached the daemon untouched.
+    let mut prev_delimiter_ok = true;
+    let mut out = Vec::with_capacity(1024);
+    while pulled < total && !stop.load(Ordering::Relaxed) {
+        let t_s = pulled as f64 / rate_hz;
+        match spec.fault {
+            Fault::Pause { at_s, for_s } | Fault::Unplug { at_s, for_s }
+                if t_s >= at_s && log.outage_start_ns.is_none() =>
+            {
+                log.outage_start_ns = Some(tire_daemon::monotonic_ns());
+                // Flush what is pending so the outage starts on a frame boundary.
+                if let Some(f) = encoder.flush() {
+                    let sent = write_bytes(&mut pty, f.as_bytes());
+                    log.frames.push(FrameLog {
+                        first_sample: u64::from(f.frame().header.first_sample),
+                        samples: f.frame().samples().len() as u64,
+                        fate: if sent && prev_delimiter_ok { Fate::Intact } else { Fate::Lost },
+                    });
+                    prev_delimiter_ok = sent;
+                }
+                let unplug = matches!(spec.fault, Fault::Unplug { .. });
+                if unplug {
+                    pty = None; // closes master and slave: the reader sees a hang-up
+                    let _ = std::fs::remove_file(link);
+                }
+                let n = (for_s * rate_hz) as u64;
+                let from = u64::from(encoder.next_sample_counter());
+                for _ in 0..n {
+                    sim.next();
+                }
+                pulled += n;
+                sleep_until(start + Duration::from_secs_f64(pulled as f64 / rate_hz));
+                let _ = encoder.skip(n as u32);
+                log.skipped.push((from, from + n));
+                if unplug {
+                    let (m, s) = open_pty(link);
+                    pty = Some((m, s));
+                    log.replugged_ns = Some(tire_daemon::monotonic_ns());
+                }
+                continue;
+            }
+            _ => {}
+        }
+        let Some(mut sample) = sim.next() else { break };
+        pulled += 1;
+        if let Fault::Stuck { from_s, for_s } = spec.fault {
+            if t_s >= from_s && t_s < from_s + for_s {
+                let at = u64::from(encoder.next_sample_counter());
+                let r = log.stuck.get_or_insert((at, at));
+                r.1 = at + 1;
+                sample = last;
+            } else {
+                last = sample;
+            }
+        }
+        let Some(wire) = encoder.push(sample) else {
+            continue;
+        };
+        sleep_until(start + Duration::from_secs_f64(pulled as f64 / rate_hz));
+        frame_index += 1;
+        let bytes = wire.as_bytes();
+        let n = wire.frame().samples().len() as u64;
+        out.clear();
+        let mut intact = prev_delimiter_ok;
+        if let Fault::GarbageBursts {
+            every_frames,
+            max_len,
+        } = spec.fault
+        {
+            if frame_index % every_frames == 0 {
+                let len = 1 + (rng.next() as usize) % max_len;
+                for _ in 0..len {
+                    out.push(rng.next() as u8);
+                }
+                log.garbage_bursts += 1;
+                log.damaged_bytes += len as u64;
+                // The frame survives only if the garbage happened to end in a delimiter.
+                if out.last() != Some(&0) {
+                    intact = false;
+                }
+            }
+        }
+        let mut delimiter_ok = true;
+        for (i, &b) in bytes.iter().enumerate() {
+            let is_delimiter = i + 1 == bytes.len();
+            match spec.fault {
+                Fault::Corrupt { per_byte } if rng.chance(per_byte) => {
+                    let mask = (rng.next() as u8).max(1);
+                    out.push(b ^ mask);
+                    log.damaged_bytes += 1;
+                    intact = false;
+                    delimiter_ok &= !is_delimiter;
+                }
+                Fault::DropBytes { per_byte } if rng.chance(per_byte) => {
+                    log.damaged_bytes += 1;
+                    intact = false;
+                    delimiter_ok &= !is_delimiter;
+                }
+                _ => out.push(b),
+            }
+        }
+        let sent = write_bytes(&mut pty, &out);
+        log.frames.push(FrameLog {
+            first_sample: u64::from(wire.frame().header.first_sample),
+            samples: n,
+            fate: if intact && sent { Fate::Intact } else { Fate::Lost },
+        });
+        prev_delimiter_ok = delimiter_ok && sent;
+    }
+    // Keep the device open until told to stop: the daemon sees silence, not a hang-up.
+    while !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    drop(pty);
+    let _ = std::fs::remove_file(link);
+    log
+}
+
+fn write_bytes(pty: &mut Option<(TTYPort, TTYPort)>, bytes: &[u8]) -> bool {
+    match pty.as_mut() {
+        Some((m, _)) => m.write_all(bytes).is_ok(),
+        None => false,
+    }
+}
+
+/// Writes a daemon configuration with one serial wheel per link (wheel index = position).
+pub fn serial_config(dir: &Path, service: &str, links: &[PathBuf], extra: &str) -> PathBuf {
+    let mut text = format!(
+        "[model]\npath = {:?}\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n{extra}\n",
+        crate::common::any_model()
+    );
+    const NAMES: [&str; 4] = ["FL", "FR", "RL", "RR"];
+    for (i, link) in links.iter().enumerate() {
+        text.push_str(&format!(
+            "[[wheel]]\nname = \"{}\"\nindex = {i}\nsource = {{ kind = \"serial\", device = {link:?} }}\n",
+            NAMES[i]
+        ));
+    }
+    let path = dir.join("daemon.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Everything the daemon published during a test.
+#[derive(Default)]
+pub struct Observed {
+    /// Every estimate, in arrival order.
+    pub estimates: Vec<FrictionEstimate>,
+    /// Every status, in arrival order.
+    pub statuses: Vec<DaemonStatus>,
+}
+
+impl Observed {
+    /// Drains both subscribers once.
+    pub fn poll(&mut self, est: &EstimateSubscriber, status: &StatusSubscriber) {
+        self.estimates.extend(est.wait_and_receive(Duration::from_millis(5)));
+        while let Ok(Some(s)) = status.subscriber.receive() {
+            self.statuses.push(*s);
+        }
+    }
+
+    /// The newest status.
+    pub fn last_status(&self) -> DaemonStatus {
+        *self.statuses.last().expect("no status received")
+    }
+
+    /// Estimates of one wheel.
+    pub fn of(&self, wheel: u32) -> Vec<FrictionEstimate> {
+        self.estimates.iter().filter(|e| e.wheel == wheel).copied().collect()
+    }
+}
+
+/// The VALID estimates whose revolution (previous entry to the end of this pass window)
+/// touches a lost sample. Must be empty: nothing may be computed across a gap.
+pub fn valid_across_gaps(estimates: &[FrictionEstimate], log: &NodeLog) -> Vec<FrictionEstimate> {
+    let lost = log.lost_ranges();
+    estimates
+        .iter()
+        .filter(|e| e.is_valid())
+        .filter(|e| {
+            let entry = e.sensor_time_s();
+            let period = if e.speed_mps > 0.1 { 1.99 / f64::from(e.speed_mps) } else { 1.0 };
+            // Window: previous entry minus a pass window, to this pass's exit plus a window.
+            let a = ((entry - period - 0.03).max(0.0) * log.rate_hz) as u64;
+            let b = ((entry + 0.06) * log.rate_hz) as u64;
+            lost.iter().any(|&(x, y)| x < b && y > a)
+        })
+        .copied()
+        .collect()
+}
+
+/// The flag names of an estimate, for messages.
+pub fn flag_names(e: &FrictionEstimate) -> String {
+    flags::NAMES
+        .iter()
+        .filter(|(b, _)| e.flags & b != 0)
+        .map(|(_, n)| *n)
+        .collect::<Vec<_>>()
+        .join("|")
+}
+
+/// Waits until the daemon's status shows bytes for every wheel of `nodes`, then lets the
+/// nodes stream (handshake of [`FaultyNode::start`]).
+pub fn release_when_open(
+    nodes: &[FaultyNode],
+    obs: &mut Observed,
+    est: &EstimateSubscriber,
+    status: &StatusSubscriber,
+) {
+    let deadline = Instant::now() + Duration::from_secs(15);
+    let mut open = vec![false; nodes.len()];
+    while Instant::now() < deadline && open.iter().any(|o| !o) {
+        obs.poll(est, status);
+        if let Some(s) = obs.statuses.last() {
+            for (i, n) in nodes.iter().enumerate() {
+                if !open[i] && s.wheels[usize::from(n.spec.wheel)].bytes > 0 {
+                    open[i] = true;
+                    n.go.store(true, Ordering::Relaxed);
+                }
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(open.iter().all(|o| *o), "daemon never opened every device: {open:?}");
+}

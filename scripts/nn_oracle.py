@@ -73,7 +73,7 @@ def fixture_model(rng):
                 "biases": [f32(v) for v in b2],
             },
         ],
-        "confidence": {"free_distance": 2.5, "classes": classes},
+        "confidence": {"free_distance": 3.5, "classes": classes},
         "provenance": {
             "created_utc": "1970-01-01T00:00:00Z",
             "trainer": "scripts/nn_oracle.py (random weights, not trained)",
@@ -123,10 +123,7 @@ def predict(model, x):
     mu = 1.0 / (1.0 + np.exp(-(w2 @ np.tanh(w1 @ zc + b1) + b2)))
     mu_exact = float(mu)
     classes = sorted(conf["classes"], key=lambda c: c["mu"])
-    d = min(
-        np.sqrt(np.mean(((z - f64(c["centroid"])) / f64(c["spread"])) ** 2))
-        for c in classes
-    )
+    d = min(np.max(np.abs((z - f64(c["centroid"])) / f64(c["spread"]))) for c in classes)
     excess = d - np.float32(conf["free_distance"])
     dist_score = 1.0 if excess <= 0 else np.exp(-0.5 * excess**2)
     mus = [float(np.float32(c["mu"])) for c in classes]

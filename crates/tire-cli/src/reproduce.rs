@@ -576,6 +576,35 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
             );
         }
         let _ = writeln!(w, "\n{}\n", training::cv_line(cv));
+        // The per-run μ draw is Gaussian; name the most extreme one so that a fold with a
+        // larger RMSE can be traced to its labels rather than to the net.
+        let class_mean = |s: &str| {
+            mean(
+                rows.iter()
+                    .filter(|r| r.surface == s)
+                    .map(|r| f64::from(r.mu)),
+            )
+        };
+        let class_sd = |s: &str| if s == SNOW { 0.011 } else { 0.013 };
+        if let Some(r) = rows.iter().max_by(|a, b| {
+            let z = |r: &DatasetRow| {
+                ((f64::from(r.mu) - class_mean(&r.surface)) / class_sd(&r.surface)).abs()
+            };
+            z(a).total_cmp(&z(b))
+        }) {
+            let n = rows.iter().filter(|x| x.run_seed == r.run_seed).count();
+            let _ = writeln!(
+                w,
+                "The most extreme label draw in the dataset: a {} run on {} at {} km/h with μ = {:.4} ({:+.1} σ of the paper's spread from the {} mean), {} vectors. The net cannot know a run's μ draw from its signals (it answers ≈ the surface mean), so a fold holding such a run shows a larger RMSE.\n",
+                r.condition,
+                r.surface,
+                r.nominal_kmh,
+                r.mu,
+                (f64::from(r.mu) - class_mean(&r.surface)) / class_sd(&r.surface),
+                r.surface,
+                n
+            );
+        }
     }
 
     let _ = writeln!(w, "## Feature ablation\n");

@@ -19,7 +19,7 @@
 //!
 //! let bounds = FeatureBounds { min: [2.0, 100.0, 0.05, 10.0, 0.1], max: [14.0, 900.0, 0.4, 900.0, 20.0] };
 //! let class = |mu, c| SurfaceClass { mu, centroid: [c; 5], spread: [0.2; 5] };
-//! let confidence = ConfidenceModel::new(&[class(0.75, 0.3), class(0.23, 0.7)], 2.5).unwrap();
+//! let confidence = ConfidenceModel::new(&[class(0.75, 0.3), class(0.23, 0.7)], 3.5).unwrap();
 //! let net = Network::new(Weights::default(), bounds, confidence).unwrap();
 //! let p = net.predict(&FeatureVector::from_array([8.0, 400.0, 0.12, 300.0, 5.0]));
 //! assert!((0.0..=1.0).contains(&p.mu) && (0.0..=1.0).contains(&p.confidence));

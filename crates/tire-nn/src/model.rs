@@ -202,7 +202,7 @@ pub struct ClassSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ConfidenceSpec {
-    /// RMS z-distance inside which the distance score is 1.
+    /// Distance (largest per-feature z-score) inside which the distance score is 1.
     pub free_distance: f32,
     /// The surface classes.
     pub classes: Vec<ClassSpec>,

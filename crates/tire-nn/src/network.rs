@@ -16,12 +16,14 @@ pub const HIDDEN: usize = 7;
 /// Largest number of surface classes a model may describe for the confidence value.
 pub const MAX_CLASSES: usize = 8;
 
-/// RMS z-distance (in class standard deviations) inside which a feature vector counts as
-/// fully "like the training data"; beyond it the distance part of the confidence decays as a
-/// half-Gaussian of unit width. 2.5 keeps essentially every training vector at full score
-/// (a 5-D diagonal Gaussian has RMS z > 2.5 with probability ≈ 1e-6) while a vector a few
-/// spreads away from every class is marked down quickly.
-pub const DEFAULT_FREE_DISTANCE: f32 = 2.5;
+/// Distance (largest per-feature z-score, in class standard deviations) inside which a
+/// feature vector counts as fully "like the training data"; beyond it the distance part of
+/// the confidence decays as a half-Gaussian of unit width. The largest of five Gaussian
+/// z-scores exceeds 3.5 with probability ≈ 0.2 %, and the training features (bounded, not
+/// Gaussian) stay inside it almost everywhere, while one feature a few spreads beyond every
+/// class is marked down quickly. (An RMS over the five features would dilute a single wild
+/// feature by √5, which is why the largest z is used.)
+pub const DEFAULT_FREE_DISTANCE: f32 = 3.5;
 
 /// Smallest class spread (in normalised units) the confidence model works with: guards the
 /// z-distance against a feature that happens to be constant within a class.
@@ -221,25 +223,26 @@ impl ConfidenceModel {
         &self.classes[..self.len]
     }
 
-    /// RMS z-distance inside which the distance score is 1.
+    /// Distance (largest per-feature z-score) inside which the distance score is 1.
     pub fn free_distance(&self) -> f32 {
         self.free_distance
     }
 
-    /// Smallest RMS z-distance from the normalised (unclamped) input to any class centroid.
+    /// Distance from the normalised (unclamped) input to the nearest class: for each class
+    /// the largest per-feature |z-score| (z in that class's spreads), then the smallest over
+    /// the classes.
     #[inline]
     pub fn distance(&self, z: &[f32; INPUTS]) -> f32 {
         let mut best = f32::INFINITY;
         for c in self.classes() {
-            let sum = z
+            let worst = z
                 .iter()
                 .zip(&c.centroid)
                 .zip(&c.spread)
-                .fold(0.0, |sum, ((x, m), s)| {
-                    let d = (x - m) / s;
-                    sum + d * d
+                .fold(0.0f32, |worst, ((x, m), s)| {
+                    worst.max(libm::fabsf((x - m) / s))
                 });
-            best = best.min(libm::sqrtf(sum / INPUTS as f32));
+            best = best.min(worst);
         }
         best
     }
@@ -298,7 +301,8 @@ pub struct Prediction {
     /// Bit `i` set when feature `i` (in [`tire_dsp::FEATURE_NAMES`] order) was clamped or
     /// replaced because it was not finite.
     pub clamped_features: u8,
-    /// RMS z-distance from the nearest training class (NaN-free; +∞ for a non-finite input).
+    /// Distance to the nearest training class: largest per-feature z-score (+∞ for a
+    /// non-finite input).
     pub distance: f32,
 }
 
@@ -411,9 +415,9 @@ impl Network {
     /// marked, and forces the confidence to 0.
     ///
     /// Confidence = distance score × margin score (both in [0, 1]):
-    /// - distance score: from the RMS z-distance of the *unclamped* scaled input to the
-    ///   nearest training class centroid (z in units of that class's per-feature spread);
-    ///   1 within [`ConfidenceModel::free_distance`], then a half-Gaussian decay;
+    /// - distance score: from the distance of the *unclamped* scaled input to the nearest
+    ///   training class (its largest per-feature z-score, z in units of that class's
+    ///   spread); 1 within [`ConfidenceModel::free_distance`], then a half-Gaussian decay;
     /// - margin score: how far μ̂ sits from the decision boundary between the surface
     ///   classes, see [`ConfidenceModel::margin_score`].
     #[inline]

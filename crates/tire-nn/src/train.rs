@@ -692,12 +692,10 @@ pub struct Trained {
 /// One network trained with the paper's split: bounds and confidence classes from the
 /// training split, weights selected on the validation split, metrics on the test split.
 pub fn train(data: &[LabelledVector], config: &TrainConfig) -> Result<Trained, TrainError> {
-    train_masked(
-        data,
-        config,
-        [true; INPUTS],
-        &progress_bar(config, config.max_epochs as u64, "training"),
-    )
+    let bar = progress_bar(config, config.max_epochs as u64, "training");
+    let trained = train_masked(data, config, [true; INPUTS], &bar);
+    bar.finish_and_clear();
+    trained
 }
 
 fn train_masked(

@@ -193,6 +193,17 @@ pub fn replay(path: &Path, e: tire_io::record::ReplayError) -> PyErr {
     }
 }
 
+/// A recording problem found by the bindings (metadata section unreadable, …).
+pub fn recording_msg(path: &Path, message: String) -> PyErr {
+    with_attrs::<RecordingError>(
+        message,
+        vec![
+            ("path", Some(path.display().to_string()).into()),
+            ("topic", Attr::Text(None)),
+        ],
+    )
+}
+
 /// Registers the exception classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();

@@ -7,9 +7,9 @@ use numpy::IntoPyArray;
 use numpy::ndarray::Array2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use tire_io::Frame;
 use tire_io::record::{Replay, ReplayItem};
 use tire_io::records::{EstimateRecord, FeatureRecord};
-use tire_io::{Frame, FrameFlags};
 
 use crate::errors;
 
@@ -50,12 +50,13 @@ impl FrameColumns {
         }
         self.last_counter = Some(h.first_sample);
         let first = i64::from(h.first_sample) + (self.wraps << 32);
-        let frame_saturated = h.flags.contains(FrameFlags::ACCEL_SATURATED);
         for (k, s) in frame.samples().iter().enumerate() {
             self.sample_index.push(first + k as i64);
             self.accel_counts.extend_from_slice(&s.accel_counts);
             self.strain_ue.push(f64::from(s.strain_ue()));
-            self.saturated.push(frame_saturated || s.accel_saturated());
+            // Per sample, as the daemon and `tire sim` feed the chain (the frame's
+            // ACCEL_SATURATED flag stays available in `frame_flags`).
+            self.saturated.push(s.accel_saturated());
         }
         self.frame_sequence.push(h.sequence);
         self.frame_first_sample.push(first);
@@ -314,8 +315,35 @@ fn read_mcap(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
     Ok(out)
 }
 
+/// The metadata records of an MCAP recording: ``{name: {key: value}}``.
+///
+/// ``tire sim --out`` writes one named ``"tire_sim"`` with a ``note`` (data are simulated),
+/// the ``command`` and ``scenario_W`` per wheel: the full scenario as JSON, which
+/// ``simulate(scenario=...)`` turns back into the exact run with its ground truth.
+///
+/// Raises:
+///     RecordingError: the file cannot be read or its summary section is corrupt.
+#[pyfunction]
+fn read_mcap_metadata(path: PathBuf) -> PyResult<BTreeMap<String, BTreeMap<String, String>>> {
+    let fail =
+        |message: String| errors::recording_msg(&path, format!("{}: {message}", path.display()));
+    let bytes = std::fs::read(&path).map_err(|e| fail(format!("cannot read recording: {e}")))?;
+    let mut out = BTreeMap::new();
+    let summary =
+        mcap::read::Summary::read(&bytes).map_err(|e| fail(format!("MCAP summary: {e}")))?;
+    if let Some(summary) = summary {
+        for index in &summary.metadata_indexes {
+            let m = mcap::read::metadata(&bytes, index)
+                .map_err(|e| fail(format!("MCAP metadata {:?}: {e}", index.name)))?;
+            out.insert(m.name, m.metadata);
+        }
+    }
+    Ok(out)
+}
+
 /// Registers this module's items.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_mcap, m)?)?;
+    m.add_function(wrap_pyfunction!(read_mcap_metadata, m)?)?;
     Ok(())
 }

@@ -84,7 +84,8 @@ pub struct DatasetConfig {
     pub conditions: Vec<Condition>,
     /// At most this many vectors from one run, so that the set spans many nuisance draws.
     pub passes_per_run: usize,
-    /// Passes slower than this are not used (the paper's range starts at 10 km/h), km/h.
+    /// Passes slower than this, by truth or by the chain's measured V, are not used (the
+    /// paper's range starts at 10 km/h), km/h.
     pub min_speed_kmh: f64,
     /// The signal chain (same defaults as the daemon).
     pub chain: ChainConfig,
@@ -236,7 +237,11 @@ fn run_rows(
         let Some(t) = match_truth(&p, &truths) else {
             continue;
         };
-        if f64::from(t.speed_mps) * 3.6 < config.min_speed_kmh || t.surface != surface {
+        // Below the paper's speed range by truth or by the chain's own measurement: a
+        // revolution that slow is mostly the last one before standstill, where the measured
+        // V (and with it W) is an extrapolation.
+        let too_slow = |v_mps: f32| f64::from(v_mps) * 3.6 < config.min_speed_kmh;
+        if too_slow(t.speed_mps) || too_slow(p.features.speed_mps) || t.surface != surface {
             continue;
         }
         rows.push(DatasetRow {

@@ -1,0 +1,151 @@
+//! Outages on a live daemon (issue 8 §2): four wheels on pseudo-terminals — one clean, one
+//! whose frame stream stops for 1 s and resumes (the node kept sampling, so its counters jump),
+//! one whose device disappears for 1.5 s and comes back at the same path (a BLE dongle
+//! re-enumerating; the node's counters run on), and one node at half the configured rate.
+//! In every case: the outage is counted, nothing VALID is computed across it, the wheel
+//! resumes estimates within 1 s, and the clean wheel does not notice.
+
+mod common;
+mod faults_support;
+
+use std::time::{Duration, Instant};
+
+use common::{Daemon, unique_service};
+use faults_support::{
+    Fault, FaultyNode, NodeSpec, Observed, flag_names, release_when_open, serial_config,
+    valid_across_gaps,
+};
+use iceoryx2::prelude::*;
+use tire_daemon::payload::{SourceState, flags};
+use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
+
+const STREAM_S: f64 = 8.0;
+
+#[test]
+fn a_pause_and_an_unplugged_device_are_counted_never_bridged_and_recovered_within_1_s() {
+    let service = unique_service("faults-outage");
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let est = EstimateSubscriber::new(&node, &service).unwrap();
+    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let links: Vec<_> = (0..4).map(|i| dir.path().join(format!("wheel{i}"))).collect();
+    let config = serial_config(dir.path(), &service, &links, "");
+    let daemon = Daemon::start(&config, &["--duration", "60"]);
+    std::thread::sleep(Duration::from_millis(200));
+    let specs = [
+        Fault::None,
+        Fault::Pause {
+            at_s: 3.0,
+            for_s: 1.0,
+        },
+        Fault::Unplug {
+            at_s: 3.0,
+            for_s: 1.5,
+        },
+        Fault::WrongRate { hz: 4000 },
+    ];
+    let nodes: Vec<FaultyNode> = specs
+        .iter()
+        .enumerate()
+        .map(|(i, &fault)| {
+            let spec = NodeSpec {
+                wheel: i as u8,
+                speed_kmh: 30.0,
+                seed: 31 + i as u64,
+                fault,
+            };
+            FaultyNode::start(spec, &links[i], STREAM_S)
+        })
+        .collect();
+    let mut obs = Observed::default();
+    release_when_open(&nodes, &mut obs, &est, &status);
+    while !nodes.iter().all(FaultyNode::finished) {
+        obs.poll(&est, &status);
+    }
+    let settle = Instant::now() + Duration::from_millis(400);
+    while Instant::now() < settle {
+        obs.poll(&est, &status);
+    }
+    let logs: Vec<_> = nodes.into_iter().map(FaultyNode::stop).collect();
+    daemon.terminate();
+    let (code, stderr) = daemon.wait(Duration::from_secs(10));
+    assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
+    let s = obs.last_status();
+    for i in 0..4usize {
+        let w = &s.wheels[i];
+        let mine = obs.of(i as u32);
+        eprintln!(
+            "wheel {i} {:?}: status frames {} gaps {} missing {} (expected {}) passes {} | \
+             estimates {} valid {}",
+            specs[i],
+            w.frames,
+            w.gaps,
+            w.missing_samples,
+            logs[i].expected_missing_samples(),
+            w.passes,
+            mine.len(),
+            mine.iter().filter(|e| e.is_valid()).count()
+        );
+    }
+
+    // Clean wheel: unaffected, fresh in every status while it streamed.
+    let clean = obs.of(0);
+    assert!(clean.len() >= 25);
+    assert!(clean[2..].iter().all(|e| e.is_valid()), "clean wheel flagged");
+    assert_eq!((s.wheels[0].gaps, s.wheels[0].missing_samples), (0, 0));
+
+    for i in [1usize, 2] {
+        let log = &logs[i];
+        let mine = obs.of(i as u32);
+        let outage_ns = log.outage_start_ns.expect("outage happened");
+        let (lost_from, lost_to) = *log.skipped.first().unwrap();
+        let back_ns = log
+            .replugged_ns
+            .unwrap_or(outage_ns + ((lost_to - lost_from) as f64 / 8000.0 * 1e9) as u64);
+        // Counted: the status shows the wheel stale during the outage, within 200 ms.
+        let stale_at = obs
+            .statuses
+            .iter()
+            .find(|st| st.monotonic_ns > outage_ns && st.wheels[i].stale != 0)
+            .map(|st| st.monotonic_ns)
+            .expect("never stale during the outage");
+        let stale_ms = (stale_at - outage_ns) as f64 * 1e-6;
+        assert!(stale_ms < 200.0, "wheel {i} stale {stale_ms:.0} ms after the outage");
+        // Nothing valid across the outage, and the first estimate after it is flagged.
+        let crossing = valid_across_gaps(&mine, log);
+        assert!(crossing.is_empty(), "wheel {i}: VALID across the outage: {crossing:?}");
+        let after: Vec<_> = mine.iter().filter(|e| e.monotonic_ns > back_ns).collect();
+        assert!(after.len() >= 5, "wheel {i}: no recovery");
+        assert!(
+            !after[0].is_valid() && after[0].flags & flags::GAP != 0,
+            "wheel {i}: first estimate after the outage: {}",
+            flag_names(after[0])
+        );
+        // Resumed within 1 s of the data coming back.
+        let resume_ms = (after[0].monotonic_ns - back_ns) as f64 * 1e-6;
+        eprintln!("wheel {i}: stale after {stale_ms:.0} ms, first estimate {resume_ms:.0} ms after data returned");
+        assert!(resume_ms < 1000.0, "wheel {i}: resumed after {resume_ms:.0} ms");
+        // Every lost sample counted, across the reconnect too.
+        assert_eq!(
+            s.wheels[i].missing_samples,
+            log.expected_missing_samples(),
+            "wheel {i}: missing samples"
+        );
+    }
+    // The unplugged device shows as disconnected while it is gone.
+    assert!(
+        obs.statuses
+            .iter()
+            .any(|st| st.wheels[2].source_state == SourceState::Disconnected as u32),
+        "unplug never showed as disconnected"
+    );
+
+    // A node at half the configured rate: its samples arrive at half the expected pace, so
+    // every estimate is late and must not be VALID.
+    let slow = obs.of(3);
+    let valid: Vec<_> = slow.iter().filter(|e| e.is_valid()).map(|e| (e.sequence, flag_names(e))).collect();
+    assert!(valid.is_empty(), "4 kHz node on an 8 kHz daemon: VALID μ {valid:?}");
+}

@@ -258,7 +258,6 @@ fn parse_features(text: &str) -> Result<FeatureVector, Box<dyn Error>> {
 }
 
 fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
-    let model = Model::load(&a.model)?;
     let mut vectors = Vec::new();
     for f in &a.features {
         vectors.push(parse_features(f)?);
@@ -269,6 +268,7 @@ fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
     if vectors.is_empty() {
         return Err("give --features V,EPS,W,APP,SIGMA or --input FILE.csv".into());
     }
+    let model = Model::load(&a.model)?;
     println!(
         "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,confidence,out_of_domain,clamped_features"
     );

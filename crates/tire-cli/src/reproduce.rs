@@ -446,12 +446,12 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let (sc20, ss20, ss10) = (sigma(CEMENT, 20.0), sigma(SNOW, 20.0), sigma(SNOW, 10.0));
     let _ = writeln!(
         w,
-        "| σ, cement vs snow, 20 km/h | 15.4 vs 4.2 (−73 %); snow at 10 km/h 0.6 | {sc20:.1} vs {ss20:.1} m/s² ({:+.0} %); snow at 10 km/h {ss10:.1} m/s² | `tire dataset` |",
+        "| σ, cement vs snow, 20 km/h | 15.4 vs 4.2 (−73 %); snow at 10 km/h 0.6 | {sc20:.1} vs {ss20:.1} m/s² ({:+.0} %); snow at 10 km/h {ss10:.1} m/s² | `tire reproduce` (on the `tire dataset` vectors) |",
         100.0 * (ss20 / sc20 - 1.0)
     );
     let _ = writeln!(
         w,
-        "| W on snow vs cement, same speed | +105.8 % | {:+.1} % (mean of 10–50 km/h; {}) | `tire dataset` |",
+        "| W on snow vs cement, same speed | +105.8 % | {:+.1} % (mean of 10–50 km/h; {}) | `tire reproduce` (on the `tire dataset` vectors) |",
         mean(w_gain.iter().copied()),
         w_gain
             .iter()
@@ -507,7 +507,7 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     );
     let _ = writeln!(
         w,
-        "| pulse timing error | < 0.1 ms | entry: median {:.3} ms, 95th pct {:.3} ms; exit: median {:.3} ms, 95th pct {:.3} ms (chain vs simulator truth, all {} dataset passes) | `tire dataset` |",
+        "| pulse timing error | < 0.1 ms | entry: median {:.3} ms, 95th pct {:.3} ms; exit: median {:.3} ms, 95th pct {:.3} ms (chain vs simulator truth, all {} dataset passes) | `tire reproduce` (on the `tire dataset` vectors) |",
         median(entry_err.clone()),
         percentile(entry_err.clone(), 0.95),
         median(exit_err.clone()),

@@ -17,8 +17,10 @@ use crate::network::{Network, Prediction};
 
 /// Confidence below which an estimate is not [`EstimateFlags::VALID`] by default.
 ///
-/// On the simulated test set ≥ 99 % of correctly classified vectors score above 0.5, while a
-/// μ̂ half-way between cement and snow scores 0 (see [`Network::predict`]).
+/// A μ̂ half-way between cement and snow scores 0 and one on a class scores 1 (see
+/// [`Network::predict`]); 0.5 rejects estimates in the middle 29 % of the gap
+/// (|μ̂ − μₖ| > h/√2), or with a feature more than ≈ 1.2 spreads beyond the free distance. `tire eval` prints the mean
+/// confidence on an independent simulated set; for the committed model it rounds to 1.000.
 pub const DEFAULT_MIN_CONFIDENCE: f32 = 0.5;
 
 /// Condition flags of a [`FrictionEstimate`]. Publish μ as trustworthy only when

@@ -9,8 +9,8 @@
 //!   [`Network`]; it turns a stream of sensor samples into one [`FrictionEstimate`] per tire
 //!   revolution, with flags that say when the estimate must not be trusted. The daemon, the
 //!   `tire` tool and the Python package all use this one type.
-//! - [`model`] (feature `std`): the JSON model file, validated field by field on load.
-//! - [`train`] (feature `train`): Adam, early stopping, k-fold cross-validation, metrics,
+//! - `model` (feature `std`): the JSON model file, validated field by field on load.
+//! - `train` (feature `train`): Adam, early stopping, k-fold cross-validation, metrics,
 //!   feature ablation and the Pearson matrix.
 //!
 //! ```

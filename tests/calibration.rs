@@ -71,7 +71,11 @@ fn steady(surface: SurfaceKind, speed_kmh: f64, seed: u64) -> Steady {
     let scenario =
         Scenario::constant(v, Road::uniform(surface), duration_s, seed).without_nuisance();
     let (m, _) = run_chain(&scenario);
-    assert!(m.len() >= 6, "{surface} {speed_kmh} km/h: only {} passes", m.len());
+    assert!(
+        m.len() >= 6,
+        "{surface} {speed_kmh} km/h: only {} passes",
+        m.len()
+    );
     let n = m.len() as f64;
     let mean = |f: &dyn Fn(&Matched) -> f64| m.iter().map(f).sum::<f64>() / n;
     Steady {
@@ -182,6 +186,9 @@ fn a_pp_collapses_within_one_revolution_at_snow_entry_when_braking_from_35_kmh()
         ratios.push(ratio);
     }
     for r in ratios {
-        assert!((0.2..=0.45).contains(&r), "first snow pass A_pp ratio {r:.3}");
+        assert!(
+            (0.2..=0.45).contains(&r),
+            "first snow pass A_pp ratio {r:.3}"
+        );
     }
 }

@@ -1,0 +1,86 @@
+//! Encoder and decoder throughput. The decoder is compared with what four wheels at 8 kHz
+//! put on the line (282 kB/s): `cargo bench -p tire-io --bench codec`.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+use tire_io::{Decoder, Encoder, EncoderConfig, RawSample, WheelPosition};
+
+/// One second of four interleaved wheels (8000 samples each), as wire bytes.
+fn four_wheel_second() -> Vec<u8> {
+    let mut encoders: Vec<Encoder> = WheelPosition::CAR
+        .iter()
+        .map(|&wheel| {
+            Encoder::new(EncoderConfig {
+                wheel,
+                ..EncoderConfig::default()
+            })
+            .unwrap()
+        })
+        .collect();
+    let mut wire = Vec::new();
+    for i in 0..8000u32 {
+        for e in &mut encoders {
+            let s = RawSample::from_si([1.0, -0.5, 300.0 + (i % 300) as f32], (i % 900) as f32);
+            if let Some(f) = e.push(s) {
+                wire.extend_from_slice(f.as_bytes());
+            }
+        }
+    }
+    for e in &mut encoders {
+        if let Some(f) = e.flush() {
+            wire.extend_from_slice(f.as_bytes());
+        }
+    }
+    wire
+}
+
+fn decode(c: &mut Criterion) {
+    let wire = four_wheel_second();
+    let mut group = c.benchmark_group("decode_4_wheels_1_s");
+    group.throughput(Throughput::Bytes(wire.len() as u64));
+    for chunk in [64usize, 4096] {
+        group.bench_with_input(
+            BenchmarkId::new("chunk_bytes", chunk),
+            &chunk,
+            |b, &chunk| {
+                b.iter(|| {
+                    let mut dec = Decoder::default();
+                    let mut samples = 0usize;
+                    for c in wire.chunks(chunk) {
+                        for d in dec.feed(black_box(c)).flatten() {
+                            samples += d.frame.samples().len();
+                        }
+                    }
+                    assert_eq!(samples, 32_000);
+                    samples
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+fn encode(c: &mut Criterion) {
+    let mut group = c.benchmark_group("encode_1_wheel");
+    group.throughput(Throughput::Elements(8000));
+    group.bench_function("8000_samples", |b| {
+        b.iter(|| {
+            let mut enc = Encoder::new(EncoderConfig::default()).unwrap();
+            let mut bytes = 0usize;
+            for i in 0..8000u32 {
+                let s = RawSample {
+                    accel_counts: [1, -1, (i % 2000) as i16],
+                    strain_counts: (i % 3000) as i16,
+                };
+                if let Some(f) = enc.push(black_box(s)) {
+                    bytes += f.as_bytes().len();
+                }
+            }
+            bytes
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, decode, encode);
+criterion_main!(benches);

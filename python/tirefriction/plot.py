@@ -132,20 +132,28 @@ def _fig5(ax, run: WheelRun, spans):
     ax.set_title("(a) raw vs smoothed radial acceleration, contact-patch edges (cf. paper Fig. 5)")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="lower left", ncol=4)
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=7,
+              frameon=False)
 
 
 def _fig7(ax, run: WheelRun, spans):
     """A_pp and sigma per revolution across the surface change."""
     t0 = run.sample_index[0] / run.fs
-    es = [e for e in run.estimates if e.patch.trusted]
+    es = run.estimates
     t = np.array([e.patch.entry_s + t0 for e in es])
     f = np.array([e.features for e in es]).reshape(-1, 5)
+    trusted = np.array([e.patch.trusted for e in es], dtype=bool)
     _shade(ax, spans)
-    ax.plot(t, f[:, 3], "o-", color="C0", ms=4, label="A_pp (m/s²)")
+    ax.plot(t, f[:, 3], "-", color="C0", lw=1)
+    ax.plot(t[trusted], f[trusted, 3], "o", color="C0", ms=5, label="A_pp (m/s²)")
+    ax.plot(t[~trusted], f[~trusted, 3], "o", mfc="none", color="C0", ms=6,
+            label="A_pp, pass not trusted (gap/no speed)")
     ax.set_ylabel("A_pp (m/s²)", color="C0")
     ax2 = ax.twinx()
-    ax2.plot(t, f[:, 4], "s-", color="C3", ms=4, label="sigma (m/s²)")
+    ax2.plot(t, f[:, 4], "-", color="C3", lw=1)
+    ax2.plot(t[trusted], f[trusted, 4], "s", color="C3", ms=5, label="sigma (m/s²)")
+    ax2.plot(t[~trusted], f[~trusted, 4], "s", mfc="none", color="C3", ms=6,
+             label="sigma, pass not trusted")
     ax2.set_ylabel("sigma (m/s²)", color="C3")
     ax.set_xlabel("time of patch entry (s)")
     ax.set_title("(b) A_pp and sigma per revolution across the surface change (cf. paper Fig. 7)")

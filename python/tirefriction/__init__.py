@@ -55,6 +55,14 @@ EstimateFlag = _enum.IntFlag("EstimateFlag", dict(ESTIMATE_FLAG_BITS), module=__
 
 #: Flags of a :class:`ContactPatch` (``PassFlag(patch.flags)``), Rust ``tire_dsp::PassFlags``.
 PassFlag = _enum.IntFlag("PassFlag", dict(PASS_FLAG_BITS), module=__name__)
+EstimateFlag.__doc__ = (
+    "Flags of an Estimate: publish mu as trustworthy only with VALID; every other bit says why "
+    "not (or how V was measured). Same bits as tire_nn::EstimateFlags and the daemon payload."
+)
+PassFlag.__doc__ = (
+    "Flags of a ContactPatch pass (tire_dsp::PassFlags): SATURATED, GAP, NO_PERIOD, CLIPPED, "
+    "NON_FINITE, NO_SPEED make its features untrusted; EXTERNAL_SPEED says where V came from."
+)
 
 __all__ = [
     "DEFAULT_MIN_CONFIDENCE",

@@ -84,8 +84,10 @@ pub struct DatasetConfig {
     pub conditions: Vec<Condition>,
     /// At most this many vectors from one run, so that the set spans many nuisance draws.
     pub passes_per_run: usize,
-    /// Passes slower than this, by truth or by the chain's measured V, are not used (the
-    /// paper's range starts at 10 km/h), km/h.
+    /// Passes slower than this, by truth or by the chain's measured V, are not used, km/h.
+    /// 9.5: the paper's valid range is 10–50 km/h (less 5 % so that the 10 km/h runs, whose
+    /// measured V scatters by a few ‰ around 10, stay in), and the last revolutions of a
+    /// hard stop (below ≈ 9 km/h at 0.75 g) are where the chain's edge timing breaks down.
     pub min_speed_kmh: f64,
     /// The signal chain (same defaults as the daemon).
     pub chain: ChainConfig,
@@ -99,7 +101,7 @@ impl Default for DatasetConfig {
             surfaces: vec![SurfaceKind::Cement, SurfaceKind::FreshSnow],
             conditions: Condition::PAPER.to_vec(),
             passes_per_run: 8,
-            min_speed_kmh: 8.0,
+            min_speed_kmh: 9.5,
             chain: ChainConfig::default(),
         }
     }
@@ -337,7 +339,7 @@ fn cell_rows(
     quota: usize,
 ) -> Result<Vec<DatasetRow>, CliError> {
     let mut rows = Vec::with_capacity(quota);
-    // A braking run on cement yields only a few passes above 8 km/h; allow plenty of runs.
+    // A braking run on cement yields only a few passes above 10 km/h; allow plenty of runs.
     let max_runs = 20 * quota.max(1);
     for k in 0..max_runs {
         if rows.len() >= quota {

@@ -48,7 +48,7 @@ fn rows_are_balanced_labelled_and_match_the_truth() {
         }
         assert_ne!(r.features.contact_length_m, r.true_contact_length_m);
         assert!(r.features.is_finite());
-        assert!(r.true_speed_mps * 3.6 >= 8.0);
+        assert!(r.true_speed_mps * 3.6 >= 9.5 && r.features.speed_mps * 3.6 >= 9.5);
     }
 }
 

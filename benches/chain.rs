@@ -1,0 +1,107 @@
+//! The whole per-wheel chain per sample over a simulated minute (tire-sim, nuisance on, a
+//! 5 m fresh-snow patch every 40 m), at 20 and 50 km/h. All data are simulated.
+//!
+//! - `chain/estimator/*`: raw ADXL372 counts in → m/s² → `tire_nn::Estimator` (SG smoothing
+//!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out. THE chain.
+//! - `chain/feature_chain/*`: the same without the net (`tire_dsp::FeatureChain`), to show
+//!   what the net adds (once per revolution: nearly nothing).
+//! - `chain/daemon_wheel/*`: wire bytes in → `tire_daemon::wheel::WheelProcessor` (frame
+//!   decoder, gap handling, Estimator, payload) out: the daemon's whole per-sample path
+//!   except the iceoryx2 send (measured by `scripts/bench/latency_*`).
+//!
+//! `Throughput::Elements` = samples, so criterion prints samples/s.
+
+mod common;
+mod cpu_time;
+
+use std::hint::black_box;
+
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use tire_daemon::wheel::{WheelEvent, WheelProcessor};
+use tire_dsp::{ChainConfig, FeatureChain};
+use tire_io::WheelPosition;
+use tire_nn::Estimator;
+
+use cpu_time::ThreadCpuTime;
+use common::{SAMPLE_RATE_HZ, encode, network, simulated_counts, to_sample};
+
+const MINUTE_S: f64 = 60.0;
+
+fn chain(c: &mut Criterion<ThreadCpuTime>) {
+    let net = network();
+    let config = ChainConfig::default();
+    let estimator = Estimator::new(net, &config).unwrap();
+    let features = FeatureChain::new(&config).unwrap();
+    let wheel = WheelProcessor::new(0, net, &config, 50_000_000).unwrap();
+
+    let mut g = c.benchmark_group("chain");
+    for kmh in [20.0, 50.0] {
+        let counts = simulated_counts(kmh, MINUTE_S, 61);
+        let frames = encode(&counts, 1, WheelPosition::FRONT_LEFT);
+        g.throughput(Throughput::Elements(counts.len() as u64));
+        let id = format!("{kmh}kmh");
+
+        g.bench_function(BenchmarkId::new("estimator", &id), |b| {
+            b.iter_batched_ref(
+                || estimator.clone(),
+                |est| {
+                    let (mut n, mut mu) = (0u32, 0.0f32);
+                    for r in &counts {
+                        if let Some(e) = est.push(to_sample(black_box(r))) {
+                            n += 1;
+                            mu += e.mu;
+                        }
+                    }
+                    black_box((n, mu))
+                },
+                BatchSize::LargeInput,
+            )
+        });
+
+        g.bench_function(BenchmarkId::new("feature_chain", &id), |b| {
+            b.iter_batched_ref(
+                || features.clone(),
+                |chain| {
+                    let mut n = 0u32;
+                    for r in &counts {
+                        if chain.push(to_sample(black_box(r))).is_some() {
+                            n += 1;
+                        }
+                    }
+                    black_box(n)
+                },
+                BatchSize::LargeInput,
+            )
+        });
+
+        // A host clock that follows the sensor clock, so no estimate is judged late.
+        let frame_ns = (27.0 / SAMPLE_RATE_HZ * 1e9) as u64;
+        g.bench_function(BenchmarkId::new("daemon_wheel", &id), |b| {
+            b.iter_batched_ref(
+                || wheel.clone(),
+                |w| {
+                    let mut n = 0u32;
+                    let mut on_event = |e: WheelEvent<'_>| {
+                        if let WheelEvent::Estimate { published, .. } = e {
+                            n += 1;
+                            black_box(published);
+                        }
+                    };
+                    for (k, f) in frames.iter().enumerate() {
+                        w.process_bytes(black_box(f), k as u64 * frame_ns, &mut on_event);
+                    }
+                    black_box(n)
+                },
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = cpu_time::criterion();
+    targets = chain
+}
+criterion_main!(benches);

@@ -1,0 +1,87 @@
+//! Inputs shared by the criterion benches and the latency programs in `scripts/bench/`:
+//! simulated sensor streams (tire-sim, nuisance on), the committed model, and framing.
+//!
+//! Every signal here is simulated: there is no public in-tire recording.
+#![allow(dead_code)] // each bench target uses a different subset
+
+use std::path::PathBuf;
+
+use tire_dsp::Sample;
+use tire_io::{Encoder, EncoderConfig, RawSample, WheelPosition};
+use tire_nn::{Model, Network};
+use tire_sim::{Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
+
+/// Sample rate of every bench stream, Hz (SPEC).
+pub const SAMPLE_RATE_HZ: f64 = 8000.0;
+
+/// A road with a 5 m fresh-snow patch every 40 m (the paper's snow section, repeated), so a
+/// long run keeps exercising surface changes instead of settling on cement.
+pub fn patchy_road(length_m: f64) -> Road {
+    let mut segments = Vec::new();
+    let mut start_m = 0.0;
+    while start_m < length_m + 40.0 {
+        segments.push(RoadSegment { start_m, surface: SurfaceKind::Cement });
+        segments.push(RoadSegment { start_m: start_m + 30.0, surface: SurfaceKind::FreshSnow });
+        start_m += 35.0 + 5.0;
+    }
+    Road::new(segments).expect("increasing segment starts")
+}
+
+/// `duration_s` of one simulated wheel at a constant `speed_kmh` on [`patchy_road`], as the
+/// node puts it on the wire (ADXL372 counts, strain in 0.5 µε counts).
+pub fn simulated_counts(speed_kmh: f64, duration_s: f64, seed: u64) -> Vec<RawSample> {
+    let v = kmh_to_mps(speed_kmh);
+    let scenario = Scenario::constant(v, patchy_road(v * duration_s), duration_s, seed);
+    Simulator::new(&scenario)
+        .expect("valid bench scenario")
+        .map(|s| RawSample {
+            accel_counts: s.accel_counts,
+            strain_counts: RawSample::strain_counts_from_ue(s.strain_ue),
+        })
+        .collect()
+}
+
+/// The chain's input for one wire sample, converted exactly as the daemon does
+/// (`tire_daemon::wheel`): counts → m/s² and µε, saturation from the clip count.
+#[inline]
+pub fn to_sample(raw: &RawSample) -> Sample {
+    Sample {
+        radial_mps2: raw.radial_mps2(),
+        strain_ue: raw.strain_ue(),
+        saturated: raw.accel_saturated(),
+    }
+}
+
+/// Path of the committed model.
+pub fn model_path() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/default.json")
+}
+
+/// The committed model's network (`models/default.json`).
+pub fn network() -> Network {
+    let path = model_path();
+    Model::load(&path)
+        .unwrap_or_else(|e| panic!("bench needs the committed model {}: {e}", path.display()))
+        .network
+}
+
+/// Frames the samples like a node would (27 samples per BLE notification), one wire frame
+/// (COBS + delimiter) per entry.
+pub fn encode(samples: &[RawSample], node_id: u16, wheel: WheelPosition) -> Vec<Vec<u8>> {
+    let mut encoder = Encoder::new(EncoderConfig {
+        node_id,
+        wheel,
+        ..EncoderConfig::default()
+    })
+    .expect("default encoder config");
+    let mut frames = Vec::new();
+    for s in samples {
+        if let Some(f) = encoder.push(*s) {
+            frames.push(f.as_bytes().to_vec());
+        }
+    }
+    if let Some(f) = encoder.flush() {
+        frames.push(f.as_bytes().to_vec());
+    }
+    frames
+}

@@ -1,0 +1,298 @@
+//! Per-stage criterion benchmarks of the per-wheel chain, on simulated signals (tire-sim,
+//! nuisance on; no public in-tire recording exists).
+//!
+//! Throughputs are per sample (`Elements` = samples), per pass, per call, per frame or per
+//! byte, so criterion prints rates directly. `scripts/bench/run-all.sh` runs these with short
+//! warm-up/measurement times and writes the medians into `docs/performance.md`.
+//!
+//! - `savgol/{direct_f64,direct_f32,integer}/W`: streaming Savitzky–Golay (order 2) at windows
+//!   11, 51, 201. The direct form is a W-tap dot product per sample (grows with W); the
+//!   integer path reads two prefix-moment rows (O(1) in W) and returns exact value *and*
+//!   slope as rationals.
+//! - `derivative/*`: value + slope from one fit (streaming), and the block slope.
+//! - `edge_detector/*`: coarse detection, patch-scaled edge timing and bias correction fed from
+//!   a pre-smoothed stream (history writes included).
+//! - `feature_extractor/*`: the five features over one pass window.
+//! - `inference/*`: the 5-7-1 net with scaling, clamping and confidence.
+//! - `decode/*`: COBS + CRC-32C + header checks of protocol v1 frames (27 samples each).
+
+mod common;
+mod cpu_time;
+
+use std::hint::black_box;
+
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use tire_dsp::{
+    DEFAULT_MAX_WINDOW, DetectedPass, EdgeConfig, EdgeDetector, FeatureExtractor, FeatureVector,
+    History, IntSavGol, IntSavGolCoeffs, SavGol, SavGolCoeffs,
+};
+use tire_io::{Decoder, WheelPosition};
+use tire_nn::{Estimator, Prediction};
+
+use cpu_time::ThreadCpuTime;
+use common::{encode, network, simulated_counts, to_sample};
+
+const WINDOWS: [usize; 3] = [11, 51, 201];
+/// One second of signal per iteration of the per-sample benches.
+const BLOCK_S: f64 = 1.0;
+
+fn savgol(c: &mut Criterion<ThreadCpuTime>) {
+    let counts = simulated_counts(50.0, BLOCK_S, 11);
+    let radial_i16: Vec<i16> = counts.iter().map(|r| r.accel_counts[2]).collect();
+    let radial_f32: Vec<f32> = counts.iter().map(|r| r.radial_mps2()).collect();
+    let radial_f64: Vec<f64> = radial_f32.iter().map(|&x| f64::from(x)).collect();
+    let n = counts.len() as u64;
+
+    let mut g = c.benchmark_group("savgol");
+    g.throughput(Throughput::Elements(n));
+    for w in WINDOWS {
+        let c64 = SavGolCoeffs::<f64, DEFAULT_MAX_WINDOW>::new(w, 2).unwrap();
+        let mut s64 = SavGol::new(&c64);
+        g.bench_with_input(BenchmarkId::new("direct_f64", w), &radial_f64, |b, x| {
+            b.iter(|| {
+                let mut acc = 0.0f64;
+                for &v in x {
+                    if let Some(y) = s64.process(&c64, v) {
+                        acc += y;
+                    }
+                }
+                black_box(acc)
+            })
+        });
+        let c32 = SavGolCoeffs::<f32, DEFAULT_MAX_WINDOW>::new(w, 2).unwrap();
+        let mut s32 = SavGol::new(&c32);
+        g.bench_with_input(BenchmarkId::new("direct_f32", w), &radial_f32, |b, x| {
+            b.iter(|| {
+                let mut acc = 0.0f32;
+                for &v in x {
+                    if let Some(y) = s32.process(&c32, v) {
+                        acc += y;
+                    }
+                }
+                black_box(acc)
+            })
+        });
+        let ci = IntSavGolCoeffs::new(w, 2).unwrap();
+        let mut si = IntSavGol::<256>::new(&ci);
+        g.bench_with_input(BenchmarkId::new("integer", w), &radial_i16, |b, x| {
+            b.iter(|| {
+                let mut acc = 0i128;
+                for &v in x {
+                    if let Some(o) = si.process(&ci, v) {
+                        acc = acc.wrapping_add(o.value.num).wrapping_add(o.slope.num);
+                    }
+                }
+                black_box(acc)
+            })
+        });
+    }
+    g.finish();
+}
+
+fn derivative(c: &mut Criterion<ThreadCpuTime>) {
+    let counts = simulated_counts(50.0, BLOCK_S, 12);
+    let radial_f32: Vec<f32> = counts.iter().map(|r| r.radial_mps2()).collect();
+    let radial_f64: Vec<f64> = radial_f32.iter().map(|&x| f64::from(x)).collect();
+    let n = counts.len() as u64;
+    let mut g = c.benchmark_group("derivative");
+    g.throughput(Throughput::Elements(n));
+
+    let c32 = SavGolCoeffs::<f32, DEFAULT_MAX_WINDOW>::new(51, 2).unwrap();
+    let mut s32 = SavGol::new(&c32);
+    g.bench_function("value_and_slope_f32/51", |b| {
+        b.iter(|| {
+            let mut acc = 0.0f32;
+            for &v in &radial_f32 {
+                if let Some((y, d)) = s32.process_with_slope(&c32, v) {
+                    acc += y + d;
+                }
+            }
+            black_box(acc)
+        })
+    });
+    let c64 = SavGolCoeffs::<f64, DEFAULT_MAX_WINDOW>::new(51, 2).unwrap();
+    let mut s64 = SavGol::new(&c64);
+    g.bench_function("value_and_slope_f64/51", |b| {
+        b.iter(|| {
+            let mut acc = 0.0f64;
+            for &v in &radial_f64 {
+                if let Some((y, d)) = s64.process_with_slope(&c64, v) {
+                    acc += y + d;
+                }
+            }
+            black_box(acc)
+        })
+    });
+    let mut out = vec![0.0f32; radial_f32.len()];
+    g.bench_function("slope_block_f32/51", |b| {
+        b.iter(|| black_box(c32.slope_valid(black_box(&radial_f32), &mut out)))
+    });
+    g.finish();
+}
+
+/// A simulated stream already smoothed and aligned the way `FeatureChain` aligns it: index
+/// `i` holds raw, smoothed (SG 51/2) and strain of the same instant.
+struct Aligned {
+    raw: Vec<f32>,
+    smooth: Vec<f32>,
+    strain: Vec<f32>,
+    /// First aligned index (the smoothing lag).
+    first: usize,
+}
+
+fn aligned(speed_kmh: f64, duration_s: f64, seed: u64) -> Aligned {
+    let counts = simulated_counts(speed_kmh, duration_s, seed);
+    let raw: Vec<f32> = counts.iter().map(|r| r.radial_mps2()).collect();
+    let strain: Vec<f32> = counts.iter().map(|r| r.strain_ue()).collect();
+    let coeffs = SavGolCoeffs::<f32, DEFAULT_MAX_WINDOW>::new(51, 2).unwrap();
+    let m = coeffs.delay_samples();
+    let mut valid = vec![0.0f32; raw.len()];
+    let k = coeffs.smooth_valid(&raw, &mut valid);
+    // smooth[i] is the smoothed value at raw[i]; defined for m <= i < m + k.
+    let mut smooth = vec![f32::NAN; raw.len()];
+    smooth[m..m + k].copy_from_slice(&valid[..k]);
+    Aligned {
+        raw: raw[..m + k].to_vec(),
+        smooth: smooth[..m + k].to_vec(),
+        strain: strain[..m + k].to_vec(),
+        first: m,
+    }
+}
+
+fn detector() -> EdgeDetector {
+    EdgeDetector::new(EdgeConfig::default())
+}
+
+/// Runs the detector over the whole stream; returns the passes found.
+fn detect(a: &Aligned, hist: &mut History, det: &mut EdgeDetector) -> Vec<DetectedPass> {
+    let mut passes = Vec::new();
+    for i in a.first..a.raw.len() {
+        hist.record(i as u64, a.raw[i], a.smooth[i], a.strain[i]);
+        if let Some(p) = det.push(hist, i as u64) {
+            passes.push(p);
+        }
+    }
+    passes
+}
+
+fn edge_detector(c: &mut Criterion<ThreadCpuTime>) {
+    let mut g = c.benchmark_group("edge_detector");
+    for kmh in [20.0, 50.0] {
+        let a = aligned(kmh, 4.0, 21);
+        let passes = detect(&a, &mut History::new(), &mut detector()).len() as u64;
+        assert!(passes > 0, "bench stream at {kmh} km/h has no detected pass");
+        let samples = (a.raw.len() - a.first) as u64;
+        for (unit, elements) in [("per_sample", samples), ("per_pass", passes)] {
+            g.throughput(Throughput::Elements(elements));
+            g.bench_function(BenchmarkId::new(unit, format!("{kmh}kmh")), |b| {
+                b.iter_batched_ref(
+                    || (Box::new(History::new()), detector()),
+                    |(hist, det)| black_box(detect(&a, hist, det).len()),
+                    BatchSize::LargeInput,
+                )
+            });
+        }
+    }
+    g.finish();
+}
+
+fn feature_extractor(c: &mut Criterion<ThreadCpuTime>) {
+    let mut g = c.benchmark_group("feature_extractor");
+    for kmh in [20.0, 50.0] {
+        // One history's worth (8192 samples), so every detected window is still held.
+        let a = aligned(kmh, 8150.0 / 8000.0, 31);
+        let mut hist = Box::new(History::new());
+        let passes: Vec<DetectedPass> = detect(&a, &mut hist, &mut detector())
+            .into_iter()
+            .filter(|p| p.window_complete && hist.holds(p.window_start, p.window_end))
+            .collect();
+        assert!(!passes.is_empty(), "no complete pass window at {kmh} km/h");
+        g.throughput(Throughput::Elements(passes.len() as u64));
+        let v = (kmh / 3.6) as f32;
+        g.bench_function(BenchmarkId::new("per_pass", format!("{kmh}kmh")), |b| {
+            b.iter(|| {
+                let mut acc = FeatureVector::default();
+                for p in &passes {
+                    let f = FeatureExtractor.extract(
+                        &hist,
+                        p.window_start,
+                        p.window_end,
+                        p.patch.duration_s(),
+                        Some(v),
+                    );
+                    acc.sigma_mps2 += f.sigma_mps2;
+                }
+                black_box(acc)
+            })
+        });
+    }
+    g.finish();
+}
+
+fn inference(c: &mut Criterion<ThreadCpuTime>) {
+    let net = network();
+    // Real feature vectors: what the chain produced on simulated runs at 20 and 50 km/h.
+    let mut features = Vec::new();
+    for kmh in [20.0, 50.0] {
+        let mut est = Estimator::new(net, &tire_dsp::ChainConfig::default()).unwrap();
+        for r in simulated_counts(kmh, 10.0, 41) {
+            if let Some(e) = est.push(to_sample(&r)) {
+                features.push(e.features);
+            }
+        }
+    }
+    assert!(!features.is_empty());
+    let mut g = c.benchmark_group("inference");
+    g.throughput(Throughput::Elements(1));
+    let mut i = 0usize;
+    g.bench_function("single", |b| {
+        b.iter(|| {
+            i = (i + 1) % features.len();
+            net.predict(black_box(&features[i]))
+        })
+    });
+    const BATCH: usize = 1024;
+    let batch: Vec<FeatureVector> = features.iter().cycle().take(BATCH).copied().collect();
+    let mut out = vec![Prediction::default(); BATCH];
+    g.throughput(Throughput::Elements(BATCH as u64));
+    g.bench_function(BenchmarkId::new("batch", BATCH), |b| {
+        b.iter(|| {
+            net.predict_batch(black_box(&batch), &mut out).unwrap();
+            black_box(out[BATCH - 1].mu)
+        })
+    });
+    g.finish();
+}
+
+fn decode(c: &mut Criterion<ThreadCpuTime>) {
+    let counts = simulated_counts(50.0, BLOCK_S, 51);
+    let frames = encode(&counts, 1, WheelPosition::FRONT_LEFT);
+    let wire: Vec<u8> = frames.concat();
+    let mut g = c.benchmark_group("decode");
+    let run = |b: &mut criterion::Bencher<'_, ThreadCpuTime>| {
+        b.iter_batched_ref(
+            Decoder::default,
+            |d| {
+                let mut samples = 0usize;
+                for f in d.feed(black_box(&wire)).flatten() {
+                    samples += f.frame.samples().len();
+                }
+                assert_eq!(samples, counts.len());
+                samples
+            },
+            BatchSize::SmallInput,
+        )
+    };
+    g.throughput(Throughput::Elements(frames.len() as u64));
+    g.bench_function("per_frame", &run);
+    g.throughput(Throughput::Bytes(wire.len() as u64));
+    g.bench_function("per_byte", &run);
+    g.finish();
+}
+
+criterion_group! {
+    name = stages;
+    config = cpu_time::criterion();
+    targets = savgol, derivative, edge_detector, feature_extractor, inference, decode
+}
+criterion_main!(stages);

@@ -1,0 +1,215 @@
+//! Publisher half of the cross-process latency benchmark, on the daemon's own iceoryx2
+//! service, payload and publishing code (`tire_daemon::publish::DaemonPublisher`, payload
+//! `tire_daemon::FrictionEstimate`). Pair it with `latency_subscriber.rs` in another process.
+//!
+//! Two modes:
+//! - `synthetic`: publishes `--count` estimates, one every `--interval-us`, stamping
+//!   `monotonic_ns` immediately before `publish_estimate`; the subscriber's difference is
+//!   publish → receive across processes. Also records the publish call itself.
+//! - `pipeline`: the daemon's per-sample path in real time. Simulated wheels (tire-sim,
+//!   nuisance on; all data simulated) are framed like sensor nodes and their frames handed,
+//!   at the sensor's pace (8 kHz, 27 samples per frame), to `tire_daemon::wheel::WheelProcessor`
+//!   — decoder → Estimator → payload — which the daemon's loop also runs; each estimate is
+//!   published with `DaemonPublisher`. Recorded: from handing over the frame that holds the
+//!   pass's last sample (the sample that completes it) to `publish_estimate` returning. The
+//!   payload's `monotonic_ns` is that hand-over time, so the subscriber sees hand-over →
+//!   receive. Also reported: the algorithmic delay from the patch exit to that last sample
+//!   (trailing pass window + edge-timing margin) and the Savitzky–Golay lag, separately.
+//!
+//! Not covered here (the real daemon adds them): the serial reader thread and its queue, and
+//! the loop's poll (up to 1 ms idle sleep). `scripts/bench/daemon_load.py` measures the real
+//! daemon from input poll to subscriber receipt.
+
+#[path = "../../benches/common/mod.rs"]
+mod common;
+#[path = "latency_common.rs"]
+mod latency_common;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use clap::{Parser, Subcommand};
+use iceoryx2::prelude::*;
+use serde_json::json;
+use tire_daemon::FrictionEstimate;
+use tire_daemon::monotonic_ns;
+use tire_daemon::payload::flags;
+use tire_daemon::publish::DaemonPublisher;
+use tire_daemon::wheel::{WheelEvent, WheelProcessor};
+use tire_dsp::ChainConfig;
+use tire_io::WheelPosition;
+
+#[derive(Debug, Parser)]
+struct Args {
+    #[command(subcommand)]
+    mode: Mode,
+}
+
+#[derive(Debug, Subcommand)]
+enum Mode {
+    /// Fixed-rate synthetic estimates: publish → receive.
+    Synthetic {
+        /// Estimate service name (unique per run); status goes to NAME/status.
+        #[arg(long)]
+        service: String,
+        /// Estimates to publish.
+        #[arg(long, default_value_t = 10_000)]
+        count: u64,
+        /// Pause between estimates, µs.
+        #[arg(long, default_value_t = 1000)]
+        interval_us: u64,
+        /// Write the JSON summary here (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// The daemon's per-wheel path at sensor pace: last sample → published.
+    Pipeline {
+        /// Estimate service name (unique per run); status goes to NAME/status.
+        #[arg(long)]
+        service: String,
+        /// Simulated wheels.
+        #[arg(long, default_value_t = 4)]
+        wheels: u8,
+        /// Constant speed, km/h.
+        #[arg(long, default_value_t = 50.0)]
+        speed_kmh: f64,
+        /// Simulated (and wall-clock) duration, s.
+        #[arg(long, default_value_t = 30.0)]
+        duration_s: f64,
+        /// Write the JSON summary here (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn write_out(out: &Option<PathBuf>, v: &serde_json::Value) -> std::io::Result<()> {
+    let text = serde_json::to_string_pretty(v).expect("serialisable");
+    match out {
+        Some(p) => std::fs::write(p, text),
+        None => {
+            println!("{text}");
+            Ok(())
+        }
+    }
+}
+
+fn publisher(node: &Node<ipc::Service>, service: &str) -> Result<DaemonPublisher, Box<dyn std::error::Error>> {
+    let p = DaemonPublisher::new(node, service, &format!("{service}/status"))?;
+    // Let the subscriber's connection settle before the first sample.
+    std::thread::sleep(Duration::from_millis(200));
+    Ok(p)
+}
+
+fn synthetic(service: &str, count: u64, interval_us: u64, out: &Option<PathBuf>) -> Result<(), Box<dyn std::error::Error>> {
+    let node = NodeBuilder::new().create::<ipc::Service>()?;
+    let publisher = publisher(&node, service)?;
+    let mut calls = Vec::with_capacity(count as usize);
+    let mut failures = 0u64;
+    for i in 0..count {
+        let mut e = FrictionEstimate {
+            sequence: i,
+            wheel: (i % 4) as u32,
+            flags: flags::VALID,
+            mu: 0.75,
+            confidence: 1.0,
+            ..FrictionEstimate::default()
+        };
+        let t0 = monotonic_ns();
+        e.monotonic_ns = t0;
+        if publisher.publish_estimate(&e).is_err() {
+            failures += 1;
+        }
+        calls.push(monotonic_ns() - t0);
+        std::thread::sleep(Duration::from_micros(interval_us));
+    }
+    let mut s = json!({
+        "mode": "synthetic",
+        "interval_us": interval_us,
+        "send_failures": failures,
+        "publish_call": latency_common::summary(&mut calls),
+    });
+    latency_common::print_summary("publish call", &s["publish_call"]);
+    s["count"] = count.into();
+    write_out(out, &s)?;
+    Ok(())
+}
+
+fn pipeline(service: &str, wheels: u8, speed_kmh: f64, duration_s: f64, out: &Option<PathBuf>) -> Result<(), Box<dyn std::error::Error>> {
+    let net = common::network();
+    let config = ChainConfig::default();
+    let fs = f64::from(config.sample_rate_hz);
+    let mut procs = Vec::new();
+    let mut frames = Vec::new();
+    for k in 0..wheels {
+        let counts = common::simulated_counts(speed_kmh, duration_s, 100 + u64::from(k));
+        frames.push(common::encode(&counts, u16::from(k) + 1, WheelPosition(k)));
+        procs.push(WheelProcessor::new(u32::from(k), net, &config, 50_000_000).map_err(|e| e.to_string())?);
+    }
+    let sg_lag_samples = tire_nn::Estimator::new(net, &config)
+        .map_err(|e| e.to_string())?
+        .delay_samples();
+    // Frame j of every wheel is due when its last sample has been acquired.
+    let frame_s = 27.0 / fs;
+    let mut schedule: Vec<(u64, usize, usize)> = Vec::new();
+    for (w, f) in frames.iter().enumerate() {
+        for j in 0..f.len() {
+            schedule.push((((j + 1) as f64 * frame_s * 1e9) as u64, w, j));
+        }
+    }
+    schedule.sort_unstable();
+
+    let node = NodeBuilder::new().create::<ipc::Service>()?;
+    let publisher = publisher(&node, service)?;
+    let mut to_publish = Vec::with_capacity(1 << 14);
+    let mut exit_to_estimate_us = Vec::with_capacity(1 << 14);
+    let (mut estimates, mut valid, mut failures) = (0u64, 0u64, 0u64);
+    let start = Instant::now();
+    for &(due_ns, w, j) in &schedule {
+        let due = start + Duration::from_nanos(due_ns);
+        let now = Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        let t0 = monotonic_ns();
+        procs[w].process_bytes(&frames[w][j], t0, &mut |event| {
+            if let WheelEvent::Estimate { published, chain, .. } = event {
+                if publisher.publish_estimate(published).is_err() {
+                    failures += 1;
+                }
+                to_publish.push(monotonic_ns() - t0);
+                estimates += 1;
+                valid += u64::from(published.is_valid());
+                exit_to_estimate_us.push(((chain.time_s - chain.patch.exit_s) * 1e6).max(0.0) as u64);
+            }
+        });
+    }
+    let mut exit_ns: Vec<u64> = exit_to_estimate_us.iter().map(|us| us * 1000).collect();
+    let s = json!({
+        "mode": "pipeline",
+        "wheels": wheels,
+        "speed_kmh": speed_kmh,
+        "duration_s": duration_s,
+        "estimates": estimates,
+        "valid": valid,
+        "send_failures": failures,
+        "last_sample_to_publish": latency_common::summary(&mut to_publish),
+        "exit_to_last_sample": latency_common::summary(&mut exit_ns),
+        "sg_lag_samples": sg_lag_samples,
+        "sg_lag_ms": sg_lag_samples as f64 / fs * 1e3,
+        "sample_rate_hz": fs,
+    });
+    latency_common::print_summary("last sample → published", &s["last_sample_to_publish"]);
+    latency_common::print_summary("patch exit → last sample of the pass", &s["exit_to_last_sample"]);
+    write_out(out, &s)?;
+    Ok(())
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    set_log_level_from_env_or(LogLevel::Error);
+    match Args::parse().mode {
+        Mode::Synthetic { service, count, interval_us, out } => synthetic(&service, count, interval_us, &out),
+        Mode::Pipeline { service, wheels, speed_kmh, duration_s, out } => {
+            pipeline(&service, wheels, speed_kmh, duration_s, &out)
+        }
+    }
+}

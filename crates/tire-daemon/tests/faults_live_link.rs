@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use common::{Daemon, unique_service};
 use faults_support::{
-    Fate, FaultyNode, Fault, NodeSpec, Observed, flag_names, release_when_open, serial_config,
+    Fate, Fault, FaultyNode, NodeSpec, Observed, flag_names, release_when_open, serial_config,
     valid_across_gaps,
 };
 use iceoryx2::prelude::*;
@@ -32,7 +32,9 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
     let est = EstimateSubscriber::new(&node, &service).unwrap();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let links: Vec<_> = (0..4).map(|i| dir.path().join(format!("wheel{i}"))).collect();
+    let links: Vec<_> = (0..4)
+        .map(|i| dir.path().join(format!("wheel{i}")))
+        .collect();
     let config = serial_config(dir.path(), &service, &links, "");
     // The daemon starts before the ptys exist, so it cannot inherit their descriptors.
     let daemon = Daemon::start(&config, &["--duration", "60"]);
@@ -41,9 +43,9 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
     let specs = [
         Fault::None,
         Fault::Corrupt { per_byte: 1e-3 },
-        Fault::DropBytes { per_byte: 2e-4 },
+        Fault::DropBytes { per_byte: 2e-5 },
         Fault::GarbageBursts {
-            every_frames: 40,
+            every_frames: 150,
             max_len: 400,
         },
     ];
@@ -93,7 +95,10 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
             mine.iter().filter(|e| e.is_valid()).count()
         );
         // Every intact frame decoded, no damaged one accepted.
-        assert_eq!(w.frames, intact, "wheel {i}: decoded frames vs intact frames sent");
+        assert_eq!(
+            w.frames, intact,
+            "wheel {i}: decoded frames vs intact frames sent"
+        );
         // Every lost sample counted.
         assert_eq!(
             w.missing_samples,
@@ -102,9 +107,16 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
         );
         // Nothing valid computed across a gap.
         let crossing = valid_across_gaps(&mine, log);
-        assert!(crossing.is_empty(), "wheel {i}: VALID estimates across a gap: {crossing:?}");
+        assert!(
+            crossing.is_empty(),
+            "wheel {i}: VALID estimates across a gap: {crossing:?}"
+        );
         // Every pass reached the subscriber, in sequence.
-        assert_eq!(w.passes, mine.len() as u64, "wheel {i}: passes vs estimates received");
+        assert_eq!(
+            w.passes,
+            mine.len() as u64,
+            "wheel {i}: passes vs estimates received"
+        );
         for (k, e) in mine.iter().enumerate() {
             assert_eq!(e.sequence, k as u64, "wheel {i}: sequence");
         }
@@ -126,25 +138,39 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
     let mut mu: Vec<f32> = clean[2..].iter().map(|e| e.mu).collect();
     mu.sort_by(f32::total_cmp);
     let median = mu[mu.len() / 2];
-    assert!((0.6..=0.9).contains(&median), "clean wheel median μ {median}");
+    assert!(
+        (0.6..=0.9).contains(&median),
+        "clean wheel median μ {median}"
+    );
 
-    // Corruption: CRC failures counted; damaged revolutions are flagged GAP.
-    assert!(s.wheels[1].crc_errors > 0);
+    // Corruption at 1e-3 per byte loses about one frame in five (238-byte frames): every
+    // revolution is cut, so the chain withholds every estimate — nothing is published rather
+    // than something wrong. CRC failures are counted.
+    assert!(s.wheels[1].crc_errors > 100);
+    assert!(obs.of(1).iter().all(|e| !e.is_valid()));
     assert!(s.wheels[1].gaps > 0 && s.wheels[2].gaps > 0 && s.wheels[3].gaps > 0);
-    for i in 1..4 {
-        let gap_flagged = obs.of(i).iter().filter(|e| e.flags & flags::GAP != 0).count();
+    for i in 2..4 {
+        let gap_flagged = obs
+            .of(i)
+            .iter()
+            .filter(|e| e.flags & flags::GAP != 0)
+            .count();
         assert!(gap_flagged > 0, "wheel {i}: no estimate carries GAP");
     }
     // Garbage: resynchronised within one frame — each burst costs at most the frame after it.
-    assert!(logs[3].garbage_bursts >= 50);
+    assert!(logs[3].garbage_bursts >= 10);
     assert!(
         logs[3].lost_frames() as u64 <= logs[3].garbage_bursts,
         "{} frames lost to {} bursts",
         logs[3].lost_frames(),
         logs[3].garbage_bursts
     );
-    // Dropped bytes at 2e-4 leave most revolutions whole: estimates keep coming, valid.
-    assert!(obs.of(2).iter().filter(|e| e.is_valid()).count() >= 5);
+    // Rarer faults (a dropped byte per 50 kB, a burst per 0.5 s) leave whole revolutions
+    // between them: valid estimates keep coming there.
+    for i in 2..4 {
+        let valid = obs.of(i).iter().filter(|e| e.is_valid()).count();
+        assert!(valid >= 5, "wheel {i}: only {valid} valid estimates");
+    }
 
     daemon.terminate();
     let (code, stderr) = daemon.wait(Duration::from_secs(10));

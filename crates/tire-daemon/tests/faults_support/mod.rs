@@ -144,6 +144,7 @@ pub struct FaultyNode {
     /// Set when the daemon has opened the device (status shows bytes): real frames start.
     pub go: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
+    streamed: Arc<AtomicBool>,
     handle: JoinHandle<NodeLog>,
     /// The spec.
     pub spec: NodeSpec,
@@ -156,22 +157,29 @@ impl FaultyNode {
     pub fn start(spec: NodeSpec, link: &Path, duration_s: f64) -> FaultyNode {
         let go = Arc::new(AtomicBool::new(false));
         let stop = Arc::new(AtomicBool::new(false));
-        let (g, s, l) = (Arc::clone(&go), Arc::clone(&stop), link.to_owned());
+        let streamed = Arc::new(AtomicBool::new(false));
+        let (g, s, d, l) = (
+            Arc::clone(&go),
+            Arc::clone(&stop),
+            Arc::clone(&streamed),
+            link.to_owned(),
+        );
         let handle = std::thread::Builder::new()
             .name(format!("faulty node {}", spec.wheel))
-            .spawn(move || run_node(spec, &l, duration_s, &g, &s))
+            .spawn(move || run_node(spec, &l, duration_s, &g, &s, &d))
             .unwrap();
         FaultyNode {
             go,
             stop,
+            streamed,
             handle,
             spec,
         }
     }
 
-    /// True when the node has sent everything.
+    /// True when the node has sent everything (it keeps the device open until stopped).
     pub fn finished(&self) -> bool {
-        self.handle.is_finished()
+        self.streamed.load(Ordering::Relaxed) || self.handle.is_finished()
     }
 
     /// Stops the node and returns its log.
@@ -214,20 +222,32 @@ fn sleep_until(t: Instant) {
     }
 }
 
-fn run_node(spec: NodeSpec, link: &Path, duration_s: f64, go: &AtomicBool, stop: &AtomicBool) -> NodeLog {
+fn run_node(
+    spec: NodeSpec,
+    link: &Path,
+    duration_s: f64,
+    go: &AtomicBool,
+    stop: &AtomicBool,
+    streamed: &AtomicBool,
+) -> NodeLog {
     let rate_hz = match spec.fault {
         Fault::WrongRate { hz } => f64::from(hz),
         _ => 8000.0,
     };
+    // The simulator needs at least 8 kHz (its texture band); a slower node keeps every n-th
+    // sample, like an ADXL372 set to a lower output data rate.
+    let sim_rate_hz = rate_hz.max(8000.0);
+    let decimate = (sim_rate_hz / rate_hz).round() as usize;
     let mut scenario = Scenario::constant(
         spec.speed_kmh / 3.6,
         Road::uniform(SurfaceKind::Cement),
         duration_s + 1.0,
         spec.seed,
     );
-    scenario.sample_rate_hz = rate_hz;
+    scenario.sample_rate_hz = sim_rate_hz;
     let mut sim = Simulator::new(&scenario)
         .unwrap()
+        .step_by(decimate)
         .map(|s| RawSample {
             accel_counts: s.accel_counts,
             strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
@@ -275,7 +295,11 @@ fn run_node(spec: NodeSpec, link: &Path, duration_s: f64, go: &AtomicBool, stop:
                     log.frames.push(FrameLog {
                         first_sample: u64::from(f.frame().header.first_sample),
                         samples: f.frame().samples().len() as u64,
-                        fate: if sent && prev_delimiter_ok { Fate::Intact } else { Fate::Lost },
+                        fate: if sent && prev_delimiter_ok {
+                            Fate::Intact
+                        } else {
+                            Fate::Lost
+                        },
                     });
                     prev_delimiter_ok = sent;
                 }
@@ -364,10 +388,15 @@ fn run_node(spec: NodeSpec, link: &Path, duration_s: f64, go: &AtomicBool, stop:
         log.frames.push(FrameLog {
             first_sample: u64::from(wire.frame().header.first_sample),
             samples: n,
-            fate: if intact && sent { Fate::Intact } else { Fate::Lost },
+            fate: if intact && sent {
+                Fate::Intact
+            } else {
+                Fate::Lost
+            },
         });
         prev_delimiter_ok = delimiter_ok && sent;
     }
+    streamed.store(true, Ordering::Relaxed);
     // Keep the device open until told to stop: the daemon sees silence, not a hang-up.
     while !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(10));
@@ -414,7 +443,8 @@ pub struct Observed {
 impl Observed {
     /// Drains both subscribers once.
     pub fn poll(&mut self, est: &EstimateSubscriber, status: &StatusSubscriber) {
-        self.estimates.extend(est.wait_and_receive(Duration::from_millis(5)));
+        self.estimates
+            .extend(est.wait_and_receive(Duration::from_millis(5)));
         while let Ok(Some(s)) = status.subscriber.receive() {
             self.statuses.push(*s);
         }
@@ -427,12 +457,18 @@ impl Observed {
 
     /// Estimates of one wheel.
     pub fn of(&self, wheel: u32) -> Vec<FrictionEstimate> {
-        self.estimates.iter().filter(|e| e.wheel == wheel).copied().collect()
+        self.estimates
+            .iter()
+            .filter(|e| e.wheel == wheel)
+            .copied()
+            .collect()
     }
 }
 
-/// The VALID estimates whose revolution (previous entry to the end of this pass window)
-/// touches a lost sample. Must be empty: nothing may be computed across a gap.
+/// The VALID estimates whose revolution touches a lost sample: from the previous pass window
+/// (previous entry minus one patch length: the chain's pass window is the patch plus one patch
+/// length either side) to the end of this pass window. Must be empty: nothing may be computed
+/// across a gap. 20 % margin on the patch duration.
 pub fn valid_across_gaps(estimates: &[FrictionEstimate], log: &NodeLog) -> Vec<FrictionEstimate> {
     let lost = log.lost_ranges();
     estimates
@@ -440,11 +476,22 @@ pub fn valid_across_gaps(estimates: &[FrictionEstimate], log: &NodeLog) -> Vec<F
         .filter(|e| e.is_valid())
         .filter(|e| {
             let entry = e.sensor_time_s();
-            let period = if e.speed_mps > 0.1 { 1.99 / f64::from(e.speed_mps) } else { 1.0 };
-            // Window: previous entry minus a pass window, to this pass's exit plus a window.
-            let a = ((entry - period - 0.03).max(0.0) * log.rate_hz) as u64;
-            let b = ((entry + 0.06) * log.rate_hz) as u64;
-            lost.iter().any(|&(x, y)| x < b && y > a)
+            let v = f64::from(e.speed_mps).max(0.1);
+            let period = 1.99 / v;
+            let patch = f64::from(e.contact_length_m) / v;
+            let a = ((entry - period - 1.2 * patch).max(0.0) * log.rate_hz) as u64;
+            let b = ((entry + 2.4 * patch) * log.rate_hz) as u64;
+            let hit = lost.iter().find(|&&(x, y)| x < b && y > a);
+            if let Some((x, y)) = hit {
+                eprintln!(
+                    "VALID estimate seq {} entry {entry:.4} s (period {period:.4} s) vs lost \
+                     samples {x}..{y} = {:.4}..{:.4} s",
+                    e.sequence,
+                    *x as f64 / log.rate_hz,
+                    *y as f64 / log.rate_hz
+                );
+            }
+            hit.is_some()
         })
         .copied()
         .collect()
@@ -482,5 +529,8 @@ pub fn release_when_open(
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    assert!(open.iter().all(|o| *o), "daemon never opened every device: {open:?}");
+    assert!(
+        open.iter().all(|o| *o),
+        "daemon never opened every device: {open:?}"
+    );
 }

@@ -434,7 +434,8 @@ fn invalid_scenarios_are_rejected_with_the_field_named() {
 #[ignore = "one simulated hour; run in release"]
 fn soak_one_hour_at_50_kmh_keeps_period_and_bounded_memory() {
     let v = kmh_to_mps(50.0);
-    let mut s = Scenario::constant(v, Road::uniform(SurfaceKind::Cement), 3600.0, 77).without_nuisance();
+    let mut s =
+        Scenario::constant(v, Road::uniform(SurfaceKind::Cement), 3600.0, 77).without_nuisance();
     s.pass_buffer = 16;
     let mut sim = Simulator::new(&s).unwrap();
     let mut n = 0u64;
@@ -445,7 +446,10 @@ fn soak_one_hour_at_50_kmh_keeps_period_and_bounded_memory() {
     let period = s.tire.rolling_circumference_m / v;
     let expected_passes = (3600.0 / period) as u64;
     let total = sim.passes_dropped() + sim.pending_passes().len() as u64;
-    assert!(total + 2 >= expected_passes && total <= expected_passes + 1, "{total} vs {expected_passes}");
+    assert!(
+        total + 2 >= expected_passes && total <= expected_passes + 1,
+        "{total} vs {expected_passes}"
+    );
     assert!(sim.pending_passes().len() <= 16);
     let last: Vec<_> = sim.take_passes();
     for w in last.windows(2) {
@@ -456,8 +460,14 @@ fn soak_one_hour_at_50_kmh_keeps_period_and_bounded_memory() {
 #[test]
 fn cement_edge_pulses_reach_the_200_g_rail_only_above_55_kmh() {
     let clipped = |kmh: f64| {
-        let s = Scenario::constant(kmh_to_mps(kmh), Road::uniform(SurfaceKind::Cement), 1.0, 2).without_nuisance();
-        simulate(&s).unwrap().saturated.iter().filter(|&&x| x).count()
+        let s = Scenario::constant(kmh_to_mps(kmh), Road::uniform(SurfaceKind::Cement), 1.0, 2)
+            .without_nuisance();
+        simulate(&s)
+            .unwrap()
+            .saturated
+            .iter()
+            .filter(|&&x| x)
+            .count()
     };
     assert_eq!(clipped(50.0), 0);
     assert!(clipped(70.0) > 0);

@@ -15,7 +15,7 @@ use crate::payload::{MAX_WHEELS, SERVICE_NAME, STATUS_SERVICE_NAME};
 pub const DEFAULT_MODEL_PATH: &str = "models/default.json";
 
 /// The whole configuration file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     /// The trained network.
@@ -31,19 +31,6 @@ pub struct Config {
     /// Up to four wheels, each with its own source.
     #[serde(rename = "wheel")]
     pub wheels: Vec<WheelConfig>,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Self {
-            model: ModelConfig::default(),
-            chain: ChainSettings::default(),
-            publish: PublishConfig::default(),
-            record: RecordConfig::default(),
-            realtime: RealtimeConfig::default(),
-            wheels: Vec::new(),
-        }
-    }
 }
 
 /// `[model]`.
@@ -363,7 +350,7 @@ impl Config {
                 format!("must be a positive number of Hz, got {}", c.sample_rate_hz),
             ));
         }
-        if c.smoothing_window % 2 == 0 || c.smoothing_window < 3 {
+        if c.smoothing_window.is_multiple_of(2) || c.smoothing_window < 3 {
             return Err(bad(
                 "chain.smoothing_window",
                 format!("must be odd and at least 3, got {}", c.smoothing_window),
@@ -390,7 +377,10 @@ impl Config {
             ("publish.status_service", &p.status_service),
         ] {
             if let Err(e) = iceoryx2::prelude::ServiceName::new(name) {
-                return Err(bad(field, format!("not a valid iceoryx2 service name: {e:?}")));
+                return Err(bad(
+                    field,
+                    format!("not a valid iceoryx2 service name: {e:?}"),
+                ));
             }
         }
         if p.service == p.status_service {
@@ -429,10 +419,7 @@ impl Config {
         if self.wheels.len() > MAX_WHEELS {
             return Err(bad(
                 "wheel",
-                format!(
-                    "at most {MAX_WHEELS} wheels, got {}",
-                    self.wheels.len()
-                ),
+                format!("at most {MAX_WHEELS} wheels, got {}", self.wheels.len()),
             ));
         }
         for (i, w) in self.wheels.iter().enumerate() {
@@ -543,17 +530,19 @@ fn field_path_at(text: &str, offset: usize, message: &str) -> String {
         .and_then(|r| r.split('`').next())
         .map(str::to_owned);
     let in_line = offset - line_start;
-    let key = unknown.or_else(|| key_of_offending_value(&text[offset..], message)).or_else(|| {
-        // The key is the identifier right before the last `=` that precedes the offset.
-        let head = &line[..in_line.min(line.len())];
-        let eq = head.rfind('=')?;
-        let k = head[..eq]
-            .rsplit(|ch: char| ch == '{' || ch == ',')
-            .next()?
-            .trim()
-            .trim_matches('"');
-        (!k.is_empty()).then(|| k.to_owned())
-    });
+    let key = unknown
+        .or_else(|| key_of_offending_value(&text[offset..], message))
+        .or_else(|| {
+            // The key is the identifier right before the last `=` that precedes the offset.
+            let head = &line[..in_line.min(line.len())];
+            let eq = head.rfind('=')?;
+            let k = head[..eq]
+                .rsplit(['{', ','])
+                .next()?
+                .trim()
+                .trim_matches('"');
+            (!k.is_empty()).then(|| k.to_owned())
+        });
     // `source = { kind = "serial", devise = ".." }`: the inline table's own key prefixes.
     let trimmed = line.trim_start();
     let inline = trimmed
@@ -595,11 +584,7 @@ fn key_of_offending_value(from_span: &str, message: &str) -> Option<String> {
     let table = &from_span[..from_span.find('}').map_or(from_span.len(), |i| i + 1)];
     let at = table.find(&literal)?;
     let head = table[..at].trim_end().strip_suffix('=')?;
-    let key = head
-        .rsplit(|c: char| c == '{' || c == ',')
-        .next()?
-        .trim()
-        .trim_matches('"');
+    let key = head.rsplit(['{', ',']).next()?.trim().trim_matches('"');
     (!key.is_empty()).then(|| key.to_owned())
 }
 

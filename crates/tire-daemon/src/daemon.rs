@@ -18,9 +18,9 @@ use std::time::Duration;
 use iceoryx2::node::NodeCreationFailure;
 use iceoryx2::prelude::*;
 use tire_dsp::ChainConfig;
+use tire_io::Frame;
 use tire_io::record::{RecordError, Recorder, RecorderBuilder, RecorderStats};
 use tire_io::records::{EstimateRecord, FeatureRecord};
-use tire_io::Frame;
 use tire_nn::{FrictionEstimate as ChainEstimate, Network};
 
 use crate::config::{Config, ConfigError, Origin};
@@ -205,7 +205,7 @@ fn spawn_recorder(
                                 .filter(|(bit, _)| published.flags & bit != 0)
                                 .map(|(_, n)| (*n).to_owned())
                                 .collect(),
-                            features: features.clone(),
+                            features,
                         };
                         // Features of a degenerate pass can be non-finite; the recorder
                         // refuses and counts them, which is what we want.
@@ -213,10 +213,10 @@ fn spawn_recorder(
                         recorder.write_estimate(log_time_ns, &estimate)
                     }
                 };
-                if let Err(e) = result {
-                    if !matches!(e, RecordError::NonFinite { .. }) {
-                        eprintln!("tire-daemon: recording: {e}");
-                    }
+                if let Err(e) = result
+                    && !matches!(e, RecordError::NonFinite { .. })
+                {
+                    eprintln!("tire-daemon: recording: {e}");
                 }
             }
             match recorder.finish() {
@@ -349,7 +349,10 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
 
     let (mut inputs, mut source_threads) = source::start(&config.wheels, chain.sample_rate_hz)?;
     for (name, path) in &source_threads.pty_paths {
-        let _ = log.try_send(format!("wheel {name}: simulated sensor node on pty {}", path.display()));
+        let _ = log.try_send(format!(
+            "wheel {name}: simulated sensor node on pty {}",
+            path.display()
+        ));
     }
 
     if config.realtime.enabled {
@@ -406,16 +409,15 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 busy = true;
                 let mut on_event = |event: WheelEvent<'_>| match event {
                     WheelEvent::Frame(frame) => {
-                        if let Some(tx) = &record_tx {
-                            if tx
+                        if let Some(tx) = &record_tx
+                            && tx
                                 .try_send(RecordMessage::Frame {
                                     log_time_ns: now_ns,
                                     frame: *frame,
                                 })
                                 .is_err()
-                            {
-                                summary.records_dropped += 1;
-                            }
+                        {
+                            summary.records_dropped += 1;
                         }
                     }
                     WheelEvent::Estimate {
@@ -427,8 +429,8 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                             summary.send_failures += 1;
                         }
                         summary.estimates[published.wheel as usize % MAX_WHEELS] += 1;
-                        if let Some(tx) = &record_tx {
-                            if tx
+                        if let Some(tx) = &record_tx
+                            && tx
                                 .try_send(RecordMessage::Estimate {
                                     log_time_ns: now_ns,
                                     node_id,
@@ -436,9 +438,8 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                                     published: *published,
                                 })
                                 .is_err()
-                            {
-                                summary.records_dropped += 1;
-                            }
+                        {
+                            summary.records_dropped += 1;
                         }
                     }
                     WheelEvent::Restart | WheelEvent::ForeignStream { .. } => {}
@@ -493,11 +494,11 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 }
             }
         }
-        if let (Some(n), Some(period)) = (&notifier, watchdog_ns) {
-            if now_ns >= next_watchdog_ns {
-                let _ = n.watchdog();
-                next_watchdog_ns = now_ns + period;
-            }
+        if let (Some(n), Some(period)) = (&notifier, watchdog_ns)
+            && now_ns >= next_watchdog_ns
+        {
+            let _ = n.watchdog();
+            next_watchdog_ns = now_ns + period;
         }
         if inputs.iter().all(|i| matches!(i, WheelInput::Done)) {
             stop_reason = "all sources finished";

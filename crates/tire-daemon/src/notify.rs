@@ -54,7 +54,9 @@ impl Notifier {
 
     /// Sends one `sd_notify` state string, e.g. `READY=1`.
     pub fn send(&self, state: &str) -> io::Result<()> {
-        self.socket.send_to(state.as_bytes(), &self.path).map(|_| ())
+        self.socket
+            .send_to(state.as_bytes(), &self.path)
+            .map(|_| ())
     }
 
     /// `READY=1` plus a status line.

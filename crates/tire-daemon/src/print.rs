@@ -249,7 +249,10 @@ mod tests {
         assert!(snow.contains(">>> FL: LOW GRIP"), "{snow}");
         assert!(snow.contains("<< LOW GRIP"));
         assert!(!p.estimate_lines(&estimate(0.24, true)).contains(">>>"));
-        assert!(p.estimate_lines(&estimate(0.74, true)).contains("grip back"));
+        assert!(
+            p.estimate_lines(&estimate(0.74, true))
+                .contains("grip back")
+        );
     }
 
     #[test]
@@ -257,7 +260,10 @@ mod tests {
         let mut p = printer();
         p.estimate_lines(&estimate(0.75, true));
         let line = p.estimate_lines(&estimate(0.2, false));
-        assert!(!line.contains(">>>") && !line.contains("LOW GRIP"), "{line}");
+        assert!(
+            !line.contains(">>>") && !line.contains("LOW GRIP"),
+            "{line}"
+        );
         assert!(line.contains("gap"));
     }
 }

@@ -188,13 +188,14 @@ impl EstimateSubscriber {
                 service: name.to_owned(),
                 source,
             })?;
-        let listener = event
-            .listener_builder()
-            .create()
-            .map_err(|source| PublishError::Listener {
-                service: name.to_owned(),
-                source,
-            })?;
+        let listener =
+            event
+                .listener_builder()
+                .create()
+                .map_err(|source| PublishError::Listener {
+                    service: name.to_owned(),
+                    source,
+                })?;
         Ok(Self {
             subscriber,
             listener,

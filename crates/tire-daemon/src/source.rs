@@ -222,12 +222,13 @@ pub fn start(
     for (i, w) in wheels.iter().enumerate() {
         match &w.source {
             SourceConfig::Serial { device, baud_rate } => {
-                let s = SerialSource::spawn(serial_config(device, *baud_rate)).map_err(
-                    |source| SourceError::Serial {
-                        wheel: w.name.clone(),
-                        source,
-                    },
-                )?;
+                let s =
+                    SerialSource::spawn(serial_config(device, *baud_rate)).map_err(|source| {
+                        SourceError::Serial {
+                            wheel: w.name.clone(),
+                            source,
+                        }
+                    })?;
                 inputs[i] = Some(WheelInput::Serial(s));
             }
             SourceConfig::Sim {
@@ -270,12 +271,13 @@ pub fn start(
                     .map_err(|source| SourceError::Spawn { name, source })?;
                 threads.threads.push(t);
                 threads.pty_paths.push((w.name.clone(), slave_path.clone()));
-                let s = SerialSource::spawn(serial_config(&slave_path, 921_600)).map_err(
-                    |source| SourceError::Serial {
-                        wheel: w.name.clone(),
-                        source,
-                    },
-                )?;
+                let s =
+                    SerialSource::spawn(serial_config(&slave_path, 921_600)).map_err(|source| {
+                        SourceError::Serial {
+                            wheel: w.name.clone(),
+                            source,
+                        }
+                    })?;
                 inputs[i] = Some(WheelInput::Serial(s));
             }
             SourceConfig::Mcap {

@@ -161,7 +161,10 @@ impl WheelProcessor {
             return;
         }
         self.last_data_ns = Some(now_ns);
-        if matches!(self.state, SourceState::Connecting | SourceState::Disconnected) {
+        if matches!(
+            self.state,
+            SourceState::Connecting | SourceState::Disconnected
+        ) {
             self.state = SourceState::Streaming;
         }
         let mut rest = bytes;
@@ -230,7 +233,7 @@ impl WheelProcessor {
             self.next_sample += 1;
             if let Some(estimate) = self.estimator.push(sample) {
                 self.update_lateness(now_ns);
-                let published = self.to_payload(&estimate, now_ns);
+                let published = self.make_payload(&estimate, now_ns);
                 on_event(WheelEvent::Estimate {
                     published: &published,
                     chain: &estimate,
@@ -263,7 +266,7 @@ impl WheelProcessor {
         self.lateness_ns = (offset - baseline) as u64;
     }
 
-    fn to_payload(&mut self, e: &ChainEstimate, now_ns: u64) -> FrictionEstimate {
+    fn make_payload(&mut self, e: &ChainEstimate, now_ns: u64) -> FrictionEstimate {
         let mut bits = 0u32;
         for (from, to) in [
             (EstimateFlags::VALID, flags::VALID),
@@ -332,5 +335,93 @@ impl WheelProcessor {
             stale: u32::from(self.is_stale(now_ns)),
             configured: 1,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tire_io::{Encoder, EncoderConfig, RawSample};
+    use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
+
+    fn processor() -> WheelProcessor {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../tire-nn/tests/data/oracle_model.json");
+        let model = tire_nn::Model::load(path).unwrap();
+        WheelProcessor::new(2, model.network, &ChainConfig::default(), 100_000_000).unwrap()
+    }
+
+    /// 4 s of cement at 30 km/h as wire frames, each with the sensor time of its last sample.
+    fn frames() -> Vec<(f64, Vec<u8>)> {
+        let scenario = Scenario::constant(30.0 / 3.6, Road::uniform(SurfaceKind::Cement), 4.0, 3);
+        let mut encoder = Encoder::new(EncoderConfig::default()).unwrap();
+        let mut out = Vec::new();
+        for s in Simulator::new(&scenario).unwrap() {
+            let raw = RawSample {
+                accel_counts: s.accel_counts,
+                strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
+            };
+            if let Some(f) = encoder.push(raw) {
+                out.push((s.time_s, f.as_bytes().to_vec()));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn samples_delivered_late_in_a_burst_give_stale_estimates_only_while_late() {
+        let mut wheel = processor();
+        let host_origin_ns = 5_000_000_000u64;
+        let mut estimates = Vec::new();
+        for (t, bytes) in frames() {
+            // Timely delivery (2 ms after acquisition), except that everything acquired
+            // between 1.5 s and 2.0 s is held back by a link stall and arrives at 2.0 s + 2 ms.
+            let arrival_s = if (1.5..2.0).contains(&t) {
+                2.002
+            } else {
+                t + 0.002
+            };
+            let now_ns = host_origin_ns + (arrival_s * 1e9) as u64;
+            wheel.process_bytes(&bytes, now_ns, &mut |e| {
+                if let WheelEvent::Estimate { published, .. } = e {
+                    estimates.push(*published);
+                }
+            });
+        }
+        assert!(estimates.len() >= 14);
+        for e in &estimates {
+            let t = e.sensor_time_s();
+            let stale = e.flags & flags::STALE != 0;
+            // A pass is complete some 20-40 ms after its entry; it is stale when that moment
+            // sat in the stall for more than the 100 ms timeout. Around the stall's edges the
+            // verdict depends on the exact completion time and is not checked.
+            if (1.5..1.85).contains(&t) {
+                assert!(stale && !e.is_valid(), "t {t}: {:#x}", e.flags);
+            } else if !(1.45..2.0).contains(&t) {
+                assert!(!stale, "t {t}: {:#x}", e.flags);
+            }
+        }
+        assert!(wheel.counters().stale_estimates >= 1);
+        // Sequence numbers stay contiguous through it.
+        assert!(
+            estimates
+                .iter()
+                .enumerate()
+                .all(|(i, e)| e.sequence == i as u64)
+        );
+        assert_eq!(estimates[0].wheel, 2);
+    }
+
+    #[test]
+    fn a_wheel_is_stale_when_no_byte_arrived_for_the_timeout() {
+        let mut wheel = processor();
+        assert!(wheel.is_stale(0), "never received anything");
+        let (_, bytes) = frames().swap_remove(0);
+        wheel.process_bytes(&bytes, 1_000_000_000, &mut |_| {});
+        assert!(!wheel.is_stale(1_100_000_000));
+        assert!(wheel.is_stale(1_100_000_001));
+        let status = wheel.status(1_200_000_000);
+        assert_eq!((status.stale, status.frames, status.configured), (1, 1, 1));
+        assert_eq!(status.source_state, SourceState::Streaming as u32);
     }
 }

@@ -79,9 +79,10 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
     let daemon = Daemon::start(&config, &["--duration", "12"]);
     // Both runs are over once every truth pass has had its estimate (or after 20 s).
     let estimates = collect(&sub, Duration::from_secs(20), |got| {
-        WHEELS.iter().zip(&truths).all(|(w, t)| {
-            got.iter().filter(|e| e.wheel == w.index).count() + 1 >= t.len()
-        })
+        WHEELS
+            .iter()
+            .zip(&truths)
+            .all(|(w, t)| got.iter().filter(|e| e.wheel == w.index).count() + 1 >= t.len())
     });
     daemon.terminate();
     let (status, stderr) = daemon.wait(Duration::from_secs(10));
@@ -92,8 +93,17 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
             estimates.iter().filter(|e| e.wheel == w.index).collect();
         let seqs: Vec<u64> = mine.iter().map(|e| e.sequence).collect();
         let expected: Vec<u64> = (0..mine.len() as u64).collect();
-        assert_eq!(seqs, expected, "wheel {}: sequence numbers not contiguous", w.index);
-        assert!(mine.len() >= 6, "wheel {}: only {} estimates", w.index, mine.len());
+        assert_eq!(
+            seqs, expected,
+            "wheel {}: sequence numbers not contiguous",
+            w.index
+        );
+        assert!(
+            mine.len() >= 6,
+            "wheel {}: only {} estimates",
+            w.index,
+            mine.len()
+        );
 
         let snow_start_s = truth
             .iter()
@@ -126,9 +136,17 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
             })
             .map(|e| e.mu)
             .collect();
-        assert!(cement.len() >= 2, "wheel {}: valid cement estimates {cement:?}\n{report}", w.index);
+        assert!(
+            cement.len() >= 2,
+            "wheel {}: valid cement estimates {cement:?}\n{report}",
+            w.index
+        );
         for mu in &cement {
-            assert!((mu - 0.75).abs() <= 0.08, "wheel {}: cement μ {mu}\n{report}", w.index);
+            assert!(
+                (mu - 0.75).abs() <= 0.08,
+                "wheel {}: cement μ {mu}\n{report}",
+                w.index
+            );
         }
 
         // The first estimate of a pass on the snow already reads low grip.
@@ -138,16 +156,34 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
                 matching_pass(e, truth).is_some_and(|p| p.surface == SurfaceKind::FreshSnow)
             })
             .collect();
-        let first = on_snow.first().unwrap_or_else(|| panic!("wheel {}: no snow estimate\n{report}", w.index));
-        assert!(first.mu <= 0.4, "wheel {}: first snow μ {}\n{report}", w.index, first.mu);
+        let first = on_snow
+            .first()
+            .unwrap_or_else(|| panic!("wheel {}: no snow estimate\n{report}", w.index));
+        assert!(
+            first.mu <= 0.4,
+            "wheel {}: first snow μ {}\n{report}",
+            w.index,
+            first.mu
+        );
         assert_eq!(first.flags & flags::GAP, 0, "wheel {}\n{report}", w.index);
 
         // Steady snow (every later pass on the snow): 0.23 ± 0.03.
         let steady: Vec<f32> = on_snow.iter().skip(1).map(|e| e.mu).collect();
-        assert!(!steady.is_empty(), "wheel {}: one snow pass only\n{report}", w.index);
+        assert!(
+            !steady.is_empty(),
+            "wheel {}: one snow pass only\n{report}",
+            w.index
+        );
         for mu in &steady {
-            assert!((mu - 0.23).abs() <= 0.03, "wheel {}: steady snow μ {mu}\n{report}", w.index);
+            assert!(
+                (mu - 0.23).abs() <= 0.03,
+                "wheel {}: steady snow μ {mu}\n{report}",
+                w.index
+            );
         }
-        eprintln!("wheel {}: cement {cement:?}, first snow {:.3}, steady snow {steady:?}", w.index, first.mu);
+        eprintln!(
+            "wheel {}: cement {cement:?}, first snow {:.3}, steady snow {steady:?}",
+            w.index, first.mu
+        );
     }
 }

@@ -96,7 +96,10 @@ fn killing_a_pty_master_makes_only_that_wheel_stale_within_200_ms() {
                 && s.wheels[1].passes >= 2;
         }
     }
-    assert!(both_fresh, "both wheels should stream and produce estimates first");
+    assert!(
+        both_fresh,
+        "both wheels should stream and produce estimates first"
+    );
     let _ = estimates.wait_and_receive(Duration::ZERO);
 
     // Kill wheel 1's master.
@@ -108,14 +111,12 @@ fn killing_a_pty_master_makes_only_that_wheel_stale_within_200_ms() {
     let mut stale_at_ns = None;
     let watch_until = Instant::now() + Duration::from_secs(2);
     while Instant::now() < watch_until && stale_at_ns.is_none() {
-        let _ = status.subscriber.receive().map(|s| {
-            if let Some(s) = s {
-                if s.wheels[1].stale != 0 {
-                    stale_at_ns = Some(s.monotonic_ns);
-                    assert_eq!(s.wheels[0].stale, 0, "wheel 0 must stay fresh");
-                }
+        while let Ok(Some(s)) = status.subscriber.receive() {
+            if s.wheels[1].stale != 0 && stale_at_ns.is_none() {
+                stale_at_ns = Some(s.monotonic_ns);
+                assert_eq!(s.wheels[0].stale, 0, "wheel 0 must stay fresh");
             }
-        });
+        }
         std::thread::sleep(Duration::from_millis(2));
     }
     let stale_at_ns = stale_at_ns.expect("wheel 1 never turned stale");
@@ -133,7 +134,10 @@ fn killing_a_pty_master_makes_only_that_wheel_stale_within_200_ms() {
         .iter()
         .filter(|e| e.wheel == 1 && e.monotonic_ns > stale_at_ns)
         .collect();
-    assert!(late_wheel1.is_empty(), "stale wheel published {late_wheel1:?}");
+    assert!(
+        late_wheel1.is_empty(),
+        "stale wheel published {late_wheel1:?}"
+    );
     assert!(
         after.iter().filter(|e| e.wheel == 0).count() >= 3,
         "wheel 0 should go on"

@@ -19,12 +19,17 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
     p.to_string_lossy().into_owned()
 }
 
-const WHEEL: &str = "[[wheel]]\nname = \"FL\"\nindex = 0\nsource = { kind = \"serial\", device = \"/dev/null\" }\n";
+const WHEEL: &str =
+    "[[wheel]]\nname = \"FL\"\nindex = 0\nsource = { kind = \"serial\", device = \"/dev/null\" }\n";
 
 #[test]
 fn an_unknown_key_exits_2_naming_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
-    let file = write(dir.path(), "bad.toml", &format!("[publish]\nstale_afer_ms = 50\n{WHEEL}"));
+    let file = write(
+        dir.path(),
+        "bad.toml",
+        &format!("[publish]\nstale_afer_ms = 50\n{WHEEL}"),
+    );
     let out = daemon(&["--config", &file, "--check-config"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -42,24 +47,38 @@ fn a_wrong_value_inside_a_wheel_source_exits_2_naming_the_field() {
     let out = daemon(&["--config", &file]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains(&file) && err.contains("wheel[1].source.speed_kmh"), "{err}");
+    assert!(
+        err.contains(&file) && err.contains("wheel[1].source.speed_kmh"),
+        "{err}"
+    );
 }
 
 #[test]
 fn an_invalid_value_exits_2_naming_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
-    let file = write(dir.path(), "bad.toml", &format!("[chain]\nsmoothing_window = 50\n{WHEEL}"));
+    let file = write(
+        dir.path(),
+        "bad.toml",
+        &format!("[chain]\nsmoothing_window = 50\n{WHEEL}"),
+    );
     let out = daemon(&["--config", &file, "--check-config"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains(&file) && err.contains("chain.smoothing_window"), "{err}");
+    assert!(
+        err.contains(&file) && err.contains("chain.smoothing_window"),
+        "{err}"
+    );
 }
 
 #[test]
 fn a_bad_model_file_exits_2_naming_the_model_file() {
     let dir = tempfile::tempdir().unwrap();
     let model = write(dir.path(), "model.json", "{\"format\": 3}");
-    let file = write(dir.path(), "ok.toml", &format!("[model]\npath = {model:?}\n{WHEEL}"));
+    let file = write(
+        dir.path(),
+        "ok.toml",
+        &format!("[model]\npath = {model:?}\n{WHEEL}"),
+    );
     let out = daemon(&["--config", &file, "--check-config"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");

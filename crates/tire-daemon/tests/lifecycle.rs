@@ -70,7 +70,10 @@ fn sd_notify_ready_watchdog_and_a_clean_recording_on_sigterm() {
             pings += 1;
         }
     }
-    assert!((5..=10).contains(&pings), "watchdog pings in 1.5 s: {pings}");
+    assert!(
+        (5..=10).contains(&pings),
+        "watchdog pings in 1.5 s: {pings}"
+    );
 
     daemon.terminate();
     let stopping = next_message(&socket, Instant::now() + Duration::from_secs(5));
@@ -96,7 +99,10 @@ fn sd_notify_ready_watchdog_and_a_clean_recording_on_sigterm() {
         }
     }
     assert!(frames > 300, "frames {frames}");
-    assert!(estimates >= 4 && features >= 4, "{features} features, {estimates} estimates");
+    assert!(
+        estimates >= 4 && features >= 4,
+        "{features} features, {estimates} estimates"
+    );
 }
 
 #[test]

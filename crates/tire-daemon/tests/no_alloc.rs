@@ -87,24 +87,25 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
     // Estimates of one chunk are buffered in a fixed array, so processing and publishing can
     // be measured apart.
     let mut pending = [FrictionEstimate::default(); 64];
-    let process = |wheel: &mut WheelProcessor, bytes: &[u8], pending: &mut [FrictionEstimate; 64]| {
-        let now = tire_daemon::monotonic_ns();
-        let mut n = 0;
-        wheel.process_bytes(bytes, now, &mut |event| {
-            if let WheelEvent::Estimate { published: e, .. } = event {
-                pending[n % 64] = *e;
-                n += 1;
-            }
-        });
-        let mut status = DaemonStatus {
-            monotonic_ns: now,
-            wheel_count: 1,
-            ..DaemonStatus::default()
+    let process =
+        |wheel: &mut WheelProcessor, bytes: &[u8], pending: &mut [FrictionEstimate; 64]| {
+            let now = tire_daemon::monotonic_ns();
+            let mut n = 0;
+            wheel.process_bytes(bytes, now, &mut |event| {
+                if let WheelEvent::Estimate { published: e, .. } = event {
+                    pending[n % 64] = *e;
+                    n += 1;
+                }
+            });
+            let mut status = DaemonStatus {
+                monotonic_ns: now,
+                wheel_count: 1,
+                ..DaemonStatus::default()
+            };
+            status.wheels[wheel.index() as usize % MAX_WHEELS] = wheel.status(now);
+            let _ = wheel.is_stale(now);
+            (n.min(64), status)
         };
-        status.wheels[wheel.index() as usize % MAX_WHEELS] = wheel.status(now);
-        let _ = wheel.is_stale(now);
-        (n.min(64), status)
-    };
     let publish = |estimates: &[FrictionEstimate], status: &DaemonStatus| {
         for e in estimates {
             publisher.publish_estimate(e).unwrap();
@@ -148,15 +149,25 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
 
     // Our path: nothing at all.
     assert_eq!(
-        (processing.allocations, processing.reallocations, processing.bytes_allocated),
+        (
+            processing.allocations,
+            processing.reallocations,
+            processing.bytes_allocated
+        ),
         (0, 0, 0),
         "processing: {processing:?}"
     );
     // iceoryx2 0.10's loan allocates one small reference-counted block per sample
     // (ChunkMutSharedState) and frees it on send: pinned here so a change shows up.
     assert_eq!(publishing.allocations, sends, "publishing: {publishing:?}");
-    assert_eq!(publishing.deallocations, sends, "publishing: {publishing:?}");
-    assert!(publishing.bytes_allocated <= 64 * sends, "publishing: {publishing:?}");
+    assert_eq!(
+        publishing.deallocations, sends,
+        "publishing: {publishing:?}"
+    );
+    assert!(
+        publishing.bytes_allocated <= 64 * sends,
+        "publishing: {publishing:?}"
+    );
     eprintln!(
         "{estimates} estimates, {sends} sends; processing {processing:?}; publishing {publishing:?}"
     );
@@ -172,5 +183,9 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
     // VALID: its period spans the gap); every other one is clean.
     assert_eq!(gap_flagged, 2, "gap-flagged estimates");
     assert_eq!(valid, estimates - 2, "valid estimates");
-    assert!(!subscriber.wait_and_receive(core::time::Duration::ZERO).is_empty());
+    assert!(
+        !subscriber
+            .wait_and_receive(core::time::Duration::ZERO)
+            .is_empty()
+    );
 }

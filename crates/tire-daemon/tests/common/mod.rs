@@ -83,10 +83,10 @@ impl Daemon {
             std::thread::sleep(Duration::from_millis(20));
         };
         let mut err = String::new();
-        if let Some(mut e) = self.child.stderr.take() {
-            if status.is_some() {
-                let _ = e.read_to_string(&mut err);
-            }
+        if let Some(mut e) = self.child.stderr.take()
+            && status.is_some()
+        {
+            let _ = e.read_to_string(&mut err);
         }
         (status, err)
     }
@@ -129,8 +129,8 @@ pub fn collect(
 
 /// Ground truth of the passes the built-in simulated node plays (run 0).
 pub fn truth_passes(scenario: SimScenario, speed_kmh: f32, seed: u64) -> Vec<PassTruth> {
-    let s = tire_daemon::source::simulated_scenario(scenario, speed_kmh, seed, 0.0, 8000.0, 0)
-        .unwrap();
+    let s =
+        tire_daemon::source::simulated_scenario(scenario, speed_kmh, seed, 0.0, 8000.0, 0).unwrap();
     let mut sim = Simulator::new(&s).unwrap();
     let mut passes = Vec::new();
     while sim.next().is_some() {

@@ -155,3 +155,14 @@ def test_python_subscriber_sees_cement_snow_cement_from_the_daemon(tmp_path):
     assert last.wheel_count == 1 and last.wheels[0].configured == 1
     assert last.wheels[0].passes == len(estimates)
     assert last.wheels[0].crc_errors == 0
+
+
+def test_flag_bits_match_the_estimator_flags_of_the_extension():
+    try:
+        from tirefriction import EstimateFlag  # noqa: PLC0415
+    except ImportError:
+        pytest.skip("compiled tirefriction extension not built")
+    for bit, name in ipc.Flags.NAMES:
+        if bit == ipc.Flags.STALE:
+            continue
+        assert EstimateFlag[name.upper().replace("-", "_")].value == bit

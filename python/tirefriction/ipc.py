@@ -80,26 +80,36 @@ EVENT_STATUS = 2
 
 
 class Flags:
-    """Bits of :attr:`FrictionEstimate.flags` (stable IPC values)."""
+    """Bits of :attr:`FrictionEstimate.flags` (stable IPC values).
+
+    The low 16 bits are those of the Rust ``tire_nn::EstimateFlags`` (and of
+    ``tirefriction.EstimateFlag``); ``STALE`` is the daemon's own.
+    """
 
     VALID = 1 << 0
     OUT_OF_DOMAIN = 1 << 1
     SATURATED = 1 << 2
-    GAP = 1 << 3
-    STALE = 1 << 4
+    CLIPPED = 1 << 3
+    GAP = 1 << 4
     NO_SPEED = 1 << 5
-    LOW_CONFIDENCE = 1 << 6
-    NON_FINITE = 1 << 7
+    NON_FINITE = 1 << 6
+    LOW_CONFIDENCE = 1 << 7
+    EXTERNAL_SPEED = 1 << 8
+    NO_PERIOD = 1 << 9
+    STALE = 1 << 16
 
     NAMES = (
         (VALID, "valid"),
         (OUT_OF_DOMAIN, "out-of-domain"),
         (SATURATED, "saturated"),
+        (CLIPPED, "clipped"),
         (GAP, "gap"),
-        (STALE, "stale"),
         (NO_SPEED, "no-speed"),
-        (LOW_CONFIDENCE, "low-confidence"),
         (NON_FINITE, "non-finite"),
+        (LOW_CONFIDENCE, "low-confidence"),
+        (EXTERNAL_SPEED, "external-speed"),
+        (NO_PERIOD, "no-period"),
+        (STALE, "stale"),
     )
 
     @classmethod

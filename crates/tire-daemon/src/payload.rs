@@ -56,41 +56,56 @@ pub const EVENT_ESTIMATE: usize = 1;
 /// Event id notified on the status event service after each published status.
 pub const EVENT_STATUS: usize = 2;
 
-/// Bits of [`FrictionEstimate::flags`]. Stable IPC values: bits are only ever added.
+/// Bits of [`FrictionEstimate::flags`]. The low 16 bits are exactly
+/// [`tire_nn::EstimateFlags`] (one set of bit values across the estimator, the Python
+/// package's `EstimateFlag` and this payload); bits from 16 up are the daemon's own. Stable IPC
+/// values: bits are only ever added.
 pub mod flags {
-    /// The estimate is usable: none of the disqualifying conditions below holds and the
-    /// network judged its input inside the training domain.
-    pub const VALID: u32 = 1 << 0;
-    /// A feature lay outside the model's training bounds; μ is an extrapolation.
-    pub const OUT_OF_DOMAIN: u32 = 1 << 1;
-    /// The accelerometer clipped (±200 g) during the pass; features are biased.
-    pub const SATURATED: u32 = 1 << 2;
+    use tire_nn::EstimateFlags as E;
+
+    /// The estimate is usable: features trusted by the chain, inside the training domain,
+    /// confidence above the model threshold, and not [`STALE`].
+    pub const VALID: u32 = E::VALID.bits() as u32;
+    /// A feature lay outside the model's training bounds (clamped); μ is an extrapolation.
+    pub const OUT_OF_DOMAIN: u32 = E::OUT_OF_DOMAIN.bits() as u32;
+    /// The source marked a sample of the pass window saturated (±200 g).
+    pub const SATURATED: u32 = E::SATURATED.bits() as u32;
+    /// A raw sample of the pass window reached the clip level.
+    pub const CLIPPED: u32 = E::CLIPPED.bits() as u32;
     /// Samples were lost (sequence or sample-counter gap) in this pass's window or since the
-    /// previous estimate of this wheel. The chain drops the pass a gap cuts, so the estimate
-    /// after it carries this flag (a revolution is missing before it); only the revolution
-    /// that touches the gap is affected, the next ones are clean again.
-    pub const GAP: u32 = 1 << 3;
-    /// The samples of this pass reached the daemon more than `stale_after_ms` later than
-    /// timely samples do (a link stall delivered them in a late burst): μ describes road the
-    /// tire has long left. Never set together with [`VALID`].
-    pub const STALE: u32 = 1 << 4;
-    /// No speed was available yet (first revolution: no previous contact-patch entry).
-    pub const NO_SPEED: u32 = 1 << 5;
-    /// The model's confidence was below its threshold (μ between two known surfaces).
-    pub const LOW_CONFIDENCE: u32 = 1 << 6;
-    /// A NaN/∞ sample in the pass window was replaced.
-    pub const NON_FINITE: u32 = 1 << 7;
+    /// previous estimate of this wheel, or the chain had just started. The chain drops the pass
+    /// a gap cuts, so the estimate after it carries this flag (a revolution is missing before
+    /// it); only the revolution that touches the gap is affected.
+    pub const GAP: u32 = E::GAP.bits() as u32;
+    /// No speed: no revolution period yet (first pass, first after a gap) and no external
+    /// speed, so V and W are unknown.
+    pub const NO_SPEED: u32 = E::NO_SPEED.bits() as u32;
+    /// A NaN/∞ input sample in the pass window was replaced.
+    pub const NON_FINITE: u32 = E::NON_FINITE.bits() as u32;
+    /// Confidence below the model threshold (μ between two known surfaces).
+    pub const LOW_CONFIDENCE: u32 = E::LOW_CONFIDENCE.bits() as u32;
+    /// V came from an external speed rather than the revolution period.
+    pub const EXTERNAL_SPEED: u32 = E::EXTERNAL_SPEED.bits() as u32;
+    /// No previous contact-patch entry (first pass or first after a gap).
+    pub const NO_PERIOD: u32 = E::NO_PERIOD.bits() as u32;
+    /// Daemon: the samples of this pass reached the daemon more than `stale_after_ms` later
+    /// than timely samples do (a link stall delivered them in a late burst), so μ describes
+    /// road the tire has long left. Never set together with [`VALID`].
+    pub const STALE: u32 = 1 << 16;
 
     /// Flag names in bit order, for printing.
-    pub const NAMES: [(u32, &str); 8] = [
+    pub const NAMES: [(u32, &str); 11] = [
         (VALID, "valid"),
         (OUT_OF_DOMAIN, "out-of-domain"),
         (SATURATED, "saturated"),
+        (CLIPPED, "clipped"),
         (GAP, "gap"),
-        (STALE, "stale"),
         (NO_SPEED, "no-speed"),
-        (LOW_CONFIDENCE, "low-confidence"),
         (NON_FINITE, "non-finite"),
+        (LOW_CONFIDENCE, "low-confidence"),
+        (EXTERNAL_SPEED, "external-speed"),
+        (NO_PERIOD, "no-period"),
+        (STALE, "stale"),
     ];
 }
 
@@ -292,6 +307,19 @@ mod tests {
         assert_eq!(names[0], "tire_friction::FrictionEstimate::v1");
         assert_eq!(names[2], "tire_friction::DaemonStatus::v1");
         assert!(names.iter().all(|n| n.ends_with("::v1")));
+    }
+
+    #[test]
+    fn flag_bits_are_the_estimators_plus_stale_above_them() {
+        let all = flags::NAMES.iter().fold(0u32, |acc, (bit, _)| {
+            assert_eq!(acc & bit, 0, "bits overlap");
+            assert_eq!(bit.count_ones(), 1);
+            acc | bit
+        });
+        assert_eq!(flags::VALID, 1);
+        assert_eq!(flags::GAP, 1 << 4);
+        assert_eq!(all & 0xFFFF, 0x3FF, "the ten tire_nn::EstimateFlags bits");
+        assert_eq!(all >> 16, 1, "STALE is the daemon's only own bit");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 
 use tire_dsp::{ChainConfig, Sample};
 use tire_io::{Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags};
-use tire_nn::{EstimateFlags, Estimator, FrictionEstimate as ChainEstimate, Network};
+use tire_nn::{Estimator, FrictionEstimate as ChainEstimate, Network};
 
 use crate::payload::{FrictionEstimate, SourceState, WheelStatus, flags};
 
@@ -267,21 +267,8 @@ impl WheelProcessor {
     }
 
     fn make_payload(&mut self, e: &ChainEstimate, now_ns: u64) -> FrictionEstimate {
-        let mut bits = 0u32;
-        for (from, to) in [
-            (EstimateFlags::VALID, flags::VALID),
-            (EstimateFlags::OUT_OF_DOMAIN, flags::OUT_OF_DOMAIN),
-            (EstimateFlags::SATURATED, flags::SATURATED),
-            (EstimateFlags::CLIPPED, flags::SATURATED),
-            (EstimateFlags::GAP, flags::GAP),
-            (EstimateFlags::NO_SPEED, flags::NO_SPEED),
-            (EstimateFlags::LOW_CONFIDENCE, flags::LOW_CONFIDENCE),
-            (EstimateFlags::NON_FINITE, flags::NON_FINITE),
-        ] {
-            if e.flags.contains(from) {
-                bits |= to;
-            }
-        }
+        // The estimator's bits are the payload's low 16 bits (see `payload::flags`).
+        let mut bits = u32::from(e.flags.bits());
         // The chain drops the pass a gap touches; the first estimate after it carries GAP so a
         // subscriber knows why a revolution is missing (its speed, from the period across the
         // gap, is unknown, so it is not VALID either unless an external speed is used).

@@ -194,6 +194,9 @@ pub struct FeatureChain {
     /// Index of the first sample after the latest gap; a pass window reaching before it, or
     /// a period spanning it, is flagged.
     gap_end: Option<u64>,
+    /// Previous revolution-mean speed and the time it refers to (mid-revolution), for the
+    /// deceleration-aware speed at the pass.
+    prev_speed: Option<(f64, f64)>,
 }
 
 impl FeatureChain {
@@ -225,6 +228,7 @@ impl FeatureChain {
             last_strain: 0.0,
             external_speed_mps: None,
             gap_end: None,
+            prev_speed: None,
         })
     }
 
@@ -266,6 +270,7 @@ impl FeatureChain {
         self.smoother.reset();
         self.detector.invalidate();
         self.gap_end = Some(self.next_index);
+        self.prev_speed = None;
     }
 
     /// Back to the freshly constructed state (time restarts at 0).
@@ -278,6 +283,7 @@ impl FeatureChain {
         self.last_raw = 0.0;
         self.last_strain = 0.0;
         self.gap_end = None;
+        self.prev_speed = None;
     }
 
     /// Feeds one sample; returns a pass when one has just been completed (at most one).
@@ -320,19 +326,48 @@ impl FeatureChain {
         Some(self.assemble(det))
     }
 
-    fn assemble(&self, det: crate::edges::DetectedPass) -> Pass {
+    /// Speed at the pass from the tire itself. `circumference / period` is the mean speed over
+    /// the last revolution, i.e. the speed half a revolution *before* the entry; braking at
+    /// 0.75 g that lags the speed at the patch by up to 15 % at 10 km/h. With two successive
+    /// revolutions the deceleration is known and the speed is carried forward to the patch
+    /// centre (a no-op at constant speed).
+    fn tire_speed(&mut self, patch: &ContactPatch) -> Option<f32> {
+        let t = patch.period_s.filter(|t| *t > 0.0)?;
+        let v = self.config.circumference_m as f64 / t;
+        let t_mid = patch.entry_s - 0.5 * t;
+        let t_pass = 0.5 * (patch.entry_s + patch.exit_s);
+        let v_pass = match self.prev_speed {
+            Some((t0, v0)) if t_mid > t0 => {
+                let accel = (v - v0) / (t_mid - t0);
+                // More than 1.5 g is no tire on a road: a missed pass or a glitch, not braking.
+                if accel.abs() <= 1.5 * STANDARD_GRAVITY_MPS2 as f64 {
+                    (v + accel * (t_pass - t_mid)).max(0.5 * v)
+                } else {
+                    v
+                }
+            }
+            _ => v,
+        };
+        self.prev_speed = Some((t_mid, v));
+        Some(v_pass as f32)
+    }
+
+    fn assemble(&mut self, det: crate::edges::DetectedPass) -> Pass {
         let mut flags = PassFlags::NONE;
         if !det.window_complete {
             flags |= PassFlags::GAP;
         }
         let patch = det.patch;
-        let speed = match (self.external_speed_mps, patch.period_s) {
-            (Some(v), _) => {
+        let own = self.tire_speed(&patch);
+        if patch.period_s.is_none() {
+            self.prev_speed = None;
+        }
+        let speed = match self.external_speed_mps {
+            Some(v) => {
                 flags |= PassFlags::EXTERNAL_SPEED;
                 Some(v)
             }
-            (None, Some(t)) if t > 0.0 => Some((self.config.circumference_m as f64 / t) as f32),
-            _ => None,
+            None => own,
         };
         if patch.period_s.is_none() {
             flags |= PassFlags::NO_PERIOD;

@@ -140,6 +140,8 @@ pub struct EdgeDetector {
     s2: f32,
     /// Centripetal level `C`, m/s².
     centripetal: f32,
+    /// Variance of the smoothed signal about the off-patch level, (m/s²)².
+    noise_var: f32,
     phase: Phase,
     /// Smoothed revolution period, s.
     period_est_s: Option<f64>,
@@ -152,6 +154,9 @@ pub struct EdgeDetector {
 
 /// Typical rigid-road contact length, m, for the start-up plausibility window only.
 const TYPICAL_CONTACT_M: f32 = 0.12;
+/// The detection threshold stays at least this many standard deviations of the off-patch
+/// smoothed signal above the noise.
+const NOISE_SIGMAS: f32 = 3.0;
 /// Floor on the centripetal level used for the start-up period guess, m/s² (≈ 4 km/h).
 const MIN_CENTRIPETAL_MPS2: f32 = 3.0;
 
@@ -167,6 +172,7 @@ impl EdgeDetector {
             s1: 0.0,
             s2: 0.0,
             centripetal: 0.0,
+            noise_var: 0.0,
             phase: Phase::Off,
             period_est_s: None,
             patch_est: None,
@@ -224,6 +230,13 @@ impl EdgeDetector {
         if !y.is_finite() {
             return None;
         }
+        if !(self.level.is_finite() && self.centripetal.is_finite() && self.noise_var.is_finite()) {
+            // Absurd but finite input (e.g. 1e38 m/s²) overflowed a tracker: start afresh
+            // rather than stay stuck on NaN.
+            self.initialised = false;
+            self.noise_var = 0.0;
+            self.phase = Phase::Off;
+        }
         if !self.initialised {
             self.initialised = true;
             self.level = y;
@@ -236,7 +249,11 @@ impl EdgeDetector {
         self.centripetal += a_c * (y - self.centripetal);
         let tau = (period * self.config.level_tau_fraction as f64).clamp(0.5e-3, 0.06);
         let a_r = (1.0 / (tau * self.fs)).min(1.0) as f32;
-        let threshold = self.config.detect_fraction * self.centripetal.max(0.0);
+        // The depth threshold follows the centripetal level, but never sinks into the noise:
+        // at 5 km/h v²/r is only 6.4 m/s² and 15 % of it is ~1.5σ of the smoothed sensor
+        // noise, which would start a candidate pass every few milliseconds.
+        let threshold = (self.config.detect_fraction * self.centripetal.max(0.0))
+            .max(NOISE_SIGMAS * libm::sqrtf(self.noise_var));
         let max_patch = (5.0 * self.expected_patch_samples()).min(H as f64 / 4.0);
 
         match self.phase {
@@ -282,6 +299,9 @@ impl EdgeDetector {
 
     #[inline]
     fn track_level(&mut self, a: f32, y: f32) {
+        let d = y - self.level;
+        // Slow (≈ 2 revolutions, like C) so one edge pulse does not lift the floor.
+        self.noise_var += 0.05 * a * (d * d - self.noise_var);
         self.s1 += a * (y - self.s1);
         self.s2 += a * (self.s1 - self.s2);
         self.level = 2.0 * self.s1 - self.s2;
@@ -296,7 +316,14 @@ impl EdgeDetector {
     fn finish<const H: usize>(&mut self, hist: &History<H>, entry: u64, exit: u64) -> Option<DetectedPass> {
         let pc = exit - entry;
         let max_h = (self.config.max_edge_window / 2).max(3) as u64;
-        let h = (libm::roundf(self.config.edge_window_fraction * pc as f32 * 0.5) as u64).clamp(3, max_h);
+        // Window from the steepest-to-steepest duration of the recent passes when known (the
+        // threshold crossings of this pass sit inside the edges by an amount that depends on
+        // the threshold), else from this pass's crossings.
+        let scale = match self.patch_est {
+            Some(p) if (p / pc as f64) < 2.0 && (p / pc as f64) > 0.5 => p as f32,
+            _ => pc as f32,
+        };
+        let h = (libm::roundf(self.config.edge_window_fraction * scale * 0.5) as u64).clamp(3, max_h);
         let reach = pc / 4 + 2;
         let e_lo = entry.saturating_sub(reach + h);
         let e_hi = entry + reach;

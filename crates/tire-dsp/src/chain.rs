@@ -58,15 +58,25 @@ impl ChainConfig {
     /// Checks every field; the chain calls this in [`FeatureChain::new`].
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
-            return Err(ConfigError::SampleRate { hz: self.sample_rate_hz });
+            return Err(ConfigError::SampleRate {
+                hz: self.sample_rate_hz,
+            });
         }
         if !(self.circumference_m.is_finite() && self.circumference_m > 0.0) {
-            return Err(ConfigError::Circumference { m: self.circumference_m });
+            return Err(ConfigError::Circumference {
+                m: self.circumference_m,
+            });
         }
         if !(self.clip_level_mps2.is_finite() && self.clip_level_mps2 > 0.0) {
-            return Err(ConfigError::SaturationLevel { mps2: self.clip_level_mps2 });
+            return Err(ConfigError::SaturationLevel {
+                mps2: self.clip_level_mps2,
+            });
         }
-        check_window(self.smoothing_window, self.smoothing_order, DEFAULT_MAX_WINDOW)
+        check_window(
+            self.smoothing_window,
+            self.smoothing_order,
+            DEFAULT_MAX_WINDOW,
+        )
     }
 }
 
@@ -320,8 +330,13 @@ impl FeatureChain {
         let c = n - m;
         let raw_c = self.smoother.centre().unwrap_or(raw);
         let cslot = (c as usize) % DELAY_RING;
-        self.history
-            .write(c, raw_c, y, self.delay_strain[cslot], self.delay_bits[cslot]);
+        self.history.write(
+            c,
+            raw_c,
+            y,
+            self.delay_strain[cslot],
+            self.delay_bits[cslot],
+        );
         let det = self.detector.push(&self.history, c)?;
         Some(self.assemble(det))
     }
@@ -391,6 +406,10 @@ impl FeatureChain {
         if bits.0 & sample_bits::NON_FINITE != 0 {
             flags |= PassFlags::NON_FINITE;
         }
-        Pass { patch, features, flags }
+        Pass {
+            patch,
+            features,
+            flags,
+        }
     }
 }

@@ -121,8 +121,15 @@ pub struct DetectedPass {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     Off,
-    In { entry: u64, min: f32 },
-    Tail { entry: u64, exit: u64, ready_at: u64 },
+    In {
+        entry: u64,
+        min: f32,
+    },
+    Tail {
+        entry: u64,
+        exit: u64,
+        ready_at: u64,
+    },
 }
 
 /// Streaming contact-patch detector over a [`History`] of smoothed and raw samples.
@@ -259,7 +266,10 @@ impl EdgeDetector {
         match self.phase {
             Phase::Off => {
                 if self.level - y > threshold && threshold > 0.0 {
-                    self.phase = Phase::In { entry: index, min: y };
+                    self.phase = Phase::In {
+                        entry: index,
+                        min: y,
+                    };
                 } else {
                     self.track_level(a_r, y);
                 }
@@ -273,7 +283,11 @@ impl EdgeDetector {
                     if dur >= 4.0 && dur >= 0.25 * expected && dur <= max_patch {
                         let p = dur as u64;
                         let ready_at = index + p + p / 4 + self.config.max_edge_window as u64 + 4;
-                        self.phase = Phase::Tail { entry, exit: index, ready_at };
+                        self.phase = Phase::Tail {
+                            entry,
+                            exit: index,
+                            ready_at,
+                        };
                     } else {
                         self.phase = Phase::Off;
                     }
@@ -286,7 +300,11 @@ impl EdgeDetector {
                 }
                 None
             }
-            Phase::Tail { entry, exit, ready_at } => {
+            Phase::Tail {
+                entry,
+                exit,
+                ready_at,
+            } => {
                 self.track_level(a_r, y);
                 if index < ready_at {
                     return None;
@@ -313,7 +331,12 @@ impl EdgeDetector {
         self.level = y;
     }
 
-    fn finish<const H: usize>(&mut self, hist: &History<H>, entry: u64, exit: u64) -> Option<DetectedPass> {
+    fn finish<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        entry: u64,
+        exit: u64,
+    ) -> Option<DetectedPass> {
         let pc = exit - entry;
         let max_h = (self.config.max_edge_window / 2).max(3) as u64;
         // Window from the steepest-to-steepest duration of the recent passes when known (the
@@ -323,7 +346,8 @@ impl EdgeDetector {
             Some(p) if (p / pc as f64) < 2.0 && (p / pc as f64) > 0.5 => p as f32,
             _ => pc as f32,
         };
-        let h = (libm::roundf(self.config.edge_window_fraction * scale * 0.5) as u64).clamp(3, max_h);
+        let h =
+            (libm::roundf(self.config.edge_window_fraction * scale * 0.5) as u64).clamp(3, max_h);
         let reach = pc / 4 + 2;
         let e_lo = entry.saturating_sub(reach + h);
         let e_hi = entry + reach;
@@ -340,7 +364,10 @@ impl EdgeDetector {
         if self.config.bias_correction {
             let p = exit_pos - entry_pos;
             let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
-            if let Some(c) = self.entry_template.correct(hist, entry_pos, p, h, scale, -1.0) {
+            if let Some(c) = self
+                .entry_template
+                .correct(hist, entry_pos, p, h, scale, -1.0)
+            {
                 entry_pos += c;
             }
             if let Some(c) = self.exit_template.correct(hist, exit_pos, p, h, scale, 1.0) {
@@ -546,7 +573,8 @@ impl EdgeTemplate {
         let du = 2.0 * TEMPLATE_HALF_SPAN / (TEMPLATE_POINTS - 1) as f64;
         let lo = pos - TEMPLATE_HALF_SPAN * patch;
         let hi = pos + TEMPLATE_HALF_SPAN * patch;
-        if !(patch > 4.0) || lo < 2.0 || !hist.holds(lo as u64 - 1, hi as u64 + 3) {
+        // `patch` may be NaN only on absurd input; `is_nan` keeps that case out explicitly.
+        if patch.is_nan() || patch <= 4.0 || lo < 2.0 || !hist.holds(lo as u64 - 1, hi as u64 + 3) {
             return None;
         }
         if self.count == 0 || (patch / self.ref_patch - 1.0).abs() > 0.25 {
@@ -560,7 +588,11 @@ impl EdgeTemplate {
             let f = (t - i) as f32;
             let i = i as u64;
             let x = (hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f) / scale;
-            *v = if self.count == 0 { x } else { *v + alpha * (x - *v) };
+            *v = if self.count == 0 {
+                x
+            } else {
+                *v + alpha * (x - *v)
+            };
         }
         self.count = self.count.saturating_add(1);
         self.ref_patch += 0.2 * (patch - self.ref_patch);

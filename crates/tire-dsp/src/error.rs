@@ -62,7 +62,10 @@ impl fmt::Display for ConfigError {
                 write!(f, "Savitzky–Golay window must be odd, got {window} samples")
             }
             Self::WindowTooLarge { window, max } => {
-                write!(f, "window of {window} samples exceeds this filter's capacity of {max}")
+                write!(
+                    f,
+                    "window of {window} samples exceeds this filter's capacity of {max}"
+                )
             }
             Self::OrderTooHigh { order, window } => write!(
                 f,
@@ -81,7 +84,10 @@ impl fmt::Display for ConfigError {
                 write!(f, "rolling circumference must be finite and > 0 m, got {m}")
             }
             Self::SaturationLevel { mps2 } => {
-                write!(f, "saturation level must be finite and > 0 m/s², got {mps2}")
+                write!(
+                    f,
+                    "saturation level must be finite and > 0 m/s², got {mps2}"
+                )
             }
         }
     }

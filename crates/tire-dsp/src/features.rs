@@ -90,7 +90,8 @@ impl FeatureExtractor {
         duration_s: f64,
         speed_mps: Option<f32>,
     ) -> FeatureVector {
-        self.extract_with_bits(hist, window_start, window_end, duration_s, speed_mps).0
+        self.extract_with_bits(hist, window_start, window_end, duration_s, speed_mps)
+            .0
     }
 
     pub(crate) fn extract_with_bits<const H: usize>(

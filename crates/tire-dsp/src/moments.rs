@@ -145,7 +145,10 @@ impl IntSavGolCoeffs {
     pub fn new(window: usize, order: usize) -> Result<Self, ConfigError> {
         check_window(window, order, 255)?;
         if order > MAX_INT_ORDER {
-            return Err(ConfigError::IntegerOrderTooHigh { order, max: MAX_INT_ORDER });
+            return Err(ConfigError::IntegerOrderTooHigh {
+                order,
+                max: MAX_INT_ORDER,
+            });
         }
         let overflow = ConfigError::IntegerOverflow { window, order };
         let m = (window / 2) as i128;
@@ -247,14 +250,25 @@ impl IntSavGolCoeffs {
     pub fn evaluate(&self, moments: &[i64; NM]) -> (Ratio, Ratio) {
         let mut v = 0i128;
         let mut s = 0i128;
-        for j in 0..=self.order {
+        let n = self.order + 1;
+        for ((m, vn), sn) in moments[..n]
+            .iter()
+            .zip(&self.value_num[..n])
+            .zip(&self.slope_num[..n])
+        {
             // Cannot overflow: bounded at construction for 16-bit inputs.
-            v += self.value_num[j] * moments[j] as i128;
-            s += self.slope_num[j] * moments[j] as i128;
+            v += vn * *m as i128;
+            s += sn * *m as i128;
         }
         (
-            Ratio { num: v, den: self.value_den },
-            Ratio { num: s, den: self.slope_den },
+            Ratio {
+                num: v,
+                den: self.value_den,
+            },
+            Ratio {
+                num: s,
+                den: self.slope_den,
+            },
         )
     }
 }
@@ -347,7 +361,8 @@ impl<const R: usize> PrefixMoments<R> {
         // the implicit zero before the first sample).
         let ahead = newest.wrapping_sub(centre.wrapping_add(h));
         let span = 2 * h + 1;
-        if self.count == 0 || ahead >= self.count || ahead >= R as u64 || ahead + span > self.count {
+        if self.count == 0 || ahead >= self.count || ahead >= R as u64 || ahead + span > self.count
+        {
             return None;
         }
         let before_first = ahead + span == self.count;
@@ -430,6 +445,10 @@ impl<const R: usize> IntSavGol<R> {
         let centre = self.prefix.next_index().wrapping_sub(1 + self.half as u64);
         let mom = self.prefix.moments(centre, self.half)?;
         let (value, slope) = coeffs.evaluate(&mom);
-        Some(IntSmoothed { index: centre, value, slope })
+        Some(IntSmoothed {
+            index: centre,
+            value,
+            slope,
+        })
     }
 }

@@ -18,7 +18,7 @@ pub const DEFAULT_MAX_WINDOW: usize = 255;
 
 /// Checks a (window, order) pair against a capacity `max`.
 pub(crate) fn check_window(window: usize, order: usize, max: usize) -> Result<(), ConfigError> {
-    if window % 2 == 0 {
+    if window.is_multiple_of(2) {
         return Err(ConfigError::EvenWindow { window });
     }
     if window > max {
@@ -288,11 +288,9 @@ impl<T: Real, const N: usize> SavGol<T, N> {
     pub fn block(&mut self, coeffs: &SavGolCoeffs<T, N>, x: &[T], y: &mut [T]) -> usize {
         let mut n = 0;
         for &v in x {
-            if let Some(out) = self.process(coeffs, v) {
-                if let Some(slot) = y.get_mut(n) {
-                    *slot = out;
-                    n += 1;
-                }
+            if let (Some(out), Some(slot)) = (self.process(coeffs, v), y.get_mut(n)) {
+                *slot = out;
+                n += 1;
             }
         }
         n

@@ -6,7 +6,11 @@ use common::{FS, Shape, Synth, evaluate, generate, run_chain};
 use tire_dsp::{ChainConfig, FeatureChain, Pass, PassFlags, Sample, SavGolCoeffs};
 
 fn sample(r: f32) -> Sample {
-    Sample { radial_mps2: r, strain_ue: 0.0, saturated: false }
+    Sample {
+        radial_mps2: r,
+        strain_ue: 0.0,
+        saturated: false,
+    }
 }
 
 fn synth(kmh: f64) -> (Synth, common::Run) {
@@ -20,11 +24,17 @@ fn features_follow_their_documented_definitions() {
     // Recompute every feature from the raw samples with the scipy-checked f64 filter over the
     // documented pass window [entry − P, exit + P] and compare.
     let (_, run) = synth(30.0);
-    let strain: Vec<f32> = (0..run.radial.len()).map(|i| 100.0 * ((i as f32) * 0.01).sin()).collect();
+    let strain: Vec<f32> = (0..run.radial.len())
+        .map(|i| 100.0 * ((i as f32) * 0.01).sin())
+        .collect();
     let mut chain = FeatureChain::new(&ChainConfig::default()).unwrap();
     let mut passes = Vec::new();
     for (i, &r) in run.radial.iter().enumerate() {
-        if let Some(p) = chain.push(Sample { radial_mps2: r, strain_ue: strain[i], saturated: false }) {
+        if let Some(p) = chain.push(Sample {
+            radial_mps2: r,
+            strain_ue: strain[i],
+            saturated: false,
+        }) {
             passes.push(p);
         }
     }
@@ -55,11 +65,24 @@ fn features_follow_their_documented_definitions() {
         // Constant speed: the deceleration-aware speed equals circumference / period up to
         // the period jitter of the edge timing.
         let v = 1.99 / period;
-        assert!((f.speed_mps as f64 - v).abs() < 2e-3 * v, "V {} vs {v}", f.speed_mps);
+        assert!(
+            (f.speed_mps as f64 - v).abs() < 2e-3 * v,
+            "V {} vs {v}",
+            f.speed_mps
+        );
         let w = (p.patch.exit_s - p.patch.entry_s) * f.speed_mps as f64;
         assert!((f.contact_length_m as f64 - w).abs() < 1e-6);
-        assert!((f.accel_pp_mps2 as f64 - (hi - lo)).abs() < 1e-3 * (hi - lo), "A_pp {} vs {}", f.accel_pp_mps2, hi - lo);
-        assert!((f.sigma_mps2 as f64 - sigma).abs() < 1e-3 * sigma, "sigma {} vs {sigma}", f.sigma_mps2);
+        assert!(
+            (f.accel_pp_mps2 as f64 - (hi - lo)).abs() < 1e-3 * (hi - lo),
+            "A_pp {} vs {}",
+            f.accel_pp_mps2,
+            hi - lo
+        );
+        assert!(
+            (f.sigma_mps2 as f64 - sigma).abs() < 1e-3 * sigma,
+            "sigma {} vs {sigma}",
+            f.sigma_mps2
+        );
         assert_eq!(f.strain_peak_ue, eps);
     }
 }
@@ -74,23 +97,35 @@ fn gravity_wobble_alone_makes_no_pass() {
         let radial: Vec<f32> = (0..(4.0 * FS) as usize)
             .map(|i| {
                 let t = i as f64 / FS;
-                (c + common::G * (2.0 * std::f64::consts::PI * t / period).cos() + 3.0 * rng.normal()) as f32
+                (c + common::G * (2.0 * std::f64::consts::PI * t / period).cos()
+                    + 3.0 * rng.normal()) as f32
             })
             .collect();
-        assert!(run_chain(&radial, &ChainConfig::default()).is_empty(), "{kmh} km/h: pass from gravity alone");
+        assert!(
+            run_chain(&radial, &ChainConfig::default()).is_empty(),
+            "{kmh} km/h: pass from gravity alone"
+        );
     }
 }
 
 #[test]
 fn single_sample_spikes_neither_make_nor_break_passes() {
     let (s, mut run) = synth(30.0);
-    let clean = evaluate(&run.truth, &run_chain(&run.radial, &ChainConfig::default()), s.duration_s);
+    let clean = evaluate(
+        &run.truth,
+        &run_chain(&run.radial, &ChainConfig::default()),
+        s.duration_s,
+    );
     let mut rng = common::Rng::new(11);
     for _ in 0..200 {
         let i = (rng.uniform() * run.radial.len() as f64) as usize;
         run.radial[i] += if rng.uniform() < 0.5 { -400.0 } else { 400.0 };
     }
-    let st = evaluate(&run.truth, &run_chain(&run.radial, &ChainConfig::default()), s.duration_s);
+    let st = evaluate(
+        &run.truth,
+        &run_chain(&run.radial, &ChainConfig::default()),
+        s.duration_s,
+    );
     assert_eq!((st.missed, st.spurious), (0, 0));
     assert_eq!(st.matched, clean.matched);
     let med = common::percentile(&st.errors, 0.5);
@@ -103,18 +138,29 @@ fn clipped_and_saturated_passes_are_flagged() {
     let c = (50.0f64 / 3.6).powi(2) / common::RADIUS_M;
     // Clip just above the centripetal level: the edge pulses saturate.
     let clip = (c * 1.1) as f32;
-    let config = ChainConfig { clip_level_mps2: clip, ..ChainConfig::default() };
+    let config = ChainConfig {
+        clip_level_mps2: clip,
+        ..ChainConfig::default()
+    };
     let mut chain = FeatureChain::new(&config).unwrap();
     let mut passes = Vec::new();
     for &r in &run.radial {
         let clipped = r.min(clip);
-        if let Some(p) = chain.push(Sample { radial_mps2: clipped, strain_ue: 0.0, saturated: r > clip }) {
+        if let Some(p) = chain.push(Sample {
+            radial_mps2: clipped,
+            strain_ue: 0.0,
+            saturated: r > clip,
+        }) {
             passes.push(p);
         }
     }
     assert!(passes.len() > 10);
     for p in &passes {
-        assert!(p.flags.contains(PassFlags::CLIPPED | PassFlags::SATURATED), "{:?}", p.flags);
+        assert!(
+            p.flags.contains(PassFlags::CLIPPED | PassFlags::SATURATED),
+            "{:?}",
+            p.flags
+        );
         assert!(!p.flags.trusted());
     }
 }
@@ -139,17 +185,29 @@ fn a_gap_invalidates_only_the_revolution_it_touches() {
     }
     // Pass 9 is gone; pass 10's period spans the gap, so it has none; 11 on are as before.
     let near = |p: &Pass, q: &Pass| (p.patch.entry_s - q.patch.entry_s).abs() < 1e-3;
-    assert!(!passes.iter().any(|p| near(p, &reference[9])), "the pass cut by the gap was emitted");
-    let p10 = passes.iter().find(|p| near(p, &reference[10])).expect("pass after the gap");
+    assert!(
+        !passes.iter().any(|p| near(p, &reference[9])),
+        "the pass cut by the gap was emitted"
+    );
+    let p10 = passes
+        .iter()
+        .find(|p| near(p, &reference[10]))
+        .expect("pass after the gap");
     assert!(p10.flags.contains(PassFlags::NO_PERIOD) && p10.patch.period_s.is_none());
     assert!(p10.flags.contains(PassFlags::NO_SPEED) && !p10.flags.trusted());
     for r in &reference[11..reference.len() - 1] {
-        let p = passes.iter().find(|p| near(p, r)).expect("later pass present");
+        let p = passes
+            .iter()
+            .find(|p| near(p, r))
+            .expect("later pass present");
         assert!(p.flags.trusted(), "{:?}", p.flags);
         assert!((p.features.speed_mps - r.features.speed_mps).abs() < 1e-3 * r.features.speed_mps);
     }
     for r in &reference[..9] {
-        assert!(passes.iter().any(|p| near(p, r) && p == r), "passes before the gap unchanged");
+        assert!(
+            passes.iter().any(|p| near(p, r) && p == r),
+            "passes before the gap unchanged"
+        );
     }
 }
 
@@ -166,7 +224,12 @@ fn non_finite_input_is_flagged_not_propagated() {
     for p in &passes {
         assert!(p.features.is_finite(), "{:?}", p.features);
         let hit = (p.patch.entry_s - target.patch.entry_s).abs() < 1e-3;
-        assert_eq!(p.flags.contains(PassFlags::NON_FINITE), hit, "{:?}", p.flags);
+        assert_eq!(
+            p.flags.contains(PassFlags::NON_FINITE),
+            hit,
+            "{:?}",
+            p.flags
+        );
     }
 }
 
@@ -174,12 +237,29 @@ fn non_finite_input_is_flagged_not_propagated() {
 fn any_f32_input_never_panics() {
     let mut chain = FeatureChain::new(&ChainConfig::default()).unwrap();
     let mut rng = common::Rng::new(5);
-    let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, f32::MAX, f32::MIN, f32::MIN_POSITIVE, -0.0, 1e30];
+    let specials = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::MAX,
+        f32::MIN,
+        f32::MIN_POSITIVE,
+        -0.0,
+        1e30,
+    ];
     for i in 0..400_000u32 {
         let bits = rng.next_u64();
-        let r = if i % 7 == 0 { specials[(bits % 8) as usize] } else { f32::from_bits(bits as u32) };
+        let r = if i % 7 == 0 {
+            specials[(bits % 8) as usize]
+        } else {
+            f32::from_bits(bits as u32)
+        };
         let s = f32::from_bits((bits >> 32) as u32);
-        if let Some(p) = chain.push(Sample { radial_mps2: r, strain_ue: s, saturated: bits & 1 == 1 }) {
+        if let Some(p) = chain.push(Sample {
+            radial_mps2: r,
+            strain_ue: s,
+            saturated: bits & 1 == 1,
+        }) {
             assert!(!p.flags.trusted());
         }
         if i % 100_000 == 99_999 {
@@ -193,7 +273,11 @@ fn external_speed_overrides_the_period() {
     let (_, run) = synth(20.0);
     let mut chain = FeatureChain::new(&ChainConfig::default()).unwrap();
     chain.set_external_speed(Some(5.0));
-    let passes: Vec<Pass> = run.radial.iter().filter_map(|&r| chain.push(sample(r))).collect();
+    let passes: Vec<Pass> = run
+        .radial
+        .iter()
+        .filter_map(|&r| chain.push(sample(r)))
+        .collect();
     assert!(passes.len() > 5);
     for p in &passes {
         assert_eq!(p.features.speed_mps, 5.0);
@@ -208,10 +292,18 @@ fn external_speed_overrides_the_period() {
 fn first_pass_has_no_period_and_speed_comes_from_the_circumference() {
     let (s, run) = synth(40.0);
     let passes = run_chain(&run.radial, &ChainConfig::default());
-    assert!(passes[0].flags.contains(PassFlags::NO_PERIOD | PassFlags::NO_SPEED));
+    assert!(
+        passes[0]
+            .flags
+            .contains(PassFlags::NO_PERIOD | PassFlags::NO_SPEED)
+    );
     for p in &passes[1..] {
         let v = p.features.speed_mps as f64;
-        assert!((v / s.speed_mps - 1.0).abs() < 0.005, "V {v} vs {}", s.speed_mps);
+        assert!(
+            (v / s.speed_mps - 1.0).abs() < 0.005,
+            "V {v} vs {}",
+            s.speed_mps
+        );
     }
 }
 
@@ -220,9 +312,42 @@ fn invalid_configs_are_rejected_with_the_field() {
     use tire_dsp::ConfigError;
     let bad = |c: ChainConfig| FeatureChain::new(&c).err();
     let d = ChainConfig::default();
-    assert_eq!(bad(ChainConfig { smoothing_window: 50, ..d }), Some(ConfigError::EvenWindow { window: 50 }));
-    assert_eq!(bad(ChainConfig { smoothing_order: 51, ..d }), Some(ConfigError::OrderTooHigh { order: 51, window: 51 }));
-    assert!(matches!(bad(ChainConfig { sample_rate_hz: f32::NAN, ..d }), Some(ConfigError::SampleRate { .. })));
-    assert!(matches!(bad(ChainConfig { circumference_m: 0.0, ..d }), Some(ConfigError::Circumference { .. })));
-    assert!(matches!(bad(ChainConfig { smoothing_window: 257, ..d }), Some(ConfigError::WindowTooLarge { .. })));
+    assert_eq!(
+        bad(ChainConfig {
+            smoothing_window: 50,
+            ..d
+        }),
+        Some(ConfigError::EvenWindow { window: 50 })
+    );
+    assert_eq!(
+        bad(ChainConfig {
+            smoothing_order: 51,
+            ..d
+        }),
+        Some(ConfigError::OrderTooHigh {
+            order: 51,
+            window: 51
+        })
+    );
+    assert!(matches!(
+        bad(ChainConfig {
+            sample_rate_hz: f32::NAN,
+            ..d
+        }),
+        Some(ConfigError::SampleRate { .. })
+    ));
+    assert!(matches!(
+        bad(ChainConfig {
+            circumference_m: 0.0,
+            ..d
+        }),
+        Some(ConfigError::Circumference { .. })
+    ));
+    assert!(matches!(
+        bad(ChainConfig {
+            smoothing_window: 257,
+            ..d
+        }),
+        Some(ConfigError::WindowTooLarge { .. })
+    ));
 }

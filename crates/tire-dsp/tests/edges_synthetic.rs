@@ -25,7 +25,10 @@ fn check(shape: Shape, kmh: f64, retained: f64, med_max: f64, p99_max: f64) -> V
     );
     let mut bad = Vec::new();
     if st.missed != 0 || st.spurious != 0 || st.matched < 3 {
-        bad.push(format!("{shape:?} {kmh} km/h: {} matched, {} missed, {} spurious", st.matched, st.missed, st.spurious));
+        bad.push(format!(
+            "{shape:?} {kmh} km/h: {} matched, {} missed, {} spurious",
+            st.matched, st.missed, st.spurious
+        ));
     }
     if med > med_max || p99 > p99_max {
         bad.push(format!("{shape:?} {kmh} km/h: |err| median {med:.2} (max {med_max}), p99 {p99:.2} (max {p99_max}) samples"));
@@ -34,7 +37,10 @@ fn check(shape: Shape, kmh: f64, retained: f64, med_max: f64, p99_max: f64) -> V
 }
 
 fn check_all(shape: Shape, retained: f64, speeds: &[f64], med_max: f64, p99_max: f64) {
-    let bad: Vec<String> = speeds.iter().flat_map(|&v| check(shape, v, retained, med_max, p99_max)).collect();
+    let bad: Vec<String> = speeds
+        .iter()
+        .flat_map(|&v| check(shape, v, retained, med_max, p99_max))
+        .collect();
     assert!(bad.is_empty(), "{bad:#?}");
 }
 

@@ -89,7 +89,7 @@ proptest! {
         let centre0 = n as i64 / 2 + origin;
         // Integer coefficients shrunk per degree so the values stay 16-bit.
         let a: Vec<i64> = (0..=degree)
-            .map(|j| raw[j] / (w as i64).pow(j as u32).max(1).min(50))
+            .map(|j| raw[j] / (w as i64).pow(j as u32).clamp(1, 50))
             .collect();
         let val = |i: i64| -> i64 { a.iter().rev().fold(0, |acc, c| acc * (i - centre0) + c) };
         let dval = |i: i64| -> i64 {
@@ -170,7 +170,9 @@ fn integer_weights_of_the_spec_filter_are_the_textbook_fractions() {
 
 #[test]
 fn prefix_moments_give_any_window_length_exactly() {
-    let xs: Vec<i16> = (0..400).map(|i: i32| ((i * 7919) % 4001 - 2000) as i16).collect();
+    let xs: Vec<i16> = (0..400)
+        .map(|i: i32| ((i * 7919) % 4001 - 2000) as i16)
+        .collect();
     let mut pm = PrefixMoments::<512>::new(5, 10_000);
     for &x in &xs {
         pm.push(x);
@@ -187,7 +189,10 @@ fn prefix_moments_give_any_window_length_exactly() {
             }
         }
     }
-    assert!(pm.moments(10_000 + 399, 1).is_none(), "window past the newest sample");
+    assert!(
+        pm.moments(10_000 + 399, 1).is_none(),
+        "window past the newest sample"
+    );
 }
 
 #[test]
@@ -215,7 +220,10 @@ fn hours_of_counts_do_not_drift() {
     let (vn, vd) = ic.value_weights();
     let m = (w / 2) as i64;
     let mom = |r: u32| -> i128 {
-        tail.iter().enumerate().map(|(i, &x)| ((i as i64 - m).pow(r) * x as i64) as i128).sum()
+        tail.iter()
+            .enumerate()
+            .map(|(i, &x)| ((i as i64 - m).pow(r) * x as i64) as i128)
+            .sum()
     };
     let num: i128 = vn.iter().enumerate().map(|(j, n)| n * mom(j as u32)).sum();
     assert_eq!(last.value.num, num);
@@ -231,5 +239,8 @@ fn every_window_up_to_255_and_order_up_to_5_has_exact_integer_weights() {
             assert!(c.is_ok(), "({w},{p}): {:?}", c.err());
         }
     }
-    assert!(IntSavGolCoeffs::new(51, 6).is_err(), "order above MAX_INT_ORDER must be refused");
+    assert!(
+        IntSavGolCoeffs::new(51, 6).is_err(),
+        "order above MAX_INT_ORDER must be refused"
+    );
 }

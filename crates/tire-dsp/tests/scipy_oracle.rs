@@ -10,7 +10,11 @@ fn oracle() -> Value {
 }
 
 fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
 
 fn case(v: &Value) -> (usize, usize, u64) {
@@ -38,7 +42,11 @@ fn coefficients_equal_scipy_savgol_coeffs_within_1e_12() {
         let got = SavGolCoeffs::<f64>::new(w, p).unwrap();
         let got = if d == 0 { got.smoothing() } else { got.slope() };
         assert_eq!(got.len(), want.len());
-        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(worst <= 1e-12, "({w},{p}) deriv {d}: max |Δ| = {worst:e}");
     }
     assert_eq!(seen, 8, "fixture lost SPEC cases (4 windows × value/slope)");
@@ -56,7 +64,11 @@ fn coefficients_equal_exact_rational_weights_within_1e_13() {
         let want = f64s(&c["exact"]);
         let got = SavGolCoeffs::<f64>::new(w, p).unwrap();
         let got = if d == 0 { got.smoothing() } else { got.slope() };
-        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(worst <= 1e-13, "({w},{p}) deriv {d}: max |Δ| = {worst:e}");
     }
 }
@@ -86,7 +98,12 @@ fn block_interior_equals_savgol_filter_within_1e_9_relative() {
                 coeffs.slope_valid(&x, &mut y)
             };
             assert_eq!(n, y.len());
-            assert_close_rel(&y, &want[m..x.len() - m], 1e-9, &format!("{input} ({w},{p}) d{d}"));
+            assert_close_rel(
+                &y,
+                &want[m..x.len() - m],
+                1e-9,
+                &format!("{input} ({w},{p}) d{d}"),
+            );
         }
     }
 }
@@ -138,7 +155,12 @@ fn streaming_slope_equals_savgol_filter_deriv_1() {
             }
         }
         let m = w / 2;
-        assert_close_rel(&got, &want[m..x.len() - m], 1e-9, &format!("slope ({w},{p})"));
+        assert_close_rel(
+            &got,
+            &want[m..x.len() - m],
+            1e-9,
+            &format!("slope ({w},{p})"),
+        );
     }
 }
 
@@ -159,7 +181,10 @@ fn f32_path_tracks_scipy_to_single_precision() {
         coeffs.smooth_valid(&x, &mut y);
         let m = w / 2;
         for (a, b) in y.iter().zip(&want[m..x.len() - m]) {
-            assert!(((*a as f64) - b).abs() <= 2e-6 * scale, "f32 ({w},{p}): {a} vs {b}");
+            assert!(
+                ((*a as f64) - b).abs() <= 2e-6 * scale,
+                "f32 ({w},{p}): {a} vs {b}"
+            );
         }
     }
 }
@@ -174,7 +199,10 @@ fn integer_path_on_counts_equals_savgol_filter_to_1e_12_scaled() {
         .iter()
         .map(|v| v.as_i64().unwrap() as i16)
         .collect();
-    let scale = counts.iter().map(|v| v.unsigned_abs() as f64).fold(1.0, f64::max);
+    let scale = counts
+        .iter()
+        .map(|v| v.unsigned_abs() as f64)
+        .fold(1.0, f64::max);
     for f in doc["filters"].as_array().unwrap() {
         let (w, p, d) = case(f);
         let want = f64s(&f["counts"]);
@@ -184,7 +212,11 @@ fn integer_path_on_counts_equals_savgol_filter_to_1e_12_scaled() {
             if let Some(o) = st.process(&ic, x) {
                 let got = if d == 0 { o.value } else { o.slope }.to_f64();
                 let b = want[o.index as usize];
-                assert!((got - b).abs() <= 1e-12 * scale, "({w},{p}) d{d} @{}: {got} vs {b}", o.index);
+                assert!(
+                    (got - b).abs() <= 1e-12 * scale,
+                    "({w},{p}) d{d} @{}: {got} vs {b}",
+                    o.index
+                );
             }
         }
     }

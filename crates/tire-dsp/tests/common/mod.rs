@@ -84,7 +84,9 @@ impl Rng {
 fn gate(shape: Shape, w: f64, s: f64) -> f64 {
     let u = (s / w).clamp(-1.0, 1.0);
     match shape {
-        Shape::RaisedCosine | Shape::Asymmetric => 0.5 * (1.0 + (std::f64::consts::PI * (u + 1.0) / 2.0).cos()),
+        Shape::RaisedCosine | Shape::Asymmetric => {
+            0.5 * (1.0 + (std::f64::consts::PI * (u + 1.0) / 2.0).cos())
+        }
         Shape::LinearRamp => 0.5 * (1.0 - u),
     }
 }
@@ -208,7 +210,13 @@ pub fn run_chain(radial: &[f32], config: &ChainConfig) -> Vec<Pass> {
     let mut chain = FeatureChain::new(config).unwrap();
     radial
         .iter()
-        .filter_map(|&r| chain.push(Sample { radial_mps2: r, strain_ue: 0.0, saturated: false }))
+        .filter_map(|&r| {
+            chain.push(Sample {
+                radial_mps2: r,
+                strain_ue: 0.0,
+                saturated: false,
+            })
+        })
         .collect()
 }
 
@@ -216,7 +224,10 @@ pub fn run_chain(radial: &[f32], config: &ChainConfig) -> Vec<Pass> {
 /// complete — inside the smoothing warm-up at the start, or whose trailing pass window runs
 /// past the end of the data — are neither required nor counted as spurious.
 pub fn evaluate(truth: &[(f64, f64)], passes: &[Pass], duration_s: f64) -> Stats {
-    let mut st = Stats { passes: passes.to_vec(), ..Stats::default() };
+    let mut st = Stats {
+        passes: passes.to_vec(),
+        ..Stats::default()
+    };
     let completable = |e: f64, x: f64| {
         let p = x - e;
         e - p > 0.01 && x + 1.5 * p + 0.04 < duration_s
@@ -224,7 +235,9 @@ pub fn evaluate(truth: &[(f64, f64)], passes: &[Pass], duration_s: f64) -> Stats
     let mut used = vec![false; passes.len()];
     for &(e, x) in truth {
         let tol = 0.3 * (x - e);
-        let found = passes.iter().position(|p| (p.patch.entry_s - e).abs() < tol);
+        let found = passes
+            .iter()
+            .position(|p| (p.patch.entry_s - e).abs() < tol);
         match found {
             Some(i) => {
                 used[i] = true;

@@ -15,6 +15,10 @@
 //!   that frames any iterator of [`RawSample`]s) and the JSON records of features and
 //!   estimates ([`records`]).
 //!
+//! Not implemented: a BLE source through BlueZ (an optional `ble` feature with the `bluer`
+//! crate was planned); today BLE data must arrive through a dongle or UART bridge as a
+//! serial device.
+//!
 //! ```
 //! use tire_io::{Continuity, Decoder, Encoder, EncoderConfig, RawSample, WheelPosition};
 //!

@@ -50,6 +50,11 @@ pub struct SerialConfig {
     pub backoff_initial: Duration,
     /// Upper bound of the reopen delay (doubles per failed attempt).
     pub backoff_max: Duration,
+    /// Open the device exclusively (TIOCEXCL + flock), so a second reader fails instead of
+    /// stealing bytes. Default true. Note: TIOCEXCL stays on a pty while any other process
+    /// (e.g. `tire sim --pty`) holds the slave open, so a non-root reader reopening that pty
+    /// needs `exclusive: false`.
+    pub exclusive: bool,
 }
 
 impl SerialConfig {
@@ -65,6 +70,7 @@ impl SerialConfig {
             on_full: OnFull::DropNewest,
             backoff_initial: Duration::from_millis(50),
             backoff_max: Duration::from_secs(2),
+            exclusive: true,
         }
     }
 }
@@ -443,6 +449,7 @@ impl Worker {
         while !self.stopping() {
             let opened = serialport::new(self.config.path.to_string_lossy(), self.config.baud_rate)
                 .timeout(self.config.read_timeout)
+                .exclusive(self.config.exclusive)
                 .open_native();
             match opened {
                 Ok(mut port) => {

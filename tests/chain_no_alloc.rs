@@ -1,0 +1,71 @@
+//! The per-sample path of `tire_dsp::FeatureChain` never allocates: 60 s of simulated signal
+//! (cement, 5 m of snow, cement, then more cement at 40 km/h, with gaps and bad samples) run
+//! through the chain after construction with a counting global allocator. Data are simulated.
+
+use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
+use std::alloc::System;
+use tire_dsp::{ChainConfig, FeatureChain, Sample};
+use tire_sim::{Road, Scenario, simulate};
+
+#[global_allocator]
+static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
+
+#[test]
+fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
+    // Simulate first (the simulator allocates), keep only the inputs.
+    let scenario = Scenario::constant(40.0 / 3.6, Road::paper_site(), 60.0, 99);
+    let run = simulate(&scenario).expect("valid scenario");
+    let samples: Vec<Sample> = run
+        .accel_counts
+        .iter()
+        .zip(&run.strain_ue)
+        .zip(&run.saturated)
+        .map(|((c, &strain_ue), &saturated)| Sample {
+            radial_mps2: c[2] as f32 * 0.980665,
+            strain_ue,
+            saturated,
+        })
+        .collect();
+    assert_eq!(samples.len(), 480_000);
+    // Boxed so the ~110 KB state is not moved around the test's stack; the box is made
+    // before the measured region.
+    let mut chain = Box::new(FeatureChain::new(&ChainConfig::default()).unwrap());
+    let mut passes = 0usize;
+    let mut trusted = 0usize;
+
+    let region = Region::new(GLOBAL);
+    for (i, s) in samples.iter().enumerate() {
+        // Exercise the unusual paths too: a gap, non-finite samples, an external speed.
+        if i == 200_000 {
+            chain.gap(1234);
+        }
+        let s = if i % 50_000 == 7 {
+            Sample {
+                radial_mps2: f32::NAN,
+                ..*s
+            }
+        } else {
+            *s
+        };
+        if i == 300_000 {
+            chain.set_external_speed(Some(40.0 / 3.6));
+        }
+        if let Some(p) = chain.push(s) {
+            passes += 1;
+            trusted += usize::from(p.flags.trusted());
+        }
+    }
+    let change = region.change();
+    assert_eq!(
+        (
+            change.allocations,
+            change.reallocations,
+            change.bytes_allocated
+        ),
+        (0, 0, 0),
+        "per-sample path allocated: {change:?}"
+    );
+    // The run really exercised the chain: ~5.6 passes per second at 40 km/h.
+    assert!(passes > 300, "only {passes} passes");
+    assert!(trusted > 250, "only {trusted} trusted passes");
+}

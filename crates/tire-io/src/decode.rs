@@ -46,8 +46,10 @@ pub enum Continuity {
         /// samples, see [`FrameFlags::SOURCE_OVERRUN`]).
         missing_frames: u16,
     },
-    /// The node restarted (flag [`FrameFlags::STREAM_START`], or its counters jumped back by
-    /// more than [`DecoderConfig::restart_after_samples`]); time starts afresh.
+    /// The node restarted (flag [`FrameFlags::STREAM_START`] on a frame that cannot be a late
+    /// one — more than [`REPLAY_WINDOW_FRAMES`] behind or ahead of the stream — or counters
+    /// that jumped back by more than [`DecoderConfig::restart_after_samples`]); time starts
+    /// afresh, the consumer resets its chain.
     Restart,
 }
 
@@ -380,8 +382,13 @@ impl Decoder {
         let seen = back < REPLAY_WINDOW_FRAMES && state.seen & (1u64 << back) != 0;
         let ahead = h.first_sample.wrapping_sub(state.next_sample) as i32;
         let repeat_of_last = back == 0 && h.first_sample == state.last_first_sample;
+        // A STREAM_START frame that sits behind the stream inside the replay window is
+        // indistinguishable by its counters from the node's first frame arriving late; it is
+        // treated as late (or duplicate), so the chain is never fed time backwards. A real
+        // restart is recognised once the old stream is more than the window behind.
+        let plausibly_late = ahead < 0 && back < REPLAY_WINDOW_FRAMES;
         let restart = if h.flags.contains(FrameFlags::STREAM_START) {
-            !repeat_of_last
+            !repeat_of_last && !plausibly_late
         } else {
             ahead < 0 && ahead.unsigned_abs() > self.config.restart_after_samples
         };

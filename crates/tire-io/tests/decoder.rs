@@ -162,7 +162,7 @@ fn a_node_overrun_is_a_gap_without_lost_frames() {
 
 #[test]
 fn a_restarted_node_starts_a_fresh_stream() {
-    let before = frames(EncoderConfig::default(), 3);
+    let before = frames(EncoderConfig::default(), 100);
     let after = frames(EncoderConfig::default(), 2); // new encoder: STREAM_START, seq 0
     let mut dec = Decoder::default();
     let mut bytes = Vec::new();
@@ -170,10 +170,45 @@ fn a_restarted_node_starts_a_fresh_stream() {
         bytes.extend_from_slice(f.as_bytes());
     }
     let out = feed_all(&mut dec, &bytes);
-    assert_eq!(out[3].as_ref().unwrap().continuity, Continuity::Restart);
-    assert_eq!(out[4].as_ref().unwrap().continuity, Continuity::InOrder);
+    assert_eq!(out[100].as_ref().unwrap().continuity, Continuity::Restart);
+    assert_eq!(out[101].as_ref().unwrap().continuity, Continuity::InOrder);
     assert_eq!(dec.stats().restarts, 1);
     assert_eq!(dec.stats().gaps, 0);
+}
+
+/// Known limit, pinned: a restart within 64 frames (216 ms at 27 samples per frame) of the
+/// previous stream start looks exactly like the old first frame arriving late, and is
+/// dropped as such; the node's frames are accepted again once its counters pass the old
+/// ones. Time is never fed backwards.
+#[test]
+fn a_restart_inside_the_replay_window_is_taken_for_late_frames() {
+    let before = frames(EncoderConfig::default(), 3);
+    let after = frames(EncoderConfig::default(), 5);
+    let mut dec = Decoder::default();
+    let mut bytes = Vec::new();
+    for f in before.iter().chain(after.iter()) {
+        bytes.extend_from_slice(f.as_bytes());
+    }
+    let out = feed_all(&mut dec, &bytes);
+    assert!(out[3..6].iter().all(Result::is_err));
+    assert_eq!(out[6].as_ref().unwrap().continuity, Continuity::InOrder);
+    assert_eq!(dec.stats().restarts, 0);
+}
+
+/// The node's first frame arriving after later ones is late, not a restart.
+#[test]
+fn a_late_first_frame_is_not_a_restart() {
+    let f = frames(EncoderConfig::default(), 4);
+    let mut dec = Decoder::default();
+    let mut bytes = Vec::new();
+    for i in [1, 0, 2, 3] {
+        bytes.extend_from_slice(f[i].as_bytes());
+    }
+    let out = feed_all(&mut dec, &bytes);
+    assert_eq!(out[0].as_ref().unwrap().continuity, Continuity::First);
+    assert!(matches!(out[1], Err(FrameError::Late { sequence: 0, .. })));
+    assert_eq!(out[2].as_ref().unwrap().continuity, Continuity::InOrder);
+    assert_eq!(dec.stats().restarts, 0);
 }
 
 #[test]

@@ -13,8 +13,7 @@ use std::time::{Duration, Instant};
 
 use common::{Daemon, unique_service};
 use faults_support::{
-    Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open,
-    serial_config,
+    Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open, serial_config,
 };
 use iceoryx2::prelude::*;
 use tire_daemon::payload::flags;
@@ -40,7 +39,9 @@ fn run() -> Run {
     let est = EstimateSubscriber::new(&node, &service).unwrap();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let links: Vec<_> = (0..4).map(|i| dir.path().join(format!("wheel{i}"))).collect();
+    let links: Vec<_> = (0..4)
+        .map(|i| dir.path().join(format!("wheel{i}")))
+        .collect();
     let config = serial_config(dir.path(), &service, &links, "");
     let daemon = Daemon::start(&config, &["--duration", "60"]);
     std::thread::sleep(Duration::from_millis(200));
@@ -107,12 +108,18 @@ fn saturation_and_a_stuck_sensor_never_yield_a_valid_mu_and_other_wheels_carry_o
     // Clean wheel: unaffected.
     let clean = obs.of(0);
     assert!(clean.len() >= 25, "clean wheel: {} estimates", clean.len());
-    assert!(clean[2..].iter().all(|e| e.is_valid()), "clean wheel flagged");
+    assert!(
+        clean[2..].iter().all(|e| e.is_valid()),
+        "clean wheel flagged"
+    );
     assert_eq!((s.wheels[0].crc_errors, s.wheels[0].gaps), (0, 0));
 
     // Saturated accelerometer: every estimate says SATURATED and none is VALID.
     let sat = obs.of(2);
-    assert!(!sat.is_empty(), "saturated wheel produced no estimate at all");
+    assert!(
+        !sat.is_empty(),
+        "saturated wheel produced no estimate at all"
+    );
     for e in &sat {
         assert!(
             e.flags & flags::SATURATED != 0 && !e.is_valid(),
@@ -132,15 +139,24 @@ fn saturation_and_a_stuck_sensor_never_yield_a_valid_mu_and_other_wheels_carry_o
         .filter(|e| e.sensor_time_s() > a_s + 0.05 && e.sensor_time_s() < b_s)
         .map(|e| (e.sequence, e.sensor_time_s()))
         .collect();
-    assert!(inside.is_empty(), "estimates from a constant signal: {inside:?}");
+    assert!(
+        inside.is_empty(),
+        "estimates from a constant signal: {inside:?}"
+    );
     let after: Vec<_> = stuck.iter().filter(|e| e.sensor_time_s() >= b_s).collect();
-    assert!(after.len() >= 5, "estimates should resume after the sensor recovers");
+    assert!(
+        after.len() >= 5,
+        "estimates should resume after the sensor recovers"
+    );
     assert!(
         !after[0].is_valid(),
         "first estimate after the stuck stretch is VALID: {}",
         flag_names(after[0])
     );
-    assert!(after[2..].iter().all(|e| e.is_valid()), "stuck wheel did not recover");
+    assert!(
+        after[2..].iter().all(|e| e.is_valid()),
+        "stuck wheel did not recover"
+    );
     // Data kept flowing, so the link counters stay clean.
     assert_eq!((s.wheels[3].crc_errors, s.wheels[3].gaps), (0, 0));
 }
@@ -158,8 +174,15 @@ fn a_wrong_rate_node_is_rejected_and_a_stuck_sensor_is_flagged_in_status() {
         released_ns,
     } = run();
     let wrong = obs.of(1);
-    let valid: Vec<_> = wrong.iter().filter(|e| e.is_valid()).map(|e| (e.sequence, e.mu, e.speed_mps)).collect();
-    assert!(valid.is_empty(), "16 kHz node on an 8 kHz daemon: VALID μ published {valid:?}");
+    let valid: Vec<_> = wrong
+        .iter()
+        .filter(|e| e.is_valid())
+        .map(|e| (e.sequence, e.mu, e.speed_mps))
+        .collect();
+    assert!(
+        valid.is_empty(),
+        "16 kHz node on an 8 kHz daemon: VALID μ published {valid:?}"
+    );
 
     let (a, b) = logs[3].stuck.unwrap();
     let from_ns = released_ns + ((a as f64 / 8000.0 + 1.0) * 1e9) as u64;

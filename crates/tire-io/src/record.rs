@@ -397,6 +397,15 @@ pub enum ReplayError {
         /// Why.
         source: ParseError,
     },
+    /// A JSON record parsed but holds a non-finite number (e.g. `1e39` overflows f32 to
+    /// infinity); it is skipped and counted ([`Replay::rejected_non_finite`]).
+    #[error("record on {topic} rejected: {source}")]
+    NonFinite {
+        /// Topic.
+        topic: String,
+        /// Which field.
+        source: NonFinite,
+    },
     /// A JSON message did not parse.
     #[error("bad JSON on {topic}: {source}")]
     BadJson {
@@ -450,6 +459,7 @@ pub struct Replay<R: Read> {
     reader: mcap::io::MessageReader<R>,
     pace: Pace,
     start: Option<(Instant, u64)>,
+    rejected_non_finite: u64,
 }
 
 impl Replay<BufReader<File>> {
@@ -471,7 +481,13 @@ impl<R: Read> Replay<R> {
             reader: mcap::io::MessageReader::new(reader),
             pace: Pace::AsFastAsPossible,
             start: None,
+            rejected_non_finite: 0,
         }
+    }
+
+    /// JSON records skipped so far because a number was not finite.
+    pub fn rejected_non_finite(&self) -> u64 {
+        self.rejected_non_finite
     }
 
     /// Sets the pace (default as fast as possible).
@@ -491,6 +507,11 @@ impl<R: Read> Replay<R> {
             Ok(_) => None,
             Err(e) => Some(Err(e)),
         })
+    }
+
+    fn non_finite(&mut self, topic: String, source: NonFinite) -> ReplayError {
+        self.rejected_non_finite += 1;
+        ReplayError::NonFinite { topic, source }
     }
 
     fn wait_for(&mut self, log_time_ns: u64) {
@@ -529,14 +550,24 @@ impl<R: Read> Iterator for Replay<R> {
                         }));
                     }
                 },
-                Some(FEATURES_SCHEMA_NAME) => match serde_json::from_slice(&message.data) {
-                    Ok(r) => ReplayItem::Features(r),
-                    Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
-                },
-                Some(ESTIMATE_SCHEMA_NAME) => match serde_json::from_slice(&message.data) {
-                    Ok(r) => ReplayItem::Estimate(r),
-                    Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
-                },
+                Some(FEATURES_SCHEMA_NAME) => {
+                    match serde_json::from_slice::<FeatureRecord>(&message.data) {
+                        Ok(r) => match r.validate() {
+                            Ok(()) => ReplayItem::Features(r),
+                            Err(source) => return Some(Err(self.non_finite(topic, source))),
+                        },
+                        Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
+                    }
+                }
+                Some(ESTIMATE_SCHEMA_NAME) => {
+                    match serde_json::from_slice::<EstimateRecord>(&message.data) {
+                        Ok(r) => match r.validate() {
+                            Ok(()) => ReplayItem::Estimate(r),
+                            Err(source) => return Some(Err(self.non_finite(topic, source))),
+                        },
+                        Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
+                    }
+                }
                 _ => continue,
             };
             self.wait_for(message.log_time);

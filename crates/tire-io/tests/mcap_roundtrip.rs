@@ -240,3 +240,43 @@ fn json_records_round_trip_every_float_bit_for_bit() {
         );
     }
 }
+
+#[test]
+fn replay_refuses_records_that_overflow_to_infinity() {
+    // Written by another tool: 1e39 is valid JSON but overflows f32 to infinity.
+    let mut out = std::io::Cursor::new(Vec::new());
+    {
+        let mut w = mcap::WriteOptions::new().create(&mut out).unwrap();
+        let schema = w
+            .add_schema(tire_io::records::FEATURES_SCHEMA_NAME, "jsonschema", b"{}")
+            .unwrap();
+        let ch = w
+            .add_channel(schema, "/tire/FL/features", "json", &Default::default())
+            .unwrap();
+        let good = serde_json::to_string(&features(0, 1)).unwrap();
+        let bad = good.replace("15.4", "1e39");
+        assert_ne!(good, bad);
+        for (i, data) in [&good, &bad, &good].iter().enumerate() {
+            w.write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id: ch,
+                    sequence: i as u32,
+                    log_time: i as u64,
+                    publish_time: i as u64,
+                },
+                data.as_bytes(),
+            )
+            .unwrap();
+        }
+        w.finish().unwrap();
+    }
+    let mut replay = Replay::from_reader(std::io::Cursor::new(out.into_inner()));
+    let items: Vec<_> = replay.by_ref().collect();
+    assert_eq!(items.len(), 3);
+    assert_eq!(items.iter().filter(|r| r.is_ok()).count(), 2);
+    // serde_json already refuses an f32 overflow ("number out of range"); the finiteness
+    // check behind it (counted in `rejected_non_finite`) is the second line of defence.
+    let err = items[1].as_ref().unwrap_err().to_string();
+    assert!(err.contains("out of range"), "{err}");
+    assert_eq!(replay.rejected_non_finite(), 0);
+}

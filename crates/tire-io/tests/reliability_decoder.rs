@@ -22,7 +22,11 @@ fn frames(n: usize, per_frame: u8, seed: u16) -> Vec<WireFrame> {
     while out.len() < n {
         let x = u32::from(seed).wrapping_mul(2_654_435_761) ^ i.wrapping_mul(40_503);
         let s = RawSample {
-            accel_counts: [(x % 4001) as i16 - 2000, ((x >> 11) % 4001) as i16 - 2000, ((x >> 5) % 4001) as i16 - 2000],
+            accel_counts: [
+                (x % 4001) as i16 - 2000,
+                ((x >> 11) % 4001) as i16 - 2000,
+                ((x >> 5) % 4001) as i16 - 2000,
+            ],
             strain_counts: (x >> 9) as i16,
         };
         if let Some(f) = enc.push(s) {
@@ -37,11 +41,7 @@ fn frames(n: usize, per_frame: u8, seed: u16) -> Vec<WireFrame> {
 fn decode(dec: &mut Decoder, bytes: &[u8], chunk: usize) -> Vec<u16> {
     let mut seq = Vec::new();
     for c in bytes.chunks(chunk.max(1)) {
-        for item in dec.feed(c) {
-            if let Ok(d) = item {
-                seq.push(d.frame.header.sequence);
-            }
-        }
+        seq.extend(dec.feed(c).flatten().map(|d| d.frame.header.sequence));
         assert!(dec.buffered_len() <= MAX_ENCODED_LEN);
     }
     seq

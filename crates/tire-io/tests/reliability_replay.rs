@@ -38,11 +38,17 @@ fn record(mu: f32) -> EstimateRecord {
 /// (a JSON literal), good.
 fn recording(text: &str) -> Vec<u8> {
     let good = serde_json::to_string(&record(0.5)).unwrap();
-    let bad = serde_json::to_string(&record(0.25)).unwrap().replace("0.25", text);
+    let bad = serde_json::to_string(&record(0.25))
+        .unwrap()
+        .replace("0.25", text);
     let mut out = Cursor::new(Vec::new());
     let mut w = mcap::WriteOptions::new().create(&mut out).unwrap();
-    let schema = w.add_schema(ESTIMATE_SCHEMA_NAME, "jsonschema", b"{}").unwrap();
-    let ch = w.add_channel(schema, "/FL/estimate", "json", &BTreeMap::new()).unwrap();
+    let schema = w
+        .add_schema(ESTIMATE_SCHEMA_NAME, "jsonschema", b"{}")
+        .unwrap();
+    let ch = w
+        .add_channel(schema, "/FL/estimate", "json", &BTreeMap::new())
+        .unwrap();
     for (i, data) in [&good, &bad, &good].iter().enumerate() {
         w.write_to_known_channel(
             &mcap::records::MessageHeader {
@@ -85,7 +91,6 @@ fn a_nan_token_is_rejected_and_replay_goes_on() {
 }
 
 #[test]
-#[ignore = "bug: tire-io record.rs Replay::next does not validate JSON records; 1e39 comes back as inf"]
 fn an_f32_overflow_is_rejected_not_replayed_as_infinity() {
     for literal in ["1e39", "-1e39"] {
         let (good, errors) = replay(recording(literal));

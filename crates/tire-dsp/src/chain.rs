@@ -201,9 +201,6 @@ pub struct FeatureChain {
     last_raw: f32,
     last_strain: f32,
     external_speed_mps: Option<f32>,
-    /// Index of the first sample after the latest gap; a pass window reaching before it, or
-    /// a period spanning it, is flagged.
-    gap_end: Option<u64>,
     /// Previous revolution-mean speed and the time it refers to (mid-revolution), for the
     /// deceleration-aware speed at the pass.
     prev_speed: Option<(f64, f64)>,
@@ -237,7 +234,6 @@ impl FeatureChain {
             last_raw: 0.0,
             last_strain: 0.0,
             external_speed_mps: None,
-            gap_end: None,
             prev_speed: None,
         })
     }
@@ -279,7 +275,6 @@ impl FeatureChain {
         self.next_index = self.next_index.saturating_add(missing_samples);
         self.smoother.reset();
         self.detector.invalidate();
-        self.gap_end = Some(self.next_index);
         self.prev_speed = None;
     }
 
@@ -292,7 +287,6 @@ impl FeatureChain {
         self.next_index = 0;
         self.last_raw = 0.0;
         self.last_strain = 0.0;
-        self.gap_end = None;
         self.prev_speed = None;
     }
 

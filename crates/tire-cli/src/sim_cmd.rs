@@ -235,7 +235,10 @@ pub fn wheel_scenario(a: &SimArgs, k: u8) -> Result<Scenario, Box<dyn Error>> {
 
 type Samples = Box<dyn Iterator<Item = RawSample> + Send>;
 
-fn streams(a: &SimArgs) -> Result<Vec<(EncoderConfig, Samples, Scenario)>, Box<dyn Error>> {
+/// One wheel's stream: encoder identity, its samples, and the scenario behind them.
+type WheelStream = (EncoderConfig, Samples, Scenario);
+
+fn streams(a: &SimArgs) -> Result<Vec<WheelStream>, Box<dyn Error>> {
     (0..a.wheels)
         .map(|k| {
             let scenario = wheel_scenario(a, k)?;
@@ -284,7 +287,7 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
             ..ChainConfig::default()
         };
         (0..a.wheels)
-            .map(|_| Estimator::new(model.network.clone(), &config))
+            .map(|_| Estimator::new(model.network, &config))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| format!("signal chain configuration: {e}"))?
     };

@@ -38,7 +38,7 @@ fn replayed_frames_reproduce_the_recorded_features_bit_for_bit() {
 
     let model = Model::load(&model_path).unwrap();
     let mut estimators: Vec<Estimator> = (0..2)
-        .map(|_| Estimator::new(model.network.clone(), &ChainConfig::default()).unwrap())
+        .map(|_| Estimator::new(model.network, &ChainConfig::default()).unwrap())
         .collect();
     let mut recorded: Vec<(FeatureRecord, EstimateRecord)> = Vec::new();
     let mut features = Vec::new();

@@ -86,6 +86,9 @@ def test_metadata_equals_the_official_reader_and_reproduces_the_run(sim_recordin
 
 
 def test_estimator_on_recorded_frames_reproduces_the_recorded_estimates(sim_recording):
+    # `tire sim` ran the same tire_nn::Estimator while recording, so the estimates must agree
+    # bit for bit. (This fails if the `tire` binary and the installed wheel were built from
+    # different checkouts: scripts/test-all.sh builds both from one tree.)
     ch = tf.read_mcap(sim_recording)
     fr, rec = ch["/tire/FL/frames"], ch["/tire/FL/estimate"]
     est = tf.Estimator(tf.Model.load(REPO / "models" / "default.json"), fs=fr["fs"])

@@ -733,9 +733,28 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
             on_snow.len()
         );
     }
+    let truth_snow: usize = entries
+        .iter()
+        .map(|e| {
+            e.trace
+                .truth_passes
+                .iter()
+                .filter(|t| t.surface == SurfaceKind::FreshSnow)
+                .count()
+        })
+        .sum();
+    let valid_snow = entries
+        .iter()
+        .flat_map(|e| e.trace.points.iter())
+        .filter(|p| {
+            p.truth.is_some_and(|t| t.surface == SurfaceKind::FreshSnow)
+                && p.estimate.flags.is_valid()
+        })
+        .count();
     let _ = writeln!(
         w,
-        "\nAll snow passes of all runs: mean μ̂ = {:.3} (reference 0.23).\n",
+        "\nAll runs together: the simulator rolled {truth_snow} passes on snow; the chain turned {} of them into estimates ({valid_snow} VALID), mean μ̂ = {:.3} (reference 0.23).\n",
+        snow_mu.len(),
         mean(snow_mu.iter().copied())
     );
     if let Some(e) = example {

@@ -24,6 +24,8 @@ pub struct Trace {
     pub points: Vec<TracePoint>,
     /// (time, new surface) each time the surface under the contact centre changed, s.
     pub surface_changes: Vec<(f64, SurfaceKind)>,
+    /// Every pass of the run according to the simulator (including any the chain missed).
+    pub truth_passes: Vec<PassTruth>,
     /// Sample rate, Hz.
     pub sample_rate_hz: f64,
     /// Number of samples simulated.
@@ -73,6 +75,7 @@ pub fn run(scenario: &Scenario, network: Network, chain: &ChainConfig) -> Result
     Ok(Trace {
         points,
         surface_changes: changes,
+        truth_passes: truths,
         sample_rate_hz: scenario.sample_rate_hz,
         samples,
     })

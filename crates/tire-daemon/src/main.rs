@@ -167,11 +167,19 @@ fn try_main(cli: &Cli) -> Result<(), DaemonError> {
         );
         return Ok(());
     }
+    let duration = match cli.duration {
+        Some(d) if !(d.is_finite() && d >= 0.0) => {
+            return Err(ConfigError::Invalid {
+                origin: Origin::CommandLine,
+                field: "--duration".to_owned(),
+                reason: format!("must be a non-negative number of seconds, got {d}"),
+            }
+            .into());
+        }
+        d => d.map(Duration::from_secs_f64),
+    };
     let options = RunOptions {
-        duration: cli
-            .duration
-            .filter(|d| d.is_finite() && *d >= 0.0)
-            .map(Duration::from_secs_f64),
+        duration,
         print: (cli.demo || cli.print) && !cli.quiet,
         colour: match cli.colour {
             Colour::Auto => None,

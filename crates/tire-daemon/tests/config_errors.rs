@@ -108,3 +108,20 @@ fn check_config_accepts_the_documented_example() {
     assert_eq!(out.status.code(), Some(0), "{err}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("configuration valid"));
 }
+
+#[test]
+fn a_negative_duration_exits_2_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(dir.path(), "ok.toml", WHEEL);
+    let model = common::any_model();
+    let out = daemon(&[
+        "--config",
+        &file,
+        "--model",
+        model.to_str().unwrap(),
+        "--duration=-1",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--duration"), "{err}");
+}

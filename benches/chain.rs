@@ -22,8 +22,8 @@ use tire_dsp::{ChainConfig, FeatureChain};
 use tire_io::WheelPosition;
 use tire_nn::Estimator;
 
-use cpu_time::ThreadCpuTime;
 use common::{SAMPLE_RATE_HZ, encode, network, simulated_counts, to_sample};
+use cpu_time::ThreadCpuTime;
 
 const MINUTE_S: f64 = 60.0;
 

@@ -29,8 +29,8 @@ use tire_dsp::{
 use tire_io::{Decoder, WheelPosition};
 use tire_nn::{Estimator, Prediction};
 
-use cpu_time::ThreadCpuTime;
 use common::{encode, network, simulated_counts, to_sample};
+use cpu_time::ThreadCpuTime;
 
 const WINDOWS: [usize; 3] = [11, 51, 201];
 /// One second of signal per iteration of the per-sample benches.
@@ -180,7 +180,10 @@ fn edge_detector(c: &mut Criterion<ThreadCpuTime>) {
     for kmh in [20.0, 50.0] {
         let a = aligned(kmh, 4.0, 21);
         let passes = detect(&a, &mut History::new(), &mut detector()).len() as u64;
-        assert!(passes > 0, "bench stream at {kmh} km/h has no detected pass");
+        assert!(
+            passes > 0,
+            "bench stream at {kmh} km/h has no detected pass"
+        );
         let samples = (a.raw.len() - a.first) as u64;
         for (unit, elements) in [("per_sample", samples), ("per_pass", passes)] {
             g.throughput(Throughput::Elements(elements));

@@ -20,8 +20,14 @@ pub fn patchy_road(length_m: f64) -> Road {
     let mut segments = Vec::new();
     let mut start_m = 0.0;
     while start_m < length_m + 40.0 {
-        segments.push(RoadSegment { start_m, surface: SurfaceKind::Cement });
-        segments.push(RoadSegment { start_m: start_m + 30.0, surface: SurfaceKind::FreshSnow });
+        segments.push(RoadSegment {
+            start_m,
+            surface: SurfaceKind::Cement,
+        });
+        segments.push(RoadSegment {
+            start_m: start_m + 30.0,
+            surface: SurfaceKind::FreshSnow,
+        });
         start_m += 35.0 + 5.0;
     }
     Road::new(segments).expect("increasing segment starts")

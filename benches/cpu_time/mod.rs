@@ -41,7 +41,11 @@ impl ThreadCpuTime {
     }
 
     fn now(&self) -> u64 {
-        if self.wall { wall_ns() } else { thread_cpu_ns() }
+        if self.wall {
+            wall_ns()
+        } else {
+            thread_cpu_ns()
+        }
     }
 }
 

@@ -93,14 +93,22 @@ fn write_out(out: &Option<PathBuf>, v: &serde_json::Value) -> std::io::Result<()
     }
 }
 
-fn publisher(node: &Node<ipc::Service>, service: &str) -> Result<DaemonPublisher, Box<dyn std::error::Error>> {
+fn publisher(
+    node: &Node<ipc::Service>,
+    service: &str,
+) -> Result<DaemonPublisher, Box<dyn std::error::Error>> {
     let p = DaemonPublisher::new(node, service, &format!("{service}/status"))?;
     // Let the subscriber's connection settle before the first sample.
     std::thread::sleep(Duration::from_millis(200));
     Ok(p)
 }
 
-fn synthetic(service: &str, count: u64, interval_us: u64, out: &Option<PathBuf>) -> Result<(), Box<dyn std::error::Error>> {
+fn synthetic(
+    service: &str,
+    count: u64,
+    interval_us: u64,
+    out: &Option<PathBuf>,
+) -> Result<(), Box<dyn std::error::Error>> {
     let node = NodeBuilder::new().create::<ipc::Service>()?;
     let publisher = publisher(&node, service)?;
     let mut calls = Vec::with_capacity(count as usize);
@@ -134,7 +142,13 @@ fn synthetic(service: &str, count: u64, interval_us: u64, out: &Option<PathBuf>)
     Ok(())
 }
 
-fn pipeline(service: &str, wheels: u8, speed_kmh: f64, duration_s: f64, out: &Option<PathBuf>) -> Result<(), Box<dyn std::error::Error>> {
+fn pipeline(
+    service: &str,
+    wheels: u8,
+    speed_kmh: f64,
+    duration_s: f64,
+    out: &Option<PathBuf>,
+) -> Result<(), Box<dyn std::error::Error>> {
     let net = common::network();
     let config = ChainConfig::default();
     let fs = f64::from(config.sample_rate_hz);
@@ -143,7 +157,10 @@ fn pipeline(service: &str, wheels: u8, speed_kmh: f64, duration_s: f64, out: &Op
     for k in 0..wheels {
         let counts = common::simulated_counts(speed_kmh, duration_s, 100 + u64::from(k));
         frames.push(common::encode(&counts, u16::from(k) + 1, WheelPosition(k)));
-        procs.push(WheelProcessor::new(u32::from(k), net, &config, 50_000_000).map_err(|e| e.to_string())?);
+        procs.push(
+            WheelProcessor::new(u32::from(k), net, &config, 50_000_000)
+                .map_err(|e| e.to_string())?,
+        );
     }
     let sg_lag_samples = tire_nn::Estimator::new(net, &config)
         .map_err(|e| e.to_string())?
@@ -172,14 +189,18 @@ fn pipeline(service: &str, wheels: u8, speed_kmh: f64, duration_s: f64, out: &Op
         }
         let t0 = monotonic_ns();
         procs[w].process_bytes(&frames[w][j], t0, &mut |event| {
-            if let WheelEvent::Estimate { published, chain, .. } = event {
+            if let WheelEvent::Estimate {
+                published, chain, ..
+            } = event
+            {
                 if publisher.publish_estimate(published).is_err() {
                     failures += 1;
                 }
                 to_publish.push(monotonic_ns() - t0);
                 estimates += 1;
                 valid += u64::from(published.is_valid());
-                exit_to_estimate_us.push(((chain.time_s - chain.patch.exit_s) * 1e6).max(0.0) as u64);
+                exit_to_estimate_us
+                    .push(((chain.time_s - chain.patch.exit_s) * 1e6).max(0.0) as u64);
             }
         });
     }
@@ -199,7 +220,10 @@ fn pipeline(service: &str, wheels: u8, speed_kmh: f64, duration_s: f64, out: &Op
         "sample_rate_hz": fs,
     });
     latency_common::print_summary("last sample → published", &s["last_sample_to_publish"]);
-    latency_common::print_summary("patch exit → last sample of the pass", &s["exit_to_last_sample"]);
+    latency_common::print_summary(
+        "patch exit → last sample of the pass",
+        &s["exit_to_last_sample"],
+    );
     write_out(out, &s)?;
     Ok(())
 }
@@ -207,9 +231,18 @@ fn pipeline(service: &str, wheels: u8, speed_kmh: f64, duration_s: f64, out: &Op
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     set_log_level_from_env_or(LogLevel::Error);
     match Args::parse().mode {
-        Mode::Synthetic { service, count, interval_us, out } => synthetic(&service, count, interval_us, &out),
-        Mode::Pipeline { service, wheels, speed_kmh, duration_s, out } => {
-            pipeline(&service, wheels, speed_kmh, duration_s, &out)
-        }
+        Mode::Synthetic {
+            service,
+            count,
+            interval_us,
+            out,
+        } => synthetic(&service, count, interval_us, &out),
+        Mode::Pipeline {
+            service,
+            wheels,
+            speed_kmh,
+            duration_s,
+            out,
+        } => pipeline(&service, wheels, speed_kmh, duration_s, &out),
     }
 }

@@ -63,7 +63,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut last_rx = None::<Instant>;
     while node.wait(Duration::ZERO).is_ok() && Instant::now() < deadline {
         // Sleep on the event; iceoryx2 wakes us when the publisher notifies.
-        if sub.listener.timed_wait(|_| {}, Duration::from_millis(100)).is_ok() {
+        if sub
+            .listener
+            .timed_wait(|_| {}, Duration::from_millis(100))
+            .is_ok()
+        {
             wakeups += 1;
         }
         while let Ok(Some(sample)) = sub.subscriber.receive() {

@@ -9,7 +9,7 @@ with numpy/scipy instead.
    the SG derivative, numpy features over the pass window (patch ± one patch length), and a
    numpy 5-7-1 forward pass with the committed model's weights and bounds.
 
-Timings are medians over repeats, A and B interleaved in every repeat so both see the same
+Timings are thread CPU time (``time.thread_time_ns``), medians over repeats, A and B interleaved in every repeat so both see the same
 machine load. All signals are simulated (tire-sim via ``tirefriction.simulate``).
 Writes a JSON summary (``--out``) for ``scripts/bench/collect.py``.
 """
@@ -118,9 +118,11 @@ def numpy_chain(radial, strain, fs, weights, fmin, fmax, window=51, order=2):
 
 
 def timed(fn, *args):
-    t0 = time.perf_counter_ns()
+    """Thread CPU time of one call, ns (the box is shared: wall time would measure the
+    scheduler; the Rust code runs on this thread even with the GIL released)."""
+    t0 = time.thread_time_ns()
     out = fn(*args)
-    return time.perf_counter_ns() - t0, out
+    return time.thread_time_ns() - t0, out
 
 
 def main() -> int:

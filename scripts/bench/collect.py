@@ -1,0 +1,239 @@
+#!/usr/bin/env python3
+"""Writes docs/performance.md from the results of scripts/bench/run-all.sh.
+
+Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
+latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
+python_compare.json, machine.json. A missing input is reported as missing in the doc, never
+filled in. Every number in the doc comes from these files.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+
+def load(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def criterion_results(root):
+    out = {}
+    for dirpath, _, files in os.walk(root):
+        if os.path.basename(dirpath) != "new" or "benchmark.json" not in files:
+            continue
+        b = load(os.path.join(dirpath, "benchmark.json"))
+        e = load(os.path.join(dirpath, "estimates.json"))
+        if not b or not e:
+            continue
+        median_ns = e["median"]["point_estimate"]
+        tp = b.get("throughput") or {}
+        kind, n = next(iter(tp.items())) if tp else ("Elements", 1)
+        out[b["full_id"]] = {"median_ns": median_ns, "unit": kind, "n": n, "per_unit_ns": median_ns / n}
+    return out
+
+
+def fmt_ns(ns):
+    if ns is None:
+        return "missing"
+    if ns >= 1e6:
+        return f"{ns / 1e6:.2f} ms"
+    if ns >= 1e3:
+        return f"{ns / 1e3:.2f} µs"
+    return f"{ns:.2f} ns"
+
+
+def main() -> int:
+    res_dir, doc = sys.argv[1], sys.argv[2]
+    crit = criterion_results(os.path.join(res_dir, "criterion"))
+    m = load(os.path.join(res_dir, "machine.json")) or {}
+    syn_sub = load(os.path.join(res_dir, "latency_synthetic_sub.json"))
+    syn_pub = load(os.path.join(res_dir, "latency_synthetic_pub.json"))
+    pipe_pub = load(os.path.join(res_dir, "latency_pipeline_pub.json"))
+    pipe_sub = load(os.path.join(res_dir, "latency_pipeline_sub.json"))
+    load_ = load(os.path.join(res_dir, "daemon_load.json"))
+    py = load(os.path.join(res_dir, "python_compare.json"))
+
+    crit_cmd = "`cargo bench -p tire-friction --bench {b} -- --warm-up-time 1 --measurement-time 2`"
+    rows = []
+
+    def c(full_id):
+        return crit.get(full_id)
+
+    def per(full_id):
+        r = c(full_id)
+        return r["per_unit_ns"] if r else None
+
+    def verdict(ok):
+        return "met" if ok else "**missed**"
+
+    # 1. Savitzky–Golay.
+    for w in (11, 51, 201):
+        i, f32, f64 = per(f"savgol/integer/{w}"), per(f"savgol/direct_f32/{w}"), per(f"savgol/direct_f64/{w}")
+        if i is None:
+            rows.append((f"SG integer O(1), W={w}, per sample", "≤ 2 ns", "missing", crit_cmd.format(b="stages")))
+            continue
+        ratio = f"; direct f32 {fmt_ns(f32)}, f64 {fmt_ns(f64)} (integer/f32 = {i / f32:.2f}×)" if f32 and f64 else ""
+        rows.append((f"SG integer O(1) (exact value + slope), W={w}, per sample", "≤ 2 ns",
+                     f"{fmt_ns(i)} ({verdict(i <= 2.0)}){ratio}", crit_cmd.format(b="stages")))
+    i11, i201 = per("savgol/integer/11"), per("savgol/integer/201")
+    d11, d201 = per("savgol/direct_f32/11"), per("savgol/direct_f32/201")
+    if i11 and i201 and d11 and d201:
+        rows.append(("Cost growth W=11 → 201 (integer vs direct f32)", "integer flat",
+                     f"integer ×{i201 / i11:.2f}, direct f32 ×{d201 / d11:.2f}", crit_cmd.format(b="stages")))
+    for name, fid in [("Derivative: SG value + slope, f32, W=51, per sample", "derivative/value_and_slope_f32/51"),
+                      ("Derivative: SG value + slope, f64, W=51, per sample", "derivative/value_and_slope_f64/51"),
+                      ("Derivative: SG slope block (valid part), f32, W=51, per sample", "derivative/slope_block_f32/51")]:
+        rows.append((name, "—", fmt_ns(per(fid)), crit_cmd.format(b="stages")))
+    for kmh in ("20kmh", "50kmh"):
+        rows.append((f"Edge detector, {kmh[:2]} km/h, per sample / per pass", "—",
+                     f"{fmt_ns(per(f'edge_detector/per_sample/{kmh}'))} / {fmt_ns(per(f'edge_detector/per_pass/{kmh}'))}",
+                     crit_cmd.format(b="stages")))
+    for kmh in ("20kmh", "50kmh"):
+        rows.append((f"Feature extractor, {kmh[:2]} km/h, per pass", "—",
+                     fmt_ns(per(f"feature_extractor/per_pass/{kmh}")), crit_cmd.format(b="stages")))
+    s = per("inference/single")
+    rows.append(("Inference (scale, clamp, 5-7-1, confidence), single call", "≤ 50 ns",
+                 f"{fmt_ns(s)} ({verdict(s is not None and s <= 50)})" if s else "missing", crit_cmd.format(b="stages")))
+    rows.append(("Inference, batch of 1024, per vector", "—", fmt_ns(per("inference/batch/1024")), crit_cmd.format(b="stages")))
+    pf, pb = per("decode/per_frame"), per("decode/per_byte")
+    rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "—",
+                 f"{fmt_ns(pf)} / {fmt_ns(pb)}" + (f" ({1e3 / pb:.0f} MB/s)" if pb else ""), crit_cmd.format(b="stages")))
+    for kmh in ("20kmh", "50kmh"):
+        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator`)"),
+                            ("feature_chain", "Feature chain only (counts → features)"),
+                            ("daemon_wheel", "Daemon per-wheel path (wire bytes → payload)")]:
+            r = per(f"chain/{what}/{kmh}")
+            goal = "≥ 20 M samples/s" if what == "estimator" else "—"
+            val = "missing" if r is None else f"{1e3 / r:.1f} M samples/s ({fmt_ns(r)}/sample)"
+            if what == "estimator" and r is not None:
+                val += f" ({verdict(1e3 / r >= 20)})"
+            rows.append((f"{label}, simulated minute at {kmh[:2]} km/h", goal, val, crit_cmd.format(b="chain")))
+
+    # 2. Latency.
+    lat_cmd = "`latency-subscriber` + `latency-publisher synthetic --count 10000 --interval-us 1000`"
+    if syn_sub:
+        p99 = syn_sub["p99_ns"]
+        rows.append(("Publish → receive across processes (iceoryx2, event wait), p50 / p99 / p99.9 / max",
+                     "p99 ≤ 20 µs",
+                     f"{fmt_ns(syn_sub['p50_ns'])} / {fmt_ns(p99)} / {fmt_ns(syn_sub['p999_ns'])} / {fmt_ns(syn_sub['max_ns'])} "
+                     f"(n = {syn_sub['n']}, lost {syn_sub['lost']}; {verdict(p99 <= 20000)})", lat_cmd))
+    else:
+        rows.append(("Publish → receive across processes", "p99 ≤ 20 µs", "missing", lat_cmd))
+    if syn_pub:
+        pc = syn_pub["publish_call"]
+        rows.append(("`DaemonPublisher::publish_estimate` call (loan, write, send, notify), p50 / p99", "—",
+                     f"{fmt_ns(pc['p50_ns'])} / {fmt_ns(pc['p99_ns'])}", lat_cmd))
+    pipe_cmd = "`latency-publisher pipeline --wheels 4 --speed-kmh 50 --duration-s 30` + subscriber"
+    if pipe_pub:
+        l = pipe_pub["last_sample_to_publish"]
+        rows.append(("Last sample of a pass → published (daemon's WheelProcessor + DaemonPublisher at sensor pace, 4 wheels), p50 / p99 / max",
+                     "p99 ≤ 20 µs",
+                     f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']}; {verdict(l['p99_ns'] <= 20000)})",
+                     pipe_cmd))
+        e = pipe_pub["exit_to_last_sample"]
+        rows.append(("Savitzky–Golay lag (separate, never in a total)", "—",
+                     f"{pipe_pub['sg_lag_samples']} samples = {pipe_pub['sg_lag_ms']:.3f} ms", pipe_cmd))
+        rows.append(("Patch exit → last sample of the pass (trailing window + edge margin; algorithmic), p50 / max", "—",
+                     f"{fmt_ns(e['p50_ns'])} / {fmt_ns(e['max_ns'])}", pipe_cmd))
+    else:
+        rows.append(("Last sample → published", "p99 ≤ 20 µs", "missing", pipe_cmd))
+    if pipe_sub:
+        rows.append(("Last sample handed over → received in another process, p50 / p99 / max", "—",
+                     f"{fmt_ns(pipe_sub['p50_ns'])} / {fmt_ns(pipe_sub['p99_ns'])} / {fmt_ns(pipe_sub['max_ns'])} (n = {pipe_sub['n']})",
+                     pipe_cmd))
+
+    # 3. Load.
+    load_cmd = "`scripts/bench/daemon_load.py` (4 × `--serial` pty, 60 s)"
+    if load_:
+        cpu, hwm = load_["cpu_percent_of_one_core"], load_["vm_hwm_kib"] / 1024
+        rows.append(("tire-daemon CPU, 4 wheels × 8 kHz from ptys, 60 s", "< 1 % of one core",
+                     f"{cpu:.2f} % ({verdict(cpu < 1.0)})", load_cmd))
+        rows.append(("tire-daemon peak RSS (VmHWM)", "≤ 16 MiB", f"{hwm:.1f} MiB ({verdict(hwm <= 16)})", load_cmd))
+        l = load_["input_poll_to_receive"]
+        rows.append(("Real daemon: input polled → received by a subscriber, p50 / p99 / max", "—",
+                     f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']}, lost {l['lost']})", load_cmd))
+    else:
+        rows.append(("tire-daemon CPU / peak RSS", "< 1 % / ≤ 16 MiB", "missing", load_cmd))
+
+    # 4. Python.
+    py_cmd = "`.venv/bin/python scripts/bench/python_compare.py`"
+    if py:
+        for kmh in ("20kmh", "50kmh"):
+            sg = py["savgol"][kmh]
+            ch = py["chain"][kmh]
+            rows.append((f"`tirefriction.savgol` vs `scipy.signal.savgol_filter`, {kmh[:2]} km/h minute", "≥ 10× faster",
+                         f"{sg['ratio_scipy_over_tirefriction']:.1f}× ({sg['tirefriction_ns_per_sample']:.2f} vs {sg['scipy_ns_per_sample']:.2f} ns/sample; "
+                         f"{verdict(sg['ratio_scipy_over_tirefriction'] >= 10)})", py_cmd))
+            rows.append((f"`Estimator.process` vs numpy/scipy chain, {kmh[:2]} km/h minute", "≥ 20× faster",
+                         f"{ch['ratio_numpy_over_estimator']:.1f}× ({ch['estimator_ns_per_sample']:.1f} vs {ch['numpy_ns_per_sample']:.1f} ns/sample; "
+                         f"{ch['estimates_rust']} vs {ch['estimates_numpy']} estimates, median |Δμ| {ch['median_abs_mu_diff_matched']}; "
+                         f"{verdict(ch['ratio_numpy_over_estimator'] >= 20)})", py_cmd))
+    else:
+        rows.append(("Python comparisons", "≥ 10× / ≥ 20×", "missing (tirefriction not importable in .venv)", py_cmd))
+
+    lines = [
+        "# Performance",
+        "",
+        "Generated by `scripts/bench/run-all.sh` (do not edit by hand: every number below comes from that",
+        "command's output files). All input signals are **simulated** (tire-sim, nuisance on); there is no",
+        "public in-tire recording.",
+        "",
+        f"- Date (UTC): {m.get('date', '?')}; commit {m.get('commit', '?')}; {m.get('rustc', '?')}",
+        f"- Machine: {m.get('cores', '?')} cores, {m.get('cpu_model', '?')}; shared with other builds — load average "
+        f"{m.get('load_start', '?')} at start, {m.get('load_end', '?')} at end",
+        "- Criterion figures are medians of thread CPU time (`CLOCK_THREAD_CPUTIME_ID`, `benches/cpu_time`), so",
+        "  other processes' CPU use is not counted, but shared caches still are. Latency and load figures are",
+        "  wall-clock and do suffer from the shared machine (the scheduler decides when a woken process runs).",
+        "- Goals are targets from issue 7, not tests; a miss is reported as a miss.",
+        "",
+        "| figure | goal | measured (median unless stated) | command |",
+        "|---|---|---|---|",
+    ]
+    for fig, goal, val, cmd in rows:
+        lines.append(f"| {fig} | {goal} | {val} | {cmd} |")
+    lines += [
+        "",
+        "## What each figure measures",
+        "",
+        "- **SG integer O(1)**: `tire_dsp::IntSavGol` on raw 16-bit counts: two prefix-moment rows per sample,",
+        "  exact rational value and slope; the direct forms (`SavGol<f32|f64>`) are a W-tap dot product for the",
+        "  value only. The O(1) claim is the flat cost from W = 11 to 201.",
+        "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
+        "  (`History::record`); per pass = the run's time divided by its passes.",
+        "- **Whole chain**: one simulated minute (480 000 samples, a 5 m snow patch every 40 m) through",
+        "  `tire_nn::Estimator` from ADXL372 counts, converted as the daemon converts them.",
+        "- **Publish → receive**: `latency-publisher synthetic` stamps `monotonic_ns` just before",
+        "  `DaemonPublisher::publish_estimate` (the daemon's own code, service QoS and payload) once per ms; the",
+        "  subscriber (another process) sleeps on the iceoryx2 event and stamps on receipt.",
+        "- **Last sample → published**: `latency-publisher pipeline` hands each simulated wheel's frames, at",
+        "  sensor pace, to `tire_daemon::wheel::WheelProcessor` (decoder → Estimator → payload) and publishes with",
+        "  `DaemonPublisher`, as the daemon loop does; measured from handing over the frame that holds the sample",
+        "  completing a pass to `publish_estimate` returning. The daemon binary itself does not export such a",
+        "  timestamp; its serial reader thread, queue and 1 ms idle poll are not in this figure — the",
+        "  \"real daemon\" row (payload `monotonic_ns` = the loop's poll time) covers poll → subscriber.",
+        "- **Daemon load**: `sensor-feeder` (separate process) streams four simulated wheels into four ptys at",
+        "  8 kHz; `tire-daemon --serial ×4 --quiet` reads them. CPU = Δ(utime + stime) over a 60 s window after",
+        "  5 s of warm-up, from `/proc/<pid>/stat`; peak RSS = `VmHWM`.",
+        "- **Python**: same process, same arrays, thread CPU time, medians over repeats, interleaved.",
+        "",
+    ]
+    if load_:
+        lines += ["Daemon CPU by thread (% of one core): " +
+                  ", ".join(f"{k} {v:.2f}" for k, v in load_["cpu_percent_by_thread"].items()), ""]
+    if py:
+        lines += [f"Python {py['python']}, numpy {py['numpy']}, scipy {py['scipy']}, tirefriction {py['tirefriction']}, "
+                  f"{py['repeats']} repeats.", ""]
+    with open(doc, "w") as f:
+        f.write("\n".join(lines))
+    print(f"wrote {doc} ({len(rows)} rows)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+#!/usr/bin/env python3
+"""tire-daemon under its real load: four simulated wheels at 8 kHz on pseudo-terminals.
+
+The sensor nodes run in their own process (``sensor-feeder``: tire-sim + frame encoder at
+sensor pace, all data simulated) and the daemon reads the pty slaves with ``--serial``, as it
+would read a BLE dongle, so the CPU and memory measured are the daemon's alone. A
+``latency-subscriber`` on the daemon's estimate service records, for every estimate, host
+receipt minus the payload's ``monotonic_ns`` (the daemon's loop time when it polled the input
+that completed the pass): the real daemon's input-poll → subscriber latency.
+
+CPU share: utime + stime from /proc/<pid>/stat over a steady window (after start-up),
+divided by the wall time of the window; per thread from /proc/<pid>/task/*/stat. Peak RSS:
+VmHWM from /proc/<pid>/status just before the daemon exits. Writes JSON (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_ticks(pid: int, tid: int | None = None) -> tuple[str, int]:
+    path = f"/proc/{pid}/task/{tid}/stat" if tid else f"/proc/{pid}/stat"
+    with open(path) as f:
+        text = f.read()
+    name = text[text.index("(") + 1 : text.rindex(")")]
+    fields = text[text.rindex(")") + 2 :].split()
+    # fields[0] is field 3 (state); utime = field 14, stime = field 15.
+    return name, int(fields[11]) + int(fields[12])
+
+
+def threads(pid: int) -> dict[int, tuple[str, int]]:
+    out = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            out[int(tid)] = cpu_ticks(pid, int(tid))
+        except (FileNotFoundError, ProcessLookupError):
+            pass
+    return out
+
+
+def status_kib(pid: int, key: str) -> int:
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith(key + ":"):
+                return int(line.split()[1])
+    raise KeyError(key)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bin-dir", required=True, help="directory with tire-daemon and the examples")
+    ap.add_argument("--duration-s", type=float, default=60.0, help="measured window, s")
+    ap.add_argument("--warmup-s", type=float, default=5.0)
+    ap.add_argument("--speed-kmh", type=float, default=50.0)
+    ap.add_argument("--model", default=None)
+    ap.add_argument("--out")
+    a = ap.parse_args()
+
+    bins = a.bin_dir
+    service = f"bench/load/{os.getpid()}"
+    total_s = a.warmup_s + a.duration_s + 3.0
+    feeder = subprocess.Popen(
+        [f"{bins}/examples/sensor-feeder", "--wheels", "4", "--speed-kmh", str(a.speed_kmh),
+         "--duration-s", str(total_s + 5.0)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    ptys = []
+    for line in feeder.stdout:
+        line = line.strip()
+        if line == "ready":
+            break
+        ptys.append(line)
+    assert len(ptys) == 4, f"feeder gave {ptys}"
+    cmd = [f"{bins}/tire-daemon", "--quiet", "--service", service,
+           "--status-service", f"{service}/status", "--duration", str(total_s)]
+    if a.model:
+        cmd += ["--model", a.model]
+    for p in ptys:
+        cmd += ["--serial", p]
+    daemon = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    time.sleep(1.0)
+    sub_out = f"/tmp/{service.replace('/', '_')}_sub.json"
+    sub = subprocess.Popen(
+        [f"{bins}/examples/latency-subscriber", "--service", service, "--out", sub_out,
+         "--label", "daemon_input_poll_to_receive", "--idle-exit-ms", "3000",
+         "--max-s", str(total_s + 10)],
+        stdout=subprocess.PIPE, text=True)
+    assert sub.stdout.readline().strip() == "ready"
+    feeder.stdin.write("go\n")
+    feeder.stdin.flush()
+    t_go = time.monotonic()
+
+    time.sleep(a.warmup_s)
+    _, c0 = cpu_ticks(daemon.pid)
+    th0 = threads(daemon.pid)
+    w0 = time.monotonic()
+    time.sleep(a.duration_s)
+    _, c1 = cpu_ticks(daemon.pid)
+    th1 = threads(daemon.pid)
+    w1 = time.monotonic()
+    hwm = status_kib(daemon.pid, "VmHWM")
+    rss = status_kib(daemon.pid, "VmRSS")
+    _, stderr = daemon.communicate(timeout=60)
+    sub.wait(timeout=60)
+    feeder.wait(timeout=60)
+
+    wall = w1 - w0
+    per_thread = {}
+    for tid, (name, t1) in th1.items():
+        t0 = th0.get(tid, (name, 0))[1]
+        per_thread.setdefault(name, 0.0)
+        per_thread[name] += (t1 - t0) / CLK_TCK / wall * 100.0
+    with open(sub_out) as f:
+        latency = json.load(f)
+    os.unlink(sub_out)
+    result = {
+        "wheels": 4,
+        "sample_rate_hz": 8000,
+        "speed_kmh": a.speed_kmh,
+        "data": "simulated (tire-sim) sensor nodes in a separate process, on ptys",
+        "window_s": wall,
+        "cpu_percent_of_one_core": (c1 - c0) / CLK_TCK / wall * 100.0,
+        "cpu_percent_by_thread": dict(sorted(per_thread.items(), key=lambda kv: -kv[1])),
+        "clk_tck": CLK_TCK,
+        "vm_hwm_kib": hwm,
+        "vm_rss_kib_at_end": rss,
+        "daemon_summary": [l for l in stderr.splitlines() if "stopped" in l][-1:] or stderr.splitlines()[-3:],
+        "input_poll_to_receive": latency,
+        "started_after_go_s": w0 - t_go,
+    }
+    print(f"daemon: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, VmHWM {hwm / 1024:.1f} MiB, "
+          f"{latency['n']} estimates received", file=sys.stderr)
+    text = json.dumps(result, indent=2)
+    if a.out:
+        with open(a.out, "w") as f:
+            f.write(text)
+    else:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

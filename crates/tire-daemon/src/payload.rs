@@ -230,7 +230,7 @@ pub struct WheelStatus {
     pub last_mu: f32,
     /// [`SourceState`] as `u32`.
     pub source_state: u32,
-    /// 1 when no sample arrived for more than `stale_after_ms` (or never): the wheel
+    /// 1 when no valid frame arrived for more than `stale_after_ms` (or never): the wheel
     /// publishes nothing new and its last μ must not be used.
     pub stale: u32,
     /// 1 when this slot is configured.

@@ -6,7 +6,9 @@
 //! never blocks: it is handed bytes that a source thread already read.
 
 use tire_dsp::{ChainConfig, Sample};
-use tire_io::{Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags};
+use tire_io::{
+    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags, Freshness, Watchdog,
+};
 use tire_nn::{Estimator, FrictionEstimate as ChainEstimate, Network};
 
 use crate::payload::{FrictionEstimate, SourceState, WheelStatus, flags};
@@ -73,7 +75,9 @@ pub struct WheelProcessor {
     counters: WheelCounters,
     state: SourceState,
     stale_after_ns: u64,
-    last_data_ns: Option<u64>,
+    /// Time of the last checked frame: garbage bytes from a babbling device do not keep a
+    /// wheel fresh, only frames that pass the CRC do.
+    watchdog: Watchdog,
     last_estimate_ns: Option<u64>,
     last_mu: f32,
     /// Smallest (host time − sensor time) seen, ns, drifting up by the allowance: the
@@ -104,7 +108,7 @@ impl WheelProcessor {
             counters: WheelCounters::default(),
             state: SourceState::Connecting,
             stale_after_ns,
-            last_data_ns: None,
+            watchdog: Watchdog::new(stale_after_ns),
             last_estimate_ns: None,
             last_mu: f32::NAN,
             baseline_offset_ns: None,
@@ -143,10 +147,9 @@ impl WheelProcessor {
         self.state
     }
 
-    /// True when no byte has arrived for more than the stale timeout (or none ever).
+    /// True when no valid frame has arrived for more than the stale timeout (or none ever).
     pub fn is_stale(&self, now_ns: u64) -> bool {
-        self.last_data_ns
-            .is_none_or(|t| now_ns.saturating_sub(t) > self.stale_after_ns)
+        !matches!(self.watchdog.check(now_ns), Freshness::Fresh)
     }
 
     /// Feeds bytes received at `now_ns` (host monotonic clock); `on_event` sees every frame
@@ -160,7 +163,6 @@ impl WheelProcessor {
         if bytes.is_empty() {
             return;
         }
-        self.last_data_ns = Some(now_ns);
         if matches!(
             self.state,
             SourceState::Connecting | SourceState::Disconnected
@@ -187,6 +189,7 @@ impl WheelProcessor {
     ) {
         let frame = &decoded.frame;
         let h = frame.header;
+        self.watchdog.frame_received(now_ns);
         let id = (h.node_id, h.wheel.0);
         match self.stream {
             None => self.stream = Some(id),
@@ -400,7 +403,21 @@ mod tests {
     }
 
     #[test]
-    fn a_wheel_is_stale_when_no_byte_arrived_for_the_timeout() {
+    fn garbage_bytes_do_not_keep_a_wheel_fresh() {
+        let mut wheel = processor();
+        let (_, bytes) = frames().swap_remove(0);
+        wheel.process_bytes(&bytes, 1_000_000_000, &mut |_| {});
+        // A babbling device: bytes keep coming, none forms a valid frame.
+        for k in 1..=30u64 {
+            let garbage = [0x55u8, 0xAA, 0x01, 0x7F, 0x00, 0x33, 0x00];
+            wheel.process_bytes(&garbage, 1_000_000_000 + k * 10_000_000, &mut |_| {});
+        }
+        assert!(wheel.is_stale(1_300_000_000));
+        assert!(wheel.decoder_stats().resyncs > 0);
+    }
+
+    #[test]
+    fn a_wheel_is_stale_when_no_frame_arrived_for_the_timeout() {
         let mut wheel = processor();
         assert!(wheel.is_stale(0), "never received anything");
         let (_, bytes) = frames().swap_remove(0);

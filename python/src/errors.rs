@@ -182,7 +182,7 @@ pub fn replay(path: &Path, e: tire_io::record::ReplayError) -> PyErr {
                 ("sequence", Attr::Int(u64::from(*sequence))),
             ],
         ),
-        R::BadJson { topic, .. } => with_attrs::<RecordingError>(
+        R::BadJson { topic, .. } | R::NonFinite { topic, .. } => with_attrs::<RecordingError>(
             message,
             vec![("path", p.into()), ("topic", Some(topic.clone()).into())],
         ),

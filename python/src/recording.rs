@@ -8,7 +8,7 @@ use numpy::ndarray::Array2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use tire_io::Frame;
-use tire_io::record::{Replay, ReplayItem};
+use tire_io::record::{Replay, ReplayError, ReplayItem};
 use tire_io::records::{EstimateRecord, FeatureRecord};
 
 use crate::errors;
@@ -265,20 +265,42 @@ enum Topic {
 ///     ``kind="features"``, ``time_s``, one column per feature, ``features`` (n, 5),
 ///     ``flags``, ``wheel``, ``log_time_ns``. ``/tire/W/estimate``: ``kind="estimate"``,
 ///     ``time_s``, ``mu``, ``confidence``, ``flags``, ``flag_names``, ``features`` (n, 5),
-///     ``wheel``, ``log_time_ns``. Samples are in file order; gaps show in
+///     ``wheel``, ``log_time_ns``. Every topic carries ``rejected``: messages refused and
+///     skipped (corrupt frame, bad JSON, a NaN/∞ number). Samples are in file order; gaps show in
 ///     ``sample_index`` (pass it to ``Estimator.process``).
 ///
+/// Args:
+///     path: the recording.
+///     strict: raise on the first bad message instead of counting and skipping it.
+///
 /// Raises:
-///     RecordingError: the file cannot be opened or is not valid MCAP, or a JSON record
-///         does not parse.
-///     ProtocolError: a frame message does not parse (``.topic``, ``.sequence``).
+///     RecordingError: the file cannot be opened or is not valid MCAP; with ``strict``,
+///         also a JSON record that does not parse or holds NaN/∞ (``.topic``).
+///     ProtocolError: with ``strict``, a frame message that does not parse (``.topic``,
+///         ``.sequence``).
 #[pyfunction]
-fn read_mcap(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+#[pyo3(signature = (path, strict = false))]
+fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, PyDict>> {
+    let mut rejected: BTreeMap<String, u64> = BTreeMap::new();
     let topics = py.detach(|| -> PyResult<BTreeMap<String, Topic>> {
         let replay = Replay::open(&path).map_err(|e| errors::replay(&path, e))?;
         let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
         for item in replay {
-            let m = item.map_err(|e| errors::replay(&path, e))?;
+            let m = match item {
+                Ok(m) => m,
+                // A bad message (corrupt frame, bad JSON, NaN/∞ record) is refused at the
+                // boundary, counted on its topic and skipped, unless the caller is strict;
+                // the replay goes on with the next message, so nothing else is lost.
+                Err(
+                    ReplayError::BadFrame { topic, .. }
+                    | ReplayError::BadJson { topic, .. }
+                    | ReplayError::NonFinite { topic, .. },
+                ) if !strict => {
+                    *rejected.entry(topic).or_insert(0u64) += 1;
+                    continue;
+                }
+                Err(e) => return Err(errors::replay(&path, e)),
+            };
             let entry = topics.entry(m.topic.clone());
             match m.item {
                 ReplayItem::Frame(f) => {
@@ -310,6 +332,15 @@ fn read_mcap(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
             Topic::Features(v) => features_dict(py, &v)?,
             Topic::Estimate(v) => estimates_dict(py, &v)?,
         };
+        d.set_item("rejected", rejected.remove(&topic).unwrap_or(0))?;
+        out.set_item(topic, d)?;
+    }
+    // Topics whose every message was refused still say so.
+    for (topic, n) in rejected {
+        let d = PyDict::new(py);
+        let kind = topic.rsplit('/').next().unwrap_or("").to_owned();
+        d.set_item("kind", kind)?;
+        d.set_item("rejected", n)?;
         out.set_item(topic, d)?;
     }
     Ok(out)

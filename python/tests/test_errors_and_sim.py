@@ -66,9 +66,11 @@ def test_recording_and_protocol_errors(tmp_path):
         w.add_message(channel_id=cid, log_time=1, data=frame, publish_time=1, sequence=7)
         w.finish()
     with pytest.raises(tf.ProtocolError) as e:
-        tf.read_mcap(bad)
+        tf.read_mcap(bad, strict=True)
     assert e.value.topic == "/tire/FL/frames" and e.value.sequence == 7
     assert "CRC" in str(e.value) or "crc" in str(e.value)
+    # Not strict (default): the corrupt frame is counted and skipped.
+    assert tf.read_mcap(bad)["/tire/FL/frames"] == {"kind": "frames", "rejected": 1}
 
 
 def test_simulation_is_deterministic_and_its_scenario_reproduces_it():
@@ -100,3 +102,26 @@ def test_simulation_truth_is_consistent():
     # Off the patch the radial channel reads about v^2 / r at the liner (0.30 m).
     off = ~r["in_patch"]
     assert np.median(r["radial_mps2"][off]) == pytest.approx((20 / 3.6) ** 2 / 0.30, rel=0.2)
+
+
+def test_bad_json_records_are_skipped_and_counted_or_raised_when_strict(tmp_path):
+    from mcap.writer import Writer
+
+    path = tmp_path / "nan.mcap"
+    good = {"wheel": 0, "node_id": 1, "time_s": 0.5, "speed_mps": 9.7, "strain_peak_ue": 800.0,
+            "contact_length_m": 0.11, "accel_pp_mps2": 500.0, "sigma_mps2": 40.0, "flags": 0}
+    bad = dict(good, time_s=0.7, sigma_mps2=1e39)  # overflows f32 to infinity
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema(name="tire_io.FeatureRecord", encoding="jsonschema", data=b"{}")
+        cid = w.register_channel(topic="/tire/FL/features", message_encoding="json", schema_id=sid)
+        for k, rec in enumerate([good, bad, good]):
+            w.add_message(channel_id=cid, log_time=k, data=json.dumps(rec).encode(), publish_time=k)
+        w.finish()
+    ch = tf.read_mcap(path)["/tire/FL/features"]
+    assert ch["rejected"] == 1
+    assert len(ch["time_s"]) == 2 and np.all(np.isfinite(ch["features"]))
+    with pytest.raises(tf.RecordingError) as e:
+        tf.read_mcap(path, strict=True)
+    assert e.value.topic == "/tire/FL/features"

@@ -65,6 +65,11 @@ pub struct WheelProcessor {
     sample_rate_hz: f64,
     /// The stream (node id, wheel byte) this wheel follows: the first one seen.
     stream: Option<(u16, u8)>,
+    /// The stream followed before the source disconnected (the decoder forgets it).
+    previous_stream: Option<(u16, u8)>,
+    /// Gaps and lost samples across reconnects, which the decoder cannot see.
+    reconnect_gaps: u64,
+    reconnect_missing_samples: u64,
     /// Sensor sample counter (unwrapped) of the estimator's sample 0.
     origin_sample: u64,
     /// Sensor sample counter (unwrapped) of the next sample to push.
@@ -101,6 +106,9 @@ impl WheelProcessor {
             estimator: Estimator::new(network, chain)?,
             sample_rate_hz: f64::from(chain.sample_rate_hz),
             stream: None,
+            previous_stream: None,
+            reconnect_gaps: 0,
+            reconnect_missing_samples: 0,
             origin_sample: 0,
             next_sample: 0,
             sequence: 0,
@@ -136,9 +144,12 @@ impl WheelProcessor {
     pub fn set_state(&mut self, state: SourceState) {
         self.state = state;
         if state == SourceState::Disconnected {
-            // Bytes of a half-received frame belong to the old connection.
+            // Bytes of a half-received frame belong to the old connection. The decoder then
+            // sees the next frame as a stream's first; `process_frame` bridges nothing.
             self.decoder.reset();
-            self.stream = None;
+            if self.stream.is_some() {
+                self.previous_stream = self.stream.take();
+            }
         }
     }
 
@@ -204,8 +215,32 @@ impl WheelProcessor {
             Some(_) => {}
         }
         match decoded.continuity {
-            Continuity::First => self.start_at(h.first_sample),
+            Continuity::First => match self.previous_stream.take() {
+                None => self.start_at(h.first_sample),
+                // After a reconnect: the same node whose counter moved on lost the samples in
+                // between (a gap, like any other); anything else starts the chain afresh.
+                Some(prev) => {
+                    let ahead = h.first_sample.wrapping_sub(self.next_sample as u32);
+                    if prev == id && ahead < u32::MAX / 2 {
+                        if ahead > 0 {
+                            self.estimator.gap(u64::from(ahead));
+                            self.next_sample += u64::from(ahead);
+                            self.reconnect_gaps += 1;
+                            self.reconnect_missing_samples += u64::from(ahead);
+                            self.gap_pending = true;
+                        }
+                    } else {
+                        self.counters.restarts += 1;
+                        self.estimator.reset();
+                        self.baseline_offset_ns = None;
+                        self.start_at(h.first_sample);
+                        self.gap_pending = true;
+                        on_event(WheelEvent::Restart);
+                    }
+                }
+            },
             Continuity::Restart => {
+                self.previous_stream = None;
                 self.counters.restarts += 1;
                 self.estimator.reset();
                 self.baseline_offset_ns = None;
@@ -313,8 +348,8 @@ impl WheelProcessor {
         WheelStatus {
             frames: d.frames,
             crc_errors: d.crc_errors,
-            gaps: d.gaps,
-            missing_samples: d.missing_samples,
+            gaps: d.gaps + self.reconnect_gaps,
+            missing_samples: d.missing_samples + self.reconnect_missing_samples,
             passes: self.counters.passes,
             bytes: d.bytes,
             last_estimate_age_ns: self
@@ -400,6 +435,43 @@ mod tests {
                 .all(|(i, e)| e.sequence == i as u64)
         );
         assert_eq!(estimates[0].wheel, 2);
+    }
+
+    #[test]
+    fn a_reconnect_that_lost_samples_is_a_gap_not_a_bridge() {
+        let mut wheel = processor();
+        let frames = frames();
+        let mut estimates = Vec::new();
+        let mut feed = |wheel: &mut WheelProcessor, i: usize| {
+            let (t, bytes) = &frames[i];
+            wheel.process_bytes(bytes, (t * 1e9) as u64 + 1_000_000, &mut |e| {
+                if let WheelEvent::Estimate { published, .. } = e {
+                    estimates.push(*published);
+                }
+            });
+        };
+        for i in 0..400 {
+            feed(&mut wheel, i);
+        }
+        // Unplugged for 100 frames (0.34 s), replugged; the node kept counting.
+        wheel.set_state(SourceState::Disconnected);
+        for i in 500..frames.len() {
+            feed(&mut wheel, i);
+        }
+        let first_after = estimates
+            .iter()
+            .find(|e| e.sensor_time_s() > frames[500].0)
+            .unwrap();
+        assert!(!first_after.is_valid(), "{:#x}", first_after.flags);
+        assert_ne!(first_after.flags & flags::GAP, 0);
+        let s = wheel.status(10_000_000_000);
+        assert_eq!((s.gaps, s.missing_samples), (1, 100 * 27));
+        // Sensor time stays on the node's clock through the reconnect.
+        assert!(
+            estimates
+                .windows(2)
+                .all(|w| w[1].sensor_time_ns > w[0].sensor_time_ns)
+        );
     }
 
     #[test]

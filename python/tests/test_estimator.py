@@ -72,8 +72,11 @@ def test_contact_patches_match_simulator_truth():
     for p in patches:
         k = np.argmin(np.abs(entry - p.entry_s))
         errs += [p.entry_s - entry[k], p.exit_s - exit_[k]]
-    # The paper asks for < 0.1 ms; tire-dsp's own tests hold it on many shapes.
-    assert np.median(np.abs(errs)) < 0.1e-3, np.abs(errs).max()
+    # tire-dsp's contract against simulator truth (issue 2): median |error| <= 1 sample,
+    # every error <= 3 samples (the 99th percentile bound, on this short run).
+    dt = 1.0 / r["fs"]
+    assert np.median(np.abs(errs)) <= dt, np.median(np.abs(errs))
+    assert np.max(np.abs(errs)) <= 3 * dt, np.max(np.abs(errs))
     periods = [p.period_s for p in patches if p.period_s is not None]
     assert np.median(periods) == pytest.approx(1.99 / (20 / 3.6), rel=0.02)
 

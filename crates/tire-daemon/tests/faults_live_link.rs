@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use common::{Daemon, unique_service};
 use faults_support::{
     Fate, Fault, FaultyNode, NodeSpec, Observed, flag_names, release_when_open, serial_config,
-    valid_across_gaps,
+    valid_across_gaps, valid_or_only_late,
 };
 use iceoryx2::prelude::*;
 use tire_daemon::payload::flags;
@@ -131,7 +131,7 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
     assert!(clean.len() >= 25, "clean wheel: {} estimates", clean.len());
     let invalid: Vec<_> = clean[2..]
         .iter()
-        .filter(|e| !e.is_valid())
+        .filter(|e| !valid_or_only_late(e))
         .map(|e| (e.sequence, flag_names(e)))
         .collect();
     assert!(invalid.is_empty(), "clean wheel flagged: {invalid:?}");

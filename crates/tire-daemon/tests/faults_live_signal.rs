@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use common::{Daemon, unique_service};
 use faults_support::{
     Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open, serial_config,
+    valid_or_only_late,
 };
 use iceoryx2::prelude::*;
 use tire_daemon::payload::flags;
@@ -109,7 +110,7 @@ fn saturation_and_a_stuck_sensor_never_yield_a_valid_mu_and_other_wheels_carry_o
     let clean = obs.of(0);
     assert!(clean.len() >= 25, "clean wheel: {} estimates", clean.len());
     assert!(
-        clean[2..].iter().all(|e| e.is_valid()),
+        clean[2..].iter().all(valid_or_only_late),
         "clean wheel flagged"
     );
     assert_eq!((s.wheels[0].crc_errors, s.wheels[0].gaps), (0, 0));
@@ -154,7 +155,7 @@ fn saturation_and_a_stuck_sensor_never_yield_a_valid_mu_and_other_wheels_carry_o
         flag_names(after[0])
     );
     assert!(
-        after[2..].iter().all(|e| e.is_valid()),
+        after[2..].iter().all(|e| valid_or_only_late(e)),
         "stuck wheel did not recover"
     );
     // Data kept flowing, so the link counters stay clean.

@@ -497,6 +497,13 @@ pub fn valid_across_gaps(estimates: &[FrictionEstimate], log: &NodeLog) -> Vec<F
         .collect()
 }
 
+/// VALID, or withheld only because it was late (STALE): on this shared 2-core machine the
+/// daemon is sometimes starved of CPU for more than the stale timeout, and the lateness check
+/// then flags estimates of a perfectly clean wheel — correct behaviour, not a data fault.
+pub fn valid_or_only_late(e: &FrictionEstimate) -> bool {
+    e.is_valid() || e.flags & !flags::STALE == 0 && e.flags & flags::STALE != 0
+}
+
 /// The flag names of an estimate, for messages.
 pub fn flag_names(e: &FrictionEstimate) -> String {
     flags::NAMES

@@ -444,11 +444,29 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                     }
                     WheelEvent::Restart | WheelEvent::ForeignStream { .. } => {}
                 };
-                match item {
-                    Input::Chunk(chunk) => wheel.process_bytes(&chunk, now_ns, &mut on_event),
-                    Input::Frame(frame) => {
-                        wheel.process_bytes(frame.as_bytes(), now_ns, &mut on_event)
+                // A panic inside one wheel's chain (a bug: the chain is written not to panic
+                // on any input) must not stop the other wheels: it is caught, that wheel's
+                // chain starts afresh, and the next estimate carries GAP.
+                let bytes: &[u8] = match &item {
+                    Input::Chunk(chunk) => chunk,
+                    Input::Frame(frame) => frame.as_bytes(),
+                    Input::State(..) => &[],
+                };
+                if !bytes.is_empty() {
+                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        wheel.process_bytes(bytes, now_ns, &mut on_event)
+                    }));
+                    if result.is_err() {
+                        wheel.reset_after_fault();
+                        let _ = log.try_send(format!(
+                            "wheel {}: the chain panicked on its input and was reset (fault {})",
+                            wheel.index(),
+                            wheel.counters().faults
+                        ));
                     }
+                }
+                match item {
+                    Input::Chunk(_) | Input::Frame(_) => {}
                     Input::State(state, line) => {
                         wheel.set_state(state);
                         let name = config

@@ -54,6 +54,8 @@ pub struct WheelCounters {
     pub restarts: u64,
     /// Estimates flagged [`flags::STALE`].
     pub stale_estimates: u64,
+    /// Panics caught inside the chain (each reset it).
+    pub faults: u64,
 }
 
 /// The per-wheel chain with its decoder, counters and health.
@@ -151,6 +153,18 @@ impl WheelProcessor {
                 self.previous_stream = self.stream.take();
             }
         }
+    }
+
+    /// Starts the chain afresh after a fault inside it (a panic caught by the loop): the
+    /// decoder and estimator forget everything, the next estimate carries GAP. Counters stay.
+    pub fn reset_after_fault(&mut self) {
+        self.decoder.reset();
+        self.estimator.reset();
+        self.stream = None;
+        self.previous_stream = None;
+        self.baseline_offset_ns = None;
+        self.gap_pending = true;
+        self.counters.faults += 1;
     }
 
     /// Current source state.

@@ -344,10 +344,15 @@ impl Config {
             reason,
         };
         let c = &self.chain;
-        if !(c.sample_rate_hz.is_finite() && c.sample_rate_hz > 0.0) {
+        // The frame header carries the rate as u16 Hz; below 1 kHz a contact patch at 50 km/h
+        // (7 ms) spans a handful of samples and cannot be timed.
+        if !(c.sample_rate_hz.is_finite() && (1000.0..=65535.0).contains(&c.sample_rate_hz)) {
             return Err(bad(
                 "chain.sample_rate_hz",
-                format!("must be a positive number of Hz, got {}", c.sample_rate_hz),
+                format!(
+                    "must be within 1000..=65535 Hz (a rate a sensor frame can carry), got {}",
+                    c.sample_rate_hz
+                ),
             ));
         }
         if c.smoothing_window.is_multiple_of(2) || c.smoothing_window < 3 {
@@ -659,6 +664,20 @@ source = { kind = "sim", seed = 3 }
             ConfigError::Invalid { field, .. } => assert_eq!(field, "chain.smoothing_window"),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_sample_rate_no_sensor_can_send_is_rejected() {
+        for rate in ["1.0", "1000000.0", "nan"] {
+            let text = GOOD.replace("[chain]\n", &format!("[chain]\nsample_rate_hz = {rate}\n"));
+            let e = parse(&text).unwrap_err();
+            assert!(
+                e.to_string().contains("chain.sample_rate_hz"),
+                "{rate}: {e}"
+            );
+        }
+        let text = GOOD.replace("[chain]\n", "[chain]\nsample_rate_hz = 4000.0\n");
+        parse(&text).unwrap();
     }
 
     #[test]

@@ -10,11 +10,13 @@
 use core::time::Duration;
 
 use iceoryx2::prelude::*;
-use tire_daemon::payload::{STATUS_SERVICE_NAME, SERVICE_NAME, flags};
+use tire_daemon::payload::{SERVICE_NAME, STATUS_SERVICE_NAME, flags};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let service = std::env::args().nth(1).unwrap_or_else(|| SERVICE_NAME.to_owned());
+    let service = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| SERVICE_NAME.to_owned());
     let status_service = if service == SERVICE_NAME {
         STATUS_SERVICE_NAME.to_owned()
     } else {

@@ -21,7 +21,11 @@ fuzz_target!(|data: &[u8]| {
             ] {
                 let p = model.network.predict(&FeatureVector::from_array(x));
                 assert!((0.0..=1.0).contains(&p.mu), "mu {}", p.mu);
-                assert!((0.0..=1.0).contains(&p.confidence), "confidence {}", p.confidence);
+                assert!(
+                    (0.0..=1.0).contains(&p.confidence),
+                    "confidence {}",
+                    p.confidence
+                );
             }
         }
         Err(ModelError::Parse { field, .. } | ModelError::Invalid { field, .. }) => {

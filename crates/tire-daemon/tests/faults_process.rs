@@ -70,7 +70,13 @@ fn subscriber_child() {
 /// Starts a subscriber child and waits until it has subscribed.
 fn spawn_subscriber(service: &str) -> Result<Child, String> {
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["subscriber_child", "--exact", "--ignored", "--nocapture", "--test-threads=1"])
+        .args([
+            "subscriber_child",
+            "--exact",
+            "--ignored",
+            "--nocapture",
+            "--test-threads=1",
+        ])
         .env(CHILD_ENV, service)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -89,10 +95,18 @@ fn spawn_subscriber(service: &str) -> Result<Child, String> {
 
 fn check_contiguous(all: &[FrictionEstimate], wheels: u32) {
     for w in 0..wheels {
-        let seq: Vec<u64> = all.iter().filter(|e| e.wheel == w).map(|e| e.sequence).collect();
+        let seq: Vec<u64> = all
+            .iter()
+            .filter(|e| e.wheel == w)
+            .map(|e| e.sequence)
+            .collect();
         assert!(seq.len() > 10, "wheel {w}: {} estimates", seq.len());
         for pair in seq.windows(2) {
-            assert_eq!(pair[1], pair[0] + 1, "wheel {w}: the healthy subscriber lost estimates");
+            assert_eq!(
+                pair[1],
+                pair[0] + 1,
+                "wheel {w}: the healthy subscriber lost estimates"
+            );
         }
     }
 }
@@ -124,14 +138,24 @@ fn killed_subscribers_leave_the_daemon_and_other_subscribers_unaffected() {
         let _ = child.wait();
         all.extend(healthy.wait_and_receive(Duration::ZERO));
     }
-    eprintln!("{kills} subscribers killed in {:.1} s", t0.elapsed().as_secs_f64());
+    eprintln!(
+        "{kills} subscribers killed in {:.1} s",
+        t0.elapsed().as_secs_f64()
+    );
     let before = all.len();
     all.extend(common::collect(&healthy, Duration::from_secs(2), |_| false));
     assert!(daemon.running(), "the daemon died with its subscribers");
-    assert!(all.len() - before >= 10, "estimates stopped after the kills");
+    assert!(
+        all.len() - before >= 10,
+        "estimates stopped after the kills"
+    );
     check_contiguous(&all, 2);
     let s = status.latest().expect("status keeps coming");
-    assert!(s.wheels[..2].iter().all(|w| w.stale == 0 && w.crc_errors == 0));
+    assert!(
+        s.wheels[..2]
+            .iter()
+            .all(|w| w.stale == 0 && w.crc_errors == 0)
+    );
 
     daemon.terminate();
     let (code, stderr) = daemon.wait(Duration::from_secs(10));
@@ -161,7 +185,10 @@ fn a_sigkilled_daemon_leaves_a_readable_recording_and_restarts_on_the_same_servi
             frames_at_kill = s.wheels[0].frames + s.wheels[1].frames;
         }
     }
-    assert!(frames_at_kill >= 12_000, "only {frames_at_kill} frames in 30 s");
+    assert!(
+        frames_at_kill >= 12_000,
+        "only {frames_at_kill} frames in 30 s"
+    );
     daemon.child.kill().unwrap(); // SIGKILL: no chance to finish the file
     let _ = daemon.child.wait();
     drop(daemon);
@@ -197,18 +224,28 @@ fn a_sigkilled_daemon_leaves_a_readable_recording_and_restarts_on_the_same_servi
          readable, then: {error:?}"
     );
     // One 1 MiB chunk holds about 4400 frames; at least one full chunk must be readable.
-    assert!(frames >= 3_000, "only {frames} frames readable from the killed recording");
+    assert!(
+        frames >= 3_000,
+        "only {frames} frames readable from the killed recording"
+    );
     assert!(frames <= frames_at_kill + 2 * 8192);
 
     // Restart on the same services: the dead daemon's iceoryx2 resources must not block it.
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
-    let mut again = Daemon::start(&sim_config(dir.path(), &service, 2, true), &["--duration", "20"]);
+    let mut again = Daemon::start(
+        &sim_config(dir.path(), &service, 2, true),
+        &["--duration", "20"],
+    );
     let got = common::collect(&sub, Duration::from_secs(10), |a| a.len() >= 4);
     if !again.running() {
         let (code, stderr) = again.wait(Duration::from_secs(1));
         panic!("restart failed ({code:?}): {stderr}");
     }
-    assert!(got.len() >= 4, "restarted daemon published {} estimates", got.len());
+    assert!(
+        got.len() >= 4,
+        "restarted daemon published {} estimates",
+        got.len()
+    );
     again.terminate();
     let (code, stderr) = again.wait(Duration::from_secs(10));
     assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");

@@ -13,8 +13,10 @@ use tire_dsp::FeatureVector;
 use tire_nn::{Model, ModelError};
 
 fn fixture_text() -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/oracle_model.json"))
-        .unwrap()
+    std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/oracle_model.json"),
+    )
+    .unwrap()
 }
 
 /// Paths to every leaf of a JSON value.
@@ -48,9 +50,17 @@ fn at<'a>(v: &'a mut Value, path: &[Value]) -> &'a mut Value {
 
 fn replacement() -> impl Strategy<Value = Value> {
     prop_oneof![
-        any::<f64>().prop_map(|x| serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)),
-        prop_oneof![Just(1e39), Just(-1e39), Just(0.0), Just(-0.0), Just(f64::from(f32::MAX)), Just(1e-45)]
-            .prop_map(|x| Value::Number(serde_json::Number::from_f64(x).unwrap())),
+        any::<f64>()
+            .prop_map(|x| serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)),
+        prop_oneof![
+            Just(1e39),
+            Just(-1e39),
+            Just(0.0),
+            Just(-0.0),
+            Just(f64::from(f32::MAX)),
+            Just(1e-45)
+        ]
+        .prop_map(|x| Value::Number(serde_json::Number::from_f64(x).unwrap())),
         any::<i64>().prop_map(Value::from),
         any::<u64>().prop_map(Value::from),
         ".{0,12}".prop_map(Value::String),
@@ -68,7 +78,11 @@ fn check(text: &str) -> Result<Option<Model>, TestCaseError> {
         Ok(m) => Ok(Some(m)),
         Err(e) => {
             let msg = e.to_string();
-            prop_assert!(msg.contains("/models/fuzzed.json"), "file not named: {}", msg);
+            prop_assert!(
+                msg.contains("/models/fuzzed.json"),
+                "file not named: {}",
+                msg
+            );
             match &e {
                 ModelError::Parse { field, .. } | ModelError::Invalid { field, .. } => {
                     prop_assert!(!field.is_empty(), "empty field: {}", msg);

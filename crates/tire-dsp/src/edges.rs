@@ -26,7 +26,13 @@
 //!    several samples. The bias belongs to the edge *shape*, so each edge keeps a running
 //!    mean shape in units of the patch duration (speed-invariant), and the difference between
 //!    the wide-window and a narrow-window (0.16 P) extremum on that quiet mean is subtracted.
-//!    The mean restarts when the patch duration jumps by > 25 % (new surface).
+//!    The mean restarts when the patch duration jumps by > 25 % (new surface). The narrow
+//!    extremum on the mean is itself biased inward when its window is not small against the
+//!    edge (pulse outside, flat patch inside: the smoothed slope peak leans to the broad side),
+//!    so once the mean holds enough passes, and if the edge is sharp (slope pulse narrower
+//!    than 0.1 P at half maximum), it is taken with a *cubic* least-squares derivative whose
+//!    half-width is matched to the edge (1.5 × that width, measured on the mean and smoothed
+//!    over passes), not to the patch.
 //!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`
@@ -364,14 +370,14 @@ impl EdgeDetector {
         if self.config.bias_correction {
             let p = exit_pos - entry_pos;
             let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
-            if let Some(c) = self
+            if let Some(t) = self
                 .entry_template
-                .correct(hist, entry_pos, p, h, scale, -1.0)
+                .refine(hist, entry_pos, p, h, scale, -1.0)
             {
-                entry_pos += c;
+                entry_pos = t;
             }
-            if let Some(c) = self.exit_template.correct(hist, exit_pos, p, h, scale, 1.0) {
-                exit_pos += c;
+            if let Some(t) = self.exit_template.refine(hist, exit_pos, p, h, scale, 1.0) {
+                exit_pos = t;
             }
         }
         if exit_pos <= entry_pos {
@@ -520,6 +526,52 @@ fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f
     (pos, sign * val)
 }
 
+/// Least-squares slope (per sample) of `x` at `c` from a cubic fit over `c ± m`: much less
+/// bias on a curved slope than the linear fit of the same width (the odd normal equations
+/// of `c₁ k + c₃ k³`).
+fn slope_cubic_at<F: Fn(u64) -> f32>(x: &F, c: u64, m: u64) -> f64 {
+    let (mut s2, mut s4, mut s6, mut y1, mut y3) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    for k in 1..=m {
+        let kf = k as f64;
+        let d = (x(c + k) - x(c - k)) as f64;
+        let k2 = kf * kf;
+        s2 += 2.0 * k2;
+        s4 += 2.0 * k2 * k2;
+        s6 += 2.0 * k2 * k2 * k2;
+        y1 += kf * d;
+        y3 += kf * k2 * d;
+    }
+    let det = s2 * s6 - s4 * s4;
+    if det.abs() < 1e-300 {
+        return y1 / s2.max(1.0);
+    }
+    (s6 * y1 - s4 * y3) / det
+}
+
+/// Sub-sample extremum of the cubic-fit slope over `[lo, hi]` (see [`steepest`]), refined by
+/// a 3-point parabola: for the quiet mean shape on its fine grid.
+fn steepest_cubic<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, m: u64, sign: f64) -> f64 {
+    let mut best = lo;
+    let mut best_v = f64::NEG_INFINITY;
+    for c in lo..=hi {
+        let v = sign * slope_cubic_at(x, c, m);
+        if v > best_v {
+            best_v = v;
+            best = c;
+        }
+    }
+    let mut pos = best as f64;
+    if best > lo && best < hi {
+        let a = sign * slope_cubic_at(x, best - 1, m);
+        let c = sign * slope_cubic_at(x, best + 1, m);
+        let den = a - 2.0 * best_v + c;
+        if den < 0.0 {
+            pos += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+        }
+    }
+    pos
+}
+
 /// Grid points of an edge template.
 const TEMPLATE_POINTS: usize = 257;
 /// Half-span of an edge template, in patch durations.
@@ -530,6 +582,28 @@ const TEMPLATE_HALF_SPAN: f64 = 0.4;
 /// to the tread and therefore does *not* average out over revolutions; 0.08 P was the best
 /// compromise measured on simulated cement and fresh snow at 10–50 km/h (see the crate README).
 const TEMPLATE_FINE_HALF: f64 = 0.08;
+/// Smallest weight of a new pass in the running mean shape (an exponential mean over about
+/// 1/weight = 33 revolutions): the mean must be quiet for the narrow cubic window below, and
+/// it restarts anyway when the patch duration jumps (new surface).
+const TEMPLATE_MIN_WEIGHT: f32 = 0.03;
+/// Passes in the mean shape before its steepest point is taken with the edge-matched cubic
+/// derivative. Before that the mean is a few noisy passes, on which the narrow window finds
+/// noise peaks (measured: snow at 10 km/h, braking runs), so the 0.08 P linear-fit window
+/// ([`TEMPLATE_FINE_HALF`]) is used, with its inward bias of ~0.2–1 sample on pulsed edges.
+const CUBIC_MIN_PASSES: u32 = 12;
+/// Half-width of the short cubic derivative that measures the edge width on the mean shape,
+/// patch durations.
+const WIDTH_PROBE_HALF: f64 = 0.05;
+/// Half-width of the edge-matched cubic derivative, in units of the measured edge width (FWHM
+/// of the slope pulse). 0.8 was less biased but noisier; 2.2 brought back most of the linear
+/// window's bias (measured on tire-sim runs, cement and fresh snow).
+const FINE_WIDTH_FACTOR: f64 = 1.5;
+/// The cubic derivative is used only on edges narrower than this (FWHM, patch durations):
+/// there the 0.08 P linear window is about as wide as the edge and its bias is large (≈ 1
+/// sample inward on cement at 20 km/h). On broad edges that window is already small against
+/// the edge, its bias is small, and the narrower cubic estimate only adds noise (measured: the
+/// soft-dip synthetic shape and fresh snow got worse p99 with it).
+const SHARP_EDGE_WIDTH: f64 = 1.25 * TEMPLATE_FINE_HALF;
 
 /// Running mean shape of one edge, on a grid in units of the patch duration, used to remove
 /// the bias of the wide edge-timing derivative.
@@ -548,6 +622,8 @@ struct EdgeTemplate {
     values: [f32; TEMPLATE_POINTS],
     count: u32,
     ref_patch: f64,
+    /// Smoothed edge width (FWHM of the slope), patch durations; 0 = not yet measured.
+    width: f64,
 }
 
 impl EdgeTemplate {
@@ -556,23 +632,27 @@ impl EdgeTemplate {
             values: [0.0; TEMPLATE_POINTS],
             count: 0,
             ref_patch: 0.0,
+            width: 0.0,
         }
     }
 
-    /// Updates the template with the pass around `pos` (samples) and returns the correction
-    /// to add to `pos`, samples.
-    fn correct<const H: usize>(
+    /// Refines the edge time of one pass and updates the template with it.
+    ///
+    /// `coarse` is the wide-window slope extremum, samples; `patch` the pass duration,
+    /// samples; `h` the wide derivative half-width. Returns the refined edge time, samples.
+    fn refine<const H: usize>(
         &mut self,
         hist: &History<H>,
-        pos: f64,
+        coarse: f64,
         patch: f64,
         h: u64,
         scale: f32,
         sign: f32,
     ) -> Option<f64> {
         let du = 2.0 * TEMPLATE_HALF_SPAN / (TEMPLATE_POINTS - 1) as f64;
-        let lo = pos - TEMPLATE_HALF_SPAN * patch;
-        let hi = pos + TEMPLATE_HALF_SPAN * patch;
+        let span = TEMPLATE_HALF_SPAN * patch;
+        // Everything below reads the history within `coarse ± span`.
+        let (lo, hi) = (coarse - span, coarse + span);
         // `patch` may be NaN only on absurd input; `is_nan` keeps that case out explicitly.
         if patch.is_nan() || patch <= 4.0 || lo < 2.0 || !hist.holds(lo as u64 - 1, hi as u64 + 3) {
             return None;
@@ -580,34 +660,85 @@ impl EdgeTemplate {
         if self.count == 0 || (patch / self.ref_patch - 1.0).abs() > 0.25 {
             self.count = 0;
             self.ref_patch = patch;
+            self.width = 0.0;
         }
-        let alpha = (1.0 / (self.count + 1) as f32).max(0.1);
-        for (g, v) in self.values.iter_mut().enumerate() {
-            let t = lo + g as f64 * du * patch;
+        self.ref_patch += 0.2 * (patch - self.ref_patch);
+        let step = du * patch;
+        let centre = (TEMPLATE_POINTS / 2) as u64;
+        let sample = |t: f64| {
             let i = libm::floor(t);
             let f = (t - i) as f32;
             let i = i as u64;
-            let x = (hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f) / scale;
-            *v = if self.count == 0 {
-                x
-            } else {
-                *v + alpha * (x - *v)
-            };
-        }
-        self.count = self.count.saturating_add(1);
-        self.ref_patch += 0.2 * (patch - self.ref_patch);
+            (hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f) / scale
+        };
 
-        let centre = (TEMPLATE_POINTS / 2) as u64;
-        let wide = libm::round(h as f64 / (patch * du)).max(1.0) as u64;
+        // The pass is added around its wide-window extremum, then the bias is measured on
+        // the updated mean (so the first pass corrects itself).
+        self.add(&sample, coarse, step);
+        // On the (quiet) mean shape: where the wide window puts the edge, and where the edge
+        // really is (narrow window; on sharp edges an edge-matched cubic one), as grid
+        // positions relative to the template anchor.
+        let wide = libm::round(h as f64 / step).max(1.0) as u64;
         let fine = libm::round(TEMPLATE_FINE_HALF / du).max(1.0) as u64;
         let reach = (wide + wide / 2).min(centre - wide - 2);
         let vals = &self.values;
         let x = |i: u64| vals[i as usize];
         let (u_wide, _) = steepest(&x, centre - reach, centre + reach, wide, sign);
         let fine_reach = reach.min(centre - fine - 2);
-        let (u_fine, _) = steepest(&x, centre - fine_reach, centre + fine_reach, fine, sign);
-        let c = (u_fine - u_wide) * du * patch;
+        let u_lin = steepest(&x, centre - fine_reach, centre + fine_reach, fine, sign).0;
+        let u_fine = if self.count >= CUBIC_MIN_PASSES {
+            // Edge width (FWHM of the slope on a short cubic window), smoothed over passes;
+            // the final derivative is matched to it.
+            let m0 = libm::round(WIDTH_PROBE_HALF / du).max(2.0) as u64;
+            let r0 = reach.min(centre - m0 - 2);
+            let (lo0, hi0) = (centre - r0, centre + r0);
+            let u0 = libm::round(steepest_cubic(&x, lo0, hi0, m0, sign as f64)) as u64;
+            let peak = sign as f64 * slope_cubic_at(&x, u0, m0);
+            let mut l = u0;
+            while l > lo0 && sign as f64 * slope_cubic_at(&x, l - 1, m0) > 0.5 * peak {
+                l -= 1;
+            }
+            let mut r = u0;
+            while r < hi0 && sign as f64 * slope_cubic_at(&x, r + 1, m0) > 0.5 * peak {
+                r += 1;
+            }
+            let fwhm = (r - l + 1) as f64 * du;
+            self.width = if self.width > 0.0 {
+                self.width + 0.2 * (fwhm - self.width)
+            } else {
+                fwhm
+            };
+            let fine = libm::round(FINE_WIDTH_FACTOR * self.width / du).max(2.0) as u64;
+            let fine = fine.min(centre / 2);
+            let fine_reach = reach.min(centre - fine - 2);
+            if self.width < SHARP_EDGE_WIDTH {
+                steepest_cubic(
+                    &x,
+                    centre - fine_reach,
+                    centre + fine_reach,
+                    fine,
+                    sign as f64,
+                )
+            } else {
+                u_lin
+            }
+        } else {
+            u_lin
+        };
+        let c = (u_fine - u_wide) * step;
         // Never move an edge by more than the wide window itself.
-        (c.abs() <= h as f64).then_some(c)
+        (c.abs() <= h as f64).then_some(coarse + c)
+    }
+
+    /// Adds a pass, resampled around `anchor` (samples), to the running mean shape.
+    fn add<F: Fn(f64) -> f32>(&mut self, sample: &F, anchor: f64, step: f64) {
+        let centre = (TEMPLATE_POINTS / 2) as f64;
+        let alpha = (1.0 / (self.count + 1) as f32).max(TEMPLATE_MIN_WEIGHT);
+        let first = self.count == 0;
+        for (g, v) in self.values.iter_mut().enumerate() {
+            let x = sample(anchor + (g as f64 - centre) * step);
+            *v = if first { x } else { *v + alpha * (x - *v) };
+        }
+        self.count = self.count.saturating_add(1);
     }
 }

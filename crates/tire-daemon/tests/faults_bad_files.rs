@@ -286,9 +286,8 @@ fn bad_configuration_values_exit_2_naming_file_and_field() {
 
 /// The wire carries the sample rate in 16 bits (docs/protocol.md): a configured rate above
 /// 65 535 Hz can never match a sensor, and a rate so low that the smoothing window spans
-/// seconds cannot resolve a contact patch. Both parse and pass validation today.
+/// seconds cannot resolve a contact patch. Until e359548 both passed validation.
 #[test]
-#[ignore = "bug: config.rs validate accepts sample rates no sensor can send (e.g. 1e6 Hz, 1 Hz)"]
 fn a_sample_rate_no_sensor_can_send_exits_2() {
     let dir = tempfile::tempdir().unwrap();
     for (name, rate) in [("rate_1mhz", "1000000.0"), ("rate_1hz", "1.0")] {

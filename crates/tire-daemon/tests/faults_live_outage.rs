@@ -21,7 +21,12 @@ use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 const STREAM_S: f64 = 8.0;
 
+/// The two tests below run one after the other: a daemon started while the other test's ptys
+/// exist would inherit their descriptors.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn run() -> (Observed, Vec<NodeLog>, [Fault; 4]) {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let service = unique_service("faults-outage");
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -149,7 +154,7 @@ fn a_pause_and_an_unplugged_device_are_never_bridged_and_recover_within_1_s() {
             resume_ms < 1000.0,
             "wheel {i}: resumed after {resume_ms:.0} ms"
         );
-        // Every lost sample counted (across the reconnect: see the ignored test below).
+        // Every lost sample counted (across the reconnect: see the test below).
         if i == 1 {
             assert_eq!(
                 s.wheels[i].missing_samples,
@@ -181,13 +186,12 @@ fn a_pause_and_an_unplugged_device_are_never_bridged_and_recover_within_1_s() {
 }
 
 /// The node's counters ran on while its device was gone: the daemon must count the samples
-/// lost across the reconnect and flag the first estimate after it GAP. Today
-/// `WheelProcessor::set_state(Disconnected)` calls `Decoder::reset()`, which forgets the
-/// stream, so the first frame after the reconnect is `First`, not a `Gap`: no gap is counted,
-/// the estimator is neither told of the gap nor reset, and the sensor-time origin is re-based.
-/// Fix: `Decoder::discard_partial()` there (keeps the stream counters) and keep `stream`.
+/// lost across the reconnect and flag the first estimate after it GAP. Until e165895 (the
+/// daemon agent's fix after this test reported it) `WheelProcessor::set_state(Disconnected)`
+/// called `Decoder::reset()`, which forgot the stream: the first frame after the reconnect was
+/// `First`, not a `Gap`, so no gap was counted, the estimator was neither told of the gap nor
+/// reset, and the sensor-time origin was re-based.
 #[test]
-#[ignore = "bug: tire-daemon wheel.rs set_state resets the decoder on disconnect, so a gap across a reconnect is not counted"]
 fn samples_lost_across_a_reconnect_are_counted_and_flagged() {
     let (obs, logs, _) = run();
     let s = obs.last_status();

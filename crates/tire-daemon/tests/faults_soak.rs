@@ -42,7 +42,7 @@ impl Iterator for Counted {
     fn next(&mut self) -> Option<RawSample> {
         let s = self.sim.next();
         self.n += 1;
-        if s.is_none() || self.n % 8192 == 0 {
+        if s.is_none() || self.n.is_multiple_of(8192) {
             let complete = self
                 .sim
                 .take_passes()

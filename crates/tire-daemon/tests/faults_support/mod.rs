@@ -305,6 +305,9 @@ fn run_node(
                 }
                 let unplug = matches!(spec.fault, Fault::Unplug { .. });
                 if unplug {
+                    // Bytes still in the pty buffer when it closes are lost, as on a real
+                    // unplug; give the daemon time to read them so the log stays exact.
+                    std::thread::sleep(Duration::from_millis(150));
                     pty = None; // closes master and slave: the reader sees a hang-up
                     let _ = std::fs::remove_file(link);
                 }
@@ -351,18 +354,17 @@ fn run_node(
             every_frames,
             max_len,
         } = spec.fault
+            && frame_index.is_multiple_of(every_frames)
         {
-            if frame_index % every_frames == 0 {
-                let len = 1 + (rng.next() as usize) % max_len;
-                for _ in 0..len {
-                    out.push(rng.next() as u8);
-                }
-                log.garbage_bursts += 1;
-                log.damaged_bytes += len as u64;
-                // The frame survives only if the garbage happened to end in a delimiter.
-                if out.last() != Some(&0) {
-                    intact = false;
-                }
+            let len = 1 + (rng.next() as usize) % max_len;
+            for _ in 0..len {
+                out.push(rng.next() as u8);
+            }
+            log.garbage_bursts += 1;
+            log.damaged_bytes += len as u64;
+            // The frame survives only if the garbage happened to end in a delimiter.
+            if out.last() != Some(&0) {
+                intact = false;
             }
         }
         let mut delimiter_ok = true;

@@ -211,12 +211,13 @@ fn check(surface: SurfaceKind, cases: &[(f64, f64, f64)]) {
 #[test]
 fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
     // SPEC target from 20 km/h. 10 km/h is a known limit (tire-dsp README): the drop is only
-    // 26 m/s² spread over ~60 samples, with the tread-block tone (93 Hz at 10 km/h, phase-
-    // locked to the tread) on top; bound = measured level with a margin.
+    // 26 m/s² spread over ~50 samples with the tread-block tone (93 Hz at 10 km/h, full
+    // strength in the patch) on top; the error there is per-pass scatter (±2 samples), not
+    // bias. Bound = measured level (1.71 / 5.44) with a small margin.
     check(
         SurfaceKind::Cement,
         &[
-            (10.0, 2.6, 7.5),
+            (10.0, 2.0, 6.0),
             (20.0, 1.0, 3.0),
             (30.0, 1.0, 3.0),
             (40.0, 1.0, 3.0),
@@ -227,15 +228,15 @@ fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
 
 #[test]
 fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
-    // Detection, W and V meet the targets at every speed. Timing on snow meets the SPEC
-    // target only where listed with (1, 3); elsewhere it is a known limit held to its
-    // measured level with a margin: the broad snow edges (3× the cement transition, dip only
-    // 0.3 v²/r) are dominated by the tread-block tone, which no averaging removes.
+    // Detection, W and V meet the targets at every speed, timing from 20 km/h. 10 km/h is a
+    // known limit held to its measured level (2.95 / 10.54) with a small margin: the 7.7 m/s²
+    // snow dip spread over ~140 samples under 2.9 m/s² sensor noise leaves a per-pass scatter
+    // of ~3–5 samples (about what a matched filter could reach on one edge), not a bias.
     check(
         SurfaceKind::FreshSnow,
         &[
-            (10.0, 4.5, 13.0),
-            (20.0, 1.6, 4.5),
+            (10.0, 3.5, 12.0),
+            (20.0, 1.0, 3.0),
             (30.0, 1.0, 3.0),
             (40.0, 1.0, 3.0),
             (50.0, 1.0, 3.0),

@@ -172,7 +172,8 @@ def main() -> int:
                          f"{verdict(sg['ratio_scipy_over_tirefriction'] >= 10)})", py_cmd))
             rows.append((f"`Estimator.process` vs numpy/scipy chain, {kmh[:2]} km/h minute", "≥ 20× faster",
                          f"{ch['ratio_numpy_over_estimator']:.1f}× ({ch['estimator_ns_per_sample']:.1f} vs {ch['numpy_ns_per_sample']:.1f} ns/sample; "
-                         f"{ch['estimates_rust']} vs {ch['estimates_numpy']} estimates, median |Δμ| {ch['median_abs_mu_diff_matched']}; "
+                         f"{ch['estimates_rust']} vs {ch['estimates_numpy']} estimates, median abs. μ difference "
+                         f"{ch['median_abs_mu_diff_matched'] if ch['median_abs_mu_diff_matched'] is None else round(ch['median_abs_mu_diff_matched'], 4)}; "
                          f"{verdict(ch['ratio_numpy_over_estimator'] >= 20)})", py_cmd))
     else:
         rows.append(("Python comparisons", "≥ 10× / ≥ 20×", "missing (tirefriction not importable in .venv)", py_cmd))

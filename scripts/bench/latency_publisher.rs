@@ -115,7 +115,8 @@ fn synthetic(
     let mut failures = 0u64;
     for i in 0..count {
         let mut e = FrictionEstimate {
-            sequence: i,
+            // Four wheels, each with its own sequence (as the daemon numbers them).
+            sequence: i / 4,
             wheel: (i % 4) as u32,
             flags: flags::VALID,
             mu: 0.75,

@@ -204,8 +204,17 @@ fn serial_config(path: &Path, baud_rate: u32) -> SerialConfig {
     c.on_full = OnFull::DropNewest;
     // Short read timeout: the reader notices a stop request quickly.
     c.read_timeout = Duration::from_millis(20);
+    // Issue 8: a wheel resumes within 1 s of its device returning. The reopen delay doubles
+    // from 50 ms; tire-io's default cap of 2 s could leave a device that was away for a while
+    // unopened for up to 2 s after it came back. Capped at 250 ms, the worst case is one
+    // 250 ms wait plus the open, well inside the 1 s budget, at the cost of at most four
+    // failed open() calls a second on an absent device.
+    c.backoff_max = RECONNECT_BACKOFF_MAX;
     c
 }
+
+/// Longest delay between two attempts to reopen a lost serial device (see `serial_config`).
+const RECONNECT_BACKOFF_MAX: Duration = Duration::from_millis(250);
 
 /// Starts every wheel's source; returns the loop's inputs in wheel order plus the helper
 /// threads.
@@ -478,4 +487,16 @@ pub fn simulated_scenario(
     }
     tire_sim::Simulator::new(&s)?;
     Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn serial_reopen_back_off_is_capped_so_a_returning_device_resumes_within_1_s() {
+        let c = serial_config(Path::new("/dev/null"), 921_600);
+        assert_eq!(c.backoff_max, Duration::from_millis(250));
+        assert!(c.backoff_initial <= c.backoff_max);
+    }
 }

@@ -68,7 +68,7 @@ def test_ctypes_mirror_matches_the_rust_layout():
     E = ipc.FrictionEstimate
     assert E.type_name() == "tire_friction::FrictionEstimate::v1"
     assert iox2.get_type_name(E) == E.type_name()
-    assert (iox2.get_type_name(ipc.DaemonStatus)) == "tire_friction::DaemonStatus::v1"
+    assert (iox2.get_type_name(ipc.DaemonStatus)) == "tire_friction::DaemonStatus::v2"
     offsets = {name: getattr(E, name).offset for name, _ in E._fields_}
     assert offsets == {
         "sensor_time_ns": 0,
@@ -85,7 +85,9 @@ def test_ctypes_mirror_matches_the_rust_layout():
         "sigma_mps2": 56,
         "reserved": 60,
     }
-    assert ipc.WheelStatus.last_mu.offset == 56
+    assert ipc.WheelStatus.rejected_frames.offset == 16
+    assert ipc.WheelStatus.last_mu.offset == 64
+    assert ipc.WheelStatus.configured.offset == 76
     assert ipc.DaemonStatus.wheels.offset == 32
 
 

@@ -183,11 +183,16 @@ class FrictionEstimate(ctypes.Structure):
 
 
 class WheelStatus(ctypes.Structure):
-    """Per-wheel counters and health. 72 bytes."""
+    """Per-wheel counters and health. 80 bytes (v2: ``rejected_frames`` added).
+
+    ``rejected_frames``: frames decoded intact (included in ``frames``) whose header
+    contradicts the daemon configuration (sample rate, wheel position); never fed to the chain.
+    """
 
     _fields_ = [
         ("frames", ctypes.c_uint64),
         ("crc_errors", ctypes.c_uint64),
+        ("rejected_frames", ctypes.c_uint64),
         ("gaps", ctypes.c_uint64),
         ("missing_samples", ctypes.c_uint64),
         ("passes", ctypes.c_uint64),
@@ -202,11 +207,11 @@ class WheelStatus(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The Rust type's ``#[type_name]``."""
-        return "tire_friction::WheelStatus::v1"
+        return "tire_friction::WheelStatus::v2"
 
 
 class DaemonStatus(ctypes.Structure):
-    """The daemon's status (about 10 Hz and on every stale transition). 320 bytes."""
+    """The daemon's status (about 10 Hz and on every stale transition). 352 bytes."""
 
     _fields_ = [
         ("monotonic_ns", ctypes.c_uint64),
@@ -220,7 +225,7 @@ class DaemonStatus(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The Rust payload's ``#[type_name]``."""
-        return "tire_friction::DaemonStatus::v1"
+        return "tire_friction::DaemonStatus::v2"
 
     def copy(self) -> "DaemonStatus":
         """A copy that outlives the iceoryx2 sample it was read from."""
@@ -230,7 +235,7 @@ class DaemonStatus(ctypes.Structure):
 
 
 assert ctypes.sizeof(FrictionEstimate) == 64 and ctypes.alignment(FrictionEstimate) == 8
-assert ctypes.sizeof(WheelStatus) == 72 and ctypes.sizeof(DaemonStatus) == 320
+assert ctypes.sizeof(WheelStatus) == 80 and ctypes.sizeof(DaemonStatus) == 352
 
 
 def _iox2():

@@ -18,19 +18,19 @@ use std::time::Duration;
 use iceoryx2::node::NodeCreationFailure;
 use iceoryx2::prelude::*;
 use tire_dsp::ChainConfig;
-use tire_io::Frame;
 use tire_io::record::{RecordError, Recorder, RecorderBuilder, RecorderStats};
 use tire_io::records::{EstimateRecord, FeatureRecord};
+use tire_io::{Frame, WheelPosition};
 use tire_nn::{FrictionEstimate as ChainEstimate, Network};
 
-use crate::config::{Config, ConfigError, Origin};
+use crate::config::{Config, ConfigError, Origin, SourceConfig};
 use crate::notify;
 use crate::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, SourceState, flags};
 use crate::print;
 use crate::publish::{DaemonPublisher, PublishError};
 use crate::source::{self, Input, SourceError, WheelInput};
 use crate::sys;
-use crate::wheel::{WheelEvent, WheelProcessor};
+use crate::wheel::{Rejection, WheelEvent, WheelProcessor};
 
 /// Idle sleep of the loop when no wheel had input.
 const IDLE_CYCLE: Duration = Duration::from_millis(1);
@@ -293,13 +293,21 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
 
     let mut wheels = Vec::with_capacity(config.wheels.len());
     for w in &config.wheels {
-        let p = WheelProcessor::new(w.index, network, &chain, stale_after_ns).map_err(|e| {
+        let mut p = WheelProcessor::new(w.index, network, &chain, stale_after_ns).map_err(|e| {
             ConfigError::Invalid {
                 origin: Origin::CommandLine,
                 field: "chain".to_owned(),
                 reason: e.to_string(),
             }
         })?;
+        // A replay of another recorded wheel carries that wheel's position in its headers.
+        if let SourceConfig::Mcap {
+            recorded_wheel: Some(r),
+            ..
+        } = &w.source
+        {
+            p.set_expected_position(u8::try_from(*r).ok().map(WheelPosition));
+        }
         wheels.push(p);
     }
 
@@ -394,6 +402,8 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
     let mut next_watchdog_ns = start_ns;
     let mut status_sequence = 0u64;
     let mut was_stale = [true; MAX_WHEELS];
+    let mut rejection_logged = [false; MAX_WHEELS];
+    let chain_rate_hz = chain.sample_rate_hz;
     let stop_reason;
 
     loop {
@@ -407,6 +417,7 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
             for _ in 0..MAX_INPUTS_PER_WHEEL {
                 let Some(item) = input.poll() else { break };
                 busy = true;
+                let index = wheel.index() as usize;
                 let mut on_event = |event: WheelEvent<'_>| match event {
                     WheelEvent::Frame(frame) => {
                         if let Some(tx) = &record_tx
@@ -440,6 +451,18 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                                 .is_err()
                         {
                             summary.records_dropped += 1;
+                        }
+                    }
+                    WheelEvent::Rejected { node_id, reason } => {
+                        // Logged once per wheel (the count is in the status): a mis-configured
+                        // node would otherwise flood the log at its frame rate.
+                        if !rejection_logged[index % MAX_WHEELS] {
+                            rejection_logged[index % MAX_WHEELS] = true;
+                            let _ = log.try_send(format!(
+                                "wheel {index}: frames of node {node_id} rejected ({}); \
+                                 counted in the status as rejected_frames",
+                                rejection_text(reason, chain_rate_hz)
+                            ));
                         }
                     }
                     WheelEvent::Restart | WheelEvent::ForeignStream { .. } => {}
@@ -571,4 +594,18 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
     let _ = log_thread.join();
     summary.stop_reason = stop_reason;
     Ok(summary)
+}
+
+/// Log text for a rejected frame.
+fn rejection_text(reason: Rejection, chain_rate_hz: f32) -> String {
+    match reason {
+        Rejection::SampleRate { header_hz } => {
+            format!(
+                "the node samples at {header_hz} Hz, the chain is configured for {chain_rate_hz} Hz"
+            )
+        }
+        Rejection::WheelPosition { header, expected } => {
+            format!("the node says it is wheel {header}, this slot expects wheel {expected}")
+        }
+    }
 }

@@ -4,7 +4,7 @@
 //! Everything here is `#[repr(C)]` with fixed-size fields only and explicit padding, so a C,
 //! C++ or Python (ctypes) reader sees the same bytes. `python/tirefriction/ipc.py` mirrors these
 //! types field for field and returns the same `type_name()`; `docs/ipc.md` documents them.
-//! A change of layout must change the type name (the `v1` suffix), so that iceoryx2 refuses to
+//! A change of layout must change the type name (the `v1`/`v2` suffix), so that iceoryx2 refuses to
 //! connect an old reader to a new writer instead of letting it misread the bytes.
 
 use iceoryx2::prelude::ZeroCopySend;
@@ -207,15 +207,22 @@ impl SourceState {
     }
 }
 
-/// Per-wheel counters and health in [`DaemonStatus`]. 72 bytes, no implicit padding.
+/// Per-wheel counters and health in [`DaemonStatus`]. 80 bytes, no implicit padding.
+///
+/// v2 (from v1): `rejected_frames` after `crc_errors`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("tire_friction::WheelStatus::v1")]
+#[type_name("tire_friction::WheelStatus::v2")]
 pub struct WheelStatus {
     /// Frames decoded.
     pub frames: u64,
     /// Frames rejected by the CRC check (counted and skipped).
     pub crc_errors: u64,
+    /// Frames decoded intact (counted in `frames`) but contradicting the configuration — a
+    /// header sample rate other than the chain's, or a wheel position other than this
+    /// slot's — and so never fed to the chain. Non-zero means a mis-configured or swapped
+    /// node: its μ would be wrong (V and W scale with the rate), so none is published.
+    pub rejected_frames: u64,
     /// Sequence/sample-counter gaps seen.
     pub gaps: u64,
     /// Samples lost in those gaps.
@@ -230,17 +237,20 @@ pub struct WheelStatus {
     pub last_mu: f32,
     /// [`SourceState`] as `u32`.
     pub source_state: u32,
-    /// 1 when no valid frame arrived for more than `stale_after_ms` (or never): the wheel
+    /// 1 when no valid (intact and accepted) frame arrived for more than `stale_after_ms`
+    /// (or never): the wheel
     /// publishes nothing new and its last μ must not be used.
     pub stale: u32,
     /// 1 when this slot is configured.
     pub configured: u32,
 }
 
-/// The daemon's status, published about every 100 ms. 320 bytes, no implicit padding.
+/// The daemon's status, published about every 100 ms. 352 bytes, no implicit padding.
+///
+/// v2 (from v1): [`WheelStatus`] v2.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("tire_friction::DaemonStatus::v1")]
+#[type_name("tire_friction::DaemonStatus::v2")]
 pub struct DaemonStatus {
     /// Host `CLOCK_MONOTONIC` at publication, ns.
     pub monotonic_ns: u64,
@@ -262,7 +272,7 @@ mod tests {
     use core::mem::{align_of, offset_of, size_of};
 
     // The Python mirror and docs/ipc.md quote these offsets; a change here must change both
-    // and the `v1` type names.
+    // and the version suffix of the type names.
     #[test]
     fn friction_estimate_layout_is_the_documented_one() {
         assert_eq!(size_of::<FrictionEstimate>(), 64);
@@ -284,11 +294,21 @@ mod tests {
 
     #[test]
     fn status_layout_is_the_documented_one() {
-        assert_eq!(size_of::<WheelStatus>(), 72);
+        assert_eq!(size_of::<WheelStatus>(), 80);
         assert_eq!(align_of::<WheelStatus>(), 8);
-        assert_eq!(offset_of!(WheelStatus, last_mu), 56);
-        assert_eq!(offset_of!(WheelStatus, configured), 68);
-        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 72);
+        assert_eq!(offset_of!(WheelStatus, frames), 0);
+        assert_eq!(offset_of!(WheelStatus, crc_errors), 8);
+        assert_eq!(offset_of!(WheelStatus, rejected_frames), 16);
+        assert_eq!(offset_of!(WheelStatus, gaps), 24);
+        assert_eq!(offset_of!(WheelStatus, missing_samples), 32);
+        assert_eq!(offset_of!(WheelStatus, passes), 40);
+        assert_eq!(offset_of!(WheelStatus, bytes), 48);
+        assert_eq!(offset_of!(WheelStatus, last_estimate_age_ns), 56);
+        assert_eq!(offset_of!(WheelStatus, last_mu), 64);
+        assert_eq!(offset_of!(WheelStatus, source_state), 68);
+        assert_eq!(offset_of!(WheelStatus, stale), 72);
+        assert_eq!(offset_of!(WheelStatus, configured), 76);
+        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 80);
         assert_eq!(offset_of!(DaemonStatus, wheels), 32);
     }
 
@@ -305,8 +325,8 @@ mod tests {
             ]
         };
         assert_eq!(names[0], "tire_friction::FrictionEstimate::v1");
-        assert_eq!(names[2], "tire_friction::DaemonStatus::v1");
-        assert!(names.iter().all(|n| n.ends_with("::v1")));
+        assert_eq!(names[1], "tire_friction::WheelStatus::v2");
+        assert_eq!(names[2], "tire_friction::DaemonStatus::v2");
     }
 
     #[test]

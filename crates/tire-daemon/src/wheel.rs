@@ -7,7 +7,8 @@
 
 use tire_dsp::{ChainConfig, Sample};
 use tire_io::{
-    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags, Freshness, Watchdog,
+    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags, FrameHeader, Freshness,
+    Watchdog, WheelPosition,
 };
 use tire_nn::{Estimator, FrictionEstimate as ChainEstimate, Network};
 
@@ -16,6 +17,26 @@ use crate::payload::{FrictionEstimate, SourceState, WheelStatus, flags};
 /// Lateness tracking lets the sensor clock run up to this much slower than the host clock
 /// (crystal tolerance, ppm) before the drift itself would read as lateness.
 const CLOCK_DRIFT_ALLOWANCE_PPM: u64 = 200;
+
+/// Why a frame that decoded intact (CRC and ranges fine) was not fed to the chain: its header
+/// contradicts this wheel's configuration, so its samples would be misread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    /// The node samples at another rate than the chain is configured for: every time, the
+    /// revolution period and so V and W would be off by the ratio of the two rates.
+    SampleRate {
+        /// Rate the header states, Hz.
+        header_hz: u16,
+    },
+    /// The node says it sits on another wheel than this slot's (a mis-paired or swapped
+    /// sensor): its μ would be published for the wrong wheel.
+    WheelPosition {
+        /// Position byte of the header.
+        header: WheelPosition,
+        /// Position this slot expects.
+        expected: WheelPosition,
+    },
+}
 
 /// What happened to a wheel's stream that the caller may want to log or record.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,6 +62,14 @@ pub enum WheelEvent<'a> {
         /// Wheel byte of the skipped frame.
         wheel: u8,
     },
+    /// An intact frame contradicted the configuration and was skipped (counted in
+    /// [`WheelCounters::rejected_frames`]).
+    Rejected {
+        /// Node id of the skipped frame.
+        node_id: u16,
+        /// What was wrong with it.
+        reason: Rejection,
+    },
 }
 
 /// Per-wheel counters kept besides the decoder's.
@@ -50,6 +79,9 @@ pub struct WheelCounters {
     pub passes: u64,
     /// Frames of another stream skipped.
     pub foreign_frames: u64,
+    /// Intact frames whose header contradicts the configuration (sample rate, wheel
+    /// position), skipped: see [`Rejection`].
+    pub rejected_frames: u64,
     /// Node restarts.
     pub restarts: u64,
     /// Estimates flagged [`flags::STALE`].
@@ -65,6 +97,11 @@ pub struct WheelProcessor {
     decoder: Decoder,
     estimator: Estimator,
     sample_rate_hz: f64,
+    /// Wheel position a frame's header must carry (or [`WheelPosition::UNASSIGNED`]).
+    expected_position: Option<WheelPosition>,
+    /// Frames of the followed stream were rejected since the last accepted one: their
+    /// samples never reached the chain, which must see the hole as a gap.
+    skipped_since_accept: bool,
     /// The stream (node id, wheel byte) this wheel follows: the first one seen.
     stream: Option<(u16, u8)>,
     /// The stream followed before the source disconnected (the decoder forgets it).
@@ -107,6 +144,11 @@ impl WheelProcessor {
             decoder: Decoder::default(),
             estimator: Estimator::new(network, chain)?,
             sample_rate_hz: f64::from(chain.sample_rate_hz),
+            expected_position: u8::try_from(index)
+                .ok()
+                .filter(|&p| p != WheelPosition::UNASSIGNED.0)
+                .map(WheelPosition),
+            skipped_since_accept: false,
             stream: None,
             previous_stream: None,
             reconnect_gaps: 0,
@@ -125,6 +167,13 @@ impl WheelProcessor {
             baseline_at_ns: 0,
             lateness_ns: 0,
         })
+    }
+
+    /// Sets the wheel position a frame header must carry (`None`: any). By default it is the
+    /// wheel index (0 FL, 1 FR, 2 RL, 3 RR); a replay of another recorded wheel sets that
+    /// wheel's position. Headers saying [`WheelPosition::UNASSIGNED`] are always accepted.
+    pub fn set_expected_position(&mut self, position: Option<WheelPosition>) {
+        self.expected_position = position;
     }
 
     /// Wheel index carried in the payload.
@@ -214,10 +263,32 @@ impl WheelProcessor {
     ) {
         let frame = &decoded.frame;
         let h = frame.header;
-        self.watchdog.frame_received(now_ns);
         let id = (h.node_id, h.wheel.0);
+        if let Some(reason) = self.check_header(&h) {
+            // Counted and skipped before anything else: such a frame neither keeps the wheel
+            // fresh (its samples are unusable) nor chooses the stream to follow.
+            self.counters.rejected_frames += 1;
+            if self.stream == Some(id) {
+                self.skipped_since_accept = true;
+            }
+            on_event(WheelEvent::Rejected {
+                node_id: h.node_id,
+                reason,
+            });
+            return;
+        }
+        self.watchdog.frame_received(now_ns);
+        // A stream's first accepted frame starts the chain even when the decoder saw (and this
+        // wheel rejected) earlier frames of it.
+        let mut continuity = decoded.continuity;
         match self.stream {
-            None => self.stream = Some(id),
+            None => {
+                self.stream = Some(id);
+                if matches!(continuity, Continuity::InOrder | Continuity::Gap { .. }) {
+                    continuity = Continuity::First;
+                }
+                self.skipped_since_accept = false;
+            }
             Some(s) if s != id => {
                 self.counters.foreign_frames += 1;
                 on_event(WheelEvent::ForeignStream {
@@ -228,7 +299,7 @@ impl WheelProcessor {
             }
             Some(_) => {}
         }
-        match decoded.continuity {
+        match continuity {
             Continuity::First => match self.previous_stream.take() {
                 None => self.start_at(h.first_sample),
                 // After a reconnect: the same node whose counter moved on lost the samples in
@@ -254,6 +325,7 @@ impl WheelProcessor {
                 }
             },
             Continuity::Restart => {
+                self.skipped_since_accept = false;
                 self.previous_stream = None;
                 self.counters.restarts += 1;
                 self.estimator.reset();
@@ -269,6 +341,16 @@ impl WheelProcessor {
                 // flagged GAP by the chain.
                 self.estimator.gap(u64::from(missing_samples));
                 self.next_sample += u64::from(missing_samples);
+                self.gap_pending = true;
+            }
+        }
+        if std::mem::take(&mut self.skipped_since_accept) {
+            // Rejected frames of this stream came between: their samples are missing for the
+            // chain, exactly like samples lost on the link.
+            let ahead = h.first_sample.wrapping_sub(self.next_sample as u32);
+            if ahead > 0 && ahead < u32::MAX / 2 {
+                self.estimator.gap(u64::from(ahead));
+                self.next_sample += u64::from(ahead);
                 self.gap_pending = true;
             }
         }
@@ -294,6 +376,25 @@ impl WheelProcessor {
             }
         }
         self.update_lateness(now_ns);
+    }
+
+    /// Why a frame must not reach the chain, if it must not.
+    fn check_header(&self, h: &FrameHeader) -> Option<Rejection> {
+        // The configured rate may be fractional; the wire carries whole hertz.
+        if (f64::from(h.sample_rate_hz) - self.sample_rate_hz).abs() > 0.5 {
+            return Some(Rejection::SampleRate {
+                header_hz: h.sample_rate_hz,
+            });
+        }
+        match self.expected_position {
+            Some(expected) if h.wheel != expected && h.wheel != WheelPosition::UNASSIGNED => {
+                Some(Rejection::WheelPosition {
+                    header: h.wheel,
+                    expected,
+                })
+            }
+            _ => None,
+        }
     }
 
     fn start_at(&mut self, first_sample: u32) {
@@ -362,6 +463,7 @@ impl WheelProcessor {
         WheelStatus {
             frames: d.frames,
             crc_errors: d.crc_errors,
+            rejected_frames: self.counters.rejected_frames,
             gaps: d.gaps + self.reconnect_gaps,
             missing_samples: d.missing_samples + self.reconnect_missing_samples,
             passes: self.counters.passes,
@@ -390,10 +492,18 @@ mod tests {
         WheelProcessor::new(2, model.network, &ChainConfig::default(), 100_000_000).unwrap()
     }
 
-    /// 4 s of cement at 30 km/h as wire frames, each with the sensor time of its last sample.
+    /// 4 s of cement at 30 km/h as wire frames of the rear-left node (the test wheel's slot 2),
+    /// each with the sensor time of its last sample.
     fn frames() -> Vec<(f64, Vec<u8>)> {
+        frames_from(EncoderConfig {
+            wheel: WheelPosition::REAR_LEFT,
+            ..EncoderConfig::default()
+        })
+    }
+
+    fn frames_from(config: EncoderConfig) -> Vec<(f64, Vec<u8>)> {
         let scenario = Scenario::constant(30.0 / 3.6, Road::uniform(SurfaceKind::Cement), 4.0, 3);
-        let mut encoder = Encoder::new(EncoderConfig::default()).unwrap();
+        let mut encoder = Encoder::new(config).unwrap();
         let mut out = Vec::new();
         for s in Simulator::new(&scenario).unwrap() {
             let raw = RawSample {
@@ -405,6 +515,102 @@ mod tests {
             }
         }
         out
+    }
+
+    fn estimates_of(
+        wheel: &mut WheelProcessor,
+        frames: &[(f64, Vec<u8>)],
+    ) -> Vec<FrictionEstimate> {
+        let mut out = Vec::new();
+        for (t, bytes) in frames {
+            wheel.process_bytes(bytes, (t * 1e9) as u64 + 1_000_000, &mut |e| {
+                if let WheelEvent::Estimate { published, .. } = e {
+                    out.push(*published);
+                }
+            });
+        }
+        out
+    }
+
+    #[test]
+    fn frames_at_another_sample_rate_are_counted_and_never_reach_the_chain() {
+        let mut wheel = processor();
+        let frames = frames_from(EncoderConfig {
+            wheel: WheelPosition::REAR_LEFT,
+            sample_rate_hz: 16_000,
+            ..EncoderConfig::default()
+        });
+        let estimates = estimates_of(&mut wheel, &frames);
+        assert!(estimates.is_empty(), "{} estimates", estimates.len());
+        let s = wheel.status(4_100_000_000);
+        assert_eq!(s.frames, frames.len() as u64, "decoded intact");
+        assert_eq!(s.rejected_frames, frames.len() as u64);
+        assert_eq!((s.crc_errors, s.gaps, s.passes), (0, 0, 0));
+        assert_eq!(s.stale, 1, "rejected frames do not keep the wheel fresh");
+    }
+
+    #[test]
+    fn frames_naming_another_wheel_are_rejected_unassigned_ones_are_not() {
+        let mut wheel = processor();
+        let front_left = frames_from(EncoderConfig::default());
+        assert!(estimates_of(&mut wheel, &front_left).is_empty());
+        assert_eq!(wheel.status(0).rejected_frames, front_left.len() as u64);
+
+        let mut wheel = processor();
+        let unassigned = frames_from(EncoderConfig {
+            wheel: WheelPosition::UNASSIGNED,
+            ..EncoderConfig::default()
+        });
+        assert!(estimates_of(&mut wheel, &unassigned).len() >= 14);
+        assert_eq!(wheel.status(0).rejected_frames, 0);
+
+        // A replay of another recorded wheel expects that wheel's position.
+        let mut wheel = processor();
+        wheel.set_expected_position(Some(WheelPosition::FRONT_LEFT));
+        assert!(estimates_of(&mut wheel, &front_left).len() >= 14);
+        assert_eq!(wheel.status(0).rejected_frames, 0);
+    }
+
+    #[test]
+    fn rejected_frames_inside_a_stream_are_a_gap_for_the_chain() {
+        let mut wheel = processor();
+        let good = frames();
+        let bad = frames_from(EncoderConfig {
+            wheel: WheelPosition::REAR_LEFT,
+            sample_rate_hz: 16_000,
+            ..EncoderConfig::default()
+        });
+        // The same node switches to 16 kHz for 100 frames (same counters), then back.
+        let mixed: Vec<_> = (0..good.len())
+            .map(|i| {
+                if (400..500).contains(&i) {
+                    bad[i].clone()
+                } else {
+                    good[i].clone()
+                }
+            })
+            .collect();
+        let estimates = estimates_of(&mut wheel, &mixed);
+        let s = wheel.status(0);
+        assert_eq!(s.rejected_frames, 100);
+        let first_after = estimates
+            .iter()
+            .find(|e| e.sensor_time_s() > good[500].0)
+            .unwrap();
+        assert_ne!(
+            first_after.flags & flags::GAP,
+            0,
+            "{:#x}",
+            first_after.flags
+        );
+        assert!(!first_after.is_valid());
+        assert!(
+            estimates
+                .iter()
+                .filter(|e| (good[400].0..good[500].0).contains(&e.sensor_time_s()))
+                .all(|e| !e.is_valid()),
+            "no valid estimate from the skipped stretch"
+        );
     }
 
     #[test]

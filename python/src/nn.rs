@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use tire_dsp::{FEATURE_COUNT, FeatureVector, Sample};
 use tire_nn::train::{LabelledVector, TrainConfig};
-use tire_nn::{EstimateFlags, FrictionEstimate, Prediction, Provenance};
+use tire_nn::{EstimateFlags, FrictionEstimate, Prediction};
 
 use crate::dsp::{ArrayIn, ContactPatch, chain_config, contiguous, same_length};
 use crate::errors;
@@ -702,63 +702,17 @@ fn train_model(
     config: &TrainConfig,
     dataset_seed: u64,
 ) -> PyResult<tire_nn::Model> {
-    use tire_nn::model::{CrossValidationSpec, MetricsSpec, SpreadSpec};
-    use tire_nn::train;
-    let trained = train::train(data, config).map_err(errors::train)?;
-    let cv = if config.folds >= 3 {
-        Some(train::cross_validate(data, config).map_err(errors::train)?)
-    } else {
-        None
-    };
-    let m = trained.test.overall;
-    let last = trained.fit.history.last().copied();
-    let kept = trained
-        .fit
-        .history
-        .get(trained.fit.kept_epoch.saturating_sub(1))
-        .copied();
-    let spread = |s: train::Spread| SpreadSpec {
-        mean: s.mean,
-        std: s.std,
-    };
-    let provenance = Provenance {
-        created_utc: train::utc_timestamp(),
+    let origin = tire_nn::train::DataOrigin {
         trainer: format!(
             "tire-nn {} via tirefriction (Python)",
             env!("CARGO_PKG_VERSION")
         ),
         simulator: "caller-supplied features (tirefriction.train)".to_owned(),
         dataset_seed,
-        dataset_size: data.len(),
-        split: [
-            trained.split.train.len(),
-            trained.split.validation.len(),
-            trained.split.test.len(),
-        ],
-        training_seed: config.seed,
-        optimizer: config.optimizer_description(),
-        max_epochs: config.max_epochs,
-        epochs_run: trained.fit.epochs_run(),
-        final_train_loss: last.map_or(f64::NAN, |l| l.train),
-        final_validation_loss: kept.map_or(f64::NAN, |l| l.validation),
-        test_metrics: MetricsSpec {
-            rmse: m.rmse,
-            r2: m.r2,
-            accuracy: m.accuracy,
-        },
-        cross_validation: cv.as_ref().map(|cv| CrossValidationSpec {
-            folds: cv.folds.len(),
-            rmse: spread(cv.rmse),
-            r2: spread(cv.r2),
-            accuracy: spread(cv.accuracy),
-        }),
     };
-    Ok(tire_nn::Model {
-        network: trained.network,
-        surfaces: trained.surfaces,
-        class_counts: trained.class_counts,
-        provenance,
-    })
+    tire_nn::train::train_model(data, config, origin)
+        .map(|t| t.model)
+        .map_err(errors::train)
 }
 
 /// Registers this module's items.

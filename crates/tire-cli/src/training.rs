@@ -3,25 +3,13 @@
 
 use std::fmt::Write as _;
 
-use tire_nn::model::{CrossValidationSpec, MetricsSpec, SpreadSpec};
-use tire_nn::train::{
-    self, CrossValidation, Evaluation, LabelledVector, Spread, TrainConfig, Trained,
-};
-use tire_nn::{Model, Provenance};
+use tire_nn::train::{self, CrossValidation, DataOrigin, Evaluation, LabelledVector, TrainConfig};
 
 use crate::CliError;
 use crate::dataset::DatasetRow;
 
-/// What a training run produced.
-#[derive(Debug, Clone)]
-pub struct TrainingOutcome {
-    /// The model, ready to save.
-    pub model: Model,
-    /// The single train/validation/test run.
-    pub trained: Trained,
-    /// Cross-validation over the whole dataset (None when folds < 3).
-    pub cross_validation: Option<CrossValidation>,
-}
+/// What a training run produced: the model file and the runs behind it.
+pub use tire_nn::train::TrainedModel as TrainingOutcome;
 
 /// Where the dataset came from, for the provenance.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,76 +18,23 @@ pub struct DatasetOrigin {
     pub seed: u64,
 }
 
-fn spread(s: Spread) -> SpreadSpec {
-    SpreadSpec {
-        mean: s.mean,
-        std: s.std,
-    }
-}
-
-/// Trains on `rows` with `config`, runs cross-validation, and assembles the model file.
+/// Trains on `rows` with `config`, runs cross-validation, and assembles the model file
+/// ([`tire_nn::train::train_model`], the same path the Python package takes).
 pub fn train_model(
     rows: &[DatasetRow],
     origin: &DatasetOrigin,
     config: &TrainConfig,
 ) -> Result<TrainingOutcome, CliError> {
     let data: Vec<LabelledVector> = rows.iter().map(DatasetRow::labelled).collect();
-    let trained = train::train(&data, config)?;
-    let cross_validation = if config.folds >= 3 {
-        Some(train::cross_validate(&data, config)?)
-    } else {
-        None
-    };
-    let m = trained.test.overall;
-    let last = trained.fit.history.last().copied();
-    let kept = trained
-        .fit
-        .history
-        .get(trained.fit.kept_epoch.saturating_sub(1))
-        .copied();
-    let provenance = Provenance {
-        created_utc: train::utc_timestamp(),
+    let origin = DataOrigin {
         trainer: format!("tire-nn {} via tire-cli", env!("CARGO_PKG_VERSION")),
         simulator: format!(
             "tire-sim {} (simulated data: no public in-tire recording exists)",
             env!("CARGO_PKG_VERSION")
         ),
         dataset_seed: origin.seed,
-        dataset_size: rows.len(),
-        split: [
-            trained.split.train.len(),
-            trained.split.validation.len(),
-            trained.split.test.len(),
-        ],
-        training_seed: config.seed,
-        optimizer: config.optimizer_description(),
-        max_epochs: config.max_epochs,
-        epochs_run: trained.fit.epochs_run(),
-        final_train_loss: last.map_or(f64::NAN, |l| l.train),
-        final_validation_loss: kept.map_or(f64::NAN, |l| l.validation),
-        test_metrics: MetricsSpec {
-            rmse: m.rmse,
-            r2: m.r2,
-            accuracy: m.accuracy,
-        },
-        cross_validation: cross_validation.as_ref().map(|cv| CrossValidationSpec {
-            folds: cv.folds.len(),
-            rmse: spread(cv.rmse),
-            r2: spread(cv.r2),
-            accuracy: spread(cv.accuracy),
-        }),
     };
-    let model = Model {
-        network: trained.network,
-        surfaces: trained.surfaces.clone(),
-        class_counts: trained.class_counts.clone(),
-        provenance,
-    };
-    Ok(TrainingOutcome {
-        model,
-        trained,
-        cross_validation,
-    })
+    Ok(train::train_model(&data, config, origin)?)
 }
 
 /// A metrics table of an evaluation: overall, per surface, per speed bin.

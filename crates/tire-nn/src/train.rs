@@ -945,6 +945,96 @@ pub fn pearson(data: &[LabelledVector]) -> [[f64; INPUTS]; INPUTS] {
     r
 }
 
+/// Where a model's training data came from, recorded in its [`Provenance`](crate::Provenance).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DataOrigin {
+    /// Program that trained the model, with version (e.g. `"tire-nn 0.1.0 via tire-cli"`).
+    pub trainer: String,
+    /// Signal source of the training data (e.g. `"tire-sim 0.1.0"`; data are simulated).
+    pub simulator: String,
+    /// Seed the dataset was generated with (0 when the caller supplied the data).
+    pub dataset_seed: u64,
+}
+
+/// A trained model ready to save, with the runs it came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainedModel {
+    /// The model file: network, surface classes and provenance.
+    pub model: crate::Model,
+    /// The single train/validation/test run that produced the weights.
+    pub trained: Trained,
+    /// Cross-validation over the whole dataset (`None` when `config.folds < 3`).
+    pub cross_validation: Option<CrossValidation>,
+}
+
+/// Trains on `data` ([`train`]), cross-validates when `config.folds >= 3`
+/// ([`cross_validate`]), and packages the model file with its provenance. The one way a
+/// model file is made: the `tire` tool and the Python package both call this.
+pub fn train_model(
+    data: &[LabelledVector],
+    config: &TrainConfig,
+    origin: DataOrigin,
+) -> Result<TrainedModel, TrainError> {
+    use crate::model::{CrossValidationSpec, MetricsSpec, SpreadSpec};
+    let trained = train(data, config)?;
+    let cross_validation = if config.folds >= 3 {
+        Some(cross_validate(data, config)?)
+    } else {
+        None
+    };
+    let m = trained.test.overall;
+    let last = trained.fit.history.last().copied();
+    let kept = trained
+        .fit
+        .history
+        .get(trained.fit.kept_epoch.saturating_sub(1))
+        .copied();
+    let spread = |s: Spread| SpreadSpec {
+        mean: s.mean,
+        std: s.std,
+    };
+    let provenance = crate::Provenance {
+        created_utc: utc_timestamp(),
+        trainer: origin.trainer,
+        simulator: origin.simulator,
+        dataset_seed: origin.dataset_seed,
+        dataset_size: data.len(),
+        split: [
+            trained.split.train.len(),
+            trained.split.validation.len(),
+            trained.split.test.len(),
+        ],
+        training_seed: config.seed,
+        optimizer: config.optimizer_description(),
+        max_epochs: config.max_epochs,
+        epochs_run: trained.fit.epochs_run(),
+        final_train_loss: last.map_or(f64::NAN, |l| l.train),
+        final_validation_loss: kept.map_or(f64::NAN, |l| l.validation),
+        test_metrics: MetricsSpec {
+            rmse: m.rmse,
+            r2: m.r2,
+            accuracy: m.accuracy,
+        },
+        cross_validation: cross_validation.as_ref().map(|cv| CrossValidationSpec {
+            folds: cv.folds.len(),
+            rmse: spread(cv.rmse),
+            r2: spread(cv.r2),
+            accuracy: spread(cv.accuracy),
+        }),
+    };
+    let model = crate::Model {
+        network: trained.network,
+        surfaces: trained.surfaces.clone(),
+        class_counts: trained.class_counts.clone(),
+        provenance,
+    };
+    Ok(TrainedModel {
+        model,
+        trained,
+        cross_validation,
+    })
+}
+
 /// Current UTC time as RFC 3339 (seconds), or `SOURCE_DATE_EPOCH` when set, so that a
 /// reproducible build can pin the provenance date.
 pub fn utc_timestamp() -> String {

@@ -9,6 +9,7 @@ entry lies inside [10/v, 15/v] is on snow.
 
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 import json
 import os
@@ -88,6 +89,8 @@ def test_ctypes_mirror_matches_the_rust_layout():
     assert ipc.WheelStatus.rejected_frames.offset == 16
     assert ipc.WheelStatus.last_mu.offset == 64
     assert ipc.WheelStatus.configured.offset == 76
+    assert ipc.WheelStatus.implausible.offset == 80
+    assert ctypes.sizeof(ipc.WheelStatus) == 88
     assert ipc.DaemonStatus.wheels.offset == 32
 
 

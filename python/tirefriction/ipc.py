@@ -183,10 +183,13 @@ class FrictionEstimate(ctypes.Structure):
 
 
 class WheelStatus(ctypes.Structure):
-    """Per-wheel counters and health. 80 bytes (v2: ``rejected_frames`` added).
+    """Per-wheel counters and health. 88 bytes (v2: ``rejected_frames``, ``implausible``).
 
     ``rejected_frames``: frames decoded intact (included in ``frames``) whose header
     contradicts the daemon configuration (sample rate, wheel position); never fed to the chain.
+    ``implausible``: 1 while the received samples gave no contact-patch pass for about 3
+    revolution periods (1 s before a period is known): a stuck sensor, a standing wheel, a link
+    that cuts every revolution; the last μ must not be trusted. 0 again with the next pass.
     """
 
     _fields_ = [
@@ -202,6 +205,8 @@ class WheelStatus(ctypes.Structure):
         ("source_state", ctypes.c_uint32),
         ("stale", ctypes.c_uint32),
         ("configured", ctypes.c_uint32),
+        ("implausible", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
     ]
 
     @staticmethod
@@ -211,7 +216,7 @@ class WheelStatus(ctypes.Structure):
 
 
 class DaemonStatus(ctypes.Structure):
-    """The daemon's status (about 10 Hz and on every stale transition). 352 bytes."""
+    """The daemon's status (about 10 Hz and on every stale transition). 384 bytes."""
 
     _fields_ = [
         ("monotonic_ns", ctypes.c_uint64),
@@ -235,7 +240,7 @@ class DaemonStatus(ctypes.Structure):
 
 
 assert ctypes.sizeof(FrictionEstimate) == 64 and ctypes.alignment(FrictionEstimate) == 8
-assert ctypes.sizeof(WheelStatus) == 80 and ctypes.sizeof(DaemonStatus) == 352
+assert ctypes.sizeof(WheelStatus) == 88 and ctypes.sizeof(DaemonStatus) == 384
 
 
 def _iox2():

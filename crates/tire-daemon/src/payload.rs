@@ -207,9 +207,9 @@ impl SourceState {
     }
 }
 
-/// Per-wheel counters and health in [`DaemonStatus`]. 80 bytes, no implicit padding.
+/// Per-wheel counters and health in [`DaemonStatus`]. 88 bytes, no implicit padding.
 ///
-/// v2 (from v1): `rejected_frames` after `crc_errors`.
+/// v2 (from v1): `rejected_frames` after `crc_errors`; `implausible` and `reserved` at the end.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[type_name("tire_friction::WheelStatus::v2")]
@@ -243,9 +243,17 @@ pub struct WheelStatus {
     pub stale: u32,
     /// 1 when this slot is configured.
     pub configured: u32,
+    /// 1 while the samples received produced no contact-patch pass for about 3 revolution
+    /// periods (1 s before a period is known; limit bounded to 0.25–3 s): a stuck or constant
+    /// sensor, a wheel standing still, or a link that cuts every revolution. Frames may keep
+    /// arriving (`stale` = 0), but no μ comes and the last one must not be trusted. Back to
+    /// 0 with the next pass.
+    pub implausible: u32,
+    /// Explicit padding to 88 bytes; always 0.
+    pub reserved: u32,
 }
 
-/// The daemon's status, published about every 100 ms. 352 bytes, no implicit padding.
+/// The daemon's status, published about every 100 ms. 384 bytes, no implicit padding.
 ///
 /// v2 (from v1): [`WheelStatus`] v2.
 #[repr(C)]
@@ -294,7 +302,7 @@ mod tests {
 
     #[test]
     fn status_layout_is_the_documented_one() {
-        assert_eq!(size_of::<WheelStatus>(), 80);
+        assert_eq!(size_of::<WheelStatus>(), 88);
         assert_eq!(align_of::<WheelStatus>(), 8);
         assert_eq!(offset_of!(WheelStatus, frames), 0);
         assert_eq!(offset_of!(WheelStatus, crc_errors), 8);
@@ -308,7 +316,9 @@ mod tests {
         assert_eq!(offset_of!(WheelStatus, source_state), 68);
         assert_eq!(offset_of!(WheelStatus, stale), 72);
         assert_eq!(offset_of!(WheelStatus, configured), 76);
-        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 80);
+        assert_eq!(offset_of!(WheelStatus, implausible), 80);
+        assert_eq!(offset_of!(WheelStatus, reserved), 84);
+        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 88);
         assert_eq!(offset_of!(DaemonStatus, wheels), 32);
     }
 

@@ -18,6 +18,18 @@ use crate::payload::{FrictionEstimate, SourceState, WheelStatus, flags};
 /// (crystal tolerance, ppm) before the drift itself would read as lateness.
 const CLOCK_DRIFT_ALLOWANCE_PPM: u64 = 200;
 
+/// A wheel whose received samples yield no contact-patch pass for this many revolution
+/// periods is flagged implausible in its status (a stuck or constant sensor, a wheel at
+/// standstill, a link that cuts every revolution): a rolling tire shows one pass per period,
+/// so three missed in a row are not chance.
+const IMPLAUSIBLE_AFTER_PERIODS: f64 = 3.0;
+/// The same limit before any revolution period was measured, s.
+const IMPLAUSIBLE_AFTER_NO_PERIOD_S: f64 = 1.0;
+/// Bounds of that limit, s: not shorter than a few frames at high speed, and not so long at
+/// walking pace (or after a pass whose period spanned an outage) that a stuck sensor goes
+/// unnoticed for long.
+const IMPLAUSIBLE_LIMIT_BOUNDS_S: (f64, f64) = (0.25, 3.0);
+
 /// Why a frame that decoded intact (CRC and ranges fine) was not fed to the chain: its header
 /// contradicts this wheel's configuration, so its samples would be misread.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -114,6 +126,12 @@ pub struct WheelProcessor {
     /// Sensor sample counter (unwrapped) of the next sample to push.
     next_sample: u64,
     sequence: u64,
+    /// Samples received (pushed to the chain) since the last contact-patch pass, or since the
+    /// stream started. Lost samples do not count: time the daemon could not see is no
+    /// evidence against the signal.
+    samples_since_pass: u64,
+    /// Revolution period of the newest pass that measured one, s.
+    last_period_s: Option<f64>,
     /// Samples were lost since the last estimate (the chain drops the pass they touch).
     gap_pending: bool,
     counters: WheelCounters,
@@ -156,6 +174,8 @@ impl WheelProcessor {
             origin_sample: 0,
             next_sample: 0,
             sequence: 0,
+            samples_since_pass: 0,
+            last_period_s: None,
             gap_pending: false,
             counters: WheelCounters::default(),
             state: SourceState::Connecting,
@@ -365,6 +385,7 @@ impl WheelProcessor {
                 saturated: raw.accel_saturated() || frame_saturated,
             };
             self.next_sample += 1;
+            self.samples_since_pass = self.samples_since_pass.saturating_add(1);
             if let Some(estimate) = self.estimator.push(sample) {
                 self.update_lateness(now_ns);
                 let published = self.make_payload(&estimate, now_ns);
@@ -398,6 +419,7 @@ impl WheelProcessor {
     }
 
     fn start_at(&mut self, first_sample: u32) {
+        self.samples_since_pass = 0;
         self.origin_sample = u64::from(first_sample);
         self.next_sample = u64::from(first_sample);
     }
@@ -452,9 +474,28 @@ impl WheelProcessor {
         };
         self.sequence += 1;
         self.counters.passes += 1;
+        self.samples_since_pass = 0;
+        if let Some(p) = e.patch.period_s.filter(|p| p.is_finite() && *p > 0.0) {
+            self.last_period_s = Some(p);
+        }
         self.last_estimate_ns = Some(now_ns);
         self.last_mu = e.mu;
         out
+    }
+
+    /// True when the samples received for about [`IMPLAUSIBLE_AFTER_PERIODS`] revolution
+    /// periods (1 s before a period is known) yielded no contact-patch pass: the signal does
+    /// not look like a rolling tire, so the wheel's last μ must not be trusted. Clears with
+    /// the next pass.
+    pub fn is_implausible(&self) -> bool {
+        let (min_s, max_s) = IMPLAUSIBLE_LIMIT_BOUNDS_S;
+        let limit_s = self
+            .last_period_s
+            .map_or(IMPLAUSIBLE_AFTER_NO_PERIOD_S, |p| {
+                IMPLAUSIBLE_AFTER_PERIODS * p
+            })
+            .clamp(min_s, max_s);
+        self.samples_since_pass as f64 > limit_s * self.sample_rate_hz
     }
 
     /// The status entry of this wheel at `now_ns`.
@@ -475,6 +516,8 @@ impl WheelProcessor {
             source_state: self.state as u32,
             stale: u32::from(self.is_stale(now_ns)),
             configured: 1,
+            implausible: u32::from(self.is_implausible()),
+            reserved: 0,
         }
     }
 }
@@ -502,14 +545,25 @@ mod tests {
     }
 
     fn frames_from(config: EncoderConfig) -> Vec<(f64, Vec<u8>)> {
+        frames_with(config, |_, raw| raw)
+    }
+
+    /// Frames whose samples pass through `alter(time_s, sample)` first.
+    fn frames_with(
+        config: EncoderConfig,
+        mut alter: impl FnMut(f64, RawSample) -> RawSample,
+    ) -> Vec<(f64, Vec<u8>)> {
         let scenario = Scenario::constant(30.0 / 3.6, Road::uniform(SurfaceKind::Cement), 4.0, 3);
         let mut encoder = Encoder::new(config).unwrap();
         let mut out = Vec::new();
         for s in Simulator::new(&scenario).unwrap() {
-            let raw = RawSample {
-                accel_counts: s.accel_counts,
-                strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-            };
+            let raw = alter(
+                s.time_s,
+                RawSample {
+                    accel_counts: s.accel_counts,
+                    strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
+                },
+            );
             if let Some(f) = encoder.push(raw) {
                 out.push((s.time_s, f.as_bytes().to_vec()));
             }
@@ -611,6 +665,62 @@ mod tests {
                 .all(|e| !e.is_valid()),
             "no valid estimate from the skipped stretch"
         );
+    }
+
+    #[test]
+    fn a_stuck_sensor_is_implausible_while_stuck_and_clears_when_passes_resume() {
+        const STUCK_S: std::ops::Range<f64> = 1.5..3.0;
+        let mut held = None;
+        let frames = frames_with(
+            EncoderConfig {
+                wheel: WheelPosition::REAR_LEFT,
+                ..EncoderConfig::default()
+            },
+            |t, raw| {
+                if STUCK_S.contains(&t) {
+                    *held.get_or_insert(raw)
+                } else {
+                    raw
+                }
+            },
+        );
+        let mut wheel = processor();
+        // (sensor time of the frame's end, implausible after it)
+        let mut verdicts = Vec::new();
+        for (t, bytes) in &frames {
+            wheel.process_bytes(bytes, (t * 1e9) as u64 + 1_000_000, &mut |_| {});
+            verdicts.push((*t, wheel.status((t * 1e9) as u64 + 1_000_000).implausible));
+        }
+        let flagged = |range: std::ops::Range<f64>| {
+            verdicts
+                .iter()
+                .filter(|(t, _)| range.contains(t))
+                .map(|&(_, v)| v)
+                .collect::<Vec<_>>()
+        };
+        // A rolling tire (30 km/h: one pass per 0.24 s) is never flagged.
+        assert!(flagged(0.0..1.5).iter().all(|&v| v == 0));
+        assert!(flagged(0.0..4.0).contains(&1), "never flagged");
+        // Three periods (0.72 s) plus at most one period since the last pass: flagged from
+        // 1.5 + 0.96 s at the latest, to the end of the stuck stretch.
+        assert!(
+            flagged(2.5..3.0).iter().all(|&v| v == 1),
+            "{:?}",
+            flagged(2.5..3.0)
+        );
+        // Not before three periods without a pass: the last pass before the onset completed
+        // at most one period (0.24 s) before it, so not before 1.5 − 0.24 + 0.72 = 1.98 s.
+        assert!(
+            flagged(0.0..1.95).iter().all(|&v| v == 0),
+            "flagged too early"
+        );
+        // Cleared by the passes after it.
+        assert!(
+            flagged(3.6..4.0).iter().all(|&v| v == 0),
+            "{:?}",
+            flagged(3.6..4.0)
+        );
+        assert_eq!(wheel.status(0).reserved, 0);
     }
 
     #[test]

@@ -3,8 +3,9 @@
 //! against the configured 8 kHz), one whose accelerometer saturates (100 km/h: v²/r ≈ 262 g
 //! is beyond the ADXL372's ±200 g), one whose sensor sticks at a constant output for 2 s.
 //!
-//! The main test asserts what holds today; the `#[ignore]`d one asserts what is missing
-//! (see docs/reliability.md) and fails until the daemon implements it.
+//! The first test asserts what held from the start; the second what the daemon gained with
+//! status v2 (reliability bugs 2 and 3, docs/reliability.md): the wrong-rate node rejected and
+//! counted, the stuck sensor flagged `implausible` in the status.
 
 mod common;
 mod faults_support;
@@ -162,12 +163,11 @@ fn saturation_and_a_stuck_sensor_never_yield_a_valid_mu_and_other_wheels_carry_o
     assert_eq!((s.wheels[3].crc_errors, s.wheels[3].gaps), (0, 0));
 }
 
-/// What a controller needs but the daemon does not do yet (docs/reliability.md, "missing"):
-/// a node at another sample rate than configured must not yield VALID μ (its speed and
-/// timing are off by the rate ratio) and must be counted; a stuck sensor must be flagged in
-/// the status while it is stuck (today only `last_estimate_age_ns` grows).
+/// What a controller needs (docs/reliability.md, bugs 2 and 3): a node at another sample
+/// rate than configured must not yield VALID μ (its speed and timing are off by the rate
+/// ratio) and must be counted; a stuck sensor must be flagged in the status while it is stuck
+/// (before status v2 only `last_estimate_age_ns` grew).
 #[test]
-#[ignore = "bug: tire-daemon ignores the header sample rate (wheel.rs process_frame) and has no stuck-sensor status"]
 fn a_wrong_rate_node_is_rejected_and_a_stuck_sensor_is_flagged_in_status() {
     let Run {
         obs,
@@ -184,6 +184,18 @@ fn a_wrong_rate_node_is_rejected_and_a_stuck_sensor_is_flagged_in_status() {
         valid.is_empty(),
         "16 kHz node on an 8 kHz daemon: VALID μ published {valid:?}"
     );
+    let last = obs.last_status();
+    assert!(
+        last.wheels[1].rejected_frames > 0,
+        "16 kHz frames not counted as rejected: {:?}",
+        last.wheels[1]
+    );
+    assert_eq!(
+        last.wheels[1].rejected_frames, last.wheels[1].frames,
+        "every 16 kHz frame is rejected"
+    );
+    // Bytes flowed on the stuck wheel: its link counters and the rejection count stay clean.
+    assert_eq!(last.wheels[3].rejected_frames, 0);
 
     let (a, b) = logs[3].stuck.unwrap();
     let from_ns = released_ns + ((a as f64 / 8000.0 + 1.0) * 1e9) as u64;
@@ -195,7 +207,17 @@ fn a_wrong_rate_node_is_rejected_and_a_stuck_sensor_is_flagged_in_status() {
         .collect();
     assert!(!during.is_empty());
     assert!(
-        during.iter().all(|s| s.wheels[3].stale != 0),
-        "a sensor stuck for over a second is still reported fresh"
+        during.iter().all(|s| s.wheels[3].implausible != 0),
+        "a sensor stuck for over a second is still reported trustworthy: {:?}",
+        during
+            .iter()
+            .map(|s| (s.monotonic_ns, s.wheels[3].implausible))
+            .collect::<Vec<_>>()
+    );
+    // The clean wheel is never flagged, and the stuck one clears once passes resume.
+    assert!(obs.statuses.iter().all(|s| s.wheels[0].implausible == 0));
+    assert_eq!(
+        last.wheels[3].implausible, 0,
+        "not cleared after the sensor recovered"
     );
 }

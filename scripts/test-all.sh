@@ -6,6 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 VENV=${VENV:-.venv}
+# Binaries land in cargo's target directory (CARGO_TARGET_DIR when set).
+TARGET=${CARGO_TARGET_DIR:-target}
+case "$TARGET" in /*) ;; *) TARGET="$PWD/$TARGET" ;; esac
 step() { printf '\n==> %s\n' "$*"; }
 
 step "python venv ($VENV) with the test oracles"
@@ -26,11 +29,12 @@ step "cargo build (binaries the Python tests drive)"
 cargo build --workspace --bins
 
 step "cargo test --workspace"
-# The Python tests below start the daemon and the `tire` tool from target/debug.
+# The Python tests below start the daemon and the `tire` tool from $TARGET/debug.
 PATH="$PWD/$VENV/bin:$PATH" cargo test --workspace
 
 step "pip install ./python (builds the extension with maturin)"
 "$VENV/bin/python" -m pip install --quiet --force-reinstall --no-deps ./python
 
 step "pytest python/tests"
-TIRE_BIN_DIR="$PWD/target/debug" "$VENV/bin/python" -m pytest -q python/tests
+TIRE_BIN_DIR="$TARGET/debug" TIRE_DAEMON_BIN="$TARGET/debug/tire-daemon" \
+    "$VENV/bin/python" -m pytest -q python/tests

@@ -10,7 +10,13 @@ use tire_sim::{Road, Scenario, simulate};
 #[global_allocator]
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
-#[test]
+// Runs without the libtest harness (`harness = false`): the harness's own threads allocate
+// now and then (output capture, timers), which a global counter cannot tell from ours.
+fn main() {
+    sixty_seconds_through_the_chain_allocate_nothing_after_construction();
+    println!("1 passed, 0 failed");
+}
+
 fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
     // Simulate first (the simulator allocates), keep only the inputs.
     let scenario = Scenario::constant(40.0 / 3.6, Road::paper_site(), 60.0, 99);

@@ -28,7 +28,13 @@ fn add(total: &mut Stats, d: Stats) {
 #[global_allocator]
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
-#[test]
+// Runs without the libtest harness (`harness = false`): the harness's own threads allocate
+// now and then (output capture, timers), which a global counter cannot tell from ours.
+fn main() {
+    the_processing_loop_body_allocates_nothing_after_start_up();
+    println!("1 passed, 0 failed");
+}
+
 fn the_processing_loop_body_allocates_nothing_after_start_up() {
     // Start-up: allocate freely.
     let model = tire_nn::Model::load(common::any_model()).unwrap();

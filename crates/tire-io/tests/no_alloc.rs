@@ -8,7 +8,13 @@ use tire_io::{Decoder, Encoder, EncoderConfig, RawSample};
 #[global_allocator]
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
-#[test]
+// Runs without the libtest harness (`harness = false`): the harness's own threads allocate
+// now and then (output capture, timers), which a global counter cannot tell from ours.
+fn main() {
+    encoding_and_decoding_do_not_allocate();
+    println!("1 passed, 0 failed");
+}
+
 fn encoding_and_decoding_do_not_allocate() {
     let mut enc = Encoder::new(EncoderConfig::default()).unwrap();
     let mut dec = Decoder::default();

@@ -8,7 +8,13 @@ use tire_sim::{Scenario, Simulator};
 #[global_allocator]
 static GLOBAL: &StatsAlloc<System> = &INSTRUMENTED_SYSTEM;
 
-#[test]
+// Runs without the libtest harness (`harness = false`): the harness's own threads allocate
+// now and then (output capture, timers), which a global counter cannot tell from ours.
+fn main() {
+    streaming_samples_and_popping_passes_allocates_nothing();
+    println!("1 passed, 0 failed");
+}
+
 fn streaming_samples_and_popping_passes_allocates_nothing() {
     let mut s = Scenario::paper_braking(50.0, 3);
     s.duration_s = 30.0;

@@ -30,7 +30,7 @@ cargo build --workspace --bins
 
 step "cargo test --workspace"
 # The Python tests below start the daemon and the `tire` tool from $TARGET/debug.
-PATH="$PWD/$VENV/bin:$PATH" cargo test --workspace
+PATH="$PWD/$VENV/bin:$PATH" cargo test --workspace --no-fail-fast
 
 step "pip install ./python (builds the extension with maturin)"
 "$VENV/bin/python" -m pip install --quiet --force-reinstall --no-deps ./python

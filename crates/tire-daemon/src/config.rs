@@ -569,6 +569,8 @@ fn field_path_at(text: &str, offset: usize, message: &str) -> String {
         (None, None) if header_line => parts.push(trimmed.trim_matches(['[', ']']).to_owned()),
         (None, None) => {}
     }
+    // `[]` or `"" = 1` would otherwise name the field as an empty string.
+    parts.retain(|p| !p.is_empty());
     if parts.is_empty() {
         "?".to_owned()
     } else {

@@ -571,7 +571,11 @@ impl Model {
     pub fn from_json(text: &str, path: &Path) -> Result<Self> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let file: ModelFile = serde_path_to_error::deserialize(de).map_err(|e| {
-            let field = e.path().to_string();
+            let mut field = e.path().to_string();
+            if field.is_empty() {
+                // A JSON key `""` gives an empty path; say so rather than print nothing.
+                field = "\"\" (empty key)".to_owned();
+            }
             ModelError::Parse {
                 path: path.to_path_buf(),
                 field,

@@ -276,3 +276,15 @@ fn truncated_json_is_a_parse_error_with_position() {
         "{err}"
     );
 }
+
+#[test]
+fn an_empty_json_key_is_named_not_left_blank() {
+    let (err, _) = load_broken(|v| {
+        v.as_object_mut()
+            .expect("object")
+            .insert(String::new(), json!(1));
+    });
+    let field = err.field().expect("a field").to_owned();
+    assert!(!field.is_empty(), "{err}");
+    assert!(err.to_string().contains("empty key"), "{err}");
+}

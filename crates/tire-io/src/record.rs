@@ -308,15 +308,15 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
         record: &FeatureRecord,
     ) -> Result<(), RecordError> {
-        let wheel = WheelPosition(record.wheel);
-        if let Err(source) = record.validate() {
-            self.stats.rejected_non_finite += 1;
-            return Err(RecordError::NonFinite { wheel, source });
-        }
-        let json = serde_json::to_vec(record)?;
-        let id = self.channel(wheel, ChannelKind::Features)?;
-        let seq = self.next_sequence(wheel, ChannelKind::Features);
-        self.write(id, seq, log_time_ns, (record.time_s * 1e9) as u64, &json)?;
+        let (wheel, time_s) = (record.wheel, record.time_s);
+        self.write_json(
+            ChannelKind::Features,
+            wheel,
+            time_s,
+            log_time_ns,
+            record.validate(),
+            record,
+        )?;
         self.stats.features += 1;
         Ok(())
     }
@@ -327,17 +327,39 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
         record: &EstimateRecord,
     ) -> Result<(), RecordError> {
-        let wheel = WheelPosition(record.wheel);
-        if let Err(source) = record.validate() {
+        let (wheel, time_s) = (record.wheel, record.time_s);
+        self.write_json(
+            ChannelKind::Estimate,
+            wheel,
+            time_s,
+            log_time_ns,
+            record.validate(),
+            record,
+        )?;
+        self.stats.estimates += 1;
+        Ok(())
+    }
+
+    /// The JSON channels' common path: refuse (and count) a record that failed validation,
+    /// else serialise it onto its wheel's channel with the next sequence number.
+    fn write_json(
+        &mut self,
+        kind: ChannelKind,
+        wheel: u8,
+        time_s: f64,
+        log_time_ns: u64,
+        validated: Result<(), NonFinite>,
+        record: &impl serde::Serialize,
+    ) -> Result<(), RecordError> {
+        let wheel = WheelPosition(wheel);
+        if let Err(source) = validated {
             self.stats.rejected_non_finite += 1;
             return Err(RecordError::NonFinite { wheel, source });
         }
         let json = serde_json::to_vec(record)?;
-        let id = self.channel(wheel, ChannelKind::Estimate)?;
-        let seq = self.next_sequence(wheel, ChannelKind::Estimate);
-        self.write(id, seq, log_time_ns, (record.time_s * 1e9) as u64, &json)?;
-        self.stats.estimates += 1;
-        Ok(())
+        let id = self.channel(wheel, kind)?;
+        let seq = self.next_sequence(wheel, kind);
+        self.write(id, seq, log_time_ns, (time_s * 1e9) as u64, &json)
     }
 
     /// Writes an MCAP metadata record (e.g. the scenario of a simulated run).

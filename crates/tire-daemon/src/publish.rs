@@ -107,22 +107,7 @@ pub fn estimate_service(
     node: &Node<ipc::Service>,
     name: &str,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, FrictionEstimate, ()>, PublishError> {
-    node.service_builder(&service_name(name)?)
-        .publish_subscribe::<FrictionEstimate>()
-        // A slow subscriber loses its oldest samples (it sees the sequence jump); the
-        // publisher never blocks the real-time loop.
-        .enable_safe_overflow(true)
-        .subscriber_max_buffer_size(qos::SUBSCRIBER_BUFFER_SIZE)
-        .history_size(qos::HISTORY_SIZE)
-        .subscriber_max_borrowed_samples(qos::SUBSCRIBER_MAX_BORROWED_SAMPLES)
-        .max_subscribers(qos::MAX_SUBSCRIBERS)
-        .max_publishers(qos::MAX_PUBLISHERS)
-        .max_nodes(qos::MAX_NODES)
-        .open_or_create()
-        .map_err(|source| PublishError::PubSub {
-            service: name.to_owned(),
-            source,
-        })
+    pubsub_service(node, name, qos::SUBSCRIBER_BUFFER_SIZE, qos::HISTORY_SIZE)
 }
 
 /// Opens (or creates) the status publish-subscribe service with the shared settings.
@@ -130,11 +115,28 @@ pub fn status_service(
     node: &Node<ipc::Service>,
     name: &str,
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, DaemonStatus, ()>, PublishError> {
+    pubsub_service(
+        node,
+        name,
+        qos::STATUS_BUFFER_SIZE,
+        qos::STATUS_HISTORY_SIZE,
+    )
+}
+
+/// Both publish-subscribe services: only buffer and history differ between them.
+fn pubsub_service<T: core::fmt::Debug + ZeroCopySend + 'static>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    buffer_size: usize,
+    history_size: usize,
+) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, PublishError> {
     node.service_builder(&service_name(name)?)
-        .publish_subscribe::<DaemonStatus>()
+        .publish_subscribe::<T>()
+        // A slow subscriber loses its oldest samples (it sees the sequence jump); the
+        // publisher never blocks the real-time loop.
         .enable_safe_overflow(true)
-        .subscriber_max_buffer_size(qos::STATUS_BUFFER_SIZE)
-        .history_size(qos::STATUS_HISTORY_SIZE)
+        .subscriber_max_buffer_size(buffer_size)
+        .history_size(history_size)
         .subscriber_max_borrowed_samples(qos::SUBSCRIBER_MAX_BORROWED_SAMPLES)
         .max_subscribers(qos::MAX_SUBSCRIBERS)
         .max_publishers(qos::MAX_PUBLISHERS)

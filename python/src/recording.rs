@@ -140,52 +140,33 @@ fn features_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("kind", "features")?;
-    let col = |f: fn(&FeatureRecord) -> f64| rows.iter().map(|(_, r)| f(r)).collect::<Vec<_>>();
-    d.set_item("time_s", col(|r| r.time_s).into_pyarray(py))?;
-    d.set_item(
-        "speed_mps",
-        col(|r| f64::from(r.speed_mps)).into_pyarray(py),
-    )?;
-    d.set_item(
-        "strain_peak_ue",
-        col(|r| f64::from(r.strain_peak_ue)).into_pyarray(py),
-    )?;
-    d.set_item(
-        "contact_length_m",
-        col(|r| f64::from(r.contact_length_m)).into_pyarray(py),
-    )?;
-    d.set_item(
-        "accel_pp_mps2",
-        col(|r| f64::from(r.accel_pp_mps2)).into_pyarray(py),
-    )?;
-    d.set_item(
-        "sigma_mps2",
-        col(|r| f64::from(r.sigma_mps2)).into_pyarray(py),
-    )?;
+    set_column(&d, "time_s", rows, |_, r| r.time_s)?;
+    set_column(&d, "speed_mps", rows, |_, r| f64::from(r.speed_mps))?;
+    set_column(&d, "strain_peak_ue", rows, |_, r| {
+        f64::from(r.strain_peak_ue)
+    })?;
+    set_column(&d, "contact_length_m", rows, |_, r| {
+        f64::from(r.contact_length_m)
+    })?;
+    set_column(&d, "accel_pp_mps2", rows, |_, r| f64::from(r.accel_pp_mps2))?;
+    set_column(&d, "sigma_mps2", rows, |_, r| f64::from(r.sigma_mps2))?;
     let recs: Vec<&FeatureRecord> = rows.iter().map(|(_, r)| r).collect();
     d.set_item("features", feature_matrix(py, &recs)?)?;
-    d.set_item(
-        "flags",
-        rows.iter()
-            .map(|(_, r)| r.flags)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "wheel",
-        rows.iter()
-            .map(|(_, r)| r.wheel)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "log_time_ns",
-        rows.iter()
-            .map(|(t, _)| *t)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
+    set_column(&d, "flags", rows, |_, r| r.flags)?;
+    set_column(&d, "wheel", rows, |_, r| r.wheel)?;
+    set_column(&d, "log_time_ns", rows, |t, _| t)?;
     Ok(d)
+}
+
+/// Puts one numpy column of `rows` (log time, record) under `key`.
+fn set_column<'py, R, T: numpy::Element>(
+    d: &Bound<'py, PyDict>,
+    key: &str,
+    rows: &[(u64, R)],
+    value: impl Fn(u64, &R) -> T,
+) -> PyResult<()> {
+    let column: Vec<T> = rows.iter().map(|(t, r)| value(*t, r)).collect();
+    d.set_item(key, column.into_pyarray(d.py()))
 }
 
 fn estimates_dict<'py>(
@@ -194,34 +175,10 @@ fn estimates_dict<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("kind", "estimate")?;
-    d.set_item(
-        "time_s",
-        rows.iter()
-            .map(|(_, r)| r.time_s)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "mu",
-        rows.iter()
-            .map(|(_, r)| f64::from(r.mu))
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "confidence",
-        rows.iter()
-            .map(|(_, r)| f64::from(r.confidence))
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "flags",
-        rows.iter()
-            .map(|(_, r)| r.flags)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
+    set_column(&d, "time_s", rows, |_, r| r.time_s)?;
+    set_column(&d, "mu", rows, |_, r| f64::from(r.mu))?;
+    set_column(&d, "confidence", rows, |_, r| f64::from(r.confidence))?;
+    set_column(&d, "flags", rows, |_, r| r.flags)?;
     d.set_item(
         "flag_names",
         rows.iter()
@@ -230,20 +187,8 @@ fn estimates_dict<'py>(
     )?;
     let recs: Vec<&FeatureRecord> = rows.iter().map(|(_, r)| &r.features).collect();
     d.set_item("features", feature_matrix(py, &recs)?)?;
-    d.set_item(
-        "wheel",
-        rows.iter()
-            .map(|(_, r)| r.wheel)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        "log_time_ns",
-        rows.iter()
-            .map(|(t, _)| *t)
-            .collect::<Vec<_>>()
-            .into_pyarray(py),
-    )?;
+    set_column(&d, "wheel", rows, |_, r| r.wheel)?;
+    set_column(&d, "log_time_ns", rows, |t, _| t)?;
     Ok(d)
 }
 

@@ -9,6 +9,12 @@
 //!   11, 51, 201. The direct form is a W-tap dot product per sample (grows with W); the
 //!   integer path reads two prefix-moment rows (O(1) in W) and returns exact value *and*
 //!   slope as rationals.
+//! - `savgol/integer_sliding/W`: the fixed-window exact path (`SlidingSavGol<2>`), window
+//!   moments slid by the O(p) recurrence, value and slope numerators evaluated in i64;
+//!   streaming, one sample per call.
+//! - `savgol/integer_block/W`: the same fixed-window path over a whole slice of counts
+//!   (`SlidingSavGolCoeffs::value_valid`, "valid" part, scaled to f32 m/s²): the moments stay
+//!   in registers for the whole block.
 //! - `derivative/*`: value + slope from one fit (streaming), and the block slope.
 //! - `edge_detector/*`: coarse detection, patch-scaled edge timing and bias correction fed from
 //!   a pre-smoothed stream (history writes included).
@@ -24,7 +30,7 @@ use std::hint::black_box;
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tire_dsp::{
     DEFAULT_MAX_WINDOW, DetectedPass, EdgeConfig, EdgeDetector, FeatureExtractor, FeatureVector,
-    History, IntSavGol, IntSavGolCoeffs, SavGol, SavGolCoeffs,
+    History, IntSavGol, IntSavGolCoeffs, SavGol, SavGolCoeffs, SlidingSavGol, SlidingSavGolCoeffs,
 };
 use tire_io::{Decoder, WheelPosition};
 use tire_nn::{Estimator, Prediction};
@@ -33,6 +39,8 @@ use common::{encode, network, simulated_counts, to_sample};
 use cpu_time::ThreadCpuTime;
 
 const WINDOWS: [usize; 3] = [11, 51, 201];
+/// ADXL372 scale (100 mg per count), for the scaled integer block output.
+const ADXL372_MPS2_PER_COUNT: f64 = 0.980665;
 /// One second of signal per iteration of the per-sample benches.
 const BLOCK_S: f64 = 1.0;
 
@@ -83,6 +91,30 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
                     }
                 }
                 black_box(acc)
+            })
+        });
+        let cs = SlidingSavGolCoeffs::<2>::new(w).unwrap();
+        let mut ss = SlidingSavGol::<2>::new(&cs).unwrap();
+        g.bench_with_input(
+            BenchmarkId::new("integer_sliding", w),
+            &radial_i16,
+            |b, x| {
+                b.iter(|| {
+                    let mut acc = 0i128;
+                    for &v in x {
+                        if let Some(o) = ss.process(&cs, v) {
+                            acc = acc.wrapping_add(o.value.num).wrapping_add(o.slope.num);
+                        }
+                    }
+                    black_box(acc)
+                })
+            },
+        );
+        let mut out = vec![0.0f32; radial_i16.len()];
+        g.bench_with_input(BenchmarkId::new("integer_block", w), &radial_i16, |b, x| {
+            b.iter(|| {
+                let n = cs.value_valid(black_box(x), ADXL372_MPS2_PER_COUNT, &mut out);
+                black_box(out[n / 2])
             })
         });
     }

@@ -13,8 +13,18 @@
 //! any number of hours, with no floating-point drift and no periodic re-sync — and one ring
 //! gives the moments of *every* window length up to its size at the same O(p²) cost, which the
 //! edge timing uses for derivatives at several scales.
+//!
+//! Two integer paths, one set of exact weights ([`IntSavGolCoeffs`]):
+//!
+//! | type | for | cost |
+//! |---|---|---|
+//! | [`IntSavGol`] / [`PrefixMoments`] | any window length around any held centre from one ring (multi-scale derivatives in the edge detector) | O(p²) re-centring + `i128` per query |
+//! | [`SlidingSavGol`] / [`SlidingSavGolCoeffs`] | one fixed window, streaming (`process`) or over a slice (`value_valid`, `slope_valid`, `numerators_valid`) | O(p) slide, `i64` evaluation when provably safe |
+//!
+//! Both are exact and agree sample for sample (tests/sliding_savgol.rs).
 
 use crate::error::ConfigError;
+use crate::real::Real;
 use crate::savgol::check_window;
 
 /// Highest polynomial order of the exact integer path.
@@ -450,5 +460,392 @@ impl<const R: usize> IntSavGol<R> {
             value,
             slope,
         })
+    }
+}
+
+/// Configuration of the fixed-window exact smoother [`SlidingSavGol`]: window, the integer
+/// weights of [`IntSavGolCoeffs`] and, when the construction-time bound allows it, the same
+/// weights in `i64`.
+///
+/// `ORDER` (≤ [`MAX_INT_ORDER`]) is a const generic so the moment recurrence and the
+/// evaluation unroll completely and the `ORDER + 1` moments stay in registers: the SPEC case
+/// is `SlidingSavGolCoeffs<2>` (value from M₀, M₂; slope from M₁ alone). Orders 2 and 3 have
+/// the same value weights; the slope differs.
+///
+/// Why a second integer path: [`IntSavGol`] keeps *prefix* moments so one ring answers any
+/// window length around any held centre (the edge timing needs several scales), at the price
+/// of a binomial re-centring per query and `i128` evaluation (≈ 28 ns/sample). When the
+/// window is fixed, the window moments themselves can slide: remove the oldest sample, add the
+/// newest, re-centre with the binomial shift `M'_r = Σ_s C(r,s) (−1)^{r−s} T_s`
+/// (`M'₁ = T₁ − T₀`, `M'₂ = T₂ − 2T₁ + T₀`, …). All of it is wrapping `i64`: every state is
+/// congruent modulo 2⁶⁴ to the true window moments, and the true moments of 16-bit samples
+/// fit in `i64` (|M₅| < 2⁵⁷ at W = 255), so the state *is* the true moments after any
+/// number of samples — no drift, no re-sync, nothing that depends on an absolute index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SlidingSavGolCoeffs<const ORDER: usize> {
+    exact: IntSavGolCoeffs,
+    /// `(−h)^r`: weight of the sample leaving the window, in the old centre's coordinates.
+    leave_pow: [i64; NM],
+    /// `(h+1)^r`: weight of the sample entering the window, in the old centre's coordinates.
+    enter_pow: [i64; NM],
+    value_num: [i64; NM],
+    slope_num: [i64; NM],
+    /// True when `Σ_j |n_j|·max|M_j| ≤ i64::MAX` for value and slope: evaluate in `i64`.
+    narrow: bool,
+    /// Orders 2 and 3 with `narrow`: `[h, n₂, n₀ + n₂h², n₀ + n₂(h+1)²]`, the constants of
+    /// the value-only recurrence (see [`value_valid`](Self::value_valid)).
+    quadratic: Option<[i64; 4]>,
+}
+
+// Indexing parallel fixed arrays by moment order reads like the formulas and unrolls with the
+// const bound; iterator chains over four arrays would not be clearer.
+#[allow(clippy::needless_range_loop)]
+impl<const ORDER: usize> SlidingSavGolCoeffs<ORDER> {
+    /// Exact weights for an odd `window ≤ 255` at order `ORDER`.
+    pub fn new(window: usize) -> Result<Self, ConfigError> {
+        const { assert!(ORDER <= MAX_INT_ORDER, "ORDER above MAX_INT_ORDER") };
+        let exact = IntSavGolCoeffs::new(window, ORDER)?;
+        let h = (window / 2) as i64;
+        let mut leave_pow = [0i64; NM];
+        let mut enter_pow = [0i64; NM];
+        let (mut lp, mut ep) = (1i64, 1i64);
+        for r in 0..ORDER + 1 {
+            leave_pow[r] = lp;
+            enter_pow[r] = ep;
+            // |h+1|^5 ≤ 128^5 = 2^35: no overflow.
+            lp *= -h;
+            ep *= h + 1;
+        }
+        // i64 evaluation is exact when the largest possible |Σ_j n_j M_j| fits: bound each
+        // moment by 2^15 Σ_k |k|^j (16-bit samples), in i128.
+        let fits = |num: &[i128; NM]| -> Option<[i64; NM]> {
+            let mut total = 0i128;
+            let mut out = [0i64; NM];
+            for j in 0..ORDER + 1 {
+                let mut mj = 0i128;
+                for k in -h..=h {
+                    mj += i128::from(k.unsigned_abs()).pow(j as u32);
+                }
+                total = total.checked_add(num[j].checked_abs()?.checked_mul(mj << 15)?)?;
+                out[j] = i64::try_from(num[j]).ok()?;
+            }
+            (total <= i128::from(i64::MAX)).then_some(out)
+        };
+        let (value, slope) = (fits(&exact.value_num), fits(&exact.slope_num));
+        let narrow = value.is_some() && slope.is_some();
+        let quadratic = match (ORDER, value) {
+            (2 | 3, Some(v)) if narrow => {
+                // Constants below h·2^15 · |n| stay far inside i64 whenever `narrow` holds.
+                let (n0, n2) = (v[0], v[2]);
+                Some([h, n2, n0 + n2 * h * h, n0 + n2 * (h + 1) * (h + 1)])
+            }
+            _ => None,
+        };
+        Ok(Self {
+            exact,
+            leave_pow,
+            enter_pow,
+            value_num: value.unwrap_or([0; NM]),
+            slope_num: slope.unwrap_or([0; NM]),
+            narrow,
+            quadratic,
+        })
+    }
+
+    /// Window length, samples.
+    #[inline]
+    pub fn window(&self) -> usize {
+        self.exact.window()
+    }
+
+    /// Half window `(W−1)/2`: the streaming lag, samples.
+    #[inline]
+    pub fn delay_samples(&self) -> usize {
+        self.exact.delay_samples()
+    }
+
+    /// The general integer weights (same fit, same exact values).
+    pub fn exact(&self) -> &IntSavGolCoeffs {
+        &self.exact
+    }
+
+    /// Denominator of the fitted value (`value = numerator / value_den`).
+    pub fn value_den(&self) -> i128 {
+        self.exact.value_den
+    }
+
+    /// Denominator of the fitted slope per sample.
+    pub fn slope_den(&self) -> i128 {
+        self.exact.slope_den
+    }
+
+    /// True when value and slope are evaluated in `i64` (the construction-time bound proves
+    /// it cannot overflow); otherwise they are evaluated in `i128`, equally exact.
+    pub fn evaluates_in_i64(&self) -> bool {
+        self.narrow
+    }
+
+    /// Moments of `x[..W]` about its centre, directly (start of a block).
+    #[inline]
+    fn initial_moments(&self, x: &[i16]) -> [i64; NM] {
+        let h = self.delay_samples() as i64;
+        let mut m = [0i64; NM];
+        for (k, &v) in (-h..=h).zip(x) {
+            let mut term = i64::from(v);
+            for mr in m.iter_mut().take(ORDER + 1) {
+                *mr = mr.wrapping_add(term);
+                term = term.wrapping_mul(k);
+            }
+        }
+        m
+    }
+
+    /// Slides the window moments by one sample: `leaving` out, `entering` in, centre + 1.
+    #[inline(always)]
+    fn slide(&self, m: &mut [i64; NM], leaving: i16, entering: i16) {
+        let (o, n) = (i64::from(leaving), i64::from(entering));
+        // T_r = M_r − (−h)^r·o + (h+1)^r·n  (old centre), then shift the centre by one:
+        // M'_r = Σ_s C(r,s) (−1)^{r−s} T_s. With ORDER const, BINOM and the signs fold.
+        let mut t = [0i64; NM];
+        for r in 0..ORDER + 1 {
+            let d = self.enter_pow[r]
+                .wrapping_mul(n)
+                .wrapping_sub(self.leave_pow[r].wrapping_mul(o));
+            t[r] = m[r].wrapping_add(d);
+        }
+        for r in 0..ORDER + 1 {
+            let mut acc = 0i64;
+            for s in 0..r + 1 {
+                let term = BINOM[r][s].wrapping_mul(t[s]);
+                acc = if (r - s) % 2 == 0 {
+                    acc.wrapping_add(term)
+                } else {
+                    acc.wrapping_sub(term)
+                };
+            }
+            m[r] = acc;
+        }
+    }
+
+    /// Value and slope numerators in `i64` (only when [`evaluates_in_i64`](Self::evaluates_in_i64)).
+    #[inline(always)]
+    fn eval_narrow(&self, m: &[i64; NM]) -> (i64, i64) {
+        let (mut v, mut s) = (0i64, 0i64);
+        // The value weights are zero on odd moments and the slope weights on even ones.
+        for j in 0..ORDER + 1 {
+            if j % 2 == 0 {
+                v += self.value_num[j] * m[j];
+            } else {
+                s += self.slope_num[j] * m[j];
+            }
+        }
+        (v, s)
+    }
+
+    /// Value and slope numerators in `i128` (always exact for 16-bit samples).
+    #[inline(always)]
+    fn eval_wide(&self, m: &[i64; NM]) -> (i128, i128) {
+        let (mut v, mut s) = (0i128, 0i128);
+        for j in 0..ORDER + 1 {
+            if j % 2 == 0 {
+                v += self.exact.value_num[j] * i128::from(m[j]);
+            } else {
+                s += self.exact.slope_num[j] * i128::from(m[j]);
+            }
+        }
+        (v, s)
+    }
+
+    /// Runs the window over every valid position of `x` (at most `out.len()` of them),
+    /// writing `f(moments)` for each. The moments live in locals the whole loop.
+    #[inline(always)]
+    fn walk<O>(&self, x: &[i16], out: &mut [O], f: impl Fn(&[i64; NM]) -> O) -> usize {
+        let w = self.window();
+        if x.len() < w || out.is_empty() {
+            return 0;
+        }
+        let n = (x.len() - w + 1).min(out.len());
+        let mut m = self.initial_moments(x);
+        let (first, rest) = out[..n].split_first_mut().expect("n ≥ 1");
+        *first = f(&m);
+        for ((slot, &leaving), &entering) in rest.iter_mut().zip(x).zip(&x[w..]) {
+            self.slide(&mut m, leaving, entering);
+            *slot = f(&m);
+        }
+        n
+    }
+
+    /// Block API, "valid" part only: `y[i] = scale · value at x[i + (W−1)/2]` for every
+    /// window inside `x` (e.g. `scale` = m/s² per count). Exact integer value, then one
+    /// rounding of the numerator and one multiplication by `scale / den`. Returns the number
+    /// of outputs written (`x.len() − W + 1`, limited by `y.len()`; 0 if `x` is too short).
+    ///
+    /// Orders 2 and 3 (the SPEC case; their value weights coincide) run a value-only
+    /// recurrence with four multiplications per sample: with `d = n − o` (entering, leaving),
+    /// `M₀' = M₀ + d`, `M₁' = M₁ − M₀ + h(n + o) + o`, and the value numerator
+    /// `V = n₀M₀ + n₂M₂` itself as state, `V' = V + n₂(M₀ − 2M₁) + (n₀ + n₂h²)·n − (n₀ + n₂(h+1)²)·o`
+    /// (from `M₂' = M₂ − 2M₁ + M₀ + h²n − (h+1)²o`). Wrapping `i64` again: the state is
+    /// congruent to the true, bounded `V`, hence equal to it.
+    pub fn value_valid<T: Real>(&self, x: &[i16], scale: f64, y: &mut [T]) -> usize {
+        let k = scale / self.exact.value_den as f64;
+        if let Some(q) = self.quadratic {
+            return self.quadratic_value_valid(q, x, k, y);
+        }
+        if self.narrow {
+            self.walk(x, y, |m| T::from_f64(self.eval_narrow(m).0 as f64 * k))
+        } else {
+            self.walk(x, y, |m| T::from_f64(self.eval_wide(m).0 as f64 * k))
+        }
+    }
+
+    #[inline(always)]
+    fn quadratic_value_valid<T: Real>(&self, q: [i64; 4], x: &[i16], k: f64, y: &mut [T]) -> usize {
+        let w = self.window();
+        if x.len() < w || y.is_empty() {
+            return 0;
+        }
+        let n_out = (x.len() - w + 1).min(y.len());
+        let [h, n2, c_enter, c_leave] = q;
+        let m = self.initial_moments(x);
+        let (mut m0, mut m1) = (m[0], m[1]);
+        let mut v = self.eval_narrow(&m).0;
+        let (first, rest) = y[..n_out].split_first_mut().expect("n_out ≥ 1");
+        *first = T::from_f64(v as f64 * k);
+        for ((slot, &leaving), &entering) in rest.iter_mut().zip(x).zip(&x[w..]) {
+            let (o, n) = (i64::from(leaving), i64::from(entering));
+            v = v
+                .wrapping_add(n2.wrapping_mul(m0.wrapping_sub(m1.wrapping_add(m1))))
+                .wrapping_add(c_enter.wrapping_mul(n))
+                .wrapping_sub(c_leave.wrapping_mul(o));
+            m1 = m1
+                .wrapping_sub(m0)
+                .wrapping_add(h.wrapping_mul(n + o))
+                .wrapping_add(o);
+            m0 = m0.wrapping_add(n - o);
+            *slot = T::from_f64(v as f64 * k);
+        }
+        n_out
+    }
+
+    /// Like [`value_valid`](Self::value_valid) for the slope per sample (times `scale`;
+    /// pass `scale · fs` for units per second).
+    pub fn slope_valid<T: Real>(&self, x: &[i16], scale: f64, y: &mut [T]) -> usize {
+        let k = scale / self.exact.slope_den as f64;
+        if self.narrow {
+            self.walk(x, y, |m| T::from_f64(self.eval_narrow(m).1 as f64 * k))
+        } else {
+            self.walk(x, y, |m| T::from_f64(self.eval_wide(m).1 as f64 * k))
+        }
+    }
+
+    /// Block API with exact results: `out[i] = (value numerator, slope numerator)` at
+    /// `x[i + (W−1)/2]`, over [`value_den`](Self::value_den) and
+    /// [`slope_den`](Self::slope_den). Returns the number of outputs written.
+    pub fn numerators_valid(&self, x: &[i16], out: &mut [(i128, i128)]) -> usize {
+        if self.narrow {
+            self.walk(x, out, |m| {
+                let (v, s) = self.eval_narrow(m);
+                (i128::from(v), i128::from(s))
+            })
+        } else {
+            self.walk(x, out, |m| self.eval_wide(m))
+        }
+    }
+}
+
+/// Streaming state of the fixed-window exact smoother: the last `W` samples in a ring of `R`
+/// (power of two, ≥ W) and the current window moments. Allocation-free; one
+/// [`SlidingSavGolCoeffs`] may drive many states.
+///
+/// Output equals [`IntSavGol::process`] sample for sample (same index, same exact ratios).
+#[derive(Debug, Clone)]
+pub struct SlidingSavGol<const ORDER: usize, const R: usize = 256> {
+    ring: [i16; R],
+    moments: [i64; NM],
+    /// Samples pushed since the last reset (saturating is irrelevant: 2⁶⁴ samples).
+    pushed: u64,
+    first_index: u64,
+}
+
+impl<const ORDER: usize, const R: usize> SlidingSavGol<ORDER, R> {
+    const MASK: usize = {
+        assert!(R.is_power_of_two(), "ring length must be a power of two");
+        R - 1
+    };
+
+    /// Empty state for `coeffs`, first sample at index 0. Fails if the window exceeds `R`.
+    pub fn new(coeffs: &SlidingSavGolCoeffs<ORDER>) -> Result<Self, ConfigError> {
+        Self::starting_at(coeffs, 0)
+    }
+
+    /// Empty state whose first sample has absolute index `first_index` (only the reported
+    /// [`IntSmoothed::index`] depends on it).
+    pub fn starting_at(
+        coeffs: &SlidingSavGolCoeffs<ORDER>,
+        first_index: u64,
+    ) -> Result<Self, ConfigError> {
+        let window = coeffs.window();
+        if window > R {
+            return Err(ConfigError::WindowTooLarge { window, max: R });
+        }
+        let _ = Self::MASK;
+        Ok(Self {
+            ring: [0; R],
+            moments: [0; NM],
+            pushed: 0,
+            first_index,
+        })
+    }
+
+    /// Forgets all samples; the next one gets index `first_index`.
+    pub fn reset(&mut self, first_index: u64) {
+        self.ring = [0; R];
+        self.moments = [0; NM];
+        self.pushed = 0;
+        self.first_index = first_index;
+    }
+
+    /// Pushes one count; once a full window is held, returns the exact value and slope at its
+    /// centre (the sample pushed `(W−1)/2` calls ago).
+    #[inline]
+    pub fn process(&mut self, coeffs: &SlidingSavGolCoeffs<ORDER>, x: i16) -> Option<IntSmoothed> {
+        let w = coeffs.window();
+        let pos = self.pushed as usize;
+        // Before the window is full the slot W back was never written since the reset and
+        // holds 0: the filling window is the true one padded with zeros, so its moments are
+        // exact as soon as W samples are in.
+        let leaving = self.ring[pos.wrapping_sub(w) & Self::MASK];
+        self.ring[pos & Self::MASK] = x;
+        coeffs.slide(&mut self.moments, leaving, x);
+        self.pushed += 1;
+        if self.pushed < w as u64 {
+            return None;
+        }
+        let index = self
+            .first_index
+            .wrapping_add(self.pushed - 1 - coeffs.delay_samples() as u64);
+        let (num_v, num_s) = if coeffs.narrow {
+            let (v, s) = coeffs.eval_narrow(&self.moments);
+            (i128::from(v), i128::from(s))
+        } else {
+            coeffs.eval_wide(&self.moments)
+        };
+        Some(IntSmoothed {
+            index,
+            value: Ratio {
+                num: num_v,
+                den: coeffs.exact.value_den,
+            },
+            slope: Ratio {
+                num: num_s,
+                den: coeffs.exact.slope_den,
+            },
+        })
+    }
+
+    /// The current window moments `M_r`, r = 0..=ORDER, about the centre of the last `W`
+    /// samples (zeros stand for samples not yet pushed).
+    pub fn moments(&self) -> [i64; NM] {
+        self.moments
     }
 }

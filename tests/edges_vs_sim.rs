@@ -13,7 +13,16 @@
 //! lies inside the run after the smoothing warm-up — the chain cannot emit a pass before it
 //! has seen it. In braking runs only passes at ≥ 10 km/h are required (the tested range).
 //!
-//! `cargo test -p tire-friction --test edges_vs_sim -- --nocapture` prints the table.
+//! `cargo test -p tire-friction --test edges_vs_sim -- --nocapture` prints the table, with the
+//! signed errors (detected − true) of entries and exits apart, where a bias shows.
+//!
+//! Diagnostic switches (environment variables, read by the test only): `EDGES_DIAG=1` prints
+//! every pass, the Cramér–Rao bound of one edge time under the run's white sensor noise, and
+//! the steepest point of the noise-free signal against the truth (the truth convention
+//! checked: < 0.02 samples at constant speed); `EDGES_CLEAN=1` feeds the chain the noise-free,
+//! vibration-free radial signal (method bias alone); `EDGES_TONE=x` / `EDGES_VIB=x` set the
+//! tread-tone share / vibration rms of the constant-speed runs; `EDGES_FRAC=x` the edge
+//! derivative window fraction. The assertions hold for the default runs only.
 
 use tire_dsp::{ChainConfig, FeatureChain, Pass, Sample};
 use tire_sim::{PassTruth, Road, Scenario, Simulator, SurfaceKind, kmh_to_mps};
@@ -26,6 +35,9 @@ struct Outcome {
     /// Revolutions in the run at the nominal speed (constant-speed runs).
     expected: usize,
     errors_samples: Vec<f64>,
+    /// Signed entry and exit errors (detected − true), samples: a bias shows here.
+    entry_signed: Vec<f64>,
+    exit_signed: Vec<f64>,
     required: usize,
     missed: usize,
     spurious: usize,
@@ -56,6 +68,18 @@ impl Outcome {
         percentile(&self.v_err_pct, 1.0)
     }
     fn print(&self) {
+        let stats = |v: &[f64]| {
+            let n = v.len().max(1) as f64;
+            let m = v.iter().sum::<f64>() / n;
+            let sd = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n).sqrt();
+            (m, sd)
+        };
+        let (em, es) = stats(&self.entry_signed);
+        let (xm, xs) = stats(&self.exit_signed);
+        println!(
+            "{:<28} signed error (detected − true) entry mean {em:+.2} sd {es:.2} | exit mean {xm:+.2} sd {xs:.2} samples",
+            self.label
+        );
         println!(
             "{:<28} passes {:>4} missed {} spurious {} | |edge err| median {:.2} p99 {:.2} samples | W err max {:.2} % | V err max {:.3} %",
             self.label,
@@ -75,15 +99,25 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
     let config = ChainConfig {
         sample_rate_hz: scenario.sample_rate_hz as f32,
         circumference_m: scenario.tire.rolling_circumference_m as f32,
+        edge_window_fraction: std::env::var("EDGES_FRAC")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(ChainConfig::default().edge_window_fraction),
         ..ChainConfig::default()
     };
     let mut chain = FeatureChain::new(&config).expect("valid chain config");
     let mut passes: Vec<Pass> = Vec::new();
     let mut end_s = 0.0;
+    let mut clean: Vec<f32> = Vec::new();
     for s in sim.by_ref() {
         end_s = s.time_s;
+        clean.push(s.radial_clean_mps2);
         let sample = Sample {
-            radial_mps2: s.accel_mps2[2],
+            radial_mps2: if std::env::var_os("EDGES_CLEAN").is_some() {
+                s.radial_clean_mps2
+            } else {
+                s.accel_mps2[2]
+            },
             strain_ue: s.strain_ue,
             saturated: s.saturated,
         };
@@ -92,6 +126,52 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
         }
     }
     let truth: Vec<PassTruth> = sim.take_passes();
+    if std::env::var_os("EDGES_DIAG").is_some() {
+        // Cramér–Rao bound of one edge time under white sensor noise alone: var = σ² / Σ f'²
+        // over the edge (f = noise-free signal, per sample).
+        let noise = sim.params().noise_rms_mps2 * sim.params().sensor_gain;
+        let mut crb = Vec::new();
+        for t in &truth {
+            let p = (t.exit_s - t.entry_s) * FS;
+            for e in [t.entry_s * FS, t.exit_s * FS] {
+                let lo = (e - 0.4 * p).max(1.0) as usize;
+                let hi = ((e + 0.4 * p) as usize).min(clean.len() - 1);
+                let info: f64 = (lo..hi)
+                    .map(|i| {
+                        let d = 0.5 * (clean[i + 1] as f64 - clean[i - 1] as f64);
+                        d * d
+                    })
+                    .sum();
+                crb.push(noise / info.sqrt());
+            }
+        }
+        // The truth convention checked on the noise-free signal itself: its own steepest
+        // fall/rise (central difference, parabola vertex) against the simulator's edge times.
+        let mut own = Vec::new();
+        for t in &truth {
+            let p = (t.exit_s - t.entry_s) * FS;
+            for (e, sign) in [(t.entry_s * FS, -1.0), (t.exit_s * FS, 1.0)] {
+                let lo = (e - 0.2 * p).max(2.0) as usize;
+                let hi = ((e + 0.2 * p) as usize).min(clean.len() - 2);
+                let d = |i: usize| sign * 0.5 * (clean[i + 1] as f64 - clean[i - 1] as f64);
+                let best = (lo..hi).max_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap();
+                let (a, b, c) = (d(best - 1), d(best), d(best + 1));
+                let den = a - 2.0 * b + c;
+                let pos = best as f64 + if den < 0.0 { 0.5 * (a - c) / den } else { 0.0 };
+                own.push(pos - e);
+            }
+        }
+        let own_abs: Vec<f64> = own.iter().map(|x| x.abs()).collect();
+        println!(
+            "{label}: steepest point of the noise-free signal − truth: median |.| {:.3}, max {:.3} samples",
+            percentile(&own_abs, 0.5),
+            percentile(&own_abs, 1.0)
+        );
+        println!(
+            "{label}: white-noise CRB of one edge time, median {:.2} samples (noise {noise:.2} m/s²)",
+            percentile(&crb, 0.5)
+        );
+    }
     assert_eq!(sim.passes_dropped(), 0, "truth buffer overflowed");
     let mut out = Outcome {
         label: label.to_string(),
@@ -117,6 +197,21 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
             continue;
         };
         let d = &passes[i];
+        let (e_err, x_err) = (
+            (d.patch.entry_s - t.entry_s) * FS,
+            (d.patch.exit_s - t.exit_s) * FS,
+        );
+        out.entry_signed.push(e_err);
+        out.exit_signed.push(x_err);
+        if std::env::var_os("EDGES_DIAG").is_some() {
+            println!(
+                "  {label} t {:.3} s v {:.2} m/s {:?} P {:.1} samples: entry {e_err:+.2} exit {x_err:+.2}",
+                t.entry_s,
+                t.speed_mps,
+                t.surface,
+                p * FS
+            );
+        }
         out.errors_samples
             .push((d.patch.entry_s - t.entry_s).abs() * FS);
         out.errors_samples
@@ -138,12 +233,21 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
 }
 
 fn constant(surface: SurfaceKind, kmh: f64) -> Outcome {
-    let scenario = Scenario::constant(
+    let mut scenario = Scenario::constant(
         kmh_to_mps(kmh),
         Road::uniform(surface),
         60.0,
         1000 + kmh as u64,
     );
+    if let Some(v) = std::env::var("EDGES_TONE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        scenario.vibration.tread_tone_share = v;
+    }
+    if let Some(v) = std::env::var("EDGES_VIB").ok().and_then(|v| v.parse().ok()) {
+        scenario.vibration.radial_rms_ref_mps2 = v;
+    }
     let mut o = run(&format!("{surface:?} {kmh} km/h const"), &scenario, 0.0);
     o.expected = (60.0 * kmh_to_mps(kmh) / scenario.tire.rolling_circumference_m) as usize;
     o
@@ -210,10 +314,12 @@ fn check(surface: SurfaceKind, cases: &[(f64, f64, f64)]) {
 
 #[test]
 fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
-    // SPEC target from 20 km/h. 10 km/h is a known limit (tire-dsp README): the drop is only
-    // 26 m/s² spread over ~50 samples with the tread-block tone (93 Hz at 10 km/h, full
-    // strength in the patch) on top; the error there is per-pass scatter (±2 samples), not
-    // bias. Bound = measured level (1.71 / 5.44) with a small margin.
+    // SPEC target from 20 km/h. 10 km/h is a known limit (tire-dsp README), diagnosed with
+    // the switches in the module doc: the signed errors there are entry +0.45 ± 2.2, exit
+    // −0.98 ± 2.5 samples, i.e. per-pass scatter, not bias (on the noise-free signal the
+    // same detector is at +0.2 / −0.3 samples, median 0.08); the scatter is the tread-block
+    // tone (93 Hz, random phase per pass, full strength in the patch): with the tone share
+    // set to 0 it falls to ±0.8 samples. Bound = measured level (1.86 / 5.69) with a margin.
     check(
         SurfaceKind::Cement,
         &[
@@ -229,9 +335,11 @@ fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
 #[test]
 fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
     // Detection, W and V meet the targets at every speed, timing from 20 km/h. 10 km/h is a
-    // known limit held to its measured level (2.95 / 10.54) with a small margin: the 7.7 m/s²
-    // snow dip spread over ~140 samples under 2.9 m/s² sensor noise leaves a per-pass scatter
-    // of ~3–5 samples (about what a matched filter could reach on one edge), not a bias.
+    // known limit held to its measured level (3.02 / 10.97) with a margin: the 7.7 m/s² snow
+    // dip spread over ~140 samples under this run's 3.4 m/s² sensor noise has a Cramér–Rao
+    // bound of 2.5 samples (s.d.) for one edge time from white noise alone (`EDGES_DIAG=1`
+    // prints it), so even an ideal single-pass estimator would sit near median 1.7, p99 6.5;
+    // measured s.d. 4.4 / 3.5 samples, vibration off changes nothing.
     check(
         SurfaceKind::FreshSnow,
         &[
@@ -260,16 +368,24 @@ fn paper_braking_runs_over_cement_and_snow_detect_every_pass_above_10_kmh() {
                 o.label, o.required, o.missed, o.spurious
             ));
         }
-        // Measured: median 0.6–1.4 samples, p99 up to ~5 samples (35–50 km/h); the worst
-        // passes sit at the brake onset and on snow at low speed. Known limit: the SPEC target
-        // (1, 3) is not met in every braking run; bound = measured level with a margin.
-        bad.extend(timing_failures(&o, 1.6, 6.0));
+        // SPEC target for the median in every run and for p99 from 35 and 45 km/h. Known
+        // limit: p99 from 40 km/h is 3.07 and from 50 km/h 4.76 samples. With 18–22 edges per
+        // run p99 is the worst edge, and those are the last cement passes at 5–7 m/s after the
+        // snow: the patch duration has jumped twice, the mean shape has restarted and holds
+        // too few passes for the edge-matched estimate. Bound = measured level with a margin.
+        let p99_max = match v0 as u32 {
+            40 => 3.5,
+            50 => 5.5,
+            _ => 3.0,
+        };
+        bad.extend(timing_failures(&o, 1.0, p99_max));
         // The tire's own V is a revolution mean carried forward with the last change in
         // speed; at the brake onset and the snow edges (deceleration steps from 0 to 0.75 g
         // to 0.23 g) that is a few % off, and W = duration × V inherits it. Known limit:
         // with an external wheel speed W is as good as at constant speed.
-        if o.w_max() > 12.0 {
-            bad.push(format!("{}: W error {:.2} % (max 12)", o.label, o.w_max()));
+        // Measured max 5.0–9.6 %.
+        if o.w_max() > 10.0 {
+            bad.push(format!("{}: W error {:.2} % (max 10)", o.label, o.w_max()));
         }
     }
     assert!(bad.is_empty(), "{bad:#?}");

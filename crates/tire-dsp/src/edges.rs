@@ -25,14 +25,17 @@
 //!    an asymmetric edge (pulse on one side, flat patch on the other), moves the extremum by
 //!    several samples. The bias belongs to the edge *shape*, so each edge keeps a running
 //!    mean shape in units of the patch duration (speed-invariant), and the difference between
-//!    the wide-window and a narrow-window (0.16 P) extremum on that quiet mean is subtracted.
+//!    the wide-window extremum and a narrow-window (0.16 P) extremum on that quiet mean is
+//!    subtracted.
 //!    The mean restarts when the patch duration jumps by > 25 % (new surface). The narrow
 //!    extremum on the mean is itself biased inward when its window is not small against the
 //!    edge (pulse outside, flat patch inside: the smoothed slope peak leans to the broad side),
 //!    so once the mean holds enough passes, and if the edge is sharp (slope pulse narrower
-//!    than 0.1 P at half maximum), it is taken with a *cubic* least-squares derivative whose
-//!    half-width is matched to the edge (1.5 × that width, measured on the mean and smoothed
-//!    over passes), not to the patch.
+//!    than 0.1 P at half maximum), it is taken with a *quintic* least-squares derivative
+//!    whose half-width is matched to the edge (1.5 × that width, measured on the mean and
+//!    smoothed over passes), not to the patch. The wide-window side of the difference is the
+//!    template centre itself (every pass is anchored at its own wide extremum), so the
+//!    correction also removes the part of the bias that the noise causes.
 //!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`
@@ -548,6 +551,66 @@ fn slope_cubic_at<F: Fn(u64) -> f32>(x: &F, c: u64, m: u64) -> f64 {
     (s6 * y1 - s4 * y3) / det
 }
 
+/// Least-squares slope (per sample) of `x` at `c` from a quintic fit over `c ± m` (odd terms
+/// `k, k³, k⁵` of the antisymmetric part; `k` scaled by `m` for conditioning): the bias of a
+/// window this wide falls with its sixth power instead of the cubic fit's fourth.
+fn slope_quintic_at<F: Fn(u64) -> f32>(x: &F, c: u64, m: u64) -> f64 {
+    let inv = 1.0 / m as f64;
+    let (mut s2, mut s4, mut s6, mut s8, mut s10) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+    let (mut y1, mut y3, mut y5) = (0.0f64, 0.0, 0.0);
+    for k in 1..=m {
+        let t = k as f64 * inv;
+        let d = (x(c + k) - x(c - k)) as f64;
+        let t2 = t * t;
+        let t4 = t2 * t2;
+        s2 += t2;
+        s4 += t4;
+        s6 += t4 * t2;
+        s8 += t4 * t4;
+        s10 += t4 * t4 * t2;
+        y1 += t * d;
+        y3 += t * t2 * d;
+        y5 += t * t4 * d;
+    }
+    // Normal equations of d = 2 (a₁ t + a₃ t³ + a₅ t⁵); the slope is a₁ / m.
+    let det3 = |m: [[f64; 3]; 3]| {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    };
+    let a = [[s2, s4, s6], [s4, s6, s8], [s6, s8, s10]];
+    let d = det3(a);
+    if m < 3 || d.abs() < 1e-300 {
+        return slope_cubic_at(x, c, m);
+    }
+    let a1 = det3([[y1, s4, s6], [y3, s6, s8], [y5, s8, s10]]) / d;
+    0.5 * a1 * inv
+}
+
+/// Sub-sample extremum of the quintic-fit slope over `[lo, hi]`, refined by a 3-point
+/// parabola.
+fn steepest_quintic<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, m: u64, sign: f64) -> f64 {
+    let mut best = lo;
+    let mut best_v = f64::NEG_INFINITY;
+    for c in lo..=hi {
+        let v = sign * slope_quintic_at(x, c, m);
+        if v > best_v {
+            best_v = v;
+            best = c;
+        }
+    }
+    let mut pos = best as f64;
+    if best > lo && best < hi {
+        let a = sign * slope_quintic_at(x, best - 1, m);
+        let c = sign * slope_quintic_at(x, best + 1, m);
+        let den = a - 2.0 * best_v + c;
+        if den < 0.0 {
+            pos += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+        }
+    }
+    pos
+}
+
 /// Sub-sample extremum of the cubic-fit slope over `[lo, hi]` (see [`steepest`]), refined by
 /// a 3-point parabola: for the quiet mean shape on its fine grid.
 fn steepest_cubic<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, m: u64, sign: f64) -> f64 {
@@ -583,25 +646,26 @@ const TEMPLATE_HALF_SPAN: f64 = 0.4;
 /// compromise measured on simulated cement and fresh snow at 10–50 km/h (see the crate README).
 const TEMPLATE_FINE_HALF: f64 = 0.08;
 /// Smallest weight of a new pass in the running mean shape (an exponential mean over about
-/// 1/weight = 33 revolutions): the mean must be quiet for the narrow cubic window below, and
+/// 1/weight = 33 revolutions): the mean must be quiet for the narrow quintic window below, and
 /// it restarts anyway when the patch duration jumps (new surface).
 const TEMPLATE_MIN_WEIGHT: f32 = 0.03;
-/// Passes in the mean shape before its steepest point is taken with the edge-matched cubic
+/// Passes in the mean shape before its steepest point is taken with the edge-matched quintic
 /// derivative. Before that the mean is a few noisy passes, on which the narrow window finds
 /// noise peaks (measured: snow at 10 km/h, braking runs), so the 0.08 P linear-fit window
 /// ([`TEMPLATE_FINE_HALF`]) is used, with its inward bias of ~0.2–1 sample on pulsed edges.
-const CUBIC_MIN_PASSES: u32 = 12;
+const FINE_MIN_PASSES: u32 = 12;
 /// Half-width of the short cubic derivative that measures the edge width on the mean shape,
 /// patch durations.
 const WIDTH_PROBE_HALF: f64 = 0.05;
-/// Half-width of the edge-matched cubic derivative, in units of the measured edge width (FWHM
-/// of the slope pulse). 0.8 was less biased but noisier; 2.2 brought back most of the linear
+/// Half-width of the edge-matched (quintic) derivative, in units of the measured edge width (FWHM
+/// of the slope pulse). With the cubic fit used before, 0.8 was less biased but noisier; 2.2
+/// brought back most of the linear
 /// window's bias (measured on tire-sim runs, cement and fresh snow).
 const FINE_WIDTH_FACTOR: f64 = 1.5;
-/// The cubic derivative is used only on edges narrower than this (FWHM, patch durations):
+/// The edge-matched derivative is used only on edges narrower than this (FWHM, patch durations):
 /// there the 0.08 P linear window is about as wide as the edge and its bias is large (≈ 1
 /// sample inward on cement at 20 km/h). On broad edges that window is already small against
-/// the edge, its bias is small, and the narrower cubic estimate only adds noise (measured: the
+/// the edge, its bias is small, and the narrower quintic estimate only adds noise (measured: the
 /// soft-dip synthetic shape and fresh snow got worse p99 with it).
 const SHARP_EDGE_WIDTH: f64 = 1.25 * TEMPLATE_FINE_HALF;
 
@@ -675,18 +739,21 @@ impl EdgeTemplate {
         // The pass is added around its wide-window extremum, then the bias is measured on
         // the updated mean (so the first pass corrects itself).
         self.add(&sample, coarse, step);
-        // On the (quiet) mean shape: where the wide window puts the edge, and where the edge
-        // really is (narrow window; on sharp edges an edge-matched cubic one), as grid
-        // positions relative to the template anchor.
+        // Every pass is anchored at its own wide-window extremum, so the template centre is
+        // where the wide window puts the edge *on average over noisy passes*; where the edge
+        // really is comes from a narrow window on the (quiet) mean (on sharp edges an
+        // edge-matched quintic one). Their difference is the bias to remove. (Measuring the
+        // wide window again on the quiet mean instead of taking the centre misses the part of
+        // the bias that noise itself causes: on an asymmetric slope peak the noisy argmax
+        // leans to the broad side.)
         let wide = libm::round(h as f64 / step).max(1.0) as u64;
         let fine = libm::round(TEMPLATE_FINE_HALF / du).max(1.0) as u64;
         let reach = (wide + wide / 2).min(centre - wide - 2);
         let vals = &self.values;
         let x = |i: u64| vals[i as usize];
-        let (u_wide, _) = steepest(&x, centre - reach, centre + reach, wide, sign);
         let fine_reach = reach.min(centre - fine - 2);
         let u_lin = steepest(&x, centre - fine_reach, centre + fine_reach, fine, sign).0;
-        let u_fine = if self.count >= CUBIC_MIN_PASSES {
+        let u_fine = if self.count >= FINE_MIN_PASSES {
             // Edge width (FWHM of the slope on a short cubic window), smoothed over passes;
             // the final derivative is matched to it.
             let m0 = libm::round(WIDTH_PROBE_HALF / du).max(2.0) as u64;
@@ -712,7 +779,9 @@ impl EdgeTemplate {
             let fine = fine.min(centre / 2);
             let fine_reach = reach.min(centre - fine - 2);
             if self.width < SHARP_EDGE_WIDTH {
-                steepest_cubic(
+                // Quintic, not cubic: on the noise-free simulated signal the cubic fit of
+                // this width still left ≈ 1 sample of inward bias at 10 km/h (0.003 P).
+                steepest_quintic(
                     &x,
                     centre - fine_reach,
                     centre + fine_reach,
@@ -725,7 +794,7 @@ impl EdgeTemplate {
         } else {
             u_lin
         };
-        let c = (u_fine - u_wide) * step;
+        let c = (u_fine - centre as f64) * step;
         // Never move an edge by more than the wide window itself.
         (c.abs() <= h as f64).then_some(coarse + c)
     }

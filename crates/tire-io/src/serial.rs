@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// What to do when the consumer has not returned any buffer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,6 +55,10 @@ pub struct SerialConfig {
     /// (e.g. `tire sim --pty`) holds the slave open, so a non-root reader reopening that pty
     /// needs `exclusive: false`.
     pub exclusive: bool,
+    /// A thread to unpark after every message the reader queues (data or event), so the
+    /// consumer can sleep in [`std::thread::park_timeout`] until input arrives instead of
+    /// polling on a timer. `None` (the default): nobody is woken.
+    pub wake: Option<std::thread::Thread>,
 }
 
 impl SerialConfig {
@@ -71,6 +75,7 @@ impl SerialConfig {
             backoff_initial: Duration::from_millis(50),
             backoff_max: Duration::from_secs(2),
             exclusive: true,
+            wake: None,
         }
     }
 }
@@ -111,7 +116,18 @@ pub enum SourceEvent {
 pub struct Chunk {
     buf: Vec<u8>,
     len: usize,
+    received_at: Instant,
     pool: SyncSender<Vec<u8>>,
+}
+
+impl Chunk {
+    /// When the read that returned these bytes came back (monotonic clock, taken on the
+    /// reader thread right after `read`): the host arrival time of the newest byte, give or
+    /// take the kernel's tty latency. Latency figures start here.
+    #[inline]
+    pub fn received_at(&self) -> Instant {
+        self.received_at
+    }
 }
 
 impl std::ops::Deref for Chunk {
@@ -420,7 +436,10 @@ impl Worker {
         let mut msg = SourceMessage::Event(event);
         loop {
             match self.tx.try_send(msg) {
-                Ok(()) => return true,
+                Ok(()) => {
+                    self.wake();
+                    return true;
+                }
                 Err(mpsc::TrySendError::Disconnected(_)) => return false,
                 Err(mpsc::TrySendError::Full(m)) => {
                     if self.stopping() {
@@ -430,6 +449,15 @@ impl Worker {
                     std::thread::sleep(Duration::from_millis(1));
                 }
             }
+        }
+    }
+
+    /// Tells the consumer that a message is queued. Cheap when it is not parked (one atomic
+    /// swap); one futex wake when it is.
+    #[inline]
+    fn wake(&self) {
+        if let Some(t) = &self.config.wake {
+            t.unpark();
         }
     }
 
@@ -492,6 +520,7 @@ impl Worker {
             }
         }
         let _ = self.tx.try_send(SourceMessage::Event(SourceEvent::Stopped));
+        self.wake();
     }
 
     fn take_buffer(&mut self) -> Option<Vec<u8>> {
@@ -526,6 +555,7 @@ impl Worker {
                 }
             };
             let result = port.read(&mut buf);
+            let received_at = Instant::now();
             let n = match result {
                 Ok(0) => {
                     self.give_back(buf, pooled);
@@ -571,10 +601,11 @@ impl Worker {
             let chunk = Chunk {
                 buf,
                 len: n,
+                received_at,
                 pool: self.pool_tx.clone(),
             };
             match self.tx.try_send(SourceMessage::Data(chunk)) {
-                Ok(()) => {}
+                Ok(()) => self.wake(),
                 Err(mpsc::TrySendError::Full(_)) => {
                     // Only events can fill the spare slots; the chunk went back to the pool.
                     self.stats

@@ -355,3 +355,55 @@ impl Partial for Encoder {
         }
     }
 }
+
+#[test]
+fn a_parked_consumer_is_woken_per_chunk_and_chunks_carry_their_receive_time() {
+    let (mut master, _slave, path) = pty();
+    let source = SerialSource::spawn(SerialConfig {
+        wake: Some(std::thread::current()),
+        ..config(&path)
+    })
+    .unwrap();
+    // The Connected event alone wakes us: park until it is there (never polling on a timer;
+    // the 10 s bound only keeps a broken wake-up from hanging the test).
+    let t0 = Instant::now();
+    loop {
+        match source.try_recv() {
+            Some(SourceMessage::Event(SourceEvent::Connected { .. })) => break,
+            Some(_) => {}
+            None => {
+                assert!(t0.elapsed() < DEADLINE, "never woken for Connected");
+                std::thread::park_timeout(Duration::from_secs(10));
+            }
+        }
+    }
+    for round in 0..5u8 {
+        let before = Instant::now();
+        master.write_all(&[round + 1; 100]).unwrap();
+        master.flush().unwrap();
+        let mut got = 0usize;
+        while got < 100 {
+            match source.try_recv() {
+                Some(SourceMessage::Data(chunk)) => {
+                    // Read after the write began, and before we took it off the queue.
+                    assert!(chunk.received_at() >= before);
+                    assert!(chunk.received_at() <= Instant::now());
+                    assert!(chunk.iter().all(|&b| b == round + 1));
+                    got += chunk.len();
+                }
+                Some(SourceMessage::Event(e)) => panic!("unexpected event {e:?}"),
+                None => {
+                    // A park without a wake-up would sleep the full 10 s and fail below.
+                    let parked = Instant::now();
+                    std::thread::park_timeout(Duration::from_secs(10));
+                    assert!(
+                        parked.elapsed() < Duration::from_secs(9),
+                        "round {round}: the reader did not unpark the consumer"
+                    );
+                }
+            }
+        }
+        assert_eq!(got, 100);
+    }
+    source.stop();
+}

@@ -3,10 +3,13 @@
 //!
 //! Threads: one per source (serial reader, simulated node, replay), one for the MCAP
 //! recorder, one for logging and (with `print`) one iceoryx2 subscriber that prints the
-//! estimates. The processing loop runs on the calling thread: it polls every wheel's queue
-//! without blocking, pushes the bytes through [`WheelProcessor`], publishes, and sleeps one
-//! millisecond only when no wheel had anything (at most 1 ms of added latency, against a
-//! revolution of 143 ms at 50 km/h).
+//! estimates. The processing loop runs on the calling thread: it drains every wheel's
+//! queue without blocking, pushes the bytes through [`WheelProcessor`], publishes, and when
+//! no wheel has anything it *parks* until a source thread unparks it on queueing input (or
+//! until the next status, watchdog or stale check is due, at most [`IDLE_WAKE`] later). It
+//! never polls on a timer while data flow, so its CPU use is the work plus one wake-up per
+//! chunk read, and an input is picked up as soon as the scheduler runs the loop (see
+//! [`crate::latency`] for the measured intervals).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -24,6 +27,7 @@ use tire_io::{Frame, WheelPosition};
 use tire_nn::{FrictionEstimate as ChainEstimate, Network};
 
 use crate::config::{Config, ConfigError, Origin, SourceConfig};
+use crate::latency::LatencyStats;
 use crate::notify;
 use crate::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, SourceState, flags};
 use crate::print;
@@ -32,8 +36,9 @@ use crate::source::{self, Input, SourceError, WheelInput};
 use crate::sys;
 use crate::wheel::{Rejection, WheelEvent, WheelProcessor};
 
-/// Idle sleep of the loop when no wheel had input.
-const IDLE_CYCLE: Duration = Duration::from_millis(1);
+/// Longest the loop sleeps without input: bounds how late a stale wheel, a status period,
+/// the watchdog or a termination signal is noticed when no data wake it.
+pub const IDLE_WAKE: Duration = Duration::from_millis(5);
 /// Inputs taken from one wheel per loop pass, so a flooding wheel cannot starve the others.
 const MAX_INPUTS_PER_WHEEL: usize = 8;
 /// Messages queued for the recorder thread; beyond that records are dropped and counted.
@@ -94,6 +99,8 @@ pub struct RunOptions {
     pub print: bool,
     /// Colour the printout (ANSI); `None` = when stdout is a terminal.
     pub colour: Option<bool>,
+    /// Write the latency histograms ([`crate::latency`]) as JSON to this file at shutdown.
+    pub latency_report: Option<PathBuf>,
 }
 
 /// Counters of a finished run.
@@ -111,6 +118,8 @@ pub struct RunSummary {
     pub records_dropped: u64,
     /// What the recorder wrote, when recording.
     pub recorder: Option<RecorderStats>,
+    /// The daemon's own latency per published estimate.
+    pub latency: LatencyStats,
 }
 
 /// A validated configuration with its model loaded: what `--check-config` checks.
@@ -355,7 +364,9 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
         None
     };
 
-    let (mut inputs, mut source_threads) = source::start(&config.wheels, chain.sample_rate_hz)?;
+    let (mut inputs, mut source_threads) =
+        source::start(&config.wheels, chain.sample_rate_hz, std::thread::current())?;
+    let instant_clock = sys::InstantClock::new();
     for (name, path) in &source_threads.pty_paths {
         let _ = log.try_send(format!(
             "wheel {name}: simulated sensor node on pty {}",
@@ -417,13 +428,22 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
             for _ in 0..MAX_INPUTS_PER_WHEEL {
                 let Some(item) = input.poll() else { break };
                 busy = true;
+                let taken_ns = sys::monotonic_ns();
+                // The host time of the bytes: when the reader's read returned (serial), or
+                // when the loop took them (replay, which has no receive time). Estimates,
+                // staleness and lateness all run on it.
+                let received_ns = match &item {
+                    Input::Chunk(chunk) => instant_clock.ns(chunk.received_at()),
+                    Input::Frame(_) | Input::State(..) => taken_ns,
+                };
+                let has_receive_time = matches!(item, Input::Chunk(_));
                 let index = wheel.index() as usize;
                 let mut on_event = |event: WheelEvent<'_>| match event {
                     WheelEvent::Frame(frame) => {
                         if let Some(tx) = &record_tx
                             && tx
                                 .try_send(RecordMessage::Frame {
-                                    log_time_ns: now_ns,
+                                    log_time_ns: received_ns,
                                     frame: *frame,
                                 })
                                 .is_err()
@@ -438,12 +458,18 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                     } => {
                         if publisher.publish_estimate(published).is_err() {
                             summary.send_failures += 1;
+                        } else if has_receive_time {
+                            summary.latency.record(
+                                published.monotonic_ns,
+                                taken_ns,
+                                sys::monotonic_ns(),
+                            );
                         }
                         summary.estimates[published.wheel as usize % MAX_WHEELS] += 1;
                         if let Some(tx) = &record_tx
                             && tx
                                 .try_send(RecordMessage::Estimate {
-                                    log_time_ns: now_ns,
+                                    log_time_ns: received_ns,
                                     node_id,
                                     chain: *chain,
                                     published: *published,
@@ -477,7 +503,7 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 };
                 if !bytes.is_empty() {
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        wheel.process_bytes(bytes, now_ns, &mut on_event)
+                        wheel.process_bytes(bytes, received_ns, &mut on_event)
                     }));
                     if result.is_err() {
                         wheel.reset_after_fault();
@@ -545,10 +571,23 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
             stop_reason = "all sources finished";
             break;
         }
-        let wait = if busy { Duration::ZERO } else { IDLE_CYCLE };
-        if node.wait(wait).is_err() {
+        // Signals first (iceoryx2 records SIGINT/SIGTERM; a zero wait only reads that).
+        if node.wait(Duration::ZERO).is_err() {
             stop_reason = "signal";
             break;
+        }
+        if !busy {
+            // Sleep until a source queues input (it unparks this thread) or the next timed
+            // duty. A stray unpark token only costs one empty pass.
+            let mut due_ns = now_ns.saturating_add(IDLE_WAKE.as_nanos() as u64);
+            due_ns = due_ns.min(next_status_ns.max(now_ns));
+            if watchdog_ns.is_some() {
+                due_ns = due_ns.min(next_watchdog_ns.max(now_ns));
+            }
+            if let Some(d) = deadline_ns {
+                due_ns = due_ns.min(d.max(now_ns));
+            }
+            std::thread::park_timeout(Duration::from_nanos(due_ns - now_ns));
         }
     }
 
@@ -589,6 +628,14 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
         std::thread::sleep(Duration::from_millis(50));
         printer_stop.store(true, Ordering::Relaxed);
         let _ = handle.join();
+    }
+    if !summary.latency.receive_to_publish.is_empty() {
+        let _ = log.try_send(summary.latency.summary_line());
+    }
+    if let Some(path) = &options.latency_report
+        && let Err(e) = summary.latency.write(path)
+    {
+        let _ = log.try_send(format!("cannot write {}: {e}", path.display()));
     }
     drop(log);
     let _ = log_thread.join();

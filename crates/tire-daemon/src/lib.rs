@@ -34,6 +34,7 @@
 
 pub mod config;
 pub mod daemon;
+pub mod latency;
 pub mod notify;
 pub mod payload;
 pub mod print;

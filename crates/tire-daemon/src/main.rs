@@ -58,6 +58,10 @@ struct Cli {
     /// Do not print estimates (even with --demo).
     #[arg(long, conflicts_with = "print")]
     quiet: bool,
+    /// At shutdown, write the daemon's own latency histograms (bytes received → estimate
+    /// published, and its two parts) as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    latency_report: Option<PathBuf>,
     /// Colour of the printout.
     #[arg(long, value_enum, default_value_t = Colour::Auto)]
     colour: Colour,
@@ -186,6 +190,7 @@ fn try_main(cli: &Cli) -> Result<(), DaemonError> {
             Colour::Always => Some(true),
             Colour::Never => Some(false),
         },
+        latency_report: cli.latency_report.clone(),
     };
     let summary = tire_daemon::run(prepared, &options)?;
     eprintln!(

@@ -113,14 +113,16 @@ pub mod flags {
 ///
 /// 64 bytes, 8-byte aligned, no implicit padding. Times are nanoseconds: `sensor_time_ns` on
 /// the sensor's own clock (its sample counter divided by the sample rate), `monotonic_ns` on
-/// the daemon host's `CLOCK_MONOTONIC` when the estimate was published.
+/// the daemon host's `CLOCK_MONOTONIC` when the bytes that completed the pass were received.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[type_name("tire_friction::FrictionEstimate::v1")]
 pub struct FrictionEstimate {
     /// Sensor time of the contact-patch entry of this pass, ns since the sensor's sample 0.
     pub sensor_time_ns: u64,
-    /// Host `CLOCK_MONOTONIC` at publication, ns.
+    /// Host `CLOCK_MONOTONIC` when the bytes that completed this pass were received (the
+    /// serial read returned; for a replay, when the loop took the frame), ns: `now −
+    /// monotonic_ns` is the estimate's age since its data arrived.
     pub monotonic_ns: u64,
     /// Per-wheel sequence number, starting at 0 and incremented by one for every published
     /// estimate of this wheel (flagged ones included): a jump means the subscriber lost one.

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
-use std::thread::JoinHandle;
+use std::thread::{JoinHandle, Thread};
 use std::time::Duration;
 
 use serialport::{SerialPort, TTYPort};
@@ -197,9 +197,11 @@ impl Drop for SourceThreads {
     }
 }
 
-fn serial_config(path: &Path, baud_rate: u32) -> SerialConfig {
+fn serial_config(path: &Path, baud_rate: u32, wake: &Thread) -> SerialConfig {
     let mut c = SerialConfig::new(path);
     c.baud_rate = baud_rate;
+    // The loop parks when every queue is empty; the reader wakes it per chunk.
+    c.wake = Some(wake.clone());
     // Live control: never let the chain lag behind the sensor; drops are counted.
     c.on_full = OnFull::DropNewest;
     // Short read timeout: the reader notices a stop request quickly.
@@ -217,10 +219,11 @@ fn serial_config(path: &Path, baud_rate: u32) -> SerialConfig {
 const RECONNECT_BACKOFF_MAX: Duration = Duration::from_millis(250);
 
 /// Starts every wheel's source; returns the loop's inputs in wheel order plus the helper
-/// threads.
+/// threads. Every source unparks `wake` (the processing loop's thread) after queueing input.
 pub fn start(
     wheels: &[WheelConfig],
     sample_rate_hz: f32,
+    wake: Thread,
 ) -> Result<(Vec<WheelInput>, SourceThreads), SourceError> {
     let mut threads = SourceThreads::default();
     let mut inputs: Vec<Option<WheelInput>> = (0..wheels.len()).map(|_| None).collect();
@@ -231,13 +234,12 @@ pub fn start(
     for (i, w) in wheels.iter().enumerate() {
         match &w.source {
             SourceConfig::Serial { device, baud_rate } => {
-                let s =
-                    SerialSource::spawn(serial_config(device, *baud_rate)).map_err(|source| {
-                        SourceError::Serial {
-                            wheel: w.name.clone(),
-                            source,
-                        }
-                    })?;
+                let s = SerialSource::spawn(serial_config(device, *baud_rate, &wake)).map_err(
+                    |source| SourceError::Serial {
+                        wheel: w.name.clone(),
+                        source,
+                    },
+                )?;
                 inputs[i] = Some(WheelInput::Serial(s));
             }
             SourceConfig::Sim {
@@ -280,13 +282,12 @@ pub fn start(
                     .map_err(|source| SourceError::Spawn { name, source })?;
                 threads.threads.push(t);
                 threads.pty_paths.push((w.name.clone(), slave_path.clone()));
-                let s =
-                    SerialSource::spawn(serial_config(&slave_path, 921_600)).map_err(|source| {
-                        SourceError::Serial {
-                            wheel: w.name.clone(),
-                            source,
-                        }
-                    })?;
+                let s = SerialSource::spawn(serial_config(&slave_path, 921_600, &wake)).map_err(
+                    |source| SourceError::Serial {
+                        wheel: w.name.clone(),
+                        source,
+                    },
+                )?;
                 inputs[i] = Some(WheelInput::Serial(s));
             }
             SourceConfig::Mcap {
@@ -321,9 +322,10 @@ pub fn start(
         }
         let stop = Arc::clone(&threads.stop);
         let name = format!("replay {}", path.display());
+        let wake = wake.clone();
         let t = std::thread::Builder::new()
             .name(name.clone())
-            .spawn(move || run_replay(replay, &senders, &stop, recorded_pace))
+            .spawn(move || run_replay(replay, &senders, &stop, recorded_pace, &wake))
             .map_err(|source| SourceError::Spawn { name, source })?;
         threads.threads.push(t);
     }
@@ -340,13 +342,17 @@ fn run_replay<R: std::io::Read>(
     senders: &[(u8, SyncSender<ReplayMessage>)],
     stop: &AtomicBool,
     recorded_pace: bool,
+    wake: &Thread,
 ) {
     let send = |tx: &SyncSender<ReplayMessage>, mut msg: ReplayMessage| {
         // At recorded pace a full queue means the loop is behind: drop (the decoder counts the
         // gap) rather than slow the replay clock. As fast as possible, wait for room.
         loop {
             match tx.try_send(msg) {
-                Ok(()) => return true,
+                Ok(()) => {
+                    wake.unpark();
+                    return true;
+                }
                 Err(mpsc::TrySendError::Disconnected(_)) => return false,
                 Err(mpsc::TrySendError::Full(m)) => {
                     if recorded_pace || stop.load(Ordering::Relaxed) {
@@ -495,7 +501,7 @@ mod tests {
 
     #[test]
     fn serial_reopen_back_off_is_capped_so_a_returning_device_resumes_within_1_s() {
-        let c = serial_config(Path::new("/dev/null"), 921_600);
+        let c = serial_config(Path::new("/dev/null"), 921_600, &std::thread::current());
         assert_eq!(c.backoff_max, Duration::from_millis(250));
         assert!(c.backoff_initial <= c.backoff_max);
     }

@@ -18,6 +18,42 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Converts [`std::time::Instant`]s (taken by threads that know nothing of the daemon's
+/// clock, e.g. the serial reader's receive time) to [`monotonic_ns`]. On Linux `Instant` *is*
+/// `CLOCK_MONOTONIC`; std only hides the raw value, so one pair of readings taken back to back
+/// anchors the two (offset error: the few tens of nanoseconds between the two reads).
+#[derive(Debug, Clone, Copy)]
+pub struct InstantClock {
+    instant: std::time::Instant,
+    ns: u64,
+}
+
+impl InstantClock {
+    /// Anchors the clocks now.
+    pub fn new() -> Self {
+        let instant = std::time::Instant::now();
+        let ns = monotonic_ns();
+        Self { instant, ns }
+    }
+
+    /// `t` on the [`monotonic_ns`] clock.
+    #[inline]
+    pub fn ns(&self, t: std::time::Instant) -> u64 {
+        match t.checked_duration_since(self.instant) {
+            Some(d) => self.ns.saturating_add(d.as_nanos() as u64),
+            None => self
+                .ns
+                .saturating_sub(self.instant.duration_since(t).as_nanos() as u64),
+        }
+    }
+}
+
+impl Default for InstantClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 /// Puts the calling thread under `SCHED_FIFO` at `priority`.
 pub fn set_fifo_priority(priority: i32) -> io::Result<()> {
     let param = libc::sched_param {

@@ -1,0 +1,137 @@
+//! The daemon's own latency, measured inside the process on `CLOCK_MONOTONIC`.
+//!
+//! Three intervals per published estimate, each in its own histogram (HdrHistogram, three
+//! significant digits, memory fixed at start-up, so recording never allocates):
+//!
+//! - **receive → publish**: from the moment the read that brought the pass's *last* bytes
+//!   returned on the reader thread (`tire_io::serial::Chunk::received_at`) to the moment
+//!   `publish_estimate` returned. This is the daemon's whole share of the latency; the
+//!   Savitzky–Golay lag (25 samples = 3.125 ms at 8 kHz) and the edge detector's look-ahead
+//!   come before the last sample of the pass is *needed* and are reported separately (they are
+//!   sample counts, not host time).
+//! - **queue wait**: receive → the processing loop took the chunk off the reader's queue
+//!   (the hand-over between threads, including the loop's wake-up);
+//! - **process + publish**: taken off the queue → `publish_estimate` returned (decode, chain,
+//!   net, loan/write/send/notify).
+//!
+//! Inputs without a host receive time (MCAP replay) are not recorded.
+
+use std::path::Path;
+
+use hdrhistogram::Histogram;
+use serde_json::{Value, json};
+
+/// Longest interval the histograms resolve, ns (10 s); longer ones saturate to it.
+const MAX_NS: u64 = 10_000_000_000;
+
+/// One interval's distribution, ns.
+#[derive(Debug, Clone)]
+pub struct Interval {
+    hist: Histogram<u64>,
+}
+
+impl Interval {
+    fn new() -> Self {
+        Self {
+            // Bounds and precision are constants that HdrHistogram accepts.
+            hist: Histogram::new_with_bounds(1, MAX_NS, 3).expect("valid histogram bounds"),
+        }
+    }
+
+    /// Records one interval, ns (saturating at 10 s; never allocates).
+    #[inline]
+    pub fn record(&mut self, ns: u64) {
+        self.hist.saturating_record(ns.max(1));
+    }
+
+    /// Number of intervals recorded.
+    pub fn len(&self) -> u64 {
+        self.hist.len()
+    }
+
+    /// True when nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.hist.is_empty()
+    }
+
+    /// The `q` quantile (0..=1), ns.
+    pub fn quantile_ns(&self, q: f64) -> u64 {
+        self.hist.value_at_quantile(q)
+    }
+
+    fn to_json(&self) -> Value {
+        json!({
+            "n": self.hist.len(),
+            "p50_ns": self.quantile_ns(0.50),
+            "p99_ns": self.quantile_ns(0.99),
+            "p999_ns": self.quantile_ns(0.999),
+            "max_ns": self.hist.max(),
+        })
+    }
+}
+
+/// The daemon's latency histograms.
+#[derive(Debug, Clone)]
+pub struct LatencyStats {
+    /// Last bytes of the pass received → estimate published.
+    pub receive_to_publish: Interval,
+    /// Received → taken off the queue by the processing loop.
+    pub queue_wait: Interval,
+    /// Taken off the queue → estimate published.
+    pub process_and_publish: Interval,
+}
+
+impl Default for LatencyStats {
+    fn default() -> Self {
+        Self {
+            receive_to_publish: Interval::new(),
+            queue_wait: Interval::new(),
+            process_and_publish: Interval::new(),
+        }
+    }
+}
+
+impl LatencyStats {
+    /// Records one published estimate: bytes received at `received_ns`, taken by the loop at
+    /// `taken_ns`, publish returned at `published_ns` (all `CLOCK_MONOTONIC`, ns).
+    #[inline]
+    pub fn record(&mut self, received_ns: u64, taken_ns: u64, published_ns: u64) {
+        self.receive_to_publish
+            .record(published_ns.saturating_sub(received_ns));
+        self.queue_wait.record(taken_ns.saturating_sub(received_ns));
+        self.process_and_publish
+            .record(published_ns.saturating_sub(taken_ns));
+    }
+
+    /// One line for the log: p50/p99 of each interval in µs.
+    pub fn summary_line(&self) -> String {
+        let us = |i: &Interval, q: f64| i.quantile_ns(q) as f64 / 1e3;
+        format!(
+            "latency over {} estimates (µs, p50/p99): receive→publish {:.1}/{:.1}, \
+             queue wait {:.1}/{:.1}, process+publish {:.1}/{:.1}",
+            self.receive_to_publish.len(),
+            us(&self.receive_to_publish, 0.5),
+            us(&self.receive_to_publish, 0.99),
+            us(&self.queue_wait, 0.5),
+            us(&self.queue_wait, 0.99),
+            us(&self.process_and_publish, 0.5),
+            us(&self.process_and_publish, 0.99),
+        )
+    }
+
+    /// The report as JSON (what `--latency-report` writes).
+    pub fn to_json(&self) -> Value {
+        json!({
+            "clock": "CLOCK_MONOTONIC",
+            "receive_to_publish": self.receive_to_publish.to_json(),
+            "queue_wait": self.queue_wait.to_json(),
+            "process_and_publish": self.process_and_publish.to_json(),
+        })
+    }
+
+    /// Writes [`Self::to_json`] to `path`.
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string_pretty(&self.to_json()).map_err(std::io::Error::other)?;
+        std::fs::write(path, text + "\n")
+    }
+}

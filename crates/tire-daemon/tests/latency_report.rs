@@ -1,0 +1,96 @@
+//! The daemon's own latency report (`--latency-report`): timestamps taken inside the daemon,
+//! checked against what a subscriber in this process sees. Two wheels on the built-in
+//! simulated sensor node (simulated data), read through the serial path, so every estimate
+//! has a host receive time.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{Daemon, collect, unique_service};
+use iceoryx2::prelude::*;
+use tire_daemon::monotonic_ns;
+use tire_daemon::publish::EstimateSubscriber;
+
+#[test]
+fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
+    let service = unique_service("latency");
+    let node = NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let sub = EstimateSubscriber::new(&node, &service).unwrap();
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut toml = format!(
+        "[model]\npath = {:?}\n\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n",
+        common::any_model()
+    );
+    for i in 0..2 {
+        toml += &format!(
+            "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", speed_kmh = 40.0, seed = {} }}\n",
+            7 + i
+        );
+    }
+    let config = dir.path().join("daemon.toml");
+    std::fs::write(&config, toml).unwrap();
+    let report = dir.path().join("latency.json");
+    let daemon = Daemon::start(
+        &config,
+        &[
+            "--duration",
+            "5",
+            "--latency-report",
+            report.to_str().unwrap(),
+        ],
+    );
+
+    // Receive time of every estimate, on the same clock as the payload's monotonic_ns.
+    let mut seen: Vec<(u64, u64)> = Vec::new();
+    let _ = collect(&sub, Duration::from_secs(8), |all| {
+        let now = monotonic_ns();
+        while seen.len() < all.len() {
+            seen.push((all[seen.len()].monotonic_ns, now));
+        }
+        // The daemon stops by itself after 5 s; collect until well after that.
+        false
+    });
+    let (status, stderr) = daemon.wait(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "daemon failed: {stderr}"
+    );
+    assert!(seen.len() >= 10, "only {} estimates", seen.len());
+
+    let text = std::fs::read_to_string(&report).expect("latency report written at shutdown");
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let total = &json["receive_to_publish"];
+    // Every estimate published had a receive time (serial path), and was recorded once.
+    assert_eq!(total["n"].as_u64(), Some(seen.len() as u64), "{text}");
+    for part in ["receive_to_publish", "queue_wait", "process_and_publish"] {
+        let p = &json[part];
+        let (p50, p99, max) = (
+            p["p50_ns"].as_u64().unwrap(),
+            p["p99_ns"].as_u64().unwrap(),
+            p["max_ns"].as_u64().unwrap(),
+        );
+        assert!(0 < p50 && p50 <= p99 && p99 <= max, "{part}: {text}");
+    }
+    // Publication comes before any subscriber can see the sample: the daemon's longest
+    // receive → publish is shorter than the longest receive → receive-here (HdrHistogram
+    // keeps three significant digits, hence the 0.2 % slack), and no estimate is stamped
+    // after it was received here.
+    let sub_max = seen
+        .iter()
+        .map(|&(m, r)| r.saturating_sub(m))
+        .max()
+        .unwrap();
+    assert!(seen.iter().all(|&(m, r)| m <= r));
+    let daemon_max = total["max_ns"].as_u64().unwrap();
+    assert!(
+        daemon_max as f64 <= sub_max as f64 * 1.002,
+        "daemon max {daemon_max} ns > subscriber-side max {sub_max} ns"
+    );
+    // The summary line is in the log.
+    assert!(stderr.contains("receive→publish"), "{stderr}");
+}

@@ -132,9 +132,9 @@ def main() -> int:
     pipe_cmd = "`latency-publisher pipeline --wheels 4 --speed-kmh 50 --duration-s 30` + subscriber"
     if pipe_pub:
         l = pipe_pub["last_sample_to_publish"]
-        rows.append(("Last sample of a pass → published (daemon's WheelProcessor + DaemonPublisher at sensor pace, 4 wheels), p50 / p99 / max",
-                     "p99 ≤ 20 µs",
-                     f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']}; {verdict(l['p99_ns'] <= 20000)})",
+        rows.append(("Last sample of a pass → published, daemon's per-wheel path in one thread (WheelProcessor + DaemonPublisher at sensor pace, 4 wheels, no reader thread or queue), p50 / p99 / max",
+                     "—",
+                     f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']})",
                      pipe_cmd))
         e = pipe_pub["exit_to_last_sample"]
         rows.append(("Savitzky–Golay lag (separate, never in a total)", "—",
@@ -155,8 +155,19 @@ def main() -> int:
         rows.append(("tire-daemon CPU, 4 wheels × 8 kHz from ptys, 60 s", "< 1 % of one core",
                      f"{cpu:.2f} % ({verdict(cpu < 1.0)})", load_cmd))
         rows.append(("tire-daemon peak RSS (VmHWM)", "≤ 16 MiB", f"{hwm:.1f} MiB ({verdict(hwm <= 16)})", load_cmd))
-        l = load_["input_poll_to_receive"]
-        rows.append(("Real daemon: input polled → received by a subscriber, p50 / p99 / max", "—",
+        d = load_["daemon_latency"]
+        t = d["receive_to_publish"]
+        rows.append(("tire-daemon: last bytes of a pass received (serial read returned) → estimate published, timestamps inside the daemon, p50 / p99 / max",
+                     "p99 ≤ 20 µs",
+                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])} / {fmt_ns(t['max_ns'])} (n = {t['n']}; {verdict(t['p99_ns'] <= 20000)})",
+                     load_cmd + " → `tire-daemon --latency-report`"))
+        for key, label in (("queue_wait", "of which: reader thread → loop (queue hand-over and wake-up)"),
+                           ("process_and_publish", "of which: decode + chain + net + publish")):
+            q = d[key]
+            rows.append((f"tire-daemon, {label}, p50 / p99", "—",
+                         f"{fmt_ns(q['p50_ns'])} / {fmt_ns(q['p99_ns'])}", load_cmd + " → `tire-daemon --latency-report`"))
+        l = load_["receive_to_subscriber"]
+        rows.append(("tire-daemon: bytes received → estimate received by a subscriber in another process, p50 / p99 / max", "—",
                      f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']}, lost {l['lost']})", load_cmd))
     else:
         rows.append(("tire-daemon CPU / peak RSS", "< 1 % / ≤ 16 MiB", "missing", load_cmd))
@@ -186,7 +197,7 @@ def main() -> int:
         "public in-tire recording.",
         "",
         f"- Date (UTC): {m.get('date', '?')}; commit {m.get('commit', '?')}; {m.get('rustc', '?')}",
-        f"- Machine: {m.get('cores', '?')} cores, {m.get('cpu_model', '?')}; shared with other builds — load average "
+        f"- Machine: {m.get('cores', '?')} cores, {m.get('cpu_model', '?')} (a shared virtual machine); load average "
         f"{m.get('load_start', '?')} at start, {m.get('load_end', '?')} at end",
         "- Criterion figures are medians of thread CPU time (`CLOCK_THREAD_CPUTIME_ID`, `benches/cpu_time`), so",
         "  other processes' CPU use is not counted, but shared caches still are. Latency and load figures are",
@@ -215,9 +226,13 @@ def main() -> int:
         "- **Last sample → published**: `latency-publisher pipeline` hands each simulated wheel's frames, at",
         "  sensor pace, to `tire_daemon::wheel::WheelProcessor` (decoder → Estimator → payload) and publishes with",
         "  `DaemonPublisher`, as the daemon loop does; measured from handing over the frame that holds the sample",
-        "  completing a pass to `publish_estimate` returning. The daemon binary itself does not export such a",
-        "  timestamp; its serial reader thread, queue and 1 ms idle poll are not in this figure — the",
-        "  \"real daemon\" row (payload `monotonic_ns` = the loop's poll time) covers poll → subscriber.",
+        "  completing a pass to `publish_estimate` returning: the per-wheel path without the daemon's threads.",
+        "- **tire-daemon receive → publish**: the daemon binary's own histograms (`--latency-report`, module",
+        "  `tire_daemon::latency`): from the return of the serial read that brought the bytes completing a pass",
+        "  (`Chunk::received_at`, on the reader thread) to `publish_estimate` returning, split into the hand-over",
+        "  to the processing loop (which parks until a reader unparks it) and the processing itself. The",
+        "  payload's `monotonic_ns` is that receive time, so a subscriber's `now − monotonic_ns` is the age of",
+        "  the data. The Savitzky–Golay lag and the detector's look-ahead are sample counts, reported above.",
         "- **Daemon load**: `sensor-feeder` (separate process) streams four simulated wheels into four ptys at",
         "  8 kHz; `tire-daemon --serial ×4 --quiet` reads them. CPU = Δ(utime + stime) over a 60 s window after",
         "  5 s of warm-up, from `/proc/<pid>/stat`; peak RSS = `VmHWM`.",

@@ -5,8 +5,10 @@ The sensor nodes run in their own process (``sensor-feeder``: tire-sim + frame e
 sensor pace, all data simulated) and the daemon reads the pty slaves with ``--serial``, as it
 would read a BLE dongle, so the CPU and memory measured are the daemon's alone. A
 ``latency-subscriber`` on the daemon's estimate service records, for every estimate, host
-receipt minus the payload's ``monotonic_ns`` (the daemon's loop time when it polled the input
-that completed the pass): the real daemon's input-poll → subscriber latency.
+receipt minus the payload's ``monotonic_ns`` (when the daemon's serial reader received the
+bytes that completed the pass): the real daemon's receive → subscriber latency. The daemon's
+own histograms (``--latency-report``: receive → published, split into queue wait and
+process + publish, timestamps taken inside the daemon) are read back into the result.
 
 CPU share: utime + stime from /proc/<pid>/stat over a steady window (after start-up),
 divided by the wall time of the window; per thread from /proc/<pid>/task/*/stat. Peak RSS:
@@ -77,8 +79,10 @@ def main() -> int:
             break
         ptys.append(line)
     assert len(ptys) == 4, f"feeder gave {ptys}"
+    report = f"/tmp/{service.replace('/', '_')}_latency.json"
     cmd = [f"{bins}/tire-daemon", "--quiet", "--service", service,
-           "--status-service", f"{service}/status", "--duration", str(total_s)]
+           "--status-service", f"{service}/status", "--duration", str(total_s),
+           "--latency-report", report]
     if a.model:
         cmd += ["--model", a.model]
     for p in ptys:
@@ -88,7 +92,7 @@ def main() -> int:
     sub_out = f"/tmp/{service.replace('/', '_')}_sub.json"
     sub = subprocess.Popen(
         [f"{bins}/examples/latency-subscriber", "--service", service, "--out", sub_out,
-         "--label", "daemon_input_poll_to_receive", "--idle-exit-ms", "3000",
+         "--label", "daemon_receive_to_subscriber", "--idle-exit-ms", "3000",
          "--max-s", str(total_s + 10)],
         stdout=subprocess.PIPE, text=True)
     assert sub.stdout.readline().strip() == "ready"
@@ -119,6 +123,9 @@ def main() -> int:
     with open(sub_out) as f:
         latency = json.load(f)
     os.unlink(sub_out)
+    with open(report) as f:
+        daemon_latency = json.load(f)
+    os.unlink(report)
     result = {
         "wheels": 4,
         "sample_rate_hz": 8000,
@@ -131,11 +138,14 @@ def main() -> int:
         "vm_hwm_kib": hwm,
         "vm_rss_kib_at_end": rss,
         "daemon_summary": [l for l in stderr.splitlines() if "stopped" in l][-1:] or stderr.splitlines()[-3:],
-        "input_poll_to_receive": latency,
+        "receive_to_subscriber": latency,
+        "daemon_latency": daemon_latency,
         "started_after_go_s": w0 - t_go,
     }
+    r2p = daemon_latency["receive_to_publish"]
     print(f"daemon: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, VmHWM {hwm / 1024:.1f} MiB, "
-          f"{latency['n']} estimates received", file=sys.stderr)
+          f"{latency['n']} estimates received; in-daemon receive->publish p50 {r2p['p50_ns'] / 1e3:.1f} us "
+          f"p99 {r2p['p99_ns'] / 1e3:.1f} us (n = {r2p['n']})", file=sys.stderr)
     text = json.dumps(result, indent=2)
     if a.out:
         with open(a.out, "w") as f:

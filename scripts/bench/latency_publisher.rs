@@ -16,9 +16,9 @@
 //!   receive. Also reported: the algorithmic delay from the patch exit to that last sample
 //!   (trailing pass window + edge-timing margin) and the Savitzky–Golay lag, separately.
 //!
-//! Not covered here (the real daemon adds them): the serial reader thread and its queue, and
-//! the loop's poll (up to 1 ms idle sleep). `scripts/bench/daemon_load.py` measures the real
-//! daemon from input poll to subscriber receipt.
+//! Not covered here (the real daemon adds them): the serial reader thread and the hand-over
+//! to the processing loop. `scripts/bench/daemon_load.py` measures the real daemon with its
+//! own timestamps (`tire-daemon --latency-report`: serial read returned → published).
 
 #[path = "../../benches/common/mod.rs"]
 mod common;

@@ -43,6 +43,9 @@ struct Outcome {
     spurious: usize,
     w_err_pct: Vec<f64>,
     v_err_pct: Vec<f64>,
+    /// Time from the true exit to the sample whose push returned the pass, ms (input time
+    /// axis: the smoothing lag is included).
+    emit_after_exit_ms: Vec<f64>,
 }
 
 fn percentile(v: &[f64], p: f64) -> f64 {
@@ -81,6 +84,12 @@ impl Outcome {
             self.label
         );
         println!(
+            "{:<28} pass emitted after the true exit: median {:.1} ms, max {:.1} ms",
+            self.label,
+            percentile(&self.emit_after_exit_ms, 0.5),
+            percentile(&self.emit_after_exit_ms, 1.0)
+        );
+        println!(
             "{:<28} passes {:>4} missed {} spurious {} | |edge err| median {:.2} p99 {:.2} samples | W err max {:.2} % | V err max {:.3} %",
             self.label,
             self.required,
@@ -107,6 +116,7 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
     };
     let mut chain = FeatureChain::new(&config).expect("valid chain config");
     let mut passes: Vec<Pass> = Vec::new();
+    let mut emitted_s: Vec<f64> = Vec::new();
     let mut end_s = 0.0;
     let mut clean: Vec<f32> = Vec::new();
     for s in sim.by_ref() {
@@ -123,6 +133,27 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
         };
         if let Some(p) = chain.push(sample) {
             passes.push(p);
+            emitted_s.push(s.time_s);
+        }
+    }
+    if let Some(path) = std::env::var_os("EDGES_DUMP") {
+        // Every detected pass, full precision, to compare two builds of the detector.
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .expect("dump file opens");
+        for p in &passes {
+            writeln!(
+                f,
+                "{label} {:.9} {:.9} {:.9} {:.9}",
+                p.patch.entry_s,
+                p.patch.exit_s,
+                p.features.contact_length_m,
+                p.features.accel_pp_mps2
+            )
+            .expect("dump file writes");
         }
     }
     let truth: Vec<PassTruth> = sim.take_passes();
@@ -201,6 +232,7 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
             (d.patch.entry_s - t.entry_s) * FS,
             (d.patch.exit_s - t.exit_s) * FS,
         );
+        out.emit_after_exit_ms.push((emitted_s[i] - t.exit_s) * 1e3);
         out.entry_signed.push(e_err);
         out.exit_signed.push(x_err);
         if std::env::var_os("EDGES_DIAG").is_some() {

@@ -134,9 +134,20 @@ enum Phase {
         entry: u64,
         min: f32,
     },
+    /// Patch left at `exit`; the edges are timed at `ready_at`.
     Tail {
         entry: u64,
         exit: u64,
+        ready_at: u64,
+    },
+    /// Edges timed; the bias correction runs at `ready_at`.
+    Timed {
+        timed: TimedEdges,
+        ready_at: u64,
+    },
+    /// Edges final; the pass is emitted at `ready_at`, once its whole window is held.
+    Ready {
+        timed: TimedEdges,
         ready_at: u64,
     },
 }
@@ -166,6 +177,10 @@ pub struct EdgeDetector {
     last_entry_s: Option<f64>,
     entry_template: EdgeTemplate,
     exit_template: EdgeTemplate,
+    /// Cached tracker gains `(a_c, a_r)` and the period estimate they were computed for
+    /// (NaN: recompute).
+    gains: (f32, f32),
+    gains_period_s: f64,
 }
 
 /// Typical rigid-road contact length, m, for the start-up plausibility window only.
@@ -195,6 +210,8 @@ impl EdgeDetector {
             last_entry_s: None,
             entry_template: EdgeTemplate::new(),
             exit_template: EdgeTemplate::new(),
+            gains: (0.0, 0.0),
+            gains_period_s: f64::NAN,
         }
     }
 
@@ -260,21 +277,12 @@ impl EdgeDetector {
             self.s2 = y;
             self.centripetal = y.abs();
         }
-        let period = self.period_estimate_s();
-        let a_c = (1.0 / (2.0 * period * self.fs)).min(1.0) as f32;
-        self.centripetal += a_c * (y - self.centripetal);
-        let tau = (period * self.config.level_tau_fraction as f64).clamp(0.5e-3, 0.06);
-        let a_r = (1.0 / (tau * self.fs)).min(1.0) as f32;
-        // The depth threshold follows the centripetal level, but never sinks into the noise:
-        // at 5 km/h v²/r is only 6.4 m/s² and 15 % of it is ~1.5σ of the smoothed sensor
-        // noise, which would start a candidate pass every few milliseconds.
-        let threshold = (self.config.detect_fraction * self.centripetal.max(0.0))
-            .max(NOISE_SIGMAS * libm::sqrtf(self.noise_var));
-        let max_patch = (5.0 * self.expected_patch_samples()).min(H as f64 / 4.0);
+        let (a_c, a_r) = self.gains();
+        self.centripetal = (1.0 - a_c) * self.centripetal + a_c * y;
 
         match self.phase {
             Phase::Off => {
-                if self.level - y > threshold && threshold > 0.0 {
+                if self.level - y > self.threshold() {
                     self.phase = Phase::In {
                         entry: index,
                         min: y,
@@ -287,11 +295,15 @@ impl EdgeDetector {
             Phase::In { entry, min } => {
                 let min = min.min(y);
                 let dur = (index - entry) as f64;
-                if y > self.level - threshold {
-                    let expected = self.expected_patch_samples();
+                let expected = self.expected_patch_samples();
+                let max_patch = (5.0 * expected).min(H as f64 / 4.0);
+                if y > self.level - self.threshold_level() {
                     if dur >= 4.0 && dur >= 0.25 * expected && dur <= max_patch {
-                        let p = dur as u64;
-                        let ready_at = index + p + p / 4 + self.config.max_edge_window as u64 + 4;
+                        let pc = index - entry;
+                        let h = self.edge_half_width(pc);
+                        // The edge search reaches `pc/4 + 2 + h` past the exit crossing and
+                        // its slopes need `2h + 2` more samples (see `time_edges`).
+                        let ready_at = index + pc / 4 + 3 * h + 3;
                         self.phase = Phase::Tail {
                             entry,
                             exit: index,
@@ -309,17 +321,9 @@ impl EdgeDetector {
                 }
                 None
             }
-            Phase::Tail {
-                entry,
-                exit,
-                ready_at,
-            } => {
+            Phase::Tail { .. } | Phase::Timed { .. } | Phase::Ready { .. } => {
                 self.track_level(a_r, y);
-                if index < ready_at {
-                    return None;
-                }
-                self.phase = Phase::Off;
-                self.finish(hist, entry, exit)
+                self.advance_pass(hist, index)
             }
         }
     }
@@ -327,10 +331,14 @@ impl EdgeDetector {
     #[inline]
     fn track_level(&mut self, a: f32, y: f32) {
         let d = y - self.level;
+        // Written as `(1 − a)·s + a·x`, not `s + a·(x − s)`: the loop-carried dependency of
+        // each tracker is then one multiply and one add per sample instead of three
+        // operations, and these chains bound the per-sample cost.
+        let b = 0.05 * a;
         // Slow (≈ 2 revolutions, like C) so one edge pulse does not lift the floor.
-        self.noise_var += 0.05 * a * (d * d - self.noise_var);
-        self.s1 += a * (y - self.s1);
-        self.s2 += a * (self.s1 - self.s2);
+        self.noise_var = (1.0 - b) * self.noise_var + b * (d * d);
+        self.s1 = (1.0 - a) * self.s1 + a * y;
+        self.s2 = (1.0 - a) * self.s2 + a * self.s1;
         self.level = 2.0 * self.s1 - self.s2;
     }
 
@@ -340,13 +348,46 @@ impl EdgeDetector {
         self.level = y;
     }
 
-    fn finish<const H: usize>(
-        &mut self,
-        hist: &History<H>,
-        entry: u64,
-        exit: u64,
-    ) -> Option<DetectedPass> {
-        let pc = exit - entry;
+    /// Gains of the centripetal (`a_c`, ≈ 2 revolutions) and off-patch level (`a_r`, 1/24
+    /// revolution) trackers. They change only with the period estimate, so they are kept
+    /// from one sample to the next instead of two f64 divisions per sample.
+    #[inline]
+    fn gains(&mut self) -> (f32, f32) {
+        if self.period_est_s == Some(self.gains_period_s) {
+            return self.gains;
+        }
+        let period = self.period_estimate_s();
+        let a_c = (1.0 / (2.0 * period * self.fs)).min(1.0) as f32;
+        let tau = (period * self.config.level_tau_fraction as f64).clamp(0.5e-3, 0.06);
+        let a_r = (1.0 / (tau * self.fs)).min(1.0) as f32;
+        self.gains = (a_c, a_r);
+        // Only a measured period is stable; the start-up guess follows `C` every sample.
+        self.gains_period_s = self.period_est_s.unwrap_or(f64::NAN);
+        self.gains
+    }
+
+    /// Depth below the off-patch level that starts and ends a pass, m/s².
+    ///
+    /// It follows the centripetal level, but never sinks into the noise: at 5 km/h v²/r is
+    /// only 6.4 m/s² and 15 % of it is ~1.5σ of the smoothed sensor noise, which would start
+    /// a candidate pass every few milliseconds.
+    #[inline]
+    fn threshold_level(&self) -> f32 {
+        (self.config.detect_fraction * self.centripetal.max(0.0))
+            .max(NOISE_SIGMAS * libm::sqrtf(self.noise_var))
+    }
+
+    /// [`threshold_level`](Self::threshold_level), or +∞ while it is not positive (no pass
+    /// can start on a zero threshold).
+    #[inline]
+    fn threshold(&self) -> f32 {
+        let t = self.threshold_level();
+        if t > 0.0 { t } else { f32::INFINITY }
+    }
+
+    /// Half-width of the edge-timing derivative for a pass whose threshold crossings are
+    /// `pc` samples apart.
+    fn edge_half_width(&self, pc: u64) -> u64 {
         let max_h = (self.config.max_edge_window / 2).max(3) as u64;
         // Window from the steepest-to-steepest duration of the recent passes when known (the
         // threshold crossings of this pass sit inside the edges by an amount that depends on
@@ -355,8 +396,73 @@ impl EdgeDetector {
             Some(p) if (p / pc as f64) < 2.0 && (p / pc as f64) > 0.5 => p as f32,
             _ => pc as f32,
         };
-        let h =
-            (libm::roundf(self.config.edge_window_fraction * scale * 0.5) as u64).clamp(3, max_h);
+        (libm::roundf(self.config.edge_window_fraction * scale * 0.5) as u64).clamp(3, max_h)
+    }
+
+    /// Moves a pass that has left the patch through its stages as soon as the samples each
+    /// needs are held: edge timing (the in-use derivative window past the exit), bias
+    /// correction (the template span past the exit edge), then emission (the pass window:
+    /// one patch length past the exit). Waiting for exactly those samples, not for the
+    /// largest derivative window, is pure latency: ~30 ms less at 50 km/h.
+    fn advance_pass<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        index: u64,
+    ) -> Option<DetectedPass> {
+        loop {
+            match self.phase {
+                Phase::Tail {
+                    entry,
+                    exit,
+                    ready_at,
+                } if index >= ready_at => match self.time_edges(hist, entry, exit) {
+                    Some(timed) => {
+                        let ready_at = if self.config.bias_correction {
+                            let span = TEMPLATE_HALF_SPAN * (timed.exit_pos - timed.entry_pos);
+                            (timed.exit_pos + span).max(0.0) as u64 + 2
+                        } else {
+                            index
+                        };
+                        self.phase = Phase::Timed { timed, ready_at };
+                    }
+                    None => {
+                        self.phase = Phase::Off;
+                        return None;
+                    }
+                },
+                Phase::Timed { timed, ready_at } if index >= ready_at => {
+                    match self.correct_edges(hist, timed) {
+                        Some(timed) => {
+                            let (_, window_end) = pass_window(&timed);
+                            self.phase = Phase::Ready {
+                                timed,
+                                ready_at: window_end - 1,
+                            };
+                        }
+                        None => {
+                            self.phase = Phase::Off;
+                            return None;
+                        }
+                    }
+                }
+                Phase::Ready { timed, ready_at } if index >= ready_at => {
+                    self.phase = Phase::Off;
+                    return Some(self.emit(hist, timed));
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// Steepest fall and rise around the threshold crossings (stage 2 of the module doc).
+    fn time_edges<const H: usize>(
+        &self,
+        hist: &History<H>,
+        entry: u64,
+        exit: u64,
+    ) -> Option<TimedEdges> {
+        let pc = exit - entry;
+        let h = self.edge_half_width(pc);
         let reach = pc / 4 + 2;
         let e_lo = entry.saturating_sub(reach + h);
         let e_hi = entry + reach;
@@ -368,31 +474,57 @@ impl EdgeDetector {
             return None;
         }
         let despiked = |i: u64| hist.raw_despiked(i);
-        let (mut entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, h, -1.0);
-        let (mut exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, h, 1.0);
+        let (entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, h, -1.0);
+        let (exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, h, 1.0);
+        Some(TimedEdges {
+            entry_pos,
+            exit_pos,
+            entry_slope,
+            exit_slope,
+            h,
+        })
+    }
+
+    /// Bias correction with the running mean shapes (stage 3); `None` when the edges cross.
+    fn correct_edges<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        mut t: TimedEdges,
+    ) -> Option<TimedEdges> {
         if self.config.bias_correction {
-            let p = exit_pos - entry_pos;
+            let p = t.exit_pos - t.entry_pos;
             let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
-            if let Some(t) = self
+            if let Some(e) = self
                 .entry_template
-                .refine(hist, entry_pos, p, h, scale, -1.0)
+                .refine(hist, t.entry_pos, p, t.h, scale, -1.0)
             {
-                entry_pos = t;
+                t.entry_pos = e;
             }
-            if let Some(t) = self.exit_template.refine(hist, exit_pos, p, h, scale, 1.0) {
-                exit_pos = t;
+            if let Some(x) = self
+                .exit_template
+                .refine(hist, t.exit_pos, p, t.h, scale, 1.0)
+            {
+                t.exit_pos = x;
             }
         }
-        if exit_pos <= entry_pos {
-            return None;
-        }
+        (t.exit_pos > t.entry_pos).then_some(t)
+    }
+
+    /// The pass with its levels over the pass window; updates the period and patch
+    /// estimates.
+    fn emit<const H: usize>(&mut self, hist: &History<H>, t: TimedEdges) -> DetectedPass {
+        let TimedEdges {
+            entry_pos,
+            exit_pos,
+            entry_slope,
+            exit_slope,
+            ..
+        } = t;
         let entry_s = entry_pos / self.fs;
         let exit_s = exit_pos / self.fs;
-        let p = libm::round(exit_pos - entry_pos) as u64;
         let e_idx = libm::floor(entry_pos) as u64;
         let x_idx = libm::ceil(exit_pos) as u64;
-        let window_start = e_idx.saturating_sub(p);
-        let window_end = x_idx + p + 1;
+        let (window_start, window_end) = pass_window(&t);
         let window_complete = hist.holds(window_start, window_end);
         let (ws, we) = (window_start.max(hist.first()), window_end.min(hist.end()));
 
@@ -432,7 +564,7 @@ impl EdgeDetector {
             None => dur,
         });
         let fs = self.fs as f32;
-        Some(DetectedPass {
+        DetectedPass {
             patch: ContactPatch {
                 entry_s,
                 exit_s,
@@ -446,8 +578,28 @@ impl EdgeDetector {
             window_start,
             window_end,
             window_complete,
-        })
+        }
     }
+}
+
+/// Edge times of a pass in progress, samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TimedEdges {
+    entry_pos: f64,
+    exit_pos: f64,
+    /// Slopes at the edges, per sample.
+    entry_slope: f32,
+    exit_slope: f32,
+    /// Derivative half-width in use, samples.
+    h: u64,
+}
+
+/// Pass window `[start, end)`: the patch plus one patch length on either side.
+fn pass_window(t: &TimedEdges) -> (u64, u64) {
+    let p = libm::round(t.exit_pos - t.entry_pos) as u64;
+    let e_idx = libm::floor(t.entry_pos) as u64;
+    let x_idx = libm::ceil(t.exit_pos) as u64;
+    (e_idx.saturating_sub(p), x_idx + p + 1)
 }
 
 /// Least-squares slope (per sample) of the signal `x` at `c`, half-width `h` (the SG
@@ -461,15 +613,55 @@ fn slope_at<F: Fn(u64) -> f32>(x: &F, c: u64, h: u64) -> f32 {
     acc / s2
 }
 
+/// Most slope values [`steepest`] keeps at once (the edge search spans at most a quarter of
+/// the longest plausible patch, `H / 4`, on either side plus one derivative window; a longer
+/// span falls back to evaluating every slope directly).
+const SLOPE_SCRATCH: usize = 2048;
+
 /// Sub-sample extremum of the slope over `[lo, hi]`; `sign` −1 for the steepest fall, +1
 /// for the steepest rise. Returns (position in samples, slope per sample).
+///
+/// The slopes of consecutive centres are slid in O(1) each instead of O(h): with the window
+/// sum `A(c)`, `S(c + 1) = S(c) + h·x(c − h) + (h + 1)·x(c + h + 1) − A(c + 1)` for
+/// `S(c) = Σₖ k·(x(c + k) − x(c − k))`. In f64 the terms (integer multiples of f32 values)
+/// add exactly, so nothing drifts along the span; this was ~70 % of the detector's time.
 fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f64, f32) {
+    let n = (hi - lo + 1) as usize;
+    if n > SLOPE_SCRATCH {
+        let (pos, v) = steepest_of(&|c| sign * slope_at(x, c, h), lo, hi, h);
+        return (pos, sign * v);
+    }
+    let mut slopes = [0.0f32; SLOPE_SCRATCH];
+    let s2 = (h * (h + 1) * (2 * h + 1) / 3) as f64;
+    let hf = h as f64;
+    let (mut a, mut acc) = (0.0f64, 0.0f64);
+    for k in 0..=2 * h {
+        let v = x(lo - h + k) as f64;
+        a += v;
+        acc += (k as f64 - hf) * v;
+    }
+    slopes[0] = sign * (acc / s2) as f32;
+    for (i, slot) in slopes.iter_mut().enumerate().take(n).skip(1) {
+        let c = lo + i as u64 - 1;
+        let out = x(c - h) as f64;
+        let inn = x(c + h + 1) as f64;
+        a += inn - out;
+        acc += hf * out + (hf + 1.0) * inn - a;
+        *slot = sign * (acc / s2) as f32;
+    }
+    let (pos, v) = steepest_of(&|c| slopes[(c - lo) as usize], lo, hi, h);
+    (pos, sign * v)
+}
+
+/// [`steepest`] on given (sign-applied) slope values `v(c)` for `c` in `[lo, hi]`; returns the
+/// position and the sign-applied slope there.
+fn steepest_of<V: Fn(u64) -> f32>(v: &V, lo: u64, hi: u64, h: u64) -> (f64, f32) {
     let mut best = lo;
     let mut best_v = f32::NEG_INFINITY;
     for c in lo..=hi {
-        let v = sign * slope_at(x, c, h);
-        if v > best_v {
-            best_v = v;
+        let value = v(c);
+        if value > best_v {
+            best_v = value;
             best = c;
         }
     }
@@ -483,11 +675,11 @@ fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f
         let floor = 0.7 * best_v;
         let span = 2 * h;
         let mut l = 1u64;
-        while l < span && best - l > lo && sign * slope_at(x, best - l - 1, h) > floor {
+        while l < span && best - l > lo && v(best - l - 1) > floor {
             l += 1;
         }
         let mut r = 1u64;
-        while r < span && best + r < hi && sign * slope_at(x, best + r + 1, h) > floor {
+        while r < span && best + r < hi && v(best + r + 1) > floor {
             r += 1;
         }
         // Fit v(t) = a + b t + c t² on t = −l..r (t relative to `best`).
@@ -495,16 +687,16 @@ fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f
         let (mut y0, mut y1, mut y2) = (0.0f64, 0.0, 0.0);
         for i in 0..=(l + r) {
             let t = i as f64 - l as f64;
-            let v = (sign * slope_at(x, best - l + i, h)) as f64;
+            let y = v(best - l + i) as f64;
             let t2 = t * t;
             s0 += 1.0;
             s1 += t;
             s2 += t2;
             s3 += t2 * t;
             s4 += t2 * t2;
-            y0 += v;
-            y1 += v * t;
-            y2 += v * t2;
+            y0 += y;
+            y1 += y * t;
+            y2 += y * t2;
         }
         // Solve the 3×3 normal equations by Cramer's rule.
         let det3 = |m: [[f64; 3]; 3]| {
@@ -526,113 +718,113 @@ fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f
             }
         }
     }
-    (pos, sign * val)
+    (pos, val)
 }
 
-/// Least-squares slope (per sample) of `x` at `c` from a cubic fit over `c ± m`: much less
-/// bias on a curved slope than the linear fit of the same width (the odd normal equations
-/// of `c₁ k + c₃ k³`).
-fn slope_cubic_at<F: Fn(u64) -> f32>(x: &F, c: u64, m: u64) -> f64 {
-    let (mut s2, mut s4, mut s6, mut y1, mut y3) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-    for k in 1..=m {
-        let kf = k as f64;
-        let d = (x(c + k) - x(c - k)) as f64;
-        let k2 = kf * kf;
-        s2 += 2.0 * k2;
-        s4 += 2.0 * k2 * k2;
-        s6 += 2.0 * k2 * k2 * k2;
-        y1 += kf * d;
-        y3 += kf * k2 * d;
-    }
-    let det = s2 * s6 - s4 * s4;
-    if det.abs() < 1e-300 {
-        return y1 / s2.max(1.0);
-    }
-    (s6 * y1 - s4 * y3) / det
+/// Largest half-width of the odd-polynomial derivatives on a template, grid points.
+const MAX_ODD_HALF: usize = TEMPLATE_POINTS / 2;
+
+/// Least-squares slope (per sample) from a fit of odd polynomial terms to the antisymmetric
+/// part `x(c + k) − x(c − k)`, `k = 1..=m`: order 3 (`k, k³`) has much less bias on a curved
+/// slope than the linear fit of the same width, order 5 (`k, k³, k⁵`) less again (bias falls
+/// with the sixth power of the window instead of the fourth). The fit is linear in the data,
+/// so it is kept as fixed weights: one multiply-add per `k` and candidate centre instead of
+/// the normal equations at every centre.
+#[derive(Debug, Clone)]
+struct OddSlope {
+    w: [f64; MAX_ODD_HALF + 1],
+    m: u64,
 }
 
-/// Least-squares slope (per sample) of `x` at `c` from a quintic fit over `c ± m` (odd terms
-/// `k, k³, k⁵` of the antisymmetric part; `k` scaled by `m` for conditioning): the bias of a
-/// window this wide falls with its sixth power instead of the cubic fit's fourth.
-fn slope_quintic_at<F: Fn(u64) -> f32>(x: &F, c: u64, m: u64) -> f64 {
-    let inv = 1.0 / m as f64;
-    let (mut s2, mut s4, mut s6, mut s8, mut s10) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-    let (mut y1, mut y3, mut y5) = (0.0f64, 0.0, 0.0);
-    for k in 1..=m {
-        let t = k as f64 * inv;
-        let d = (x(c + k) - x(c - k)) as f64;
-        let t2 = t * t;
-        let t4 = t2 * t2;
-        s2 += t2;
-        s4 += t4;
-        s6 += t4 * t2;
-        s8 += t4 * t4;
-        s10 += t4 * t4 * t2;
-        y1 += t * d;
-        y3 += t * t2 * d;
-        y5 += t * t4 * d;
+impl OddSlope {
+    /// Cubic fit over `c ± m`.
+    fn cubic(m: u64) -> Self {
+        let m = m.min(MAX_ODD_HALF as u64);
+        let (mut s2, mut s4, mut s6) = (0.0f64, 0.0, 0.0);
+        for k in 1..=m {
+            let k2 = (k * k) as f64;
+            s2 += 2.0 * k2;
+            s4 += 2.0 * k2 * k2;
+            s6 += 2.0 * k2 * k2 * k2;
+        }
+        let det = s2 * s6 - s4 * s4;
+        let mut w = [0.0f64; MAX_ODD_HALF + 1];
+        for k in 1..=m {
+            let kf = k as f64;
+            w[k as usize] = if det.abs() < 1e-300 {
+                kf / s2.max(1.0)
+            } else {
+                (s6 * kf - s4 * kf * kf * kf) / det
+            };
+        }
+        Self { w, m }
     }
-    // Normal equations of d = 2 (a₁ t + a₃ t³ + a₅ t⁵); the slope is a₁ / m.
-    let det3 = |m: [[f64; 3]; 3]| {
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    };
-    let a = [[s2, s4, s6], [s4, s6, s8], [s6, s8, s10]];
-    let d = det3(a);
-    if m < 3 || d.abs() < 1e-300 {
-        return slope_cubic_at(x, c, m);
-    }
-    let a1 = det3([[y1, s4, s6], [y3, s6, s8], [y5, s8, s10]]) / d;
-    0.5 * a1 * inv
-}
 
-/// Sub-sample extremum of the quintic-fit slope over `[lo, hi]`, refined by a 3-point
-/// parabola.
-fn steepest_quintic<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, m: u64, sign: f64) -> f64 {
-    let mut best = lo;
-    let mut best_v = f64::NEG_INFINITY;
-    for c in lo..=hi {
-        let v = sign * slope_quintic_at(x, c, m);
-        if v > best_v {
-            best_v = v;
-            best = c;
+    /// Quintic fit over `c ± m` (`k` scaled by `m` for conditioning); the cubic one below
+    /// three points.
+    fn quintic(m: u64) -> Self {
+        let m = m.min(MAX_ODD_HALF as u64);
+        let inv = 1.0 / m as f64;
+        let (mut s2, mut s4, mut s6, mut s8, mut s10) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        for k in 1..=m {
+            let t = k as f64 * inv;
+            let t2 = t * t;
+            let t4 = t2 * t2;
+            s2 += t2;
+            s4 += t4;
+            s6 += t4 * t2;
+            s8 += t4 * t4;
+            s10 += t4 * t4 * t2;
         }
-    }
-    let mut pos = best as f64;
-    if best > lo && best < hi {
-        let a = sign * slope_quintic_at(x, best - 1, m);
-        let c = sign * slope_quintic_at(x, best + 1, m);
-        let den = a - 2.0 * best_v + c;
-        if den < 0.0 {
-            pos += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+        // Normal equations of d = 2 (a₁ t + a₃ t³ + a₅ t⁵); the slope is a₁ / m, and a₁ is
+        // the first row of their inverse (cofactors over the determinant) times Σ tⁱ·d.
+        let det = s2 * (s6 * s10 - s8 * s8) - s4 * (s4 * s10 - s8 * s6) + s6 * (s4 * s8 - s6 * s6);
+        if m < 3 || det.abs() < 1e-300 {
+            return Self::cubic(m);
         }
+        let (c1, c3, c5) = (s6 * s10 - s8 * s8, s6 * s8 - s4 * s10, s4 * s8 - s6 * s6);
+        let mut w = [0.0f64; MAX_ODD_HALF + 1];
+        for k in 1..=m {
+            let t = k as f64 * inv;
+            let t2 = t * t;
+            w[k as usize] = 0.5 * inv * t * (c1 + t2 * (c3 + t2 * c5)) / det;
+        }
+        Self { w, m }
     }
-    pos
-}
 
-/// Sub-sample extremum of the cubic-fit slope over `[lo, hi]` (see [`steepest`]), refined by
-/// a 3-point parabola: for the quiet mean shape on its fine grid.
-fn steepest_cubic<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, m: u64, sign: f64) -> f64 {
-    let mut best = lo;
-    let mut best_v = f64::NEG_INFINITY;
-    for c in lo..=hi {
-        let v = sign * slope_cubic_at(x, c, m);
-        if v > best_v {
-            best_v = v;
-            best = c;
+    /// Slope of `x` at `c`, per sample.
+    #[inline]
+    fn at<F: Fn(u64) -> f32>(&self, x: &F, c: u64) -> f64 {
+        let mut acc = 0.0f64;
+        for k in 1..=self.m {
+            acc += self.w[k as usize] * (x(c + k) - x(c - k)) as f64;
         }
+        acc
     }
-    let mut pos = best as f64;
-    if best > lo && best < hi {
-        let a = sign * slope_cubic_at(x, best - 1, m);
-        let c = sign * slope_cubic_at(x, best + 1, m);
-        let den = a - 2.0 * best_v + c;
-        if den < 0.0 {
-            pos += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+
+    /// Sub-sample extremum of this slope over `[lo, hi]` (see [`steepest`]), refined by a
+    /// 3-point parabola: for the quiet mean shape on its fine grid.
+    fn steepest<F: Fn(u64) -> f32>(&self, x: &F, lo: u64, hi: u64, sign: f64) -> f64 {
+        let mut best = lo;
+        let mut best_v = f64::NEG_INFINITY;
+        for c in lo..=hi {
+            let v = sign * self.at(x, c);
+            if v > best_v {
+                best_v = v;
+                best = c;
+            }
         }
+        let mut pos = best as f64;
+        if best > lo && best < hi {
+            let a = sign * self.at(x, best - 1);
+            let c = sign * self.at(x, best + 1);
+            let den = a - 2.0 * best_v + c;
+            if den < 0.0 {
+                pos += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+            }
+        }
+        pos
     }
-    pos
 }
 
 /// Grid points of an edge template.
@@ -730,9 +922,9 @@ impl EdgeTemplate {
         let step = du * patch;
         let centre = (TEMPLATE_POINTS / 2) as u64;
         let sample = |t: f64| {
-            let i = libm::floor(t);
-            let f = (t - i) as f32;
-            let i = i as u64;
+            // t ≥ lo ≥ 2 here, so truncation is the floor (libm's floor was not inlined).
+            let i = t as u64;
+            let f = (t - i as f64) as f32;
             (hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f) / scale
         };
 
@@ -759,14 +951,15 @@ impl EdgeTemplate {
             let m0 = libm::round(WIDTH_PROBE_HALF / du).max(2.0) as u64;
             let r0 = reach.min(centre - m0 - 2);
             let (lo0, hi0) = (centre - r0, centre + r0);
-            let u0 = libm::round(steepest_cubic(&x, lo0, hi0, m0, sign as f64)) as u64;
-            let peak = sign as f64 * slope_cubic_at(&x, u0, m0);
+            let probe = OddSlope::cubic(m0);
+            let u0 = libm::round(probe.steepest(&x, lo0, hi0, sign as f64)) as u64;
+            let peak = sign as f64 * probe.at(&x, u0);
             let mut l = u0;
-            while l > lo0 && sign as f64 * slope_cubic_at(&x, l - 1, m0) > 0.5 * peak {
+            while l > lo0 && sign as f64 * probe.at(&x, l - 1) > 0.5 * peak {
                 l -= 1;
             }
             let mut r = u0;
-            while r < hi0 && sign as f64 * slope_cubic_at(&x, r + 1, m0) > 0.5 * peak {
+            while r < hi0 && sign as f64 * probe.at(&x, r + 1) > 0.5 * peak {
                 r += 1;
             }
             let fwhm = (r - l + 1) as f64 * du;
@@ -781,11 +974,10 @@ impl EdgeTemplate {
             if self.width < SHARP_EDGE_WIDTH {
                 // Quintic, not cubic: on the noise-free simulated signal the cubic fit of
                 // this width still left ≈ 1 sample of inward bias at 10 km/h (0.003 P).
-                steepest_quintic(
+                OddSlope::quintic(fine).steepest(
                     &x,
                     centre - fine_reach,
                     centre + fine_reach,
-                    fine,
                     sign as f64,
                 )
             } else {

@@ -19,7 +19,8 @@
 //! - `edge_detector/*`: coarse detection, patch-scaled edge timing and bias correction fed from
 //!   a pre-smoothed stream (history writes included).
 //! - `feature_extractor/*`: the five features over one pass window.
-//! - `inference/*`: the 5-7-1 net with scaling, clamping and confidence.
+//! - `inference/*`: the 5-7-1 net with scaling, clamping and confidence (`single`, `batch`:
+//!   the fused load-time form; `reference`: the same prediction from the definitions).
 //! - `decode/*`: COBS + CRC-32C + header checks of protocol v1 frames (27 samples each).
 
 mod common;
@@ -282,8 +283,24 @@ fn inference(c: &mut Criterion<ThreadCpuTime>) {
     let mut i = 0usize;
     g.bench_function("single", |b| {
         b.iter(|| {
-            i = (i + 1) % features.len();
+            // Wrap by compare, not `%`: a 64-bit division per call would be part of the figure.
+            i += 1;
+            if i == features.len() {
+                i = 0;
+            }
             net.predict(black_box(&features[i]))
+        })
+    });
+    // The same prediction written straight from the definitions (divisions, libm tanh/exp):
+    // the pre-fusion implementation, as a same-run baseline for `single`.
+    let mut i = 0usize;
+    g.bench_function("reference", |b| {
+        b.iter(|| {
+            i += 1;
+            if i == features.len() {
+                i = 0;
+            }
+            net.predict_reference(black_box(&features[i].to_array()))
         })
     });
     const BATCH: usize = 1024;

@@ -184,6 +184,70 @@ impl<T: Real, const N: usize> SavGolCoeffs<T, N> {
         self.apply_valid(self.slope(), x, y)
     }
 
+    /// Same outputs as [`smooth_valid`](Self::smooth_valid) to rounding (not bit-equal: the
+    /// sums run in another order), written for throughput over long arrays (the Python
+    /// `savgol`): taps outer, an axpy over a cache-sized block of outputs inner, and the
+    /// window folded at its centre so each pair of taps costs one multiply
+    /// (`h_k·(x_a + x_b)`; the smoothing weights are symmetric). The inner loops have no
+    /// reduction, so they vectorise without reassociating anything.
+    pub fn smooth_valid_vectorised(&self, x: &[T], y: &mut [T]) -> usize {
+        self.apply_valid_folded(self.smoothing(), x, y)
+    }
+
+    /// Like [`smooth_valid_vectorised`](Self::smooth_valid_vectorised) for the slope (the
+    /// slope weights are antisymmetric: `h_k·(x_a − x_b)`).
+    pub fn slope_valid_vectorised(&self, x: &[T], y: &mut [T]) -> usize {
+        self.apply_valid_folded(self.slope(), x, y)
+    }
+
+    fn apply_valid_folded(&self, h: &[T], x: &[T], y: &mut [T]) -> usize {
+        /// Outputs per block: 4 KiB of f64 accumulators, with the window's inputs, in L1.
+        const BLOCK: usize = 512;
+        let w = self.window;
+        if x.len() < w {
+            return 0;
+        }
+        let n = (x.len() - w + 1).min(y.len());
+        let c = w / 2;
+        // Even and odd parts of the weights about the centre: y = h_c·x_c + Σ_k e_k (x_k +
+        // x_k') + o_k (x_k − x_k'), k' = W−1−k. One part is zero for SG weights (up to the
+        // last bit of the fit); the other is skipped then, any weights stay correct.
+        let half = T::from_f64(0.5);
+        let even = |k: usize| half * (h[k] + h[w - 1 - k]);
+        let odd = |k: usize| half * (h[k] - h[w - 1 - k]);
+        let size =
+            |f: &dyn Fn(usize) -> T| (0..c).fold(0.0f64, |a, k| a + libm::fabs(f(k).to_f64()));
+        let (e_size, o_size) = (size(&even), size(&odd));
+        let scale = e_size + o_size;
+        let use_even = e_size > 1e-15 * scale;
+        let use_odd = o_size > 1e-15 * scale;
+        for (b, yb) in y[..n].chunks_mut(BLOCK).enumerate() {
+            let o = b * BLOCK;
+            let len = yb.len();
+            let hc = h[c];
+            for (yv, xv) in yb.iter_mut().zip(&x[o + c..o + c + len]) {
+                *yv = hc * *xv;
+            }
+            for k in 0..c {
+                let lo = &x[o + k..o + k + len];
+                let hi = &x[o + w - 1 - k..o + w - 1 - k + len];
+                if use_even {
+                    let ek = even(k);
+                    for ((yv, a), b) in yb.iter_mut().zip(lo).zip(hi) {
+                        *yv += ek * (*a + *b);
+                    }
+                }
+                if use_odd {
+                    let ok = odd(k);
+                    for ((yv, a), b) in yb.iter_mut().zip(lo).zip(hi) {
+                        *yv += ok * (*a - *b);
+                    }
+                }
+            }
+        }
+        n
+    }
+
     fn apply_valid(&self, h: &[T], x: &[T], y: &mut [T]) -> usize {
         if x.len() < self.window {
             return 0;

@@ -139,7 +139,7 @@ fn long_runs_do_not_drift_the_state_is_the_true_window_moments() {
         rng ^= rng << 13;
         rng ^= rng >> 7;
         rng ^= rng << 17;
-        let v = if rng % 3 == 0 {
+        let v = if rng.is_multiple_of(3) {
             i16::MIN
         } else {
             rng as i16 | 0x4000

@@ -9,6 +9,9 @@
 //!   11, 51, 201. The direct form is a W-tap dot product per sample (grows with W); the
 //!   integer path reads two prefix-moment rows (O(1) in W) and returns exact value *and*
 //!   slope as rationals.
+//! - `savgol/direct_f64_block/W`: the float block form for whole arrays
+//!   (`smooth_valid_vectorised`: taps outer, axpy over a block of outputs inner, symmetric
+//!   taps folded), what the Python `savgol` runs on float input.
 //! - `savgol/integer_sliding/W`: the fixed-window exact path (`SlidingSavGol<2>`), window
 //!   moments slid by the O(p) recurrence, value and slope numerators evaluated in i64;
 //!   streaming, one sample per call.
@@ -94,6 +97,17 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
                 black_box(acc)
             })
         });
+        let mut out64 = vec![0.0f64; radial_f64.len()];
+        g.bench_with_input(
+            BenchmarkId::new("direct_f64_block", w),
+            &radial_f64,
+            |b, x| {
+                b.iter(|| {
+                    let n = c64.smooth_valid_vectorised(black_box(x), &mut out64);
+                    black_box(out64[n / 2])
+                })
+            },
+        );
         let cs = SlidingSavGolCoeffs::<2>::new(w).unwrap();
         let mut ss = SlidingSavGol::<2>::new(&cs).unwrap();
         g.bench_with_input(

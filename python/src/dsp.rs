@@ -4,13 +4,14 @@ use std::borrow::Cow;
 
 use numpy::ndarray::Array2;
 use numpy::{
-    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyUntypedArrayMethods,
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayMethods,
+    PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use tire_dsp::{
     ChainConfig, DEFAULT_MAX_WINDOW, FEATURE_COUNT, FeatureChain, PassFlags, Sample, SavGol,
-    SavGolCoeffs,
+    SavGolCoeffs, SlidingSavGolCoeffs,
 };
 
 use crate::errors;
@@ -120,25 +121,89 @@ fn savgol_coeffs<'py>(
 /// equals ``scipy.signal.savgol_filter(x, window_length, polyorder)[m:-m]``. No edge
 /// handling is invented: the streaming filter has none either.
 ///
+/// Integer arrays (``int16``, or ``int32``/``int64`` whose values fit in 16 bits — sensor
+/// counts) take the exact integer path: sliding window moments, O(1) per sample whatever the
+/// window, the exact rational result rounded once to float64 (counts units). Any other input
+/// is converted to float64 and filtered by the direct form. The GIL is released meanwhile.
+///
 /// Raises:
 ///     ConfigError: invalid window/order.
 #[pyfunction]
 #[pyo3(signature = (x, window_length = 51, polyorder = 2))]
 fn savgol<'py>(
     py: Python<'py>,
-    x: ArrayIn<'py>,
+    x: &Bound<'py, PyAny>,
     window_length: usize,
     polyorder: usize,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let c = coeffs(window_length, polyorder)?;
+    let n_out = |len: usize| (len + 1).saturating_sub(window_length);
+    // Integer counts: the exact path, reading an int16 array in place when contiguous.
+    let exact = if let Ok(a) = x.cast::<PyArray1<i16>>() {
+        let r = a.readonly();
+        let copied: Vec<i16>;
+        let counts = match r.as_slice() {
+            Ok(s) => s,
+            Err(_) => {
+                copied = r.as_array().iter().copied().collect();
+                &copied
+            }
+        };
+        py.detach(|| savgol_counts(counts, window_length, polyorder))
+    } else if let Some(counts) = wide_counts(x) {
+        py.detach(|| savgol_counts(&counts, window_length, polyorder))
+    } else {
+        None
+    };
+    if let Some(y) = exact {
+        return Ok(y.into_pyarray(py));
+    }
+    // Float input (or an order/window outside the integer path): the direct form.
+    let x: ArrayIn<'py> = x.extract()?;
     let x = contiguous(&x);
-    let n = (x.len() + 1).saturating_sub(window_length);
     let y = py.detach(|| {
-        let mut y = vec![0.0; n];
-        c.smooth_valid(&x, &mut y);
+        let mut y = vec![0.0; n_out(x.len())];
+        c.smooth_valid_vectorised(&x, &mut y);
         y
     });
     Ok(y.into_pyarray(py))
+}
+
+/// An `int32`/`int64` array narrowed to 16-bit counts, or `None` for any other input or a
+/// value outside the `i16` range (then the float path takes it).
+fn wide_counts(x: &Bound<'_, PyAny>) -> Option<Vec<i16>> {
+    fn narrow<T: numpy::Element + Copy + TryInto<i16>>(
+        a: &Bound<'_, PyArray1<T>>,
+    ) -> Option<Vec<i16>> {
+        let r = a.readonly();
+        r.as_array().iter().map(|&v| v.try_into().ok()).collect()
+    }
+    if let Ok(a) = x.cast::<PyArray1<i32>>() {
+        narrow(a)
+    } else if let Ok(a) = x.cast::<PyArray1<i64>>() {
+        narrow(a)
+    } else {
+        None
+    }
+}
+
+/// The exact integer path for `savgol`; `None` when (window, order) is outside it.
+fn savgol_counts(x: &[i16], window: usize, order: usize) -> Option<Vec<f64>> {
+    fn run<const P: usize>(x: &[i16], window: usize) -> Option<Vec<f64>> {
+        let c = SlidingSavGolCoeffs::<P>::new(window).ok()?;
+        let mut y = vec![0.0; (x.len() + 1).saturating_sub(window)];
+        c.value_valid(x, 1.0, &mut y);
+        Some(y)
+    }
+    match order {
+        0 => run::<0>(x, window),
+        1 => run::<1>(x, window),
+        2 => run::<2>(x, window),
+        3 => run::<3>(x, window),
+        4 => run::<4>(x, window),
+        5 => run::<5>(x, window),
+        _ => None,
+    }
 }
 
 /// Streaming Savitzky–Golay filter (causal): one sample in, the smoothed sample

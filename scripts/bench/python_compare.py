@@ -3,7 +3,9 @@
 with numpy/scipy instead.
 
 1. ``tirefriction.savgol`` vs ``scipy.signal.savgol_filter`` (window 51, order 2) on one
-   simulated minute of radial acceleration.
+   simulated minute of radial acceleration (float64: the direct form), and on the same
+   minute's radial ADXL372 counts (int16 into tirefriction's exact integer path, the same
+   counts as float64 into scipy).
 2. ``tirefriction.Estimator.process`` (THE Rust chain) vs a straightforward numpy/scipy
    implementation of the same chain: savgol_filter, find_peaks-style contact-patch edges on
    the SG derivative, numpy features over the pass window (patch ± one patch length), and a
@@ -155,22 +157,37 @@ def main() -> int:
         n = len(radial)
         key = f"{kmh:g}kmh"
 
-        # 1. Savitzky–Golay, interior compared for agreement.
-        t_tf, t_sp = [], []
+        # 1. Savitzky–Golay, interior compared for agreement. Two inputs, each given to both
+        #    sides: the float64 radial acceleration (direct form), and the radial ADXL372
+        #    counts as int16 (tirefriction's exact integer path) — scipy gets the same counts
+        #    as float64, which is what a scipy user has to pass.
+        counts = np.ascontiguousarray(run["accel_counts"][:, 2], dtype=np.int16)
+        counts_f64 = counts.astype(np.float64)
+        t_tf, t_sp, t_tfi, t_spi = [], [], [], []
         for _ in range(args.repeats):
             dt, y_tf = timed(savgol, radial, 51, 2)
             t_tf.append(dt)
             dt, y_sp = timed(savgol_filter, radial, 51, 2)
             t_sp.append(dt)
+            dt, yi_tf = timed(savgol, counts, 51, 2)
+            t_tfi.append(dt)
+            dt, yi_sp = timed(savgol_filter, counts_f64, 51, 2)
+            t_spi.append(dt)
         m = 25
         agree = float(np.max(np.abs(y_tf - y_sp[m:n - m])))
+        agree_i = float(np.max(np.abs(yi_tf - yi_sp[m:n - m])))
         med_tf, med_sp = statistics.median(t_tf), statistics.median(t_sp)
+        med_tfi, med_spi = statistics.median(t_tfi), statistics.median(t_spi)
         result["savgol"][key] = {
             "samples": n,
             "tirefriction_ns_per_sample": med_tf / n,
             "scipy_ns_per_sample": med_sp / n,
             "ratio_scipy_over_tirefriction": med_sp / med_tf,
             "max_abs_diff_interior": agree,
+            "counts_tirefriction_ns_per_sample": med_tfi / n,
+            "counts_scipy_ns_per_sample": med_spi / n,
+            "counts_ratio_scipy_over_tirefriction": med_spi / med_tfi,
+            "counts_max_abs_diff_interior": agree_i,
         }
 
         # 2. The whole chain.
@@ -204,7 +221,8 @@ def main() -> int:
             "matched_passes": len(dmu),
             "median_abs_mu_diff_matched": float(np.median(dmu)) if dmu else None,
         }
-        print(f"{key}: savgol {result['savgol'][key]['ratio_scipy_over_tirefriction']:.2f}x, "
+        print(f"{key}: savgol float {result['savgol'][key]['ratio_scipy_over_tirefriction']:.2f}x, "
+              f"int16 counts {result['savgol'][key]['counts_ratio_scipy_over_tirefriction']:.2f}x, "
               f"chain {result['chain'][key]['ratio_numpy_over_estimator']:.2f}x", file=sys.stderr)
 
     text = json.dumps(result, indent=2)

@@ -302,8 +302,9 @@ impl EdgeDetector {
                         let pc = index - entry;
                         let h = self.edge_half_width(pc);
                         // The edge search reaches `pc/4 + 2 + h` past the exit crossing and
-                        // its slopes need `2h + 2` more samples (see `time_edges`).
-                        let ready_at = index + pc / 4 + 3 * h + 3;
+                        // its last slope needs `h + 1` more raw samples (median + derivative
+                        // half-width; see `time_edges`).
+                        let ready_at = index + pc / 4 + 2 * h + 3;
                         self.phase = Phase::Tail {
                             entry,
                             exit: index,
@@ -469,8 +470,9 @@ impl EdgeDetector {
         let x_lo = exit.saturating_sub(reach);
         let x_hi = exit + reach + h;
         let h2 = 2 * h;
-        // Slopes need h + 1 samples either side (median + derivative half-width).
-        if !hist.holds(e_lo.saturating_sub(h2 + 2), x_hi + h2 + 2) || e_lo < h2 + 2 {
+        // Slopes need h + 1 samples either side (median + derivative half-width); the older
+        // side keeps a wider margin, it costs no latency.
+        if !hist.holds(e_lo.saturating_sub(h2 + 2), x_hi + h + 2) || e_lo < h2 + 2 {
             return None;
         }
         let despiked = |i: u64| hist.raw_despiked(i);
@@ -1001,5 +1003,75 @@ impl EdgeTemplate {
             *v = if first { x } else { *v + alpha * (x - *v) };
         }
         self.count = self.count.saturating_add(1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reproducible test signal: a noisy smooth step (an edge) on a slow wave.
+    fn signal(n: usize) -> [f32; 1024] {
+        let mut x = [0.0f32; 1024];
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        for (i, v) in x.iter_mut().enumerate().take(n) {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let noise = (state >> 40) as f32 / (1u64 << 24) as f32 - 0.5;
+            let t = (i as f32 - 500.0) / 40.0;
+            *v = 300.0 / (1.0 + libm::expf(-t)) + 20.0 * libm::sinf(i as f32 * 0.01) + 3.0 * noise;
+        }
+        x
+    }
+
+    #[test]
+    fn sliding_slopes_find_the_same_extremum_as_direct_ones() {
+        let x = signal(1024);
+        let f = |i: u64| x[i as usize];
+        for h in [3u64, 17, 60, 127] {
+            for sign in [-1.0f32, 1.0] {
+                let (lo, hi) = (h + 2, 1023 - h - 2);
+                let (p, v) = steepest(&f, lo, hi, h, sign);
+                let (pd, vd) = steepest_of(&|c| sign * slope_at(&f, c, h), lo, hi, h);
+                let vd = sign * vd;
+                assert!((p - pd).abs() < 1e-3, "h {h} sign {sign}: {p} vs {pd}");
+                assert!(
+                    (v - vd).abs() <= 1e-4 * vd.abs().max(1.0),
+                    "h {h}: {v} vs {vd}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn odd_fits_are_exact_on_polynomials_of_their_order() {
+        // Slope at c of p(t) = Σ aⱼ (t − c)ʲ is a₁: the cubic fit must be exact up to degree
+        // 4 (even terms cancel in x(c + k) − x(c − k)), the quintic up to degree 6.
+        let c = 200u64;
+        fn poly(coef: [f64; 7], c: u64) -> impl Fn(u64) -> f32 {
+            move |i: u64| {
+                let t = (i as f64 - c as f64) / 50.0;
+                coef.iter().rev().fold(0.0, |acc, a| acc * t + a) as f32
+            }
+        }
+        let quartic = poly([1.0, 2.0, -3.0, 0.5, 0.25, 0.0, 0.0], c);
+        let sextic = poly([1.0, 2.0, -3.0, 0.5, 0.25, -0.4, 0.1], c);
+        for m in [4u64, 20, 60] {
+            let cubic = OddSlope::cubic(m).at(&quartic, c);
+            assert!((cubic - 2.0 / 50.0).abs() < 2e-5, "cubic m {m}: {cubic}");
+            let quintic = OddSlope::quintic(m).at(&sextic, c);
+            assert!(
+                (quintic - 2.0 / 50.0).abs() < 2e-5,
+                "quintic m {m}: {quintic}"
+            );
+        }
+        // And the quintic fit is not exact by accident of a too-low order: the cubic one
+        // misses the fifth-degree term.
+        let cubic = OddSlope::cubic(60).at(&sextic, c);
+        assert!(
+            (cubic - 2.0 / 50.0).abs() > 1e-4,
+            "cubic on a sextic: {cubic}"
+        );
     }
 }

@@ -77,3 +77,41 @@ fn soft_medium_edges_with_shallow_dip_are_found_and_timed() {
     check_all(Shape::Asymmetric, 0.7, &[20.0], 1.8, 4.0);
     check_all(Shape::Asymmetric, 0.7, &[10.0], 8.0, 13.0);
 }
+
+#[test]
+fn a_pass_is_emitted_as_soon_as_its_window_is_held() {
+    // The pass window ends one patch length after the exit; every stage before it (edge
+    // timing with the in-use derivative window, the bias correction's template span) needs
+    // fewer samples, so the pass must come out on the sample that completes its window, not
+    // after the largest derivative window (255 samples) as before.
+    use tire_dsp::{FeatureChain, Sample};
+    for kmh in [20.0, 50.0] {
+        let s = Synth::new(kmh, Shape::Asymmetric);
+        let run = generate(&s);
+        let config = ChainConfig::default();
+        let mut chain = FeatureChain::new(&config).unwrap();
+        let delay = chain.delay_samples() as i64;
+        let fs = f64::from(config.sample_rate_hz);
+        let mut emitted = 0;
+        for (n, &r) in run.radial.iter().enumerate() {
+            let pushed = chain.push(Sample {
+                radial_mps2: r,
+                strain_ue: 0.0,
+                saturated: false,
+            });
+            if let Some(pass) = pushed {
+                let (entry, exit) = (pass.patch.entry_s * fs, pass.patch.exit_s * fs);
+                let window_end = exit.ceil() as i64 + (exit - entry).round() as i64 + 1;
+                // Index of the newest sample in the chain's (delay-aligned) history.
+                let newest = n as i64 - delay;
+                let late = newest + 1 - window_end;
+                assert!(
+                    (0..=1).contains(&late),
+                    "{kmh} km/h: pass emitted {late} samples after its window was complete"
+                );
+                emitted += 1;
+            }
+        }
+        assert!(emitted >= 10, "{kmh} km/h: only {emitted} passes");
+    }
+}

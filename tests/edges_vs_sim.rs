@@ -199,6 +199,12 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
             percentile(&own_abs, 1.0)
         );
         println!(
+            "{label}: tread pitch {:.4} m, contact length {:.4} m: tone period {:.3} P",
+            sim.params().tread_pitch_m,
+            truth[truth.len() / 2].contact_length_m,
+            sim.params().tread_pitch_m / truth[truth.len() / 2].contact_length_m as f64
+        );
+        println!(
             "{label}: white-noise CRB of one edge time, median {:.2} samples (noise {noise:.2} m/s²)",
             percentile(&crb, 0.5)
         );
@@ -351,7 +357,10 @@ fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
     // −0.98 ± 2.5 samples, i.e. per-pass scatter, not bias (on the noise-free signal the
     // same detector is at +0.2 / −0.3 samples, median 0.08); the scatter is the tread-block
     // tone (93 Hz, random phase per pass, full strength in the patch): with the tone share
-    // set to 0 it falls to ±0.8 samples. Bound = measured level (1.86 / 5.69) with a margin.
+    // set to 0 it falls to ±0.8 samples. This run's tone period is 0.280 P (`EDGES_DIAG=1`),
+    // off the 0.35 P window's spectral null (0.245 P); with the window moved onto it by hand
+    // (`EDGES_FRAC=0.40`) the case measures 0.94 / 4.00. Bound = measured level (1.86 / 5.70)
+    // with a margin.
     check(
         SurfaceKind::Cement,
         &[

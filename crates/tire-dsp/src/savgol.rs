@@ -228,21 +228,12 @@ impl<T: Real, const N: usize> SavGolCoeffs<T, N> {
             for (yv, xv) in yb.iter_mut().zip(&x[o + c..o + c + len]) {
                 *yv = hc * *xv;
             }
-            for k in 0..c {
-                let lo = &x[o + k..o + k + len];
-                let hi = &x[o + w - 1 - k..o + w - 1 - k + len];
-                if use_even {
-                    let ek = even(k);
-                    for ((yv, a), b) in yb.iter_mut().zip(lo).zip(hi) {
-                        *yv += ek * (*a + *b);
-                    }
-                }
-                if use_odd {
-                    let ok = odd(k);
-                    for ((yv, a), b) in yb.iter_mut().zip(lo).zip(hi) {
-                        *yv += ok * (*a - *b);
-                    }
-                }
+            let xb = &x[o..o + len + w - 1];
+            if use_even {
+                fold_taps::<T, false>(yb, xb, w, &even);
+            }
+            if use_odd {
+                fold_taps::<T, true>(yb, xb, w, &odd);
             }
         }
         n
@@ -257,6 +248,37 @@ impl<T: Real, const N: usize> SavGolCoeffs<T, N> {
             *out = dot(h, &x[i..i + self.window]);
         }
         n
+    }
+}
+
+/// `y[i] += Σ_k f(k)·(x[i+k] ± x[i+W−1−k])` over the tap pairs k < W/2, four pairs per pass
+/// over `y` so each accumulator is loaded and stored once per four pairs (the pass is a
+/// load/store-bound axpy otherwise). `x` holds `y.len() + W − 1` samples.
+#[inline(always)]
+fn fold_taps<T: Real, const ODD: bool>(y: &mut [T], x: &[T], w: usize, f: &dyn Fn(usize) -> T) {
+    let len = y.len();
+    let pair = |k: usize| (&x[k..k + len], &x[w - 1 - k..w - 1 - k + len]);
+    let comb = |a: T, b: T| if ODD { a - b } else { a + b };
+    let c = w / 2;
+    let mut k = 0;
+    while k + 4 <= c {
+        let (f0, f1, f2, f3) = (f(k), f(k + 1), f(k + 2), f(k + 3));
+        let ((a0, b0), (a1, b1)) = (pair(k), pair(k + 1));
+        let ((a2, b2), (a3, b3)) = (pair(k + 2), pair(k + 3));
+        for i in 0..len {
+            let s01 = f0 * comb(a0[i], b0[i]) + f1 * comb(a1[i], b1[i]);
+            let s23 = f2 * comb(a2[i], b2[i]) + f3 * comb(a3[i], b3[i]);
+            y[i] += s01 + s23;
+        }
+        k += 4;
+    }
+    while k < c {
+        let fk = f(k);
+        let (a, b) = pair(k);
+        for ((yv, a), b) in y.iter_mut().zip(a).zip(b) {
+            *yv += fk * comb(*a, *b);
+        }
+        k += 1;
     }
 }
 

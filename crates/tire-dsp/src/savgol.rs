@@ -9,6 +9,12 @@
 //! window, i.e. offset `i − (W−1)/2` from the centre. This is
 //! `scipy.signal.savgol_coeffs(W, p, use="dot")`; for the symmetric smoothing weights it is
 //! also the default `use="conv"` order, for the antisymmetric slope weights it is reversed.
+//!
+//! Two block forms: `smooth_valid`/`slope_valid` compute each output with the same dot
+//! product as the streaming state (bit-equal to it, for tests and replays), while
+//! `smooth_valid_vectorised`/`slope_valid_vectorised` reorganise the sum for throughput over
+//! long arrays (equal to rounding). For 16-bit counts the exact integer paths in
+//! [`crate::moments`] are faster still and independent of the window.
 
 use crate::error::ConfigError;
 use crate::real::{Real, dot};

@@ -364,8 +364,10 @@ struct Fused {
     w2: [f32; LANES],
     b2: f32,
     mid: [f32; INPUTS],
-    dist_a: [[f32; INPUTS]; MAX_CLASSES],
-    dist_b: [[f32; INPUTS]; MAX_CLASSES],
+    /// Feature-major (`[feature][class]`); unused classes have `a = 0`, `b = +∞`, so their
+    /// distance is +∞ and the loop runs over all [`MAX_CLASSES`] lanes (vectorised).
+    dist_a: [[f32; MAX_CLASSES]; INPUTS],
+    dist_b: [[f32; MAX_CLASSES]; INPUTS],
     /// Midpoints between consecutive class μ (+∞ past the last class): the nearest class
     /// is the number of midpoints below μ̂, found without a data-dependent branch.
     mid_mu: [f32; MAX_CLASSES],
@@ -383,8 +385,8 @@ impl Fused {
             w2: [0.0; LANES],
             b2: w.output_bias,
             mid: [0.0; INPUTS],
-            dist_a: [[0.0; INPUTS]; MAX_CLASSES],
-            dist_b: [[0.0; INPUTS]; MAX_CLASSES],
+            dist_a: [[0.0; MAX_CLASSES]; INPUTS],
+            dist_b: [[f32::INFINITY; MAX_CLASSES]; INPUTS],
             mid_mu: [f32::INFINITY; MAX_CLASSES],
             margin: [[0.0; 3]; MAX_CLASSES],
         };
@@ -421,8 +423,8 @@ impl Fused {
         for (c, class) in conf.classes().iter().enumerate() {
             for i in 0..INPUTS {
                 let s = f64::from(class.spread[i]);
-                f.dist_a[c][i] = (1.0 / (range[i] * s)) as f32;
-                f.dist_b[c][i] = (-(lo[i] / range[i] + f64::from(class.centroid[i])) / s) as f32;
+                f.dist_a[i][c] = (1.0 / (range[i] * s)) as f32;
+                f.dist_b[i][c] = (-(lo[i] / range[i] + f64::from(class.centroid[i])) / s) as f32;
             }
         }
         f
@@ -632,13 +634,18 @@ impl Network {
         let out = f.b2 + (((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7])));
         let mu = sigmoid_approx(out);
         let (distance, confidence) = if finite {
-            let mut d = f32::INFINITY;
-            for c in 0..self.confidence.len {
-                let mut worst = 0.0f32;
-                for i in 0..INPUTS {
-                    worst = worst.max(libm::fabsf(x[i] * f.dist_a[c][i] + f.dist_b[c][i]));
+            // Per class the largest |z| over the features, then the nearest class; select
+            // instead of f32::max/min so the class lanes vectorise.
+            let mut worst = [0.0f32; MAX_CLASSES];
+            for i in 0..INPUTS {
+                for c in 0..MAX_CLASSES {
+                    let z = libm::fabsf(x[i] * f.dist_a[i][c] + f.dist_b[i][c]);
+                    worst[c] = if z > worst[c] { z } else { worst[c] };
                 }
-                d = d.min(worst);
+            }
+            let mut d = f32::INFINITY;
+            for w in worst {
+                d = if w < d { w } else { d };
             }
             let c = self.confidence.distance_score(d) * f.margin_score(mu);
             (d, c.clamp(0.0, 1.0))

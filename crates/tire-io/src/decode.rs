@@ -290,37 +290,50 @@ impl Decoder {
     /// Low-level step: consumes bytes up to and including the first delimiter that completes
     /// a block (or all of them) and returns how many were consumed and the block's outcome.
     pub fn push(&mut self, bytes: &[u8]) -> (usize, Option<Result<DecodedFrame, FrameError>>) {
-        for (i, &b) in bytes.iter().enumerate() {
-            self.stats.bytes += 1;
-            if b == 0 {
-                if self.discarding {
-                    self.discarding = false;
-                    self.len = 0;
-                    continue;
-                }
-                if self.len == 0 {
-                    // Empty block: senders may emit extra delimiters to flush a line.
-                    continue;
-                }
-                let outcome = self.finish_block();
-                self.len = 0;
-                return (i + 1, Some(outcome));
-            }
+        // Whole runs of non-delimiter bytes at a time (find the next 0, copy the run in one
+        // go) rather than a branchy step per byte: same outcomes and statistics.
+        let mut at = 0;
+        while at < bytes.len() {
+            let rest = &bytes[at..];
+            let delimiter = rest.iter().position(|&b| b == 0);
+            let run = &rest[..delimiter.unwrap_or(rest.len())];
             if self.discarding {
-                self.stats.discarded_bytes += 1;
+                self.stats.discarded_bytes += run.len() as u64;
+            } else {
+                let room = self.buf.len() - self.len;
+                if run.len() > room {
+                    // The byte after a full buffer makes the block too long.
+                    let used = at + room + 1;
+                    self.stats.bytes += used as u64;
+                    self.stats.length_errors += 1;
+                    self.stats.resyncs += 1;
+                    self.stats.discarded_bytes += self.buf.len() as u64 + 1;
+                    self.discarding = true;
+                    self.len = 0;
+                    return (used, Some(Err(FrameError::TooLong)));
+                }
+                self.buf[self.len..self.len + run.len()].copy_from_slice(run);
+                self.len += run.len();
+            }
+            let Some(d) = delimiter else {
+                break;
+            };
+            at += d + 1;
+            if self.discarding {
+                self.discarding = false;
+                self.len = 0;
                 continue;
             }
-            if self.len == self.buf.len() {
-                self.stats.length_errors += 1;
-                self.stats.resyncs += 1;
-                self.stats.discarded_bytes += self.len as u64 + 1;
-                self.discarding = true;
-                self.len = 0;
-                return (i + 1, Some(Err(FrameError::TooLong)));
+            if self.len == 0 {
+                // Empty block: senders may emit extra delimiters to flush a line.
+                continue;
             }
-            self.buf[self.len] = b;
-            self.len += 1;
+            self.stats.bytes += at as u64;
+            let outcome = self.finish_block();
+            self.len = 0;
+            return (at, Some(outcome));
         }
+        self.stats.bytes += bytes.len() as u64;
         (bytes.len(), None)
     }
 

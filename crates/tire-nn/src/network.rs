@@ -1,8 +1,15 @@
 //! The 5-7-1 network: normalisation, forward pass, out-of-domain check and confidence.
 //!
 //! Everything here is `no_std`, works on fixed arrays and allocates nothing, so one
-//! [`Network`] (a plain `Copy` value of about 120 floats) can be shared by the four wheel
+//! [`Network`] (a plain `Copy` value of a few hundred floats) can be shared by the four wheel
 //! estimators of a vehicle and called once per tire revolution on the hot path.
+//!
+//! [`Network::new`] also builds a load-time form of the same network (`Fused`): min–max
+//! scaling folded into the first layer, class z-scores folded into one multiply-add, the
+//! hidden layer padded to 8 lanes, a rational `tanh` (max error 5.3e-8) for the hidden layer
+//! and the sigmoid. [`Network::predict`] runs that form; [`Network::predict_reference`] is
+//! the same prediction written from the definitions, and the two agree within 1e-6 in μ
+//! (tests/fast_inference.rs), as both do with the numpy oracle (tests/oracle.rs).
 
 use core::fmt;
 

@@ -5,7 +5,7 @@
 //! [`MAX_SAMPLES_PER_FRAME`] samples the encoded frame plus its delimiter is at most
 //! [`MAX_WIRE_FRAME_LEN`] = 238 bytes, inside one 244-byte BLE notification.
 
-use crc::{CRC_32_ISCSI, Crc};
+use crc::{CRC_32_ISCSI, Crc, Table};
 
 /// Protocol version carried in byte 0 of every frame.
 pub const PROTOCOL_VERSION: u8 = 1;
@@ -51,7 +51,11 @@ pub const STRAIN_UE_PER_COUNT: f32 = 0.5;
 
 /// The CRC used by the protocol: CRC-32C (Castagnoli), reflected, init and xorout
 /// `0xFFFF_FFFF`, check value `0xE306_9283` over `"123456789"`.
-pub const FRAME_CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+///
+/// Computed slice-by-16 (sixteen 256-entry tables, 16 KiB, built at compile time): the CRC
+/// was a third of the decode cost with the byte-at-a-time table. A `static`, so the tables
+/// exist once in the binary rather than once per use.
+pub static FRAME_CRC: Crc<u32, Table<16>> = Crc::<u32, Table<16>>::new(&CRC_32_ISCSI);
 
 /// Where the wheel carrying the node sits on the vehicle (header byte 4).
 ///

@@ -74,17 +74,21 @@ def main() -> int:
 
     # 1. Savitzky–Golay.
     for w in (11, 51, 201):
-        i, f32, f64 = per(f"savgol/integer/{w}"), per(f"savgol/direct_f32/{w}"), per(f"savgol/direct_f64/{w}")
-        if i is None:
-            rows.append((f"SG integer O(1), W={w}, per sample", "≤ 2 ns", "missing", crit_cmd.format(b="stages")))
-            continue
-        ratio = f"; direct f32 {fmt_ns(f32)}, f64 {fmt_ns(f64)} (integer/f32 = {i / f32:.2f}×)" if f32 and f64 else ""
-        rows.append((f"SG integer O(1) (exact value + slope), W={w}, per sample", "≤ 2 ns",
-                     f"{fmt_ns(i)} ({verdict(i <= 2.0)}){ratio}", crit_cmd.format(b="stages")))
-    i11, i201 = per("savgol/integer/11"), per("savgol/integer/201")
+        blk, sl = per(f"savgol/integer_block/{w}"), per(f"savgol/integer_sliding/{w}")
+        rows.append((f"SG integer O(1), fixed window (`SlidingSavGol`), W={w}: block over a slice / streaming, per sample",
+                     "≤ 2 ns",
+                     "missing" if blk is None or sl is None else
+                     f"{fmt_ns(blk)} ({verdict(blk <= 2.0)}) / {fmt_ns(sl)} ({verdict(sl <= 2.0)})",
+                     crit_cmd.format(b="stages")))
+    for w in (11, 51, 201):
+        i, f32, f64, f64b = (per(f"savgol/integer/{w}"), per(f"savgol/direct_f32/{w}"),
+                             per(f"savgol/direct_f64/{w}"), per(f"savgol/direct_f64_block/{w}"))
+        rows.append((f"SG other paths, W={w}, per sample: integer multi-window prefix moments (`IntSavGol`, exact value + slope) / direct f32 / direct f64 streaming / direct f64 block (folded, vectorised)",
+                     "—", " / ".join(fmt_ns(x) for x in (i, f32, f64, f64b)), crit_cmd.format(b="stages")))
+    i11, i201 = per("savgol/integer_block/11"), per("savgol/integer_block/201")
     d11, d201 = per("savgol/direct_f32/11"), per("savgol/direct_f32/201")
     if i11 and i201 and d11 and d201:
-        rows.append(("Cost growth W=11 → 201 (integer vs direct f32)", "integer flat",
+        rows.append(("Cost growth W=11 → 201 (integer block vs direct f32 streaming)", "integer flat",
                      f"integer ×{i201 / i11:.2f}, direct f32 ×{d201 / d11:.2f}", crit_cmd.format(b="stages")))
     for name, fid in [("Derivative: SG value + slope, f32, W=51, per sample", "derivative/value_and_slope_f32/51"),
                       ("Derivative: SG value + slope, f64, W=51, per sample", "derivative/value_and_slope_f64/51"),
@@ -100,6 +104,9 @@ def main() -> int:
     s = per("inference/single")
     rows.append(("Inference (scale, clamp, 5-7-1, confidence), single call", "≤ 50 ns",
                  f"{fmt_ns(s)} ({verdict(s is not None and s <= 50)})" if s else "missing", crit_cmd.format(b="stages")))
+    r = per("inference/reference")
+    rows.append(("Inference, definition-form reference (`predict_reference`: scaling, libm tanh) in the same run, single call", "—",
+                 fmt_ns(r) + (f" (load-time form is {r / s:.2f}× faster)" if r and s else ""), crit_cmd.format(b="stages")))
     rows.append(("Inference, batch of 1024, per vector", "—", fmt_ns(per("inference/batch/1024")), crit_cmd.format(b="stages")))
     pf, pb = per("decode/per_frame"), per("decode/per_byte")
     rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "—",
@@ -178,9 +185,14 @@ def main() -> int:
         for kmh in ("20kmh", "50kmh"):
             sg = py["savgol"][kmh]
             ch = py["chain"][kmh]
-            rows.append((f"`tirefriction.savgol` vs `scipy.signal.savgol_filter`, {kmh[:2]} km/h minute", "≥ 10× faster",
-                         f"{sg['ratio_scipy_over_tirefriction']:.1f}× ({sg['tirefriction_ns_per_sample']:.2f} vs {sg['scipy_ns_per_sample']:.2f} ns/sample; "
+            rows.append((f"`tirefriction.savgol` vs `scipy.signal.savgol_filter`, float64 m/s², {kmh[:2]} km/h minute", "≥ 10× faster",
+                         f"{sg['ratio_scipy_over_tirefriction']:.1f}× ({sg['tirefriction_ns_per_sample']:.2f} vs {sg['scipy_ns_per_sample']:.2f} ns/sample, "
+                         f"max interior difference {sg['max_abs_diff_interior']:.1e}; "
                          f"{verdict(sg['ratio_scipy_over_tirefriction'] >= 10)})", py_cmd))
+            rows.append((f"`tirefriction.savgol` on int16 ADXL372 counts (exact integer path) vs scipy on the same counts as float64, {kmh[:2]} km/h minute", "≥ 10× faster",
+                         f"{sg['counts_ratio_scipy_over_tirefriction']:.1f}× ({sg['counts_tirefriction_ns_per_sample']:.2f} vs {sg['counts_scipy_ns_per_sample']:.2f} ns/sample, "
+                         f"max interior difference {sg['counts_max_abs_diff_interior']:.1e} counts; "
+                         f"{verdict(sg['counts_ratio_scipy_over_tirefriction'] >= 10)})", py_cmd))
             rows.append((f"`Estimator.process` vs numpy/scipy chain, {kmh[:2]} km/h minute", "≥ 20× faster",
                          f"{ch['ratio_numpy_over_estimator']:.1f}× ({ch['estimator_ns_per_sample']:.1f} vs {ch['numpy_ns_per_sample']:.1f} ns/sample; "
                          f"{ch['estimates_rust']} vs {ch['estimates_numpy']} estimates, median abs. μ difference "
@@ -213,9 +225,12 @@ def main() -> int:
         "",
         "## What each figure measures",
         "",
-        "- **SG integer O(1)**: `tire_dsp::IntSavGol` on raw 16-bit counts: two prefix-moment rows per sample,",
-        "  exact rational value and slope; the direct forms (`SavGol<f32|f64>`) are a W-tap dot product for the",
-        "  value only. The O(1) claim is the flat cost from W = 11 to 201.",
+        "- **SG integer O(1)**: `tire_dsp::SlidingSavGol` on raw 16-bit counts: the window's moments slid by the",
+        "  O(p) recurrence in wrapping `i64` (exact, no drift), the value a fixed combination of them; block form",
+        "  over a slice and streaming form (ring of the last W counts). `IntSavGol` (prefix moments, any window up",
+        "  to the ring from one state, exact value and slope) is what the edge detector's multi-scale derivatives",
+        "  need. The direct forms (`SavGol<f32|f64>`) are a W-tap dot product. The O(1) claim is the flat cost",
+        "  from W = 11 to 201.",
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",
         "- **Whole chain**: one simulated minute (480 000 samples, a 5 m snow patch every 40 m) through",

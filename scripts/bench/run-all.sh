@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates every number in docs/performance.md (and nothing else writes them).
 #
-#   scripts/bench/run-all.sh            # all sections, about 6–10 min on a loaded 2-core box
+#   scripts/bench/run-all.sh            # all sections, about 15–35 min on a 2-core box (build included)
 #
 # Sections: criterion benches (benches/stages.rs, benches/chain.rs), the cross-process
 # latency pair (synthetic and pipeline), the daemon under load (60 s), the Python comparison.
@@ -67,6 +67,8 @@ echo "== daemon under load (60 s)" >&2
   --out "$RESULTS/daemon_load.json"
 
 echo "== python comparison" >&2
+# The package under test is this tree's: (re)install it into the venv first.
+"$PY" -m pip install --quiet "$ROOT/python" || echo "pip install ./python failed" >&2
 if "$PY" -c "import tirefriction, scipy, numpy" 2>/dev/null; then
   "$PY" scripts/bench/python_compare.py --repeats 5 --out "$RESULTS/python_compare.json"
 else

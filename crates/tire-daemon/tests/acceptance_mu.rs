@@ -9,7 +9,6 @@ mod common;
 use std::time::Duration;
 
 use common::{Daemon, collect, matching_pass, truth_passes, unique_service};
-use iceoryx2::prelude::*;
 use tire_daemon::config::SimScenario;
 use tire_daemon::payload::{FrictionEstimate, flags};
 use tire_daemon::publish::EstimateSubscriber;
@@ -48,18 +47,12 @@ fn scenario_name(s: SimScenario) -> &'static str {
 #[test]
 fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
     let service = unique_service("mu");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     // Subscribe before the daemon starts: nothing it publishes can be missed.
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
 
     let dir = tempfile::tempdir().unwrap();
-    let mut toml = format!(
-        "[model]\npath = {:?}\n\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n",
-        common::trained_model()
-    );
+    let mut toml = common::model_and_publish_toml(&common::trained_model(), &service);
     for w in &WHEELS {
         toml += &format!(
             "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"{}\", speed_kmh = {:.1}, seed = {} }}\n",

@@ -10,7 +10,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use common::{Daemon, unique_service};
-use iceoryx2::prelude::*;
 use serialport::{SerialPort, TTYPort};
 use tire_daemon::payload::SourceState;
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
@@ -52,10 +51,7 @@ fn node(wheel: u8, seed: u64) -> (String, Arc<AtomicBool>, std::thread::JoinHand
 fn killing_a_pty_master_makes_only_that_wheel_stale_within_200_ms() {
     let service = unique_service("stale");
     let status_service = format!("{service}/status");
-    let node_ = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node_ = common::test_node();
     let estimates = EstimateSubscriber::new(&node_, &service).unwrap();
     let status = StatusSubscriber::new(&node_, &status_service).unwrap();
 

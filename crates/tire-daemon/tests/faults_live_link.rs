@@ -15,7 +15,6 @@ use faults_support::{
     Fate, Fault, FaultyNode, NodeSpec, Observed, flag_names, release_when_open, serial_config,
     valid_across_gaps, valid_or_only_late,
 };
-use iceoryx2::prelude::*;
 use tire_daemon::payload::flags;
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
@@ -25,10 +24,7 @@ const STREAM_S: f64 = 8.0;
 #[test]
 fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap() {
     let service = unique_service("faults-link");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let est = EstimateSubscriber::new(&node, &service).unwrap();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let dir = tempfile::tempdir().unwrap();

@@ -15,7 +15,6 @@ use faults_support::{
     Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open, serial_config,
     valid_across_gaps, valid_or_only_late,
 };
-use iceoryx2::prelude::*;
 use tire_daemon::payload::{SourceState, flags};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
@@ -28,10 +27,7 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn run() -> (Observed, Vec<NodeLog>, [Fault; 4]) {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
     let service = unique_service("faults-outage");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let est = EstimateSubscriber::new(&node, &service).unwrap();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let dir = tempfile::tempdir().unwrap();

@@ -17,7 +17,6 @@ use faults_support::{
     Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open, serial_config,
     valid_or_only_late,
 };
-use iceoryx2::prelude::*;
 use tire_daemon::payload::flags;
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
@@ -34,10 +33,7 @@ struct Run {
 
 fn run() -> Run {
     let service = unique_service("faults-signal");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let est = EstimateSubscriber::new(&node, &service).unwrap();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let dir = tempfile::tempdir().unwrap();

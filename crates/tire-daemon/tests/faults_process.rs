@@ -15,7 +15,6 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{Daemon, unique_service};
-use iceoryx2::prelude::*;
 use tire_daemon::payload::{FrictionEstimate, qos};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 use tire_io::FrameFlags;
@@ -24,10 +23,7 @@ use tire_io::record::Replay;
 const CHILD_ENV: &str = "TIRE_FAULTS_SUBSCRIBE_SERVICE";
 
 fn sim_config(dir: &Path, service: &str, wheels: usize, realtime: bool) -> PathBuf {
-    let mut text = format!(
-        "[model]\npath = {:?}\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n",
-        common::any_model()
-    );
+    let mut text = common::model_and_publish_toml(&common::any_model(), service);
     for i in 0..wheels {
         text.push_str(&format!(
             "[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", \
@@ -49,10 +45,7 @@ fn subscriber_child() {
     let Ok(service) = std::env::var(CHILD_ENV) else {
         return;
     };
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
     println!("subscribed");
     let mut held = VecDeque::new();
@@ -116,10 +109,7 @@ fn killed_subscribers_leave_the_daemon_and_other_subscribers_unaffected() {
     let service = unique_service("faults-subkill");
     let dir = tempfile::tempdir().unwrap();
     let config = sim_config(dir.path(), &service, 2, true);
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let healthy = EstimateSubscriber::new(&node, &service).unwrap();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let mut daemon = Daemon::start(&config, &["--duration", "60"]);
@@ -170,10 +160,7 @@ fn a_sigkilled_daemon_leaves_a_readable_recording_and_restarts_on_the_same_servi
     // Unpaced simulated nodes fill the recorder's 1 MiB chunks in a few seconds.
     let config = sim_config(dir.path(), &service, 2, false);
     let record = dir.path().join("killed.mcap");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let mut daemon = Daemon::start(&config, &["--record", record.to_str().unwrap()]);
     // Wait for enough frames for at least two complete chunks (236 bytes per frame).

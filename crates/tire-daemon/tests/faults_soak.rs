@@ -136,10 +136,7 @@ fn soak(minutes: f64) {
         format!("[global]\nprefix = \"{prefix}\"\n"),
     )
     .unwrap();
-    let mut text = format!(
-        "[model]\npath = {:?}\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n",
-        common::any_model()
-    );
+    let mut text = common::model_and_publish_toml(&common::any_model(), &service);
     for i in 0..4 {
         text.push_str(&format!(
             "[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"mcap\", path = {mcap:?}, pace = \"fast\", recorded_wheel = {i} }}\n"

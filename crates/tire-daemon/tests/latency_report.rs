@@ -8,24 +8,17 @@ mod common;
 use std::time::Duration;
 
 use common::{Daemon, collect, unique_service};
-use iceoryx2::prelude::*;
 use tire_daemon::monotonic_ns;
 use tire_daemon::publish::EstimateSubscriber;
 
 #[test]
 fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
     let service = unique_service("latency");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
 
     let dir = tempfile::tempdir().unwrap();
-    let mut toml = format!(
-        "[model]\npath = {:?}\n\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n",
-        common::any_model()
-    );
+    let mut toml = common::model_and_publish_toml(&common::any_model(), &service);
     for i in 0..2 {
         toml += &format!(
             "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", speed_kmh = 40.0, seed = {} }}\n",
@@ -76,20 +69,37 @@ fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
         );
         assert!(0 < p50 && p50 <= p99 && p99 <= max, "{part}: {text}");
     }
-    // Publication comes before any subscriber can see the sample: the daemon's longest
-    // receive → publish is shorter than the longest receive → receive-here (HdrHistogram
-    // keeps three significant digits, hence the 0.2 % slack), and no estimate is stamped
-    // after it was received here.
-    let sub_max = seen
-        .iter()
-        .map(|&(m, r)| r.saturating_sub(m))
-        .max()
-        .unwrap();
-    assert!(seen.iter().all(|&(m, r)| m <= r));
-    let daemon_max = total["max_ns"].as_u64().unwrap();
+    // Per estimate, receive → publish is the sum of its two parts, so each part's maximum is
+    // at most the total's and the total's at most the sum of the parts' (HdrHistogram keeps
+    // three significant digits, hence the 0.2 % slack).
+    let q = |part: &str, key: &str| json[part][key].as_u64().unwrap() as f64;
+    let slack = 1.002;
     assert!(
-        daemon_max as f64 <= sub_max as f64 * 1.002,
-        "daemon max {daemon_max} ns > subscriber-side max {sub_max} ns"
+        q("queue_wait", "max_ns") <= q("receive_to_publish", "max_ns") * slack,
+        "{text}"
+    );
+    assert!(q("process_and_publish", "max_ns") <= q("receive_to_publish", "max_ns") * slack);
+    assert!(
+        q("receive_to_publish", "max_ns")
+            <= (q("queue_wait", "max_ns") + q("process_and_publish", "max_ns")) * slack,
+        "{text}"
+    );
+    // Against this process: no estimate is stamped after it was received here, and every
+    // estimate's queue wait passed before it was sent, so the latency seen here is longer
+    // estimate by estimate — hence at every quantile. (Not so for receive → publish: the
+    // daemon stamps after `publish_estimate` returns, which may be after our receipt.)
+    assert!(seen.iter().all(|&(m, r)| m <= r));
+    let mut here: Vec<u64> = seen.iter().map(|&(m, r)| r - m).collect();
+    here.sort_unstable();
+    let nearest_rank =
+        |p: f64| here[((p * here.len() as f64).ceil() as usize).clamp(1, here.len()) - 1] as f64;
+    assert!(
+        q("queue_wait", "p50_ns") <= nearest_rank(0.5) * slack,
+        "{text}"
+    );
+    assert!(
+        q("queue_wait", "max_ns") <= nearest_rank(1.0) * slack,
+        "{text}"
     );
     // The summary line is in the log.
     assert!(stderr.contains("receive→publish"), "{stderr}");

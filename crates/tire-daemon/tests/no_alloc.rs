@@ -7,7 +7,6 @@ mod common;
 
 use std::alloc::System;
 
-use iceoryx2::prelude::*;
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, Stats, StatsAlloc};
 use tire_daemon::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, flags};
 use tire_daemon::publish::{DaemonPublisher, EstimateSubscriber};
@@ -41,10 +40,7 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
     let mut wheel =
         WheelProcessor::new(0, model.network, &ChainConfig::default(), 100_000_000).unwrap();
     let service = common::unique_service("noalloc");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let status_service = format!("{service}/status");
     let publisher = DaemonPublisher::new(&node, &service, &status_service).unwrap();
     let subscriber = EstimateSubscriber::new(&node, &service).unwrap();

@@ -7,7 +7,6 @@ mod common;
 use std::time::Duration;
 
 use common::{Daemon, collect, unique_service};
-use iceoryx2::prelude::*;
 use tire_daemon::publish::EstimateSubscriber;
 use tire_io::record::{Replay, ReplayItem};
 
@@ -43,10 +42,7 @@ fn replaying_a_recording_reproduces_its_estimates() {
 
     // Replay, as fast as possible.
     let service = unique_service("replay");
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = common::test_node();
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
     let replay = dir.path().join("replay.toml");
     std::fs::write(

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use iceoryx2::prelude::*;
 use tire_daemon::config::SimScenario;
 use tire_daemon::payload::FrictionEstimate;
 use tire_daemon::publish::EstimateSubscriber;
@@ -18,6 +19,22 @@ pub fn unique_service(tag: &str) -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.subsec_nanos());
     format!("tire-test/{tag}/{}/{nanos}", std::process::id())
+}
+
+/// An iceoryx2 node for a test process (signal handling left to the test harness).
+pub fn test_node() -> Node<ipc::Service> {
+    NodeBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .expect("create an iceoryx2 node")
+}
+
+/// The `[model]` and `[publish]` sections of a daemon configuration: `model` on the estimate
+/// service `service` and its status service `<service>/status`.
+pub fn model_and_publish_toml(model: &Path, service: &str) -> String {
+    format!(
+        "[model]\npath = {model:?}\n\n[publish]\nservice = {service:?}\nstatus_service = \"{service}/status\"\n"
+    )
 }
 
 /// The committed trained model (`tire train` output).

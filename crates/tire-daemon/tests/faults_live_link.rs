@@ -8,66 +8,27 @@
 mod common;
 mod faults_support;
 
-use std::time::{Duration, Instant};
-
-use common::{Daemon, unique_service};
-use faults_support::{
-    Fate, Fault, FaultyNode, NodeSpec, Observed, flag_names, release_when_open, serial_config,
-    valid_across_gaps, valid_or_only_late,
-};
+use faults_support::{Fate, Fault, LiveRun, flag_names, valid_across_gaps, valid_or_only_late};
 use tire_daemon::payload::flags;
-use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 /// Seconds of streaming per wheel (30 km/h: about 33 revolutions).
 const STREAM_S: f64 = 8.0;
 
 #[test]
 fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap() {
-    let service = unique_service("faults-link");
-    let node = common::test_node();
-    let est = EstimateSubscriber::new(&node, &service).unwrap();
-    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let links: Vec<_> = (0..4)
-        .map(|i| dir.path().join(format!("wheel{i}")))
-        .collect();
-    let config = serial_config(dir.path(), &service, &links, "");
-    // The daemon starts before the ptys exist, so it cannot inherit their descriptors.
-    let daemon = Daemon::start(&config, &["--duration", "60"]);
-    std::thread::sleep(Duration::from_millis(200));
-
     let specs = [
-        Fault::None,
-        Fault::Corrupt { per_byte: 1e-3 },
-        Fault::DropBytes { per_byte: 2e-5 },
-        Fault::GarbageBursts {
-            every_frames: 150,
-            max_len: 400,
-        },
+        (30.0, Fault::None),
+        (30.0, Fault::Corrupt { per_byte: 1e-3 }),
+        (30.0, Fault::DropBytes { per_byte: 2e-5 }),
+        (
+            30.0,
+            Fault::GarbageBursts {
+                every_frames: 150,
+                max_len: 400,
+            },
+        ),
     ];
-    let nodes: Vec<FaultyNode> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, &fault)| {
-            let spec = NodeSpec {
-                wheel: i as u8,
-                speed_kmh: 30.0,
-                seed: 11 + i as u64,
-                fault,
-            };
-            FaultyNode::start(spec, &links[i], STREAM_S)
-        })
-        .collect();
-    let mut obs = Observed::default();
-    release_when_open(&nodes, &mut obs, &est, &status);
-    while !nodes.iter().all(FaultyNode::finished) {
-        obs.poll(&est, &status);
-    }
-    let settle = Instant::now() + Duration::from_millis(400);
-    while Instant::now() < settle {
-        obs.poll(&est, &status);
-    }
-    let logs: Vec<_> = nodes.into_iter().map(FaultyNode::stop).collect();
+    let (obs, logs, _) = LiveRun::start("faults-link", specs, 11, STREAM_S).finish();
     let s = obs.last_status();
 
     for (i, log) in logs.iter().enumerate() {
@@ -167,8 +128,4 @@ fn corrupted_dropped_and_garbage_bytes_are_counted_and_no_estimate_crosses_a_gap
         let valid = obs.of(i).iter().filter(|e| e.is_valid()).count();
         assert!(valid >= 5, "wheel {i}: only {valid} valid estimates");
     }
-
-    daemon.terminate();
-    let (code, stderr) = daemon.wait(Duration::from_secs(10));
-    assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
 }

@@ -8,15 +8,10 @@
 mod common;
 mod faults_support;
 
-use std::time::{Duration, Instant};
-
-use common::{Daemon, unique_service};
 use faults_support::{
-    Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open, serial_config,
-    valid_across_gaps, valid_or_only_late,
+    Fault, LiveRun, NodeLog, Observed, flag_names, valid_across_gaps, valid_or_only_late,
 };
 use tire_daemon::payload::{SourceState, flags};
-use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 const STREAM_S: f64 = 8.0;
 
@@ -26,17 +21,6 @@ static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn run() -> (Observed, Vec<NodeLog>, [Fault; 4]) {
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|p| p.into_inner());
-    let service = unique_service("faults-outage");
-    let node = common::test_node();
-    let est = EstimateSubscriber::new(&node, &service).unwrap();
-    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let links: Vec<_> = (0..4)
-        .map(|i| dir.path().join(format!("wheel{i}")))
-        .collect();
-    let config = serial_config(dir.path(), &service, &links, "");
-    let daemon = Daemon::start(&config, &["--duration", "60"]);
-    std::thread::sleep(Duration::from_millis(200));
     let specs = [
         Fault::None,
         Fault::Pause {
@@ -49,32 +33,8 @@ fn run() -> (Observed, Vec<NodeLog>, [Fault; 4]) {
         },
         Fault::WrongRate { hz: 4000 },
     ];
-    let nodes: Vec<FaultyNode> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, &fault)| {
-            let spec = NodeSpec {
-                wheel: i as u8,
-                speed_kmh: 30.0,
-                seed: 31 + i as u64,
-                fault,
-            };
-            FaultyNode::start(spec, &links[i], STREAM_S)
-        })
-        .collect();
-    let mut obs = Observed::default();
-    release_when_open(&nodes, &mut obs, &est, &status);
-    while !nodes.iter().all(FaultyNode::finished) {
-        obs.poll(&est, &status);
-    }
-    let settle = Instant::now() + Duration::from_millis(400);
-    while Instant::now() < settle {
-        obs.poll(&est, &status);
-    }
-    let logs: Vec<_> = nodes.into_iter().map(FaultyNode::stop).collect();
-    daemon.terminate();
-    let (code, stderr) = daemon.wait(Duration::from_secs(10));
-    assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
+    let (obs, logs, _) =
+        LiveRun::start("faults-outage", specs.map(|f| (30.0, f)), 31, STREAM_S).finish();
     (obs, logs, specs)
 }
 

@@ -10,15 +10,8 @@
 mod common;
 mod faults_support;
 
-use std::time::{Duration, Instant};
-
-use common::{Daemon, unique_service};
-use faults_support::{
-    Fault, FaultyNode, NodeLog, NodeSpec, Observed, flag_names, release_when_open, serial_config,
-    valid_or_only_late,
-};
+use faults_support::{Fault, LiveRun, NodeLog, Observed, flag_names, valid_or_only_late};
 use tire_daemon::payload::flags;
-use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 const STREAM_S: f64 = 8.0;
 const STUCK_FROM_S: f64 = 3.0;
@@ -32,17 +25,6 @@ struct Run {
 }
 
 fn run() -> Run {
-    let service = unique_service("faults-signal");
-    let node = common::test_node();
-    let est = EstimateSubscriber::new(&node, &service).unwrap();
-    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let links: Vec<_> = (0..4)
-        .map(|i| dir.path().join(format!("wheel{i}")))
-        .collect();
-    let config = serial_config(dir.path(), &service, &links, "");
-    let daemon = Daemon::start(&config, &["--duration", "60"]);
-    std::thread::sleep(Duration::from_millis(200));
     let specs = [
         (30.0, Fault::None),
         (30.0, Fault::WrongRate { hz: 16_000 }),
@@ -55,33 +37,7 @@ fn run() -> Run {
             },
         ),
     ];
-    let nodes: Vec<FaultyNode> = specs
-        .iter()
-        .enumerate()
-        .map(|(i, &(speed_kmh, fault))| {
-            let spec = NodeSpec {
-                wheel: i as u8,
-                speed_kmh,
-                seed: 21 + i as u64,
-                fault,
-            };
-            FaultyNode::start(spec, &links[i], STREAM_S)
-        })
-        .collect();
-    let mut obs = Observed::default();
-    release_when_open(&nodes, &mut obs, &est, &status);
-    let released_ns = tire_daemon::monotonic_ns();
-    while !nodes.iter().all(FaultyNode::finished) {
-        obs.poll(&est, &status);
-    }
-    let settle = Instant::now() + Duration::from_millis(400);
-    while Instant::now() < settle {
-        obs.poll(&est, &status);
-    }
-    let logs: Vec<_> = nodes.into_iter().map(FaultyNode::stop).collect();
-    daemon.terminate();
-    let (code, stderr) = daemon.wait(Duration::from_secs(10));
-    assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
+    let (obs, logs, released_ns) = LiveRun::start("faults-signal", specs, 21, STREAM_S).finish();
     for i in 0..4u32 {
         let mine = obs.of(i);
         eprintln!(

@@ -543,3 +543,74 @@ pub fn release_when_open(
         "daemon never opened every device: {open:?}"
     );
 }
+
+/// One live run of the fault tests: four wheels, each a [`FaultyNode`] on its own link, all
+/// read by one daemon over `--serial`, everything it published observed.
+pub struct LiveRun {
+    obs: Observed,
+    logs: Vec<NodeLog>,
+    released_ns: u64,
+    daemon: crate::common::Daemon,
+    _dir: tempfile::TempDir,
+}
+
+impl LiveRun {
+    /// Starts the daemon on four links (in a temp dir, under a unique service named after
+    /// `tag`), streams wheel `i` at `specs[i]` (speed km/h, fault; seed `seed0 + i`) for
+    /// `duration_s`, and observes until 400 ms after the last node finished. The daemon is
+    /// still running on return: [`LiveRun::finish`] ends it.
+    pub fn start(tag: &str, specs: [(f64, Fault); 4], seed0: u64, duration_s: f64) -> LiveRun {
+        let service = crate::common::unique_service(tag);
+        let node = crate::common::test_node();
+        let est = EstimateSubscriber::new(&node, &service).unwrap();
+        let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let links: Vec<_> = (0..4)
+            .map(|i| dir.path().join(format!("wheel{i}")))
+            .collect();
+        let config = serial_config(dir.path(), &service, &links, "");
+        // The daemon starts before the ptys exist, so it cannot inherit their descriptors.
+        let daemon = crate::common::Daemon::start(&config, &["--duration", "60"]);
+        std::thread::sleep(Duration::from_millis(200));
+        let nodes: Vec<FaultyNode> = specs
+            .iter()
+            .enumerate()
+            .map(|(i, &(speed_kmh, fault))| {
+                let spec = NodeSpec {
+                    wheel: i as u8,
+                    speed_kmh,
+                    seed: seed0 + i as u64,
+                    fault,
+                };
+                FaultyNode::start(spec, &links[i], duration_s)
+            })
+            .collect();
+        let mut obs = Observed::default();
+        release_when_open(&nodes, &mut obs, &est, &status);
+        let released_ns = tire_daemon::monotonic_ns();
+        while !nodes.iter().all(FaultyNode::finished) {
+            obs.poll(&est, &status);
+        }
+        let settle = Instant::now() + Duration::from_millis(400);
+        while Instant::now() < settle {
+            obs.poll(&est, &status);
+        }
+        let logs = nodes.into_iter().map(FaultyNode::stop).collect();
+        LiveRun {
+            obs,
+            logs,
+            released_ns,
+            daemon,
+            _dir: dir,
+        }
+    }
+
+    /// Stops the daemon with SIGTERM, asserts it exits with 0, and hands back what was
+    /// observed: (published, node logs, release time).
+    pub fn finish(self) -> (Observed, Vec<NodeLog>, u64) {
+        self.daemon.terminate();
+        let (code, stderr) = self.daemon.wait(Duration::from_secs(10));
+        assert_eq!(code.and_then(|c| c.code()), Some(0), "{stderr}");
+        (self.obs, self.logs, self.released_ns)
+    }
+}

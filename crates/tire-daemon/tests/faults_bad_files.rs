@@ -36,10 +36,16 @@ fn assert_model_rejected(dir: &Path, name: &str, text: &str, needles: &[&str]) {
     std::fs::write(&path, text).unwrap();
     let config = dir.join(format!("{name}.toml"));
     std::fs::write(&config, format!("[model]\npath = {path:?}\n{WHEEL}")).unwrap();
+    assert_check_config_rejects(&config, &path, name, needles);
+}
+
+/// Runs `--check-config` on `config` and checks exit 2, that the message names the file at
+/// fault (`named`), and every `needles` entry.
+fn assert_check_config_rejects(config: &Path, named: &Path, name: &str, needles: &[&str]) {
     let (code, err) = run(&["--config", config.to_str().unwrap(), "--check-config"]);
     assert_eq!(code, Some(2), "{name}: {err}");
     assert!(
-        err.contains(path.to_str().unwrap()),
+        err.contains(named.to_str().unwrap()),
         "{name}: file not named: {err}"
     );
     for n in needles {
@@ -184,15 +190,7 @@ fn assert_config_rejected(dir: &Path, name: &str, text: &str, needles: &[&str]) 
     let model = common::any_model();
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, format!("[model]\npath = {model:?}\n{text}")).unwrap();
-    let (code, err) = run(&["--config", path.to_str().unwrap(), "--check-config"]);
-    assert_eq!(code, Some(2), "{name}: {err}");
-    assert!(
-        err.contains(path.to_str().unwrap()),
-        "{name}: file not named: {err}"
-    );
-    for n in needles {
-        assert!(err.contains(n), "{name}: {n:?} not named: {err}");
-    }
+    assert_check_config_rejects(&path, &path, name, needles);
     path
 }
 

@@ -531,9 +531,33 @@ impl<R: Read> Replay<R> {
         })
     }
 
-    fn non_finite(&mut self, topic: String, source: NonFinite) -> ReplayError {
-        self.rejected_non_finite += 1;
-        ReplayError::NonFinite { topic, source }
+    /// The JSON channels' common path: parse a record, then refuse (and count) one that fails
+    /// `validate`.
+    fn read_json<T: serde::de::DeserializeOwned>(
+        &mut self,
+        topic: &str,
+        data: &[u8],
+        validate: fn(&T) -> Result<(), NonFinite>,
+    ) -> Result<T, ReplayError> {
+        let record: T = match serde_json::from_slice(data) {
+            Ok(r) => r,
+            Err(source) => {
+                return Err(ReplayError::BadJson {
+                    topic: topic.to_owned(),
+                    source,
+                });
+            }
+        };
+        match validate(&record) {
+            Ok(()) => Ok(record),
+            Err(source) => {
+                self.rejected_non_finite += 1;
+                Err(ReplayError::NonFinite {
+                    topic: topic.to_owned(),
+                    source,
+                })
+            }
+        }
     }
 
     fn wait_for(&mut self, log_time_ns: u64) {
@@ -573,21 +597,15 @@ impl<R: Read> Iterator for Replay<R> {
                     }
                 },
                 Some(FEATURES_SCHEMA_NAME) => {
-                    match serde_json::from_slice::<FeatureRecord>(&message.data) {
-                        Ok(r) => match r.validate() {
-                            Ok(()) => ReplayItem::Features(r),
-                            Err(source) => return Some(Err(self.non_finite(topic, source))),
-                        },
-                        Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
+                    match self.read_json(&topic, &message.data, FeatureRecord::validate) {
+                        Ok(r) => ReplayItem::Features(r),
+                        Err(e) => return Some(Err(e)),
                     }
                 }
                 Some(ESTIMATE_SCHEMA_NAME) => {
-                    match serde_json::from_slice::<EstimateRecord>(&message.data) {
-                        Ok(r) => match r.validate() {
-                            Ok(()) => ReplayItem::Estimate(r),
-                            Err(source) => return Some(Err(self.non_finite(topic, source))),
-                        },
-                        Err(source) => return Some(Err(ReplayError::BadJson { topic, source })),
+                    match self.read_json(&topic, &message.data, EstimateRecord::validate) {
+                        Ok(r) => ReplayItem::Estimate(r),
+                        Err(e) => return Some(Err(e)),
                     }
                 }
                 _ => continue,

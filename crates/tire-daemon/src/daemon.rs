@@ -432,11 +432,11 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 // The host time of the bytes: when the reader's read returned (serial), or
                 // when the loop took them (replay, which has no receive time). Estimates,
                 // staleness and lateness all run on it.
-                let received_ns = match &item {
-                    Input::Chunk(chunk) => instant_clock.ns(chunk.received_at()),
-                    Input::Frame(_) | Input::State(..) => taken_ns,
+                let receive_time_ns = match &item {
+                    Input::Chunk(chunk) => Some(instant_clock.ns(chunk.received_at())),
+                    Input::Frame(_) | Input::State(..) => None,
                 };
-                let has_receive_time = matches!(item, Input::Chunk(_));
+                let received_ns = receive_time_ns.unwrap_or(taken_ns);
                 let index = wheel.index() as usize;
                 let mut on_event = |event: WheelEvent<'_>| match event {
                     WheelEvent::Frame(frame) => {
@@ -458,12 +458,10 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                     } => {
                         if publisher.publish_estimate(published).is_err() {
                             summary.send_failures += 1;
-                        } else if has_receive_time {
-                            summary.latency.record(
-                                published.monotonic_ns,
-                                taken_ns,
-                                sys::monotonic_ns(),
-                            );
+                        } else if let Some(received_ns) = receive_time_ns {
+                            summary
+                                .latency
+                                .record(received_ns, taken_ns, sys::monotonic_ns());
                         }
                         summary.estimates[published.wheel as usize % MAX_WHEELS] += 1;
                         if let Some(tx) = &record_tx

@@ -43,6 +43,8 @@ struct Outcome {
     spurious: usize,
     w_err_pct: Vec<f64>,
     v_err_pct: Vec<f64>,
+    /// |detected / true patch duration − 1|, %, every matched pass (W = duration × V).
+    dur_err_pct: Vec<f64>,
     /// Time from the true exit to the sample whose push returned the pass, ms (input time
     /// axis: the smoothing lag is included).
     emit_after_exit_ms: Vec<f64>,
@@ -70,6 +72,16 @@ impl Outcome {
     fn v_max(&self) -> f64 {
         percentile(&self.v_err_pct, 1.0)
     }
+    /// p99 of |edge error| over the passes after the first `skip`.
+    fn p99_after(&self, skip: usize) -> f64 {
+        percentile(
+            &self.errors_samples[(2 * skip).min(self.errors_samples.len())..],
+            0.99,
+        )
+    }
+    fn dur_max(&self) -> f64 {
+        percentile(&self.dur_err_pct, 1.0)
+    }
     fn print(&self) {
         let stats = |v: &[f64]| {
             let n = v.len().max(1) as f64;
@@ -90,7 +102,7 @@ impl Outcome {
             percentile(&self.emit_after_exit_ms, 1.0)
         );
         println!(
-            "{:<28} passes {:>4} missed {} spurious {} | |edge err| median {:.2} p99 {:.2} samples | W err max {:.2} % | V err max {:.3} %",
+            "{:<28} passes {:>4} missed {} spurious {} | |edge err| median {:.2} p99 {:.2} samples | W err max {:.2} % | V err max {:.3} % | duration err max {:.2} %",
             self.label,
             self.required,
             self.missed,
@@ -98,13 +110,40 @@ impl Outcome {
             self.median(),
             self.p99(),
             self.w_max(),
-            self.v_max()
+            self.v_max(),
+            self.dur_max()
         );
     }
 }
 
+/// What the chain's strain input is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StrainInput {
+    /// The simulated gauge.
+    Simulated,
+    /// No gauge: the channel reads 0.
+    Absent,
+    /// A dead gauge: white noise of this rms, µε, and no signal.
+    NoiseOnly(f32),
+    /// The simulated gauge, this many samples late (a slower amplifier than tire-sim's).
+    Delayed(usize),
+}
+
 fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
+    run_with(label, scenario, min_speed_mps, StrainInput::Simulated)
+}
+
+fn run_with(label: &str, scenario: &Scenario, min_speed_mps: f32, strain: StrainInput) -> Outcome {
     let mut sim = Simulator::new(scenario).expect("valid scenario");
+    let mut delay = std::collections::VecDeque::new();
+    // Deterministic white noise for the dead-gauge input (xorshift, Box–Muller).
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
     let config = ChainConfig {
         sample_rate_hz: scenario.sample_rate_hz as f32,
         circumference_m: scenario.tire.rolling_circumference_m as f32,
@@ -112,6 +151,7 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(ChainConfig::default().edge_window_fraction),
+        strain_edges: std::env::var_os("EDGES_RADIAL_ONLY").is_none(),
         ..ChainConfig::default()
     };
     let mut chain = FeatureChain::new(&config).expect("valid chain config");
@@ -128,7 +168,22 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
             } else {
                 s.accel_mps2[2]
             },
-            strain_ue: s.strain_ue,
+            strain_ue: match strain {
+                StrainInput::Simulated => s.strain_ue,
+                StrainInput::Absent => 0.0,
+                StrainInput::NoiseOnly(rms) => {
+                    let (u1, u2) = (uniform(), uniform());
+                    rms * ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+                }
+                StrainInput::Delayed(n) => {
+                    delay.push_back(s.strain_ue);
+                    if delay.len() > n {
+                        delay.pop_front().unwrap_or(0.0)
+                    } else {
+                        0.0
+                    }
+                }
+            },
             saturated: s.saturated,
         };
         if let Some(p) = chain.push(sample) {
@@ -239,6 +294,9 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
             (d.patch.exit_s - t.exit_s) * FS,
         );
         out.emit_after_exit_ms.push((emitted_s[i] - t.exit_s) * 1e3);
+        out.dur_err_pct.push(
+            ((d.patch.exit_s - d.patch.entry_s) / (t.exit_s - t.entry_s) - 1.0).abs() * 100.0,
+        );
         out.entry_signed.push(e_err);
         out.exit_signed.push(x_err);
         if std::env::var_os("EDGES_DIAG").is_some() {
@@ -270,12 +328,20 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
     out
 }
 
+/// `EDGES_SEED=n` adds n to every run's seed (other nuisance draws, phases and noise).
+fn seed_offset() -> u64 {
+    std::env::var("EDGES_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+}
+
 fn constant(surface: SurfaceKind, kmh: f64) -> Outcome {
     let mut scenario = Scenario::constant(
         kmh_to_mps(kmh),
         Road::uniform(surface),
         60.0,
-        1000 + kmh as u64,
+        1000 + kmh as u64 + seed_offset(),
     );
     if let Some(v) = std::env::var("EDGES_TONE")
         .ok()
@@ -350,21 +416,65 @@ fn check(surface: SurfaceKind, cases: &[(f64, f64, f64)]) {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
+/// The strain edges must not be needed: without a gauge (channel at 0) or with a dead one
+/// (noise, no signal) every edge is timed on the radial channel alone, and what the radial
+/// channel does alone must still hold (it is the path the synthetic edge-shape tests in
+/// tire-dsp cover). Also the opposite: a gauge slower than tire-sim's (its edges 4 samples
+/// late) is calibrated against the radial channel over the passes.
+#[test]
+fn edges_without_a_usable_strain_gauge_and_with_a_late_one() {
+    let mut bad = Vec::new();
+    for (surface, kmh) in [(SurfaceKind::Cement, 30.0), (SurfaceKind::FreshSnow, 20.0)] {
+        let scenario = Scenario::constant(
+            kmh_to_mps(kmh),
+            Road::uniform(surface),
+            60.0,
+            1000 + kmh as u64 + seed_offset(),
+        );
+        for input in [StrainInput::Absent, StrainInput::NoiseOnly(2.0)] {
+            let mut o = run_with(
+                &format!("{surface:?} {kmh} km/h, strain {input:?}"),
+                &scenario,
+                0.0,
+                input,
+            );
+            o.expected = (60.0 * kmh_to_mps(kmh) / scenario.tire.rolling_circumference_m) as usize;
+            bad.extend(feature_failures(&o));
+            bad.extend(timing_failures(&o, 1.0, 3.0));
+        }
+        // Until a mean shape holds five passes the offset is not measured and the strain
+        // edge is taken as it is (here 4.3–4.7 samples late); from the fifth pass on the
+        // offset is measured and the target holds.
+        let mut o = run_with(
+            &format!("{surface:?} {kmh} km/h, strain 4 samples late"),
+            &scenario,
+            0.0,
+            StrainInput::Delayed(4),
+        );
+        o.expected = (60.0 * kmh_to_mps(kmh) / scenario.tire.rolling_circumference_m) as usize;
+        bad.extend(feature_failures(&o));
+        bad.extend(timing_failures(&o, 1.0, f64::INFINITY));
+        if o.p99_after(4) > 3.0 {
+            bad.push(format!(
+                "{}: p99 after the first 4 passes {:.2} (max 3) samples",
+                o.label,
+                o.p99_after(4)
+            ));
+        }
+    }
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
 #[test]
 fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
-    // SPEC target from 20 km/h. 10 km/h is a known limit (tire-dsp README), diagnosed with
-    // the switches in the module doc: the signed errors there are entry +0.45 ± 2.2, exit
-    // −0.98 ± 2.5 samples, i.e. per-pass scatter, not bias (on the noise-free signal the
-    // same detector is at +0.2 / −0.3 samples, median 0.08); the scatter is the tread-block
-    // tone (93 Hz, random phase per pass, full strength in the patch): with the tone share
-    // set to 0 it falls to ±0.8 samples. This run's tone period is 0.280 P (`EDGES_DIAG=1`),
-    // off the 0.35 P window's spectral null (0.245 P); with the window moved onto it by hand
-    // (`EDGES_FRAC=0.40`) the case measures 0.94 / 4.00. Bound = measured level (1.86 / 5.70)
-    // with a margin.
+    // SPEC target at every speed. Before the strain edges, 10 km/h missed it (1.86 / 5.70):
+    // the tread-block tone scattered the radial edge times by ±2.2–2.5 samples per pass.
+    // The strain channel carries no tread tone, and the offset the mean radial shape puts
+    // on it averages the tone out over the passes.
     check(
         SurfaceKind::Cement,
         &[
-            (10.0, 2.0, 6.0),
+            (10.0, 1.0, 3.0),
             (20.0, 1.0, 3.0),
             (30.0, 1.0, 3.0),
             (40.0, 1.0, 3.0),
@@ -375,16 +485,16 @@ fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
 
 #[test]
 fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
-    // Detection, W and V meet the targets at every speed, timing from 20 km/h. 10 km/h is a
-    // known limit held to its measured level (3.02 / 10.97) with a margin: the 7.7 m/s² snow
-    // dip spread over ~140 samples under this run's 3.4 m/s² sensor noise has a Cramér–Rao
-    // bound of 2.5 samples (s.d.) for one edge time from white noise alone (`EDGES_DIAG=1`
-    // prints it), so even an ideal single-pass estimator would sit near median 1.7, p99 6.5;
-    // measured s.d. 4.4 / 3.5 samples, vibration off changes nothing.
+    // SPEC target at every speed. On the radial channel alone 10 km/h cannot meet it: the
+    // 7.7 m/s² snow dip spread over ~140 samples under the run's 3.4 m/s² sensor noise bounds
+    // one edge time at 2.5 samples s.d. (Cramér–Rao, `EDGES_DIAG=1`; measured 3.02 / 10.99
+    // with `EDGES_RADIAL_ONLY=1`). The strain edge (a ~390 µε step under 2 µε noise) is
+    // timed to a fraction of a sample, and the radial definition is carried over as an offset
+    // measured on the mean radial shape of the passes, which averages the noise.
     check(
         SurfaceKind::FreshSnow,
         &[
-            (10.0, 3.5, 12.0),
+            (10.0, 1.0, 3.0),
             (20.0, 1.0, 3.0),
             (30.0, 1.0, 3.0),
             (40.0, 1.0, 3.0),
@@ -397,7 +507,7 @@ fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
 fn paper_braking_runs_over_cement_and_snow_detect_every_pass_above_10_kmh() {
     let mut bad = Vec::new();
     for v0 in [35.0, 40.0, 45.0, 50.0] {
-        let scenario = Scenario::paper_braking(v0, 2000 + v0 as u64);
+        let scenario = Scenario::paper_braking(v0, 2000 + v0 as u64 + seed_offset());
         let o = run(
             &format!("paper braking from {v0} km/h"),
             &scenario,
@@ -409,24 +519,25 @@ fn paper_braking_runs_over_cement_and_snow_detect_every_pass_above_10_kmh() {
                 o.label, o.required, o.missed, o.spurious
             ));
         }
-        // SPEC target for the median in every run and for p99 from 35 and 45 km/h. Known
-        // limit: p99 from 40 km/h is 3.07 and from 50 km/h 4.76 samples. With 18–22 edges per
-        // run p99 is the worst edge, and those are the last cement passes at 5–7 m/s after the
-        // snow: the patch duration has jumped twice, the mean shape has restarted and holds
-        // too few passes for the edge-matched estimate. Bound = measured level with a margin.
-        let p99_max = match v0 as u32 {
-            40 => 3.5,
-            50 => 5.5,
-            _ => 3.0,
-        };
-        bad.extend(timing_failures(&o, 1.0, p99_max));
-        // The tire's own V is a revolution mean carried forward with the last change in
-        // speed; at the brake onset and the snow edges (deceleration steps from 0 to 0.75 g
-        // to 0.23 g) that is a few % off, and W = duration × V inherits it. Known limit:
-        // with an external wheel speed W is as good as at constant speed.
-        // Measured max 5.0–9.6 %.
-        if o.w_max() > 10.0 {
-            bad.push(format!("{}: W error {:.2} % (max 10)", o.label, o.w_max()));
+        // SPEC target in every run. (On the radial channel alone p99 from 40 and 50 km/h was
+        // 3.07 and 4.76: the last cement passes after the snow, where the restarted mean shape
+        // held too few passes; strain-anchored passes need no mean shape to be timed.)
+        bad.extend(timing_failures(&o, 1.0, 3.0));
+        // W = duration × V. The duration comes from the edges alone and is held here (2 %:
+        // at 50 km/h the patch is ~75 samples, so 1 sample on each edge is 2.7 %). The
+        // tire's own V is a revolution mean carried forward with the last change in speed; at
+        // the brake onset and the snow edges (deceleration steps from 0 to 0.75 g to 0.23 g)
+        // it is off by up to ~10.5 % (measured), and W inherits that: a known limit that an
+        // external wheel speed removes (W is then as good as at constant speed).
+        if o.dur_max() > 2.0 {
+            bad.push(format!(
+                "{}: patch duration error {:.2} % (max 2)",
+                o.label,
+                o.dur_max()
+            ));
+        }
+        if o.v_max() > 11.0 {
+            bad.push(format!("{}: V error {:.2} % (max 11)", o.label, o.v_max()));
         }
     }
     assert!(bad.is_empty(), "{bad:#?}");

@@ -35,6 +35,9 @@ pub struct ChainConfig {
     pub level_tau_fraction: f32,
     /// Remove the edge-timing window bias with a running mean edge shape (true).
     pub edge_bias_correction: bool,
+    /// Time the edges on the strain channel where it is clear of its noise, the radial
+    /// definition kept through the running mean radial shape (true).
+    pub strain_edges: bool,
 }
 
 impl Default for ChainConfig {
@@ -50,6 +53,7 @@ impl Default for ChainConfig {
             detect_fraction: 0.15,
             level_tau_fraction: 1.0 / 24.0,
             edge_bias_correction: true,
+            strain_edges: true,
         }
     }
 }
@@ -220,6 +224,7 @@ impl FeatureChain {
             detect_fraction: config.detect_fraction,
             level_tau_fraction: config.level_tau_fraction,
             bias_correction: config.edge_bias_correction,
+            strain_edges: config.strain_edges,
         });
         Ok(Self {
             config: *config,

@@ -1,6 +1,6 @@
 //! Contact-patch edge detection: one [`ContactPatch`] per pass of the sensor through the patch.
 //!
-//! Three stages, all allocation-free:
+//! Four stages, all allocation-free:
 //!
 //! 1. **Coarse detection** on the smoothed radial acceleration `y`. An off-patch level `R`
 //!    follows `y` (Brown's double exponential smoothing, time constant 1/24 of the revolution
@@ -36,6 +36,24 @@
 //!    smoothed over passes), not to the patch. The wide-window side of the difference is the
 //!    template centre itself (every pass is anchored at its own wide extremum), so the
 //!    correction also removes the part of the bias that the noise causes.
+//! 4. **Strain edges** (when the gauge gives them). The radial channel alone cannot time a
+//!    shallow, broad edge under sensor noise: fresh snow at 10 km/h keeps a 7.7 m/s² dip over
+//!    ~140 samples under ~3.4 m/s² of white noise, which bounds any single-pass estimate at
+//!    ~2.5 samples s.d. (Cramér–Rao); the tread-block tone scatters it on cement at low
+//!    speed. The strain gauge sees the same liner bending as a step of hundreds of µε under
+//!    a few µε of noise and no tread tone, so its steepest rise (entry) and fall (exit),
+//!    taken on a linear derivative of half-width 0.05 P, are timed to a fraction of a sample.
+//!    The SPEC definition stays radial: each edge's mean radial shape is then anchored at the
+//!    strain edge (the passes line up to that fraction of a sample, so the mean averages the
+//!    noise and the tone away), and the steepest point of that mean (edge-matched quintic
+//!    derivative, least-squares vertex) is the offset added to the strain edge. The offset is
+//!    shrunk toward its prior (0 ± 2.5 samples at a cold start; after a new surface restarts
+//!    the mean shape, the offset the previous shape measured ± 0.5, kept as a share of the
+//!    revolution) by how well the mean pins it (single-pass scatter / passes), and not used
+//!    before the mean holds five passes. A strain edge counts only if its slope is 10 noise
+//!    standard deviations of the slope estimate and 4 times the steepest strain slope inside
+//!    the patch, and lies within the wide radial window of the radial edge; otherwise (no
+//!    gauge, a dead or drifting channel) that edge is timed by stages 2–3 alone.
 //!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`
@@ -98,6 +116,10 @@ pub struct EdgeConfig {
     /// Remove the window bias of the edge times with a running mean edge shape (see
     /// [`EdgeDetector`]).
     pub bias_correction: bool,
+    /// Time each edge on the strain channel when its edge is clear of the strain noise, and
+    /// take the radial definition from the running mean radial shape around it (see the
+    /// module doc, stage 4). Off: radial channel only.
+    pub strain_edges: bool,
 }
 
 impl Default for EdgeConfig {
@@ -110,6 +132,7 @@ impl Default for EdgeConfig {
             detect_fraction: 0.15,
             level_tau_fraction: 1.0 / 24.0,
             bias_correction: true,
+            strain_edges: true,
         }
     }
 }
@@ -175,6 +198,7 @@ pub struct EdgeDetector {
     /// Smoothed patch duration, samples.
     patch_est: Option<f64>,
     last_entry_s: Option<f64>,
+    /// Mean shapes anchored at the edges in use (strain edges where the gauge gives them).
     entry_template: EdgeTemplate,
     exit_template: EdgeTemplate,
     /// Cached tracker gains `(a_c, a_r)` and the period estimate they were computed for
@@ -478,13 +502,52 @@ impl EdgeDetector {
         let despiked = |i: u64| hist.raw_despiked(i);
         let (entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, h, -1.0);
         let (exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, h, 1.0);
-        Some(TimedEdges {
+        let mut t = TimedEdges {
             entry_pos,
             exit_pos,
             entry_slope,
             exit_slope,
             h,
-        })
+            entry_strain: false,
+            exit_strain: false,
+        };
+        if self.config.strain_edges && pc >= 32 {
+            // Strain noise from the first differences of the in-patch plateau (white noise:
+            // var(Δ) = 2σ²); the middle half of the crossings, at most 256 samples.
+            let (q_lo, q_hi) = (entry + pc / 4, (exit - pc / 4).min(entry + pc / 4 + 256));
+            let mut d2 = 0.0f64;
+            for i in q_lo..q_hi {
+                let d = (hist.strain(i + 1) - hist.strain(i)) as f64;
+                d2 += d * d;
+            }
+            let noise = libm::sqrt(d2 / (2.0 * (q_hi - q_lo).max(1) as f64));
+            let scale = (h as f64 / self.config.edge_window_fraction as f64) * 2.0;
+            let hs = (libm::round(STRAIN_EDGE_FRACTION * scale) as u64).clamp(2, h - 1);
+            // The steepest strain slope inside the patch (middle half, every `hs` samples): an
+            // edge must stand out against it, so a strain that is smooth but not a step at the
+            // patch (drift, a slow oscillation, another load case) is not taken for one.
+            let strain = |i: u64| hist.strain(i);
+            let mut inner = 0.0f32;
+            let mut c = (entry + pc / 4).max(hs + 1);
+            while c + hs + 1 < exit - pc / 4 {
+                inner = inner.max(libm::fabsf(slope_at(&strain, c, hs)));
+                c += hs;
+            }
+            // Noise of the slope estimate: σ / √Σk².
+            let s2 = (hs * (hs + 1) * (2 * hs + 1) / 3) as f64;
+            let floor = (STRAIN_EDGE_SNR * noise / libm::sqrt(s2))
+                .max(STRAIN_EDGE_DOMINANCE * inner as f64);
+            // Strain rises into the patch (the flattened liner is in tension) and falls out.
+            if let Some(e) = strain_edge(hist, entry_pos, e_lo, e_hi, h, hs, floor, 1.0) {
+                t.entry_pos = e;
+                t.entry_strain = true;
+            }
+            if let Some(x) = strain_edge(hist, exit_pos, x_lo, x_hi, h, hs, floor, -1.0) {
+                t.exit_pos = x;
+                t.exit_strain = true;
+            }
+        }
+        Some(t)
     }
 
     /// Bias correction with the running mean shapes (stage 3); `None` when the edges cross.
@@ -496,18 +559,32 @@ impl EdgeDetector {
         if self.config.bias_correction {
             let p = t.exit_pos - t.entry_pos;
             let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
-            if let Some(e) = self
-                .entry_template
-                .refine(hist, t.entry_pos, p, t.h, scale, -1.0)
-            {
-                t.entry_pos = e;
+            // Revolution period in samples, 0 before one is measured (no carried offset).
+            let pass = PassScale {
+                patch: p,
+                h: t.h,
+                scale,
+                rev_samples: self.period_est_s.map_or(0.0, |t| t * self.fs),
+            };
+            let edges = [
+                (t.entry_pos, t.entry_strain, -1.0f32),
+                (t.exit_pos, t.exit_strain, 1.0),
+            ];
+            let mut out = [t.entry_pos, t.exit_pos];
+            for (k, (pos, strain, sign)) in edges.into_iter().enumerate() {
+                let shape = if k == 0 {
+                    &mut self.entry_template
+                } else {
+                    &mut self.exit_template
+                };
+                // Radial anchor: the wide extremum less the bias its mean shape shows (stage
+                // 3). Strain anchor: the strain edge plus the offset of the radial edge that
+                // the strain-anchored mean shape measures (stage 4).
+                if let Some(e) = shape.refine(hist, pos, &pass, sign, strain) {
+                    out[k] = e;
+                }
             }
-            if let Some(x) = self
-                .exit_template
-                .refine(hist, t.exit_pos, p, t.h, scale, 1.0)
-            {
-                t.exit_pos = x;
-            }
+            [t.entry_pos, t.exit_pos] = out;
         }
         (t.exit_pos > t.entry_pos).then_some(t)
     }
@@ -594,6 +671,44 @@ struct TimedEdges {
     exit_slope: f32,
     /// Derivative half-width in use, samples.
     h: u64,
+    /// The entry / exit time is the strain edge (else the radial wide-window extremum).
+    entry_strain: bool,
+    exit_strain: bool,
+}
+
+/// Strain edge derivative half-width, in patch durations.
+const STRAIN_EDGE_FRACTION: f64 = 0.05;
+/// A strain edge counts only if its slope is this many noise standard deviations of the
+/// slope estimate: pure noise peaks at ~4 over an edge search.
+const STRAIN_EDGE_SNR: f64 = 10.0;
+
+/// A strain edge's slope must also be this many times the steepest strain slope inside the
+/// patch.
+const STRAIN_EDGE_DOMINANCE: f64 = 4.0;
+
+/// The strain edge within `radial ± h` (clipped to `[lo, hi]`): steepest rise (`sign` +1) or
+/// fall (−1) of the strain on a linear derivative of half-width `hs`; `None` unless that slope
+/// exceeds `floor` (per sample): no gauge, a dead channel or a strain without a step at the
+/// patch give none.
+#[allow(clippy::too_many_arguments)]
+fn strain_edge<const H: usize>(
+    hist: &History<H>,
+    radial: f64,
+    lo: u64,
+    hi: u64,
+    h: u64,
+    hs: u64,
+    floor: f64,
+    sign: f32,
+) -> Option<f64> {
+    let c = libm::round(radial) as u64;
+    let (a, b) = (c.saturating_sub(h).max(lo), (c + h).min(hi));
+    if a >= b {
+        return None;
+    }
+    let strain = |i: u64| hist.strain(i);
+    let (pos, slope) = steepest(&strain, a, b, hs, sign);
+    (sign as f64 * slope as f64 > floor && (pos - radial).abs() <= h as f64).then_some(pos)
 }
 
 /// Pass window `[start, end)`: the patch plus one patch length on either side.
@@ -630,7 +745,7 @@ const SLOPE_SCRATCH: usize = 2048;
 fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f64, f32) {
     let n = (hi - lo + 1) as usize;
     if n > SLOPE_SCRATCH {
-        let (pos, v) = steepest_of(&|c| sign * slope_at(x, c, h), lo, hi, h);
+        let (pos, v) = steepest_of(&|c| sign * slope_at(x, c, h), lo, hi, h, 0.7);
         return (pos, sign * v);
     }
     let mut slopes = [0.0f32; SLOPE_SCRATCH];
@@ -651,13 +766,14 @@ fn steepest<F: Fn(u64) -> f32>(x: &F, lo: u64, hi: u64, h: u64, sign: f32) -> (f
         acc += hf * out + (hf + 1.0) * inn - a;
         *slot = sign * (acc / s2) as f32;
     }
-    let (pos, v) = steepest_of(&|c| slopes[(c - lo) as usize], lo, hi, h);
+    let (pos, v) = steepest_of(&|c| slopes[(c - lo) as usize], lo, hi, h, 0.7);
     (pos, sign * v)
 }
 
 /// [`steepest`] on given (sign-applied) slope values `v(c)` for `c` in `[lo, hi]`; returns the
-/// position and the sign-applied slope there.
-fn steepest_of<V: Fn(u64) -> f32>(v: &V, lo: u64, hi: u64, h: u64) -> (f64, f32) {
+/// position and the sign-applied slope there. The vertex is fitted over the stretch above
+/// `top` × the peak.
+fn steepest_of<V: Fn(u64) -> f32>(v: &V, lo: u64, hi: u64, h: u64, top: f32) -> (f64, f32) {
     let mut best = lo;
     let mut best_v = f32::NEG_INFINITY;
     for c in lo..=hi {
@@ -668,13 +784,13 @@ fn steepest_of<V: Fn(u64) -> f32>(v: &V, lo: u64, hi: u64, h: u64) -> (f64, f32)
         }
     }
     // Sub-sample vertex: least-squares parabola through the slope values around the
-    // maximum, over the stretch where the slope stays above 70 % of its peak (at least
+    // maximum, over the stretch where the slope stays above `top` (0.7 for the edge search) of its peak (at least
     // ±1 sample, at most ±2h). On broad, noisy edges (fresh snow) the top of the slope
     // curve is flat and a 3-point parabola mostly fits noise; the wider fit averages it.
     let mut pos = best as f64;
     let mut val = best_v;
     if best > lo && best < hi && best_v > 0.0 {
-        let floor = 0.7 * best_v;
+        let floor = top * best_v;
         let span = 2 * h;
         let mut l = 1u64;
         while l < span && best - l > lo && v(best - l - 1) > floor {
@@ -804,6 +920,17 @@ impl OddSlope {
         acc
     }
 
+    /// Sub-sample extremum of this slope over `[lo, hi]`, refined by the least-squares
+    /// parabola of [`steepest_of`] over the top [`LSQ_TOP`] of the slope pulse: on a noisy mean
+    /// with a flat-topped slope (broad edges) three points mostly fit the noise.
+    fn steepest_lsq<F: Fn(u64) -> f32>(&self, x: &F, lo: u64, hi: u64, sign: f64) -> f64 {
+        let mut v = [0.0f32; TEMPLATE_POINTS];
+        for c in lo..=hi {
+            v[c as usize] = (sign * self.at(x, c)) as f32;
+        }
+        steepest_of(&|c| v[c as usize], lo, hi, self.m, LSQ_TOP).0
+    }
+
     /// Sub-sample extremum of this slope over `[lo, hi]` (see [`steepest`]), refined by a
     /// 3-point parabola: for the quiet mean shape on its fine grid.
     fn steepest<F: Fn(u64) -> f32>(&self, x: &F, lo: u64, hi: u64, sign: f64) -> f64 {
@@ -828,6 +955,11 @@ impl OddSlope {
         pos
     }
 }
+
+/// Share of the peak above which the least-squares vertex of a strain-anchored mean shape's
+/// slope is fitted: wide enough to average the mean's residual noise, narrow enough that an
+/// asymmetric slope pulse (edge pulse on one side) does not pull the vertex to its broad side.
+const LSQ_TOP: f32 = 0.5;
 
 /// Grid points of an edge template.
 const TEMPLATE_POINTS: usize = 257;
@@ -863,6 +995,56 @@ const FINE_WIDTH_FACTOR: f64 = 1.5;
 /// soft-dip synthetic shape and fresh snow got worse p99 with it).
 const SHARP_EDGE_WIDTH: f64 = 1.25 * TEMPLATE_FINE_HALF;
 
+/// Passes in the running mean shape of a strain-anchored edge (its smallest weight is one
+/// over this): strain anchoring keeps the passes aligned to a fraction of a sample, so the
+/// mean can average longer than the radial-anchored one.
+const STRAIN_MEAN_PASSES: u32 = 100;
+/// Prior standard deviation of the offset between the strain edge and the radial edge, samples,
+/// at a cold start (prior mean 0: the gauge and the accelerometer sit at the same point).
+const STRAIN_OFFSET_PRIOR: f64 = 2.5;
+/// The same after a restart of the mean shape (a new surface), whose prior mean is the offset
+/// the previous shape measured: the offset is the sensors' geometry, which a surface changes
+/// little (measured on tire-sim: cement and fresh snow differ by < 0.6 samples at 20–50 km/h).
+const STRAIN_OFFSET_CARRIED: f64 = 0.5;
+/// Passes a strain-anchored mean shape needs before its offset is measured (before that, the
+/// prior alone).
+const STRAIN_MIN_PASSES: u32 = 5;
+
+/// What the mean shapes need to know of the pass being refined.
+#[derive(Debug, Clone, Copy)]
+struct PassScale {
+    /// Pass duration (entry to exit), samples.
+    patch: f64,
+    /// Half-width of the wide edge-timing derivative, samples.
+    h: u64,
+    /// Centripetal level the shapes are normalised by, m/s².
+    scale: f32,
+    /// Revolution period, samples (0: not yet measured).
+    rev_samples: f64,
+}
+
+/// Where a template's steepest point is measured.
+enum Locate {
+    /// Linear least-squares slope of half-width `h` over `[lo, hi]`.
+    Linear { lo: u64, hi: u64, h: u64 },
+    /// Edge-matched quintic slope over `[lo, hi]`.
+    Quintic { lo: u64, hi: u64, slope: OddSlope },
+    /// The same, its extremum refined by a least-squares parabola over the top of the pulse.
+    QuinticLsq { lo: u64, hi: u64, slope: OddSlope },
+}
+
+impl Locate {
+    /// Sub-sample grid position of the steepest fall (`sign` −1) or rise (+1) of `v`.
+    fn at(&self, v: &[f32; TEMPLATE_POINTS], sign: f32) -> f64 {
+        let x = |i: u64| v[i as usize];
+        match self {
+            Locate::Linear { lo, hi, h } => steepest(&x, *lo, *hi, *h, sign).0,
+            Locate::Quintic { lo, hi, slope } => slope.steepest(&x, *lo, *hi, sign as f64),
+            Locate::QuinticLsq { lo, hi, slope } => slope.steepest_lsq(&x, *lo, *hi, sign as f64),
+        }
+    }
+}
+
 /// Running mean shape of one edge, on a grid in units of the patch duration, used to remove
 /// the bias of the wide edge-timing derivative.
 ///
@@ -882,6 +1064,16 @@ struct EdgeTemplate {
     ref_patch: f64,
     /// Smoothed edge width (FWHM of the slope), patch durations; 0 = not yet measured.
     width: f64,
+    /// The passes are anchored at their strain edge (else at the radial wide extremum).
+    strain_anchor: bool,
+    /// Running variance of single-pass offsets about the mean's, samples² (strain anchor).
+    offset_var: f64,
+    /// Strain anchor: the offset this mean shape started from, and the last one it gave, as
+    /// shares of the revolution period.
+    prior_offset_rev: f64,
+    last_offset_rev: f64,
+    /// The prior is an offset measured on an earlier mean shape (not the cold-start 0).
+    carried: bool,
 }
 
 impl EdgeTemplate {
@@ -891,22 +1083,32 @@ impl EdgeTemplate {
             count: 0,
             ref_patch: 0.0,
             width: 0.0,
+            strain_anchor: false,
+            offset_var: 0.0,
+            prior_offset_rev: 0.0,
+            last_offset_rev: 0.0,
+            carried: false,
         }
     }
 
     /// Refines the edge time of one pass and updates the template with it.
     ///
-    /// `coarse` is the wide-window slope extremum, samples; `patch` the pass duration,
-    /// samples; `h` the wide derivative half-width. Returns the refined edge time, samples.
+    /// `coarse` is the anchor (the wide-window slope extremum, or the strain edge when
+    /// `strain_anchor`), samples. Returns the refined edge time, samples.
     fn refine<const H: usize>(
         &mut self,
         hist: &History<H>,
         coarse: f64,
-        patch: f64,
-        h: u64,
-        scale: f32,
+        pass: &PassScale,
         sign: f32,
+        strain_anchor: bool,
     ) -> Option<f64> {
+        let PassScale {
+            patch,
+            h,
+            scale,
+            rev_samples,
+        } = *pass;
         let du = 2.0 * TEMPLATE_HALF_SPAN / (TEMPLATE_POINTS - 1) as f64;
         let span = TEMPLATE_HALF_SPAN * patch;
         // Everything below reads the history within `coarse ± span`.
@@ -915,41 +1117,76 @@ impl EdgeTemplate {
         if patch.is_nan() || patch <= 4.0 || lo < 2.0 || !hist.holds(lo as u64 - 1, hi as u64 + 3) {
             return None;
         }
-        if self.count == 0 || (patch / self.ref_patch - 1.0).abs() > 0.25 {
+        if self.count == 0
+            || (patch / self.ref_patch - 1.0).abs() > 0.25
+            || strain_anchor != self.strain_anchor
+        {
+            if strain_anchor != self.strain_anchor {
+                (self.prior_offset_rev, self.carried) = (0.0, false);
+            } else if self.count >= STRAIN_MIN_PASSES || self.carried {
+                // The previous mean shape measured the offset (or carried a measured one).
+                self.prior_offset_rev = self.last_offset_rev;
+                self.carried = true;
+            }
             self.count = 0;
+            self.strain_anchor = strain_anchor;
             self.ref_patch = patch;
             self.width = 0.0;
         }
         self.ref_patch += 0.2 * (patch - self.ref_patch);
         let step = du * patch;
         let centre = (TEMPLATE_POINTS / 2) as u64;
-        let sample = |t: f64| {
+        let at = |t: f64| {
             // t ≥ lo ≥ 2 here, so truncation is the floor (libm's floor was not inlined).
             let i = t as u64;
             let f = (t - i as f64) as f32;
-            (hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f) / scale
+            hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f
+        };
+        // Strain anchor: each grid point averages the samples of its own cell (points
+        // `step / k` apart) instead of interpolating two, so at low speed, where the grid is
+        // coarser than the samples, the mean uses every sample's noise averaging. (Kept to the
+        // span the history was checked for.)
+        let k = if strain_anchor {
+            (libm::ceil(step) as usize).clamp(1, 8)
+        } else {
+            1
+        };
+        let sub = step / k as f64;
+        let first_sub = -0.5 * (k - 1) as f64 * sub;
+        let sample = |t: f64| {
+            let mut acc = 0.0f32;
+            for j in 0..k {
+                acc += at((t + first_sub + j as f64 * sub).clamp(lo, hi));
+            }
+            acc / (k as f32 * scale)
         };
 
-        // The pass is added around its wide-window extremum, then the bias is measured on
-        // the updated mean (so the first pass corrects itself).
-        self.add(&sample, coarse, step);
-        // Every pass is anchored at its own wide-window extremum, so the template centre is
-        // where the wide window puts the edge *on average over noisy passes*; where the edge
-        // really is comes from a narrow window on the (quiet) mean (on sharp edges an
-        // edge-matched quintic one). Their difference is the bias to remove. (Measuring the
-        // wide window again on the quiet mean instead of taking the centre misses the part of
-        // the bias that noise itself causes: on an asymmetric slope peak the noisy argmax
-        // leans to the broad side.)
+        // The pass is added around its anchor, then the bias is measured on the updated mean
+        // (so the first pass corrects itself).
+        let mut single = [0.0f32; TEMPLATE_POINTS];
+        self.add(&sample, coarse, step, &mut single);
+        // Radial anchor: every pass is anchored at its own wide-window extremum, so the
+        // template centre is where the wide window puts the edge *on average over noisy
+        // passes*; where the edge really is comes from a narrow window on the (quiet) mean (on
+        // sharp edges an edge-matched quintic one). Their difference is the bias to remove.
+        // (Measuring the wide window again on the quiet mean instead of taking the centre
+        // misses the part of the bias that noise itself causes: on an asymmetric slope peak
+        // the noisy argmax leans to the broad side.) Strain anchor: the same difference is the
+        // offset of the radial edge from the strain edge.
         let wide = libm::round(h as f64 / step).max(1.0) as u64;
         let fine = libm::round(TEMPLATE_FINE_HALF / du).max(1.0) as u64;
         let reach = (wide + wide / 2).min(centre - wide - 2);
-        let vals = &self.values;
-        let x = |i: u64| vals[i as usize];
         let fine_reach = reach.min(centre - fine - 2);
-        let u_lin = steepest(&x, centre - fine_reach, centre + fine_reach, fine, sign).0;
-        let u_fine = if self.count >= FINE_MIN_PASSES {
+        let mut locate = Locate::Linear {
+            lo: centre - fine_reach,
+            hi: centre + fine_reach,
+            h: fine,
+        };
+        if self.count >= FINE_MIN_PASSES || self.strain_anchor {
             // Edge width (FWHM of the slope on a short cubic window), smoothed over passes;
             // the final derivative is matched to it.
+            let vals = &self.values;
+            let x = |i: u64| vals[i as usize];
             let m0 = libm::round(WIDTH_PROBE_HALF / du).max(2.0) as u64;
             let r0 = reach.min(centre - m0 - 2);
             let (lo0, hi0) = (centre - r0, centre + r0);
@@ -973,33 +1210,79 @@ impl EdgeTemplate {
             let fine = libm::round(FINE_WIDTH_FACTOR * self.width / du).max(2.0) as u64;
             let fine = fine.min(centre / 2);
             let fine_reach = reach.min(centre - fine - 2);
-            if self.width < SHARP_EDGE_WIDTH {
+            if self.width < SHARP_EDGE_WIDTH || strain_anchor {
                 // Quintic, not cubic: on the noise-free simulated signal the cubic fit of
                 // this width still left ≈ 1 sample of inward bias at 10 km/h (0.003 P).
-                OddSlope::quintic(fine).steepest(
-                    &x,
+                let (lo, hi, slope) = (
                     centre - fine_reach,
                     centre + fine_reach,
-                    sign as f64,
-                )
-            } else {
-                u_lin
+                    OddSlope::quintic(fine),
+                );
+                locate = if strain_anchor {
+                    Locate::QuinticLsq { lo, hi, slope }
+                } else {
+                    Locate::Quintic { lo, hi, slope }
+                };
             }
-        } else {
-            u_lin
-        };
-        let c = (u_fine - centre as f64) * step;
+        }
+        let offset = |v: &[f32; TEMPLATE_POINTS]| (locate.at(v, sign) - centre as f64) * step;
+        let mut c = offset(&self.values);
+        if strain_anchor {
+            // Shrink the offset measured on the mean toward 0 (the strain edge itself) by how
+            // well the mean pins it: single-pass offsets scatter with variance `var`, the
+            // mean of `n` passes with `var / n`; the prior is 0 ± STRAIN_OFFSET_PRIOR.
+            let d = offset(&single) - c;
+            let n = self.count.min(STRAIN_MEAN_PASSES) as f64;
+            let a = (1.0 / n).max(0.05);
+            self.offset_var = if self.count <= 1 {
+                d * d
+            } else {
+                self.offset_var + a * (d * d - self.offset_var)
+            };
+            // The prior's mean is the offset the previous mean shape ended with (a new surface
+            // restarts the shape, not the sensors' geometry): kept as a share of the
+            // revolution, since the offset is a distance along the liner, not a time.
+            let prior_mean = self.prior_offset_rev * rev_samples;
+            let sd = if self.carried {
+                STRAIN_OFFSET_CARRIED
+            } else {
+                STRAIN_OFFSET_PRIOR
+            };
+            let prior = sd * sd;
+            let var = if self.count < STRAIN_MIN_PASSES {
+                f64::INFINITY
+            } else {
+                self.offset_var
+            };
+            c = prior_mean + (c - prior_mean) * prior / (prior + var / n);
+            if rev_samples > 0.0 {
+                self.last_offset_rev = c / rev_samples;
+            }
+        }
         // Never move an edge by more than the wide window itself.
         (c.abs() <= h as f64).then_some(coarse + c)
     }
 
-    /// Adds a pass, resampled around `anchor` (samples), to the running mean shape.
-    fn add<F: Fn(f64) -> f32>(&mut self, sample: &F, anchor: f64, step: f64) {
+    /// Adds a pass, resampled around `anchor` (samples), to the running mean shape; the pass
+    /// alone is left in `single`.
+    fn add<F: Fn(f64) -> f32>(
+        &mut self,
+        sample: &F,
+        anchor: f64,
+        step: f64,
+        single: &mut [f32; TEMPLATE_POINTS],
+    ) {
         let centre = (TEMPLATE_POINTS / 2) as f64;
-        let alpha = (1.0 / (self.count + 1) as f32).max(TEMPLATE_MIN_WEIGHT);
+        let floor = if self.strain_anchor {
+            1.0 / STRAIN_MEAN_PASSES as f32
+        } else {
+            TEMPLATE_MIN_WEIGHT
+        };
+        let alpha = (1.0 / (self.count + 1) as f32).max(floor);
         let first = self.count == 0;
-        for (g, v) in self.values.iter_mut().enumerate() {
+        for (g, (v, one)) in self.values.iter_mut().zip(single.iter_mut()).enumerate() {
             let x = sample(anchor + (g as f64 - centre) * step);
+            *one = x;
             *v = if first { x } else { *v + alpha * (x - *v) };
         }
         self.count = self.count.saturating_add(1);
@@ -1033,7 +1316,7 @@ mod tests {
             for sign in [-1.0f32, 1.0] {
                 let (lo, hi) = (h + 2, 1023 - h - 2);
                 let (p, v) = steepest(&f, lo, hi, h, sign);
-                let (pd, vd) = steepest_of(&|c| sign * slope_at(&f, c, h), lo, hi, h);
+                let (pd, vd) = steepest_of(&|c| sign * slope_at(&f, c, h), lo, hi, h, 0.7);
                 let vd = sign * vd;
                 assert!((p - pd).abs() < 1e-3, "h {h} sign {sign}: {p} vs {pd}");
                 assert!(

@@ -134,9 +134,16 @@ pub fn steepest_m(s: &Synth, lead: bool) -> f64 {
     best_x
 }
 
-/// A generated run: radial samples plus the true entry/exit times of every pass.
+/// In-patch strain step of the synthetic gauge, µε, and its noise, µε rms.
+pub const STRAIN_STEP_UE: f64 = 400.0;
+pub const STRAIN_NOISE_UE: f64 = 2.0;
+
+/// A generated run: radial samples, a strain gauge following the same transition (a step of
+/// [`STRAIN_STEP_UE`] at the gate, no pulses: its steepest points are the gate centres, not the
+/// radial truth on the asymmetric shape), plus the true entry/exit times of every pass.
 pub struct Run {
     pub radial: Vec<f32>,
+    pub strain: Vec<f32>,
     pub truth: Vec<(f64, f64)>,
 }
 
@@ -150,6 +157,9 @@ pub fn generate(s: &Synth) -> Run {
     let lead_m = steepest_m(s, true);
     let trail_m = steepest_m(s, false);
     let mut radial = Vec::with_capacity(n);
+    let mut strain = Vec::with_capacity(n);
+    let mut strain_rng = Rng::new(s.seed ^ 0x5151_5151);
+    let (half, w) = (0.5 * s.contact_m, s.transition_half_m);
     for i in 0..n {
         let t = i as f64 / FS;
         // Distance rolled since the last contact-centre crossing, folded to ±C/2.
@@ -167,6 +177,8 @@ pub fn generate(s: &Synth) -> Run {
             a = (a / 0.980665).round() * 0.980665;
         }
         radial.push(a as f32);
+        let g = gate(s.shape, w, x - half) * gate(s.shape, w, -x - half);
+        strain.push((STRAIN_STEP_UE * g + STRAIN_NOISE_UE * strain_rng.normal()) as f32);
     }
     let mut truth = Vec::new();
     let mut k = 0.0f64;
@@ -181,7 +193,11 @@ pub fn generate(s: &Synth) -> Run {
         }
         truth.push((tc - lead_m / v, tc + trail_m / v));
     }
-    Run { radial, truth }
+    Run {
+        radial,
+        strain,
+        truth,
+    }
 }
 
 /// Percentile (nearest rank) of a copy of `v`.
@@ -206,14 +222,21 @@ pub struct Stats {
     pub passes: Vec<Pass>,
 }
 
+/// The chain over a radial signal, no strain gauge (channel at 0).
 pub fn run_chain(radial: &[f32], config: &ChainConfig) -> Vec<Pass> {
+    run_chain_with_strain(radial, &vec![0.0; radial.len()], config)
+}
+
+/// The chain over a radial signal and a strain signal of the same length.
+pub fn run_chain_with_strain(radial: &[f32], strain: &[f32], config: &ChainConfig) -> Vec<Pass> {
     let mut chain = FeatureChain::new(config).unwrap();
     radial
         .iter()
-        .filter_map(|&r| {
+        .zip(strain)
+        .filter_map(|(&r, &e)| {
             chain.push(Sample {
                 radial_mps2: r,
-                strain_ue: 0.0,
+                strain_ue: e,
                 saturated: false,
             })
         })

@@ -25,7 +25,7 @@
 //! derivative window fraction. The assertions hold for the default runs only.
 
 use tire_dsp::{ChainConfig, FeatureChain, Pass, Sample};
-use tire_sim::{PassTruth, Road, Scenario, Simulator, SurfaceKind, kmh_to_mps};
+use tire_sim::{PassTruth, Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
 
 const FS: f64 = 8000.0;
 
@@ -442,9 +442,9 @@ fn edges_without_a_usable_strain_gauge_and_with_a_late_one() {
             bad.extend(feature_failures(&o));
             bad.extend(timing_failures(&o, 1.0, 3.0));
         }
-        // Until a mean shape holds five passes the offset is not measured and the strain
-        // edge is taken as it is (here 4.3–4.7 samples late); from the fifth pass on the
-        // offset is measured and the target holds.
+        // Until a mean shape holds eight passes the offset is not measured and the strain
+        // edge is taken as it is (here 4.3–4.7 samples late); two passes after that the
+        // measured offset has caught up and the target holds.
         let mut o = run_with(
             &format!("{surface:?} {kmh} km/h, strain 4 samples late"),
             &scenario,
@@ -454,13 +454,52 @@ fn edges_without_a_usable_strain_gauge_and_with_a_late_one() {
         o.expected = (60.0 * kmh_to_mps(kmh) / scenario.tire.rolling_circumference_m) as usize;
         bad.extend(feature_failures(&o));
         bad.extend(timing_failures(&o, 1.0, f64::INFINITY));
-        if o.p99_after(4) > 3.0 {
+        if o.p99_after(10) > 3.0 {
             bad.push(format!(
-                "{}: p99 after the first 4 passes {:.2} (max 3) samples",
+                "{}: p99 after the first 10 passes {:.2} (max 3) samples",
                 o.label,
-                o.p99_after(4)
+                o.p99_after(10)
             ));
         }
+    }
+    assert!(bad.is_empty(), "{bad:#?}");
+}
+
+/// Surface changes in the middle of a long run: the mean shapes restart at each change, the
+/// strain-to-radial offset they measured is carried over (the sensors' geometry, not the
+/// surface's), so the passes right after a change are as good as the rest.
+#[test]
+fn surface_changes_at_constant_speed_keep_the_edges_on_target() {
+    let mut bad = Vec::new();
+    for kmh in [10.0, 20.0, 40.0] {
+        let v = kmh_to_mps(kmh);
+        // Cement for ~30 revolutions, 30 m of snow, cement again.
+        let snow_at = 30.0 * 1.99;
+        let road = Road::new(vec![
+            RoadSegment {
+                start_m: 0.0,
+                surface: SurfaceKind::Cement,
+            },
+            RoadSegment {
+                start_m: snow_at,
+                surface: SurfaceKind::FreshSnow,
+            },
+            RoadSegment {
+                start_m: snow_at + 30.0,
+                surface: SurfaceKind::Cement,
+            },
+        ])
+        .expect("valid road");
+        let duration = (snow_at + 30.0 + 20.0 * 1.99) / v;
+        let scenario = Scenario::constant(v, road, duration, 3000 + kmh as u64 + seed_offset());
+        let o = run(&format!("cement/snow/cement {kmh} km/h"), &scenario, 0.0);
+        if (o.missed, o.spurious) != (0, 0) {
+            bad.push(format!(
+                "{}: {} missed, {} spurious",
+                o.label, o.missed, o.spurious
+            ));
+        }
+        bad.extend(timing_failures(&o, 1.0, 3.0));
     }
     assert!(bad.is_empty(), "{bad:#?}");
 }

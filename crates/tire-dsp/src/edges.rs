@@ -50,7 +50,8 @@
 //!    shrunk toward its prior (0 ± 2.5 samples at a cold start; after a new surface restarts
 //!    the mean shape, the offset the previous shape measured ± 0.5, kept as a share of the
 //!    revolution) by how well the mean pins it (single-pass scatter / passes), and not used
-//!    before the mean holds five passes. A strain edge counts only if its slope is 10 noise
+//!    before the mean holds eight passes (measured on tire-sim: with five, an offset
+//!    measured on too few passes now and then sent an edge 4–5 samples off). A strain edge counts only if its slope is 10 noise
 //!    standard deviations of the slope estimate and 4 times the steepest strain slope inside
 //!    the patch, and lies within the wide radial window of the radial edge; otherwise (no
 //!    gauge, a dead or drifting channel) that edge is timed by stages 2–3 alone.
@@ -1008,7 +1009,7 @@ const STRAIN_OFFSET_PRIOR: f64 = 2.5;
 const STRAIN_OFFSET_CARRIED: f64 = 0.5;
 /// Passes a strain-anchored mean shape needs before its offset is measured (before that, the
 /// prior alone).
-const STRAIN_MIN_PASSES: u32 = 5;
+const STRAIN_MIN_PASSES: u32 = 8;
 
 /// What the mean shapes need to know of the pass being refined.
 #[derive(Debug, Clone, Copy)]

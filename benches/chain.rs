@@ -5,6 +5,8 @@
 //!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out. THE chain.
 //! - `chain/feature_chain/*`: the same without the net (`tire_dsp::FeatureChain`), to show
 //!   what the net adds (once per revolution: nearly nothing).
+//! - `chain/feature_chain_radial_only/*`: the feature chain with `strain_edges` off (edges
+//!   timed on the radial channel alone), the baseline of what the strain edges cost.
 //! - `chain/daemon_wheel/*`: wire bytes in → `tire_daemon::wheel::WheelProcessor` (frame
 //!   decoder, gap handling, Estimator, payload) out: the daemon's whole per-sample path
 //!   except the iceoryx2 send (measured by `scripts/bench/latency_*`).
@@ -32,6 +34,11 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
     let config = ChainConfig::default();
     let estimator = Estimator::new(net, &config).unwrap();
     let features = FeatureChain::new(&config).unwrap();
+    let radial_only = FeatureChain::new(&ChainConfig {
+        strain_edges: false,
+        ..config
+    })
+    .unwrap();
     let wheel = WheelProcessor::new(0, net, &config, 50_000_000).unwrap();
 
     let mut g = c.benchmark_group("chain");
@@ -58,21 +65,26 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
             )
         });
 
-        g.bench_function(BenchmarkId::new("feature_chain", &id), |b| {
-            b.iter_batched_ref(
-                || features.clone(),
-                |chain| {
-                    let mut n = 0u32;
-                    for r in &counts {
-                        if chain.push(to_sample(black_box(r))).is_some() {
-                            n += 1;
+        for (name, chain) in [
+            ("feature_chain", &features),
+            ("feature_chain_radial_only", &radial_only),
+        ] {
+            g.bench_function(BenchmarkId::new(name, &id), |b| {
+                b.iter_batched_ref(
+                    || chain.clone(),
+                    |chain| {
+                        let mut n = 0u32;
+                        for r in &counts {
+                            if chain.push(to_sample(black_box(r))).is_some() {
+                                n += 1;
+                            }
                         }
-                    }
-                    black_box(n)
-                },
-                BatchSize::LargeInput,
-            )
-        });
+                        black_box(n)
+                    },
+                    BatchSize::LargeInput,
+                )
+            });
+        }
 
         // A host clock that follows the sensor clock, so no estimate is judged late.
         let frame_ns = (27.0 / SAMPLE_RATE_HZ * 1e9) as u64;

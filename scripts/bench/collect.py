@@ -114,6 +114,7 @@ def main() -> int:
     for kmh in ("20kmh", "50kmh"):
         for what, label in [("estimator", "Whole chain (counts → μ, `Estimator`)"),
                             ("feature_chain", "Feature chain only (counts → features)"),
+                            ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`strain_edges` off), same run"),
                             ("daemon_wheel", "Daemon per-wheel path (wire bytes → payload)")]:
             r = per(f"chain/{what}/{kmh}")
             goal = "≥ 20 M samples/s" if what == "estimator" else "—"

@@ -924,12 +924,26 @@ impl OddSlope {
     /// Sub-sample extremum of this slope over `[lo, hi]`, refined by the least-squares
     /// parabola of [`steepest_of`] over the top [`LSQ_TOP`] of the slope pulse: on a noisy mean
     /// with a flat-topped slope (broad edges) three points mostly fit the noise.
-    fn steepest_lsq<F: Fn(u64) -> f32>(&self, x: &F, lo: u64, hi: u64, sign: f64) -> f64 {
+    fn steepest_lsq(&self, x: &[f32; TEMPLATE_POINTS], lo: u64, hi: u64, sign: f64) -> f64 {
         let mut v = [0.0f32; TEMPLATE_POINTS];
         for c in lo..=hi {
-            v[c as usize] = (sign * self.at(x, c)) as f32;
+            v[c as usize] = (sign * self.at_grid(x, c as usize)) as f32;
         }
         steepest_of(&|c| v[c as usize], lo, hi, self.m, LSQ_TOP).0
+    }
+
+    /// [`at`](Self::at) on a template grid: slices instead of a closure, four partial sums
+    /// (the sum is latency-bound otherwise). `m ≤ c < TEMPLATE_POINTS − m` (the callers'
+    /// ranges keep `m + 2` points from either end).
+    #[inline]
+    fn at_grid(&self, v: &[f32; TEMPLATE_POINTS], c: usize) -> f64 {
+        let m = self.m as usize;
+        let (right, left, w) = (&v[c + 1..=c + m], &v[c - m..c], &self.w[1..=m]);
+        let mut acc = [0.0f64; 4];
+        for (i, ((&wk, &r), &l)) in w.iter().zip(right).zip(left.iter().rev()).enumerate() {
+            acc[i % 4] += wk * (r - l) as f64;
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
     }
 
     /// Sub-sample extremum of this slope over `[lo, hi]` (see [`steepest`]), refined by a
@@ -1041,7 +1055,7 @@ impl Locate {
         match self {
             Locate::Linear { lo, hi, h } => steepest(&x, *lo, *hi, *h, sign).0,
             Locate::Quintic { lo, hi, slope } => slope.steepest(&x, *lo, *hi, sign as f64),
-            Locate::QuinticLsq { lo, hi, slope } => slope.steepest_lsq(&x, *lo, *hi, sign as f64),
+            Locate::QuinticLsq { lo, hi, slope } => slope.steepest_lsq(v, *lo, *hi, sign as f64),
         }
     }
 }
@@ -1220,7 +1234,17 @@ impl EdgeTemplate {
                     OddSlope::quintic(fine),
                 );
                 locate = if strain_anchor {
-                    Locate::QuinticLsq { lo, hi, slope }
+                    // The radial edge is near the strain edge (the offset prior is a few
+                    // samples): candidates within one derivative half-width of it (1.5 FWHM
+                    // of the slope pulse, so the vertex fit over its top half stays inside),
+                    // not the whole wide reach — the offset locate is most of the per-pass
+                    // cost.
+                    let r = fine.max(4).min(fine_reach);
+                    Locate::QuinticLsq {
+                        lo: centre - r,
+                        hi: centre + r,
+                        slope,
+                    }
                 } else {
                     Locate::Quintic { lo, hi, slope }
                 };

@@ -50,11 +50,12 @@
 //!    shrunk toward its prior (0 ± 2.5 samples at a cold start; after a new surface restarts
 //!    the mean shape, the offset the previous shape measured ± 0.5, kept as a share of the
 //!    revolution) by how well the mean pins it (single-pass scatter / passes), and not used
-//!    before the mean holds eight passes (measured on tire-sim: with five, an offset
-//!    measured on too few passes now and then sent an edge 4–5 samples off). A strain edge counts only if its slope is 10 noise
-//!    standard deviations of the slope estimate and 4 times the steepest strain slope inside
-//!    the patch, and lies within the wide radial window of the radial edge; otherwise (no
-//!    gauge, a dead or drifting channel) that edge is timed by stages 2–3 alone.
+//!    before the mean holds eight passes (measured on tire-sim: with five, an offset measured
+//!    on too few passes now and then sent an edge 4–5 samples off). A strain edge counts only
+//!    if its slope is 10 noise standard deviations of the slope estimate and 4 times the
+//!    steepest strain slope inside the patch, and lies within the wide radial window of the
+//!    radial edge; otherwise (no gauge, a dead or drifting channel, a patch shorter than
+//!    32 samples, ~95 km/h) that edge is timed by stages 2–3 alone.
 //!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`
@@ -512,7 +513,7 @@ impl EdgeDetector {
             entry_strain: false,
             exit_strain: false,
         };
-        if self.config.strain_edges && pc >= 32 {
+        if self.config.strain_edges && pc >= STRAIN_MIN_PATCH {
             // Strain noise from the first differences of the in-patch plateau (white noise:
             // var(Δ) = 2σ²); the middle half of the crossings, at most 256 samples.
             let (q_lo, q_hi) = (entry + pc / 4, (exit - pc / 4).min(entry + pc / 4 + 256));
@@ -522,6 +523,7 @@ impl EdgeDetector {
                 d2 += d * d;
             }
             let noise = libm::sqrt(d2 / (2.0 * (q_hi - q_lo).max(1) as f64));
+            // The patch duration `h` was scaled from (h = fraction × duration / 2).
             let scale = (h as f64 / self.config.edge_window_fraction as f64) * 2.0;
             let hs = (libm::round(STRAIN_EDGE_FRACTION * scale) as u64).clamp(2, h - 1);
             // The steepest strain slope inside the patch (middle half, every `hs` samples): an
@@ -677,6 +679,9 @@ struct TimedEdges {
     exit_strain: bool,
 }
 
+/// Shortest patch (threshold crossings apart, samples; ~95 km/h) whose edges are timed on the
+/// strain: the strain noise is estimated on the in-patch plateau, which needs some length.
+const STRAIN_MIN_PATCH: u64 = 32;
 /// Strain edge derivative half-width, in patch durations.
 const STRAIN_EDGE_FRACTION: f64 = 0.05;
 /// A strain edge counts only if its slope is this many noise standard deviations of the
@@ -785,9 +790,10 @@ fn steepest_of<V: Fn(u64) -> f32>(v: &V, lo: u64, hi: u64, h: u64, top: f32) -> 
         }
     }
     // Sub-sample vertex: least-squares parabola through the slope values around the
-    // maximum, over the stretch where the slope stays above `top` (0.7 for the edge search) of its peak (at least
-    // ±1 sample, at most ±2h). On broad, noisy edges (fresh snow) the top of the slope
-    // curve is flat and a 3-point parabola mostly fits noise; the wider fit averages it.
+    // maximum, over the stretch where the slope stays above `top` (0.7 in the edge search)
+    // of its peak (at least ±1 sample, at most ±2h). On broad, noisy edges (fresh snow) the
+    // top of the slope curve is flat and a 3-point parabola mostly fits noise; the wider fit
+    // averages it.
     let mut pos = best as f64;
     let mut val = best_v;
     if best > lo && best < hi && best_v > 0.0 {

@@ -188,10 +188,14 @@ fn soak(minutes: f64) {
         .collect();
     assert!(line.contains("send failures 0"), "{line}");
 
-    // RSS after warm-up (the first 20 % of the run): flat.
+    // RSS after warm-up (the first half of the run): flat. The daemon's start-up allocations
+    // (iceoryx2 segments, recorder buffers) reach their plateau within a fraction of a second
+    // when the box is idle (11.3 MB debug build, flat from the first reading after 20 %), but
+    // on a loaded 2-core CI box they once stretched past 20 % of this 2.4 s run (7.7 → 11.3
+    // MB). A leak shows as growth over the second half all the same.
     let warm = rss
         .iter()
-        .filter(|(t, _)| *t > 0.2 * run_s)
+        .filter(|(t, _)| *t > 0.5 * run_s)
         .map(|(_, k)| *k);
     let (lo, hi) = warm.fold((u64::MAX, 0), |(lo, hi), k| (lo.min(k), hi.max(k)));
     let peak = rss.iter().map(|(_, k)| *k).max().unwrap_or(0);

@@ -24,6 +24,9 @@
 //! tread-tone share / vibration rms of the constant-speed runs; `EDGES_FRAC=x` the edge
 //! derivative window fraction. The assertions hold for the default runs only.
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use tire_dsp::{ChainConfig, FeatureChain, Pass, Sample};
 use tire_sim::{PassTruth, Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
 
@@ -136,14 +139,8 @@ fn run(label: &str, scenario: &Scenario, min_speed_mps: f32) -> Outcome {
 fn run_with(label: &str, scenario: &Scenario, min_speed_mps: f32, strain: StrainInput) -> Outcome {
     let mut sim = Simulator::new(scenario).expect("valid scenario");
     let mut delay = std::collections::VecDeque::new();
-    // Deterministic white noise for the dead-gauge input (xorshift, Box–Muller).
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
+    // Deterministic white noise for the dead-gauge input.
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(0x9E37_79B9);
     let config = ChainConfig {
         sample_rate_hz: scenario.sample_rate_hz as f32,
         circumference_m: scenario.tire.rolling_circumference_m as f32,
@@ -171,10 +168,7 @@ fn run_with(label: &str, scenario: &Scenario, min_speed_mps: f32, strain: Strain
             strain_ue: match strain {
                 StrainInput::Simulated => s.strain_ue,
                 StrainInput::Absent => 0.0,
-                StrainInput::NoiseOnly(rms) => {
-                    let (u1, u2) = (uniform(), uniform());
-                    rms * ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
-                }
+                StrainInput::NoiseOnly(rms) => rms * noise_rng.sample::<f32, _>(StandardNormal),
                 StrainInput::Delayed(n) => {
                     delay.push_back(s.strain_ue);
                     if delay.len() > n {

@@ -1203,7 +1203,7 @@ impl EdgeTemplate {
             hi: centre + fine_reach,
             h: fine,
         };
-        if self.count >= FINE_MIN_PASSES || self.strain_anchor {
+        if self.count >= FINE_MIN_PASSES || strain_anchor {
             // Edge width (FWHM of the slope on a short cubic window), smoothed over passes;
             // the final derivative is matched to it.
             let vals = &self.values;

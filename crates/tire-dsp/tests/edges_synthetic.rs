@@ -6,15 +6,21 @@ mod common;
 use common::{Shape, Synth, evaluate, generate, percentile, run_chain, run_chain_with_strain};
 use tire_dsp::ChainConfig;
 
-/// The radial channel alone (no strain gauge: the channel reads 0).
-fn check(shape: Shape, kmh: f64, retained: f64, med_max: f64, p99_max: f64) -> Vec<String> {
+/// The scenario of a shape at a speed; `retained > 0` is a soft medium (shallow dip, longer
+/// patch, broader edges).
+fn synth(shape: Shape, kmh: f64, retained: f64) -> Synth {
     let mut s = Synth::new(kmh, shape);
     s.retained = retained;
     if retained > 0.0 {
-        // Soft medium: longer patch, broader edges.
         s.contact_m = 0.25;
         s.transition_half_m = 0.025;
     }
+    s
+}
+
+/// The radial channel alone (no strain gauge: the channel reads 0).
+fn check(shape: Shape, kmh: f64, retained: f64, med_max: f64, p99_max: f64) -> Vec<String> {
+    let s = synth(shape, kmh, retained);
     let run = generate(&s);
     let passes = run_chain(&run.radial, &ChainConfig::default());
     let st = evaluate(&run.truth, &passes, s.duration_s);
@@ -82,13 +88,10 @@ fn soft_medium_edges_with_shallow_dip_are_found_and_timed() {
 /// Edge errors (samples, entry and exit of every matched pass, in pass order) of a 30 s run
 /// with the synthetic strain gauge, and the same run without it.
 fn with_and_without_gauge(shape: Shape, kmh: f64, retained: f64) -> (Vec<f64>, Vec<f64>) {
-    let mut s = Synth::new(kmh, shape);
-    s.retained = retained;
-    s.duration_s = 30.0;
-    if retained > 0.0 {
-        s.contact_m = 0.25;
-        s.transition_half_m = 0.025;
-    }
+    let s = Synth {
+        duration_s: 30.0,
+        ..synth(shape, kmh, retained)
+    };
     let run = generate(&s);
     let config = ChainConfig::default();
     let with = run_chain_with_strain(&run.radial, &run.strain, &config);

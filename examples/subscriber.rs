@@ -31,11 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut stale = [false; 4];
     while node.wait(Duration::ZERO).is_ok() {
         for e in estimates.wait_and_receive(Duration::from_millis(500)) {
-            let names: Vec<&str> = flags::NAMES
-                .iter()
-                .filter(|(bit, _)| e.flags & bit != 0)
-                .map(|(_, name)| *name)
-                .collect();
+            let names: Vec<&str> = flags::names(e.flags).collect();
             println!(
                 "wheel {} #{:<5} t {:8.3} s  {:5.1} km/h  μ {:.3}  conf {:.2}  {}",
                 e.wheel,

@@ -339,7 +339,7 @@ impl ContactPatch {
     /// non-finite input, and a speed was known).
     #[getter]
     fn trusted(&self) -> bool {
-        PassFlags::from_bits(self.flags).trusted()
+        PassFlags::from_bits_retain(self.flags).trusted()
     }
 
     fn __repr__(&self) -> String {

@@ -124,17 +124,6 @@ pub fn model(e: tire_nn::ModelError) -> PyErr {
     )
 }
 
-/// A model problem found by the bindings themselves (e.g. no embedded default model).
-pub fn model_msg(path: &Path, message: String) -> PyErr {
-    with_attrs::<ModelFormatError>(
-        message,
-        vec![
-            ("path", Some(path.display().to_string()).into()),
-            ("field", Attr::Text(None)),
-        ],
-    )
-}
-
 /// `tire_sim::SimError` → `SimulationError` (attribute `field`).
 pub fn sim(e: tire_sim::SimError) -> PyErr {
     let field = match &e {

@@ -15,29 +15,6 @@ use tire_nn::{EstimateFlags, FrictionEstimate, Prediction};
 use crate::dsp::{ArrayIn, ContactPatch, chain_config, contiguous, same_length};
 use crate::errors;
 
-/// Where the embedded default model came from (labels its errors).
-const DEFAULT_MODEL_LABEL: &str = "models/default.json (embedded in tirefriction)";
-
-/// Text of `models/default.json` at build time, if the checkout had one.
-#[cfg(tirefriction_default_model)]
-const DEFAULT_MODEL_JSON: Option<&str> = Some(include_str!(env!("TIREFRICTION_DEFAULT_MODEL")));
-#[cfg(not(tirefriction_default_model))]
-const DEFAULT_MODEL_JSON: Option<&str> = None;
-
-/// Every estimate flag with its name, in bit order.
-pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 10] = [
-    ("VALID", EstimateFlags::VALID),
-    ("OUT_OF_DOMAIN", EstimateFlags::OUT_OF_DOMAIN),
-    ("SATURATED", EstimateFlags::SATURATED),
-    ("CLIPPED", EstimateFlags::CLIPPED),
-    ("GAP", EstimateFlags::GAP),
-    ("NO_SPEED", EstimateFlags::NO_SPEED),
-    ("NON_FINITE", EstimateFlags::NON_FINITE),
-    ("LOW_CONFIDENCE", EstimateFlags::LOW_CONFIDENCE),
-    ("EXTERNAL_SPEED", EstimateFlags::EXTERNAL_SPEED),
-    ("NO_PERIOD", EstimateFlags::NO_PERIOD),
-];
-
 fn value_error(message: String) -> PyErr {
     pyo3::exceptions::PyValueError::new_err(message)
 }
@@ -78,20 +55,9 @@ pub struct Model {
 }
 
 impl Model {
-    /// The committed default model, embedded at build time.
+    /// The committed default model, built into the extension (`tire_nn::Model::builtin`).
     pub fn embedded_default() -> PyResult<tire_nn::Model> {
-        let path = Path::new(DEFAULT_MODEL_LABEL);
-        match DEFAULT_MODEL_JSON {
-            Some(text) => tire_nn::Model::from_json(text, path).map_err(errors::model),
-            None => Err(errors::model_msg(
-                path,
-                format!(
-                    "{DEFAULT_MODEL_LABEL}: this build has no default model (models/default.json \
-                     was missing when the extension was compiled; run `tire train` and rebuild, \
-                     or use Model.load(path))"
-                ),
-            )),
-        }
+        tire_nn::Model::builtin().map_err(errors::model)
     }
 
     fn predictions(&self, py: Python<'_>, rows: &[[f32; 5]]) -> Vec<Prediction> {
@@ -359,11 +325,7 @@ impl Estimate {
     /// Names of the set flags.
     #[getter]
     fn flag_names(&self) -> Vec<&'static str> {
-        ESTIMATE_FLAGS
-            .iter()
-            .filter(|(_, f)| self.inner.flags.contains(*f))
-            .map(|(n, _)| *n)
-            .collect()
+        self.inner.flags.iter_names().map(|(n, _)| n).collect()
     }
     /// True when a feature lay outside the training bounds (it was clamped).
     #[getter]
@@ -723,9 +685,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(train, m)?)?;
     m.add(
         "ESTIMATE_FLAG_BITS",
-        ESTIMATE_FLAGS
-            .iter()
-            .map(|(n, f)| (*n, f.bits()))
+        EstimateFlags::all()
+            .iter_names()
+            .map(|(n, f)| (n, f.bits()))
             .collect::<Vec<_>>(),
     )?;
     m.add("DEFAULT_MIN_CONFIDENCE", tire_nn::DEFAULT_MIN_CONFIDENCE)?;

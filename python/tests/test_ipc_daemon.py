@@ -167,7 +167,7 @@ def test_flag_bits_match_the_estimator_flags_of_the_extension():
         from tirefriction import EstimateFlag  # noqa: PLC0415
     except ImportError:
         pytest.skip("compiled tirefriction extension not built")
-    for bit, name in ipc.Flags.NAMES:
-        if bit == ipc.Flags.STALE:
-            continue
-        assert EstimateFlag[name.upper().replace("-", "_")].value == bit
+    # One spelling everywhere: the IPC mirror names every bit of the extension's flag type the
+    # same way, and has only STALE (the daemon's own) beyond it.
+    mirrored = {name: bit for bit, name in ipc.Flags.NAMES if bit != ipc.Flags.STALE}
+    assert mirrored == {f.name: f.value for f in EstimateFlag}

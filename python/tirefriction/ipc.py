@@ -98,18 +98,20 @@ class Flags:
     NO_PERIOD = 1 << 9
     STALE = 1 << 16
 
+    #: Names in bit order: the Rust ``tire_nn::EstimateFlags`` names (the spelling of
+    #: ``tirefriction.EstimateFlag`` and of the recordings' ``flag_names``), then ``STALE``.
     NAMES = (
-        (VALID, "valid"),
-        (OUT_OF_DOMAIN, "out-of-domain"),
-        (SATURATED, "saturated"),
-        (CLIPPED, "clipped"),
-        (GAP, "gap"),
-        (NO_SPEED, "no-speed"),
-        (NON_FINITE, "non-finite"),
-        (LOW_CONFIDENCE, "low-confidence"),
-        (EXTERNAL_SPEED, "external-speed"),
-        (NO_PERIOD, "no-period"),
-        (STALE, "stale"),
+        (VALID, "VALID"),
+        (OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
+        (SATURATED, "SATURATED"),
+        (CLIPPED, "CLIPPED"),
+        (GAP, "GAP"),
+        (NO_SPEED, "NO_SPEED"),
+        (NON_FINITE, "NON_FINITE"),
+        (LOW_CONFIDENCE, "LOW_CONFIDENCE"),
+        (EXTERNAL_SPEED, "EXTERNAL_SPEED"),
+        (NO_PERIOD, "NO_PERIOD"),
+        (STALE, "STALE"),
     )
 
     @classmethod

@@ -10,12 +10,29 @@
 //!
 //! All data here are simulated: there is no public in-tire recording.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub mod dataset;
 pub mod reproduce;
 pub mod trace;
 pub mod training;
+
+/// The model file at `path`, or the built-in model (the committed `models/default.json`,
+/// compiled in) when none is given, so the tool runs from any directory.
+pub fn load_model(path: Option<&Path>) -> Result<tire_nn::Model, tire_nn::ModelError> {
+    match path {
+        Some(path) => tire_nn::Model::load(path),
+        None => tire_nn::Model::builtin(),
+    }
+}
+
+/// How [`load_model`]'s model is named in messages.
+pub fn model_name(path: Option<&Path>) -> String {
+    path.map_or_else(
+        || tire_nn::BUILTIN_MODEL_LABEL.to_owned(),
+        |p| p.display().to_string(),
+    )
+}
 
 /// Errors of the `tire` tool's library.
 #[derive(Debug, thiserror::Error)]

@@ -17,7 +17,6 @@ use tire_cli::dataset::{self, DatasetConfig};
 use tire_cli::reproduce::{self, ReproduceConfig};
 use tire_cli::training::{self, DatasetOrigin};
 use tire_dsp::FeatureVector;
-use tire_nn::Model;
 use tire_nn::train::{self as trainer, TrainConfig};
 
 /// Road-friction estimation from an in-tire accelerometer and strain gauge (simulated data).
@@ -111,9 +110,9 @@ struct TrainArgs {
 
 #[derive(Debug, Args)]
 struct EvalArgs {
-    /// Model file.
-    #[arg(long, short, default_value = "models/default.json")]
-    model: PathBuf,
+    /// Model file (default: the built-in model, the committed models/default.json).
+    #[arg(long, short)]
+    model: Option<PathBuf>,
     /// Dataset CSV; by default an independent one is simulated with --data-seed 2.
     #[arg(long)]
     dataset: Option<PathBuf>,
@@ -130,9 +129,9 @@ struct EvalArgs {
 
 #[derive(Debug, Args)]
 struct PredictArgs {
-    /// Model file.
-    #[arg(long, short, default_value = "models/default.json")]
-    model: PathBuf,
+    /// Model file (default: the built-in model, the committed models/default.json).
+    #[arg(long, short)]
+    model: Option<PathBuf>,
     /// One feature vector "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2" (repeatable).
     #[arg(long, short, value_name = "V,EPS,W,APP,SIGMA")]
     features: Vec<String>,
@@ -215,7 +214,7 @@ fn run_train(a: TrainArgs) -> Result<(), Box<dyn Error>> {
 }
 
 fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
-    let model = Model::load(&a.model)?;
+    let model = tire_cli::load_model(a.model.as_deref())?;
     let rows = match &a.dataset {
         Some(path) => dataset::read_csv(path)?,
         None => dataset::generate(
@@ -232,7 +231,7 @@ fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
     let e = trainer::evaluate(&model.network, &data, &all);
     println!(
         "{} on {} vectors (simulated{}):",
-        a.model.display(),
+        tire_cli::model_name(a.model.as_deref()),
         data.len(),
         a.dataset
             .as_ref()
@@ -268,7 +267,7 @@ fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
     if vectors.is_empty() {
         return Err("give --features V,EPS,W,APP,SIGMA or --input FILE.csv".into());
     }
-    let model = Model::load(&a.model)?;
+    let model = tire_cli::load_model(a.model.as_deref())?;
     println!(
         "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,confidence,out_of_domain,clamped_features"
     );

@@ -166,26 +166,10 @@ fn entry_runs(
 }
 
 fn flags_text(f: EstimateFlags) -> String {
-    let names = [
-        (EstimateFlags::VALID, "VALID"),
-        (EstimateFlags::OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
-        (EstimateFlags::SATURATED, "SATURATED"),
-        (EstimateFlags::CLIPPED, "CLIPPED"),
-        (EstimateFlags::GAP, "GAP"),
-        (EstimateFlags::NO_SPEED, "NO_SPEED"),
-        (EstimateFlags::NON_FINITE, "NON_FINITE"),
-        (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
-        (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
-    ];
-    let v: Vec<&str> = names
-        .iter()
-        .filter(|(b, _)| f.contains(*b))
-        .map(|(_, n)| *n)
-        .collect();
-    if v.is_empty() {
+    if f.is_empty() {
         "–".into()
     } else {
-        v.join(" ")
+        f.iter_names().map(|(n, _)| n).collect::<Vec<_>>().join(" ")
     }
 }
 

@@ -19,7 +19,7 @@ use tire_io::record::{RecordError, RecorderBuilder};
 use tire_io::records::{EstimateRecord, FeatureRecord};
 use tire_io::serial::{Pty, open_writer};
 use tire_io::{EncoderConfig, RawSample, WheelPosition};
-use tire_nn::{EstimateFlags, Estimator, FrictionEstimate, Model};
+use tire_nn::{Estimator, FrictionEstimate};
 use tire_sim::{
     BrakeStart, Road, RoadSegment, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
     kmh_to_mps,
@@ -86,26 +86,13 @@ pub struct SimArgs {
     pub nominal: bool,
     /// With --out: model file for the feature and estimate channels, which the recording
     /// gets by running each wheel's decoded samples through the estimator (tire-nn).
-    #[arg(long, default_value = "models/default.json")]
-    pub model: PathBuf,
+    /// Default: the built-in model (the committed models/default.json).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
     /// With --out: record only the raw frames (no features, no estimates, no model needed).
     #[arg(long)]
     pub frames_only: bool,
 }
-
-/// Names of the estimate flags, for the `flag_names` field of the JSON records.
-const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
-    (EstimateFlags::VALID, "VALID"),
-    (EstimateFlags::OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
-    (EstimateFlags::SATURATED, "SATURATED"),
-    (EstimateFlags::CLIPPED, "CLIPPED"),
-    (EstimateFlags::GAP, "GAP"),
-    (EstimateFlags::NO_SPEED, "NO_SPEED"),
-    (EstimateFlags::NON_FINITE, "NON_FINITE"),
-    (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
-    (EstimateFlags::EXTERNAL_SPEED, "EXTERNAL_SPEED"),
-    (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
-];
 
 /// What the chain sees of a wire sample (the receiver's view: counts back to SI).
 pub fn chain_sample(r: &RawSample) -> Sample {
@@ -141,10 +128,10 @@ pub fn estimate_records(
         mu: e.mu,
         confidence: e.confidence,
         flags: u32::from(e.flags.bits()),
-        flag_names: ESTIMATE_FLAG_NAMES
-            .iter()
-            .filter(|(flag, _)| e.flags.contains(*flag))
-            .map(|(_, name)| (*name).to_string())
+        flag_names: e
+            .flags
+            .iter_names()
+            .map(|(name, _)| name.to_owned())
             .collect(),
         features,
     };
@@ -280,7 +267,7 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
     let mut estimators = if a.frames_only {
         Vec::new()
     } else {
-        let model = Model::load(&a.model)
+        let model = tire_cli::load_model(a.model.as_deref())
             .map_err(|e| format!("{e} (use --frames-only to record without a model)"))?;
         let config = ChainConfig {
             sample_rate_hz: f32::from(a.sample_rate_hz),

@@ -116,3 +116,31 @@ fn predict_rejects_a_short_feature_vector() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("expected 5 values"));
 }
+
+#[test]
+fn sim_and_predict_work_from_a_directory_without_the_repository() {
+    // The built-in model stands in for models/default.json, so an installed `tire` works
+    // from any working directory.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_tire"))
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .expect("tire runs")
+    };
+    let out = run(&["sim", "--out", "x.mcap", "--duration-s", "1"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(dir.path().join("x.mcap").is_file());
+    let out = run(&["predict", "--features", "8.3,960,0.11,480,55"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 2);
+}

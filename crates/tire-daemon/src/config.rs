@@ -11,9 +11,6 @@ use serde::Deserialize;
 
 use crate::payload::{MAX_WHEELS, SERVICE_NAME, STATUS_SERVICE_NAME};
 
-/// Default model file, relative to the working directory (the committed trained model).
-pub const DEFAULT_MODEL_PATH: &str = "models/default.json";
-
 /// The whole configuration file.
 #[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -34,17 +31,28 @@ pub struct Config {
 }
 
 /// `[model]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
-    /// Model file written by `tire train` (JSON).
-    pub path: PathBuf,
+    /// Model file written by `tire train` (JSON), relative to the working directory; `None`
+    /// uses the built-in model ([`tire_nn::Model::builtin`], the committed trained model).
+    pub path: Option<PathBuf>,
 }
 
-impl Default for ModelConfig {
-    fn default() -> Self {
-        Self {
-            path: PathBuf::from(DEFAULT_MODEL_PATH),
+impl ModelConfig {
+    /// Loads the configured model file, or the built-in model when none is configured.
+    pub fn load(&self) -> Result<tire_nn::Model, tire_nn::ModelError> {
+        match &self.path {
+            Some(path) => tire_nn::Model::load(path),
+            None => tire_nn::Model::builtin(),
+        }
+    }
+
+    /// The model's name in messages: its path, or that it is the built-in one.
+    pub fn describe(&self) -> String {
+        match &self.path {
+            Some(path) => path.display().to_string(),
+            None => tire_nn::BUILTIN_MODEL_LABEL.to_owned(),
         }
     }
 }

@@ -135,7 +135,7 @@ pub struct Prepared {
 /// Loads the model and checks that the chain accepts the configuration.
 pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError> {
     config.validate(origin)?;
-    let model = tire_nn::Model::load(&config.model.path)?;
+    let model = config.model.load()?;
     let c = &config.chain;
     let chain = ChainConfig {
         sample_rate_hz: c.sample_rate_hz,
@@ -209,11 +209,7 @@ fn spawn_recorder(
                             mu: published.mu,
                             confidence: published.confidence,
                             flags: published.flags,
-                            flag_names: flags::NAMES
-                                .iter()
-                                .filter(|(bit, _)| published.flags & bit != 0)
-                                .map(|(_, n)| (*n).to_owned())
-                                .collect(),
+                            flag_names: flags::names(published.flags).map(str::to_owned).collect(),
                             features,
                         };
                         // Features of a degenerate pass can be non-finite; the recorder

@@ -12,7 +12,8 @@ use tire_daemon::{DaemonError, RunOptions};
 
 /// Real-time road-friction service: sensor frames in, μ out over iceoryx2 shared memory.
 ///
-/// Without --config it uses the committed model (models/default.json) and SPEC's filter;
+/// Without --config it uses the built-in model (the committed models/default.json) and the
+/// paper's filter (Savitzky–Golay 51/2);
 /// give wheels with --serial (FL, FR, RL, RR in order) or run --demo.
 #[derive(Debug, Parser)]
 #[command(name = "tire-daemon", version, about, long_about = None)]
@@ -20,7 +21,7 @@ struct Cli {
     /// Configuration file (TOML; documented example: config/tire-daemon.toml).
     #[arg(short, long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Model file (overrides [model] path).
+    /// Model file (overrides [model] path; default: the built-in model).
     #[arg(long, value_name = "PATH")]
     model: Option<PathBuf>,
     /// Four simulated wheels on pseudo-terminals along the paper's site (cement, 5 m snow,
@@ -100,7 +101,7 @@ fn load_config(cli: &Cli) -> Result<(Config, Origin, Vec<&'static str>), DaemonE
     };
     let mut overridden = Vec::new();
     if let Some(m) = &cli.model {
-        config.model.path = m.clone();
+        config.model.path = Some(m.clone());
         overridden.push("model");
     }
     if let Some(s) = &cli.service {
@@ -166,7 +167,7 @@ fn try_main(cli: &Cli) -> Result<(), DaemonError> {
             "{}: configuration valid: {} wheel(s), model {}, service {:?}",
             origin,
             prepared.config.wheels.len(),
-            prepared.config.model.path.display(),
+            prepared.config.model.describe(),
             prepared.config.publish.service
         );
         return Ok(());

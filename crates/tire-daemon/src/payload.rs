@@ -93,20 +93,17 @@ pub mod flags {
     /// road the tire has long left. Never set together with [`VALID`].
     pub const STALE: u32 = 1 << 16;
 
-    /// Flag names in bit order, for printing.
-    pub const NAMES: [(u32, &str); 11] = [
-        (VALID, "valid"),
-        (OUT_OF_DOMAIN, "out-of-domain"),
-        (SATURATED, "saturated"),
-        (CLIPPED, "clipped"),
-        (GAP, "gap"),
-        (NO_SPEED, "no-speed"),
-        (NON_FINITE, "non-finite"),
-        (LOW_CONFIDENCE, "low-confidence"),
-        (EXTERNAL_SPEED, "external-speed"),
-        (NO_PERIOD, "no-period"),
-        (STALE, "stale"),
-    ];
+    /// Names of the flags set in `bits`, in bit order: the names of [`tire_nn::EstimateFlags`]
+    /// (the one table of flag names) for the low 16 bits, then the daemon's own (`STALE`).
+    pub fn names(bits: u32) -> impl Iterator<Item = &'static str> {
+        let low = E::from_bits_truncate((bits & 0xFFFF) as u16);
+        low.iter_names()
+            .map(|(name, _)| name)
+            .chain((bits & STALE != 0).then_some("STALE"))
+    }
+
+    /// Every bit this payload defines: the estimator's and the daemon's own.
+    pub const ALL: u32 = E::all().bits() as u32 | STALE;
 }
 
 /// One friction estimate: one contact-patch pass (one revolution) of one wheel.
@@ -343,15 +340,27 @@ mod tests {
 
     #[test]
     fn flag_bits_are_the_estimators_plus_stale_above_them() {
-        let all = flags::NAMES.iter().fold(0u32, |acc, (bit, _)| {
-            assert_eq!(acc & bit, 0, "bits overlap");
-            assert_eq!(bit.count_ones(), 1);
-            acc | bit
-        });
         assert_eq!(flags::VALID, 1);
         assert_eq!(flags::GAP, 1 << 4);
-        assert_eq!(all & 0xFFFF, 0x3FF, "the ten tire_nn::EstimateFlags bits");
-        assert_eq!(all >> 16, 1, "STALE is the daemon's only own bit");
+        assert_eq!(
+            flags::ALL & 0xFFFF,
+            u32::from(tire_nn::EstimateFlags::all().bits()),
+            "the low 16 bits are tire_nn::EstimateFlags"
+        );
+        assert_eq!(flags::ALL >> 16, 1, "STALE is the daemon's only own bit");
+        // Every bit has exactly one name, taken from the estimator's flag type.
+        for bit in (0..32).map(|i| 1u32 << i) {
+            let names: Vec<_> = flags::names(bit).collect();
+            assert_eq!(
+                names.len(),
+                usize::from(flags::ALL & bit != 0),
+                "bit {bit:#x}"
+            );
+        }
+        assert_eq!(
+            flags::names(flags::VALID | flags::GAP | flags::STALE).collect::<Vec<_>>(),
+            ["VALID", "GAP", "STALE"]
+        );
     }
 
     #[test]

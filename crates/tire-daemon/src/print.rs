@@ -114,14 +114,12 @@ impl Printer {
         self.paint(&mut out, code, &mu);
         let _ = write!(out, "  conf {:.2}  ", e.confidence);
         let mut first = true;
-        for (bit, flag) in flags::NAMES {
-            if e.flags & bit != 0 {
-                if !first {
-                    out.push(',');
-                }
-                out.push_str(flag);
-                first = false;
+        for flag in flags::names(e.flags) {
+            if !first {
+                out.push(',');
             }
+            out.push_str(flag);
+            first = false;
         }
         if first {
             out.push_str("not valid");
@@ -264,6 +262,6 @@ mod tests {
             !line.contains(">>>") && !line.contains("LOW GRIP"),
             "{line}"
         );
-        assert!(line.contains("gap"));
+        assert!(line.contains("GAP"));
     }
 }

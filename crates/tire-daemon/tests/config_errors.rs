@@ -125,3 +125,23 @@ fn a_negative_duration_exits_2_naming_the_option() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("--duration"), "{err}");
 }
+
+#[test]
+fn the_demo_runs_from_a_directory_without_the_repository() {
+    // No model file anywhere near: the built-in model serves, as for an installed daemon.
+    let dir = tempfile::tempdir().unwrap();
+    let service = common::unique_service("demo-anywhere");
+    let out = Command::new(env!("CARGO_BIN_EXE_tire-daemon"))
+        .args(["--demo", "--duration", "1.5", "--service", &service])
+        .args(["--status-service", &format!("{service}/status")])
+        .current_dir(dir.path())
+        .output()
+        .expect("run tire-daemon");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("μ"),
+        "an estimate line is printed: {stdout}\n{err}"
+    );
+}

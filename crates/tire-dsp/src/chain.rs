@@ -1,7 +1,5 @@
 //! [`FeatureChain`]: the per-wheel streaming chain smoothing → edges → features.
 
-use core::ops::{BitOr, BitOrAssign};
-
 use crate::edges::{ContactPatch, EdgeConfig, EdgeDetector};
 use crate::error::ConfigError;
 use crate::features::{FeatureExtractor, FeatureVector};
@@ -95,64 +93,40 @@ pub struct Sample {
     pub saturated: bool,
 }
 
-/// Condition flags of a [`Pass`]. Features of a pass that is not [`trusted`](Self::trusted)
-/// must not be used as if they were fine.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
-pub struct PassFlags(u8);
+bitflags::bitflags! {
+    /// Condition flags of a [`Pass`]. Features of a pass that is not [`trusted`](Self::trusted)
+    /// must not be used as if they were fine. [`Display`](core::fmt::Display) writes the names of
+    /// the set bits (`GAP | NO_PERIOD`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+    pub struct PassFlags: u8 {
+        /// A sample in the pass window was marked saturated by the source.
+        const SATURATED = 1;
+        /// A gap (or the chain start) cuts the pass window: features are not trusted.
+        const GAP = 1 << 1;
+        /// No previous entry (first pass, or the first after a gap): no period.
+        const NO_PERIOD = 1 << 2;
+        /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`].
+        const CLIPPED = 1 << 3;
+        /// A non-finite input (NaN/±∞) in the pass window was replaced by the previous value.
+        const NON_FINITE = 1 << 4;
+        /// No speed available (no period and no external speed): `V` and `W` are 0.
+        const NO_SPEED = 1 << 5;
+        /// `V` is the external speed given by [`FeatureChain::set_external_speed`].
+        const EXTERNAL_SPEED = 1 << 6;
+    }
+}
 
 impl PassFlags {
     /// No flag set.
-    pub const NONE: Self = Self(0);
-    /// A sample in the pass window was marked saturated by the source.
-    pub const SATURATED: Self = Self(1);
-    /// A gap (or the chain start) cuts the pass window: features are not trusted.
-    pub const GAP: Self = Self(1 << 1);
-    /// No previous entry (first pass, or the first after a gap): no period.
-    pub const NO_PERIOD: Self = Self(1 << 2);
-    /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`].
-    pub const CLIPPED: Self = Self(1 << 3);
-    /// A non-finite input (NaN/±∞) in the pass window was replaced by the previous value.
-    pub const NON_FINITE: Self = Self(1 << 4);
-    /// No speed available (no period and no external speed): `V` and `W` are 0.
-    pub const NO_SPEED: Self = Self(1 << 5);
-    /// `V` is the external speed given by [`FeatureChain::set_external_speed`].
-    pub const EXTERNAL_SPEED: Self = Self(1 << 6);
+    pub const NONE: Self = Self::empty();
 
     /// Flags that make the features untrustworthy.
-    pub const UNTRUSTED: Self = Self(
-        Self::SATURATED.0 | Self::GAP.0 | Self::CLIPPED.0 | Self::NON_FINITE.0 | Self::NO_SPEED.0,
-    );
+    pub const UNTRUSTED: Self = Self::SATURATED
+        .union(Self::GAP)
+        .union(Self::CLIPPED)
+        .union(Self::NON_FINITE)
+        .union(Self::NO_SPEED);
 
-    /// Raw bits.
-    #[inline]
-    pub const fn bits(self) -> u8 {
-        self.0
-    }
-    /// From raw bits (unknown bits kept).
-    #[inline]
-    pub const fn from_bits(bits: u8) -> Self {
-        Self(bits)
-    }
-    /// True when every flag of `other` is set.
-    #[inline]
-    pub const fn contains(self, other: Self) -> bool {
-        self.0 & other.0 == other.0
-    }
-    /// True when any flag of `other` is set.
-    #[inline]
-    pub const fn intersects(self, other: Self) -> bool {
-        self.0 & other.0 != 0
-    }
-    /// Sets the flags of `other`.
-    #[inline]
-    pub fn insert(&mut self, other: Self) {
-        self.0 |= other.0;
-    }
-    /// True when no flag is set.
-    #[inline]
-    pub const fn is_empty(self) -> bool {
-        self.0 == 0
-    }
     /// True when no flag of [`UNTRUSTED`](Self::UNTRUSTED) is set.
     #[inline]
     pub const fn trusted(self) -> bool {
@@ -160,16 +134,10 @@ impl PassFlags {
     }
 }
 
-impl BitOr for PassFlags {
-    type Output = Self;
-    fn bitor(self, rhs: Self) -> Self {
-        Self(self.0 | rhs.0)
-    }
-}
-
-impl BitOrAssign for PassFlags {
-    fn bitor_assign(&mut self, rhs: Self) {
-        self.0 |= rhs.0;
+impl core::fmt::Display for PassFlags {
+    /// The names of the set bits joined by ` | ` (empty when none is set).
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        bitflags::parser::to_writer(self, f)
     }
 }
 

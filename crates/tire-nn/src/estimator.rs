@@ -7,8 +7,6 @@
 //!
 //! `no_std`, fixed arrays only; `push` allocates nothing and cannot panic on any input.
 
-use core::ops::{BitOr, BitOrAssign};
-
 use tire_dsp::{
     ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, PassFlags, Sample,
 };
@@ -23,62 +21,45 @@ use crate::network::{Network, Prediction};
 /// confidence on an independent simulated set; for the committed model it rounds to 1.000.
 pub const DEFAULT_MIN_CONFIDENCE: f32 = 0.5;
 
-/// Condition flags of a [`FrictionEstimate`]. Publish μ as trustworthy only when
-/// [`VALID`](Self::VALID) is set; every other bit says why it is not (or how V was measured).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
-pub struct EstimateFlags(u16);
+bitflags::bitflags! {
+    /// Condition flags of a [`FrictionEstimate`]. Publish μ as trustworthy only when
+    /// [`VALID`](Self::VALID) is set; every other bit says why it is not (or how V was measured).
+    ///
+    /// This type owns the flag names: [`Display`](core::fmt::Display) writes the names of the set
+    /// bits (`VALID | GAP`), and the daemon's payload, the `tire` tool and the Python package take
+    /// their names from [`iter_names`](Self::iter_names). Bit values are stable (the daemon's
+    /// payload carries them): bits are only ever added.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+    pub struct EstimateFlags: u16 {
+        /// The estimate can be trusted: features trusted by the chain (no gap, saturation,
+        /// clipping or non-finite input, speed known), every feature inside the training domain,
+        /// and confidence ≥ the estimator's threshold.
+        const VALID = 1;
+        /// At least one feature lay outside the training bounds and was clamped.
+        const OUT_OF_DOMAIN = 1 << 1;
+        /// The source marked a sample of the pass window saturated.
+        const SATURATED = 1 << 2;
+        /// A raw sample of the pass window reached the clip level.
+        const CLIPPED = 1 << 3;
+        /// A gap cut the pass window (or the chain had just started).
+        const GAP = 1 << 4;
+        /// No speed: no revolution period yet and no external speed (V and W unknown).
+        const NO_SPEED = 1 << 5;
+        /// A NaN/∞ input sample in the pass window was replaced.
+        const NON_FINITE = 1 << 6;
+        /// Confidence below the estimator's threshold.
+        const LOW_CONFIDENCE = 1 << 7;
+        /// V came from [`Estimator::set_external_speed`] rather than the revolution period.
+        const EXTERNAL_SPEED = 1 << 8;
+        /// No previous contact-patch entry (first pass or first after a gap).
+        const NO_PERIOD = 1 << 9;
+    }
+}
 
 impl EstimateFlags {
     /// No flag set.
-    pub const NONE: Self = Self(0);
-    /// The estimate can be trusted: features trusted by the chain (no gap, saturation,
-    /// clipping or non-finite input, speed known), every feature inside the training domain,
-    /// and confidence ≥ the estimator's threshold.
-    pub const VALID: Self = Self(1);
-    /// At least one feature lay outside the training bounds and was clamped.
-    pub const OUT_OF_DOMAIN: Self = Self(1 << 1);
-    /// The source marked a sample of the pass window saturated.
-    pub const SATURATED: Self = Self(1 << 2);
-    /// A raw sample of the pass window reached the clip level.
-    pub const CLIPPED: Self = Self(1 << 3);
-    /// A gap cut the pass window (or the chain had just started).
-    pub const GAP: Self = Self(1 << 4);
-    /// No speed: no revolution period yet and no external speed (V and W unknown).
-    pub const NO_SPEED: Self = Self(1 << 5);
-    /// A NaN/∞ input sample in the pass window was replaced.
-    pub const NON_FINITE: Self = Self(1 << 6);
-    /// Confidence below the estimator's threshold.
-    pub const LOW_CONFIDENCE: Self = Self(1 << 7);
-    /// V came from [`Estimator::set_external_speed`] rather than the revolution period.
-    pub const EXTERNAL_SPEED: Self = Self(1 << 8);
-    /// No previous contact-patch entry (first pass or first after a gap).
-    pub const NO_PERIOD: Self = Self(1 << 9);
+    pub const NONE: Self = Self::empty();
 
-    /// Raw bits (stable: part of the daemon's payload).
-    #[inline]
-    pub const fn bits(self) -> u16 {
-        self.0
-    }
-    /// From raw bits.
-    #[inline]
-    pub const fn from_bits(bits: u16) -> Self {
-        Self(bits)
-    }
-    /// True when every flag of `other` is set.
-    #[inline]
-    pub const fn contains(self, other: Self) -> bool {
-        self.0 & other.0 == other.0
-    }
-    /// True when any flag of `other` is set.
-    #[inline]
-    pub const fn intersects(self, other: Self) -> bool {
-        self.0 & other.0 != 0
-    }
-    /// Sets the flags of `other`.
-    #[inline]
-    pub fn insert(&mut self, other: Self) {
-        self.0 |= other.0;
-    }
     /// Shorthand for `contains(VALID)`.
     #[inline]
     pub const fn is_valid(self) -> bool {
@@ -86,16 +67,10 @@ impl EstimateFlags {
     }
 }
 
-impl BitOr for EstimateFlags {
-    type Output = Self;
-    fn bitor(self, rhs: Self) -> Self {
-        Self(self.0 | rhs.0)
-    }
-}
-
-impl BitOrAssign for EstimateFlags {
-    fn bitor_assign(&mut self, rhs: Self) {
-        self.0 |= rhs.0;
+impl core::fmt::Display for EstimateFlags {
+    /// The names of the set bits joined by ` | ` (empty when none is set); unknown bits as hex.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        bitflags::parser::to_writer(self, f)
     }
 }
 

@@ -35,7 +35,9 @@ pub mod train;
 
 pub use estimator::{DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate};
 #[cfg(feature = "std")]
-pub use model::{Model, ModelError, ModelFile, Problem, Provenance};
+pub use model::{
+    BUILTIN_MODEL_JSON, BUILTIN_MODEL_LABEL, Model, ModelError, ModelFile, Problem, Provenance,
+};
 pub use network::{
     BatchLengthMismatch, ConfidenceError, ConfidenceModel, DEFAULT_FREE_DISTANCE, FeatureBounds,
     HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, SurfaceClass,

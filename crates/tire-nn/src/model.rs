@@ -556,7 +556,24 @@ impl ModelFile {
     }
 }
 
+/// How the built-in model is named in messages (it has no path of its own).
+pub const BUILTIN_MODEL_LABEL: &str = "built-in model (models/default.json at build time)";
+
+/// The committed `models/default.json`, compiled into every program that links this crate, so
+/// that the daemon, the `tire` tool and the Python package work from any directory without a
+/// model file; a `--model` / `[model] path` overrides it.
+pub const BUILTIN_MODEL_JSON: &str = include_str!(concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../models/default.json"
+));
+
 impl Model {
+    /// The built-in model ([`BUILTIN_MODEL_JSON`]), validated like any model file. A test keeps
+    /// it loadable, so an error here means the build embedded a damaged file.
+    pub fn builtin() -> Result<Self> {
+        Self::from_json(BUILTIN_MODEL_JSON, Path::new(BUILTIN_MODEL_LABEL))
+    }
+
     /// Reads and validates a model file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();

@@ -288,3 +288,11 @@ fn an_empty_json_key_is_named_not_left_blank() {
     assert!(!field.is_empty(), "{err}");
     assert!(err.to_string().contains("empty key"), "{err}");
 }
+
+#[test]
+fn the_builtin_model_is_the_committed_file() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default.json");
+    let committed = tire_nn::Model::load(&path).expect("models/default.json loads");
+    let builtin = tire_nn::Model::builtin().expect("the built-in model loads");
+    assert_eq!(builtin.to_json(), committed.to_json());
+}

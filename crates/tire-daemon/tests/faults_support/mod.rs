@@ -508,12 +508,7 @@ pub fn valid_or_only_late(e: &FrictionEstimate) -> bool {
 
 /// The flag names of an estimate, for messages.
 pub fn flag_names(e: &FrictionEstimate) -> String {
-    flags::NAMES
-        .iter()
-        .filter(|(b, _)| e.flags & b != 0)
-        .map(|(_, n)| *n)
-        .collect::<Vec<_>>()
-        .join("|")
+    flags::names(e.flags).collect::<Vec<_>>().join("|")
 }
 
 /// Waits until the daemon's status shows bytes for every wheel of `nodes`, then lets the

@@ -26,6 +26,9 @@
 //! ```
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 
+pub mod calibration;
+#[cfg(feature = "std")]
+pub mod calibration_file;
 pub mod estimator;
 #[cfg(feature = "std")]
 pub mod model;
@@ -33,6 +36,11 @@ pub mod network;
 #[cfg(feature = "train")]
 pub mod train;
 
+pub use calibration::{Calibration, CalibrationError, CalibrationPrior, ReferenceCurve};
+#[cfg(feature = "std")]
+pub use calibration_file::{
+    CalibrationFile, CalibrationFileError, CalibrationProblem, CalibrationRecord,
+};
 pub use estimator::{DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate};
 #[cfg(feature = "std")]
 pub use model::{Model, ModelError, ModelFile, Problem, Provenance};

@@ -92,3 +92,7 @@ impl fmt::Display for ConfigError {
         }
     }
 }
+
+/// `core::error::Error` (no_std), so callers can `?` it into `Box<dyn Error>` and chain it as a
+/// source in their own error types.
+impl core::error::Error for ConfigError {}

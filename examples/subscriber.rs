@@ -5,13 +5,13 @@
 //! Terminal 2: `cargo run --example subscriber [SERVICE]`
 //!
 //! It sleeps on the daemon's event service and wakes when an estimate is published; the
-//! service settings come from `tire_daemon::payload::qos`, identical to the daemon's.
+//! service settings come from `tire_bus::payload::qos`, identical to the daemon's.
 
 use core::time::Duration;
 
 use iceoryx2::prelude::*;
-use tire_daemon::payload::{SERVICE_NAME, STATUS_SERVICE_NAME, flags};
-use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
+use tire_bus::payload::{SERVICE_NAME, STATUS_SERVICE_NAME, flags};
+use tire_bus::publish::{EstimateSubscriber, StatusSubscriber};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let service = std::env::args()

@@ -11,39 +11,24 @@
 //!
 //! Modules, in data-flow order: [`config`] (TOML + validation) → [`source`] (threads) →
 //! [`wheel`] (the allocation-free per-sample path) → [`publish`] (iceoryx2) → [`daemon`]
-//! (start-up, loop, shutdown); [`payload`] is the wire contract shared with subscribers
-//! (mirrored by `python/tirefriction/ipc.py`, documented in `docs/ipc.md`).
-//!
-//! A subscriber in Rust:
-//!
-//! ```no_run
-//! use core::time::Duration;
-//! use iceoryx2::prelude::*;
-//! use tire_daemon::payload::SERVICE_NAME;
-//! use tire_daemon::publish::EstimateSubscriber;
-//!
-//! let node = NodeBuilder::new().create::<ipc::Service>()?;
-//! let sub = EstimateSubscriber::new(&node, SERVICE_NAME)?;
-//! while node.wait(Duration::ZERO).is_ok() {
-//!     for e in sub.wait_and_receive(Duration::from_millis(500)) {
-//!         println!("wheel {} μ {:.2} valid {}", e.wheel, e.mu, e.is_valid());
-//!     }
-//! }
-//! # Ok::<(), Box<dyn std::error::Error>>(())
-//! ```
+//! (start-up, loop, shutdown). The wire contract shared with subscribers — [`payload`] and
+//! [`publish`] — lives in the `tire-bus` crate, which subscribers depend on instead of this
+//! one (mirrored by `python/tirefriction/ipc.py`, documented in `docs/ipc.md`); it is
+//! re-exported here.
 
 pub mod config;
 pub mod daemon;
 pub mod latency;
 pub mod notify;
-pub mod payload;
 pub mod print;
-pub mod publish;
 pub mod source;
 mod sys;
 pub mod wheel;
 
 pub use config::{Config, ConfigError};
 pub use daemon::{DaemonError, RunOptions, RunSummary, prepare, run};
-pub use payload::{DaemonStatus, FrictionEstimate, SERVICE_NAME, STATUS_SERVICE_NAME, WheelStatus};
 pub use sys::monotonic_ns;
+pub use tire_bus::{
+    DaemonStatus, FrictionEstimate, SERVICE_NAME, STATUS_SERVICE_NAME, WheelStatus, payload,
+    publish,
+};

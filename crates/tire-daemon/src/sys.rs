@@ -1,20 +1,15 @@
 //! The three operating-system calls the daemon needs that neither std nor iceoryx2 wraps:
 //! the monotonic clock in nanoseconds (shared with subscribers, so latency can be computed
-//! across processes), `SCHED_FIFO`, and `mlockall`. This is the crate's only `unsafe` code.
-#![allow(unsafe_code)]
+//! across processes), `SCHED_FIFO`, and `mlockall`. The clock and `mlockall` go through
+//! rustix's safe wrappers; `sched_setscheduler` has none there, so its one `unsafe` call is
+//! the crate's only `unsafe` code.
 
 use std::io;
 
 /// `CLOCK_MONOTONIC` in nanoseconds: the clock of [`crate::payload::FrictionEstimate::monotonic_ns`].
 /// Python's `time.monotonic_ns()` reads the same clock on Linux.
 pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux, so
-    // the call cannot fail (and on failure `ts` stays zero, which is harmless).
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    let ts = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
@@ -55,6 +50,7 @@ impl Default for InstantClock {
 }
 
 /// Puts the calling thread under `SCHED_FIFO` at `priority`.
+#[allow(unsafe_code)]
 pub fn set_fifo_priority(priority: i32) -> io::Result<()> {
     let param = libc::sched_param {
         sched_priority: priority,
@@ -70,13 +66,8 @@ pub fn set_fifo_priority(priority: i32) -> io::Result<()> {
 
 /// Locks all current and future pages in RAM, so the per-sample path never page-faults.
 pub fn lock_all_memory() -> io::Result<()> {
-    // SAFETY: mlockall takes only flags and touches no memory of ours.
-    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(io::Error::last_os_error())
-    }
+    use rustix::mm::{MlockAllFlags, mlockall};
+    mlockall(MlockAllFlags::CURRENT | MlockAllFlags::FUTURE).map_err(io::Error::from)
 }
 
 #[cfg(test)]

@@ -20,6 +20,9 @@ use std::time::{Duration, Instant};
 
 use mcap::records::MessageHeader;
 
+mod bounded;
+use bounded::{BoundedReader, Item, Want};
+
 use crate::protocol::{Frame, MAX_FRAME_LEN, ParseError, WheelPosition};
 use crate::records::{
     ESTIMATE_JSON_SCHEMA, ESTIMATE_SCHEMA_NAME, EstimateRecord, FEATURES_JSON_SCHEMA,
@@ -406,9 +409,24 @@ pub enum ReplayError {
         /// Cause.
         source: std::io::Error,
     },
-    /// The MCAP reader failed.
-    #[error("MCAP read failed: {0}")]
-    Mcap(#[from] mcap::McapError),
+    /// The recording cannot be read past `offset_bytes`: damaged, truncated, not MCAP, or the
+    /// device failed. Every message yielded before this error is intact; nothing follows it.
+    #[error(
+        "recording {path}: unreadable from byte {offset_bytes} of {len_bytes} \
+         ({messages} messages read before): {source}"
+    )]
+    Damaged {
+        /// Path (`<reader>` for [`Replay::from_reader`]).
+        path: PathBuf,
+        /// Bytes of the file handed to the parser when the damage was found.
+        offset_bytes: u64,
+        /// Size of the file, bytes.
+        len_bytes: u64,
+        /// Messages read before the damage (all topics, known or not).
+        messages: u64,
+        /// What is wrong.
+        source: Damage,
+    },
     /// A frame message did not parse.
     #[error("bad frame on {topic} (MCAP sequence {sequence}): {source}")]
     BadFrame {
@@ -436,6 +454,87 @@ pub enum ReplayError {
         /// Why.
         source: serde_json::Error,
     },
+}
+
+impl ReplayError {
+    /// Whether the error ends the replay ([`ReplayError::Open`], [`ReplayError::Damaged`]);
+    /// the others concern one message, and the replay goes on with the next.
+    pub fn is_fatal(&self) -> bool {
+        matches!(self, Self::Open { .. } | Self::Damaged { .. })
+    }
+}
+
+/// What is wrong with a damaged recording ([`ReplayError::Damaged`]).
+#[derive(Debug, thiserror::Error)]
+pub enum Damage {
+    /// The MCAP structure is broken (bad magic, a record longer than the file, a CRC
+    /// mismatch, the file ends inside a record, a message on an undeclared channel, …).
+    #[error("{0}")]
+    Mcap(mcap::McapError),
+    /// A length field inside a record claims more bytes than the record holds.
+    #[error("{what}: length {len} exceeds the {available} bytes left in its record")]
+    LengthField {
+        /// Which field.
+        what: &'static str,
+        /// Length the field claims, bytes.
+        len: u64,
+        /// Bytes left in the record, bytes.
+        available: u64,
+    },
+    /// The MCAP parser gave up on malformed input with a panic (contained).
+    #[error("the MCAP parser failed on malformed input: {0}")]
+    ParserPanic(String),
+    /// Reading the file failed.
+    #[error("read failed: {0}")]
+    Io(std::io::Error),
+}
+
+/// Reads the MCAP metadata records of a recording (`{name: {key: value}}`), with the same
+/// bounds as [`Replay`]. Chunks are skipped, not decompressed.
+///
+/// On damage the error comes with the metadata read before it.
+#[allow(clippy::type_complexity)]
+pub fn read_metadata(
+    path: impl AsRef<Path>,
+) -> Result<
+    BTreeMap<String, BTreeMap<String, String>>,
+    (ReplayError, BTreeMap<String, BTreeMap<String, String>>),
+> {
+    let path = path.as_ref();
+    let (file, len_bytes) = open_file(path).map_err(|e| (e, BTreeMap::new()))?;
+    let mut reader = BoundedReader::new(BufReader::new(file), len_bytes, Want::Metadata);
+    let mut out = BTreeMap::new();
+    let mut records = 0u64;
+    while let Some(item) = reader.next_item() {
+        match item {
+            Ok(Item::Metadata(m)) => {
+                records += 1;
+                out.insert(m.name, m.metadata);
+            }
+            Ok(Item::Message(_)) => {}
+            Err(source) => {
+                let e = ReplayError::Damaged {
+                    path: path.to_path_buf(),
+                    offset_bytes: reader.offset_bytes(),
+                    len_bytes,
+                    messages: records,
+                    source,
+                };
+                return Err((e, out));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn open_file(path: &Path) -> Result<(File, u64), ReplayError> {
+    let open_error = |source| ReplayError::Open {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = File::open(path).map_err(open_error)?;
+    let len_bytes = file.metadata().map_err(open_error)?.len();
+    Ok((file, len_bytes))
 }
 
 /// One message of a recording, decoded.
@@ -477,8 +576,15 @@ pub enum Pace {
 
 /// Streams a recording back, message by message in file order, without loading it whole.
 /// Messages on topics this crate does not know are skipped.
+///
+/// A damaged file ends the replay with one [`ReplayError::Damaged`] after the intact messages
+/// before the damage; memory stays bounded by the file's size whatever the file holds (see the
+/// reading rules in `docs/protocol.md`, section 5).
 pub struct Replay<R: Read> {
-    reader: mcap::io::MessageReader<R>,
+    reader: BoundedReader<R>,
+    path: PathBuf,
+    len_bytes: u64,
+    messages: u64,
     pace: Pace,
     start: Option<(Instant, u64)>,
     rejected_non_finite: u64,
@@ -488,23 +594,31 @@ impl Replay<BufReader<File>> {
     /// Opens a recording file.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, ReplayError> {
         let path = path.as_ref();
-        let file = File::open(path).map_err(|source| ReplayError::Open {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Ok(Self::from_reader(BufReader::new(file)))
+        let (file, len_bytes) = open_file(path)?;
+        let mut replay = Self::from_reader(BufReader::new(file), len_bytes);
+        replay.path = path.to_path_buf();
+        Ok(replay)
     }
 }
 
 impl<R: Read> Replay<R> {
-    /// Replays from any reader.
-    pub fn from_reader(reader: R) -> Self {
+    /// Replays from any reader that holds `len_bytes` bytes (a record longer than that is
+    /// damage, and no read asks for more).
+    pub fn from_reader(reader: R, len_bytes: u64) -> Self {
         Self {
-            reader: mcap::io::MessageReader::new(reader),
+            reader: BoundedReader::new(reader, len_bytes, Want::Messages),
+            path: PathBuf::from("<reader>"),
+            len_bytes,
+            messages: 0,
             pace: Pace::AsFastAsPossible,
             start: None,
             rejected_non_finite: 0,
         }
+    }
+
+    /// The recording's path (`<reader>` for [`Replay::from_reader`]).
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// JSON records skipped so far because a number was not finite.
@@ -579,10 +693,20 @@ impl<R: Read> Iterator for Replay<R> {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            let message = match self.reader.next()? {
-                Ok(m) => m,
-                Err(e) => return Some(Err(e.into())),
+            let message = match self.reader.next_item()? {
+                Ok(Item::Message(m)) => m,
+                Ok(Item::Metadata(_)) => continue,
+                Err(source) => {
+                    return Some(Err(ReplayError::Damaged {
+                        path: self.path.clone(),
+                        offset_bytes: self.reader.offset_bytes(),
+                        len_bytes: self.len_bytes,
+                        messages: self.messages,
+                        source,
+                    }));
+                }
             };
+            self.messages += 1;
             let topic = message.channel.topic.clone();
             let schema = message.channel.schema.as_ref().map(|s| s.name.as_str());
             let item = match schema {

@@ -270,7 +270,8 @@ fn replay_refuses_records_that_overflow_to_infinity() {
         }
         w.finish().unwrap();
     }
-    let mut replay = Replay::from_reader(std::io::Cursor::new(out.into_inner()));
+    let bytes = out.into_inner();
+    let mut replay = Replay::from_reader(std::io::Cursor::new(&bytes), bytes.len() as u64);
     let items: Vec<_> = replay.by_ref().collect();
     assert_eq!(items.len(), 3);
     assert_eq!(items.iter().filter(|r| r.is_ok()).count(), 2);

@@ -70,7 +70,7 @@ fn recording(text: &str) -> Vec<u8> {
 fn replay(bytes: Vec<u8>) -> (Vec<EstimateRecord>, usize) {
     let mut good = Vec::new();
     let mut errors = 0;
-    for item in Replay::from_reader(Cursor::new(bytes)) {
+    for item in Replay::from_reader(Cursor::new(&bytes), bytes.len() as u64) {
         match item {
             Ok(r) => {
                 if let ReplayItem::Estimate(e) = r.item {

@@ -34,14 +34,17 @@ create_exception!(
     ProtocolError,
     TireFrictionError,
     "A sensor frame did not parse (bad CRC, length, version, data id, sample range). \
-     Attributes: `topic` and `sequence` when the frame came from a recording."
+     Attributes: `topic`, `sequence` and `partial` (what was read before, or None) when the \
+     frame came from a recording."
 );
 create_exception!(
     tirefriction,
     RecordingError,
     TireFrictionError,
     "An MCAP recording could not be opened or read, or one of its JSON records did not \
-     parse. Attributes: `path`, and `topic` when a message was at fault."
+     parse. Attributes: `path`; `topic` when a message was at fault; `offset_bytes` where a \
+     damaged file became unreadable; `partial`: what was read before the error, in the shape \
+     the function returns (None when nothing was read)."
 );
 create_exception!(
     tirefriction,
@@ -170,7 +173,12 @@ pub fn train(e: tire_nn::train::TrainError) -> PyErr {
 pub fn replay(path: &Path, e: tire_io::record::ReplayError) -> PyErr {
     use tire_io::record::ReplayError as R;
     let p = Some(path.display().to_string());
-    let message = format!("{}: {e}", path.display());
+    // `Open` and `Damaged` name the file themselves.
+    let message = if e.is_fatal() {
+        e.to_string()
+    } else {
+        format!("{}: {e}", path.display())
+    };
     match &e {
         R::BadFrame {
             topic, sequence, ..
@@ -180,28 +188,37 @@ pub fn replay(path: &Path, e: tire_io::record::ReplayError) -> PyErr {
                 ("path", p.into()),
                 ("topic", Some(topic.clone()).into()),
                 ("sequence", Attr::Int(u64::from(*sequence))),
+                ("partial", Attr::Text(None)),
             ],
         ),
         R::BadJson { topic, .. } | R::NonFinite { topic, .. } => with_attrs::<RecordingError>(
             message,
-            vec![("path", p.into()), ("topic", Some(topic.clone()).into())],
+            vec![
+                ("path", p.into()),
+                ("topic", Some(topic.clone()).into()),
+                ("offset_bytes", Attr::Text(None)),
+                ("partial", Attr::Text(None)),
+            ],
         ),
-        R::Open { .. } | R::Mcap(_) => with_attrs::<RecordingError>(
+        R::Open { .. } => with_attrs::<RecordingError>(
             message,
-            vec![("path", p.into()), ("topic", Attr::Text(None))],
+            vec![
+                ("path", p.into()),
+                ("topic", Attr::Text(None)),
+                ("offset_bytes", Attr::Text(None)),
+                ("partial", Attr::Text(None)),
+            ],
+        ),
+        R::Damaged { offset_bytes, .. } => with_attrs::<RecordingError>(
+            message,
+            vec![
+                ("path", p.into()),
+                ("topic", Attr::Text(None)),
+                ("offset_bytes", Attr::Int(*offset_bytes)),
+                ("partial", Attr::Text(None)),
+            ],
         ),
     }
-}
-
-/// A recording problem found by the bindings (metadata section unreadable, …).
-pub fn recording_msg(path: &Path, message: String) -> PyErr {
-    with_attrs::<RecordingError>(
-        message,
-        vec![
-            ("path", Some(path.display().to_string()).into()),
-            ("topic", Attr::Text(None)),
-        ],
-    )
 }
 
 /// Registers the exception classes on the module.

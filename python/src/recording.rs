@@ -219,17 +219,22 @@ enum Topic {
 ///     strict: raise on the first bad message instead of counting and skipping it.
 ///
 /// Raises:
-///     RecordingError: the file cannot be opened or is not valid MCAP; with ``strict``,
-///         also a JSON record that does not parse or holds NaN/∞ (``.topic``).
+///     RecordingError: the file cannot be opened, or is damaged or not MCAP
+///         (``.offset_bytes``: where it became unreadable); with ``strict``, also a JSON
+///         record that does not parse or holds NaN/∞ (``.topic``). ``.partial`` holds what
+///         was read before the error, in the shape returned here.
 ///     ProtocolError: with ``strict``, a frame message that does not parse (``.topic``,
-///         ``.sequence``).
+///         ``.sequence``, ``.partial``).
 #[pyfunction]
 #[pyo3(signature = (path, strict = false))]
 fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, PyDict>> {
     let mut rejected: BTreeMap<String, u64> = BTreeMap::new();
-    let topics = py.detach(|| -> PyResult<BTreeMap<String, Topic>> {
-        let replay = Replay::open(&path).map_err(|e| errors::replay(&path, e))?;
+    let (topics, failure) = py.detach(|| {
         let mut topics: BTreeMap<String, Topic> = BTreeMap::new();
+        let replay = match Replay::open(&path) {
+            Ok(r) => r,
+            Err(e) => return (topics, Some(e)),
+        };
         for item in replay {
             let m = match item {
                 Ok(m) => m,
@@ -244,7 +249,9 @@ fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, 
                     *rejected.entry(topic).or_insert(0u64) += 1;
                     continue;
                 }
-                Err(e) => return Err(errors::replay(&path, e)),
+                // Damage (or a strict refusal) ends the reading; what came before is kept
+                // for the exception's `partial`.
+                Err(e) => return (topics, Some(e)),
             };
             let entry = topics.entry(m.topic.clone());
             match m.item {
@@ -268,8 +275,8 @@ fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, 
                 }
             }
         }
-        Ok(topics)
-    })?;
+        (topics, None)
+    });
     let out = PyDict::new(py);
     for (topic, t) in topics {
         let d = match t {
@@ -288,7 +295,20 @@ fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, 
         d.set_item("rejected", n)?;
         out.set_item(topic, d)?;
     }
-    Ok(out)
+    match failure {
+        None => Ok(out),
+        Some(e) => Err(with_partial(py, errors::replay(&path, e), &out)),
+    }
+}
+
+/// Puts what was read before an error on the exception (`partial`), unless nothing was.
+fn with_partial(py: Python<'_>, err: PyErr, partial: &Bound<'_, PyDict>) -> PyErr {
+    if !partial.is_empty() {
+        // Setting an attribute on a fresh exception cannot fail in practice; the message
+        // still says everything if it did.
+        let _ = err.value(py).setattr("partial", partial);
+    }
+    err
 }
 
 /// The metadata records of an MCAP recording: ``{name: {key: value}}``.
@@ -298,23 +318,20 @@ fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, 
 /// ``simulate(scenario=...)`` turns back into the exact run with its ground truth.
 ///
 /// Raises:
-///     RecordingError: the file cannot be read or its summary section is corrupt.
+///     RecordingError: the file cannot be opened or is damaged (``.offset_bytes``; the
+///         metadata read before the damage in ``.partial``).
 #[pyfunction]
-fn read_mcap_metadata(path: PathBuf) -> PyResult<BTreeMap<String, BTreeMap<String, String>>> {
-    let fail =
-        |message: String| errors::recording_msg(&path, format!("{}: {message}", path.display()));
-    let bytes = std::fs::read(&path).map_err(|e| fail(format!("cannot read recording: {e}")))?;
-    let mut out = BTreeMap::new();
-    let summary =
-        mcap::read::Summary::read(&bytes).map_err(|e| fail(format!("MCAP summary: {e}")))?;
-    if let Some(summary) = summary {
-        for index in &summary.metadata_indexes {
-            let m = mcap::read::metadata(&bytes, index)
-                .map_err(|e| fail(format!("MCAP metadata {:?}: {e}", index.name)))?;
-            out.insert(m.name, m.metadata);
+fn read_mcap_metadata(
+    py: Python<'_>,
+    path: PathBuf,
+) -> PyResult<BTreeMap<String, BTreeMap<String, String>>> {
+    match py.detach(|| tire_io::record::read_metadata(&path)) {
+        Ok(m) => Ok(m),
+        Err((e, partial)) => {
+            let partial = partial.into_pyobject(py)?;
+            Err(with_partial(py, errors::replay(&path, e), &partial))
         }
     }
-    Ok(out)
 }
 
 /// Registers this module's items.

@@ -33,10 +33,13 @@ class ProtocolError(TireFrictionError):
     path: str
     topic: str
     sequence: int
+    partial: dict[str, Any] | None
 
 class RecordingError(TireFrictionError):
     path: str
     topic: str | None
+    offset_bytes: int | None
+    partial: dict[str, Any] | None
 
 class SimulationError(TireFrictionError):
     field: str | None

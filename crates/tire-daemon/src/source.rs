@@ -375,6 +375,11 @@ fn run_replay<R: std::io::Read>(
                     send(tx, ReplayMessage::Frame(WireFrame::new(frame)));
                 }
             }
+            // One unparsable frame message is a lost frame, as a CRC error is on a serial
+            // link: skipped, and the wheel's decoder counts the gap it leaves.
+            Err(e) if !e.is_fatal() => {}
+            // A damaged file ends every wheel it feeds (the error names the file and the byte);
+            // wheels on other sources go on.
             Err(e) => {
                 for (_, tx) in senders {
                     let _ = tx.send(ReplayMessage::Failed(e.to_string()));

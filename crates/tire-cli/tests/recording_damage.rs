@@ -160,9 +160,9 @@ fn sim_recording(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
     path
 }
 
-/// A damage applied to a clean recording.
+/// A damage done to a clean recording.
 #[derive(Debug, Clone)]
-enum Damage {
+enum Mutation {
     Truncate(usize),
     Flip(Vec<(usize, u8)>),
     Insert(usize, Vec<u8>),
@@ -173,7 +173,7 @@ enum Damage {
     ForgeInner(usize, usize, u32),
 }
 
-fn damage() -> impl Strategy<Value = Damage> {
+fn mutation() -> impl Strategy<Value = Mutation> {
     let huge = prop_oneof![
         Just(u64::MAX),
         Just(1u64 << 63),
@@ -183,36 +183,36 @@ fn damage() -> impl Strategy<Value = Damage> {
     ];
     let huge32 = prop_oneof![Just(u32::MAX), Just(1u32 << 31), any::<u32>(), 0u32..5_000];
     prop_oneof![
-        any::<prop::sample::Index>().prop_map(|i| Damage::Truncate(i.index(usize::MAX))),
-        prop::collection::vec((any::<usize>(), 1u8..=255), 1..40).prop_map(Damage::Flip),
+        any::<prop::sample::Index>().prop_map(|i| Mutation::Truncate(i.index(usize::MAX))),
+        prop::collection::vec((any::<usize>(), 1u8..=255), 1..40).prop_map(Mutation::Flip),
         (any::<usize>(), prop::collection::vec(any::<u8>(), 1..300))
-            .prop_map(|(at, g)| Damage::Insert(at, g)),
-        (any::<usize>(), huge).prop_map(|(n, v)| Damage::ForgeRecordLength(n, v)),
+            .prop_map(|(at, g)| Mutation::Insert(at, g)),
+        (any::<usize>(), huge).prop_map(|(n, v)| Mutation::ForgeRecordLength(n, v)),
         (any::<usize>(), any::<usize>(), huge32)
-            .prop_map(|(n, at, v)| Damage::ForgeInner(n, at, v)),
+            .prop_map(|(n, at, v)| Mutation::ForgeInner(n, at, v)),
     ]
 }
 
-fn apply(clean: &[u8], d: &Damage) -> Vec<u8> {
+fn apply(clean: &[u8], d: &Mutation) -> Vec<u8> {
     let mut b = clean.to_vec();
     match d {
-        Damage::Truncate(i) => b.truncate(i % (clean.len() + 1)),
-        Damage::Flip(flips) => {
+        Mutation::Truncate(i) => b.truncate(i % (clean.len() + 1)),
+        Mutation::Flip(flips) => {
             for &(at, x) in flips {
                 let at = at % b.len();
                 b[at] ^= x;
             }
         }
-        Damage::Insert(at, garbage) => {
+        Mutation::Insert(at, garbage) => {
             let at = at % (b.len() + 1);
             b.splice(at..at, garbage.iter().copied());
         }
-        Damage::ForgeRecordLength(n, v) => {
+        Mutation::ForgeRecordLength(n, v) => {
             let recs = records(clean);
             let (at, _, _) = recs[n % recs.len()];
             b[at + 1..at + 9].copy_from_slice(&v.to_le_bytes());
         }
-        Damage::ForgeInner(n, at, v) => {
+        Mutation::ForgeInner(n, at, v) => {
             let recs = records(clean);
             let (start, _, len) = recs[n % recs.len()];
             if len >= 4 {
@@ -251,14 +251,14 @@ fn main() {
         &damaged_path,
         &clean,
         &reference.items,
-        any::<prop::sample::Index>().prop_map(|i| Damage::Truncate(i.index(usize::MAX))),
+        any::<prop::sample::Index>().prop_map(|i| Mutation::Truncate(i.index(usize::MAX))),
     );
     passed += run(
         "any_damage_is_read_in_bounded_memory_without_a_panic",
         &damaged_path,
         &clean,
         &reference.items,
-        damage(),
+        mutation(),
     );
     println!("{passed} passed, 0 failed");
 }
@@ -283,7 +283,7 @@ fn run(
     path: &Path,
     clean: &[u8],
     reference: &[Replayed],
-    strategy: impl Strategy<Value = Damage>,
+    strategy: impl Strategy<Value = Mutation>,
 ) -> usize {
     let mut runner = TestRunner::new(Config {
         cases: 200,
@@ -299,7 +299,7 @@ fn run(
         if excess > worst.get().0 {
             worst.set((excess, bytes.len()));
         }
-        if let Damage::Truncate(_) = d {
+        if let Mutation::Truncate(_) = d {
             // What was read before the cut is exactly the clean recording's beginning.
             prop_assert!(out.items.len() <= reference.len());
             prop_assert_eq!(&out.items[..], &reference[..out.items.len()]);

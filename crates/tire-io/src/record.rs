@@ -489,17 +489,16 @@ pub enum Damage {
     Io(std::io::Error),
 }
 
-/// Reads the MCAP metadata records of a recording (`{name: {key: value}}`), with the same
-/// bounds as [`Replay`]. Chunks are skipped, not decompressed.
+/// MCAP metadata records by name: `{name: {key: value}}`.
+pub type MetadataRecords = BTreeMap<String, BTreeMap<String, String>>;
+
+/// Reads the MCAP metadata records of a recording, with the same bounds as [`Replay`]. Chunks
+/// are skipped, not decompressed.
 ///
 /// On damage the error comes with the metadata read before it.
-#[allow(clippy::type_complexity)]
 pub fn read_metadata(
     path: impl AsRef<Path>,
-) -> Result<
-    BTreeMap<String, BTreeMap<String, String>>,
-    (ReplayError, BTreeMap<String, BTreeMap<String, String>>),
-> {
+) -> Result<MetadataRecords, (ReplayError, MetadataRecords)> {
     let path = path.as_ref();
     let (file, len_bytes) = open_file(path).map_err(|e| (e, BTreeMap::new()))?;
     let mut reader = BoundedReader::new(BufReader::new(file), len_bytes, Want::Metadata);

@@ -87,7 +87,7 @@ impl<R: Read> BoundedReader<R> {
         let step = catch_unwind(AssertUnwindSafe(|| self.step()));
         let out = match step {
             Ok(out) => out,
-            Err(panic) => Some(Err(Damage::ParserPanic(panic_text(&panic)))),
+            Err(panic) => Some(Err(Damage::ParserPanic(panic_text(&*panic)))),
         };
         if !matches!(out, Some(Ok(_))) {
             self.done = true;
@@ -166,7 +166,7 @@ impl<R: Read> BoundedReader<R> {
     }
 }
 
-fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
     panic
         .downcast_ref::<&str>()
         .map(|s| (*s).to_owned())

@@ -15,7 +15,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
-use tire_io::record::{Replay, ReplayError, Replayed, read_metadata};
+use tire_io::record::{
+    Compression, RecorderBuilder, Replay, ReplayError, ReplayItem, Replayed, read_metadata,
+};
 
 /// Live heap bytes and their peak, for the whole process.
 struct PeakAlloc;
@@ -260,6 +262,18 @@ fn main() {
         &reference.items,
         mutation(),
     );
+    // The same messages in uncompressed chunks: the reader's other chunk path, where a forged
+    // chunk size reaches the records directly.
+    let plain_path = dir.path().join("plain.mcap");
+    rewrite_uncompressed(&reference.items, &plain_path);
+    let plain = std::fs::read(&plain_path).unwrap();
+    passed += run(
+        "any_damage_to_uncompressed_chunks_is_read_in_bounded_memory_without_a_panic",
+        &damaged_path,
+        &plain,
+        &[],
+        mutation(),
+    );
     println!("{passed} passed, 0 failed");
 }
 
@@ -276,6 +290,22 @@ fn the_magic_followed_by_garbage_is_an_error_naming_the_file(path: &Path, clean:
         println!("magic + {} bytes: {msg}", garbage.len());
     }
     1
+}
+
+fn rewrite_uncompressed(items: &[Replayed], path: &Path) {
+    let mut rec = RecorderBuilder::new()
+        .compression(Compression::None)
+        .chunk_size_bytes(64 * 1024)
+        .create(path)
+        .unwrap();
+    for m in items {
+        match &m.item {
+            ReplayItem::Frame(f) => rec.write_frame(m.log_time_ns, f).unwrap(),
+            ReplayItem::Features(r) => rec.write_features(m.log_time_ns, r).unwrap(),
+            ReplayItem::Estimate(r) => rec.write_estimate(m.log_time_ns, r).unwrap(),
+        }
+    }
+    rec.finish().unwrap();
 }
 
 fn run(
@@ -299,7 +329,7 @@ fn run(
         if excess > worst.get().0 {
             worst.set((excess, bytes.len()));
         }
-        if let Mutation::Truncate(_) = d {
+        if let (Mutation::Truncate(_), false) = (&d, reference.is_empty()) {
             // What was read before the cut is exactly the clean recording's beginning.
             prop_assert!(out.items.len() <= reference.len());
             prop_assert_eq!(&out.items[..], &reference[..out.items.len()]);

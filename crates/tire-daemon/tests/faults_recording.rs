@@ -108,6 +108,10 @@ fn a_damaged_recording_fails_its_wheel_by_name_and_the_other_wheels_run_on() {
         }
     }
     let (exit, stderr) = daemon.wait(Duration::from_secs(10));
+    // The daemon's last status, with every wheel in its final state.
+    if let Some(s) = status.latest() {
+        last_status = Some(s);
+    }
     assert_eq!(exit.and_then(|s| s.code()), Some(0), "{stderr}");
     assert!(stderr.contains("all sources finished"), "{stderr}");
 

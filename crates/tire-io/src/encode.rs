@@ -1,8 +1,8 @@
 //! The sender side: collects samples into frames and keeps the node's counters.
 
 use crate::protocol::{
-    DATA_ID_ADXL372_STRAIN, Frame, FrameFlags, FrameHeader, MAX_SAMPLES_PER_FRAME,
-    MAX_WIRE_FRAME_LEN, PROTOCOL_VERSION, RawSample, WheelPosition,
+    Frame, FrameFlags, FrameHeader, Layout, MAX_SAMPLES_PER_FRAME, MAX_WIRE_FRAME_LEN,
+    PROTOCOL_VERSION, RawSample, WheelPosition,
 };
 
 /// Identity and shape of one node's stream.
@@ -14,18 +14,29 @@ pub struct EncoderConfig {
     pub wheel: WheelPosition,
     /// Sample rate, Hz (header bytes 8–9).
     pub sample_rate_hz: u16,
-    /// Samples per frame, 1..=[`MAX_SAMPLES_PER_FRAME`]; the default (27) fills a BLE
-    /// notification. Fewer samples lower latency at the cost of header overhead.
+    /// Samples per frame, 1..=[`Layout::max_samples`] of `layout`; the default (27, layout 1)
+    /// fills a BLE notification. Fewer samples lower latency at the cost of header overhead.
     pub samples_per_frame: u8,
+    /// Sample layout of the frames (header `data_id`).
+    pub layout: Layout,
 }
 
 impl Default for EncoderConfig {
     fn default() -> Self {
+        Self::full_frames(Layout::Full)
+    }
+}
+
+impl EncoderConfig {
+    /// The default stream (node 0, front left, 8 kHz) in `layout`, with as many samples per
+    /// frame as one BLE notification holds (27 in layout 1, 74 in layout 2).
+    pub const fn full_frames(layout: Layout) -> Self {
         Self {
             node_id: 0,
             wheel: WheelPosition::FRONT_LEFT,
             sample_rate_hz: 8000,
-            samples_per_frame: MAX_SAMPLES_PER_FRAME as u8,
+            samples_per_frame: layout.max_samples() as u8,
+            layout,
         }
     }
 }
@@ -33,10 +44,12 @@ impl Default for EncoderConfig {
 /// Why an [`EncoderConfig`] is unusable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EncoderConfigError {
-    /// `samples_per_frame` is 0 or above [`MAX_SAMPLES_PER_FRAME`].
+    /// `samples_per_frame` is 0 or above the layout's [`Layout::max_samples`].
     SamplesPerFrame {
         /// Value given.
         samples_per_frame: u8,
+        /// The layout's maximum.
+        max: u8,
     },
     /// `sample_rate_hz` is 0.
     ZeroSampleRate,
@@ -45,9 +58,12 @@ pub enum EncoderConfigError {
 impl core::fmt::Display for EncoderConfigError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
-            Self::SamplesPerFrame { samples_per_frame } => write!(
+            Self::SamplesPerFrame {
+                samples_per_frame,
+                max,
+            } => write!(
                 f,
-                "samples_per_frame = {samples_per_frame}, must be 1..={MAX_SAMPLES_PER_FRAME}"
+                "samples_per_frame = {samples_per_frame}, must be 1..={max} for this layout"
             ),
             Self::ZeroSampleRate => f.write_str("sample_rate_hz must be > 0"),
         }
@@ -109,9 +125,11 @@ impl Encoder {
     /// sample counter 0.
     pub fn new(config: EncoderConfig) -> Result<Self, EncoderConfigError> {
         let n = config.samples_per_frame;
-        if n == 0 || usize::from(n) > MAX_SAMPLES_PER_FRAME {
+        let max = config.layout.max_samples();
+        if n == 0 || usize::from(n) > max {
             return Err(EncoderConfigError::SamplesPerFrame {
                 samples_per_frame: n,
+                max: max as u8,
             });
         }
         if config.sample_rate_hz == 0 {
@@ -151,31 +169,34 @@ impl Encoder {
             return None;
         }
         let n = self.pending_len;
-        let samples = &self.pending[..n];
-        let mut flags = FrameFlags::empty();
-        flags.set(
-            FrameFlags::ACCEL_SATURATED,
-            samples.iter().any(RawSample::accel_saturated),
-        );
-        flags.set(
-            FrameFlags::STRAIN_CLIPPED,
-            samples.iter().any(RawSample::strain_clipped),
-        );
-        flags.set(FrameFlags::STREAM_START, !self.started);
-        flags.set(FrameFlags::SOURCE_OVERRUN, self.overrun);
-        flags.set(FrameFlags::SENSOR_FAULT, self.fault);
+        let layout = self.config.layout;
         let header = FrameHeader {
             version: PROTOCOL_VERSION,
-            data_id: DATA_ID_ADXL372_STRAIN,
+            data_id: layout.data_id(),
             node_id: self.config.node_id,
             wheel: self.config.wheel,
-            flags,
+            flags: FrameFlags::empty(),
             sequence: self.sequence,
             sample_rate_hz: self.config.sample_rate_hz,
             first_sample: self.next_sample,
             sample_count: n as u8,
         };
-        let frame = Frame::new(header, samples)?;
+        let mut frame = Frame::new(header, &self.pending[..n])?;
+        // The flags describe the samples as carried (layout 2 carries only the radial axis).
+        let carried = frame.samples();
+        let mut flags = FrameFlags::empty();
+        flags.set(
+            FrameFlags::ACCEL_SATURATED,
+            carried.iter().any(RawSample::accel_saturated),
+        );
+        flags.set(
+            FrameFlags::STRAIN_CLIPPED,
+            carried.iter().any(|s| layout.strain_clipped(s)),
+        );
+        flags.set(FrameFlags::STREAM_START, !self.started);
+        flags.set(FrameFlags::SOURCE_OVERRUN, self.overrun);
+        flags.set(FrameFlags::SENSOR_FAULT, self.fault);
+        frame.header.flags = flags;
         self.pending_len = 0;
         self.sequence = self.sequence.wrapping_add(1);
         self.next_sample = self.next_sample.wrapping_add(n as u32);

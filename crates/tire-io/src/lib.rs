@@ -2,8 +2,10 @@
 //!
 //! The in-tyre sensor node streams frames (protocol v1, `docs/protocol.md`): a 16-byte header
 //! with version, data id, node id, wheel, flags, sequence counter, sample rate and the counter
-//! of the first sample, up to 27 samples of ADXL372 x/y/z counts plus strain, and a CRC-32C,
-//! COBS-framed with `0x00` delimiters so a receiver re-aligns after garbage.
+//! of the first sample; the samples in one of two [`Layout`]s (layout 1: up to 27 samples of
+//! ADXL372 x/y/z counts plus strain; layout 2: up to 74 samples of radial count and strain,
+//! 12 bits each); and a CRC-32C, COBS-framed with `0x00` delimiters so a receiver re-aligns
+//! after garbage. [`airtime`] computes what each layout costs on a BLE radio.
 //!
 //! * [`Encoder`] (node side) and the sans-io [`Decoder`] (receiver side) are `no_std` and
 //!   allocation-free: fixed buffers, bounded memory whatever the input, never a panic.
@@ -45,6 +47,7 @@
 //! ```
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 
+pub mod airtime;
 pub mod decode;
 pub mod encode;
 pub mod protocol;
@@ -63,6 +66,6 @@ pub use decode::{
 };
 pub use encode::{Encoder, EncoderConfig, EncoderConfigError, WireFrame};
 pub use protocol::{
-    Frame, FrameFlags, FrameHeader, MAX_SAMPLES_PER_FRAME, MAX_WIRE_FRAME_LEN, ParseError,
-    RawSample, WheelPosition,
+    Frame, FrameFlags, FrameHeader, Layout, MAX_SAMPLES_PER_FRAME, MAX_WIRE_FRAME_LEN,
+    ParseError, RawSample, WheelPosition,
 };

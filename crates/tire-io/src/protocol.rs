@@ -1,30 +1,48 @@
 //! Wire format of the sensor frame, version 1 (normative text: `docs/protocol.md`).
 //!
-//! A frame is a 16-byte header, `sample_count` samples of 8 bytes and a CRC-32C, all
-//! little-endian, then COBS-encoded and terminated by one `0x00` byte. With at most
-//! [`MAX_SAMPLES_PER_FRAME`] samples the encoded frame plus its delimiter is at most
-//! [`MAX_WIRE_FRAME_LEN`] = 238 bytes, inside one 244-byte BLE notification.
+//! A frame is a 16-byte header, `sample_count` samples and a CRC-32C, all little-endian,
+//! then COBS-encoded and terminated by one `0x00` byte. The header's `data_id` names the
+//! sample [`Layout`]: layout 1 carries x/y/z and strain as four i16 (8 bytes, at most 27
+//! samples), layout 2 only the radial axis and strain packed as two 12-bit fields (3 bytes,
+//! at most 74 samples). Either way the encoded frame plus its delimiter is at most
+//! [`MAX_WIRE_FRAME_LEN`] = 244 bytes, one BLE notification.
 
 use crc::{CRC_32_ISCSI, Crc, Table};
 
 /// Protocol version carried in byte 0 of every frame.
 pub const PROTOCOL_VERSION: u8 = 1;
 
-/// Data id of the only payload layout defined so far: ADXL372 x/y/z counts (i16) and strain
-/// (i16, [`STRAIN_UE_PER_COUNT`] µε per count), 8 bytes per sample.
+/// Data id of layout 1: ADXL372 x/y/z counts (i16) and strain (i16,
+/// [`STRAIN_UE_PER_COUNT`] µε per count), 8 bytes per sample.
 pub const DATA_ID_ADXL372_STRAIN: u8 = 0x01;
+/// Data id of layout 2: radial ADXL372 count and strain (1 µε per count), two 12-bit
+/// two's-complement fields packed into 3 bytes per sample.
+pub const DATA_ID_RADIAL_STRAIN_PACKED: u8 = 0x02;
 
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 16;
-/// Bytes per sample (x, y, z, strain: four little-endian i16).
+/// Bytes per sample of layout 1 (x, y, z, strain: four little-endian i16).
 pub const SAMPLE_LEN: usize = 8;
+/// Bytes per sample of layout 2 (radial and strain, 12 bits each).
+pub const PACKED_SAMPLE_LEN: usize = 3;
 /// CRC-32C length in bytes.
 pub const CRC_LEN: usize = 4;
-/// Most samples one frame may carry: 27 × 8 + 16 + 4 = 236 raw bytes, 237 after COBS, 238
-/// with the delimiter, which leaves room in a 244-byte BLE payload.
-pub const MAX_SAMPLES_PER_FRAME: usize = 27;
-/// Largest un-stuffed frame (header + samples + CRC), bytes.
-pub const MAX_FRAME_LEN: usize = HEADER_LEN + MAX_SAMPLES_PER_FRAME * SAMPLE_LEN + CRC_LEN;
+/// Most samples a layout-1 frame may carry: 27 × 8 + 16 + 4 = 236 raw bytes, 237 after COBS,
+/// 238 with the delimiter, inside a 244-byte BLE payload (28 samples would need 246).
+pub const MAX_SAMPLES_LAYOUT1: usize = 27;
+/// Most samples a layout-2 frame may carry: 74 × 3 + 16 + 4 = 242 raw bytes, 243 after COBS,
+/// 244 with the delimiter: exactly one BLE payload.
+pub const MAX_SAMPLES_LAYOUT2: usize = 74;
+/// Most samples a frame of any layout may carry (the storage of a [`Frame`]).
+pub const MAX_SAMPLES_PER_FRAME: usize = MAX_SAMPLES_LAYOUT2;
+/// Smallest valid un-stuffed frame: header, one layout-2 sample, CRC.
+pub const MIN_FRAME_LEN: usize = HEADER_LEN + PACKED_SAMPLE_LEN + CRC_LEN;
+/// Largest un-stuffed frame of any layout (header + samples + CRC), bytes.
+pub const MAX_FRAME_LEN: usize = {
+    let one = HEADER_LEN + MAX_SAMPLES_LAYOUT1 * SAMPLE_LEN + CRC_LEN;
+    let two = HEADER_LEN + MAX_SAMPLES_LAYOUT2 * PACKED_SAMPLE_LEN + CRC_LEN;
+    if one > two { one } else { two }
+};
 /// Largest COBS-encoded frame without the delimiter (one code byte per 254 data bytes).
 pub const MAX_ENCODED_LEN: usize = MAX_FRAME_LEN + MAX_FRAME_LEN.div_ceil(254);
 /// Largest frame on the wire: COBS-encoded frame plus the `0x00` delimiter.
@@ -33,6 +51,8 @@ pub const MAX_WIRE_FRAME_LEN: usize = MAX_ENCODED_LEN + 1;
 pub const BLE_MAX_PAYLOAD: usize = 244;
 
 const _: () = assert!(MAX_WIRE_FRAME_LEN <= BLE_MAX_PAYLOAD);
+// COBS adds exactly one byte only below 254 raw bytes; the budget above relies on it.
+const _: () = assert!(MAX_FRAME_LEN < 254);
 
 /// ADXL372 sensitivity: 100 mg per count, in m/s² per count.
 pub const ACCEL_MPS2_PER_COUNT: f32 = 0.1 * 9.806_65;
@@ -262,12 +282,173 @@ impl RawSample {
     }
 }
 
+/// Strain resolution of layout 2: 1 µε per count, so its 12 bits cover −2048 … +2047 µε
+/// (±0.2 %, about twice the simulator's largest liner strain; see `docs/protocol.md`).
+pub const PACKED_STRAIN_UE_PER_COUNT: f32 = 1.0;
+/// Smallest value of a 12-bit two's-complement field of layout 2.
+pub const PACKED_FIELD_MIN: i16 = -2048;
+/// Largest value of a 12-bit two's-complement field of layout 2.
+pub const PACKED_FIELD_MAX: i16 = 2047;
+
+/// The sample layout a frame carries, named by header byte 1 (`data_id`).
+///
+/// Both layouts share the header, the CRC and the counters; a receiver accepts either on any
+/// stream. In memory both decode to [`RawSample`]s: a layout-2 sample has x and y set to 0
+/// (it does not carry them) and its strain in the same 0.5 µε counts as layout 1 (always an
+/// even count, since layout 2 resolves 1 µε).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Layout {
+    /// Layout 1 (`data_id` 0x01): x, y, z and strain as four i16, 8 bytes per sample, at most
+    /// [`MAX_SAMPLES_LAYOUT1`] per frame. For research recordings: it keeps the tangential
+    /// and lateral axes.
+    #[default]
+    Full,
+    /// Layout 2 (`data_id` 0x02): radial count and strain (1 µε per count) as two 12-bit
+    /// fields, 3 bytes per sample, at most [`MAX_SAMPLES_LAYOUT2`] per frame: what the
+    /// friction estimate needs, in 37 % of layout 1's airtime per sample.
+    Compact,
+}
+
+impl Layout {
+    /// Both layouts, in `data_id` order.
+    pub const ALL: [Self; 2] = [Self::Full, Self::Compact];
+
+    /// Header byte 1 of a frame in this layout.
+    pub const fn data_id(self) -> u8 {
+        match self {
+            Self::Full => DATA_ID_ADXL372_STRAIN,
+            Self::Compact => DATA_ID_RADIAL_STRAIN_PACKED,
+        }
+    }
+
+    /// The layout a `data_id` names, if any.
+    pub const fn from_data_id(data_id: u8) -> Option<Self> {
+        match data_id {
+            DATA_ID_ADXL372_STRAIN => Some(Self::Full),
+            DATA_ID_RADIAL_STRAIN_PACKED => Some(Self::Compact),
+            _ => None,
+        }
+    }
+
+    /// Bytes per sample on the wire.
+    pub const fn sample_len(self) -> usize {
+        match self {
+            Self::Full => SAMPLE_LEN,
+            Self::Compact => PACKED_SAMPLE_LEN,
+        }
+    }
+
+    /// Most samples one frame of this layout may carry (one BLE notification).
+    pub const fn max_samples(self) -> usize {
+        match self {
+            Self::Full => MAX_SAMPLES_LAYOUT1,
+            Self::Compact => MAX_SAMPLES_LAYOUT2,
+        }
+    }
+
+    /// Un-stuffed length of a frame of `samples` samples (header, samples, CRC), bytes.
+    pub const fn frame_len(self, samples: usize) -> usize {
+        HEADER_LEN + samples * self.sample_len() + CRC_LEN
+    }
+
+    /// True when the layout carries the tangential (x) and lateral (y) axes.
+    pub const fn carries_xy(self) -> bool {
+        matches!(self, Self::Full)
+    }
+
+    /// Strain in µε quantised as this layout carries it, in the 0.5 µε counts of
+    /// [`RawSample::strain_counts`]: nearest 0.5 µε saturating at the i16 limits (layout 1),
+    /// nearest 1 µε saturating at −2048 … 2047 µε (layout 2).
+    pub fn strain_counts_from_ue(self, strain_ue: f32) -> i16 {
+        match self {
+            Self::Full => RawSample::strain_counts_from_ue(strain_ue),
+            Self::Compact => {
+                let ue = round_to_i16(strain_ue / PACKED_STRAIN_UE_PER_COUNT);
+                2 * ue.clamp(PACKED_FIELD_MIN, PACKED_FIELD_MAX)
+            }
+        }
+    }
+
+    /// `sample` reduced to what this layout carries. Layout 1 keeps it as it is. Layout 2
+    /// drops x and y, saturates the radial count at −2048 … 2047 and rounds the strain to the
+    /// nearest 1 µε (halves away from zero), saturating at −2048 … 2047 µε.
+    pub fn quantise(self, sample: RawSample) -> RawSample {
+        match self {
+            Self::Full => sample,
+            Self::Compact => {
+                let c = i32::from(sample.strain_counts);
+                let ue = if c >= 0 { (c + 1) / 2 } else { (c - 1) / 2 };
+                let ue = ue.clamp(i32::from(PACKED_FIELD_MIN), i32::from(PACKED_FIELD_MAX));
+                RawSample {
+                    accel_counts: [
+                        0,
+                        0,
+                        sample.accel_counts[2].clamp(PACKED_FIELD_MIN, PACKED_FIELD_MAX),
+                    ],
+                    strain_counts: 2 * ue as i16,
+                }
+            }
+        }
+    }
+
+    /// True when the strain of `sample`, as this layout carries it, sits at the layout's
+    /// limit (the node saturated it): the i16 limits for layout 1, −2048 or 2047 µε for
+    /// layout 2.
+    pub fn strain_clipped(self, sample: &RawSample) -> bool {
+        match self {
+            Self::Full => sample.strain_clipped(),
+            Self::Compact => {
+                let c = self.quantise(*sample).strain_counts;
+                c == 2 * PACKED_FIELD_MIN || c == 2 * PACKED_FIELD_MAX
+            }
+        }
+    }
+
+    fn write_sample(self, s: &RawSample, out: &mut [u8]) {
+        match self {
+            Self::Full => s.write_to(out),
+            Self::Compact => {
+                // A quantised sample: both fields fit 12 bits, the strain count is even.
+                let z = u32::from(s.accel_counts[2] as u16) & 0xFFF;
+                let e = u32::from((s.strain_counts / 2) as u16) & 0xFFF;
+                let word = z | (e << 12);
+                out[..PACKED_SAMPLE_LEN].copy_from_slice(&word.to_le_bytes()[..PACKED_SAMPLE_LEN]);
+            }
+        }
+    }
+
+    fn read_sample(self, b: &[u8]) -> RawSample {
+        match self {
+            Self::Full => RawSample::read_from(b),
+            Self::Compact => {
+                let word = u32::from_le_bytes([b[0], b[1], b[2], 0]);
+                // Sign-extend a 12-bit field: move its sign bit to bit 31, shift back.
+                let field = |v: u32| (((v & 0xFFF) << 20) as i32 >> 20) as i16;
+                RawSample {
+                    accel_counts: [0, 0, field(word)],
+                    strain_counts: 2 * field(word >> 12),
+                }
+            }
+        }
+    }
+}
+
+impl core::fmt::Display for Layout {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Full => f.write_str("layout 1 (x/y/z + strain, i16)"),
+            Self::Compact => f.write_str("layout 2 (radial + strain, 12-bit packed)"),
+        }
+    }
+}
+
 /// The 16-byte frame header (offsets in `docs/protocol.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct FrameHeader {
     /// Byte 0: protocol version, [`PROTOCOL_VERSION`].
     pub version: u8,
-    /// Byte 1: payload layout, [`DATA_ID_ADXL372_STRAIN`].
+    /// Byte 1: payload layout ([`Layout::data_id`]): [`DATA_ID_ADXL372_STRAIN`] or
+    /// [`DATA_ID_RADIAL_STRAIN_PACKED`].
     pub data_id: u8,
     /// Bytes 2–3: node id (the sensor's provisioning serial); with `wheel` it names a stream.
     pub node_id: u16,
@@ -281,7 +462,7 @@ pub struct FrameHeader {
     pub sample_rate_hz: u16,
     /// Bytes 10–13: sample counter of the first sample in this frame, wraps at 2³².
     pub first_sample: u32,
-    /// Byte 14: number of samples, 1..=[`MAX_SAMPLES_PER_FRAME`].
+    /// Byte 14: number of samples, 1..=[`Layout::max_samples`] of the frame's layout.
     pub sample_count: u8,
 }
 
@@ -331,7 +512,8 @@ pub struct Frame {
 /// Why a byte slice is not a valid un-stuffed frame (see [`Frame::parse`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParseError {
-    /// Shorter than the smallest valid frame (header + one sample + CRC = 28 bytes).
+    /// Shorter than the smallest valid frame ([`MIN_FRAME_LEN`]: header, one layout-2 sample,
+    /// CRC = 23 bytes).
     TooShort {
         /// Length seen.
         len: usize,
@@ -348,12 +530,12 @@ pub enum ParseError {
         /// Version seen.
         version: u8,
     },
-    /// Data id other than [`DATA_ID_ADXL372_STRAIN`].
+    /// Data id that names no [`Layout`].
     UnknownDataId {
         /// Data id seen.
         data_id: u8,
     },
-    /// `sample_count` is 0, above the maximum, or disagrees with the frame length.
+    /// `sample_count` is 0, above its layout's maximum, or disagrees with the frame length.
     LengthMismatch {
         /// Sample count in the header.
         sample_count: u8,
@@ -372,7 +554,9 @@ pub enum ParseError {
 impl core::fmt::Display for ParseError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match *self {
-            Self::TooShort { len } => write!(f, "frame of {len} bytes is shorter than 28"),
+            Self::TooShort { len } => {
+                write!(f, "frame of {len} bytes is shorter than {MIN_FRAME_LEN}")
+            }
             Self::Crc { saved, calculated } => write!(
                 f,
                 "CRC-32C mismatch: frame carries {saved:#010x}, computed {calculated:#010x}"
@@ -407,15 +591,20 @@ impl PartialEq for Frame {
 impl Eq for Frame {}
 
 impl Frame {
-    /// A frame with the given header fields and samples. `header.sample_count` is overwritten
-    /// with `samples.len()`. Returns `None` when `samples` is empty or longer than
-    /// [`MAX_SAMPLES_PER_FRAME`].
+    /// A frame with the given header fields and samples, in the layout `header.data_id`
+    /// names; each sample is reduced to what that layout carries ([`Layout::quantise`]).
+    /// `header.sample_count` is overwritten with `samples.len()`. Returns `None` when the
+    /// data id names no layout, or `samples` is empty or longer than the layout's
+    /// [`Layout::max_samples`].
     pub fn new(mut header: FrameHeader, samples: &[RawSample]) -> Option<Self> {
-        if samples.is_empty() || samples.len() > MAX_SAMPLES_PER_FRAME {
+        let layout = Layout::from_data_id(header.data_id)?;
+        if samples.is_empty() || samples.len() > layout.max_samples() {
             return None;
         }
         let mut store = [RawSample::default(); MAX_SAMPLES_PER_FRAME];
-        store[..samples.len()].copy_from_slice(samples);
+        for (slot, s) in store.iter_mut().zip(samples) {
+            *slot = layout.quantise(*s);
+        }
         header.sample_count = samples.len() as u8;
         Some(Self {
             header,
@@ -423,24 +612,33 @@ impl Frame {
         })
     }
 
-    /// The samples carried by this frame.
+    /// The layout of this frame's samples.
+    pub fn layout(&self) -> Layout {
+        // Every constructor checked the data id.
+        Layout::from_data_id(self.header.data_id).unwrap_or_default()
+    }
+
+    /// The samples carried by this frame (x and y are 0 in layout 2, which does not carry
+    /// them; see [`Layout`]).
     pub fn samples(&self) -> &[RawSample] {
         &self.samples[..usize::from(self.header.sample_count).min(MAX_SAMPLES_PER_FRAME)]
     }
 
     /// Un-stuffed frame length in bytes (header + samples + CRC).
     pub fn len_bytes(&self) -> usize {
-        HEADER_LEN + self.samples().len() * SAMPLE_LEN + CRC_LEN
+        self.layout().frame_len(self.samples().len())
     }
 
     /// Writes the un-stuffed frame (header, samples, CRC-32C) into `out` and returns its
     /// length. This is the byte string stored in MCAP and covered by the CRC.
     pub fn write_bytes(&self, out: &mut [u8; MAX_FRAME_LEN]) -> usize {
+        let layout = self.layout();
+        let step = layout.sample_len();
         self.header.write_to(&mut out[..HEADER_LEN]);
         let mut at = HEADER_LEN;
         for s in self.samples() {
-            s.write_to(&mut out[at..at + SAMPLE_LEN]);
-            at += SAMPLE_LEN;
+            layout.write_sample(s, &mut out[at..at + step]);
+            at += step;
         }
         let crc = FRAME_CRC.checksum(&out[..at]);
         out[at..at + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
@@ -451,7 +649,7 @@ impl Frame {
     /// sample rate and accelerometer range, in that order (so corruption shows as a CRC error).
     pub fn parse(bytes: &[u8]) -> Result<Self, ParseError> {
         let len = bytes.len();
-        if len < HEADER_LEN + SAMPLE_LEN + CRC_LEN {
+        if len < MIN_FRAME_LEN {
             return Err(ParseError::TooShort { len });
         }
         let (body, crc) = bytes.split_at(len - CRC_LEN);
@@ -466,13 +664,14 @@ impl Frame {
                 version: header.version,
             });
         }
-        if header.data_id != DATA_ID_ADXL372_STRAIN {
+        let Some(layout) = Layout::from_data_id(header.data_id) else {
             return Err(ParseError::UnknownDataId {
                 data_id: header.data_id,
             });
-        }
+        };
         let n = usize::from(header.sample_count);
-        if n == 0 || n > MAX_SAMPLES_PER_FRAME || body.len() != HEADER_LEN + n * SAMPLE_LEN {
+        let step = layout.sample_len();
+        if n == 0 || n > layout.max_samples() || body.len() != HEADER_LEN + n * step {
             return Err(ParseError::LengthMismatch {
                 sample_count: header.sample_count,
                 len,
@@ -484,10 +683,11 @@ impl Frame {
         let mut samples = [RawSample::default(); MAX_SAMPLES_PER_FRAME];
         for (i, (slot, chunk)) in samples
             .iter_mut()
-            .zip(body[HEADER_LEN..].chunks_exact(SAMPLE_LEN))
+            .zip(body[HEADER_LEN..].chunks_exact(step))
             .enumerate()
         {
-            *slot = RawSample::read_from(chunk);
+            *slot = layout.read_sample(chunk);
+            // Layout 2's 12-bit fields cannot leave the range; layout 1's i16 can.
             if !slot.accel_in_range() {
                 return Err(ParseError::SampleOutOfRange { index: i as u8 });
             }

@@ -32,10 +32,12 @@ pub const FRAME_ENCODING: &str = "x-tire-frame-v1";
 pub const FRAME_SCHEMA_NAME: &str = "tire_io.Frame.v1";
 /// Schema data of raw frame channels: a plain-text summary of the layout.
 pub const FRAME_SCHEMA_TEXT: &str = "tire-io sensor frame v1 (docs/protocol.md), little-endian, \
-un-stuffed (no COBS, no delimiter): u8 version=1, u8 data_id=1, u16 node_id, u8 wheel, u8 flags, \
-u16 sequence, u16 sample_rate_hz, u32 first_sample, u8 sample_count (1..=27), u8 reserved=0; \
-then sample_count x (i16 accel_x, i16 accel_y, i16 accel_z [ADXL372 counts, 0.1 g], \
-i16 strain [0.5 microstrain]); then u32 CRC-32C (Castagnoli) over all preceding bytes.";
+un-stuffed (no COBS, no delimiter): u8 version=1, u8 data_id (1 or 2), u16 node_id, u8 wheel, \
+u8 flags, u16 sequence, u16 sample_rate_hz, u32 first_sample, u8 sample_count, u8 reserved=0; \
+then sample_count samples: data_id 1 (1..=27 samples): i16 accel_x, i16 accel_y, i16 accel_z \
+[ADXL372 counts, 0.1 g], i16 strain [0.5 microstrain]; data_id 2 (1..=74 samples): one 24-bit \
+little-endian word, bits 0-11 radial accel_z count, bits 12-23 strain [1 microstrain], both \
+12-bit two's complement; then u32 CRC-32C (Castagnoli) over all preceding bytes.";
 
 /// Kind of an MCAP channel written by the [`Recorder`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

@@ -1,10 +1,11 @@
 //! How strong the frame CRC is on the longest frame: every error pattern of 1 to 4 bits
-//! anywhere in a 236-byte frame (CRC field included) is detected.
+//! anywhere in a 242-byte frame (a full layout-2 frame, the longest of either layout; CRC
+//! field included) is detected.
 //!
 //! Checked exhaustively through the CRC's linearity: for messages of equal length,
 //! crc(m ⊕ e) = crc(m) ⊕ crc(e) ⊕ crc(0), so an error is missed exactly when the XOR of the
-//! per-bit syndromes of its flipped bits is zero. That turns C(1888, 4) ≈ 5·10¹¹ patterns into
-//! one pass over the 1.8 million bit pairs.
+//! per-bit syndromes of its flipped bits is zero. That turns C(1936, 4) ≈ 6·10¹¹ patterns into
+//! one pass over the 1.9 million bit pairs.
 
 use std::collections::HashMap;
 use tire_io::protocol::{CRC_LEN, FRAME_CRC, MAX_FRAME_LEN};
@@ -32,7 +33,8 @@ fn syndromes() -> Vec<u32> {
 #[test]
 fn every_error_of_up_to_four_bits_in_a_full_frame_is_detected() {
     let s = syndromes();
-    assert_eq!(s.len(), 1888);
+    assert_eq!(MAX_FRAME_LEN, 242);
+    assert_eq!(s.len(), 1936);
     // 1 bit: no zero syndrome.
     assert!(s.iter().all(|&x| x != 0));
     // 2 bits: syndromes pairwise distinct.

@@ -1,9 +1,11 @@
 //! The Rust encoder and decoder against the independent Python oracle
-//! (`tests/data/make_vectors.py`, written from `docs/protocol.md`).
+//! (`tests/data/make_vectors.py`, written from `docs/protocol.md`), both layouts; and the
+//! hex vectors printed in `docs/protocol.md` are the oracle's.
 
 use tire_io::protocol::{FRAME_CRC, MAX_WIRE_FRAME_LEN};
 use tire_io::{
-    Continuity, Decoder, Frame, FrameFlags, FrameHeader, RawSample, WheelPosition, WireFrame,
+    Continuity, Decoder, Frame, FrameFlags, FrameHeader, Layout, RawSample, WheelPosition,
+    WireFrame,
 };
 
 #[derive(serde::Deserialize)]
@@ -15,13 +17,15 @@ struct Vectors {
 #[derive(serde::Deserialize)]
 struct Vector {
     name: String,
+    data_id: u8,
     node_id: u16,
     wheel: u8,
     flags: u8,
     sequence: u16,
     sample_rate_hz: u16,
     first_sample: u32,
-    samples: Vec<[i16; 4]>,
+    /// Layout 1: [x, y, z, strain counts of 0.5 µε]; layout 2: [radial, strain µε].
+    samples: Vec<Vec<i16>>,
     crc32c: u32,
     raw_hex: String,
     wire_hex: String,
@@ -39,19 +43,33 @@ fn hex(s: &str) -> Vec<u8> {
         .collect()
 }
 
-fn frame_of(v: &Vector) -> Frame {
-    let samples: Vec<RawSample> = v
-        .samples
+fn layout_of(v: &Vector) -> Layout {
+    Layout::from_data_id(v.data_id).expect("known data id")
+}
+
+fn samples_of(v: &Vector) -> Vec<RawSample> {
+    v.samples
         .iter()
-        .map(|s| RawSample {
-            accel_counts: [s[0], s[1], s[2]],
-            strain_counts: s[3],
+        .map(|s| match layout_of(v) {
+            Layout::Full => RawSample {
+                accel_counts: [s[0], s[1], s[2]],
+                strain_counts: s[3],
+            },
+            // In memory strain is in 0.5 µε counts whatever the layout.
+            Layout::Compact => RawSample {
+                accel_counts: [0, 0, s[0]],
+                strain_counts: 2 * s[1],
+            },
         })
-        .collect();
+        .collect()
+}
+
+fn frame_of(v: &Vector) -> Frame {
+    let samples = samples_of(v);
     Frame::new(
         FrameHeader {
             version: 1,
-            data_id: 1,
+            data_id: v.data_id,
             node_id: v.node_id,
             wheel: WheelPosition(v.wheel),
             flags: FrameFlags(v.flags),
@@ -118,13 +136,18 @@ fn encoder_sets_the_flags_the_oracle_expects() {
             wheel: WheelPosition(v.wheel),
             sample_rate_hz: v.sample_rate_hz,
             samples_per_frame: v.samples.len() as u8,
+            layout: layout_of(&v),
         })
         .unwrap();
         let mut out = None;
         for s in samples.samples() {
             out = enc.push(*s);
         }
-        let flags = out.unwrap().frame().header.flags;
+        let wire = out.unwrap();
+        // The encoder's own counters differ from the vector's; the samples must not.
+        assert_eq!(wire.frame().samples(), samples.samples(), "{}", v.name);
+        assert_eq!(wire.frame().layout(), layout_of(&v));
+        let flags = wire.frame().header.flags;
         let derived = FrameFlags(v.flags & !FrameFlags::STREAM_START.bits());
         assert!(
             flags.contains(derived),
@@ -133,4 +156,65 @@ fn encoder_sets_the_flags_the_oracle_expects() {
         );
         assert!(flags.contains(FrameFlags::STREAM_START));
     }
+}
+
+#[test]
+fn every_layout_has_oracle_vectors_and_the_full_frames_fill_a_notification() {
+    let all = vectors().vectors;
+    for layout in Layout::ALL {
+        let longest = all
+            .iter()
+            .filter(|v| layout_of(v) == layout)
+            .map(|v| (v.samples.len(), hex(&v.wire_hex).len()))
+            .max()
+            .expect("vectors of every layout");
+        assert_eq!(longest.0, layout.max_samples(), "{layout}");
+        assert!(longest.1 <= 244, "{layout}");
+    }
+    assert_eq!(
+        hex(&all.iter().find(|v| v.data_id == 2 && v.samples.len() == 74).unwrap().wire_hex).len(),
+        244
+    );
+}
+
+#[test]
+fn the_vectors_printed_in_the_protocol_document_are_the_oracle_s() {
+    // docs/protocol.md shows some vectors in full, as rows of space-separated hex bytes;
+    // every byte string printed there must be one of the oracle's raw or wire frames.
+    let doc = include_str!("../../../docs/protocol.md");
+    let all = vectors().vectors;
+    let known: Vec<Vec<u8>> = all
+        .iter()
+        .flat_map(|v| [hex(&v.raw_hex), hex(&v.wire_hex)])
+        .collect();
+    let mut checked = 0;
+    for block in doc.split("```").skip(1).step_by(2) {
+        // A vector block: lines of "label: bytes" or bare byte rows, with trailing notes.
+        let mut current: Vec<u8> = Vec::new();
+        let mut flush = |bytes: &mut Vec<u8>| {
+            if !bytes.is_empty() {
+                assert!(known.contains(bytes), "bytes in docs/protocol.md not in vectors.json: {bytes:02x?}");
+                checked += 1;
+                bytes.clear();
+            }
+        };
+        for line in block.lines() {
+            let (label, rest) = match line.split_once(':') {
+                Some((l, r)) if !l.contains("  ") => (Some(l), r),
+                _ => (None, line),
+            };
+            if label.is_some() {
+                flush(&mut current);
+            }
+            for word in rest.split_whitespace() {
+                if word.len() == 2 && word.chars().all(|c| c.is_ascii_hexdigit()) {
+                    current.push(u8::from_str_radix(word, 16).unwrap());
+                } else {
+                    break; // the notes after the bytes
+                }
+            }
+        }
+        flush(&mut current);
+    }
+    assert!(checked >= 8, "only {checked} byte strings found in docs/protocol.md");
 }

@@ -18,7 +18,7 @@ use tire_io::node::{Interleaver, NodeStats, Pacing, SensorNode};
 use tire_io::record::{RecordError, RecorderBuilder};
 use tire_io::records::{EstimateRecord, FeatureRecord};
 use tire_io::serial::{Pty, open_writer};
-use tire_io::{EncoderConfig, RawSample, WheelPosition};
+use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition};
 use tire_nn::{EstimateFlags, Estimator, FrictionEstimate, Model};
 use tire_sim::{
     BrakeStart, Road, RoadSegment, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
@@ -42,7 +42,8 @@ pub struct SimArgs {
     /// Stream frames in real time to an existing serial device.
     #[arg(long, value_name = "PATH", group = "sink")]
     pub tty: Option<PathBuf>,
-    /// Baud rate for --tty (one wheel at 8 kHz needs about 705 kbit/s).
+    /// Baud rate for --tty (one wheel at 8 kHz needs about 705 kbit/s in layout 1, 264 kbit/s
+    /// in layout 2).
     #[arg(long, default_value_t = 921_600)]
     pub baud: u32,
     /// With --pty/--tty: write as fast as the device accepts instead of in real time.
@@ -78,9 +79,16 @@ pub struct SimArgs {
     /// Node id of the front-left node; wheel k gets node id + k.
     #[arg(long, default_value_t = 1)]
     pub node_id: u16,
-    /// Samples per frame (1..=27; 27 fills a BLE notification).
-    #[arg(long, default_value_t = 27)]
-    pub samples_per_frame: u8,
+    /// Frame layout (docs/protocol.md): `1` = x/y/z + strain as i16, up to 27 samples per
+    /// frame (research recordings); `2` = radial + strain packed in 12 bits, up to 74 samples
+    /// (a quarter of layout 1's airtime, so four wheels fit one LE 2M radio). One value for
+    /// every wheel, or one per wheel, comma-separated (`1,2,2,2`).
+    #[arg(long, default_value = "1")]
+    pub layout: String,
+    /// Samples per frame (default: as many as fill a BLE notification, 27 in layout 1, 74 in
+    /// layout 2).
+    #[arg(long)]
+    pub samples_per_frame: Option<u8>,
     /// Nominal tire and sensor (no nuisance draw).
     #[arg(long)]
     pub nominal: bool,
@@ -151,12 +159,32 @@ pub fn estimate_records(
     (features, estimate)
 }
 
-/// The sample as the node puts it on the wire: the simulator already produces ADXL372
-/// counts (quantised, clipped); strain goes to 0.5 µε counts.
-pub fn raw_sample(s: &SimSample) -> RawSample {
-    RawSample {
+/// The sample as the node puts it on the wire in `layout`: the simulator already produces
+/// ADXL372 counts (quantised, clipped); strain is rounded once, from µε, to the layout's
+/// resolution (0.5 µε in layout 1, 1 µε in layout 2).
+pub fn raw_sample(s: &SimSample, layout: Layout) -> RawSample {
+    layout.quantise(RawSample {
         accel_counts: s.accel_counts,
-        strain_counts: RawSample::strain_counts_from_ue(s.strain_ue),
+        strain_counts: layout.strain_counts_from_ue(s.strain_ue),
+    })
+}
+
+/// Parses `--layout`: one layout for every wheel, or one per wheel.
+pub fn parse_layouts(text: &str, wheels: u8) -> Result<Vec<Layout>, Box<dyn Error>> {
+    let parsed = text
+        .split(',')
+        .map(|part| {
+            part.trim()
+                .parse::<u8>()
+                .ok()
+                .and_then(Layout::from_data_id)
+                .ok_or_else(|| format!("--layout {text:?}: {part:?} is not a layout (1 or 2)"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    match parsed.len() {
+        1 => Ok(vec![parsed[0]; usize::from(wheels)]),
+        n if n == usize::from(wheels) => Ok(parsed),
+        n => Err(format!("--layout {text:?}: {n} layouts for {wheels} wheel(s); give one or one per wheel").into()),
     }
 }
 
@@ -239,18 +267,23 @@ type Samples = Box<dyn Iterator<Item = RawSample> + Send>;
 type WheelStream = (EncoderConfig, Samples, Scenario);
 
 fn streams(a: &SimArgs) -> Result<Vec<WheelStream>, Box<dyn Error>> {
+    let layouts = parse_layouts(&a.layout, a.wheels)?;
     (0..a.wheels)
         .map(|k| {
             let scenario = wheel_scenario(a, k)?;
             let sim = Simulator::new(&scenario)
                 .map_err(|e| format!("simulator, wheel {}: {e}", WheelPosition(k)))?;
+            let layout = layouts[usize::from(k)];
             let config = EncoderConfig {
                 node_id: a.node_id.wrapping_add(u16::from(k)),
                 wheel: WheelPosition(k),
                 sample_rate_hz: a.sample_rate_hz,
-                samples_per_frame: a.samples_per_frame,
+                samples_per_frame: a
+                    .samples_per_frame
+                    .unwrap_or(layout.max_samples() as u8),
+                layout,
             };
-            let samples: Samples = Box::new(sim.map(|s| raw_sample(&s)));
+            let samples: Samples = Box::new(sim.map(move |s| raw_sample(&s, layout)));
             Ok((config, samples, scenario))
         })
         .collect()
@@ -406,11 +439,29 @@ mod tests {
     fn sim_samples_keep_their_counts_and_strain_to_half_microstrain() {
         let scenario = wheel_scenario(&args(&["--duration-s", "0.05"]), 0).unwrap();
         for s in Simulator::new(&scenario).unwrap() {
-            let r = raw_sample(&s);
+            let r = raw_sample(&s, Layout::Full);
             assert_eq!(r.accel_counts, s.accel_counts);
             assert!((r.strain_ue() - s.strain_ue).abs() <= 0.25 + 1e-3);
             assert_eq!(r.accel_saturated(), s.saturated);
+            // Layout 2: the radial count unchanged, strain to the nearest µε, no x or y.
+            let c = raw_sample(&s, Layout::Compact);
+            assert_eq!(c.accel_counts, [0, 0, s.accel_counts[2]]);
+            assert!((c.strain_ue() - s.strain_ue).abs() <= 0.5 + 1e-3);
+            assert_eq!(c.strain_counts % 2, 0);
         }
+    }
+
+    #[test]
+    fn layouts_parse_per_wheel_and_bad_ones_name_the_problem() {
+        assert_eq!(parse_layouts("2", 4).unwrap(), vec![Layout::Compact; 4]);
+        assert_eq!(
+            parse_layouts("1,2", 2).unwrap(),
+            vec![Layout::Full, Layout::Compact]
+        );
+        let e = parse_layouts("3", 1).unwrap_err().to_string();
+        assert!(e.contains("\"3\" is not a layout"), "{e}");
+        let e = parse_layouts("1,2", 3).unwrap_err().to_string();
+        assert!(e.contains("2 layouts for 3 wheel(s)"), "{e}");
     }
 
     #[test]

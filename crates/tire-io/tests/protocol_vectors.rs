@@ -218,3 +218,58 @@ fn the_vectors_printed_in_the_protocol_document_are_the_oracle_s() {
     }
     assert!(checked >= 8, "only {checked} byte strings found in docs/protocol.md");
 }
+
+#[test]
+fn a_stream_may_switch_layouts_and_its_counters_run_on() {
+    // One node, frames of both layouts interleaved: every frame is InOrder, no sample lost,
+    // and the radial counts and strain (at 1 µε, which both layouts carry) come back.
+    let samples: Vec<RawSample> = (0..400)
+        .map(|i| RawSample {
+            accel_counts: [i as i16 % 7, -3, (i as i16 * 37) % 4000 - 2000],
+            strain_counts: 2 * ((i as i16 * 13) % 4000 - 2000),
+        })
+        .collect();
+    let mut wire = Vec::new();
+    let mut first_sample = 0u32;
+    for (k, chunk) in samples.chunks(50).enumerate() {
+        let layout = Layout::ALL[k % 2];
+        let chunk_frames = chunk.chunks(layout.max_samples().min(50));
+        for part in chunk_frames {
+            let frame = Frame::new(
+                FrameHeader {
+                    version: 1,
+                    data_id: layout.data_id(),
+                    node_id: 9,
+                    wheel: WheelPosition::REAR_RIGHT,
+                    flags: FrameFlags::empty(),
+                    sequence: (wire.len() % 65536) as u16,
+                    sample_rate_hz: 8000,
+                    first_sample,
+                    sample_count: 0,
+                },
+                part,
+            )
+            .unwrap();
+            first_sample += part.len() as u32;
+            wire.push(WireFrame::new(frame));
+        }
+    }
+    let bytes: Vec<u8> = wire.iter().flat_map(|w| w.as_bytes().to_vec()).collect();
+    let mut decoder = Decoder::default();
+    let mut back = Vec::new();
+    let mut layouts = Vec::new();
+    for (i, item) in decoder.feed(&bytes).enumerate() {
+        let d = item.unwrap();
+        let want = if i == 0 { Continuity::First } else { Continuity::InOrder };
+        assert_eq!(d.continuity, want);
+        layouts.push(d.frame.layout());
+        back.extend_from_slice(d.frame.samples());
+    }
+    assert!(layouts.contains(&Layout::Full) && layouts.contains(&Layout::Compact));
+    assert_eq!(decoder.stats().sequence_mismatches, 0);
+    assert_eq!(back.len(), samples.len());
+    for (a, b) in samples.iter().zip(&back) {
+        assert_eq!(a.accel_counts[2], b.accel_counts[2]);
+        assert_eq!(a.strain_counts, b.strain_counts);
+    }
+}

@@ -184,7 +184,10 @@ pub fn parse_layouts(text: &str, wheels: u8) -> Result<Vec<Layout>, Box<dyn Erro
     match parsed.len() {
         1 => Ok(vec![parsed[0]; usize::from(wheels)]),
         n if n == usize::from(wheels) => Ok(parsed),
-        n => Err(format!("--layout {text:?}: {n} layouts for {wheels} wheel(s); give one or one per wheel").into()),
+        n => Err(format!(
+            "--layout {text:?}: {n} layouts for {wheels} wheel(s); give one or one per wheel"
+        )
+        .into()),
     }
 }
 
@@ -278,9 +281,7 @@ fn streams(a: &SimArgs) -> Result<Vec<WheelStream>, Box<dyn Error>> {
                 node_id: a.node_id.wrapping_add(u16::from(k)),
                 wheel: WheelPosition(k),
                 sample_rate_hz: a.sample_rate_hz,
-                samples_per_frame: a
-                    .samples_per_frame
-                    .unwrap_or(layout.max_samples() as u8),
+                samples_per_frame: a.samples_per_frame.unwrap_or(layout.max_samples() as u8),
                 layout,
             };
             let samples: Samples = Box::new(sim.map(move |s| raw_sample(&s, layout)));

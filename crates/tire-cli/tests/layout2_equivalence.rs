@@ -82,7 +82,10 @@ fn estimates(bytes: &[u8], layout: Layout) -> (Vec<RawSample>, Vec<FrictionEstim
     for chunk in bytes.chunks(61) {
         for item in decoder.feed(chunk) {
             let d = item.expect("every frame decodes");
-            assert!(matches!(d.continuity, Continuity::First | Continuity::InOrder));
+            assert!(matches!(
+                d.continuity,
+                Continuity::First | Continuity::InOrder
+            ));
             assert_eq!(d.frame.layout(), layout);
             for raw in d.frame.samples() {
                 samples.push(*raw);
@@ -90,7 +93,10 @@ fn estimates(bytes: &[u8], layout: Layout) -> (Vec<RawSample>, Vec<FrictionEstim
             }
         }
     }
-    assert_eq!(decoder.stats().crc_errors + decoder.stats().format_errors, 0);
+    assert_eq!(
+        decoder.stats().crc_errors + decoder.stats().format_errors,
+        0
+    );
     (samples, out)
 }
 
@@ -121,7 +127,12 @@ fn bit_for_bit(samples: &[RawSample]) -> usize {
     let one = wire(samples, Layout::Full);
     let two = wire(samples, Layout::Compact);
     // 74 instead of 27 samples per notification-sized frame: 37 % of the bytes.
-    assert!(two.len() * 100 < one.len() * 40, "{} vs {}", two.len(), one.len());
+    assert!(
+        two.len() * 100 < one.len() * 40,
+        "{} vs {}",
+        two.len(),
+        one.len()
+    );
     let (s1, e1) = estimates(&one, Layout::Full);
     let (s2, e2) = estimates(&two, Layout::Compact);
     assert_eq!(s1.len(), samples.len());
@@ -221,7 +232,11 @@ fn recorded_layout_2_runs_replay_bit_for_bit_and_match_layout_1_within_the_round
     let (frames1, recorded1) = replay(&one);
     let (frames_mixed, recorded_mixed) = replay(&mixed);
     // FL is layout 2 in the mixed run, FR layout 1: both stored and replayed as recorded.
-    assert!(frames_mixed[0].iter().all(|f| f.layout() == Layout::Compact));
+    assert!(
+        frames_mixed[0]
+            .iter()
+            .all(|f| f.layout() == Layout::Compact)
+    );
     assert!(frames_mixed[1].iter().all(|f| f.layout() == Layout::Full));
     assert_eq!(frames_mixed[0][0].samples().len(), 74);
     // The FR wheel of both runs is the same layout-1 stream, and so are its estimates.

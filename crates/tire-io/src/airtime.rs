@@ -98,7 +98,11 @@ pub const fn packet_len(phy: Phy, payload_len: usize, mic_len: usize) -> usize {
 /// the central's empty acknowledgement, T_IFS.
 pub fn notification_us(phy: Phy, value_len: usize, encrypted: bool) -> f64 {
     let mic = if encrypted { MIC_LEN } else { 0 };
-    let data = packet_len(phy, L2CAP_HEADER_LEN + ATT_NOTIFY_HEADER_LEN + value_len, mic);
+    let data = packet_len(
+        phy,
+        L2CAP_HEADER_LEN + ATT_NOTIFY_HEADER_LEN + value_len,
+        mic,
+    );
     let ack = packet_len(phy, 0, mic);
     (data + ack) as f64 * phy.us_per_byte() + 2.0 * T_IFS_US
 }
@@ -155,7 +159,9 @@ pub fn budget(layout: Layout, phy: Phy, sample_rate_hz: f64, encrypted: bool) ->
 /// to whole bytes): how the candidate packings of layout 2 compare.
 pub fn packing_share(bits_per_sample: usize, phy: Phy, sample_rate_hz: f64) -> (usize, usize, f64) {
     let wire = |n: usize| {
-        let raw = crate::protocol::HEADER_LEN + (n * bits_per_sample).div_ceil(8) + crate::protocol::CRC_LEN;
+        let raw = crate::protocol::HEADER_LEN
+            + (n * bits_per_sample).div_ceil(8)
+            + crate::protocol::CRC_LEN;
         raw + raw.div_ceil(254) + 1
     };
     let mut n = 1;
@@ -361,9 +367,15 @@ mod tests {
     fn notification_time_matches_a_hand_count() {
         // LE 2M, 238-byte value: 2+4+2+(4+3+238)+3 = 256 bytes and a 11-byte ACK at 4 µs,
         // plus two inter-frame spaces.
-        assert_eq!(notification_us(Phy::Le2M, 238, false), 256.0 * 4.0 + 44.0 + 300.0);
+        assert_eq!(
+            notification_us(Phy::Le2M, 238, false),
+            256.0 * 4.0 + 44.0 + 300.0
+        );
         // LE 1M, 244-byte value: 1+4+2+251+3 = 261 bytes and a 10-byte ACK at 8 µs.
-        assert_eq!(notification_us(Phy::Le1M, 244, false), 261.0 * 8.0 + 80.0 + 300.0);
+        assert_eq!(
+            notification_us(Phy::Le1M, 244, false),
+            261.0 * 8.0 + 80.0 + 300.0
+        );
     }
 
     #[test]

@@ -11,7 +11,10 @@ const END: &str = "<!-- airtime:end -->";
 fn the_protocol_page_shows_the_computed_airtime_budget() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/protocol.md");
     let doc = std::fs::read_to_string(&path).unwrap();
-    let start = doc.find(BEGIN).expect("airtime:begin marker in docs/protocol.md") + BEGIN.len();
+    let start = doc
+        .find(BEGIN)
+        .expect("airtime:begin marker in docs/protocol.md")
+        + BEGIN.len();
     let end = doc[start..].find(END).expect("airtime:end marker") + start;
     let expected = format!("\n{}\n", tire_io::airtime::budget_markdown());
     if std::env::var_os("TIRE_BLESS").is_some() {

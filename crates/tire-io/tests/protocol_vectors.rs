@@ -172,7 +172,12 @@ fn every_layout_has_oracle_vectors_and_the_full_frames_fill_a_notification() {
         assert!(longest.1 <= 244, "{layout}");
     }
     assert_eq!(
-        hex(&all.iter().find(|v| v.data_id == 2 && v.samples.len() == 74).unwrap().wire_hex).len(),
+        hex(&all
+            .iter()
+            .find(|v| v.data_id == 2 && v.samples.len() == 74)
+            .unwrap()
+            .wire_hex)
+        .len(),
         244
     );
 }
@@ -193,7 +198,10 @@ fn the_vectors_printed_in_the_protocol_document_are_the_oracle_s() {
         let mut current: Vec<u8> = Vec::new();
         let mut flush = |bytes: &mut Vec<u8>| {
             if !bytes.is_empty() {
-                assert!(known.contains(bytes), "bytes in docs/protocol.md not in vectors.json: {bytes:02x?}");
+                assert!(
+                    known.contains(bytes),
+                    "bytes in docs/protocol.md not in vectors.json: {bytes:02x?}"
+                );
                 checked += 1;
                 bytes.clear();
             }
@@ -216,7 +224,10 @@ fn the_vectors_printed_in_the_protocol_document_are_the_oracle_s() {
         }
         flush(&mut current);
     }
-    assert!(checked >= 8, "only {checked} byte strings found in docs/protocol.md");
+    assert!(
+        checked >= 8,
+        "only {checked} byte strings found in docs/protocol.md"
+    );
 }
 
 #[test]
@@ -260,7 +271,11 @@ fn a_stream_may_switch_layouts_and_its_counters_run_on() {
     let mut layouts = Vec::new();
     for (i, item) in decoder.feed(&bytes).enumerate() {
         let d = item.unwrap();
-        let want = if i == 0 { Continuity::First } else { Continuity::InOrder };
+        let want = if i == 0 {
+            Continuity::First
+        } else {
+            Continuity::InOrder
+        };
         assert_eq!(d.continuity, want);
         layouts.push(d.frame.layout());
         back.extend_from_slice(d.frame.samples());

@@ -21,11 +21,14 @@ struct FrameColumns {
     sample_rate_hz: u16,
     sample_index: Vec<i64>,
     accel_counts: Vec<i16>,
+    /// Per sample: whether its frame's layout carries x and y (layout 1).
+    has_xy: Vec<bool>,
     strain_ue: Vec<f64>,
     saturated: Vec<bool>,
     frame_sequence: Vec<u16>,
     frame_first_sample: Vec<i64>,
     frame_flags: Vec<u8>,
+    frame_data_id: Vec<u8>,
     frame_sample_count: Vec<u8>,
     frame_log_time_ns: Vec<u64>,
     frame_publish_time_ns: Vec<u64>,
@@ -50,9 +53,11 @@ impl FrameColumns {
         }
         self.last_counter = Some(h.first_sample);
         let first = i64::from(h.first_sample) + (self.wraps << 32);
+        let has_xy = frame.layout().carries_xy();
         for (k, s) in frame.samples().iter().enumerate() {
             self.sample_index.push(first + k as i64);
             self.accel_counts.extend_from_slice(&s.accel_counts);
+            self.has_xy.push(has_xy);
             self.strain_ue.push(f64::from(s.strain_ue()));
             // Per sample, as the daemon and `tire sim` feed the chain (the frame's
             // ACCEL_SATURATED flag stays available in `frame_flags`).
@@ -61,6 +66,7 @@ impl FrameColumns {
         self.frame_sequence.push(h.sequence);
         self.frame_first_sample.push(first);
         self.frame_flags.push(h.flags.bits());
+        self.frame_data_id.push(h.data_id);
         self.frame_sample_count.push(h.sample_count);
         self.frame_log_time_ns.push(log_time_ns);
         self.frame_publish_time_ns.push(publish_time_ns);
@@ -76,10 +82,18 @@ impl FrameColumns {
         d.set_item("fs", fs)?;
         let time_s: Vec<f64> = self.sample_index.iter().map(|&i| i as f64 / fs).collect();
         d.set_item("time_s", time_s.into_pyarray(py))?;
+        // Layout 2 does not carry x and y: NaN in m/s² (the counts hold 0 there).
         let accel_mps2: Vec<f64> = self
             .accel_counts
             .iter()
-            .map(|&c| f64::from(c) * f64::from(tire_io::protocol::ACCEL_MPS2_PER_COUNT))
+            .enumerate()
+            .map(|(i, &c)| {
+                if i % 3 < 2 && !self.has_xy[i / 3] {
+                    f64::NAN
+                } else {
+                    f64::from(c) * f64::from(tire_io::protocol::ACCEL_MPS2_PER_COUNT)
+                }
+            })
             .collect();
         let radial: Vec<f64> = accel_mps2.iter().skip(2).step_by(3).copied().collect();
         let shape_err = |e: numpy::ndarray::ShapeError| {
@@ -107,6 +121,7 @@ impl FrameColumns {
             self.frame_first_sample.into_pyarray(py),
         )?;
         d.set_item("frame_flags", self.frame_flags.into_pyarray(py))?;
+        d.set_item("frame_data_id", self.frame_data_id.into_pyarray(py))?;
         d.set_item(
             "frame_sample_count",
             self.frame_sample_count.into_pyarray(py),
@@ -205,7 +220,9 @@ enum Topic {
 ///     ``fs``; per sample ``sample_index`` (the node's counter, unwrapped), ``time_s``
 ///     (= sample_index / fs), ``accel_counts`` (n, 3) int16, ``accel_mps2`` (n, 3),
 ///     ``radial_mps2``, ``strain_ue``, ``saturated``; per frame ``frame_sequence``,
-///     ``frame_first_sample``, ``frame_flags``, ``frame_sample_count``,
+///     ``frame_first_sample``, ``frame_flags``, ``frame_data_id`` (the frame layout, 1 or
+///     2; layout 2 carries no x/y: their counts read 0 and ``accel_mps2`` NaN),
+///     ``frame_sample_count``,
 ///     ``frame_log_time_ns``, ``frame_publish_time_ns``. ``/tire/W/features``:
 ///     ``kind="features"``, ``time_s``, one column per feature, ``features`` (n, 5),
 ///     ``flags``, ``wheel``, ``log_time_ns``. ``/tire/W/estimate``: ``kind="estimate"``,

@@ -175,3 +175,86 @@ def test_json_channels_match_their_json_schema(recording):
     # be low (snow) and some high (cement). Loose bounds; the numbers are simulated.
     valid = [mu for _, mu, ok in mus if ok]
     assert min(valid) < 0.4 and max(valid) > 0.6, valid
+
+
+def unpack_layout2(data, count):
+    """Samples of a layout-2 frame (docs/protocol.md section 7): (radial counts, strain µε)."""
+    def sign12(v):
+        return v - 4096 if v >= 2048 else v
+    out = []
+    for i in range(count):
+        b0, b1, b2 = data[16 + 3 * i: 19 + 3 * i]
+        w = b0 | (b1 << 8) | (b2 << 16)
+        out.append((sign12(w & 0xFFF), sign12(w >> 12)))
+    return out
+
+
+def frames_by_wheel(path):
+    _, _, messages = read_all(path)
+    per_wheel = {}
+    for _, channel, message in messages:
+        if channel.topic.endswith("/frames"):
+            data = bytes(message.data)
+            header = HEADER.unpack_from(data, 0)
+            assert struct.unpack_from("<I", data, len(data) - 4)[0] == crc32c(data[:-4])
+            per_wheel.setdefault(header[3], []).append((header, data))
+    return per_wheel
+
+
+@pytest.fixture(scope="module")
+def layout_pair(tmp_path_factory):
+    """The same simulated drive recorded in layout 1 and in layout 2."""
+    d = tmp_path_factory.mktemp("layouts")
+    paths = {}
+    for layout in ("1", "2"):
+        paths[layout] = d / f"layout{layout}.mcap"
+        cmd = [
+            tire_binary(), "sim", "--out", str(paths[layout]), "--layout", layout,
+            "--speed-kmh", "30", "--seed", "5", "--duration-s", "1.0",
+            "--model", str(REPO / "models" / "default.json"),
+        ]
+        subprocess.run(cmd, check=True, cwd=REPO, capture_output=True, timeout=300)
+    return paths
+
+
+def test_layout2_frames_decode_from_the_protocol_document(layout_pair):
+    one = frames_by_wheel(layout_pair["1"])[0]
+    two = frames_by_wheel(layout_pair["2"])[0]
+    radial1, strain1, radial2, strain2 = [], [], [], []
+    for (version, data_id, _, _, _, _, _, _, count, _), data in one:
+        assert data_id == 1
+        for x, y, z, e in (struct.unpack_from("<hhhh", data, 16 + 8 * i) for i in range(count)):
+            radial1.append(z)
+            strain1.append(e * 0.5)
+    for i, ((version, data_id, _, _, flags, seq, _, first, count, _), data) in enumerate(two):
+        assert (version, data_id) == (1, 2)
+        assert len(data) == 16 + 3 * count + 4
+        if i < len(two) - 1:
+            assert count == 74 and len(data) + 2 == 244  # COBS byte + delimiter: one notification
+        for r, e in unpack_layout2(data, count):
+            radial2.append(r)
+            strain2.append(float(e))
+    # Same drive: the radial counts are identical; strain differs only by the rounding
+    # (0.5 µε vs 1 µε steps of the same value: at most 0.25 + 0.5 µε).
+    assert len(radial1) == len(radial2) > 7000
+    assert radial1 == radial2
+    assert max(abs(a - b) for a, b in zip(strain1, strain2)) <= 0.75
+    assert max(abs(e) for e in strain2) > 300  # the strain channel is really there
+
+
+def test_read_mcap_reports_the_layout_and_no_xy_for_layout2(layout_pair):
+    import numpy as np
+    import tirefriction as tf
+
+    frames = tf.read_mcap(layout_pair["2"])["/tire/FL/frames"]
+    assert set(frames["frame_data_id"].tolist()) == {2}
+    assert np.isnan(frames["accel_mps2"][:, :2]).all()
+    assert np.isfinite(frames["radial_mps2"]).all()
+    assert (frames["accel_counts"][:, :2] == 0).all()
+    full = tf.read_mcap(layout_pair["1"])["/tire/FL/frames"]
+    assert set(full["frame_data_id"].tolist()) == {1}
+    np.testing.assert_array_equal(full["radial_mps2"], frames["radial_mps2"])
+    est1 = tf.read_mcap(layout_pair["1"])["/tire/FL/estimate"]["mu"]
+    est2 = tf.read_mcap(layout_pair["2"])["/tire/FL/estimate"]["mu"]
+    assert len(est1) == len(est2) > 3
+    assert np.max(np.abs(est1 - est2)) <= 0.02

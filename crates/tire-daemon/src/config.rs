@@ -203,7 +203,15 @@ pub enum SourceConfig {
         /// Stream at sensor pace (`true`) or as fast as the pty takes bytes.
         #[serde(default = "default_true")]
         realtime: bool,
+        /// Frame layout the simulated node sends (`docs/protocol.md`): 1 (x/y/z + strain,
+        /// 27 samples per frame) or 2 (radial + strain packed, 74 samples per frame).
+        #[serde(default = "default_layout")]
+        layout: u8,
     },
+}
+
+fn default_layout() -> u8 {
+    tire_io::Layout::Full.data_id()
 }
 
 fn default_baud() -> u32 {
@@ -327,6 +335,7 @@ impl Config {
                     axle_offset_m: if i >= 2 { WHEELBASE_M } else { 0.0 },
                     repeat: true,
                     realtime: true,
+                    layout: default_layout(),
                 },
             })
             .collect();
@@ -465,8 +474,15 @@ impl Config {
                 SourceConfig::Sim {
                     speed_kmh,
                     axle_offset_m,
+                    layout,
                     ..
                 } => {
+                    if tire_io::Layout::from_data_id(*layout).is_none() {
+                        return Err(bad(
+                            &format!("wheel[{i}].source.layout"),
+                            format!("must be 1 or 2, got {layout}"),
+                        ));
+                    }
                     if !(speed_kmh.is_finite() && (5.0..=120.0).contains(speed_kmh)) {
                         return Err(bad(
                             &format!("wheel[{i}].source.speed_kmh"),

@@ -22,7 +22,7 @@ use serialport::{SerialPort, TTYPort};
 use tire_io::node::{Pacing, SensorNode};
 use tire_io::record::{Pace, Replay};
 use tire_io::serial::{OnFull, SerialConfig, SerialSource, SourceEvent, SourceMessage};
-use tire_io::{EncoderConfig, RawSample, WheelPosition, WireFrame};
+use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition, WireFrame};
 use tire_sim::{Scenario, SpeedProfile};
 
 use crate::config::{ReplayPace, SimScenario, SourceConfig, WheelConfig};
@@ -249,6 +249,7 @@ pub fn start(
                 axle_offset_m,
                 repeat,
                 realtime,
+                layout,
             } => {
                 let (master, slave) = TTYPort::pair().map_err(|source| SourceError::Pty {
                     wheel: w.name.clone(),
@@ -268,6 +269,8 @@ pub fn start(
                     },
                     wheel: w.index as u8,
                     sample_rate_hz,
+                    // Validated with the configuration.
+                    layout: Layout::from_data_id(*layout).unwrap_or_default(),
                 };
                 // Check the scenario now, so a bad one stops start-up instead of a thread.
                 plan.scenario_for(0).map_err(|source| SourceError::Sim {
@@ -399,6 +402,7 @@ struct SimPlan {
     pacing: Pacing,
     wheel: u8,
     sample_rate_hz: f32,
+    layout: Layout,
 }
 
 impl SimPlan {
@@ -431,15 +435,16 @@ impl SimPlan {
             let Ok(sim) = tire_sim::Simulator::new(&scenario) else {
                 break;
             };
-            let samples = sim.map(|s| RawSample {
+            let layout = self.layout;
+            let samples = sim.map(move |s| RawSample {
                 accel_counts: s.accel_counts,
-                strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
+                strain_counts: layout.strain_counts_from_ue(s.strain_ue),
             });
             let config = EncoderConfig {
                 node_id: 0x5100 + u16::from(self.wheel),
                 wheel: WheelPosition(self.wheel),
                 sample_rate_hz: self.sample_rate_hz as u16,
-                ..EncoderConfig::default()
+                ..EncoderConfig::full_frames(layout)
             };
             let node = match SensorNode::new(&mut master, self.pacing).stream(config, samples) {
                 Ok(n) => n,

@@ -1,18 +1,20 @@
-//! Encoder and decoder throughput. The decoder is compared with what four wheels at 8 kHz
-//! put on the line (282 kB/s): `cargo bench -p tire-io --bench codec`.
+//! Encoder and decoder throughput, both frame layouts. The decoder is compared with what four
+//! wheels at 8 kHz put on the line (282 kB/s in layout 1, 106 kB/s in layout 2):
+//! `cargo bench -p tire-io --bench codec`. Per layout, the time per second of four wheels is
+//! the figure to compare (the bytes differ).
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
-use tire_io::{Decoder, Encoder, EncoderConfig, RawSample, WheelPosition};
+use tire_io::{Decoder, Encoder, EncoderConfig, Layout, RawSample, WheelPosition};
 
 /// One second of four interleaved wheels (8000 samples each), as wire bytes.
-fn four_wheel_second() -> Vec<u8> {
+fn four_wheel_second(layout: Layout) -> Vec<u8> {
     let mut encoders: Vec<Encoder> = WheelPosition::CAR
         .iter()
         .map(|&wheel| {
             Encoder::new(EncoderConfig {
                 wheel,
-                ..EncoderConfig::default()
+                ..EncoderConfig::full_frames(layout)
             })
             .unwrap()
         })
@@ -35,8 +37,17 @@ fn four_wheel_second() -> Vec<u8> {
 }
 
 fn decode(c: &mut Criterion) {
-    let wire = four_wheel_second();
-    let mut group = c.benchmark_group("decode_4_wheels_1_s");
+    for (layout, name) in [
+        (Layout::Full, "decode_4_wheels_1_s"),
+        (Layout::Compact, "decode_4_wheels_1_s_layout2"),
+    ] {
+        decode_layout(c, layout, name);
+    }
+}
+
+fn decode_layout(c: &mut Criterion, layout: Layout, name: &str) {
+    let wire = four_wheel_second(layout);
+    let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Bytes(wire.len() as u64));
     for chunk in [64usize, 4096] {
         group.bench_with_input(

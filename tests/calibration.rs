@@ -30,6 +30,7 @@ fn run_chain(scenario: &Scenario) -> (Vec<Matched>, usize) {
             radial_mps2: s.accel_mps2[2],
             strain_ue: s.strain_ue,
             saturated: s.saturated,
+            ..Default::default()
         };
         if let Some(p) = chain.push(sample) {
             detected.push(p);

@@ -179,6 +179,7 @@ fn run_with(label: &str, scenario: &Scenario, min_speed_mps: f32, strain: Strain
                 }
             },
             saturated: s.saturated,
+            ..Default::default()
         };
         if let Some(p) = chain.push(sample) {
             passes.push(p);

@@ -48,14 +48,10 @@ pub fn simulated_counts(speed_kmh: f64, duration_s: f64, seed: u64) -> Vec<RawSa
 }
 
 /// The chain's input for one wire sample, converted exactly as the daemon does
-/// (`tire_daemon::wheel`): counts → m/s² and µε, saturation from the clip count.
+/// (`tire_io::RawSample::chain_sample`, here with no frame flags set).
 #[inline]
 pub fn to_sample(raw: &RawSample) -> Sample {
-    Sample {
-        radial_mps2: raw.radial_mps2(),
-        strain_ue: raw.strain_ue(),
-        saturated: raw.accel_saturated(),
-    }
+    raw.chain_sample(tire_io::FrameFlags::empty())
 }
 
 /// Path of the committed model.

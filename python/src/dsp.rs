@@ -307,7 +307,7 @@ pub struct ContactPatch {
     /// Time since the previous entry, s (None for the first pass or after a gap).
     pub period_s: Option<f64>,
     /// Pass flags (tire-dsp ``PassFlags`` bits; see ``PASS_FLAG_BITS``).
-    pub flags: u8,
+    pub flags: u16,
 }
 
 impl ContactPatch {
@@ -380,6 +380,7 @@ fn run_chain(
             radial_mps2: r as f32,
             strain_ue: strain.map_or(0.0, |s| s[i] as f32),
             saturated: false,
+            ..Default::default()
         };
         if let Some(p) = chain.push(s) {
             passes.push(p);
@@ -508,6 +509,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         ("NON_FINITE", PassFlags::NON_FINITE),
         ("NO_SPEED", PassFlags::NO_SPEED),
         ("EXTERNAL_SPEED", PassFlags::EXTERNAL_SPEED),
+        ("SENSOR_FAULT", PassFlags::SENSOR_FAULT),
+        ("IMPLAUSIBLE_PERIOD", PassFlags::IMPLAUSIBLE_PERIOD),
+        ("UNVERIFIED_PERIOD", PassFlags::UNVERIFIED_PERIOD),
     ];
     m.add(
         "PASS_FLAG_BITS",

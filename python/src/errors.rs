@@ -100,6 +100,7 @@ pub fn config(e: tire_dsp::ConfigError) -> PyErr {
         tire_dsp::ConfigError::SampleRate { .. } => "sample_rate",
         tire_dsp::ConfigError::Circumference { .. } => "circumference",
         tire_dsp::ConfigError::SaturationLevel { .. } => "saturation_level",
+        tire_dsp::ConfigError::MaxAcceleration { .. } => "max_accel_mps2",
     };
     with_attrs::<ConfigError>(e.to_string(), vec![("kind", Some(kind.to_owned()).into())])
 }

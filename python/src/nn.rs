@@ -8,7 +8,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use tire_dsp::{FEATURE_COUNT, FeatureVector, Sample};
+use tire_dsp::{FEATURE_COUNT, FeatureVector};
 use tire_nn::train::{LabelledVector, TrainConfig};
 use tire_nn::{EstimateFlags, FrictionEstimate, Prediction};
 
@@ -25,7 +25,7 @@ const DEFAULT_MODEL_JSON: Option<&str> = Some(include_str!(env!("TIREFRICTION_DE
 const DEFAULT_MODEL_JSON: Option<&str> = None;
 
 /// Every estimate flag with its name, in bit order.
-pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 10] = [
+pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 13] = [
     ("VALID", EstimateFlags::VALID),
     ("OUT_OF_DOMAIN", EstimateFlags::OUT_OF_DOMAIN),
     ("SATURATED", EstimateFlags::SATURATED),
@@ -36,6 +36,9 @@ pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 10] = [
     ("LOW_CONFIDENCE", EstimateFlags::LOW_CONFIDENCE),
     ("EXTERNAL_SPEED", EstimateFlags::EXTERNAL_SPEED),
     ("NO_PERIOD", EstimateFlags::NO_PERIOD),
+    ("SENSOR_FAULT", EstimateFlags::SENSOR_FAULT),
+    ("IMPLAUSIBLE_PERIOD", EstimateFlags::IMPLAUSIBLE_PERIOD),
+    ("UNVERIFIED_PERIOD", EstimateFlags::UNVERIFIED_PERIOD),
 ];
 
 fn value_error(message: String) -> PyErr {
@@ -418,6 +421,9 @@ fn pass_flags_of(f: EstimateFlags) -> tire_dsp::PassFlags {
         (EstimateFlags::NON_FINITE, P::NON_FINITE),
         (EstimateFlags::EXTERNAL_SPEED, P::EXTERNAL_SPEED),
         (EstimateFlags::NO_PERIOD, P::NO_PERIOD),
+        (EstimateFlags::SENSOR_FAULT, P::SENSOR_FAULT),
+        (EstimateFlags::IMPLAUSIBLE_PERIOD, P::IMPLAUSIBLE_PERIOD),
+        (EstimateFlags::UNVERIFIED_PERIOD, P::UNVERIFIED_PERIOD),
     ] {
         if f.contains(e) {
             p |= q;
@@ -480,11 +486,16 @@ impl Estimator {
     ///     radial: radial acceleration, m/s² (positive toward the wheel axis).
     ///     strain: strain, µε (same length).
     ///     saturated: optional bool per sample, the source marked it saturated.
+    ///     source_flags: optional frame flags byte per sample (docs/protocol.md §2, e.g.
+    ///         ``read_mcap``'s ``source_flags``), mapped exactly as the daemon maps them:
+    ///         ``ACCEL_SATURATED`` saturates, ``STRAIN_CLIPPED`` clips, ``SENSOR_FAULT`` and
+    ///         ``SOURCE_OVERRUN`` mean the source does not stand behind the sample (the
+    ///         estimate resting on it carries SENSOR_FAULT and is never VALID).
     ///     sample_index: optional sample counter per sample (e.g. ``read_mcap``'s
     ///         ``sample_index``). A jump forward is a gap: time advances and the revolution
     ///         it touches is flagged GAP; a sample at or before one already seen (duplicate,
     ///         reordered) is skipped.
-    #[pyo3(signature = (radial, strain, saturated = None, sample_index = None))]
+    #[pyo3(signature = (radial, strain, saturated = None, sample_index = None, source_flags = None))]
     fn process<'py>(
         &mut self,
         py: Python<'py>,
@@ -492,12 +503,14 @@ impl Estimator {
         strain: ArrayIn<'py>,
         saturated: Option<PyArrayLike1<'py, bool, AllowTypeChange>>,
         sample_index: Option<PyArrayLike1<'py, i64, AllowTypeChange>>,
+        source_flags: Option<PyArrayLike1<'py, u8, AllowTypeChange>>,
     ) -> PyResult<Vec<Estimate>> {
         same_length(radial.len(), strain.len(), "Estimator.process")?;
         let n = radial.len();
         for (what, len) in [
             ("saturated", saturated.as_ref().map(|a| a.len())),
             ("sample_index", sample_index.as_ref().map(|a| a.len())),
+            ("source_flags", source_flags.as_ref().map(|a| a.len())),
         ] {
             if let Some(len) = len
                 && len != n
@@ -511,6 +524,7 @@ impl Estimator {
         let strain = contiguous(&strain);
         let saturated: Option<Vec<bool>> = saturated.map(|a| a.as_array().to_vec());
         let index: Option<Vec<i64>> = sample_index.map(|a| a.as_array().to_vec());
+        let source_flags: Option<Vec<u8>> = source_flags.map(|a| a.as_array().to_vec());
         let est = &mut self.inner;
         let next_index = &mut self.next_index;
         let out = py.detach(|| {
@@ -528,11 +542,13 @@ impl Estimator {
                     }
                     *next_index = Some(k + 1);
                 }
-                let s = Sample {
-                    radial_mps2: radial[i] as f32,
-                    strain_ue: strain[i] as f32,
-                    saturated: saturated.as_ref().is_some_and(|s| s[i]),
-                };
+                let flags = tire_io::FrameFlags(source_flags.as_ref().map_or(0, |f| f[i]));
+                let s = flags.chain_sample(
+                    radial[i] as f32,
+                    strain[i] as f32,
+                    saturated.as_ref().is_some_and(|s| s[i]),
+                    false,
+                );
                 if let Some(e) = est.push(s) {
                     out.push(Estimate { inner: e });
                 }

@@ -23,6 +23,7 @@ struct FrameColumns {
     accel_counts: Vec<i16>,
     strain_ue: Vec<f64>,
     saturated: Vec<bool>,
+    source_flags: Vec<u8>,
     frame_sequence: Vec<u16>,
     frame_first_sample: Vec<i64>,
     frame_flags: Vec<u8>,
@@ -57,6 +58,7 @@ impl FrameColumns {
             // Per sample, as the daemon and `tire sim` feed the chain (the frame's
             // ACCEL_SATURATED flag stays available in `frame_flags`).
             self.saturated.push(s.accel_saturated());
+            self.source_flags.push(h.flags.bits());
         }
         self.frame_sequence.push(h.sequence);
         self.frame_first_sample.push(first);
@@ -101,6 +103,7 @@ impl FrameColumns {
         d.set_item("sample_index", self.sample_index.into_pyarray(py))?;
         d.set_item("strain_ue", self.strain_ue.into_pyarray(py))?;
         d.set_item("saturated", self.saturated.into_pyarray(py))?;
+        d.set_item("source_flags", self.source_flags.into_pyarray(py))?;
         d.set_item("frame_sequence", self.frame_sequence.into_pyarray(py))?;
         d.set_item(
             "frame_first_sample",
@@ -204,7 +207,8 @@ enum Topic {
 ///     dict topic → dict. ``/tire/W/frames``: ``kind="frames"``, ``wheel``, ``node_id``,
 ///     ``fs``; per sample ``sample_index`` (the node's counter, unwrapped), ``time_s``
 ///     (= sample_index / fs), ``accel_counts`` (n, 3) int16, ``accel_mps2`` (n, 3),
-///     ``radial_mps2``, ``strain_ue``, ``saturated``; per frame ``frame_sequence``,
+///     ``radial_mps2``, ``strain_ue``, ``saturated``, ``source_flags`` (the flags byte of
+///     the sample's frame, for ``Estimator.process``); per frame ``frame_sequence``,
 ///     ``frame_first_sample``, ``frame_flags``, ``frame_sample_count``,
 ///     ``frame_log_time_ns``, ``frame_publish_time_ns``. ``/tire/W/features``:
 ///     ``kind="features"``, ``time_s``, one column per feature, ``features`` (n, 5),

@@ -69,7 +69,7 @@ def test_ctypes_mirror_matches_the_rust_layout():
     E = ipc.FrictionEstimate
     assert E.type_name() == "tire_friction::FrictionEstimate::v1"
     assert iox2.get_type_name(E) == E.type_name()
-    assert (iox2.get_type_name(ipc.DaemonStatus)) == "tire_friction::DaemonStatus::v2"
+    assert (iox2.get_type_name(ipc.DaemonStatus)) == "tire_friction::DaemonStatus::v3"
     offsets = {name: getattr(E, name).offset for name, _ in E._fields_}
     assert offsets == {
         "sensor_time_ns": 0,
@@ -90,7 +90,9 @@ def test_ctypes_mirror_matches_the_rust_layout():
     assert ipc.WheelStatus.last_mu.offset == 64
     assert ipc.WheelStatus.configured.offset == 76
     assert ipc.WheelStatus.implausible.offset == 80
-    assert ctypes.sizeof(ipc.WheelStatus) == 88
+    assert ipc.WheelStatus.cobs_errors.offset == 88
+    assert ipc.WheelStatus.implausible_periods.offset == 176
+    assert ctypes.sizeof(ipc.WheelStatus) == 184
     assert ipc.DaemonStatus.wheels.offset == 32
 
 

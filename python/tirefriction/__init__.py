@@ -60,8 +60,9 @@ EstimateFlag.__doc__ = (
     "not (or how V was measured). Same bits as tire_nn::EstimateFlags and the daemon payload."
 )
 PassFlag.__doc__ = (
-    "Flags of a ContactPatch pass (tire_dsp::PassFlags): SATURATED, GAP, NO_PERIOD, CLIPPED, "
-    "NON_FINITE, NO_SPEED make its features untrusted; EXTERNAL_SPEED says where V came from."
+    "Flags of a ContactPatch pass (tire_dsp::PassFlags): SATURATED, GAP, CLIPPED, NON_FINITE, "
+    "NO_SPEED, SENSOR_FAULT, IMPLAUSIBLE_PERIOD, UNVERIFIED_PERIOD make its features untrusted; "
+    "NO_PERIOD and EXTERNAL_SPEED say where V came from."
 )
 
 __all__ = [

@@ -96,6 +96,9 @@ class Flags:
     LOW_CONFIDENCE = 1 << 7
     EXTERNAL_SPEED = 1 << 8
     NO_PERIOD = 1 << 9
+    SENSOR_FAULT = 1 << 10
+    IMPLAUSIBLE_PERIOD = 1 << 11
+    UNVERIFIED_PERIOD = 1 << 13
     STALE = 1 << 16
 
     NAMES = (
@@ -109,6 +112,9 @@ class Flags:
         (LOW_CONFIDENCE, "low-confidence"),
         (EXTERNAL_SPEED, "external-speed"),
         (NO_PERIOD, "no-period"),
+        (SENSOR_FAULT, "sensor-fault"),
+        (IMPLAUSIBLE_PERIOD, "implausible-period"),
+        (UNVERIFIED_PERIOD, "unverified-period"),
         (STALE, "stale"),
     )
 
@@ -183,13 +189,17 @@ class FrictionEstimate(ctypes.Structure):
 
 
 class WheelStatus(ctypes.Structure):
-    """Per-wheel counters and health. 88 bytes (v2: ``rejected_frames``, ``implausible``).
+    """Per-wheel counters and health. 184 bytes (v3: one counter per discard reason).
 
     ``rejected_frames``: frames decoded intact (included in ``frames``) whose header
     contradicts the daemon configuration (sample rate, wheel position); never fed to the chain.
     ``implausible``: 1 while the received samples gave no contact-patch pass for about 3
     revolution periods (1 s before a period is known): a stuck sensor, a standing wheel, a link
     that cuts every revolution; the last μ must not be trusted. 0 again with the next pass.
+    ``cobs_errors`` … ``evicted_streams``: every reason the decoder (or the wheel) discarded a
+    block or frame; ``duplicates`` and ``late_frames`` are not in ``frames``.
+    ``implausible_periods``: estimates whose revolution period contradicted the wheel's recent
+    history (a missed or spurious pass), published with ``IMPLAUSIBLE_PERIOD``, never VALID.
     """
 
     _fields_ = [
@@ -207,16 +217,28 @@ class WheelStatus(ctypes.Structure):
         ("configured", ctypes.c_uint32),
         ("implausible", ctypes.c_uint32),
         ("reserved", ctypes.c_uint32),
+        ("cobs_errors", ctypes.c_uint64),
+        ("length_errors", ctypes.c_uint64),
+        ("format_errors", ctypes.c_uint64),
+        ("duplicates", ctypes.c_uint64),
+        ("late_frames", ctypes.c_uint64),
+        ("sequence_mismatches", ctypes.c_uint64),
+        ("resyncs", ctypes.c_uint64),
+        ("discarded_bytes", ctypes.c_uint64),
+        ("restarts", ctypes.c_uint64),
+        ("foreign_frames", ctypes.c_uint64),
+        ("evicted_streams", ctypes.c_uint64),
+        ("implausible_periods", ctypes.c_uint64),
     ]
 
     @staticmethod
     def type_name() -> str:
         """The Rust type's ``#[type_name]``."""
-        return "tire_friction::WheelStatus::v2"
+        return "tire_friction::WheelStatus::v3"
 
 
 class DaemonStatus(ctypes.Structure):
-    """The daemon's status (about 10 Hz and on every stale transition). 384 bytes."""
+    """The daemon's status (about 10 Hz and on every stale transition). 768 bytes."""
 
     _fields_ = [
         ("monotonic_ns", ctypes.c_uint64),
@@ -230,7 +252,7 @@ class DaemonStatus(ctypes.Structure):
     @staticmethod
     def type_name() -> str:
         """The Rust payload's ``#[type_name]``."""
-        return "tire_friction::DaemonStatus::v2"
+        return "tire_friction::DaemonStatus::v3"
 
     def copy(self) -> "DaemonStatus":
         """A copy that outlives the iceoryx2 sample it was read from."""
@@ -240,7 +262,7 @@ class DaemonStatus(ctypes.Structure):
 
 
 assert ctypes.sizeof(FrictionEstimate) == 64 and ctypes.alignment(FrictionEstimate) == 8
-assert ctypes.sizeof(WheelStatus) == 88 and ctypes.sizeof(DaemonStatus) == 384
+assert ctypes.sizeof(WheelStatus) == 184 and ctypes.sizeof(DaemonStatus) == 768
 
 
 def _iox2():

@@ -55,7 +55,11 @@ def load_wheel(path: str, wheel: Optional[str] = None, model: Optional[tf.Model]
     c = channels[topic]
     estimator = tf.Estimator(model, fs=c["fs"])
     estimates = estimator.process(
-        c["radial_mps2"], c["strain_ue"], saturated=c["saturated"], sample_index=c["sample_index"]
+        c["radial_mps2"],
+        c["strain_ue"],
+        saturated=c["saturated"],
+        sample_index=c["sample_index"],
+        source_flags=c["source_flags"],
     )
     name = topic.split("/")[2]
     scenario = tf.read_mcap_metadata(path).get("tire_sim", {}).get(f"scenario_{name}")

@@ -156,6 +156,7 @@ pub fn chain_sample(s: &SimSample) -> Sample {
         radial_mps2: s.accel_mps2[2],
         strain_ue: s.strain_ue,
         saturated: s.saturated,
+        ..Default::default()
     }
 }
 

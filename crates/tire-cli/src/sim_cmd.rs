@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use clap::Args;
-use tire_dsp::{ChainConfig, Sample};
+use tire_dsp::ChainConfig;
 use tire_io::node::{Interleaver, NodeStats, Pacing, SensorNode};
 use tire_io::record::{RecordError, RecorderBuilder};
 use tire_io::records::{EstimateRecord, FeatureRecord};
@@ -107,13 +107,6 @@ const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
     (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
 ];
 
-/// What the chain sees of a wire sample (the receiver's view: counts back to SI).
-pub fn chain_sample(r: &RawSample) -> Sample {
-    Sample {
-        radial_mps2: r.radial_mps2(),
-        strain_ue: r.strain_ue(),
-        saturated: r.accel_saturated(),
-    }
 }
 
 /// The JSON records of one estimate.
@@ -301,8 +294,8 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
         let Some(estimator) = estimators.get_mut(f.stream) else {
             continue;
         };
-        for raw in frame.samples() {
-            if let Some(e) = estimator.push(chain_sample(raw)) {
+        for sample in frame.chain_samples() {
+            if let Some(e) = estimator.push(sample) {
                 let (features, estimate) =
                     estimate_records(frame.header.wheel, frame.header.node_id, &e);
                 let t_ns = (e.time_s * 1e9) as u64;

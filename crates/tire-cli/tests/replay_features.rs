@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use tire_dsp::{ChainConfig, Sample};
+use tire_dsp::ChainConfig;
 use tire_io::record::{Replay, ReplayItem};
 use tire_io::records::{EstimateRecord, FeatureRecord};
 use tire_nn::{Estimator, Model};
@@ -47,12 +47,7 @@ fn replayed_frames_reproduce_the_recorded_features_bit_for_bit() {
         match item.unwrap().item {
             ReplayItem::Frame(frame) => {
                 let est = &mut estimators[usize::from(frame.header.wheel.0)];
-                for raw in frame.samples() {
-                    let sample = Sample {
-                        radial_mps2: raw.radial_mps2(),
-                        strain_ue: raw.strain_ue(),
-                        saturated: raw.accel_saturated(),
-                    };
+                for sample in frame.chain_samples() {
                     if let Some(e) = est.push(sample) {
                         replayed.push((frame.header.wheel.0, e));
                     }

@@ -94,7 +94,7 @@ impl Default for PublishConfig {
             service: SERVICE_NAME.to_owned(),
             status_service: STATUS_SERVICE_NAME.to_owned(),
             status_period_ms: 100,
-            stale_after_ms: 100,
+            stale_after_ms: tire_io::DEFAULT_STALE_AFTER_NS / 1_000_000,
         }
     }
 }

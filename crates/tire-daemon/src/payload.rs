@@ -88,13 +88,22 @@ pub mod flags {
     pub const EXTERNAL_SPEED: u32 = E::EXTERNAL_SPEED.bits() as u32;
     /// No previous contact-patch entry (first pass or first after a gap).
     pub const NO_PERIOD: u32 = E::NO_PERIOD.bits() as u32;
+    /// The node flagged a sample this estimate rests on (`SENSOR_FAULT` or `SOURCE_OVERRUN`,
+    /// docs/protocol.md §2): in its pass window or, when V comes from the period, since the
+    /// pass that starts the period.
+    pub const SENSOR_FAULT: u32 = E::SENSOR_FAULT.bits() as u32;
+    /// The revolution period contradicts the wheel's recent history by more than 1.2 g
+    /// braking or accelerating allows: a missed or spurious contact-patch pass.
+    pub const IMPLAUSIBLE_PERIOD: u32 = E::IMPLAUSIBLE_PERIOD.bits() as u32;
+    /// The revolution period could not be checked: the first since the chain (re)started.
+    pub const UNVERIFIED_PERIOD: u32 = E::UNVERIFIED_PERIOD.bits() as u32;
     /// Daemon: the samples of this pass reached the daemon more than `stale_after_ms` later
     /// than timely samples do (a link stall delivered them in a late burst), so μ describes
     /// road the tire has long left. Never set together with [`VALID`].
     pub const STALE: u32 = 1 << 16;
 
     /// Flag names in bit order, for printing.
-    pub const NAMES: [(u32, &str); 11] = [
+    pub const NAMES: [(u32, &str); 14] = [
         (VALID, "valid"),
         (OUT_OF_DOMAIN, "out-of-domain"),
         (SATURATED, "saturated"),
@@ -105,6 +114,9 @@ pub mod flags {
         (LOW_CONFIDENCE, "low-confidence"),
         (EXTERNAL_SPEED, "external-speed"),
         (NO_PERIOD, "no-period"),
+        (SENSOR_FAULT, "sensor-fault"),
+        (IMPLAUSIBLE_PERIOD, "implausible-period"),
+        (UNVERIFIED_PERIOD, "unverified-period"),
         (STALE, "stale"),
     ];
 }
@@ -209,12 +221,15 @@ impl SourceState {
     }
 }
 
-/// Per-wheel counters and health in [`DaemonStatus`]. 88 bytes, no implicit padding.
+/// Per-wheel counters and health in [`DaemonStatus`]. 184 bytes, no implicit padding.
 ///
 /// v2 (from v1): `rejected_frames` after `crc_errors`; `implausible` and `reserved` at the end.
+/// v3 (from v2): the v2 fields unchanged, then one counter per further reason a block, frame
+/// or period is discarded (`cobs_errors` … `implausible_periods`), so that every discard of
+/// the decoder and of the wheel shows here.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("tire_friction::WheelStatus::v2")]
+#[type_name("tire_friction::WheelStatus::v3")]
 pub struct WheelStatus {
     /// Frames decoded.
     pub frames: u64,
@@ -253,14 +268,45 @@ pub struct WheelStatus {
     pub implausible: u32,
     /// Explicit padding to 88 bytes; always 0.
     pub reserved: u32,
+    /// Blocks whose COBS encoding was invalid (a corrupted or truncated frame), skipped.
+    pub cobs_errors: u64,
+    /// Blocks too long (no delimiter within 237 bytes), too short, or with a sample count
+    /// that disagrees with their length, skipped.
+    pub length_errors: u64,
+    /// CRC-valid frames with an unsupported version or data id, a zero sample rate or an
+    /// out-of-range sample, skipped.
+    pub format_errors: u64,
+    /// Intact frames dropped because they repeat one already delivered (sequence number seen
+    /// in the replay window). Not in `frames`.
+    pub duplicates: u64,
+    /// Intact frames dropped because they arrived after a later one (their samples were
+    /// already counted in `missing_samples`). Not in `frames`.
+    pub late_frames: u64,
+    /// Frames accepted whose samples followed on but whose sequence number did not.
+    pub sequence_mismatches: u64,
+    /// Times the decoder discarded bytes to re-align on the next delimiter.
+    pub resyncs: u64,
+    /// Bytes thrown away by those resyncs.
+    pub discarded_bytes: u64,
+    /// Node restarts seen (counters reset): the chain started afresh each time.
+    pub restarts: u64,
+    /// Intact frames of a second stream (another node id or wheel byte) on this wheel's
+    /// source, skipped; the wheel follows the first stream it saw.
+    pub foreign_frames: u64,
+    /// Streams the decoder evicted from its table (more than it tracks at once appeared).
+    pub evicted_streams: u64,
+    /// Revolution periods inconsistent with the wheel's recent history (a missed or
+    /// spurious contact-patch pass, see `IMPLAUSIBLE_PERIOD` in docs/ipc.md): each such
+    /// estimate was published flagged, never VALID.
+    pub implausible_periods: u64,
 }
 
-/// The daemon's status, published about every 100 ms. 384 bytes, no implicit padding.
+/// The daemon's status, published about every 100 ms. 768 bytes, no implicit padding.
 ///
-/// v2 (from v1): [`WheelStatus`] v2.
+/// v2 (from v1): [`WheelStatus`] v2. v3 (from v2): [`WheelStatus`] v3.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("tire_friction::DaemonStatus::v2")]
+#[type_name("tire_friction::DaemonStatus::v3")]
 pub struct DaemonStatus {
     /// Host `CLOCK_MONOTONIC` at publication, ns.
     pub monotonic_ns: u64,
@@ -304,7 +350,7 @@ mod tests {
 
     #[test]
     fn status_layout_is_the_documented_one() {
-        assert_eq!(size_of::<WheelStatus>(), 88);
+        assert_eq!(size_of::<WheelStatus>(), 184);
         assert_eq!(align_of::<WheelStatus>(), 8);
         assert_eq!(offset_of!(WheelStatus, frames), 0);
         assert_eq!(offset_of!(WheelStatus, crc_errors), 8);
@@ -320,7 +366,19 @@ mod tests {
         assert_eq!(offset_of!(WheelStatus, configured), 76);
         assert_eq!(offset_of!(WheelStatus, implausible), 80);
         assert_eq!(offset_of!(WheelStatus, reserved), 84);
-        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 88);
+        assert_eq!(offset_of!(WheelStatus, cobs_errors), 88);
+        assert_eq!(offset_of!(WheelStatus, length_errors), 96);
+        assert_eq!(offset_of!(WheelStatus, format_errors), 104);
+        assert_eq!(offset_of!(WheelStatus, duplicates), 112);
+        assert_eq!(offset_of!(WheelStatus, late_frames), 120);
+        assert_eq!(offset_of!(WheelStatus, sequence_mismatches), 128);
+        assert_eq!(offset_of!(WheelStatus, resyncs), 136);
+        assert_eq!(offset_of!(WheelStatus, discarded_bytes), 144);
+        assert_eq!(offset_of!(WheelStatus, restarts), 152);
+        assert_eq!(offset_of!(WheelStatus, foreign_frames), 160);
+        assert_eq!(offset_of!(WheelStatus, evicted_streams), 168);
+        assert_eq!(offset_of!(WheelStatus, implausible_periods), 176);
+        assert_eq!(size_of::<DaemonStatus>(), 32 + 4 * 184);
         assert_eq!(offset_of!(DaemonStatus, wheels), 32);
     }
 
@@ -337,8 +395,8 @@ mod tests {
             ]
         };
         assert_eq!(names[0], "tire_friction::FrictionEstimate::v1");
-        assert_eq!(names[1], "tire_friction::WheelStatus::v2");
-        assert_eq!(names[2], "tire_friction::DaemonStatus::v2");
+        assert_eq!(names[1], "tire_friction::WheelStatus::v3");
+        assert_eq!(names[2], "tire_friction::DaemonStatus::v3");
     }
 
     #[test]
@@ -350,7 +408,7 @@ mod tests {
         });
         assert_eq!(flags::VALID, 1);
         assert_eq!(flags::GAP, 1 << 4);
-        assert_eq!(all & 0xFFFF, 0x3FF, "the ten tire_nn::EstimateFlags bits");
+        assert_eq!(all & 0xFFFF, 0x2FFF, "the tire_nn::EstimateFlags bits 0-11 and 13");
         assert_eq!(all >> 16, 1, "STALE is the daemon's only own bit");
     }
 

@@ -7,7 +7,7 @@
 
 use tire_dsp::{ChainConfig, Sample};
 use tire_io::{
-    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameFlags, FrameHeader, Freshness,
+    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness,
     Watchdog, WheelPosition,
 };
 use tire_nn::{Estimator, FrictionEstimate as ChainEstimate, Network};
@@ -100,6 +100,9 @@ pub struct WheelCounters {
     pub stale_estimates: u64,
     /// Panics caught inside the chain (each reset it).
     pub faults: u64,
+    /// Estimates whose revolution period the chain judged implausible (a missed or spurious
+    /// pass).
+    pub implausible_periods: u64,
 }
 
 /// The per-wheel chain with its decoder, counters and health.
@@ -375,15 +378,7 @@ impl WheelProcessor {
             }
         }
         on_event(WheelEvent::Frame(frame));
-        let frame_saturated = h.flags.contains(FrameFlags::ACCEL_SATURATED);
-        for raw in frame.samples() {
-            let sample = Sample {
-                radial_mps2: raw.radial_mps2(),
-                strain_ue: raw.strain_ue(),
-                // The per-sample check sees the clip count; the frame flag is the node's own
-                // word that its sensor saturated somewhere in this frame, trusted as given.
-                saturated: raw.accel_saturated() || frame_saturated,
-            };
+        for sample in frame.chain_samples() {
             self.next_sample += 1;
             self.samples_since_pass = self.samples_since_pass.saturating_add(1);
             if let Some(estimate) = self.estimator.push(sample) {
@@ -472,6 +467,9 @@ impl WheelProcessor {
             sigma_mps2: f.sigma_mps2,
             reserved: 0,
         };
+        if e.flags.contains(tire_nn::EstimateFlags::IMPLAUSIBLE_PERIOD) {
+            self.counters.implausible_periods += 1;
+        }
         self.sequence += 1;
         self.counters.passes += 1;
         self.samples_since_pass = 0;
@@ -518,6 +516,18 @@ impl WheelProcessor {
             configured: 1,
             implausible: u32::from(self.is_implausible()),
             reserved: 0,
+            cobs_errors: d.cobs_errors,
+            length_errors: d.length_errors,
+            format_errors: d.format_errors,
+            duplicates: d.duplicates,
+            late_frames: d.reordered,
+            sequence_mismatches: d.sequence_mismatches,
+            resyncs: d.resyncs,
+            discarded_bytes: d.discarded_bytes,
+            restarts: self.counters.restarts,
+            foreign_frames: self.counters.foreign_frames,
+            evicted_streams: d.evicted_streams,
+            implausible_periods: self.counters.implausible_periods,
         }
     }
 }
@@ -525,7 +535,7 @@ impl WheelProcessor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tire_io::{Encoder, EncoderConfig, RawSample};
+    use tire_io::{Encoder, EncoderConfig, FrameFlags, RawSample};
     use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
     fn processor() -> WheelProcessor {
@@ -551,9 +561,18 @@ mod tests {
     /// Frames whose samples pass through `alter(time_s, sample)` first.
     fn frames_with(
         config: EncoderConfig,
+        alter: impl FnMut(f64, RawSample) -> RawSample,
+    ) -> Vec<(f64, Vec<u8>)> {
+        frames_at(30.0, config, alter)
+    }
+
+    /// 4 s of cement at `kmh`, through `alter`.
+    fn frames_at(
+        kmh: f64,
+        config: EncoderConfig,
         mut alter: impl FnMut(f64, RawSample) -> RawSample,
     ) -> Vec<(f64, Vec<u8>)> {
-        let scenario = Scenario::constant(30.0 / 3.6, Road::uniform(SurfaceKind::Cement), 4.0, 3);
+        let scenario = Scenario::constant(kmh / 3.6, Road::uniform(SurfaceKind::Cement), 4.0, 3);
         let mut encoder = Encoder::new(config).unwrap();
         let mut out = Vec::new();
         for s in Simulator::new(&scenario).unwrap() {
@@ -802,6 +821,128 @@ mod tests {
                 .windows(2)
                 .all(|w| w[1].sensor_time_ns > w[0].sensor_time_ns)
         );
+    }
+
+    #[test]
+    fn the_status_counts_every_reason_a_block_or_frame_is_discarded() {
+        let mut wheel = processor();
+        let frames = frames();
+        let mut wire = Vec::new();
+        for (i, (_, bytes)) in frames.iter().enumerate().take(200) {
+            match i {
+                // Frame 50 again right after itself: a duplicate.
+                51 => wire.extend_from_slice(&frames[50].1),
+                // Frame 60 held back until after frame 62: a gap, then a late frame.
+                60 => continue,
+                63 => wire.extend_from_slice(&frames[60].1),
+                // A block whose first COBS code byte runs past its end.
+                70 => wire.extend_from_slice(&[0x09, 0x01, 0x02, 0x00]),
+                // A COBS-valid block far shorter than any frame.
+                80 => wire.extend_from_slice(&[0x03, 0x01, 0x02, 0x00]),
+                // More than the longest encoded frame without a delimiter.
+                90 => wire.extend(std::iter::repeat_n(0x55u8, 300).chain([0])),
+                _ => {}
+            }
+            wire.extend_from_slice(bytes);
+        }
+        wheel.process_bytes(&wire, 1_000_000_000, &mut |_| {});
+        let s = wheel.status(1_000_000_000);
+        assert_eq!(s.duplicates, 1, "{s:?}");
+        assert_eq!(s.late_frames, 1, "{s:?}");
+        assert_eq!(s.cobs_errors, 1, "{s:?}");
+        assert_eq!(s.length_errors, 2, "short and overlong: {s:?}");
+        assert_eq!(s.crc_errors + s.format_errors, 0, "{s:?}");
+        assert_eq!((s.gaps, s.missing_samples), (1, 27));
+        assert_eq!(s.frames, 199, "duplicate and late frame are not in frames");
+        assert_eq!(s.resyncs, 3, "every rejected block is a resync: {s:?}");
+        assert_eq!((s.restarts, s.foreign_frames, s.evicted_streams), (0, 0, 0));
+    }
+
+    /// `bytes` re-encoded with `flags` added to the frame header.
+    fn with_frame_flags(bytes: &[u8], flags: FrameFlags) -> Vec<u8> {
+        let mut decoder = Decoder::default();
+        let (_, outcome) = decoder.push(bytes);
+        let mut frame = outcome.unwrap().unwrap().frame;
+        frame.header.flags = frame.header.flags | flags;
+        let mut out = [0u8; tire_io::MAX_WIRE_FRAME_LEN];
+        let n = frame.encode_wire(&mut out);
+        out[..n].to_vec()
+    }
+
+    #[test]
+    fn each_source_flag_in_a_pass_flags_that_estimate_and_the_next_never_valid() {
+        let clean_frames = frames();
+        let clean = estimates_of(&mut processor(), &clean_frames);
+        // A VALID estimate in the middle of the run, and its successors.
+        let k = clean.len() / 2;
+        assert!(clean[k - 1..k + 3].iter().all(|e| e.is_valid()), "clean run");
+        // The frame holding the sample 5 ms after that pass's entry (inside the patch).
+        let t_in_patch = clean[k].sensor_time_s() + 0.005;
+        let hit = clean_frames
+            .iter()
+            .position(|(t, _)| *t >= t_in_patch)
+            .unwrap();
+        for (frame_flag, expected) in [
+            (FrameFlags::SENSOR_FAULT, flags::SENSOR_FAULT),
+            (FrameFlags::SOURCE_OVERRUN, flags::SENSOR_FAULT),
+            (FrameFlags::ACCEL_SATURATED, flags::SATURATED),
+            (FrameFlags::STRAIN_CLIPPED, flags::CLIPPED),
+        ] {
+            let mut faulty = clean_frames.clone();
+            faulty[hit].1 = with_frame_flags(&faulty[hit].1, frame_flag);
+            let got = estimates_of(&mut processor(), &faulty);
+            assert_eq!(got.len(), clean.len(), "{frame_flag:?}");
+            let name = format!("{frame_flag:?}");
+            for (i, (g, c)) in got.iter().zip(&clean).enumerate() {
+                assert_eq!(g.sensor_time_ns, c.sensor_time_ns, "{name}: same passes");
+                if i == k || i == k + 1 {
+                    // The pass itself, and the next, whose V is timed from its entry.
+                    assert!(!g.is_valid(), "{name}: estimate {i} {:#x}", g.flags);
+                    assert_ne!(g.flags & expected, 0, "{name}: estimate {i} {:#x}", g.flags);
+                } else {
+                    assert_eq!(g.flags, c.flags, "{name}: estimate {i} untouched");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_missed_pass_gives_an_implausible_period_counted_in_the_status() {
+        // 40 km/h: above 30 km/h a doubled period is more than 1.2 g allows.
+        let config = EncoderConfig {
+            wheel: WheelPosition::REAR_LEFT,
+            ..EncoderConfig::default()
+        };
+        let frames = frames_at(40.0, config, |_, raw| raw);
+        let mut wheel = processor();
+        let clean = estimates_of(&mut processor(), &frames);
+        let k = clean.len() / 2;
+        assert!(clean[k - 1..k + 2].iter().all(|e| e.is_valid()), "clean run");
+        // Hold the radial channel at its off-patch level through pass k's window: the
+        // detector sees no pass there, so the next period spans two revolutions.
+        let entry = clean[k].sensor_time_s();
+        let mut level = [0i16; 3];
+        let flattened = frames_at(40.0, config, |t, mut raw| {
+            if t < entry - 0.02 {
+                level = raw.accel_counts;
+            } else if t < entry + 0.04 {
+                raw.accel_counts = level;
+            }
+            raw
+        });
+        let got = estimates_of(&mut wheel, &flattened);
+        assert_eq!(got.len(), clean.len() - 1, "one pass missed");
+        let after = got
+            .iter()
+            .position(|e| e.sensor_time_s() > entry)
+            .unwrap();
+        let e = got[after];
+        assert!(!e.is_valid(), "{:#x}", e.flags);
+        assert_ne!(e.flags & flags::IMPLAUSIBLE_PERIOD, 0, "{:#x}", e.flags);
+        // Re-anchored on the next good pair: the one after is VALID again.
+        assert!(got[after + 1].is_valid(), "{:#x}", got[after + 1].flags);
+        assert_eq!(wheel.status(0).implausible_periods, 1);
+        assert_eq!(processor().status(0).implausible_periods, 0);
     }
 
     #[test]

@@ -6,6 +6,7 @@ use crate::edges::{ContactPatch, EdgeConfig, EdgeDetector};
 use crate::error::ConfigError;
 use crate::features::{FeatureExtractor, FeatureVector};
 use crate::history::{History, sample_bits};
+use crate::period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
 use crate::savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs, check_window};
 
 /// Standard gravity, m/s².
@@ -38,6 +39,9 @@ pub struct ChainConfig {
     /// Time the edges on the strain channel where it is clear of its noise, the radial
     /// definition kept through the running mean radial shape (true).
     pub strain_edges: bool,
+    /// Largest longitudinal acceleration the wheel can have, m/s²: the bound of the
+    /// revolution-period check ([`PeriodCheck`], 1.2 g).
+    pub max_accel_mps2: f32,
 }
 
 impl Default for ChainConfig {
@@ -54,6 +58,7 @@ impl Default for ChainConfig {
             level_tau_fraction: 1.0 / 24.0,
             edge_bias_correction: true,
             strain_edges: true,
+            max_accel_mps2: MAX_ACCEL_G * STANDARD_GRAVITY_MPS2,
         }
     }
 }
@@ -71,6 +76,11 @@ impl ChainConfig {
                 m: self.circumference_m,
             });
         }
+        if !(self.max_accel_mps2.is_finite() && self.max_accel_mps2 > 0.0) {
+            return Err(ConfigError::MaxAcceleration {
+                mps2: self.max_accel_mps2,
+            });
+        }
         if !(self.clip_level_mps2.is_finite() && self.clip_level_mps2 > 0.0) {
             return Err(ConfigError::SaturationLevel {
                 mps2: self.clip_level_mps2,
@@ -84,7 +94,9 @@ impl ChainConfig {
     }
 }
 
-/// One input sample of one wheel.
+/// One input sample of one wheel, with what its source says about it. A receiver of sensor
+/// frames builds it with `tire_io::RawSample::chain_sample`, which maps the frame flags of
+/// docs/protocol.md §2 onto the three booleans.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
     /// Radial acceleration, m/s², positive toward the wheel axis (≈ +v²/r off the patch).
@@ -93,12 +105,17 @@ pub struct Sample {
     pub strain_ue: f32,
     /// The source reports this sample saturated (e.g. ADXL372 at ±200 g).
     pub saturated: bool,
+    /// The source reports the strain of this sample clipped (its amplifier or number range).
+    pub strain_clipped: bool,
+    /// The source does not stand behind this sample (its self-test or supply monitor
+    /// reports a fault, or it dropped samples around it).
+    pub source_fault: bool,
 }
 
 /// Condition flags of a [`Pass`]. Features of a pass that is not [`trusted`](Self::trusted)
 /// must not be used as if they were fine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
-pub struct PassFlags(u8);
+pub struct PassFlags(u16);
 
 impl PassFlags {
     /// No flag set.
@@ -109,7 +126,8 @@ impl PassFlags {
     pub const GAP: Self = Self(1 << 1);
     /// No previous entry (first pass, or the first after a gap): no period.
     pub const NO_PERIOD: Self = Self(1 << 2);
-    /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`].
+    /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`], or the
+    /// source marked the strain of one clipped.
     pub const CLIPPED: Self = Self(1 << 3);
     /// A non-finite input (NaN/±∞) in the pass window was replaced by the previous value.
     pub const NON_FINITE: Self = Self(1 << 4);
@@ -117,20 +135,41 @@ impl PassFlags {
     pub const NO_SPEED: Self = Self(1 << 5);
     /// `V` is the external speed given by [`FeatureChain::set_external_speed`].
     pub const EXTERNAL_SPEED: Self = Self(1 << 6);
+    /// The source marked a sample of the pass window faulty ([`Sample::source_fault`]).
+    pub const SENSOR_FAULT: Self = Self(1 << 7);
+    /// The revolution period contradicts the wheel's recent history by more than braking
+    /// or accelerating at [`ChainConfig::max_accel_mps2`] allows (a missed or spurious pass;
+    /// see [`PeriodCheck`]). Set only when `V` comes from the period.
+    pub const IMPLAUSIBLE_PERIOD: Self = Self(1 << 8);
+    /// The revolution period could not be checked: no earlier period since the chain
+    /// started (or a disagreeing pair). Set only when `V` comes from the period.
+    pub const UNVERIFIED_PERIOD: Self = Self(1 << 9);
+
+    /// Flags of samples in a pass window. When `V` comes from the period, the flags of every
+    /// sample from the window start of the pass that starts the period to the window end of
+    /// this pass are set too: its `V` (and so `W`) rests on that entry and on the detector
+    /// having seen every pass in between.
+    pub const SAMPLE_CONDITIONS: Self = Self(
+        Self::SATURATED.0 | Self::CLIPPED.0 | Self::NON_FINITE.0 | Self::SENSOR_FAULT.0,
+    );
 
     /// Flags that make the features untrustworthy.
     pub const UNTRUSTED: Self = Self(
-        Self::SATURATED.0 | Self::GAP.0 | Self::CLIPPED.0 | Self::NON_FINITE.0 | Self::NO_SPEED.0,
+        Self::SAMPLE_CONDITIONS.0
+            | Self::GAP.0
+            | Self::NO_SPEED.0
+            | Self::IMPLAUSIBLE_PERIOD.0
+            | Self::UNVERIFIED_PERIOD.0,
     );
 
     /// Raw bits.
     #[inline]
-    pub const fn bits(self) -> u8 {
+    pub const fn bits(self) -> u16 {
         self.0
     }
     /// From raw bits (unknown bits kept).
     #[inline]
-    pub const fn from_bits(bits: u8) -> Self {
+    pub const fn from_bits(bits: u16) -> Self {
         Self(bits)
     }
     /// True when every flag of `other` is set.
@@ -184,6 +223,22 @@ pub struct Pass {
     pub flags: PassFlags,
 }
 
+/// The pass flags of a set of sample condition bits.
+fn conditions_of(bits: u8) -> PassFlags {
+    let mut flags = PassFlags::NONE;
+    for (bit, flag) in [
+        (sample_bits::SATURATED, PassFlags::SATURATED),
+        (sample_bits::CLIPPED, PassFlags::CLIPPED),
+        (sample_bits::NON_FINITE, PassFlags::NON_FINITE),
+        (sample_bits::SOURCE_FAULT, PassFlags::SENSOR_FAULT),
+    ] {
+        if bits & bit != 0 {
+            flags |= flag;
+        }
+    }
+    flags
+}
+
 /// Length of the delay line aligning strain and sample bits with the smoothed output.
 const DELAY_RING: usize = 256;
 
@@ -208,6 +263,10 @@ pub struct FeatureChain {
     /// Previous revolution-mean speed and the time it refers to (mid-revolution), for the
     /// deceleration-aware speed at the pass.
     prev_speed: Option<(f64, f64)>,
+    period_check: PeriodCheck,
+    /// Condition bits of every sample from the previous pass's window start to now: the next
+    /// period starts at that pass's entry, so its `V` rests on them.
+    period_bits: u8,
 }
 
 impl FeatureChain {
@@ -240,6 +299,8 @@ impl FeatureChain {
             last_strain: 0.0,
             external_speed_mps: None,
             prev_speed: None,
+            period_check: PeriodCheck::new(config.circumference_m, config.max_accel_mps2),
+            period_bits: 0,
         })
     }
 
@@ -281,6 +342,7 @@ impl FeatureChain {
         self.smoother.reset();
         self.detector.invalidate();
         self.prev_speed = None;
+        self.period_bits = 0;
     }
 
     /// Back to the freshly constructed state (time restarts at 0).
@@ -293,6 +355,8 @@ impl FeatureChain {
         self.last_raw = 0.0;
         self.last_strain = 0.0;
         self.prev_speed = None;
+        self.period_check.reset();
+        self.period_bits = 0;
     }
 
     /// Feeds one sample; returns a pass when one has just been completed (at most one).
@@ -317,7 +381,10 @@ impl FeatureChain {
         if sample.saturated {
             bits |= sample_bits::SATURATED;
         }
-        if raw.abs() >= self.config.clip_level_mps2 {
+        if sample.source_fault {
+            bits |= sample_bits::SOURCE_FAULT;
+        }
+        if sample.strain_clipped || raw.abs() >= self.config.clip_level_mps2 {
             bits |= sample_bits::CLIPPED;
         }
         let slot = (n as usize) % DELAY_RING;
@@ -329,13 +396,9 @@ impl FeatureChain {
         let c = n - m;
         let raw_c = self.smoother.centre().unwrap_or(raw);
         let cslot = (c as usize) % DELAY_RING;
-        self.history.write(
-            c,
-            raw_c,
-            y,
-            self.delay_strain[cslot],
-            self.delay_bits[cslot],
-        );
+        let bits_c = self.delay_bits[cslot];
+        self.period_bits |= bits_c;
+        self.history.write(c, raw_c, y, self.delay_strain[cslot], bits_c);
         let det = self.detector.push(&self.history, c)?;
         Some(self.assemble(det))
     }
@@ -396,14 +459,30 @@ impl FeatureChain {
             patch.duration_s(),
             speed,
         );
-        if bits.0 & sample_bits::SATURATED != 0 {
-            flags |= PassFlags::SATURATED;
+        flags |= conditions_of(bits.0);
+        // The bits since the previous window start, then from this window start on for the
+        // next period.
+        let since_previous = self.period_bits;
+        self.period_bits = 0;
+        let (ws, end) = (det.window_start.max(self.history.first()), self.history.end());
+        for i in ws..end {
+            self.period_bits |= self.history.bits(i);
         }
-        if bits.0 & sample_bits::CLIPPED != 0 {
-            flags |= PassFlags::CLIPPED;
-        }
-        if bits.0 & sample_bits::NON_FINITE != 0 {
-            flags |= PassFlags::NON_FINITE;
+        if let Some(period_s) = patch.period_s {
+            let verdict = self.period_check.judge(patch.entry_s, period_s);
+            let mut period_flags = conditions_of(since_previous);
+            match verdict {
+                PeriodVerdict::Plausible => {}
+                PeriodVerdict::Implausible => period_flags |= PassFlags::IMPLAUSIBLE_PERIOD,
+                PeriodVerdict::Unverified => period_flags |= PassFlags::UNVERIFIED_PERIOD,
+            }
+            if !period_flags.is_empty() {
+                // The next pass must not carry this period forward in its speed either.
+                self.prev_speed = None;
+                if self.external_speed_mps.is_none() {
+                    flags |= period_flags;
+                }
+            }
         }
         Pass {
             patch,

@@ -53,6 +53,11 @@ pub enum ConfigError {
         /// The rejected level, m/s².
         mps2: f32,
     },
+    /// The acceleration bound of the period check must be finite and positive.
+    MaxAcceleration {
+        /// The rejected bound, m/s².
+        mps2: f32,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -87,6 +92,12 @@ impl fmt::Display for ConfigError {
                 write!(
                     f,
                     "saturation level must be finite and > 0 m/s², got {mps2}"
+                )
+            }
+            Self::MaxAcceleration { mps2 } => {
+                write!(
+                    f,
+                    "period-check acceleration bound must be finite and > 0 m/s², got {mps2}"
                 )
             }
         }

@@ -18,6 +18,8 @@ pub(crate) mod sample_bits {
     pub const CLIPPED: u8 = 2;
     /// A non-finite input was replaced by the previous finite value.
     pub const NON_FINITE: u8 = 4;
+    /// The source does not stand behind the sample (sensor fault, samples dropped).
+    pub const SOURCE_FAULT: u8 = 8;
 }
 
 /// Aligned rings of raw radial acceleration, smoothed radial acceleration, strain and

@@ -8,6 +8,7 @@ pub mod error;
 pub mod features;
 pub mod history;
 pub mod moments;
+pub mod period;
 pub mod real;
 pub mod savgol;
 
@@ -16,6 +17,7 @@ pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector};
 pub use error::ConfigError;
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};
 pub use history::{HISTORY_SAMPLES, History};
+pub use period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
 pub use moments::{
     IntSavGol, IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, PrefixMoments, Ratio, SlidingSavGol,
     SlidingSavGolCoeffs,

@@ -10,6 +10,7 @@ fn sample(r: f32) -> Sample {
         radial_mps2: r,
         strain_ue: 0.0,
         saturated: false,
+        ..Default::default()
     }
 }
 
@@ -34,6 +35,7 @@ fn features_follow_their_documented_definitions() {
             radial_mps2: r,
             strain_ue: strain[i],
             saturated: false,
+            ..Default::default()
         }) {
             passes.push(p);
         }
@@ -150,6 +152,7 @@ fn clipped_and_saturated_passes_are_flagged() {
             radial_mps2: clipped,
             strain_ue: 0.0,
             saturated: r > clip,
+            ..Default::default()
         }) {
             passes.push(p);
         }
@@ -223,7 +226,10 @@ fn non_finite_input_is_flagged_not_propagated() {
     assert_eq!(passes.len(), reference.len());
     for p in &passes {
         assert!(p.features.is_finite(), "{:?}", p.features);
-        let hit = (p.patch.entry_s - target.patch.entry_s).abs() < 1e-3;
+        // The pass itself, and the next: its V is timed from the hit pass's entry.
+        let hit = [target, &reference[9]]
+            .iter()
+            .any(|t| (p.patch.entry_s - t.patch.entry_s).abs() < 1e-3);
         assert_eq!(
             p.flags.contains(PassFlags::NON_FINITE),
             hit,
@@ -259,6 +265,7 @@ fn any_f32_input_never_panics() {
             radial_mps2: r,
             strain_ue: s,
             saturated: bits & 1 == 1,
+            ..Default::default()
         }) {
             assert!(!p.flags.trusted());
         }
@@ -350,4 +357,119 @@ fn invalid_configs_are_rejected_with_the_field() {
         }),
         Some(ConfigError::WindowTooLarge { .. })
     ));
+}
+
+/// The chain over `radial` with `mark(i, sample)` applied to each sample first.
+fn run_marked(radial: &[f32], mut mark: impl FnMut(usize, &mut Sample)) -> Vec<Pass> {
+    let mut chain = FeatureChain::new(&ChainConfig::default()).unwrap();
+    radial
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &r)| {
+            let mut s = sample(r);
+            mark(i, &mut s);
+            chain.push(s)
+        })
+        .collect()
+}
+
+#[test]
+fn each_source_condition_in_a_window_flags_that_pass_and_the_next_only() {
+    let (_, run) = synth(30.0);
+    let reference = run_chain(&run.radial, &ChainConfig::default());
+    let k = 8;
+    let t = &reference[k];
+    let inside = ((t.patch.entry_s + t.patch.exit_s) * 0.5 * FS) as usize;
+    type Mark = fn(&mut Sample);
+    let cases: [(Mark, PassFlags); 3] = [
+        (|s| s.source_fault = true, PassFlags::SENSOR_FAULT),
+        (|s| s.strain_clipped = true, PassFlags::CLIPPED),
+        (|s| s.saturated = true, PassFlags::SATURATED),
+    ];
+    for (mark, flag) in cases {
+        let passes = run_marked(&run.radial, |i, s| {
+            if i == inside {
+                mark(s);
+            }
+        });
+        assert_eq!(passes.len(), reference.len());
+        for (i, (p, r)) in passes.iter().zip(&reference).enumerate() {
+            if i == k || i == k + 1 {
+                assert!(p.flags.contains(flag) && !p.flags.trusted(), "{i}: {:?}", p.flags);
+            } else {
+                assert!(!p.flags.contains(flag), "{i}: {:?}", p.flags);
+                assert_eq!(p.flags.trusted(), r.flags.trusted(), "{i}: {:?}", p.flags);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_condition_between_two_windows_flags_the_pass_whose_period_spans_it() {
+    let (_, run) = synth(30.0);
+    let reference = run_chain(&run.radial, &ChainConfig::default());
+    let k = 8;
+    // Half-way between passes k and k + 1: in no window, but inside pass k + 1's period.
+    let between =
+        ((reference[k].patch.exit_s + reference[k + 1].patch.entry_s) * 0.5 * FS) as usize;
+    let passes = run_marked(&run.radial, |i, s| s.source_fault = i == between);
+    for (i, p) in passes.iter().enumerate() {
+        assert_eq!(p.flags.contains(PassFlags::SENSOR_FAULT), i == k + 1, "{i}");
+    }
+    // With an external speed, V does not rest on the period: only windows count.
+    let mut chain = FeatureChain::new(&ChainConfig::default()).unwrap();
+    chain.set_external_speed(Some(30.0 / 3.6));
+    let external: Vec<Pass> = run
+        .radial
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &r)| {
+            let mut s = sample(r);
+            s.source_fault = i == between;
+            chain.push(s)
+        })
+        .collect();
+    assert!(external.iter().all(|p| !p.flags.contains(PassFlags::SENSOR_FAULT)));
+}
+
+#[test]
+fn the_first_period_is_unverified_then_periods_are_checked() {
+    let (_, run) = synth(40.0);
+    let passes = run_chain(&run.radial, &ChainConfig::default());
+    assert!(passes[0].flags.contains(PassFlags::NO_PERIOD));
+    assert!(passes[1].flags.contains(PassFlags::UNVERIFIED_PERIOD));
+    assert!(!passes[1].flags.trusted());
+    for p in &passes[2..] {
+        assert!(
+            !p.flags
+                .intersects(PassFlags::UNVERIFIED_PERIOD | PassFlags::IMPLAUSIBLE_PERIOD),
+            "{:?}",
+            p.flags
+        );
+    }
+}
+
+#[test]
+fn a_missed_pass_is_an_implausible_period_and_the_next_pair_re_anchors() {
+    let (_, mut run) = synth(40.0);
+    let reference = run_chain(&run.radial, &ChainConfig::default());
+    let k = 8;
+    let t = &reference[k];
+    // Hold the signal at its value before the pass window through the window.
+    let (a, b) = (
+        ((2.0 * t.patch.entry_s - t.patch.exit_s) * FS) as usize,
+        ((2.0 * t.patch.exit_s - t.patch.entry_s) * FS) as usize,
+    );
+    let level = run.radial[a - 1];
+    run.radial[a..b].fill(level);
+    let passes = run_chain(&run.radial, &ChainConfig::default());
+    assert_eq!(passes.len(), reference.len() - 1, "the pass is missed");
+    let next = &passes[k];
+    assert!((next.patch.entry_s - reference[k + 1].patch.entry_s).abs() < 1e-3);
+    let ratio = next.patch.period_s.unwrap() / reference[k + 1].patch.period_s.unwrap();
+    assert!((ratio - 2.0).abs() < 0.01, "two revolutions: {ratio}");
+    assert!(next.flags.contains(PassFlags::IMPLAUSIBLE_PERIOD) && !next.flags.trusted());
+    for p in &passes[k + 1..] {
+        assert!(p.flags.trusted(), "re-anchored: {:?}", p.flags);
+    }
 }

@@ -180,6 +180,7 @@ fn a_pass_is_emitted_as_soon_as_its_window_is_held() {
                 radial_mps2: r,
                 strain_ue: 0.0,
                 saturated: false,
+                ..Default::default()
             });
             if let Some(pass) = pushed {
                 let (entry, exit) = (pass.patch.entry_s * fs, pass.patch.exit_s * fs);

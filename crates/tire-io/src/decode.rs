@@ -497,10 +497,11 @@ pub struct Watchdog {
     last_frame_ns: Option<u64>,
 }
 
-/// Default staleness timeout: 50 ms. It must exceed the BLE connection interval (7.5–30 ms,
-/// frames arrive in bursts per connection event) plus one frame period (3.375 ms), and stays
-/// below half a revolution at 50 km/h (143 ms).
-pub const DEFAULT_STALE_AFTER_NS: u64 = 50_000_000;
+/// Default staleness timeout: 100 ms, the one figure docs/protocol.md §3 gives and
+/// `tire-daemon` uses (`stale_after_ms`). It spans three BLE connection intervals of 30 ms
+/// (frames arrive in bursts per connection event, and one missed event must not read as a
+/// dead link) and stays below one revolution at 50 km/h (143 ms).
+pub const DEFAULT_STALE_AFTER_NS: u64 = 100_000_000;
 
 /// Verdict of a [`Watchdog`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

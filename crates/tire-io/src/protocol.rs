@@ -149,6 +149,32 @@ impl FrameFlags {
     pub const fn union(self, other: Self) -> Self {
         Self(self.0 | other.0)
     }
+    /// The chain's input for a sample of a frame with these flags: the one place where the
+    /// source's word on a sample (docs/protocol.md §2) becomes the chain's. Saturated when
+    /// the sample's own counts clip (`saturated`) or the frame says `ACCEL_SATURATED`;
+    /// strain clipped likewise with `STRAIN_CLIPPED`; not stood behind
+    /// ([`source_fault`](Self::source_fault)) when the frame says `SENSOR_FAULT` or
+    /// `SOURCE_OVERRUN`.
+    pub fn chain_sample(
+        self,
+        radial_mps2: f32,
+        strain_ue: f32,
+        saturated: bool,
+        strain_clipped: bool,
+    ) -> tire_dsp::Sample {
+        tire_dsp::Sample {
+            radial_mps2,
+            strain_ue,
+            saturated: saturated || self.contains(Self::ACCEL_SATURATED),
+            strain_clipped: strain_clipped || self.contains(Self::STRAIN_CLIPPED),
+            source_fault: self.source_fault(),
+        }
+    }
+    /// True when the node does not stand behind this frame's samples: `SENSOR_FAULT`, or
+    /// `SOURCE_OVERRUN` (samples were dropped right before them).
+    pub const fn source_fault(self) -> bool {
+        self.0 & (Self::SENSOR_FAULT.0 | Self::SOURCE_OVERRUN.0) != 0
+    }
     /// Sets or clears the bits of `other`.
     pub fn set(&mut self, other: Self, on: bool) {
         if on {
@@ -238,6 +264,17 @@ impl RawSample {
     /// True when the strain count sits at an i16 limit.
     pub fn strain_clipped(&self) -> bool {
         self.strain_counts == i16::MIN || self.strain_counts == i16::MAX
+    }
+
+    /// What the feature chain sees of this sample when it came in a frame with `flags`
+    /// ([`FrameFlags::chain_sample`] with this sample's own clip checks).
+    pub fn chain_sample(&self, flags: FrameFlags) -> tire_dsp::Sample {
+        flags.chain_sample(
+            self.radial_mps2(),
+            self.strain_ue(),
+            self.accel_saturated(),
+            self.strain_clipped(),
+        )
     }
 
     fn accel_in_range(&self) -> bool {
@@ -426,6 +463,13 @@ impl Frame {
     /// The samples carried by this frame.
     pub fn samples(&self) -> &[RawSample] {
         &self.samples[..usize::from(self.header.sample_count).min(MAX_SAMPLES_PER_FRAME)]
+    }
+
+    /// The samples as the feature chain takes them, with this frame's flags applied
+    /// ([`RawSample::chain_sample`]).
+    pub fn chain_samples(&self) -> impl Iterator<Item = tire_dsp::Sample> + '_ {
+        let flags = self.header.flags;
+        self.samples().iter().map(move |s| s.chain_sample(flags))
     }
 
     /// Un-stuffed frame length in bytes (header + samples + CRC).

@@ -134,3 +134,31 @@ fn encoder_sets_the_flags_the_oracle_expects() {
         assert!(flags.contains(FrameFlags::STREAM_START));
     }
 }
+
+/// The byte dumps in docs/protocol.md §4 are the oracle's vectors, so a third party who
+/// copies them from the page gets bytes the decoder accepts.
+#[test]
+fn every_vector_is_printed_byte_for_byte_in_the_protocol_page() {
+    let page = include_str!("../../../docs/protocol.md");
+    let section = &page[page.find("## 4. Test vectors").unwrap()..page.find("## 5.").unwrap()];
+    // Per line, the run of two-digit hex tokens it starts with (after a `raw:`/`wire:` label),
+    // up to the first annotation.
+    let mut dumped = Vec::new();
+    for line in section.lines() {
+        let line = line
+            .trim_start_matches("raw:")
+            .trim_start_matches("wire:")
+            .trim();
+        for token in line.split_whitespace() {
+            match u8::from_str_radix(token, 16) {
+                Ok(b) if token.len() == 2 => dumped.push(b),
+                _ => break,
+            }
+        }
+    }
+    let contains = |needle: &[u8]| dumped.windows(needle.len()).any(|w| w == needle);
+    for v in vectors().vectors {
+        assert!(contains(&hex(&v.raw_hex)), "raw bytes of {} not printed", v.name);
+        assert!(contains(&hex(&v.wire_hex)), "wire bytes of {} not printed", v.name);
+    }
+}

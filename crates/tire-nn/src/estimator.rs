@@ -32,16 +32,21 @@ impl EstimateFlags {
     /// No flag set.
     pub const NONE: Self = Self(0);
     /// The estimate can be trusted: features trusted by the chain (no gap, saturation,
-    /// clipping or non-finite input, speed known), every feature inside the training domain,
-    /// and confidence ≥ the estimator's threshold.
+    /// clipping, sensor fault or non-finite input, speed known from a plausible, verified
+    /// period or given), every feature inside the training domain, and confidence ≥ the
+    /// estimator's threshold.
     pub const VALID: Self = Self(1);
     /// At least one feature lay outside the training bounds and was clamped.
     pub const OUT_OF_DOMAIN: Self = Self(1 << 1);
     /// The source marked a sample of the pass window saturated.
     pub const SATURATED: Self = Self(1 << 2);
-    /// A raw sample of the pass window reached the clip level.
+    /// A raw sample of the pass window reached the clip level, or the source marked its
+    /// strain clipped.
     pub const CLIPPED: Self = Self(1 << 3);
-    /// A gap cut the pass window (or the chain had just started).
+    /// A gap cut the pass window (the chain drops such a pass; the daemon also sets it on
+    /// the first estimate after samples were lost). Not set on the first estimate after
+    /// the chain started: that one carries [`NO_PERIOD`](Self::NO_PERIOD) and
+    /// [`NO_SPEED`](Self::NO_SPEED).
     pub const GAP: Self = Self(1 << 4);
     /// No speed: no revolution period yet and no external speed (V and W unknown).
     pub const NO_SPEED: Self = Self(1 << 5);
@@ -53,6 +58,17 @@ impl EstimateFlags {
     pub const EXTERNAL_SPEED: Self = Self(1 << 8);
     /// No previous contact-patch entry (first pass or first after a gap).
     pub const NO_PERIOD: Self = Self(1 << 9);
+    /// The source flagged a sample the estimate rests on (docs/protocol.md §2:
+    /// `SENSOR_FAULT` or `SOURCE_OVERRUN`): in the pass window, or — when V comes from the
+    /// period — anywhere since the window start of the pass that starts the period.
+    pub const SENSOR_FAULT: Self = Self(1 << 10);
+    /// The revolution period contradicts the wheel's recent history by more than braking or
+    /// accelerating at 1.2 g allows (a missed or spurious pass, see `tire_dsp::PeriodCheck`):
+    /// V and W are wrong.
+    pub const IMPLAUSIBLE_PERIOD: Self = Self(1 << 11);
+    /// The revolution period could not be checked against an earlier one (the first period
+    /// since the chain started or was reset, e.g. after a node restart).
+    pub const UNVERIFIED_PERIOD: Self = Self(1 << 13);
 
     /// Raw bits (stable: part of the daemon's payload).
     #[inline]
@@ -227,6 +243,9 @@ impl Estimator {
             (PassFlags::NON_FINITE, EstimateFlags::NON_FINITE),
             (PassFlags::EXTERNAL_SPEED, EstimateFlags::EXTERNAL_SPEED),
             (PassFlags::NO_PERIOD, EstimateFlags::NO_PERIOD),
+            (PassFlags::SENSOR_FAULT, EstimateFlags::SENSOR_FAULT),
+            (PassFlags::IMPLAUSIBLE_PERIOD, EstimateFlags::IMPLAUSIBLE_PERIOD),
+            (PassFlags::UNVERIFIED_PERIOD, EstimateFlags::UNVERIFIED_PERIOD),
         ] {
             if pass.contains(from) {
                 flags |= to;

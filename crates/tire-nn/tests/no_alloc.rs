@@ -40,6 +40,7 @@ fn signal(n: usize, speed_mps: f32, fs: f32) -> Vec<Sample> {
                 radial_mps2: radial,
                 strain_ue: strain,
                 saturated: false,
+                ..Default::default()
             }
         })
         .collect()

@@ -238,6 +238,7 @@ pub fn run_chain_with_strain(radial: &[f32], strain: &[f32], config: &ChainConfi
                 radial_mps2: r,
                 strain_ue: e,
                 saturated: false,
+                ..Default::default()
             })
         })
         .collect()

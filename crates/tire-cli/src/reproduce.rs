@@ -176,6 +176,9 @@ fn flags_text(f: EstimateFlags) -> String {
         (EstimateFlags::NON_FINITE, "NON_FINITE"),
         (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
         (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
+        (EstimateFlags::SENSOR_FAULT, "SENSOR_FAULT"),
+        (EstimateFlags::IMPLAUSIBLE_PERIOD, "IMPLAUSIBLE_PERIOD"),
+        (EstimateFlags::UNVERIFIED_PERIOD, "UNVERIFIED_PERIOD"),
     ];
     let v: Vec<&str> = names
         .iter()

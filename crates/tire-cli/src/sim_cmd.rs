@@ -94,7 +94,7 @@ pub struct SimArgs {
 }
 
 /// Names of the estimate flags, for the `flag_names` field of the JSON records.
-const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
+const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 13] = [
     (EstimateFlags::VALID, "VALID"),
     (EstimateFlags::OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
     (EstimateFlags::SATURATED, "SATURATED"),
@@ -105,9 +105,10 @@ const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
     (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
     (EstimateFlags::EXTERNAL_SPEED, "EXTERNAL_SPEED"),
     (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
+    (EstimateFlags::SENSOR_FAULT, "SENSOR_FAULT"),
+    (EstimateFlags::IMPLAUSIBLE_PERIOD, "IMPLAUSIBLE_PERIOD"),
+    (EstimateFlags::UNVERIFIED_PERIOD, "UNVERIFIED_PERIOD"),
 ];
-
-}
 
 /// The JSON records of one estimate.
 pub fn estimate_records(

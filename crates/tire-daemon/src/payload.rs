@@ -408,7 +408,11 @@ mod tests {
         });
         assert_eq!(flags::VALID, 1);
         assert_eq!(flags::GAP, 1 << 4);
-        assert_eq!(all & 0xFFFF, 0x2FFF, "the tire_nn::EstimateFlags bits 0-11 and 13");
+        assert_eq!(
+            all & 0xFFFF,
+            0x2FFF,
+            "the tire_nn::EstimateFlags bits 0-11 and 13"
+        );
         assert_eq!(all >> 16, 1, "STALE is the daemon's only own bit");
     }
 

@@ -5,10 +5,10 @@
 //! [`WheelProcessor::new`] (the `no_alloc` test drives it under a counting allocator). It
 //! never blocks: it is handed bytes that a source thread already read.
 
-use tire_dsp::{ChainConfig, Sample};
+use tire_dsp::ChainConfig;
 use tire_io::{
-    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness,
-    Watchdog, WheelPosition,
+    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness, Watchdog,
+    WheelPosition,
 };
 use tire_nn::{Estimator, FrictionEstimate as ChainEstimate, Network};
 
@@ -545,6 +545,15 @@ mod tests {
         WheelProcessor::new(2, model.network, &ChainConfig::default(), 100_000_000).unwrap()
     }
 
+    /// A processor for slot 2 with the committed model, whose estimates on clean cement are
+    /// VALID (the oracle model's are not).
+    fn trained_processor() -> WheelProcessor {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default.json");
+        let model = tire_nn::Model::load(path).unwrap();
+        WheelProcessor::new(2, model.network, &ChainConfig::default(), 100_000_000).unwrap()
+    }
+
     /// 4 s of cement at 30 km/h as wire frames of the rear-left node (the test wheel's slot 2),
     /// each with the sensor time of its last sample.
     fn frames() -> Vec<(f64, Vec<u8>)> {
@@ -872,10 +881,13 @@ mod tests {
     #[test]
     fn each_source_flag_in_a_pass_flags_that_estimate_and_the_next_never_valid() {
         let clean_frames = frames();
-        let clean = estimates_of(&mut processor(), &clean_frames);
+        let clean = estimates_of(&mut trained_processor(), &clean_frames);
         // A VALID estimate in the middle of the run, and its successors.
         let k = clean.len() / 2;
-        assert!(clean[k - 1..k + 3].iter().all(|e| e.is_valid()), "clean run");
+        assert!(
+            clean[k - 1..k + 3].iter().all(|e| e.is_valid()),
+            "clean run"
+        );
         // The frame holding the sample 5 ms after that pass's entry (inside the patch).
         let t_in_patch = clean[k].sensor_time_s() + 0.005;
         let hit = clean_frames
@@ -890,7 +902,7 @@ mod tests {
         ] {
             let mut faulty = clean_frames.clone();
             faulty[hit].1 = with_frame_flags(&faulty[hit].1, frame_flag);
-            let got = estimates_of(&mut processor(), &faulty);
+            let got = estimates_of(&mut trained_processor(), &faulty);
             assert_eq!(got.len(), clean.len(), "{frame_flag:?}");
             let name = format!("{frame_flag:?}");
             for (i, (g, c)) in got.iter().zip(&clean).enumerate() {
@@ -914,10 +926,13 @@ mod tests {
             ..EncoderConfig::default()
         };
         let frames = frames_at(40.0, config, |_, raw| raw);
-        let mut wheel = processor();
-        let clean = estimates_of(&mut processor(), &frames);
+        let mut wheel = trained_processor();
+        let clean = estimates_of(&mut trained_processor(), &frames);
         let k = clean.len() / 2;
-        assert!(clean[k - 1..k + 2].iter().all(|e| e.is_valid()), "clean run");
+        assert!(
+            clean[k - 1..k + 2].iter().all(|e| e.is_valid()),
+            "clean run"
+        );
         // Hold the radial channel at its off-patch level through pass k's window: the
         // detector sees no pass there, so the next period spans two revolutions.
         let entry = clean[k].sensor_time_s();
@@ -932,10 +947,7 @@ mod tests {
         });
         let got = estimates_of(&mut wheel, &flattened);
         assert_eq!(got.len(), clean.len() - 1, "one pass missed");
-        let after = got
-            .iter()
-            .position(|e| e.sensor_time_s() > entry)
-            .unwrap();
+        let after = got.iter().position(|e| e.sensor_time_s() > entry).unwrap();
         let e = got[after];
         assert!(!e.is_valid(), "{:#x}", e.flags);
         assert_ne!(e.flags & flags::IMPLAUSIBLE_PERIOD, 0, "{:#x}", e.flags);

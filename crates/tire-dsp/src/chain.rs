@@ -149,9 +149,8 @@ impl PassFlags {
     /// sample from the window start of the pass that starts the period to the window end of
     /// this pass are set too: its `V` (and so `W`) rests on that entry and on the detector
     /// having seen every pass in between.
-    pub const SAMPLE_CONDITIONS: Self = Self(
-        Self::SATURATED.0 | Self::CLIPPED.0 | Self::NON_FINITE.0 | Self::SENSOR_FAULT.0,
-    );
+    pub const SAMPLE_CONDITIONS: Self =
+        Self(Self::SATURATED.0 | Self::CLIPPED.0 | Self::NON_FINITE.0 | Self::SENSOR_FAULT.0);
 
     /// Flags that make the features untrustworthy.
     pub const UNTRUSTED: Self = Self(
@@ -398,7 +397,8 @@ impl FeatureChain {
         let cslot = (c as usize) % DELAY_RING;
         let bits_c = self.delay_bits[cslot];
         self.period_bits |= bits_c;
-        self.history.write(c, raw_c, y, self.delay_strain[cslot], bits_c);
+        self.history
+            .write(c, raw_c, y, self.delay_strain[cslot], bits_c);
         let det = self.detector.push(&self.history, c)?;
         Some(self.assemble(det))
     }
@@ -464,7 +464,10 @@ impl FeatureChain {
         // next period.
         let since_previous = self.period_bits;
         self.period_bits = 0;
-        let (ws, end) = (det.window_start.max(self.history.first()), self.history.end());
+        let (ws, end) = (
+            det.window_start.max(self.history.first()),
+            self.history.end(),
+        );
         for i in ws..end {
             self.period_bits |= self.history.bits(i);
         }

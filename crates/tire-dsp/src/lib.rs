@@ -17,10 +17,10 @@ pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector};
 pub use error::ConfigError;
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};
 pub use history::{HISTORY_SAMPLES, History};
-pub use period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
 pub use moments::{
     IntSavGol, IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, PrefixMoments, Ratio, SlidingSavGol,
     SlidingSavGolCoeffs,
 };
+pub use period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
 pub use real::Real;
 pub use savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs};

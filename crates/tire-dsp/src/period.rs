@@ -181,7 +181,11 @@ mod tests {
             if kmh >= 30.0 {
                 assert_eq!(second, PeriodVerdict::Implausible, "{kmh} km/h");
             }
-            assert_eq!(check.judge(4.0 * t, t), PeriodVerdict::Plausible, "{kmh} km/h");
+            assert_eq!(
+                check.judge(4.0 * t, t),
+                PeriodVerdict::Plausible,
+                "{kmh} km/h"
+            );
         }
     }
 
@@ -231,8 +235,16 @@ mod tests {
     fn after_a_reset_the_first_period_is_unverified_and_garbage_is_implausible() {
         let mut check = PeriodCheck::with_default_bound(C);
         assert_eq!(check.judge(0.2, 0.2), PeriodVerdict::Unverified);
-        assert_eq!(check.judge(0.6, 0.4), PeriodVerdict::Unverified, "disagrees");
-        assert_eq!(check.judge(1.0, 0.4), PeriodVerdict::Plausible, "a good pair");
+        assert_eq!(
+            check.judge(0.6, 0.4),
+            PeriodVerdict::Unverified,
+            "disagrees"
+        );
+        assert_eq!(
+            check.judge(1.0, 0.4),
+            PeriodVerdict::Plausible,
+            "a good pair"
+        );
         check.reset();
         assert_eq!(check.anchor_period_s(), None);
         assert_eq!(check.judge(2.0, 0.2), PeriodVerdict::Unverified);

@@ -395,7 +395,11 @@ fn each_source_condition_in_a_window_flags_that_pass_and_the_next_only() {
         assert_eq!(passes.len(), reference.len());
         for (i, (p, r)) in passes.iter().zip(&reference).enumerate() {
             if i == k || i == k + 1 {
-                assert!(p.flags.contains(flag) && !p.flags.trusted(), "{i}: {:?}", p.flags);
+                assert!(
+                    p.flags.contains(flag) && !p.flags.trusted(),
+                    "{i}: {:?}",
+                    p.flags
+                );
             } else {
                 assert!(!p.flags.contains(flag), "{i}: {:?}", p.flags);
                 assert_eq!(p.flags.trusted(), r.flags.trusted(), "{i}: {:?}", p.flags);
@@ -429,7 +433,11 @@ fn a_condition_between_two_windows_flags_the_pass_whose_period_spans_it() {
             chain.push(s)
         })
         .collect();
-    assert!(external.iter().all(|p| !p.flags.contains(PassFlags::SENSOR_FAULT)));
+    assert!(
+        external
+            .iter()
+            .all(|p| !p.flags.contains(PassFlags::SENSOR_FAULT))
+    );
 }
 
 #[test]

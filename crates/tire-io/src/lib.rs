@@ -59,8 +59,8 @@ pub mod records;
 pub mod serial;
 
 pub use decode::{
-    Continuity, DEFAULT_STALE_AFTER_NS, DecodedFrame, Decoder, DecoderConfig, DecoderStats, FrameError,
-    Freshness, Watchdog,
+    Continuity, DEFAULT_STALE_AFTER_NS, DecodedFrame, Decoder, DecoderConfig, DecoderStats,
+    FrameError, Freshness, Watchdog,
 };
 pub use encode::{Encoder, EncoderConfig, EncoderConfigError, WireFrame};
 pub use protocol::{

@@ -158,7 +158,15 @@ fn every_vector_is_printed_byte_for_byte_in_the_protocol_page() {
     }
     let contains = |needle: &[u8]| dumped.windows(needle.len()).any(|w| w == needle);
     for v in vectors().vectors {
-        assert!(contains(&hex(&v.raw_hex)), "raw bytes of {} not printed", v.name);
-        assert!(contains(&hex(&v.wire_hex)), "wire bytes of {} not printed", v.name);
+        assert!(
+            contains(&hex(&v.raw_hex)),
+            "raw bytes of {} not printed",
+            v.name
+        );
+        assert!(
+            contains(&hex(&v.wire_hex)),
+            "wire bytes of {} not printed",
+            v.name
+        );
     }
 }

@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 use serialport::{SerialPort, TTYPort};
 use tire_daemon::payload::{DaemonStatus, FrictionEstimate, flags};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
-use tire_io::{Encoder, EncoderConfig, RawSample, WheelPosition};
+use tire_io::{
+    Encoder, EncoderConfig, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, RawSample, WheelPosition,
+};
 use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
 /// What the node does wrong. Times are seconds of node time since streaming began.
@@ -39,6 +41,41 @@ pub enum Fault {
     /// The device disappears (pty closed, link removed) at `at_s` and a new one appears at
     /// the same path `for_s` later; the node's counters run on meanwhile.
     Unplug { at_s: f64, for_s: f64 },
+    /// A random mix of every fault above that keeps the link up (corrupt and dropped bytes,
+    /// garbage, lost frames, outages), plus duplicated and reordered frames, link stalls
+    /// delivered late, and each of the four source flags of docs/protocol.md §2, at random
+    /// frames: see [`CAMPAIGN_RATES`]. `rate` scales every probability.
+    Campaign { rate: f64 },
+}
+
+/// Per-frame probabilities of the [`Fault::Campaign`] events, in this order: one corrupted
+/// byte, a lost frame, a garbage burst before it, a duplicate, a swap with the next frame
+/// (the first then arrives late), each of SENSOR_FAULT, SOURCE_OVERRUN, ACCEL_SATURATED,
+/// STRAIN_CLIPPED, an outage of 10-40 frames, and a stall of 150-300 ms.
+pub const CAMPAIGN_RATES: [f64; 11] = [
+    0.002, 0.002, 0.001, 0.003, 0.002, 0.0015, 0.0015, 0.0015, 0.0015, 0.0004, 0.0003,
+];
+
+/// Counts of the campaign events a node injected.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Injected {
+    /// Frames with one corrupted byte.
+    pub corrupted: u64,
+    /// Frames not sent.
+    pub dropped: u64,
+    /// Garbage bursts.
+    pub garbage: u64,
+    /// Frames sent twice in a row.
+    pub duplicated: u64,
+    /// Frames sent after their successor.
+    pub reordered: u64,
+    /// Frames carrying a source flag, per flag (SENSOR_FAULT, SOURCE_OVERRUN,
+    /// ACCEL_SATURATED, STRAIN_CLIPPED).
+    pub flagged: [u64; 4],
+    /// Outages (runs of frames not sent).
+    pub outages: u64,
+    /// Stalls (frames held back, then sent in a burst).
+    pub stalls: u64,
 }
 
 /// One wheel's simulated node.
@@ -93,6 +130,13 @@ pub struct NodeLog {
     pub outage_start_ns: Option<u64>,
     /// Sample rate the node ran at.
     pub rate_hz: f64,
+    /// Sample ranges `[a, b)` of intact frames carrying a source flag (docs/protocol.md §2).
+    pub flagged: Vec<(u64, u64)>,
+    /// Sample ranges `[a, b)` of intact frames written more than 100 ms (the stale timeout)
+    /// after they were due.
+    pub late: Vec<(u64, u64)>,
+    /// Campaign events injected.
+    pub injected: Injected,
 }
 
 impl NodeLog {
@@ -282,6 +326,7 @@ fn run_node(
     // The delimiter ending the previous frame reached the daemon untouched.
     let mut prev_delimiter_ok = true;
     let mut out = Vec::with_capacity(1024);
+    let mut campaign = Campaign::default();
     while pulled < total && !stop.load(Ordering::Relaxed) {
         let t_s = pulled as f64 / rate_hz;
         match spec.fault {
@@ -344,7 +389,12 @@ fn run_node(
         let Some(wire) = encoder.push(sample) else {
             continue;
         };
-        sleep_until(start + Duration::from_secs_f64(pulled as f64 / rate_hz));
+        let due = start + Duration::from_secs_f64(pulled as f64 / rate_hz);
+        if let Fault::Campaign { rate } = spec.fault {
+            campaign.frame(&mut rng, rate, wire.frame(), due, &mut pty, &mut log);
+            continue;
+        }
+        sleep_until(due);
         frame_index += 1;
         let bytes = wire.as_bytes();
         let n = wire.frame().samples().len() as u64;
@@ -398,6 +448,7 @@ fn run_node(
         });
         prev_delimiter_ok = delimiter_ok && sent;
     }
+    campaign.flush(&mut pty, &mut log);
     streamed.store(true, Ordering::Relaxed);
     // Keep the device open until told to stop: the daemon sees silence, not a hang-up.
     while !stop.load(Ordering::Relaxed) {
@@ -406,6 +457,182 @@ fn run_node(
     drop(pty);
     let _ = std::fs::remove_file(link);
     log
+}
+
+/// State of a [`Fault::Campaign`] node between frames.
+#[derive(Default)]
+struct Campaign {
+    /// A frame held back to be sent after its successor (reorder).
+    held: Option<Frame>,
+    /// Frames still to leave out of the current outage.
+    outage_left: u32,
+    /// Frames held back by a stall, and when the stall ends.
+    stalled: Vec<(Frame, Instant)>,
+    stall_until: Option<Instant>,
+}
+
+const STALE_TIMEOUT: Duration = Duration::from_millis(100);
+
+impl Campaign {
+    /// Decides the fate of one frame due at `due` and sends what is to be sent.
+    fn frame(
+        &mut self,
+        rng: &mut Rng,
+        rate: f64,
+        frame: &Frame,
+        due: Instant,
+        pty: &mut Option<(TTYPort, TTYPort)>,
+        log: &mut NodeLog,
+    ) {
+        let p = |i: usize| CAMPAIGN_RATES[i] * rate;
+        let mut frame = *frame;
+        let range = (
+            u64::from(frame.header.first_sample),
+            u64::from(frame.header.first_sample) + frame.samples().len() as u64,
+        );
+        if let Some(until) = self.stall_until {
+            self.stalled.push((frame, due));
+            if due >= until {
+                sleep_until(due);
+                self.stall_until = None;
+                let now = Instant::now();
+                for (f, d) in std::mem::take(&mut self.stalled) {
+                    let late = now.duration_since(d) > STALE_TIMEOUT;
+                    send(pty, &f, log, late);
+                }
+            }
+            return;
+        }
+        sleep_until(due);
+        if self.outage_left > 0 {
+            self.outage_left -= 1;
+            log.frames.push(lost(range));
+            return;
+        }
+        if rng.chance(p(9)) {
+            log.injected.outages += 1;
+            self.outage_left = 10 + (rng.next() % 31) as u32;
+            log.frames.push(lost(range));
+            return;
+        }
+        if rng.chance(p(10)) {
+            log.injected.stalls += 1;
+            let ms = 150 + rng.next() % 151;
+            self.stall_until = Some(due + Duration::from_millis(ms));
+            self.stalled.push((frame, due));
+            return;
+        }
+        const FLAGS: [FrameFlags; 4] = [
+            FrameFlags::SENSOR_FAULT,
+            FrameFlags::SOURCE_OVERRUN,
+            FrameFlags::ACCEL_SATURATED,
+            FrameFlags::STRAIN_CLIPPED,
+        ];
+        for (k, flag) in FLAGS.iter().enumerate() {
+            if rng.chance(p(5 + k)) {
+                frame.header.flags = frame.header.flags | *flag;
+                log.injected.flagged[k] += 1;
+            }
+        }
+        if rng.chance(p(1)) {
+            log.injected.dropped += 1;
+            log.frames.push(lost(range));
+            return;
+        }
+        if rng.chance(p(2)) {
+            log.injected.garbage += 1;
+            // Garbage with no delimiter merges with the frame into one bad block.
+            let len = 1 + (rng.next() % 40) as usize;
+            let junk: Vec<u8> = (0..len).map(|_| (rng.next() as u8).max(1)).collect();
+            log.damaged_bytes += len as u64;
+            let _ = write_bytes(pty, &junk);
+            let _ = write_frame(pty, &frame);
+            log.frames.push(lost(range));
+            return;
+        }
+        if rng.chance(p(0)) {
+            log.injected.corrupted += 1;
+            let mut wire = [0u8; MAX_WIRE_FRAME_LEN];
+            let n = frame.encode_wire(&mut wire);
+            // A byte before the delimiter, so the next frame still starts clean.
+            let at = (rng.next() as usize) % (n - 1);
+            wire[at] ^= (rng.next() as u8).max(1);
+            if wire[at] == 0 {
+                wire[at] = 0x55;
+            }
+            log.damaged_bytes += 1;
+            let _ = write_bytes(pty, &wire[..n]);
+            log.frames.push(lost(range));
+            return;
+        }
+        if let Some(first) = self.held.take() {
+            // The held frame goes after this one: the decoder reports it missing, then
+            // drops it as late.
+            send(pty, &frame, log, false);
+            let _ = write_frame(pty, &first);
+            let r = (
+                u64::from(first.header.first_sample),
+                u64::from(first.header.first_sample) + first.samples().len() as u64,
+            );
+            let at = log.frames.len() - 1;
+            log.frames.insert(at, lost(r));
+            return;
+        }
+        if rng.chance(p(4)) {
+            log.injected.reordered += 1;
+            self.held = Some(frame);
+            return;
+        }
+        send(pty, &frame, log, false);
+        if rng.chance(p(3)) {
+            log.injected.duplicated += 1;
+            let _ = write_frame(pty, &frame);
+        }
+    }
+
+    /// Sends whatever is still held at the end of the stream.
+    fn flush(&mut self, pty: &mut Option<(TTYPort, TTYPort)>, log: &mut NodeLog) {
+        let now = Instant::now();
+        for (f, d) in std::mem::take(&mut self.stalled) {
+            send(pty, &f, log, now.duration_since(d) > STALE_TIMEOUT);
+        }
+        if let Some(f) = self.held.take() {
+            send(pty, &f, log, false);
+        }
+    }
+}
+
+fn lost((first_sample, end): (u64, u64)) -> FrameLog {
+    FrameLog {
+        first_sample,
+        samples: end - first_sample,
+        fate: Fate::Lost,
+    }
+}
+
+/// Writes `frame` intact and logs it (flagged and late ranges included).
+fn send(pty: &mut Option<(TTYPort, TTYPort)>, frame: &Frame, log: &mut NodeLog, late: bool) {
+    let sent = write_frame(pty, frame);
+    let a = u64::from(frame.header.first_sample);
+    let b = a + frame.samples().len() as u64;
+    let flags = frame.header.flags.bits() & !FrameFlags::STREAM_START.bits();
+    if sent && flags != 0 {
+        log.flagged.push((a, b));
+    }
+    if sent && late {
+        log.late.push((a, b));
+    }
+    log.frames.push(FrameLog {
+        first_sample: a,
+        samples: b - a,
+        fate: if sent { Fate::Intact } else { Fate::Lost },
+    });
+}
+
+fn write_frame(pty: &mut Option<(TTYPort, TTYPort)>, frame: &Frame) -> bool {
+    let mut wire = [0u8; MAX_WIRE_FRAME_LEN];
+    let n = frame.encode_wire(&mut wire);
+    write_bytes(pty, &wire[..n])
 }
 
 fn write_bytes(pty: &mut Option<(TTYPort, TTYPort)>, bytes: &[u8]) -> bool {

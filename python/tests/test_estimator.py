@@ -134,3 +134,28 @@ def test_bad_estimator_configuration_raises_config_error():
         tf.Estimator(circumference_m=-1.0)
     with pytest.raises(ValueError):
         tf.Estimator().process(np.zeros(10), np.zeros(9))
+
+
+@pytest.mark.parametrize(
+    "frame_flag, expected",
+    [(0x10, "SENSOR_FAULT"), (0x08, "SENSOR_FAULT"), (0x01, "SATURATED"), (0x02, "CLIPPED")],
+)
+def test_a_source_flag_in_a_pass_flags_it_and_the_next_never_valid(frame_flag, expected):
+    # Constant 40 km/h on cement (simulated); the frame flags byte of docs/protocol.md §2 on
+    # 27 samples (one frame) inside one contact patch.
+    r = tf.simulate(40.0, seed=5)
+    clean = tf.Estimator().process(r["radial_mps2"], r["strain_ue"])
+    k = len(clean) // 2
+    assert all(e.valid for e in clean[k - 1 : k + 3])
+    mid = int(0.5 * (clean[k].patch.entry_s + clean[k].patch.exit_s) * r["fs"])
+    flags = np.zeros(len(r["radial_mps2"]), np.uint8)
+    flags[mid : mid + 27] = frame_flag
+    got = tf.Estimator().process(r["radial_mps2"], r["strain_ue"], source_flags=flags)
+    assert len(got) == len(clean)
+    for i, (g, c) in enumerate(zip(got, clean)):
+        if i in (k, k + 1):
+            assert not g.valid and expected in g.flag_names, (i, g.flag_names)
+        else:
+            assert g.flags == c.flags, (i, g.flag_names, c.flag_names)
+    with pytest.raises(ValueError):
+        tf.Estimator().process(r["radial_mps2"], r["strain_ue"], source_flags=flags[:10])

@@ -339,7 +339,7 @@ impl ContactPatch {
     /// non-finite input, and a speed was known).
     #[getter]
     fn trusted(&self) -> bool {
-        PassFlags::from_bits(self.flags).trusted()
+        PassFlags::from_bits_retain(self.flags).trusted()
     }
 
     fn __repr__(&self) -> String {
@@ -501,23 +501,11 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "FEATURE_UNITS",
         PyTuple::new(m.py(), tire_dsp::FEATURE_UNITS)?,
     )?;
-    let pass_flags = [
-        ("SATURATED", PassFlags::SATURATED),
-        ("GAP", PassFlags::GAP),
-        ("NO_PERIOD", PassFlags::NO_PERIOD),
-        ("CLIPPED", PassFlags::CLIPPED),
-        ("NON_FINITE", PassFlags::NON_FINITE),
-        ("NO_SPEED", PassFlags::NO_SPEED),
-        ("EXTERNAL_SPEED", PassFlags::EXTERNAL_SPEED),
-        ("SENSOR_FAULT", PassFlags::SENSOR_FAULT),
-        ("IMPLAUSIBLE_PERIOD", PassFlags::IMPLAUSIBLE_PERIOD),
-        ("UNVERIFIED_PERIOD", PassFlags::UNVERIFIED_PERIOD),
-    ];
     m.add(
         "PASS_FLAG_BITS",
-        pass_flags
-            .iter()
-            .map(|(n, f)| (*n, f.bits()))
+        PassFlags::all()
+            .iter_names()
+            .map(|(n, f)| (n, f.bits()))
             .collect::<Vec<_>>(),
     )?;
     Ok(())

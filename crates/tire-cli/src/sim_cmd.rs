@@ -94,7 +94,6 @@ pub struct SimArgs {
     pub frames_only: bool,
 }
 
-
 /// The JSON records of one estimate.
 pub fn estimate_records(
     wheel: WheelPosition,

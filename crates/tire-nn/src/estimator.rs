@@ -219,8 +219,14 @@ impl Estimator {
             (PassFlags::EXTERNAL_SPEED, EstimateFlags::EXTERNAL_SPEED),
             (PassFlags::NO_PERIOD, EstimateFlags::NO_PERIOD),
             (PassFlags::SENSOR_FAULT, EstimateFlags::SENSOR_FAULT),
-            (PassFlags::IMPLAUSIBLE_PERIOD, EstimateFlags::IMPLAUSIBLE_PERIOD),
-            (PassFlags::UNVERIFIED_PERIOD, EstimateFlags::UNVERIFIED_PERIOD),
+            (
+                PassFlags::IMPLAUSIBLE_PERIOD,
+                EstimateFlags::IMPLAUSIBLE_PERIOD,
+            ),
+            (
+                PassFlags::UNVERIFIED_PERIOD,
+                EstimateFlags::UNVERIFIED_PERIOD,
+            ),
         ] {
             if pass.contains(from) {
                 flags |= to;

@@ -7,7 +7,7 @@
 //! printed and must be large, so the invariant cannot hold vacuously.
 //!
 //! Short in CI (3 runs of 6 s); `TIRE_FAULT_CAMPAIGN_RUNS=N` runs N seeds (the figures in
-//! docs/reliability.md come from `TIRE_FAULT_CAMPAIGN_RUNS=20`). Simulated data (tire-sim).
+//! docs/reliability.md come from `TIRE_FAULT_CAMPAIGN_RUNS=12`). Simulated data (tire-sim).
 //!
 //! One test per binary: ptys created while another test spawns a daemon would leak into it.
 
@@ -19,32 +19,38 @@ use tire_daemon::payload::FrictionEstimate;
 
 /// Seconds of streaming per run.
 const STREAM_S: f64 = 6.0;
-/// Rolling circumference the daemon's chain assumes, m.
-const CIRCUMFERENCE_M: f64 = 1.99;
 /// A VALID estimate published later than this after its pass window ended (on the node's
 /// schedule) rests on samples that arrived late: the stale timeout (100 ms) plus room for
 /// the completion delay of a pass and the test's own clocks.
 const LATE_LIMIT_S: f64 = 0.15;
 
-/// Why a VALID estimate should not have been VALID.
-fn violation(e: &FrictionEstimate, log: &NodeLog, released_ns: u64, v_ref: f64) -> Option<String> {
+/// Why a VALID estimate `e` should not have been VALID; `prev` is the wheel's estimate before
+/// it (a VALID estimate times V from the period that starts at that pass's entry).
+fn violation(
+    e: &FrictionEstimate,
+    prev: Option<&FrictionEstimate>,
+    log: &NodeLog,
+    released_ns: u64,
+    v_ref: f64,
+) -> Option<String> {
+    let fs = log.rate_hz;
+    let duration =
+        |e: &FrictionEstimate| f64::from(e.contact_length_m) / f64::from(e.speed_mps).max(0.1);
     let entry = e.sensor_time_s();
     let v = f64::from(e.speed_mps).max(0.1);
-    let period = CIRCUMFERENCE_M / v;
-    let patch = f64::from(e.contact_length_m) / v;
+    let patch = duration(e);
+    let Some(prev) = prev else {
+        return Some("VALID without a previous pass to time its period from".into());
+    };
     // What the estimate rests on: from the previous pass's window start (its period starts
-    // at that entry) to the end of its own window, the patch plus one patch length either
-    // side (`W / V` is the patch duration exactly, and the window ends 2 samples after
-    // `exit + duration`). 3 samples of margin at the end, 10 % on the previous pass.
-    let fs = log.rate_hz;
+    // at that entry) to the end of its own window; a window is the patch plus one patch
+    // length either side (`W / V` is the patch duration, and the chain's window ends 2
+    // samples after `exit + duration`). 3 samples of margin at either end.
     let (a_s, b_s) = (
-        entry - 1.1 * (period + patch),
+        prev.sensor_time_s() - duration(prev) - 3.0 / fs,
         entry + 2.0 * patch + 3.0 / fs,
     );
-    let (a, b) = (
-        (a_s.max(0.0) * log.rate_hz) as u64,
-        (b_s * log.rate_hz) as u64,
-    );
+    let (a, b) = ((a_s.max(0.0) * fs) as u64, (b_s * fs) as u64);
     let touches = |ranges: &[(u64, u64)]| ranges.iter().find(|&&(x, y)| x < b && y > a).copied();
     if let Some((x, y)) = touches(&log.lost_ranges()) {
         return Some(format!("rests on lost samples {x}..{y}"));
@@ -113,9 +119,10 @@ fn no_valid_estimate_rests_on_a_lost_flagged_late_or_implausible_sample() {
             let mine = obs.of(w as u32);
             let v_ref = specs[w].0 / 3.6;
             let mut valid = 0;
-            for e in mine.iter().filter(|e| e.is_valid()) {
+            for (k, e) in mine.iter().enumerate().filter(|(_, e)| e.is_valid()) {
                 valid += 1;
-                if let Some(why) = violation(e, log, released_ns, v_ref) {
+                let prev = k.checked_sub(1).map(|j| &mine[j]);
+                if let Some(why) = violation(e, prev, log, released_ns, v_ref) {
                     t.violations += 1;
                     eprintln!(
                         "VIOLATION run {run} wheel {w} seq {} t {:.4} s [{}]: {why}",

@@ -307,7 +307,7 @@ pub struct ContactPatch {
     /// Time since the previous entry, s (None for the first pass or after a gap).
     pub period_s: Option<f64>,
     /// Pass flags (tire-dsp ``PassFlags`` bits; see ``PASS_FLAG_BITS``).
-    pub flags: u8,
+    pub flags: u16,
 }
 
 impl ContactPatch {
@@ -380,6 +380,7 @@ fn run_chain(
             radial_mps2: r as f32,
             strain_ue: strain.map_or(0.0, |s| s[i] as f32),
             saturated: false,
+            ..Default::default()
         };
         if let Some(p) = chain.push(s) {
             passes.push(p);
@@ -500,20 +501,11 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "FEATURE_UNITS",
         PyTuple::new(m.py(), tire_dsp::FEATURE_UNITS)?,
     )?;
-    let pass_flags = [
-        ("SATURATED", PassFlags::SATURATED),
-        ("GAP", PassFlags::GAP),
-        ("NO_PERIOD", PassFlags::NO_PERIOD),
-        ("CLIPPED", PassFlags::CLIPPED),
-        ("NON_FINITE", PassFlags::NON_FINITE),
-        ("NO_SPEED", PassFlags::NO_SPEED),
-        ("EXTERNAL_SPEED", PassFlags::EXTERNAL_SPEED),
-    ];
     m.add(
         "PASS_FLAG_BITS",
-        pass_flags
-            .iter()
-            .map(|(n, f)| (*n, f.bits()))
+        PassFlags::all()
+            .iter_names()
+            .map(|(n, f)| (n, f.bits()))
             .collect::<Vec<_>>(),
     )?;
     Ok(())

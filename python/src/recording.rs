@@ -25,6 +25,7 @@ struct FrameColumns {
     has_xy: Vec<bool>,
     strain_ue: Vec<f64>,
     saturated: Vec<bool>,
+    source_flags: Vec<u8>,
     frame_sequence: Vec<u16>,
     frame_first_sample: Vec<i64>,
     frame_flags: Vec<u8>,
@@ -62,6 +63,7 @@ impl FrameColumns {
             // Per sample, as the daemon and `tire sim` feed the chain (the frame's
             // ACCEL_SATURATED flag stays available in `frame_flags`).
             self.saturated.push(s.accel_saturated());
+            self.source_flags.push(h.flags.bits());
         }
         self.frame_sequence.push(h.sequence);
         self.frame_first_sample.push(first);
@@ -115,6 +117,7 @@ impl FrameColumns {
         d.set_item("sample_index", self.sample_index.into_pyarray(py))?;
         d.set_item("strain_ue", self.strain_ue.into_pyarray(py))?;
         d.set_item("saturated", self.saturated.into_pyarray(py))?;
+        d.set_item("source_flags", self.source_flags.into_pyarray(py))?;
         d.set_item("frame_sequence", self.frame_sequence.into_pyarray(py))?;
         d.set_item(
             "frame_first_sample",
@@ -219,7 +222,8 @@ enum Topic {
 ///     dict topic → dict. ``/tire/W/frames``: ``kind="frames"``, ``wheel``, ``node_id``,
 ///     ``fs``; per sample ``sample_index`` (the node's counter, unwrapped), ``time_s``
 ///     (= sample_index / fs), ``accel_counts`` (n, 3) int16, ``accel_mps2`` (n, 3),
-///     ``radial_mps2``, ``strain_ue``, ``saturated``; per frame ``frame_sequence``,
+///     ``radial_mps2``, ``strain_ue``, ``saturated``, ``source_flags`` (the flags byte of
+///     the sample's frame, for ``Estimator.process``); per frame ``frame_sequence``,
 ///     ``frame_first_sample``, ``frame_flags``, ``frame_data_id`` (the frame layout, 1 or
 ///     2; layout 2 carries no x/y: their counts read 0 and ``accel_mps2`` NaN),
 ///     ``frame_sample_count``,

@@ -8,6 +8,7 @@ pub mod error;
 pub mod features;
 pub mod history;
 pub mod moments;
+pub mod period;
 pub mod real;
 pub mod savgol;
 
@@ -20,5 +21,6 @@ pub use moments::{
     IntSavGol, IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, PrefixMoments, Ratio, SlidingSavGol,
     SlidingSavGolCoeffs,
 };
+pub use period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
 pub use real::Real;
 pub use savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs};

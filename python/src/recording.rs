@@ -317,8 +317,103 @@ fn read_mcap_metadata(path: PathBuf) -> PyResult<BTreeMap<String, BTreeMap<Strin
     Ok(out)
 }
 
+/// One label file or several.
+#[derive(FromPyObject)]
+enum LabelFiles {
+    One(PathBuf),
+    Many(Vec<PathBuf>),
+}
+
+/// Dataset rows from a recording's raw frames and a label file, as ``tire dataset
+/// --recording PATH --labels LABELS`` writes them: one entry per kept pass, in the CSV's
+/// columns (numbers as float64/int64 arrays, text as lists of str), plus ``features`` (n×5,
+/// ``FEATURE_NAMES`` order) and ``counts`` (per wheel: passes found, kept and dropped).
+///
+/// ``labels`` is a label file (or a list of them; see docs/field-data.md): CSV with columns
+/// ``wheel,start_s,end_s,surface,mu`` in sensor time, optionally ``recording``. The work is
+/// done by the same Rust code as the command (``tire_cli::field``). Raises
+/// ``RecordingError`` for an unreadable recording and ``ValueError`` naming file, line and
+/// field for a bad label file.
+#[pyfunction]
+#[pyo3(signature = (path, labels, *, min_speed_kmh = None))]
+fn features_from_recording<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    labels: LabelFiles,
+    min_speed_kmh: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use tire_cli::CliError;
+    use tire_cli::dataset::DatasetConfig;
+    let labels = match labels {
+        LabelFiles::One(p) => vec![p],
+        LabelFiles::Many(v) => v,
+    };
+    let config = DatasetConfig::default();
+    let min_speed = min_speed_kmh.unwrap_or(config.min_speed_kmh);
+    let recordings = [path.clone()];
+    let result = py.detach(|| {
+        tire_cli::field::dataset_from_recordings(&recordings, &labels, &config.chain, min_speed)
+    });
+    let (rows, outcomes) = result.map_err(|e| match e {
+        CliError::Csv { .. } | CliError::Usage(_) => {
+            pyo3::exceptions::PyValueError::new_err(e.to_string())
+        }
+        other => errors::recording_msg(&path, other.to_string()),
+    })?;
+    let d = PyDict::new(py);
+    let f64s = |f: &dyn Fn(&tire_cli::dataset::DatasetRow) -> f64| -> Vec<f64> {
+        rows.iter().map(f).collect()
+    };
+    d.set_item("run", rows.iter().map(|r| i64::from(r.run)).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("run_seed", rows.iter().map(|r| r.run_seed).collect::<Vec<_>>().into_pyarray(py))?;
+    d.set_item("condition", rows.iter().map(|r| r.condition.clone()).collect::<Vec<_>>())?;
+    d.set_item("nominal_kmh", f64s(&|r| r.nominal_kmh).into_pyarray(py))?;
+    d.set_item("surface", rows.iter().map(|r| r.surface.clone()).collect::<Vec<_>>())?;
+    d.set_item("entry_s", f64s(&|r| r.entry_s).into_pyarray(py))?;
+    d.set_item("exit_s", f64s(&|r| r.exit_s).into_pyarray(py))?;
+    for (k, name) in ["V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2"]
+        .iter()
+        .enumerate()
+    {
+        d.set_item(*name, f64s(&|r| f64::from(r.features.to_array()[k])).into_pyarray(py))?;
+    }
+    d.set_item("mu", f64s(&|r| f64::from(r.mu)).into_pyarray(py))?;
+    d.set_item("true_speed_mps", f64s(&|r| f64::from(r.true_speed_mps)).into_pyarray(py))?;
+    d.set_item(
+        "true_contact_length_m",
+        f64s(&|r| f64::from(r.true_contact_length_m)).into_pyarray(py),
+    )?;
+    d.set_item("true_entry_s", f64s(&|r| r.true_entry_s).into_pyarray(py))?;
+    d.set_item("true_exit_s", f64s(&|r| r.true_exit_s).into_pyarray(py))?;
+    d.set_item("wheel", rows.iter().map(|r| r.wheel.clone()).collect::<Vec<_>>())?;
+    d.set_item("group", rows.iter().map(|r| r.group.clone()).collect::<Vec<_>>())?;
+    let mut features = Array2::<f64>::zeros((rows.len(), 5));
+    for (i, r) in rows.iter().enumerate() {
+        for (k, x) in r.features.to_array().iter().enumerate() {
+            features[[i, k]] = f64::from(*x);
+        }
+    }
+    d.set_item("features", features.into_pyarray(py))?;
+    let counts = PyDict::new(py);
+    for o in &outcomes {
+        for (wheel, c) in &o.passes {
+            let w = PyDict::new(py);
+            w.set_item("passes", c.passes)?;
+            w.set_item("kept", c.kept)?;
+            w.set_item("untrusted", c.untrusted)?;
+            w.set_item("too_slow", c.too_slow)?;
+            w.set_item("unlabelled", c.unlabelled)?;
+            w.set_item("straddling", c.straddling)?;
+            counts.set_item(wheel.short_name().to_string(), w)?;
+        }
+    }
+    d.set_item("counts", counts)?;
+    Ok(d)
+}
+
 /// Registers this module's items.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(features_from_recording, m)?)?;
     m.add_function(wrap_pyfunction!(read_mcap, m)?)?;
     m.add_function(wrap_pyfunction!(read_mcap_metadata, m)?)?;
     Ok(())

@@ -10,7 +10,9 @@ chain itself runs in f32, as on the ECU):
 - :class:`Model`, :class:`Estimator`, :class:`Estimate`, :func:`train` — the 5-7-1 network
   and THE per-wheel chain the daemon runs;
 - :func:`simulate` — the in-tire signal simulator with ground truth (all data simulated);
-- :func:`read_mcap` — MCAP recordings of the daemon or ``tire sim --out``.
+- :func:`read_mcap` — MCAP recordings of the daemon or ``tire sim --out``;
+- :func:`features_from_recording` — labelled training rows from your own recording, as
+  ``tire dataset --recording`` writes them (docs/field-data.md).
 
 Every error derives from :class:`TireFrictionError`.
 """
@@ -41,6 +43,7 @@ from tirefriction._tirefriction import (
     __version__,
     detect_contact_patches,
     extract_features,
+    features_from_recording,
     read_mcap,
     read_mcap_metadata,
     savgol,
@@ -86,6 +89,7 @@ __all__ = [
     "__version__",
     "detect_contact_patches",
     "extract_features",
+    "features_from_recording",
     "read_mcap",
     "read_mcap_metadata",
     "savgol",

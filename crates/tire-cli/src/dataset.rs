@@ -136,6 +136,13 @@ pub struct DatasetRow {
     pub true_entry_s: f64,
     /// Truth: exit time, s.
     pub true_exit_s: f64,
+    /// Wheel position (`FL`, `FR`, …) of a recorded pass; empty for simulated rows (one
+    /// simulated tire, no position on a car).
+    pub wheel: String,
+    /// What the row belongs to for grouped splits (`tire train --group-by group`): the
+    /// recording's file stem, or for simulated rows the run (`run7`: one simulated drive with
+    /// its own nuisance draw, the simulator's stand-in for an installation).
+    pub group: String,
 }
 
 impl DatasetRow {
@@ -260,6 +267,8 @@ fn run_rows(
             true_contact_length_m: t.contact_length_m,
             true_entry_s: t.entry_s,
             true_exit_s: t.exit_s,
+            wheel: String::new(),
+            group: String::new(),
         });
     }
     Ok(rows)
@@ -327,6 +336,7 @@ pub fn generate(config: &DatasetConfig, threads: usize) -> Result<Vec<DatasetRow
             run += 1;
         }
         row.run = run - 1;
+        row.group = format!("run{}", row.run);
     }
     Ok(rows)
 }
@@ -364,7 +374,14 @@ fn cell_rows(
 }
 
 /// CSV header of a dataset file, in column order.
-pub const CSV_HEADER: &str = "run,run_seed,condition,nominal_kmh,surface,entry_s,exit_s,V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,true_speed_mps,true_contact_length_m,true_entry_s,true_exit_s";
+///
+/// Rows from a recording (`condition` = `recorded`) have no truth: `nominal_kmh` and the
+/// `true_*` columns are `NaN`, and `entry_s`/`exit_s` are sensor time (docs/field-data.md).
+pub const CSV_HEADER: &str = "run,run_seed,condition,nominal_kmh,surface,entry_s,exit_s,V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,true_speed_mps,true_contact_length_m,true_entry_s,true_exit_s,wheel,group";
+
+/// Columns [`read_csv`] does not require: files written before they existed read with an
+/// empty `wheel` and the group `run{run}`.
+const OPTIONAL_COLUMNS: [&str; 2] = ["wheel", "group"];
 
 /// Writes rows as CSV with [`CSV_HEADER`]. Floats use the shortest text that reads back to
 /// the same bits.
@@ -383,7 +400,7 @@ pub fn write_csv(path: &Path, rows: &[DatasetRow]) -> Result<(), CliError> {
         let f = r.features;
         let _ = writeln!(
             text,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.run,
             r.run_seed,
             r.condition,
@@ -400,7 +417,9 @@ pub fn write_csv(path: &Path, rows: &[DatasetRow]) -> Result<(), CliError> {
             r.true_speed_mps,
             r.true_contact_length_m,
             r.true_entry_s,
-            r.true_exit_s
+            r.true_exit_s,
+            r.wheel,
+            r.group
         );
     }
     let mut file = std::fs::File::create(path).map_err(io)?;
@@ -437,7 +456,12 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
             .position(|n| *n == name)
             .ok_or_else(|| bad(1, format!("missing column `{name}`")))
     };
-    let idx: Vec<usize> = CSV_HEADER.split(',').map(col).collect::<Result<_, _>>()?;
+    let idx: Vec<usize> = CSV_HEADER
+        .split(',')
+        .filter(|n| !OPTIONAL_COLUMNS.contains(n))
+        .map(col)
+        .collect::<Result<_, _>>()?;
+    let optional = OPTIONAL_COLUMNS.map(|n| names.iter().position(|h| *h == n));
     let mut rows = Vec::new();
     for (k, line) in lines.enumerate() {
         let lineno = k + 2;
@@ -473,8 +497,10 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
         let name = |c: usize| CSV_HEADER.split(',').nth(c).unwrap_or("?");
         let f32c = |c: usize| -> Result<f32, CliError> { num(get(c)?, name(c), lineno, &bad) };
         let f64c = |c: usize| -> Result<f64, CliError> { num(get(c)?, name(c), lineno, &bad) };
+        let run = num(get(0)?, name(0), lineno, &bad)?;
+        let text = |k: usize| optional[k].and_then(|c| cells.get(c)).map(|s| s.trim().to_owned());
         rows.push(DatasetRow {
-            run: num(get(0)?, name(0), lineno, &bad)?,
+            run,
             run_seed: num(get(1)?, name(1), lineno, &bad)?,
             condition: get(2)?.to_owned(),
             nominal_kmh: f64c(3)?,
@@ -493,31 +519,55 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
             true_contact_length_m: f32c(14)?,
             true_entry_s: f64c(15)?,
             true_exit_s: f64c(16)?,
+            wheel: text(0).unwrap_or_default(),
+            group: text(1).unwrap_or_else(|| format!("run{run}")),
         });
     }
     Ok(rows)
 }
 
-/// Summary line of a dataset (counts per surface and condition).
+/// Summary of a dataset: counts per surface and condition (simulated rows) or per surface
+/// and wheel (recorded rows), and the number of runs or recordings behind them.
 pub fn describe(rows: &[DatasetRow]) -> String {
-    let mut counts = std::collections::BTreeMap::<(String, String, String), usize>::new();
+    use std::collections::{BTreeMap, BTreeSet};
+    let mut counts = BTreeMap::<(String, String, String), usize>::new();
+    let recorded = |r: &DatasetRow| r.condition == crate::field::RECORDED_CONDITION;
     for r in rows {
-        *counts
-            .entry((
+        let key = if recorded(r) {
+            (r.surface.clone(), r.condition.clone(), r.wheel.clone())
+        } else {
+            (
                 r.surface.clone(),
                 r.condition.clone(),
-                format!("{:>2}", r.nominal_kmh),
-            ))
-            .or_default() += 1;
+                format!("{:>2} km/h", r.nominal_kmh),
+            )
+        };
+        *counts.entry(key).or_default() += 1;
     }
     let runs = rows
         .iter()
+        .filter(|r| !recorded(r))
         .map(|r| r.run_seed)
-        .collect::<std::collections::BTreeSet<_>>()
+        .collect::<BTreeSet<_>>()
         .len();
-    let mut s = format!("{} vectors from {} simulated runs\n", rows.len(), runs);
+    let recordings = rows
+        .iter()
+        .filter(|r| recorded(r))
+        .map(|r| r.group.as_str())
+        .collect::<BTreeSet<_>>()
+        .len();
+    let mut s = match (runs, recordings) {
+        (_, 0) => format!("{} vectors from {} simulated runs\n", rows.len(), runs),
+        (0, _) => format!("{} vectors from {} recordings\n", rows.len(), recordings),
+        _ => format!(
+            "{} vectors from {} simulated runs and {} recordings\n",
+            rows.len(),
+            runs,
+            recordings
+        ),
+    };
     for ((surface, cond, v), n) in counts {
-        let _ = writeln!(s, "  {surface:<10} {cond:<8} {v} km/h: {n}");
+        let _ = writeln!(s, "  {surface:<10} {cond:<8} {v}: {n}");
     }
     s
 }

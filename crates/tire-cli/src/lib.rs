@@ -3,16 +3,20 @@
 //!
 //! - [`dataset`]: feature vectors extracted by [`tire_dsp::FeatureChain`] from
 //!   [`tire_sim`] runs, labelled with the simulator's truth; CSV in and out.
+//! - [`field`]: dataset rows from the user's own MCAP recordings and label files
+//!   (`tire dataset --recording`, docs/field-data.md).
 //! - [`trace`]: a scenario pushed through [`tire_nn::Estimator`] (the per-wheel chain), with
 //!   the truth beside every estimate — the μ trace across a road change.
 //! - [`reproduce`]: regenerates `docs/reproduction.md` (SPEC §4 rows, ours beside the
 //!   paper's, and the command that produced each number).
 //!
-//! All data here are simulated: there is no public in-tire recording.
+//! All data here are simulated (there is no public in-tire recording), except what a user
+//! brings with `tire dataset --recording`.
 
 use std::path::PathBuf;
 
 pub mod dataset;
+pub mod field;
 pub mod reproduce;
 pub mod trace;
 pub mod training;

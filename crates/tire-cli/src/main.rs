@@ -14,6 +14,7 @@ use clap::{Args, Parser, Subcommand};
 
 mod sim_cmd;
 use tire_cli::dataset::{self, DatasetConfig};
+use tire_cli::field;
 use tire_cli::reproduce::{self, ReproduceConfig};
 use tire_cli::training::{self, DatasetOrigin};
 use tire_dsp::FeatureVector;
@@ -32,7 +33,8 @@ struct Cli {
 enum Command {
     /// Sensor emulator: simulated frames for 1–4 wheels to MCAP (--out), a new pty (--pty) or a tty.
     Sim(sim_cmd::SimArgs),
-    /// Simulate runs, extract features with the signal chain, write a labelled CSV.
+    /// Extract features with the signal chain from simulated runs, or from your own recordings
+    /// (--recording, --labels), and write a labelled CSV.
     Dataset(DatasetArgs),
     /// Train the 5-7-1 network (Adam, 10-fold CV) and write the model file.
     Train(TrainArgs),
@@ -80,6 +82,26 @@ struct DatasetArgs {
     /// Output CSV.
     #[arg(long, short, default_value = "data/dataset.csv")]
     out: PathBuf,
+    /// An MCAP recording (`tire-daemon --record`, `tire sim --out`) to take passes from
+    /// instead of simulating (repeatable; the file stem becomes the row's `group`).
+    #[arg(long, value_name = "RUN.mcap", requires = "labels")]
+    recording: Vec<PathBuf>,
+    /// Label file: CSV with columns wheel,start_s,end_s,surface,mu (sensor time, s) and
+    /// optionally recording (repeatable: one per --recording, in order, or files whose
+    /// `recording` column names the recording). See docs/field-data.md.
+    #[arg(long, value_name = "RUN.labels.csv", requires = "recording")]
+    labels: Vec<PathBuf>,
+}
+
+/// How `tire train` splits the dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum GroupBy {
+    /// Row by row (the paper's recipe).
+    None,
+    /// By the CSV's `group` column: the test split and every cross-validation fold hold whole
+    /// groups (recordings, or simulated runs).
+    #[value(alias = "recording")]
+    Group,
 }
 
 #[derive(Debug, Args)]
@@ -104,6 +126,10 @@ struct TrainArgs {
     /// Cross-validation folds (0 to skip).
     #[arg(long, default_value_t = 10)]
     folds: usize,
+    /// Split by the dataset's `group` column (`group`, alias `recording`) so that no model is
+    /// validated or tested on a drive it trained on; `none` splits row by row.
+    #[arg(long, value_enum, default_value_t = GroupBy::None)]
+    group_by: GroupBy,
     /// Hide the progress bar.
     #[arg(long)]
     quiet: bool,
@@ -155,12 +181,78 @@ struct ReproduceArgs {
 }
 
 fn run_dataset(a: DatasetArgs) -> Result<(), Box<dyn Error>> {
+    if !a.recording.is_empty() {
+        return run_dataset_from_recordings(a);
+    }
     let t0 = Instant::now();
     let rows = dataset::generate(&a.gen_args.config(), threads(a.gen_args.threads))?;
     dataset::write_csv(&a.out, &rows)?;
     eprint!("{}", dataset::describe(&rows));
     eprintln!(
         "wrote {} in {:.1} s (simulated data)",
+        a.out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+fn run_dataset_from_recordings(a: DatasetArgs) -> Result<(), Box<dyn Error>> {
+    let t0 = Instant::now();
+    let config = DatasetConfig::default();
+    let labels = field::assign_labels(&a.recording, &a.labels)?;
+    let mut rows = Vec::new();
+    let mut total = field::PassCounts::default();
+    for (k, (path, labels)) in a.recording.iter().zip(&labels).enumerate() {
+        if labels.is_empty() {
+            eprintln!("warning: no label names {}", path.display());
+        }
+        let r = field::recording_rows(
+            path,
+            labels,
+            &config.chain,
+            config.min_speed_kmh,
+            k as u32,
+            &field::recording_group(path),
+        )?;
+        eprint!("{}", field::describe_recording(path, &r));
+        for l in field::labels_without_frames(labels, &r) {
+            eprintln!(
+                "warning: {}:{}: wheel {} has no frames in {}",
+                l.origin.0.display(),
+                l.origin.1,
+                l.wheel,
+                path.display()
+            );
+        }
+        total += r.total();
+        rows.extend(r.rows);
+    }
+    if rows.is_empty() {
+        return Err(format!(
+            "no labelled trusted pass in {} recording(s) ({} passes: {} untrusted, {} too slow, {} outside every label, {} straddling); nothing written",
+            a.recording.len(),
+            total.passes,
+            total.untrusted,
+            total.too_slow,
+            total.unlabelled,
+            total.straddling
+        )
+        .into());
+    }
+    dataset::write_csv(&a.out, &rows)?;
+    eprint!("{}", dataset::describe(&rows));
+    eprintln!(
+        "passes: {} found, {} kept; dropped {} untrusted, {} too slow (< {} km/h), {} outside every label, {} straddling a label boundary",
+        total.passes,
+        total.kept,
+        total.untrusted,
+        total.too_slow,
+        config.min_speed_kmh,
+        total.unlabelled,
+        total.straddling
+    );
+    eprintln!(
+        "wrote {} in {:.1} s (recorded data)",
         a.out.display(),
         t0.elapsed().as_secs_f64()
     );
@@ -185,6 +277,10 @@ fn run_train(a: TrainArgs) -> Result<(), Box<dyn Error>> {
         seed: a.seed,
         threads: threads(a.gen_args.threads),
         progress: !a.quiet,
+        groups: match a.group_by {
+            GroupBy::None => None,
+            GroupBy::Group => Some(training::group_indices(&rows)),
+        },
         ..TrainConfig::default()
     };
     let outcome = training::train_model(&rows, &DatasetOrigin { seed }, &config)?;
@@ -199,7 +295,19 @@ fn run_train(a: TrainArgs) -> Result<(), Box<dyn Error>> {
         t.fit.kept_epoch,
         t.fit.stopped_early
     );
-    println!("test split ({} vectors, simulated):", t.split.test.len());
+    println!(
+        "test split ({} vectors, {}{}):",
+        t.split.test.len(),
+        training::data_kind(&rows),
+        if a.group_by == GroupBy::Group {
+            format!(
+                ", {} whole groups",
+                training::groups_in(&rows, &t.split.test)
+            )
+        } else {
+            String::new()
+        }
+    );
     print!("{}", training::evaluation_table(&t.test));
     if let Some(cv) = &outcome.cross_validation {
         println!("{}", training::cv_line(cv));
@@ -231,9 +339,10 @@ fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
     let all: Vec<usize> = (0..data.len()).collect();
     let e = trainer::evaluate(&model.network, &data, &all);
     println!(
-        "{} on {} vectors (simulated{}):",
+        "{} on {} vectors ({}{}):",
         a.model.display(),
         data.len(),
+        training::data_kind(&rows),
         a.dataset
             .as_ref()
             .map_or(format!(", data seed {}", a.data_seed), |p| format!(

@@ -1,12 +1,49 @@
 //! `tire train` / `tire eval`: the trainer run on a dataset, packaged as a model file with
 //! full provenance, and readable metric tables.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 
 use tire_nn::train::{self, CrossValidation, DataOrigin, Evaluation, LabelledVector, TrainConfig};
 
 use crate::CliError;
 use crate::dataset::DatasetRow;
+use crate::field::RECORDED_CONDITION;
+
+fn is_recorded(r: &DatasetRow) -> bool {
+    r.condition == RECORDED_CONDITION
+}
+
+/// Index of each row's `group` (first-appearance order), for [`TrainConfig::groups`].
+pub fn group_indices(rows: &[DatasetRow]) -> Vec<usize> {
+    let mut index = BTreeMap::new();
+    rows.iter()
+        .map(|r| {
+            let next = index.len();
+            *index.entry(r.group.as_str()).or_insert(next)
+        })
+        .collect()
+}
+
+/// Distinct groups among `rows[i]` for `i` in `subset`.
+pub fn groups_in(rows: &[DatasetRow], subset: &[usize]) -> usize {
+    subset
+        .iter()
+        .filter_map(|&i| rows.get(i))
+        .map(|r| r.group.as_str())
+        .collect::<BTreeSet<_>>()
+        .len()
+}
+
+/// `"simulated"`, `"recorded"` or `"simulated and recorded"`: what a table was computed on.
+pub fn data_kind(rows: &[DatasetRow]) -> &'static str {
+    let recorded = rows.iter().filter(|r| is_recorded(r)).count();
+    match recorded {
+        0 => "simulated",
+        n if n == rows.len() => "recorded",
+        _ => "simulated and recorded",
+    }
+}
 
 /// What a training run produced: the model file and the runs behind it.
 pub use tire_nn::train::TrainedModel as TrainingOutcome;
@@ -26,13 +63,37 @@ pub fn train_model(
     config: &TrainConfig,
 ) -> Result<TrainingOutcome, CliError> {
     let data: Vec<LabelledVector> = rows.iter().map(DatasetRow::labelled).collect();
-    let origin = DataOrigin {
-        trainer: format!("tire-nn {} via tire-cli", env!("CARGO_PKG_VERSION")),
-        simulator: format!(
+    let recorded = rows.iter().filter(|r| is_recorded(r)).count();
+    let source = if recorded == 0 {
+        format!(
             "tire-sim {} (simulated data: no public in-tire recording exists)",
             env!("CARGO_PKG_VERSION")
+        )
+    } else {
+        let groups: BTreeSet<&str> = rows
+            .iter()
+            .filter(|r| is_recorded(r))
+            .map(|r| r.group.as_str())
+            .collect();
+        format!(
+            "recorded data: {recorded} of {} rows from {} recordings via `tire dataset --recording` ({})",
+            rows.len(),
+            groups.len(),
+            groups.into_iter().collect::<Vec<_>>().join(", ")
+        )
+    };
+    let origin = DataOrigin {
+        trainer: format!(
+            "tire-nn {} via tire-cli{}",
+            env!("CARGO_PKG_VERSION"),
+            if config.groups.is_some() {
+                " (split and cross-validated by group)"
+            } else {
+                ""
+            }
         ),
-        dataset_seed: origin.seed,
+        simulator: source,
+        dataset_seed: if recorded == 0 { origin.seed } else { 0 },
     };
     Ok(train::train_model(&data, config, origin)?)
 }

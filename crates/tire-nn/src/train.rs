@@ -71,6 +71,13 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Show an indicatif progress bar (only drawn when stderr is a terminal).
     pub progress: bool,
+    /// Group of each row (e.g. the recording it came from), one entry per row of the data.
+    /// When set, the train / validation / test split and every cross-validation fold take
+    /// whole groups ([`split_groups`], [`group_fold_assignment`]), so no model is ever
+    /// evaluated on a group it was trained on. Passes of one drive share its tire, road,
+    /// load and weather, so a row-wise split would score a model on near-copies of its
+    /// training rows. `None` (default): rows are split one by one, the paper's recipe.
+    pub groups: Option<Vec<usize>>,
 }
 
 impl Default for TrainConfig {
@@ -89,6 +96,7 @@ impl Default for TrainConfig {
             seed: 1,
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             progress: true,
+            groups: None,
         }
     }
 }
@@ -139,6 +147,12 @@ pub enum TrainError {
     Config {
         /// Which setting.
         what: &'static str,
+    },
+    /// Grouped splitting (see [`TrainConfig::groups`]) cannot be done.
+    #[error("grouped split: {what}")]
+    Groups {
+        /// What is wrong.
+        what: String,
     },
     /// The training data hold more surface classes than a model can describe.
     #[error("{found} surface classes, at most {max} supported", max = crate::MAX_CLASSES)]
@@ -278,6 +292,120 @@ pub fn fold_assignment(n: usize, k: usize, seed: u64) -> Vec<usize> {
         fold[row] = pos % k.max(1);
     }
     fold
+}
+
+/// Distinct groups in first-appearance order, with their rows.
+fn group_rows(groups: &[usize]) -> Vec<Vec<usize>> {
+    let mut index = BTreeMap::new();
+    let mut out: Vec<Vec<usize>> = Vec::new();
+    for (row, g) in groups.iter().enumerate() {
+        let k = *index.entry(*g).or_insert_with(|| {
+            out.push(Vec::new());
+            out.len() - 1
+        });
+        out[k].push(row);
+    }
+    out
+}
+
+/// The train / validation / test split by whole groups: the groups (`groups[row]`) are
+/// shuffled with `seed`, then dealt from the end of that order to the test split until it
+/// holds at least its fraction of the rows, then likewise to validation; the rest train.
+/// Each split with a fraction > 0 gets at least one group, and training keeps at least one.
+/// Row indices within each split are in ascending order.
+pub fn split_groups(groups: &[usize], fractions: [f64; 3], seed: u64) -> Result<Split, TrainError> {
+    let mut by_group = group_rows(groups);
+    let needed = 1 + usize::from(fractions[1] > 0.0) + usize::from(fractions[2] > 0.0);
+    if by_group.len() < needed {
+        return Err(TrainError::Groups {
+            what: format!(
+                "{} group(s), need at least {needed} (one each for training, validation and test)",
+                by_group.len()
+            ),
+        });
+    }
+    by_group.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5_1A1D));
+    let n = groups.len() as f64;
+    let mut test = Vec::new();
+    let mut validation = Vec::new();
+    let mut rest = by_group.len();
+    for (list, fraction, reserve) in [
+        (&mut test, fractions[2], 1 + usize::from(fractions[1] > 0.0)),
+        (&mut validation, fractions[1], 1),
+    ] {
+        if fraction <= 0.0 {
+            continue;
+        }
+        while rest > reserve && (list.is_empty() || (list.len() as f64) < fraction * n) {
+            rest -= 1;
+            list.extend_from_slice(&by_group[rest]);
+        }
+    }
+    let mut train: Vec<usize> = by_group[..rest].concat();
+    for v in [&mut train, &mut validation, &mut test] {
+        v.sort_unstable();
+    }
+    Ok(Split {
+        train,
+        validation,
+        test,
+    })
+}
+
+/// Per-row fold numbers for k-fold CV by whole groups: the groups are shuffled with `seed`
+/// and each, in that order, joins the fold holding the fewest rows so far, so every group
+/// lies in exactly one fold and the folds stay near equal in size.
+pub fn group_fold_assignment(
+    groups: &[usize],
+    k: usize,
+    seed: u64,
+) -> Result<Vec<usize>, TrainError> {
+    let mut by_group = group_rows(groups);
+    if by_group.len() < k {
+        return Err(TrainError::Groups {
+            what: format!(
+                "{k}-fold cross-validation needs at least {k} groups, found {} (lower --folds)",
+                by_group.len()
+            ),
+        });
+    }
+    by_group.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0xF01D));
+    let mut sizes = vec![0usize; k];
+    let mut fold = vec![0; groups.len()];
+    for rows in &by_group {
+        let f = (0..k).min_by_key(|&f| (sizes[f], f)).unwrap_or(0);
+        sizes[f] += rows.len();
+        for &r in rows {
+            fold[r] = f;
+        }
+    }
+    Ok(fold)
+}
+
+/// The split [`train`] uses: by rows, or by groups when [`TrainConfig::groups`] is set.
+fn split_for(data: &[LabelledVector], config: &TrainConfig) -> Result<Split, TrainError> {
+    match &config.groups {
+        None => Ok(split_indices(data.len(), config.split, config.seed)),
+        Some(g) => split_groups(checked_groups(g, data.len())?, config.split, config.seed),
+    }
+}
+
+/// The fold of each row for cross-validation and ablation: by rows, or by groups.
+fn folds_for(data: &[LabelledVector], config: &TrainConfig) -> Result<Vec<usize>, TrainError> {
+    match &config.groups {
+        None => Ok(fold_assignment(data.len(), config.folds, config.seed)),
+        Some(g) => group_fold_assignment(checked_groups(g, data.len())?, config.folds, config.seed),
+    }
+}
+
+fn checked_groups(groups: &[usize], rows: usize) -> Result<&[usize], TrainError> {
+    if groups.len() == rows {
+        Ok(groups)
+    } else {
+        Err(TrainError::Groups {
+            what: format!("{} group entries for {rows} rows", groups.len()),
+        })
+    }
 }
 
 const N_PARAMS: usize = HIDDEN * INPUTS + HIDDEN + HIDDEN + 1;
@@ -705,7 +833,7 @@ fn train_masked(
     bar: &ProgressBar,
 ) -> Result<Trained, TrainError> {
     check(data, config, 10)?;
-    let split = split_indices(data.len(), config.split, config.seed);
+    let split = split_for(data, config)?;
     let bounds = bounds_of(data, &split.train)?;
     let (confidence, surfaces, class_counts) = surface_classes(data, &split.train, &bounds)?;
     let train_rows = normalised_rows(data, &split.train, &bounds, mask);
@@ -834,7 +962,7 @@ pub fn cross_validate(
         });
     }
     check(data, config, 3 * k)?;
-    let folds = fold_assignment(data.len(), k, config.seed);
+    let folds = folds_for(data, config)?;
     let bar = progress_bar(config, (k * config.max_epochs) as u64, "cross-val");
     let results = parallel(k, config.threads, |fold| {
         cv_fold(data, config, &folds, fold, [true; INPUTS], &bar)
@@ -870,7 +998,7 @@ pub fn ablation(
         });
     }
     check(data, config, 3 * k)?;
-    let folds = fold_assignment(data.len(), k, config.seed);
+    let folds = folds_for(data, config)?;
     let variants = INPUTS + 1;
     let bar = progress_bar(
         config,

@@ -1,0 +1,97 @@
+"""features_from_recording against the `tire dataset --recording` CSV and the simulator's truth.
+
+A `tire sim --out` recording (simulated data, cement then fresh snow) is labelled from the
+scenario its metadata carries: the simulator is re-run from it in Python to get every true pass.
+"""
+
+import csv
+import subprocess
+
+import numpy as np
+import pytest
+
+import tirefriction as tf
+from conftest import REPO
+
+
+@pytest.fixture(scope="module")
+def drive(tire_bin, tmp_path_factory):
+    d = tmp_path_factory.mktemp("field")
+    path = d / "drive_py.mcap"
+    subprocess.run(
+        [tire_bin, "sim", "--out", str(path), "--wheels", "1", "--speed-kmh", "30",
+         "--duration-s", "4", "--road", "cement@0,fresh_snow@12", "--frames-only", "--seed", "4"],
+        check=True, cwd=REPO, capture_output=True, timeout=600,
+    )
+    scenario = tf.read_mcap_metadata(path)["tire_sim"]["scenario_FL"]
+    p = tf.simulate(scenario=scenario)["passes"]
+    truth = [
+        {"entry_s": p["entry_s"][i], "exit_s": p["exit_s"][i], "mu": p["mu"][i],
+         "speed_mps": p["speed_mps"][i], "contact_length_m": p["contact_length_m"][i],
+         "surface": tf.SURFACE_NAMES[p["surface_index"][i]]}
+        for i in range(len(p["entry_s"]))
+    ]
+    labels = d / "drive_py.labels.csv"
+    rows = ["wheel,start_s,end_s,surface,mu"]
+    for surface in ("cement", "fresh_snow"):
+        on = [p for p in truth if p["surface"] == surface]
+        rows.append(f"FL,{on[0]['entry_s'] - 0.005},{on[-1]['exit_s'] + 0.005},{surface},{on[0]['mu']}")
+    labels.write_text("\n".join(rows) + "\n")
+    out = d / "ds.csv"
+    subprocess.run(
+        [tire_bin, "dataset", "--recording", str(path), "--labels", str(labels), "--out", str(out)],
+        check=True, cwd=REPO, capture_output=True, timeout=600,
+    )
+    with open(out, newline="") as f:
+        table = list(csv.DictReader(f))
+    return path, labels, truth, table
+
+
+def test_columns_equal_the_cli_csv(drive):
+    path, labels, _, table = drive
+    got = tf.features_from_recording(path, labels)
+    assert len(table) >= 10
+    assert len(got["mu"]) == len(table)
+    for name in ("V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2", "mu", "entry_s", "exit_s"):
+        # The CSV holds the shortest text that reads back to the same f32/f64 bits.
+        want = np.array([float(r[name]) for r in table])
+        np.testing.assert_array_equal(got[name], want, err_msg=name)
+    for name in ("surface", "wheel", "group", "condition"):
+        assert got[name] == [r[name] for r in table], name
+    assert set(got["group"]) == {"drive_py"}
+    np.testing.assert_array_equal(
+        got["features"], np.column_stack([got[n] for n in tf.FEATURE_NAMES])
+    )
+    c = got["counts"]["FL"]
+    assert c["kept"] == len(table)
+    assert c["passes"] == c["kept"] + c["untrusted"] + c["too_slow"] + c["unlabelled"] + c["straddling"]
+
+
+def test_labels_and_features_agree_with_the_simulators_truth(drive):
+    path, labels, truth, _ = drive
+    got = tf.features_from_recording(path, [labels])
+    for i, entry in enumerate(got["entry_s"]):
+        t = min(truth, key=lambda p: abs(p["entry_s"] - entry))
+        assert abs(t["entry_s"] - entry) < 1e-3
+        assert got["surface"][i] == t["surface"]
+        assert got["mu"][i] == pytest.approx(t["mu"], abs=1e-7)
+        # Features are measured by the chain, not copied from the truth.
+        assert got["V_mps"][i] == pytest.approx(t["speed_mps"], rel=0.02)
+        assert got["W_m"][i] != t["contact_length_m"]
+    assert {"cement", "fresh_snow"} <= set(got["surface"])
+
+
+def test_a_bad_label_file_names_file_line_and_field(drive, tmp_path):
+    path, *_ = drive
+    bad = tmp_path / "bad.csv"
+    bad.write_text("wheel,start_s,end_s,surface,mu\nFL,0,1,cement,0.7\nFL,2,3,snow,seven\n")
+    with pytest.raises(ValueError, match=r"bad\.csv:3: field `mu`"):
+        tf.features_from_recording(path, bad)
+    with pytest.raises(tf.RecordingError, match="missing.mcap"):
+        tf.features_from_recording(tmp_path / "missing.mcap", _ok(tmp_path))
+
+
+def _ok(tmp_path):
+    p = tmp_path / "ok.csv"
+    p.write_text("wheel,start_s,end_s,surface,mu\nFL,0,1,cement,0.7\n")
+    return p

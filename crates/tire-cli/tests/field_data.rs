@@ -332,3 +332,59 @@ fn labels_must_name_a_given_recording_or_pair_by_position() {
     assert!(stderr.contains("run1.mcap"), "{stderr}");
     assert!(!dir.path().join("x.csv").exists());
 }
+
+#[test]
+fn lost_and_faulty_frames_drop_the_revolutions_they_touch() {
+    use tire_io::record::RecorderBuilder;
+    use tire_io::{Frame, FrameFlags};
+    let dir = tempfile::tempdir().unwrap();
+    let clean = record(dir.path(), "clean", 31);
+    // The same drive with frames 300–302 of FL lost on the link and frame 700 flagged
+    // SENSOR_FAULT by the node.
+    let faulty = dir.path().join("faulty.mcap");
+    let mut rec = RecorderBuilder::new().create(&faulty).unwrap();
+    let (mut lost, mut lost_s, mut fault_s) = (0u64, 0.0, 0.0);
+    for item in Replay::open(&clean).unwrap() {
+        let item = item.unwrap();
+        let ReplayItem::Frame(f) = item.item else { continue };
+        let mut h = f.header;
+        if h.wheel == WheelPosition::FRONT_LEFT && (300..=302).contains(&h.sequence) {
+            lost += u64::from(h.sample_count);
+            lost_s = h.first_sample_time_s();
+            continue;
+        }
+        if h.wheel == WheelPosition::FRONT_LEFT && h.sequence == 700 {
+            h.flags = h.flags | FrameFlags::SENSOR_FAULT;
+            fault_s = h.first_sample_time_s();
+        }
+        rec.write_frame(item.log_time_ns, &Frame::new(h, f.samples()).unwrap())
+            .unwrap();
+    }
+    rec.finish().unwrap();
+    let labels = "wheel,start_s,end_s,surface,mu\nFL,0,4,cement,0.7\nFR,0,4,cement,0.7\n";
+    let path = dir.path().join("l.csv");
+    std::fs::write(&path, labels).unwrap();
+    let labels = field::read_labels(&path).unwrap();
+    let rows = |p: &Path| {
+        field::recording_rows(p, &labels, &ChainConfig::default(), 9.5, 0, "g").unwrap()
+    };
+    let (a, b) = (rows(&clean), rows(&faulty));
+    let fl = WheelPosition::FRONT_LEFT;
+    let f = b.frames[&fl];
+    assert_eq!((f.gaps, f.missing_samples, f.sensor_fault), (1, lost, 1));
+    assert_eq!(b.frames[&WheelPosition::FRONT_RIGHT], a.frames[&WheelPosition::FRONT_RIGHT]);
+    assert_eq!(b.passes[&WheelPosition::FRONT_RIGHT], a.passes[&WheelPosition::FRONT_RIGHT]);
+    // Each event costs FL at least one trusted revolution, and no kept pass begins within one
+    // revolution (0.24 s at 30 km/h) after either.
+    assert!(b.passes[&fl].untrusted >= a.passes[&fl].untrusted + 2);
+    assert!(b.passes[&fl].kept + 2 <= a.passes[&fl].kept);
+    for r in b.rows.iter().filter(|r| r.wheel == "FL") {
+        for t in [lost_s, fault_s] {
+            assert!(
+                !(t..t + 0.24).contains(&r.entry_s),
+                "pass at {} kept after the event at {t}",
+                r.entry_s
+            );
+        }
+    }
+}

@@ -364,29 +364,59 @@ fn features_from_recording<'py>(
     let f64s = |f: &dyn Fn(&tire_cli::dataset::DatasetRow) -> f64| -> Vec<f64> {
         rows.iter().map(f).collect()
     };
-    d.set_item("run", rows.iter().map(|r| i64::from(r.run)).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("run_seed", rows.iter().map(|r| r.run_seed).collect::<Vec<_>>().into_pyarray(py))?;
-    d.set_item("condition", rows.iter().map(|r| r.condition.clone()).collect::<Vec<_>>())?;
+    d.set_item(
+        "run",
+        rows.iter()
+            .map(|r| i64::from(r.run))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "run_seed",
+        rows.iter()
+            .map(|r| r.run_seed)
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        "condition",
+        rows.iter().map(|r| r.condition.clone()).collect::<Vec<_>>(),
+    )?;
     d.set_item("nominal_kmh", f64s(&|r| r.nominal_kmh).into_pyarray(py))?;
-    d.set_item("surface", rows.iter().map(|r| r.surface.clone()).collect::<Vec<_>>())?;
+    d.set_item(
+        "surface",
+        rows.iter().map(|r| r.surface.clone()).collect::<Vec<_>>(),
+    )?;
     d.set_item("entry_s", f64s(&|r| r.entry_s).into_pyarray(py))?;
     d.set_item("exit_s", f64s(&|r| r.exit_s).into_pyarray(py))?;
     for (k, name) in ["V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2"]
         .iter()
         .enumerate()
     {
-        d.set_item(*name, f64s(&|r| f64::from(r.features.to_array()[k])).into_pyarray(py))?;
+        d.set_item(
+            *name,
+            f64s(&|r| f64::from(r.features.to_array()[k])).into_pyarray(py),
+        )?;
     }
     d.set_item("mu", f64s(&|r| f64::from(r.mu)).into_pyarray(py))?;
-    d.set_item("true_speed_mps", f64s(&|r| f64::from(r.true_speed_mps)).into_pyarray(py))?;
+    d.set_item(
+        "true_speed_mps",
+        f64s(&|r| f64::from(r.true_speed_mps)).into_pyarray(py),
+    )?;
     d.set_item(
         "true_contact_length_m",
         f64s(&|r| f64::from(r.true_contact_length_m)).into_pyarray(py),
     )?;
     d.set_item("true_entry_s", f64s(&|r| r.true_entry_s).into_pyarray(py))?;
     d.set_item("true_exit_s", f64s(&|r| r.true_exit_s).into_pyarray(py))?;
-    d.set_item("wheel", rows.iter().map(|r| r.wheel.clone()).collect::<Vec<_>>())?;
-    d.set_item("group", rows.iter().map(|r| r.group.clone()).collect::<Vec<_>>())?;
+    d.set_item(
+        "wheel",
+        rows.iter().map(|r| r.wheel.clone()).collect::<Vec<_>>(),
+    )?;
+    d.set_item(
+        "group",
+        rows.iter().map(|r| r.group.clone()).collect::<Vec<_>>(),
+    )?;
     let mut features = Array2::<f64>::zeros((rows.len(), 5));
     for (i, r) in rows.iter().enumerate() {
         for (k, x) in r.features.to_array().iter().enumerate() {

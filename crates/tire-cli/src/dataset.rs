@@ -498,7 +498,11 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
         let f32c = |c: usize| -> Result<f32, CliError> { num(get(c)?, name(c), lineno, &bad) };
         let f64c = |c: usize| -> Result<f64, CliError> { num(get(c)?, name(c), lineno, &bad) };
         let run = num(get(0)?, name(0), lineno, &bad)?;
-        let text = |k: usize| optional[k].and_then(|c| cells.get(c)).map(|s| s.trim().to_owned());
+        let text = |k: usize| {
+            optional[k]
+                .and_then(|c| cells.get(c))
+                .map(|s| s.trim().to_owned())
+        };
         rows.push(DatasetRow {
             run,
             run_seed: num(get(1)?, name(1), lineno, &bad)?,

@@ -23,9 +23,7 @@ use std::path::{Path, PathBuf};
 
 use tire_dsp::{ChainConfig, FeatureChain, Sample};
 use tire_io::record::Replay;
-use tire_io::{
-    Continuity, Decoder, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, WheelPosition,
-};
+use tire_io::{Continuity, Decoder, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, WheelPosition};
 
 use crate::CliError;
 use crate::dataset::DatasetRow;
@@ -216,8 +214,10 @@ fn check_overlaps(labels: &[Label]) -> Result<(), CliError> {
 /// The group name of a recording: its file stem (`drives/2026-01-12_a.mcap` →
 /// `2026-01-12_a`).
 pub fn recording_group(path: &Path) -> String {
-    path.file_stem()
-        .map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned())
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
 }
 
 /// Distributes the label files' rows over the recordings.

@@ -24,14 +24,26 @@ fn repo() -> PathBuf {
 fn record(dir: &Path, name: &str, seed: u64) -> PathBuf {
     let path = dir.join(format!("{name}.mcap"));
     let out = Command::new(TIRE)
-        .args(["sim", "--wheels", "2", "--speed-kmh", "30", "--duration-s", "4"])
+        .args([
+            "sim",
+            "--wheels",
+            "2",
+            "--speed-kmh",
+            "30",
+            "--duration-s",
+            "4",
+        ])
         .args(["--road", "cement@0,fresh_snow@12", "--frames-only"])
         .args(["--seed", &seed.to_string()])
         .arg("--out")
         .arg(&path)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     path
 }
 
@@ -49,8 +61,7 @@ fn truth(path: &Path) -> Vec<(WheelPosition, Vec<PassTruth>)> {
     ["FL", "FR"]
         .iter()
         .map(|w| {
-            let scenario: Scenario =
-                serde_json::from_str(&meta[&format!("scenario_{w}")]).unwrap();
+            let scenario: Scenario = serde_json::from_str(&meta[&format!("scenario_{w}")]).unwrap();
             let mut sim = Simulator::new(&scenario).unwrap();
             for _ in sim.by_ref() {}
             (field::parse_wheel(w).unwrap(), sim.take_passes())
@@ -116,7 +127,10 @@ fn run_dataset(args: &[&Path], out: &Path) -> std::process::Output {
     let mut cmd = Command::new(TIRE);
     cmd.arg("dataset");
     for pair in args.chunks(2) {
-        cmd.arg("--recording").arg(pair[0]).arg("--labels").arg(pair[1]);
+        cmd.arg("--recording")
+            .arg(pair[0])
+            .arg("--labels")
+            .arg(pair[1]);
     }
     cmd.arg("--out").arg(out).output().unwrap()
 }
@@ -173,7 +187,10 @@ fn recorded_passes_carry_the_estimators_features_and_the_truths_labels() {
             .filter(|(w, _)| *w == wheel)
             .map(|(_, e)| e)
             .collect();
-        let bad = mine.iter().filter(|e| e.flags.intersects(untrusted)).count();
+        let bad = mine
+            .iter()
+            .filter(|e| e.flags.intersects(untrusted))
+            .count();
         let slow = mine
             .iter()
             .filter(|e| {
@@ -248,7 +265,11 @@ fn one_label_file_can_name_several_recordings_and_the_library_counts_match() {
         .arg(&csv)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let read: Vec<DatasetRow> = dataset::read_csv(&csv).unwrap();
     assert_eq!(read.len(), rows.len());
     for (x, y) in read.iter().zip(&rows) {
@@ -279,7 +300,11 @@ fn bad_label_files_stop_with_file_line_and_field() {
         ("FL,0,4,,0.7\n", 2, "field `surface`"),
         ("FL,0,4,ce ment,0.7\n", 2, "field `surface`"),
         ("FL,0,4,cement\n", 2, "field `mu`"),
-        ("FL,0,5,cement,0.7\n# a comment\nFL,4,8,snow,0.2\n", 4, "overlaps line 2"),
+        (
+            "FL,0,5,cement,0.7\n# a comment\nFL,4,8,snow,0.2\n",
+            4,
+            "overlaps line 2",
+        ),
     ] {
         let e = label_error(&format!("{head}{body}"));
         assert!(
@@ -288,7 +313,10 @@ fn bad_label_files_stop_with_file_line_and_field() {
         );
     }
     let e = label_error("wheel,start_s,surface,mu\nFL,0,cement,0.7\n");
-    assert!(e.contains("bad.labels.csv:1:") && e.contains("`end_s`"), "{e}");
+    assert!(
+        e.contains("bad.labels.csv:1:") && e.contains("`end_s`"),
+        "{e}"
+    );
     let e = label_error("wheel,start_s,end_s,surface,mu\n");
     assert!(e.contains("no label rows"), "{e}");
 }
@@ -311,7 +339,11 @@ fn labels_must_name_a_given_recording_or_pair_by_position() {
         "{e}"
     );
     let plain = dir.path().join("p.csv");
-    std::fs::write(&plain, "wheel,start_s,end_s,surface,mu\nFL,0,5,cement,0.7\n").unwrap();
+    std::fs::write(
+        &plain,
+        "wheel,start_s,end_s,surface,mu\nFL,0,5,cement,0.7\n",
+    )
+    .unwrap();
     let e = field::assign_labels(&recs, std::slice::from_ref(&plain))
         .unwrap_err()
         .to_string();
@@ -346,7 +378,9 @@ fn lost_and_faulty_frames_drop_the_revolutions_they_touch() {
     let (mut lost, mut lost_s, mut fault_s) = (0u64, 0.0, 0.0);
     for item in Replay::open(&clean).unwrap() {
         let item = item.unwrap();
-        let ReplayItem::Frame(f) = item.item else { continue };
+        let ReplayItem::Frame(f) = item.item else {
+            continue;
+        };
         let mut h = f.header;
         if h.wheel == WheelPosition::FRONT_LEFT && (300..=302).contains(&h.sequence) {
             lost += u64::from(h.sample_count);
@@ -365,15 +399,20 @@ fn lost_and_faulty_frames_drop_the_revolutions_they_touch() {
     let path = dir.path().join("l.csv");
     std::fs::write(&path, labels).unwrap();
     let labels = field::read_labels(&path).unwrap();
-    let rows = |p: &Path| {
-        field::recording_rows(p, &labels, &ChainConfig::default(), 9.5, 0, "g").unwrap()
-    };
+    let rows =
+        |p: &Path| field::recording_rows(p, &labels, &ChainConfig::default(), 9.5, 0, "g").unwrap();
     let (a, b) = (rows(&clean), rows(&faulty));
     let fl = WheelPosition::FRONT_LEFT;
     let f = b.frames[&fl];
     assert_eq!((f.gaps, f.missing_samples, f.sensor_fault), (1, lost, 1));
-    assert_eq!(b.frames[&WheelPosition::FRONT_RIGHT], a.frames[&WheelPosition::FRONT_RIGHT]);
-    assert_eq!(b.passes[&WheelPosition::FRONT_RIGHT], a.passes[&WheelPosition::FRONT_RIGHT]);
+    assert_eq!(
+        b.frames[&WheelPosition::FRONT_RIGHT],
+        a.frames[&WheelPosition::FRONT_RIGHT]
+    );
+    assert_eq!(
+        b.passes[&WheelPosition::FRONT_RIGHT],
+        a.passes[&WheelPosition::FRONT_RIGHT]
+    );
     // Each event costs FL at least one trusted revolution, and no kept pass begins within one
     // revolution (0.24 s at 30 km/h) after either.
     assert!(b.passes[&fl].untrusted >= a.passes[&fl].untrusted + 2);

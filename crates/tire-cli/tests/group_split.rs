@@ -37,13 +37,20 @@ fn every_group_lies_in_exactly_one_fold_and_folds_are_balanced() {
             let mut fold_of_group = BTreeMap::new();
             for (row, &g) in groups.iter().enumerate() {
                 let f = *fold_of_group.entry(g).or_insert(folds[row]);
-                assert_eq!(f, folds[row], "group {g} split across folds {f} and {}", folds[row]);
+                assert_eq!(
+                    f, folds[row],
+                    "group {g} split across folds {f} and {}",
+                    folds[row]
+                );
             }
             let mut sizes = vec![0usize; k];
             for &f in &folds {
                 sizes[f] += 1;
             }
-            assert!(sizes.iter().all(|&n| n > 0), "k={k}: an empty fold {sizes:?}");
+            assert!(
+                sizes.iter().all(|&n| n > 0),
+                "k={k}: an empty fold {sizes:?}"
+            );
             let spread = sizes.iter().max().unwrap() - sizes.iter().min().unwrap();
             assert!(spread <= 20, "k={k}: fold sizes {sizes:?}");
         }
@@ -137,7 +144,16 @@ fn tire_train_group_by_recording_runs_on_a_dataset_csv() {
     dataset::write_csv(&csv, &rows).unwrap();
     let model = dir.path().join("m.json");
     let out = Command::new(env!("CARGO_BIN_EXE_tire"))
-        .args(["train", "--group-by", "recording", "--folds", "3", "--epochs", "5", "--quiet"])
+        .args([
+            "train",
+            "--group-by",
+            "recording",
+            "--folds",
+            "3",
+            "--epochs",
+            "5",
+            "--quiet",
+        ])
         .arg("--dataset")
         .arg(&csv)
         .arg("--out")
@@ -145,9 +161,17 @@ fn tire_train_group_by_recording_runs_on_a_dataset_csv() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(stdout.contains("whole groups"), "{stdout}");
     assert!(stdout.contains("3-fold CV"), "{stdout}");
     let m = tire_nn::Model::load(&model).unwrap();
-    assert!(m.provenance.trainer.contains("by group"), "{}", m.provenance.trainer);
+    assert!(
+        m.provenance.trainer.contains("by group"),
+        "{}",
+        m.provenance.trainer
+    );
 }

@@ -52,15 +52,18 @@ def test_columns_equal_the_cli_csv(drive):
     got = tf.features_from_recording(path, labels)
     assert len(table) >= 10
     assert len(got["mu"]) == len(table)
-    for name in ("V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2", "mu", "entry_s", "exit_s"):
-        # The CSV holds the shortest text that reads back to the same f32/f64 bits.
-        want = np.array([float(r[name]) for r in table])
+    # The CSV holds the shortest text that reads back to the same bits: f32 for the features
+    # and mu, f64 for the times.
+    for name in ("V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2", "mu"):
+        want = np.array([np.float32(r[name]) for r in table], dtype=np.float64)
         np.testing.assert_array_equal(got[name], want, err_msg=name)
+    for name in ("entry_s", "exit_s"):
+        np.testing.assert_array_equal(got[name], [float(r[name]) for r in table], err_msg=name)
     for name in ("surface", "wheel", "group", "condition"):
         assert got[name] == [r[name] for r in table], name
     assert set(got["group"]) == {"drive_py"}
     np.testing.assert_array_equal(
-        got["features"], np.column_stack([got[n] for n in tf.FEATURE_NAMES])
+        got["features"], np.column_stack([got[n] for n in ("V_mps", "eps_peak_ue", "W_m", "A_pp_mps2", "sigma_mps2")])
     )
     c = got["counts"]["FL"]
     assert c["kept"] == len(table)
@@ -70,14 +73,19 @@ def test_columns_equal_the_cli_csv(drive):
 def test_labels_and_features_agree_with_the_simulators_truth(drive):
     path, labels, truth, _ = drive
     got = tf.features_from_recording(path, [labels])
+    v_error = []
     for i, entry in enumerate(got["entry_s"]):
         t = min(truth, key=lambda p: abs(p["entry_s"] - entry))
         assert abs(t["entry_s"] - entry) < 1e-3
         assert got["surface"][i] == t["surface"]
         assert got["mu"][i] == pytest.approx(t["mu"], abs=1e-7)
-        # Features are measured by the chain, not copied from the truth.
-        assert got["V_mps"][i] == pytest.approx(t["speed_mps"], rel=0.02)
+        # Features are measured by the chain, not copied from the truth. V is the circumference
+        # over the entry-to-entry period, so the first pass on a surface with another contact
+        # length is off by a few % (its entry edge moved); elsewhere it is within a few ‰.
+        v_error.append(abs(got["V_mps"][i] / t["speed_mps"] - 1.0))
         assert got["W_m"][i] != t["contact_length_m"]
+    assert max(v_error) < 0.08
+    assert np.median(v_error) < 0.005
     assert {"cement", "fresh_snow"} <= set(got["surface"])
 
 

@@ -1,8 +1,11 @@
 //! Encoder and decoder throughput. The decoder is compared with what four wheels at 8 kHz
-//! put on the line (282 kB/s): `cargo bench -p tire-io --bench codec`.
+//! put on the line (282 kB/s): `cargo bench -p tire-io --bench codec`. `crc32c_236_bytes`
+//! compares, in the same run, the CRC the decoder uses (`frame_crc`: the CPU instruction where
+//! there is one) with the portable software path (`FRAME_CRC`, slice-by-16) on a full frame.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
+use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
 use tire_io::{Decoder, Encoder, EncoderConfig, RawSample, WheelPosition};
 
 /// One second of four interleaved wheels (8000 samples each), as wire bytes.
@@ -82,5 +85,18 @@ fn encode(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, decode, encode);
+fn crc(c: &mut Criterion) {
+    let frame: Vec<u8> = (0..MAX_FRAME_LEN as u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+        .collect();
+    let mut group = c.benchmark_group("crc32c_236_bytes");
+    group.throughput(Throughput::Bytes(frame.len() as u64));
+    group.bench_function("frame_crc", |b| b.iter(|| frame_crc(black_box(&frame))));
+    group.bench_function("software_slice16", |b| {
+        b.iter(|| FRAME_CRC.checksum(black_box(&frame)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, decode, crc, encode);
 criterion_main!(benches);

@@ -3,6 +3,7 @@
 //! fixed: one encoded-frame buffer and a table of [`MAX_STREAMS`] streams.
 
 use crate::protocol::{Frame, FrameFlags, MAX_ENCODED_LEN, ParseError, WheelPosition};
+use crate::unstuff::{self, COPY_WIDTH};
 
 /// Streams (node id, wheel) the decoder tracks at once; the least recently seen is evicted
 /// when a further one appears (a car has four, a trailer adds a few).
@@ -217,8 +218,12 @@ impl StreamState {
 #[derive(Debug, Clone)]
 pub struct Decoder {
     config: DecoderConfig,
-    buf: [u8; MAX_ENCODED_LEN],
+    /// The encoded block so far in `buf[..len]`; the slack after [`MAX_ENCODED_LEN`] lets
+    /// COBS decoding move whole runs (`unstuff`).
+    buf: [u8; MAX_ENCODED_LEN + COPY_WIDTH],
     len: usize,
+    /// The un-stuffed frame of the block being finished (same slack).
+    frame_bytes: [u8; MAX_ENCODED_LEN + COPY_WIDTH],
     discarding: bool,
     streams: [Option<StreamState>; MAX_STREAMS],
     tick: u64,
@@ -236,8 +241,9 @@ impl Decoder {
     pub fn new(config: DecoderConfig) -> Self {
         Self {
             config,
-            buf: [0; MAX_ENCODED_LEN],
+            buf: [0; MAX_ENCODED_LEN + COPY_WIDTH],
             len: 0,
+            frame_bytes: [0; MAX_ENCODED_LEN + COPY_WIDTH],
             discarding: false,
             streams: [None; MAX_STREAMS],
             tick: 0,
@@ -295,19 +301,19 @@ impl Decoder {
         let mut at = 0;
         while at < bytes.len() {
             let rest = &bytes[at..];
-            let delimiter = rest.iter().position(|&b| b == 0);
+            let delimiter = memchr::memchr(0, rest);
             let run = &rest[..delimiter.unwrap_or(rest.len())];
             if self.discarding {
                 self.stats.discarded_bytes += run.len() as u64;
             } else {
-                let room = self.buf.len() - self.len;
+                let room = MAX_ENCODED_LEN - self.len;
                 if run.len() > room {
                     // The byte after a full buffer makes the block too long.
                     let used = at + room + 1;
                     self.stats.bytes += used as u64;
                     self.stats.length_errors += 1;
                     self.stats.resyncs += 1;
-                    self.stats.discarded_bytes += self.buf.len() as u64 + 1;
+                    self.stats.discarded_bytes += MAX_ENCODED_LEN as u64 + 1;
                     self.discarding = true;
                     self.len = 0;
                     return (used, Some(Err(FrameError::TooLong)));
@@ -354,12 +360,11 @@ impl Decoder {
     }
 
     fn finish_block(&mut self) -> Result<DecodedFrame, FrameError> {
-        let block_len = self.len;
-        let decoded_len = match cobs::decode_in_place(&mut self.buf[..block_len]) {
-            Ok(n) => n,
-            Err(_) => return self.reject(FrameError::Cobs),
+        let Some(decoded_len) = unstuff::decode_block(&self.buf, self.len, &mut self.frame_bytes)
+        else {
+            return self.reject(FrameError::Cobs);
         };
-        let frame = match Frame::parse(&self.buf[..decoded_len.min(block_len)]) {
+        let frame = match Frame::parse(&self.frame_bytes[..decoded_len]) {
             Ok(f) => f,
             Err(e) => return self.reject(FrameError::Invalid(e)),
         };

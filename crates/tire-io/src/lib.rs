@@ -48,6 +48,7 @@
 pub mod decode;
 pub mod encode;
 pub mod protocol;
+mod unstuff;
 
 #[cfg(feature = "std")]
 pub mod node;

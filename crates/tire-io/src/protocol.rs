@@ -52,10 +52,29 @@ pub const STRAIN_UE_PER_COUNT: f32 = 0.5;
 /// The CRC used by the protocol: CRC-32C (Castagnoli), reflected, init and xorout
 /// `0xFFFF_FFFF`, check value `0xE306_9283` over `"123456789"`.
 ///
-/// Computed slice-by-16 (sixteen 256-entry tables, 16 KiB, built at compile time): the CRC
-/// was a third of the decode cost with the byte-at-a-time table. A `static`, so the tables
-/// exist once in the binary rather than once per use.
+/// This is the portable software path (slice-by-16: sixteen 256-entry tables, 16 KiB, built
+/// at compile time), used without feature `std` and as the reference [`frame_crc`] is tested
+/// against. A `static`, so the tables exist once in the binary rather than once per use.
 pub static FRAME_CRC: Crc<u32, Table<16>> = Crc::<u32, Table<16>>::new(&CRC_32_ISCSI);
+
+/// CRC-32C of `bytes` as the protocol defines it (same value as [`FRAME_CRC`]`.checksum`).
+///
+/// With feature `std` this is the `crc32c` crate: the CPU's CRC-32C instruction (x86-64
+/// SSE4.2, ARMv8 CRC), detected at run time, else its own table code. The instruction does
+/// 8 bytes in about a cycle, against about 1 byte per cycle for slice-by-16 — the CRC was
+/// a seventh of the decode cost in software (docs/performance.md). Without `std` the
+/// detection is unavailable and the software path is used.
+#[inline]
+pub fn frame_crc(bytes: &[u8]) -> u32 {
+    #[cfg(feature = "std")]
+    {
+        crc32c::crc32c(bytes)
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        FRAME_CRC.checksum(bytes)
+    }
+}
 
 /// Where the wheel carrying the node sits on the vehicle (header byte 4).
 ///
@@ -442,7 +461,7 @@ impl Frame {
             s.write_to(&mut out[at..at + SAMPLE_LEN]);
             at += SAMPLE_LEN;
         }
-        let crc = FRAME_CRC.checksum(&out[..at]);
+        let crc = frame_crc(&out[..at]);
         out[at..at + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
         at + CRC_LEN
     }
@@ -456,7 +475,7 @@ impl Frame {
         }
         let (body, crc) = bytes.split_at(len - CRC_LEN);
         let saved = u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]);
-        let calculated = FRAME_CRC.checksum(body);
+        let calculated = frame_crc(body);
         if saved != calculated {
             return Err(ParseError::Crc { saved, calculated });
         }

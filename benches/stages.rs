@@ -25,6 +25,9 @@
 //! - `inference/*`: the 5-7-1 net with scaling, clamping and confidence (`single`, `batch`:
 //!   the fused load-time form; `reference`: the same prediction from the definitions).
 //! - `decode/*`: COBS + CRC-32C + header checks of protocol v1 frames (27 samples each).
+//! - `crc32c/*`: the CRC of one full frame (236 bytes) by the path the decoder takes
+//!   (`frame_crc`: the CPU's CRC-32C instruction where present) and by the portable
+//!   software path (`FRAME_CRC`, slice-by-16), in the same run.
 
 mod common;
 mod cpu_time;
@@ -36,6 +39,7 @@ use tire_dsp::{
     DEFAULT_MAX_WINDOW, DetectedPass, EdgeConfig, EdgeDetector, FeatureExtractor, FeatureVector,
     History, IntSavGol, IntSavGolCoeffs, SavGol, SavGolCoeffs, SlidingSavGol, SlidingSavGolCoeffs,
 };
+use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
 use tire_io::{Decoder, WheelPosition};
 use tire_nn::{Estimator, Prediction};
 
@@ -356,9 +360,22 @@ fn decode(c: &mut Criterion<ThreadCpuTime>) {
     g.finish();
 }
 
+fn crc(c: &mut Criterion<ThreadCpuTime>) {
+    let frame: Vec<u8> = (0..MAX_FRAME_LEN as u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+        .collect();
+    let mut g = c.benchmark_group("crc32c");
+    g.throughput(Throughput::Bytes(frame.len() as u64));
+    g.bench_function("frame_crc", |b| b.iter(|| frame_crc(black_box(&frame))));
+    g.bench_function("software", |b| {
+        b.iter(|| FRAME_CRC.checksum(black_box(&frame)))
+    });
+    g.finish();
+}
+
 criterion_group! {
     name = stages;
     config = cpu_time::criterion();
-    targets = savgol, derivative, edge_detector, feature_extractor, inference, decode
+    targets = savgol, derivative, edge_detector, feature_extractor, inference, decode, crc
 }
 criterion_main!(stages);

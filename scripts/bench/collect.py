@@ -109,8 +109,13 @@ def main() -> int:
                  fmt_ns(r) + (f" (load-time form is {r / s:.2f}× faster)" if r and s else ""), crit_cmd.format(b="stages")))
     rows.append(("Inference, batch of 1024, per vector", "—", fmt_ns(per("inference/batch/1024")), crit_cmd.format(b="stages")))
     pf, pb = per("decode/per_frame"), per("decode/per_byte")
-    rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "—",
-                 f"{fmt_ns(pf)} / {fmt_ns(pb)}" + (f" ({1e3 / pb:.0f} MB/s)" if pb else ""), crit_cmd.format(b="stages")))
+    rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "≥ 1 GB/s",
+                 f"{fmt_ns(pf)} / {fmt_ns(pb)}" + (f" ({1e3 / pb:.0f} MB/s; {verdict(pb <= 1.0)})" if pb else ""),
+                 crit_cmd.format(b="stages")))
+    hw, sw = per("crc32c/frame_crc"), per("crc32c/software")
+    rows.append(("CRC-32C of a full frame (236 B): `frame_crc` (CPU instruction where present) / software slice-by-16, same run", "—",
+                 (f"{fmt_ns(hw * 236)} / {fmt_ns(sw * 236)} (instruction path {sw / hw:.1f}× faster)" if hw and sw else "missing"),
+                 crit_cmd.format(b="stages")))
     for kmh in ("20kmh", "50kmh"):
         for what, label in [("estimator", "Whole chain (counts → μ, `Estimator`)"),
                             ("feature_chain", "Feature chain only (counts → features)"),
@@ -215,7 +220,7 @@ def main() -> int:
         "- Criterion figures are medians of thread CPU time (`CLOCK_THREAD_CPUTIME_ID`, `benches/cpu_time`), so",
         "  other processes' CPU use is not counted, but shared caches still are. Latency and load figures are",
         "  wall-clock and do suffer from the shared machine (the scheduler decides when a woken process runs).",
-        "- Goals are targets from issue 7, not tests; a miss is reported as a miss.",
+        "- Goals are targets from issues 7 and 16, not tests; a miss is reported as a miss.",
         "",
         "| figure | goal | measured (median unless stated) | command |",
         "|---|---|---|---|",

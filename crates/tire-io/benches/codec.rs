@@ -3,6 +3,11 @@
 //! compares, in the same run, the CRC the decoder uses (`frame_crc`: the CPU instruction where
 //! there is one) with the portable software path (`FRAME_CRC`, slice-by-16) on a full frame.
 
+// Thread CPU time, as the workspace benches measure (the machine is shared).
+#[path = "../../../benches/cpu_time/mod.rs"]
+mod cpu_time;
+
+use cpu_time::ThreadCpuTime;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
@@ -37,7 +42,7 @@ fn four_wheel_second() -> Vec<u8> {
     wire
 }
 
-fn decode(c: &mut Criterion) {
+fn decode(c: &mut Criterion<ThreadCpuTime>) {
     let wire = four_wheel_second();
     let mut group = c.benchmark_group("decode_4_wheels_1_s");
     group.throughput(Throughput::Bytes(wire.len() as u64));
@@ -63,7 +68,7 @@ fn decode(c: &mut Criterion) {
     group.finish();
 }
 
-fn encode(c: &mut Criterion) {
+fn encode(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("encode_1_wheel");
     group.throughput(Throughput::Elements(8000));
     group.bench_function("8000_samples", |b| {
@@ -85,7 +90,7 @@ fn encode(c: &mut Criterion) {
     group.finish();
 }
 
-fn crc(c: &mut Criterion) {
+fn crc(c: &mut Criterion<ThreadCpuTime>) {
     let frame: Vec<u8> = (0..MAX_FRAME_LEN as u32)
         .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
         .collect();
@@ -98,5 +103,9 @@ fn crc(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, decode, crc, encode);
+criterion_group! {
+    name = benches;
+    config = cpu_time::criterion();
+    targets = decode, crc, encode
+}
 criterion_main!(benches);

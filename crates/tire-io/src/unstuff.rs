@@ -56,7 +56,9 @@ mod tests {
     /// Reference: the `cobs` crate in place, as the decoder did before.
     fn reference(block: &[u8]) -> Option<Vec<u8>> {
         let mut buf = block.to_vec();
-        cobs::decode_in_place(&mut buf).ok().map(|n| buf[..n].to_vec())
+        cobs::decode_in_place(&mut buf)
+            .ok()
+            .map(|n| buf[..n].to_vec())
     }
 
     fn fast(block: &[u8], slack: usize) -> Option<Vec<u8>> {

@@ -28,8 +28,14 @@ proptest! {
 
 #[test]
 fn every_length_of_one_buffer_agrees() {
-    let data: Vec<u8> = (0..2048u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
+    let data: Vec<u8> = (0..2048u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+        .collect();
     for len in 0..data.len() {
-        assert_eq!(frame_crc(&data[..len]), FRAME_CRC.checksum(&data[..len]), "len {len}");
+        assert_eq!(
+            frame_crc(&data[..len]),
+            FRAME_CRC.checksum(&data[..len]),
+            "len {len}"
+        );
     }
 }

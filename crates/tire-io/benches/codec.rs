@@ -1,10 +1,19 @@
 //! Encoder and decoder throughput, both frame layouts. The decoder is compared with what four
 //! wheels at 8 kHz put on the line (282 kB/s in layout 1, 106 kB/s in layout 2):
 //! `cargo bench -p tire-io --bench codec`. Per layout, the time per second of four wheels is
-//! the figure to compare (the bytes differ).
+//! the figure to compare (the bytes differ). `crc32c_full_frame` compares, in the same run, the
+//! CRC the decoder uses (`frame_crc`: the CPU instruction where there is one) with the portable
+//! software path (`FRAME_CRC`, slice-by-16) on a frame of the largest length (`MAX_FRAME_LEN`).
+
+// Thread CPU time, as the workspace benches measure (the machine is shared).
+#[path = "../../../benches/cpu_time/mod.rs"]
+mod cpu_time;
+
+use cpu_time::ThreadCpuTime;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
+use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
 use tire_io::{Decoder, Encoder, EncoderConfig, Layout, RawSample, WheelPosition};
 
 /// One second of four interleaved wheels (8000 samples each), as wire bytes.
@@ -36,7 +45,7 @@ fn four_wheel_second(layout: Layout) -> Vec<u8> {
     wire
 }
 
-fn decode(c: &mut Criterion) {
+fn decode(c: &mut Criterion<ThreadCpuTime>) {
     for (layout, name) in [
         (Layout::Full, "decode_4_wheels_1_s"),
         (Layout::Compact, "decode_4_wheels_1_s_layout2"),
@@ -45,7 +54,7 @@ fn decode(c: &mut Criterion) {
     }
 }
 
-fn decode_layout(c: &mut Criterion, layout: Layout, name: &str) {
+fn decode_layout(c: &mut Criterion<ThreadCpuTime>, layout: Layout, name: &str) {
     let wire = four_wheel_second(layout);
     let mut group = c.benchmark_group(name);
     group.throughput(Throughput::Bytes(wire.len() as u64));
@@ -71,7 +80,7 @@ fn decode_layout(c: &mut Criterion, layout: Layout, name: &str) {
     group.finish();
 }
 
-fn encode(c: &mut Criterion) {
+fn encode(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("encode_1_wheel");
     group.throughput(Throughput::Elements(8000));
     group.bench_function("8000_samples", |b| {
@@ -93,5 +102,22 @@ fn encode(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, decode, encode);
+fn crc(c: &mut Criterion<ThreadCpuTime>) {
+    let frame: Vec<u8> = (0..MAX_FRAME_LEN as u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+        .collect();
+    let mut group = c.benchmark_group("crc32c_full_frame");
+    group.throughput(Throughput::Bytes(frame.len() as u64));
+    group.bench_function("frame_crc", |b| b.iter(|| frame_crc(black_box(&frame))));
+    group.bench_function("software_slice16", |b| {
+        b.iter(|| FRAME_CRC.checksum(black_box(&frame)))
+    });
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = cpu_time::criterion();
+    targets = decode, crc, encode
+}
 criterion_main!(benches);

@@ -51,6 +51,7 @@ pub mod airtime;
 pub mod decode;
 pub mod encode;
 pub mod protocol;
+mod unstuff;
 
 #[cfg(feature = "std")]
 pub mod node;

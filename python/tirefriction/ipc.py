@@ -127,6 +127,12 @@ class SourceState:
     DISCONNECTED = 3
     FINISHED = 4
     FAILED = 5
+    # BLE sources (docs/ipc.md): looking for the node, Connect under way, link up and being
+    # set up, subscribed with no notification yet; the first notification makes it STREAMING.
+    SCANNING = 6
+    BLE_CONNECTING = 7
+    BLE_CONNECTED = 8
+    NOTIFYING = 9
 
 
 class FrictionEstimate(ctypes.Structure):

@@ -181,6 +181,19 @@ pub enum SourceConfig {
         #[serde(default)]
         recorded_wheel: Option<u32>,
     },
+    /// A node over Bluetooth LE through BlueZ (cargo feature `ble`; GATT profile in
+    /// `docs/protocol.md`). Exactly one of `address` and `node_id`.
+    Ble {
+        /// The node's Bluetooth address, `AA:BB:CC:DD:EE:FF`.
+        #[serde(default)]
+        address: Option<String>,
+        /// Or: the node id in its identity characteristic, found by scanning for the service.
+        #[serde(default)]
+        node_id: Option<u16>,
+        /// BlueZ adapter.
+        #[serde(default = "default_adapter")]
+        adapter: String,
+    },
     /// The built-in simulated sensor node: simulator + frame encoder writing to a pty master,
     /// the daemon reading the slave through the same serial path as real hardware.
     Sim {
@@ -208,6 +221,9 @@ pub enum SourceConfig {
 
 fn default_baud() -> u32 {
     921_600
+}
+fn default_adapter() -> String {
+    "hci0".to_owned()
 }
 fn default_pace() -> ReplayPace {
     ReplayPace::Recorded
@@ -462,6 +478,64 @@ impl Config {
                         format!("must be 0..{MAX_WHEELS}, got {r}"),
                     ));
                 }
+                SourceConfig::Ble {
+                    address,
+                    node_id,
+                    adapter,
+                } => {
+                    let field = |f: &str| format!("wheel[{i}].source.{f}");
+                    match (address, node_id) {
+                        (Some(_), Some(_)) | (None, None) => {
+                            return Err(bad(
+                                &field("address"),
+                                "give exactly one of `address` and `node_id`".to_owned(),
+                            ));
+                        }
+                        (Some(a), None) if !is_bluetooth_address(a) => {
+                            return Err(bad(
+                                &field("address"),
+                                format!("must look like AA:BB:CC:DD:EE:FF, got {a:?}"),
+                            ));
+                        }
+                        _ => {}
+                    }
+                    if adapter.is_empty()
+                        || adapter.len() > 16
+                        || !adapter.bytes().all(|b| b.is_ascii_alphanumeric())
+                    {
+                        return Err(bad(
+                            &field("adapter"),
+                            format!("must be a BlueZ adapter name such as \"hci0\", got {adapter:?}"),
+                        ));
+                    }
+                    if !cfg!(feature = "ble") {
+                        return Err(bad(
+                            &field("kind"),
+                            "\"ble\" needs a tire-daemon built with the cargo feature `ble`"
+                                .to_owned(),
+                        ));
+                    }
+                    let same = |o: &WheelConfig| match &o.source {
+                        // One node is one node, whichever adapter reaches it.
+                        SourceConfig::Ble {
+                            address: a2,
+                            node_id: n2,
+                            ..
+                        } => {
+                            (address.is_some()
+                                && a2.as_deref().map(str::to_ascii_uppercase)
+                                    == address.as_deref().map(str::to_ascii_uppercase))
+                                || (node_id.is_some() && n2 == node_id)
+                        }
+                        _ => false,
+                    };
+                    if let Some(j) = self.wheels[..i].iter().position(same) {
+                        return Err(bad(
+                            &field(if address.is_some() { "address" } else { "node_id" }),
+                            format!("the same node is already read by wheel[{j}]"),
+                        ));
+                    }
+                }
                 SourceConfig::Sim {
                     speed_kmh,
                     axle_offset_m,
@@ -485,6 +559,15 @@ impl Config {
         }
         Ok(())
     }
+}
+
+/// `AA:BB:CC:DD:EE:FF` (either case).
+fn is_bluetooth_address(text: &str) -> bool {
+    let parts: Vec<&str> = text.split(':').collect();
+    parts.len() == 6
+        && parts
+            .iter()
+            .all(|p| p.len() == 2 && p.bytes().all(|b| b.is_ascii_hexdigit()))
 }
 
 /// 1-based line and column of a byte offset.
@@ -686,6 +769,74 @@ source = { kind = "sim", seed = 3 }
     fn duplicate_wheel_indices_are_rejected() {
         let e = parse(&GOOD.replace("index = 1", "index = 0")).unwrap_err();
         assert!(e.to_string().contains("wheel[1].index"), "{e}");
+    }
+
+    const BLE: &str = r#"
+[[wheel]]
+name = "FL"
+index = 0
+source = { kind = "ble", address = "AA:BB:CC:DD:EE:01" }
+
+[[wheel]]
+name = "FR"
+index = 1
+source = { kind = "ble", node_id = 0x1234, adapter = "hci1" }
+"#;
+
+    #[test]
+    fn a_ble_source_parses_with_a_hex_node_id_and_the_default_adapter() {
+        let c = Config::from_toml(BLE, Path::new("test.toml")).unwrap();
+        assert_eq!(
+            c.wheels[0].source,
+            SourceConfig::Ble {
+                address: Some("AA:BB:CC:DD:EE:01".to_owned()),
+                node_id: None,
+                adapter: "hci0".to_owned(),
+            }
+        );
+        assert_eq!(
+            c.wheels[1].source,
+            SourceConfig::Ble {
+                address: None,
+                node_id: Some(0x1234),
+                adapter: "hci1".to_owned(),
+            }
+        );
+        let r = parse(BLE);
+        if cfg!(feature = "ble") {
+            r.unwrap();
+        } else {
+            let msg = r.unwrap_err().to_string();
+            assert!(msg.contains("wheel[0].source.kind"), "{msg}");
+            assert!(msg.contains("cargo feature `ble`"), "{msg}");
+        }
+    }
+
+    #[test]
+    fn a_ble_source_needs_exactly_one_well_formed_node_reference() {
+        for (from, to, field) in [
+            (
+                "address = \"AA:BB:CC:DD:EE:01\"",
+                "address = \"AA:BB:CC:DD:EE:01\", node_id = 3",
+                "wheel[0].source.address",
+            ),
+            ("address = \"AA:BB:CC:DD:EE:01\"", "adapter = \"hci0\"", "wheel[0].source.address"),
+            ("AA:BB:CC:DD:EE:01", "AA:BB:CC:DD:EE", "wheel[0].source.address"),
+            ("AA:BB:CC:DD:EE:01", "AA:BB:CC:DD:EE:0G", "wheel[0].source.address"),
+            ("adapter = \"hci1\"", "adapter = \"../x\"", "wheel[1].source.adapter"),
+        ] {
+            let text = BLE.replace(from, to);
+            match parse(&text).unwrap_err() {
+                ConfigError::Invalid { field: f, .. } => assert_eq!(f, field, "{to}"),
+                other => panic!("{to}: {other:?}"),
+            }
+        }
+        // One node cannot feed two wheels.
+        let text = BLE.replace("node_id = 0x1234", "address = \"aa:bb:cc:dd:ee:01\"");
+        let msg = parse(&text).unwrap_err().to_string();
+        if cfg!(feature = "ble") {
+            assert!(msg.contains("already read by wheel[0]"), "{msg}");
+        }
     }
 
     #[test]

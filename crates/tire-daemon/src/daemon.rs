@@ -1,9 +1,9 @@
 //! The service: start-up (model, chain, iceoryx2, recorder, sources), the processing loop,
 //! and shutdown.
 //!
-//! Threads: one per source (serial reader, simulated node, replay), one for the MCAP
-//! recorder, one for logging and (with `print`) one iceoryx2 subscriber that prints the
-//! estimates. The processing loop runs on the calling thread: it drains every wheel's
+//! Threads: one per source (serial reader, simulated node, replay; one for all BLE wheels),
+//! one for the MCAP recorder, one for logging and (with `print`) one iceoryx2 subscriber that
+//! prints the estimates. The processing loop runs on the calling thread: it drains every wheel's
 //! queue without blocking, pushes the bytes through [`WheelProcessor`], publishes, and when
 //! no wheel has anything it *parks* until a source thread unparks it on queueing input (or
 //! until the next status, watchdog or stale check is due, at most [`IDLE_WAKE`] later). It
@@ -81,10 +81,14 @@ pub enum DaemonError {
 }
 
 impl DaemonError {
-    /// 2 for everything a user fixes in a file (config, model, record path), 1 otherwise.
+    /// 2 for everything a user fixes in a file (config, model, record path) or on the box
+    /// (no BlueZ, no such Bluetooth adapter, a BLE wheel in a build without BLE), 1 otherwise.
     pub fn exit_code(&self) -> i32 {
         match self {
             Self::Config(_) | Self::Model(_) | Self::Record { .. } => 2,
+            #[cfg(feature = "ble")]
+            Self::Source(SourceError::Ble(_)) => 2,
+            Self::Source(SourceError::BleUnsupported { .. } | SourceError::BleAddress { .. }) => 2,
             _ => 1,
         }
     }
@@ -434,7 +438,8 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 // staleness and lateness all run on it.
                 let receive_time_ns = match &item {
                     Input::Chunk(chunk) => Some(instant_clock.ns(chunk.received_at())),
-                    Input::Frame(_) | Input::State(..) => None,
+                    Input::Notification(n) => Some(instant_clock.ns(n.received_at())),
+                    Input::Frame(_) | Input::State(..) | Input::Log(_) => None,
                 };
                 let received_ns = receive_time_ns.unwrap_or(taken_ns);
                 let index = wheel.index() as usize;
@@ -497,7 +502,8 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 let bytes: &[u8] = match &item {
                     Input::Chunk(chunk) => chunk,
                     Input::Frame(frame) => frame.as_bytes(),
-                    Input::State(..) => &[],
+                    Input::Notification(n) => n.bytes(),
+                    Input::State(..) | Input::Log(_) => &[],
                 };
                 if !bytes.is_empty() {
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -513,9 +519,17 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                     }
                 }
                 match item {
-                    Input::Chunk(_) | Input::Frame(_) => {}
+                    Input::Chunk(_) | Input::Frame(_) | Input::Notification(_) => {}
                     Input::State(state, line) => {
                         wheel.set_state(state);
+                        let name = config
+                            .wheels
+                            .iter()
+                            .find(|w| w.index == wheel.index())
+                            .map_or("?", |w| w.name.as_str());
+                        let _ = log.try_send(format!("wheel {name}: {line}"));
+                    }
+                    Input::Log(line) => {
                         let name = config
                             .wheels
                             .iter()

@@ -1,7 +1,8 @@
 //! # tire-daemon — sensor frames in, road friction μ out over iceoryx2 shared memory
 //!
 //! The service that runs on the vehicle's Linux box. Per wheel (up to four): a source thread
-//! (serial device, MCAP replay, or the built-in simulated sensor node on a pseudo-terminal)
+//! (serial device, BLE node through BlueZ with the cargo feature `ble`, MCAP replay, or the
+//! built-in simulated sensor node on a pseudo-terminal)
 //! → [`tire_io::Decoder`] (CRC, resync, gaps) → [`tire_nn::Estimator`] (smoothing → contact
 //! patch → five features → 5-7-1 net) → one [`payload::FrictionEstimate`] per revolution,
 //! published on the iceoryx2 service `tire/friction` with an event service of the same name
@@ -33,7 +34,10 @@
 //! ```
 
 pub mod config;
+#[cfg(feature = "ble")]
+pub mod ble;
 pub mod daemon;
+pub mod gatt;
 pub mod latency;
 pub mod notify;
 pub mod payload;

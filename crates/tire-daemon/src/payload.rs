@@ -180,6 +180,15 @@ pub enum SourceState {
     Finished = 4,
     /// The source failed for good (see the daemon log).
     Failed = 5,
+    /// BLE: looking for the node (BlueZ discovery, or waiting for BlueZ to know it).
+    Scanning = 6,
+    /// BLE: `Connect` to the node is under way.
+    BleConnecting = 7,
+    /// BLE: the link is up; services, identity and subscription are being set up.
+    BleConnected = 8,
+    /// BLE: subscribed to the frame characteristic, no notification yet (the first one
+    /// turns the wheel `Streaming`).
+    Notifying = 9,
 }
 
 impl SourceState {
@@ -192,6 +201,10 @@ impl SourceState {
             3 => Self::Disconnected,
             4 => Self::Finished,
             5 => Self::Failed,
+            6 => Self::Scanning,
+            7 => Self::BleConnecting,
+            8 => Self::BleConnected,
+            9 => Self::Notifying,
             _ => return None,
         })
     }
@@ -205,6 +218,10 @@ impl SourceState {
             Self::Disconnected => "disconnected",
             Self::Finished => "finished",
             Self::Failed => "failed",
+            Self::Scanning => "scanning",
+            Self::BleConnecting => "ble-connecting",
+            Self::BleConnected => "ble-connected",
+            Self::Notifying => "notifying",
         }
     }
 }
@@ -363,6 +380,10 @@ mod tests {
             SourceState::Disconnected,
             SourceState::Finished,
             SourceState::Failed,
+            SourceState::Scanning,
+            SourceState::BleConnecting,
+            SourceState::BleConnected,
+            SourceState::Notifying,
         ] {
             assert_eq!(SourceState::from_u32(s as u32), Some(s));
         }

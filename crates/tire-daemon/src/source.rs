@@ -2,6 +2,9 @@
 //! bounded queue that the loop drains without blocking:
 //!
 //! - **serial**: [`tire_io::serial::SerialSource`] on a tty (BLE dongle, UART bridge, pty);
+//! - **ble** (cargo feature `ble`): nodes through BlueZ, one thread for every BLE wheel
+//!   (`crate::ble`); each notification reaches the loop with its receive time and goes to the
+//!   same decoder as serial bytes;
 //! - **sim**: the built-in simulated sensor node. A thread runs [`tire_sim::Simulator`]
 //!   through [`tire_io::node::SensorNode`] (frame encoder, paced at 8 kHz) into the master of
 //!   a pseudo-terminal; the wheel then reads the pty *slave* with the same `SerialSource` as
@@ -26,6 +29,7 @@ use tire_io::{EncoderConfig, RawSample, WheelPosition, WireFrame};
 use tire_sim::{Scenario, SpeedProfile};
 
 use crate::config::{ReplayPace, SimScenario, SourceConfig, WheelConfig};
+use crate::gatt::{BleMessage, Notification};
 use crate::payload::SourceState;
 
 /// Frames queued per wheel between a replay thread and the loop (about 0.9 s at 8 kHz).
@@ -66,6 +70,26 @@ pub enum SourceError {
         /// Cause.
         source: tire_io::record::ReplayError,
     },
+    /// The BLE source could not start (no BlueZ, no such adapter).
+    #[cfg(feature = "ble")]
+    #[error(transparent)]
+    Ble(#[from] crate::ble::BleError),
+    /// A BLE address that does not parse (validation normally catches it first).
+    #[error("wheel {wheel}: {address:?} is not a Bluetooth address (AA:BB:CC:DD:EE:FF)")]
+    BleAddress {
+        /// Wheel name.
+        wheel: String,
+        /// The configured text.
+        address: String,
+    },
+    /// A BLE wheel in a build without the `ble` feature.
+    #[error(
+        "wheel {wheel}: source kind \"ble\" needs a tire-daemon built with the cargo feature `ble`"
+    )]
+    BleUnsupported {
+        /// Wheel name.
+        wheel: String,
+    },
     /// A thread could not be spawned.
     #[error("cannot spawn thread {name}: {source}")]
     Spawn {
@@ -97,8 +121,12 @@ pub enum Input {
     Chunk(tire_io::serial::Chunk),
     /// One re-encoded recorded frame.
     Frame(WireFrame),
+    /// One BLE notification with its receive time.
+    Notification(Notification),
     /// A state change, with a line for the log.
     State(SourceState, String),
+    /// A line for the log; the state is unchanged.
+    Log(String),
 }
 
 /// The loop's end of one wheel's source.
@@ -107,6 +135,8 @@ pub enum WheelInput {
     Serial(SerialSource),
     /// Frames from a replay thread.
     Replay(Receiver<ReplayMessage>),
+    /// Notifications and states from the BLE thread.
+    Ble(Receiver<BleMessage>),
     /// The recording's thread has ended; nothing more will come.
     Done,
 }
@@ -138,6 +168,19 @@ impl WheelInput {
                     Some(Input::State(
                         SourceState::Failed,
                         "replay thread ended".to_owned(),
+                    ))
+                }
+            },
+            Self::Ble(rx) => match rx.try_recv() {
+                Ok(BleMessage::Data(n)) => Some(Input::Notification(n)),
+                Ok(BleMessage::State(state, line)) => Some(Input::State(state, line)),
+                Ok(BleMessage::Log(line)) => Some(Input::Log(line)),
+                Err(TryRecvError::Empty) => None,
+                Err(TryRecvError::Disconnected) => {
+                    *self = Self::Done;
+                    Some(Input::State(
+                        SourceState::Failed,
+                        "BLE thread ended".to_owned(),
                     ))
                 }
             },
@@ -230,6 +273,9 @@ pub fn start(
     // Recordings: one reader thread per (file, pace), routing frames to the wheels that
     // replay it.
     let mut replays: BTreeMap<(PathBuf, bool), Vec<(usize, u8)>> = BTreeMap::new();
+    // BLE wheels: one thread for all of them (they may share an adapter).
+    #[cfg(feature = "ble")]
+    let mut ble_wheels: Vec<(usize, crate::ble::BleWheel)> = Vec::new();
 
     for (i, w) in wheels.iter().enumerate() {
         match &w.source {
@@ -301,7 +347,53 @@ pub fn start(
                     .or_default()
                     .push((i, recorded));
             }
+            SourceConfig::Ble {
+                address,
+                node_id,
+                adapter,
+            } => {
+                #[cfg(feature = "ble")]
+                {
+                    let target = match (address, node_id) {
+                        (Some(a), _) => crate::ble::Target::Address(
+                            a.parse().map_err(|_| SourceError::BleAddress {
+                                wheel: w.name.clone(),
+                                address: a.clone(),
+                            })?,
+                        ),
+                        (None, Some(id)) => crate::ble::Target::NodeId(*id),
+                        // Validation requires one of the two.
+                        (None, None) => crate::ble::Target::NodeId(0),
+                    };
+                    ble_wheels.push((
+                        i,
+                        crate::ble::BleWheel {
+                            name: w.name.clone(),
+                            index: w.index,
+                            target,
+                            adapter: adapter.clone(),
+                        },
+                    ));
+                }
+                #[cfg(not(feature = "ble"))]
+                {
+                    let _ = (address, node_id, adapter);
+                    return Err(SourceError::BleUnsupported {
+                        wheel: w.name.clone(),
+                    });
+                }
+            }
         }
+    }
+
+    #[cfg(feature = "ble")]
+    if !ble_wheels.is_empty() {
+        let (slots, list): (Vec<usize>, Vec<_>) = ble_wheels.into_iter().unzip();
+        let (rxs, handle) = crate::ble::start(list, wake.clone(), Arc::clone(&threads.stop))?;
+        for (i, rx) in slots.into_iter().zip(rxs) {
+            inputs[i] = Some(WheelInput::Ble(rx));
+        }
+        threads.threads.push(handle);
     }
 
     for ((path, recorded_pace), targets) in replays {

@@ -259,7 +259,12 @@ impl WheelProcessor {
         }
         if matches!(
             self.state,
-            SourceState::Connecting | SourceState::Disconnected
+            SourceState::Connecting
+                | SourceState::Disconnected
+                | SourceState::Scanning
+                | SourceState::BleConnecting
+                | SourceState::BleConnected
+                | SourceState::Notifying
         ) {
             self.state = SourceState::Streaming;
         }

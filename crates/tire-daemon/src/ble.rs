@@ -421,8 +421,6 @@ async fn run_wheel(w: BleWheel, mut feed: Feed, shared: &Shared) {
         }
         match outcome {
             Outcome::NotOurs(a) => {
-                // Leave it to the wheel it belongs to.
-                let _ = tokio::time::timeout(STEP_TIMEOUT, device.disconnect()).await;
                 rejected.insert(a);
                 continue;
             }
@@ -590,6 +588,9 @@ async fn session(
             id.node_id
         ))
         .await;
+        // Leave it to the wheel it belongs to, disconnected before the claim on it is
+        // released, so that wheel's fresh link is never cut by this one.
+        let _ = tokio::time::timeout(STEP_TIMEOUT, device.disconnect()).await;
         return Outcome::NotOurs(addr);
     }
     *known = Some(addr);

@@ -148,13 +148,21 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
         assert_eq!(last.wheels[i].frames, sent, "wheel {i} decoded every frame");
         assert_eq!((last.wheels[i].gaps, last.wheels[i].crc_errors), (0, 0));
     }
-    // The BLE states were published on the way (the first notification makes it streaming).
-    for state in [SourceState::Notifying, SourceState::Streaming] {
+    // Every wheel subscribed (the state is `notifying` until the first notification turns it
+    // `streaming`, usually within one status period) and streamed.
+    for (i, name) in ["FL", "FR", "RL", "RR"].iter().enumerate() {
+        assert!(
+            stderr.contains(&format!(
+                "wheel {name}: {} node 0x{:04x} wheel {i} at 8000 Hz, firmware 1.2.3: \
+                 notifications on",
+                addresses[i], nodes[i].node_id
+            )),
+            "{stderr}"
+        );
         assert!(
             ble.statuses
                 .iter()
-                .any(|s| s.wheels.iter().any(|w| w.source_state == state as u32)),
-            "no status showed {state:?}"
+                .any(|s| s.wheels[i].source_state == SourceState::Streaming as u32)
         );
     }
 
@@ -250,11 +258,18 @@ fn a_one_second_disconnect_is_a_measured_gap_with_stale_status_and_then_resumes(
     );
     let missing = node.samples_in(a, b);
 
-    // Measured: the gap is exactly the samples the node counted while nobody listened.
+    // Measured: the gap is exactly the samples of the frames that never arrived (all frames
+    // hold 27 samples), and at least those the node counted while nobody listened.
     let last = obs.last_status().wheels[0];
     assert_eq!(last.gaps, 1, "{last:?}");
-    assert_eq!(last.missing_samples, missing, "{last:?}");
-    assert_eq!(last.frames, n["sent_frames"].as_u64().unwrap());
+    assert!(node.frames.iter().all(|f| f.1 == 27));
+    let never_arrived = node.frames.len() as u64 - last.frames;
+    assert_eq!(last.missing_samples, 27 * never_arrived, "{last:?}");
+    assert!(
+        (missing..=missing + 27 * 4).contains(&last.missing_samples),
+        "outage {missing} samples, measured {}",
+        last.missing_samples
+    );
     // Stale (and disconnected) while away, within 200 ms of the drop.
     let stale_at = stamped
         .iter()

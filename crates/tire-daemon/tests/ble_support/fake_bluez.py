@@ -248,6 +248,11 @@ class Characteristic(ServiceInterface):
         if not self.node.device.connected:
             raise DBusError("org.bluez.Error.Failed", "Not connected")
         self.node.start_notify_calls += 1
+        # A node's first notification after the CCCD write goes out at a later connection
+        # event (7.5 ms or more). bluer subscribes to the Value signal only after StartNotify
+        # returns, so a value emitted in between is lost (README, known limits); 100 ms keeps
+        # that window out of the tests on a loaded machine.
+        self.node.listen_from = time.monotonic() + 0.1
         if not self.notifying:
             self.notifying = True
             self.emit_properties_changed({"Notifying": True})
@@ -311,6 +316,7 @@ class Node:
         )
         self.advertised = False
         self.t0 = None
+        self.listen_from = 0.0
         self.away_from = None
         self.away_until = None
         self.connect_calls = 0
@@ -338,7 +344,7 @@ class Node:
 
     def subscribed(self):
         if self.t0 is None:
-            self.t0 = time.monotonic()
+            self.t0 = self.listen_from
             asyncio.get_running_loop().create_task(self.stream())
         elif self.returned_ns is not None and self.resubscribed_ns is None:
             self.resubscribed_ns = time.monotonic_ns()
@@ -367,7 +373,11 @@ class Node:
                     if self.frames_char.notifying:
                         self.frames_char.notify(value)
                         self.injected.append(len(value))
-            if self.frames_char.notifying and self.device.connected:
+            if (
+                self.frames_char.notifying
+                and self.device.connected
+                and time.monotonic() >= self.listen_from
+            ):
                 self.frames_char.notify(wire)
                 self.sent_frames += 1
                 self.sent_bytes += len(wire)

@@ -214,15 +214,17 @@ impl FakeBluez {
     /// The fake's result once every node has streamed all its frames.
     pub fn wait_done(&self, timeout: Duration) -> Option<serde_json::Value> {
         let deadline = Instant::now() + timeout;
-        while Instant::now() < deadline {
+        loop {
             if let Ok(text) = std::fs::read_to_string(&self.result)
                 && let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
             {
                 return Some(v);
             }
+            if Instant::now() >= deadline {
+                return None;
+            }
             std::thread::sleep(Duration::from_millis(20));
         }
-        None
     }
 
     /// Stops the fake; returns its final result.

@@ -237,7 +237,11 @@ async fn run(
     // Leave the nodes free for the next central (and stop their radios' notifications).
     let addresses: Vec<(String, Address)> = shared.connected.borrow().iter().cloned().collect();
     for (adapter, addr) in addresses {
-        if let Ok(d) = shared.session.adapter(&adapter).and_then(|a| a.device(addr)) {
+        if let Ok(d) = shared
+            .session
+            .adapter(&adapter)
+            .and_then(|a| a.device(addr))
+        {
             let _ = tokio::time::timeout(Duration::from_secs(1), d.disconnect()).await;
         }
     }
@@ -556,19 +560,18 @@ async fn session(
         format!("{addr} connected; resolving services"),
     )
     .await;
-    let (frames, identity) = match tokio::time::timeout(STEP_TIMEOUT, find_characteristics(device))
-        .await
-    {
-        Ok(Ok(c)) => c,
-        Ok(Err(why)) => {
-            let _ = tokio::time::timeout(STEP_TIMEOUT, device.disconnect()).await;
-            return Outcome::Retry(why);
-        }
-        Err(_) => {
-            let _ = tokio::time::timeout(STEP_TIMEOUT, device.disconnect()).await;
-            return Outcome::Retry("services not resolved in time".to_owned());
-        }
-    };
+    let (frames, identity) =
+        match tokio::time::timeout(STEP_TIMEOUT, find_characteristics(device)).await {
+            Ok(Ok(c)) => c,
+            Ok(Err(why)) => {
+                let _ = tokio::time::timeout(STEP_TIMEOUT, device.disconnect()).await;
+                return Outcome::Retry(why);
+            }
+            Err(_) => {
+                let _ = tokio::time::timeout(STEP_TIMEOUT, device.disconnect()).await;
+                return Outcome::Retry("services not resolved in time".to_owned());
+            }
+        };
     let id = match tokio::time::timeout(STEP_TIMEOUT, identity.read()).await {
         Ok(Ok(bytes)) => match NodeIdentity::parse(&bytes) {
             Ok(id) => id,
@@ -611,12 +614,7 @@ async fn session(
         SourceState::Notifying,
         format!(
             "{addr} node 0x{:04x} wheel {} at {} Hz, firmware {}.{}.{}: notifications on",
-            id.node_id,
-            id.wheel,
-            id.sample_rate_hz,
-            id.firmware.0,
-            id.firmware.1,
-            id.firmware.2
+            id.node_id, id.wheel, id.sample_rate_hz, id.firmware.0, id.firmware.1, id.firmware.2
         ),
     )
     .await;
@@ -676,7 +674,9 @@ async fn find_characteristics(
         }
         return match (frames, identity) {
             (Some(f), Some(i)) => Ok((f, i)),
-            (None, _) => Err(format!("the service has no frame characteristic {FRAMES_UUID}")),
+            (None, _) => Err(format!(
+                "the service has no frame characteristic {FRAMES_UUID}"
+            )),
             (_, None) => Err(format!(
                 "the service has no identity characteristic {IDENTITY_UUID}"
             )),

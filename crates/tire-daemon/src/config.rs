@@ -505,7 +505,9 @@ impl Config {
                     {
                         return Err(bad(
                             &field("adapter"),
-                            format!("must be a BlueZ adapter name such as \"hci0\", got {adapter:?}"),
+                            format!(
+                                "must be a BlueZ adapter name such as \"hci0\", got {adapter:?}"
+                            ),
                         ));
                     }
                     if !cfg!(feature = "ble") {
@@ -531,7 +533,11 @@ impl Config {
                     };
                     if let Some(j) = self.wheels[..i].iter().position(same) {
                         return Err(bad(
-                            &field(if address.is_some() { "address" } else { "node_id" }),
+                            &field(if address.is_some() {
+                                "address"
+                            } else {
+                                "node_id"
+                            }),
                             format!("the same node is already read by wheel[{j}]"),
                         ));
                     }
@@ -820,10 +826,26 @@ source = { kind = "ble", node_id = 0x1234, adapter = "hci1" }
                 "address = \"AA:BB:CC:DD:EE:01\", node_id = 3",
                 "wheel[0].source.address",
             ),
-            ("address = \"AA:BB:CC:DD:EE:01\"", "adapter = \"hci0\"", "wheel[0].source.address"),
-            ("AA:BB:CC:DD:EE:01", "AA:BB:CC:DD:EE", "wheel[0].source.address"),
-            ("AA:BB:CC:DD:EE:01", "AA:BB:CC:DD:EE:0G", "wheel[0].source.address"),
-            ("adapter = \"hci1\"", "adapter = \"../x\"", "wheel[1].source.adapter"),
+            (
+                "address = \"AA:BB:CC:DD:EE:01\"",
+                "adapter = \"hci0\"",
+                "wheel[0].source.address",
+            ),
+            (
+                "AA:BB:CC:DD:EE:01",
+                "AA:BB:CC:DD:EE",
+                "wheel[0].source.address",
+            ),
+            (
+                "AA:BB:CC:DD:EE:01",
+                "AA:BB:CC:DD:EE:0G",
+                "wheel[0].source.address",
+            ),
+            (
+                "adapter = \"hci1\"",
+                "adapter = \"../x\"",
+                "wheel[1].source.adapter",
+            ),
         ] {
             let text = BLE.replace(from, to);
             match parse(&text).unwrap_err() {

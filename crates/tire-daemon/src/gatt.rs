@@ -195,7 +195,10 @@ mod tests {
         let t = Instant::now();
         let n = Notification::new(&[1, 2, 3], false, t);
         assert_eq!(n.bytes(), &[1, 2, 3]);
-        assert_eq!(Notification::new(&[1, 2, 3], true, t).bytes(), &[1, 2, 3, 0]);
+        assert_eq!(
+            Notification::new(&[1, 2, 3], true, t).bytes(),
+            &[1, 2, 3, 0]
+        );
         let full = vec![7u8; MAX_NOTIFICATION];
         assert_eq!(
             Notification::new(&full, true, t).bytes().len(),

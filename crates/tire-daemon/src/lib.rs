@@ -33,9 +33,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-pub mod config;
 #[cfg(feature = "ble")]
 pub mod ble;
+pub mod config;
 pub mod daemon;
 pub mod gatt;
 pub mod latency;

@@ -355,12 +355,12 @@ pub fn start(
                 #[cfg(feature = "ble")]
                 {
                     let target = match (address, node_id) {
-                        (Some(a), _) => crate::ble::Target::Address(
-                            a.parse().map_err(|_| SourceError::BleAddress {
+                        (Some(a), _) => crate::ble::Target::Address(a.parse().map_err(|_| {
+                            SourceError::BleAddress {
                                 wheel: w.name.clone(),
                                 address: a.clone(),
-                            })?,
-                        ),
+                            }
+                        })?),
                         (None, Some(id)) => crate::ble::Target::NodeId(*id),
                         // Validation requires one of the two.
                         (None, None) => crate::ble::Target::NodeId(0),

@@ -97,7 +97,15 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
     let dir = tempfile::tempdir().unwrap();
     let speeds = [30.0, 40.0, 50.0, 60.0];
     let nodes: Vec<NodeFrames> = (0..4u8)
-        .map(|w| NodeFrames::simulate(w, 0x7100 + u16::from(w), speeds[w as usize], 40 + u64::from(w), 4.0))
+        .map(|w| {
+            NodeFrames::simulate(
+                w,
+                0x7100 + u16::from(w),
+                speeds[w as usize],
+                40 + u64::from(w),
+                4.0,
+            )
+        })
         .collect();
     let addresses = [
         "C0:FF:EE:00:00:01",
@@ -120,7 +128,10 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
         format!("{{ kind = \"ble\", address = {:?} }}", addresses[0]),
         format!("{{ kind = \"ble\", address = {:?} }}", addresses[1]),
         format!("{{ kind = \"ble\", node_id = 0x{:04x} }}", nodes[2].node_id),
-        format!("{{ kind = \"ble\", node_id = 0x{:04x}, adapter = \"hci0\" }}", nodes[3].node_id),
+        format!(
+            "{{ kind = \"ble\", node_id = 0x{:04x}, adapter = \"hci0\" }}",
+            nodes[3].node_id
+        ),
     ];
     let cfg = config(dir.path(), &service, &sources);
     let daemon = daemon_on_bus(&cfg, &bus.address);
@@ -132,10 +143,15 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
             if let Some(r) = fake.wait_done(Duration::ZERO) {
                 break r;
             }
-            assert!(Instant::now() < deadline, "the fake never finished streaming");
+            assert!(
+                Instant::now() < deadline,
+                "the fake never finished streaming"
+            );
         }
     };
-    observe_until(&mut ble, &est, &status, Duration::from_millis(500), |_| false);
+    observe_until(&mut ble, &est, &status, Duration::from_millis(500), |_| {
+        false
+    });
     let stderr = stop_daemon(daemon);
     let _ = fake.stop();
     eprintln!("{stderr}");
@@ -144,7 +160,11 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
     let last = ble.last_status();
     for (i, n) in result["nodes"].as_array().unwrap().iter().enumerate() {
         let sent = n["sent_frames"].as_u64().unwrap();
-        assert_eq!(sent, nodes[i].frames.len() as u64, "node {i} sent everything");
+        assert_eq!(
+            sent,
+            nodes[i].frames.len() as u64,
+            "node {i} sent everything"
+        );
         assert_eq!(last.wheels[i].frames, sent, "wheel {i} decoded every frame");
         assert_eq!((last.wheels[i].gaps, last.wheels[i].crc_errors), (0, 0));
     }
@@ -193,13 +213,19 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
             pty.poll(&est, &status);
         }
     });
-    observe_until(&mut pty, &est, &status, Duration::from_millis(500), |_| false);
+    observe_until(&mut pty, &est, &status, Duration::from_millis(500), |_| {
+        false
+    });
     let _ = stop_daemon(daemon);
 
     for w in 0..4u32 {
         let a: Vec<_> = ble.of(w).iter().map(fingerprint).collect();
         let b: Vec<_> = pty.of(w).iter().map(fingerprint).collect();
-        eprintln!("wheel {w}: {} estimates over BLE, {} over the pty", a.len(), b.len());
+        eprintln!(
+            "wheel {w}: {} estimates over BLE, {} over the pty",
+            a.len(),
+            b.len()
+        );
         assert!(a.len() >= 15, "wheel {w}: only {} estimates", a.len());
         assert_eq!(a, b, "wheel {w}: BLE and pty estimates differ");
     }
@@ -235,10 +261,15 @@ fn a_one_second_disconnect_is_a_measured_gap_with_stale_status_and_then_resumes(
             if let Some(r) = fake.wait_done(Duration::ZERO) {
                 break r;
             }
-            assert!(Instant::now() < deadline, "the fake never finished streaming");
+            assert!(
+                Instant::now() < deadline,
+                "the fake never finished streaming"
+            );
         }
     };
-    observe_until(&mut obs, &est, &status, Duration::from_millis(400), |_| false);
+    observe_until(&mut obs, &est, &status, Duration::from_millis(400), |_| {
+        false
+    });
     let stderr = stop_daemon(daemon);
     let _ = fake.stop();
     eprintln!("{stderr}");
@@ -296,7 +327,11 @@ fn a_one_second_disconnect_is_a_measured_gap_with_stale_status_and_then_resumes(
         .iter()
         .filter(|e| e.sensor_time_s() > f64::from(b) / rate)
         .collect();
-    assert!(after.len() >= 5, "only {} estimates after the gap", after.len());
+    assert!(
+        after.len() >= 5,
+        "only {} estimates after the gap",
+        after.len()
+    );
     assert!(
         after.iter().any(|e| e.flags & flags::GAP != 0),
         "the first pass after the gap carries no GAP: {:?}",
@@ -329,7 +364,10 @@ fn a_node_advertising_another_service_is_ignored() {
     let cfg = config(
         dir.path(),
         &service,
-        &[format!("{{ kind = \"ble\", node_id = 0x{:04x} }}", node.node_id)],
+        &[format!(
+            "{{ kind = \"ble\", node_id = 0x{:04x} }}",
+            node.node_id
+        )],
     );
     let daemon = daemon_on_bus(&cfg, &bus.address);
     let mut obs = Observed::default();
@@ -339,9 +377,14 @@ fn a_node_advertising_another_service_is_ignored() {
         if let Some(r) = fake.wait_done(Duration::ZERO) {
             break r;
         }
-        assert!(Instant::now() < deadline, "the fake never finished streaming");
+        assert!(
+            Instant::now() < deadline,
+            "the fake never finished streaming"
+        );
     };
-    observe_until(&mut obs, &est, &status, Duration::from_millis(300), |_| false);
+    observe_until(&mut obs, &est, &status, Duration::from_millis(300), |_| {
+        false
+    });
     let _ = stop_daemon(daemon);
     let _ = fake.stop();
     let (s, o) = (&result["nodes"][0], &result["nodes"][1]);
@@ -388,9 +431,14 @@ fn oversized_and_garbage_notifications_are_counted_and_never_stop_the_stream() {
         if let Some(r) = fake.wait_done(Duration::ZERO) {
             break r;
         }
-        assert!(Instant::now() < deadline, "the fake never finished streaming");
+        assert!(
+            Instant::now() < deadline,
+            "the fake never finished streaming"
+        );
     };
-    observe_until(&mut obs, &est, &status, Duration::from_millis(300), |_| false);
+    observe_until(&mut obs, &est, &status, Duration::from_millis(300), |_| {
+        false
+    });
     assert!(daemon.running(), "the daemon died");
     let stderr = stop_daemon(daemon);
     let _ = fake.stop();
@@ -414,7 +462,10 @@ fn oversized_and_garbage_notifications_are_counted_and_never_stop_the_stream() {
         .iter()
         .filter(|e| e.is_valid() && e.sensor_time_s() > 300.0 * 27.0 / 8000.0)
         .count();
-    assert!(late >= 3, "only {late} VALID estimates after the bad values");
+    assert!(
+        late >= 3,
+        "only {late} VALID estimates after the bad values"
+    );
     // The wheel whose node never appears is scanning, stale, and harmless.
     let absent = obs.last_status().wheels[0];
     assert_eq!(absent.stale, 1);

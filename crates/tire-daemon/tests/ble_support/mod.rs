@@ -107,11 +107,7 @@ impl NodeFrames {
         for s in sim {
             if let Some(f) = encoder.push(s) {
                 let n = f.frame().samples().len() as u32;
-                frames.push((
-                    f.frame().header.first_sample + n,
-                    n,
-                    f.as_bytes().to_vec(),
-                ));
+                frames.push((f.frame().header.first_sample + n, n, f.as_bytes().to_vec()));
             }
         }
         NodeFrames {

@@ -402,9 +402,8 @@ async fn run_wheel(w: BleWheel, mut feed: Feed, shared: &Shared) {
         }
     };
     loop {
+        // A node found by scanning comes claimed: held while its identity is checked.
         let addr = scan(&adapter, &w, known, &rejected, shared, &feed).await;
-        // A node found by scanning is held while its identity is checked.
-        shared.claimed.borrow_mut().insert(addr);
         let device = match adapter.device(addr) {
             Ok(d) => d,
             Err(e) => {
@@ -519,7 +518,9 @@ async fn scan(
             }
         }
         for a in fresh {
-            if candidate(a).await {
+            // The claim is taken here, after the awaits of `candidate`: two wheels scanning by
+            // node id must never both pass the check and open one node.
+            if candidate(a).await && (known == Some(a) || shared.claimed.borrow_mut().insert(a)) {
                 return a;
             }
         }

@@ -161,8 +161,8 @@ fn no_valid_estimate_rests_on_a_lost_flagged_late_or_implausible_sample() {
             a.reordered += i.reordered;
             a.outages += i.outages;
             a.stalls += i.stalls;
-            for k in 0..4 {
-                a.flagged[k] += i.flagged[k];
+            for (sum, n) in a.flagged.iter_mut().zip(i.flagged) {
+                *sum += n;
             }
         }
         t.runs += 1;

@@ -442,6 +442,10 @@ pub enum ReplayError {
 
 /// One message of a recording, decoded.
 #[derive(Debug, Clone, PartialEq)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "moved once per message; boxing the frame would allocate per frame on replay"
+)]
 pub enum ReplayItem {
     /// A raw frame.
     Frame(Frame),

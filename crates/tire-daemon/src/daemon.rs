@@ -160,6 +160,10 @@ pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError>
     })
 }
 
+#[allow(
+    clippy::large_enum_variant,
+    reason = "sent through a bounded channel; boxing the frame would allocate per frame on the processing thread"
+)]
 enum RecordMessage {
     Frame {
         log_time_ns: u64,

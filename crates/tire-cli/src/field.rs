@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use tire_dsp::{ChainConfig, FeatureChain, Sample};
+use tire_dsp::{ChainConfig, FeatureChain};
 use tire_io::record::Replay;
 use tire_io::{Continuity, Decoder, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, WheelPosition};
 
@@ -510,16 +510,10 @@ impl WheelReplay {
             self.chain.gap(samples.len() as u64);
             return;
         }
-        let frame_saturated = h.flags.contains(FrameFlags::ACCEL_SATURATED);
         for raw in samples {
-            let sample = Sample {
-                radial_mps2: raw.radial_mps2(),
-                strain_ue: raw.strain_ue(),
-                // As the daemon feeds it: the node's frame flag is its own word that the
-                // sensor saturated somewhere in this frame.
-                saturated: raw.accel_saturated() || frame_saturated,
-            };
-            if let Some(p) = self.chain.push(sample) {
+            // The one mapping from a wire sample and its frame's flags to what the chain sees
+            // (the daemon's too): saturation, clipping and a source fault travel with it.
+            if let Some(p) = self.chain.push(raw.chain_sample(h.flags)) {
                 self.passes.push((self.origin_s, p));
             }
         }

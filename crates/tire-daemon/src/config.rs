@@ -844,7 +844,12 @@ source = { kind = "ble", node_id = 0x1234, adapter = "hci1" }
             (
                 "adapter = \"hci1\"",
                 "adapter = \"../x\"",
-                "wheel[1].source.adapter",
+                // Without the feature, the first (valid) BLE wheel already stops validation.
+                if cfg!(feature = "ble") {
+                    "wheel[1].source.adapter"
+                } else {
+                    "wheel[0].source.kind"
+                },
             ),
         ] {
             let text = BLE.replace(from, to);

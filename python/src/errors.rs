@@ -211,6 +211,20 @@ pub fn replay(path: &Path, e: tire_io::record::ReplayError) -> PyErr {
     }
 }
 
+/// A recording problem found outside the reader itself (e.g. while turning a recording into
+/// training rows): `RecordingError` naming the file, with no byte offset or partial result.
+pub fn recording_msg(path: &Path, message: String) -> PyErr {
+    with_attrs::<RecordingError>(
+        message,
+        vec![
+            ("path", Some(path.display().to_string()).into()),
+            ("topic", Attr::Text(None)),
+            ("offset_bytes", Attr::Text(None)),
+            ("partial", Attr::Text(None)),
+        ],
+    )
+}
+
 /// Registers the exception classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();

@@ -2,7 +2,7 @@
 
 Pure Python: needs only the official PyPI client ``iceoryx2==0.10.0`` (the same release as
 the daemon's Rust crate), not the compiled ``tirefriction`` module. The ctypes structures
-mirror ``crates/tire-daemon/src/payload.rs`` field for field and return the same
+mirror ``crates/tire-bus/src/payload.rs`` field for field and return the same
 ``type_name()``; the service settings below are the daemon's (``payload::qos``), because
 iceoryx2 refuses to open a service with weaker settings and a subscriber left at the default
 buffer of 2 silently loses estimates. ``docs/ipc.md`` documents the layout.
@@ -61,7 +61,7 @@ STATUS_SERVICE_NAME = "tire/friction/status"
 #: Wheel slots in :class:`DaemonStatus`.
 MAX_WHEELS = 4
 
-# Quality of service, identical to crates/tire-daemon/src/payload.rs `qos`.
+# Quality of service, identical to crates/tire-bus/src/payload.rs `qos`.
 SUBSCRIBER_BUFFER_SIZE = 64
 HISTORY_SIZE = 28
 SUBSCRIBER_MAX_BORROWED_SAMPLES = 4

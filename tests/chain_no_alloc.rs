@@ -30,6 +30,7 @@ fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
             radial_mps2: c[2] as f32 * 0.980665,
             strain_ue,
             saturated,
+            ..Sample::default()
         })
         .collect();
     assert_eq!(samples.len(), 480_000);

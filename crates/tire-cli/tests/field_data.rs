@@ -8,7 +8,7 @@ use std::process::Command;
 
 use tire_cli::dataset::{self, DatasetConfig, DatasetRow, match_truth};
 use tire_cli::field::{self, PassCounts};
-use tire_dsp::{ChainConfig, Sample};
+use tire_dsp::ChainConfig;
 use tire_io::WheelPosition;
 use tire_io::record::{Replay, ReplayItem};
 use tire_nn::{EstimateFlags, Estimator, FrictionEstimate, Model};
@@ -80,11 +80,7 @@ fn estimates(path: &Path) -> Vec<(u8, FrictionEstimate)> {
         if let ReplayItem::Frame(f) = item.unwrap().item {
             let w = f.header.wheel.0;
             for raw in f.samples() {
-                let s = Sample {
-                    radial_mps2: raw.radial_mps2(),
-                    strain_ue: raw.strain_ue(),
-                    saturated: raw.accel_saturated(),
-                };
+                let s = raw.chain_sample(f.header.flags);
                 if let Some(e) = est[usize::from(w)].push(s) {
                     out.push((w, e));
                 }

@@ -30,11 +30,7 @@ fn estimator() -> Estimator {
 }
 
 fn chain_sample(r: &RawSample) -> Sample {
-    Sample {
-        radial_mps2: r.radial_mps2(),
-        strain_ue: r.strain_ue(),
-        saturated: r.accel_saturated(),
-    }
+    r.chain_sample(tire_io::FrameFlags::empty())
 }
 
 /// The drives: braking from 35 km/h over the paper's snow patch, and 6 s at 30 km/h across

@@ -286,12 +286,15 @@ fn a_stream_may_switch_layouts_and_its_counters_run_on() {
     for (a, b) in samples.iter().zip(&back) {
         assert_eq!(a.accel_counts[2], b.accel_counts[2]);
         assert_eq!(a.strain_counts, b.strain_counts);
-/// The byte dumps in docs/protocol.md §4 are the oracle's vectors, so a third party who
+    }
+}
+
+/// The byte dumps in docs/protocol.md (§4 for layout 1, §7 for layout 2) are the oracle's vectors, so a third party who
 /// copies them from the page gets bytes the decoder accepts.
 #[test]
 fn every_vector_is_printed_byte_for_byte_in_the_protocol_page() {
     let page = include_str!("../../../docs/protocol.md");
-    let section = &page[page.find("## 4. Test vectors").unwrap()..page.find("## 5.").unwrap()];
+    let section = page;
     // Per line, the run of two-digit hex tokens it starts with (after a `raw:`/`wire:` label),
     // up to the first annotation.
     let mut dumped = Vec::new();

@@ -58,6 +58,23 @@ create_exception!(
      setting). Attributes: `row` or `feature` when the trainer named one."
 );
 
+create_exception!(
+    tirefriction,
+    CalibrationError,
+    TireFrictionError,
+    "Reference runs cannot support a calibration: too few passes, or levels that contradict a \
+     rigid high-mu surface (e.g. recorded on snow). Attribute `reason` names the kind \
+     (`too_few_passes`, `contact_length`, `centripetal_ratio`, `exponent`, `scatter`, \
+     `non_positive_feature`, `surface`, `prior`)."
+);
+create_exception!(
+    tirefriction,
+    CalibrationFormatError,
+    TireFrictionError,
+    "A calibration file could not be read, parsed or validated, or does not fit the model. \
+     Attributes: `path` and `field` (JSON path, or None)."
+);
+
 /// Value of an exception attribute.
 enum Attr {
     /// A string, or None.
@@ -204,6 +221,41 @@ pub fn recording_msg(path: &Path, message: String) -> PyErr {
     )
 }
 
+/// `tire_nn::CalibrationError` → `CalibrationError` (attribute `reason`).
+pub fn calibration(e: tire_nn::CalibrationError) -> PyErr {
+    use tire_nn::CalibrationError as C;
+    let reason = match e {
+        C::TooFewPasses { .. } => "too_few_passes",
+        C::NonPositiveFeature { .. } => "non_positive_feature",
+        C::ContactLength { .. } => "contact_length",
+        C::CentripetalRatio { .. } => "centripetal_ratio",
+        C::Exponent { .. } => "exponent",
+        C::Scatter { .. } => "scatter",
+        C::InvalidPrior => "prior",
+    };
+    calibration_msg(reason, e.to_string())
+}
+
+/// A calibration problem found by the bindings (e.g. a non-reference surface).
+pub fn calibration_msg(reason: &str, message: String) -> PyErr {
+    with_attrs::<CalibrationError>(message, vec![("reason", Some(reason.to_owned()).into())])
+}
+
+/// `tire_nn::CalibrationFileError` → `CalibrationFormatError` (attributes `path`, `field`).
+pub fn calibration_file(e: tire_nn::CalibrationFileError) -> PyErr {
+    use tire_nn::CalibrationFileError as F;
+    let path = match &e {
+        F::Read { path, .. } | F::Write { path, .. } | F::Parse { path, .. } | F::Invalid { path, .. } => {
+            path.display().to_string()
+        }
+    };
+    let field = e.field().map(str::to_owned);
+    with_attrs::<CalibrationFormatError>(
+        e.to_string(),
+        vec![("path", Some(path).into()), ("field", field.into())],
+    )
+}
+
 /// Registers the exception classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -214,5 +266,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("RecordingError", py.get_type::<RecordingError>())?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("TrainingError", py.get_type::<TrainingError>())?;
+    m.add("CalibrationError", py.get_type::<CalibrationError>())?;
+    m.add("CalibrationFormatError", py.get_type::<CalibrationFormatError>())?;
     Ok(())
 }

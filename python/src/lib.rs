@@ -4,6 +4,7 @@
 //! `tire-sim`, `tire-io`), which know nothing of Python. Arrays cross as numpy float64 (the
 //! chain itself runs in f32, as on the ECU); long loops release the GIL.
 
+mod calibration;
 mod dsp;
 mod errors;
 mod nn;
@@ -19,6 +20,7 @@ fn _tirefriction(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     dsp::register(m)?;
     nn::register(m)?;
+    calibration::register(m)?;
     sim::register(m)?;
     recording::register(m)?;
     Ok(())

@@ -25,7 +25,7 @@ const DEFAULT_MODEL_JSON: Option<&str> = Some(include_str!(env!("TIREFRICTION_DE
 const DEFAULT_MODEL_JSON: Option<&str> = None;
 
 /// Every estimate flag with its name, in bit order.
-pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 10] = [
+pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 11] = [
     ("VALID", EstimateFlags::VALID),
     ("OUT_OF_DOMAIN", EstimateFlags::OUT_OF_DOMAIN),
     ("SATURATED", EstimateFlags::SATURATED),
@@ -36,6 +36,7 @@ pub const ESTIMATE_FLAGS: [(&str, EstimateFlags); 10] = [
     ("LOW_CONFIDENCE", EstimateFlags::LOW_CONFIDENCE),
     ("EXTERNAL_SPEED", EstimateFlags::EXTERNAL_SPEED),
     ("NO_PERIOD", EstimateFlags::NO_PERIOD),
+    ("UNCALIBRATED", EstimateFlags::UNCALIBRATED),
 ];
 
 fn value_error(message: String) -> PyErr {
@@ -96,7 +97,11 @@ impl Model {
 
     fn predictions(&self, py: Python<'_>, rows: &[[f32; 5]]) -> Vec<Prediction> {
         let net = self.inner.network;
-        py.detach(|| rows.iter().map(|r| net.predict_array(r)).collect())
+        py.detach(|| {
+            rows.iter()
+                .map(|r| net.predict(&tire_dsp::FeatureVector::from_array(*r)))
+                .collect()
+        })
     }
 }
 
@@ -448,8 +453,12 @@ impl Estimator {
     ///     circumference_m: rolling circumference for V, m (default 1.99).
     ///     window_length, polyorder: Savitzky–Golay smoothing (SPEC: 51, 2).
     ///     min_confidence: confidence below which an estimate is not VALID (default 0.5).
+    ///     calibration: this installation's :class:`Calibration` (``calibrate`` or
+    ///         ``Calibration.load``); without one the model's default calibration (the
+    ///         nominal simulated tire) is used and passes it cannot stand behind are flagged
+    ///         UNCALIBRATED.
     #[new]
-    #[pyo3(signature = (model = None, fs = 8000.0, circumference_m = None, *, window_length = 51, polyorder = 2, min_confidence = None))]
+    #[pyo3(signature = (model = None, fs = 8000.0, circumference_m = None, *, window_length = 51, polyorder = 2, min_confidence = None, calibration = None))]
     fn new(
         model: Option<&Model>,
         fs: f64,
@@ -457,11 +466,23 @@ impl Estimator {
         window_length: usize,
         polyorder: usize,
         min_confidence: Option<f32>,
+        calibration: Option<&crate::calibration::Calibration>,
     ) -> PyResult<Self> {
-        let network = match model {
-            Some(m) => m.inner.network,
-            None => Model::embedded_default()?.network,
+        let model = match model {
+            Some(m) => m.inner.clone(),
+            None => Model::embedded_default()?,
         };
+        let network = model
+            .network_for(calibration.map(|c| &c.inner.calibration))
+            .map_err(|e| {
+                errors::calibration_file(tire_nn::CalibrationFileError::Invalid {
+                    path: std::path::PathBuf::from("<calibration>"),
+                    field: ".".to_owned(),
+                    problem: tire_nn::CalibrationProblem::Format {
+                        found: e.to_string(),
+                    },
+                })
+            })?;
         let config = chain_config(fs, circumference_m, window_length, polyorder)?;
         let mut inner = tire_nn::Estimator::new(network, &config).map_err(errors::config)?;
         if let Some(c) = min_confidence {

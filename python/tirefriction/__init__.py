@@ -9,6 +9,8 @@ chain itself runs in f32, as on the ECU):
   per-revolution features (``FEATURE_NAMES``, SI units: W in metres);
 - :class:`Model`, :class:`Estimator`, :class:`Estimate`, :func:`train` — the 5-7-1 network
   and THE per-wheel chain the daemon runs;
+- :func:`calibrate`, :class:`Calibration` — a wheel's calibration on the reference surface
+  (docs/calibration.md);
 - :func:`simulate` — the in-tire signal simulator with ground truth (all data simulated);
 - :func:`read_mcap` — MCAP recordings of the daemon or ``tire sim --out``.
 
@@ -26,6 +28,9 @@ from tirefriction._tirefriction import (
     FEATURE_UNITS,
     PASS_FLAG_BITS,
     SURFACE_NAMES,
+    Calibration,
+    CalibrationError,
+    CalibrationFormatError,
     ConfigError,
     ContactPatch,
     Estimate,
@@ -39,6 +44,7 @@ from tirefriction._tirefriction import (
     TireFrictionError,
     TrainingError,
     __version__,
+    calibrate,
     detect_contact_patches,
     extract_features,
     read_mcap,
@@ -69,6 +75,9 @@ __all__ = [
     "FEATURE_NAMES",
     "FEATURE_UNITS",
     "SURFACE_NAMES",
+    "Calibration",
+    "CalibrationError",
+    "CalibrationFormatError",
     "ConfigError",
     "ContactPatch",
     "Estimate",
@@ -84,6 +93,7 @@ __all__ = [
     "TireFrictionError",
     "TrainingError",
     "__version__",
+    "calibrate",
     "detect_contact_patches",
     "extract_features",
     "read_mcap",

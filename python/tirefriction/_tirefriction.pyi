@@ -45,6 +45,13 @@ class TrainingError(TireFrictionError):
     row: int | None
     feature: str | None
 
+class CalibrationError(TireFrictionError):
+    reason: str | None
+
+class CalibrationFormatError(TireFrictionError):
+    path: str | None
+    field: str | None
+
 def savgol_coeffs(
     window_length: int,
     polyorder: int,
@@ -162,6 +169,7 @@ class Estimator:
         window_length: int = 51,
         polyorder: int = 2,
         min_confidence: float | None = None,
+        calibration: Calibration | None = None,
     ) -> None: ...
     def process(
         self,
@@ -181,6 +189,30 @@ class Estimator:
     def fs(self) -> float: ...
     @property
     def min_confidence(self) -> float: ...
+
+class Calibration:
+    @staticmethod
+    def load(path: str | os.PathLike[str]) -> Calibration: ...
+    def save(self, path: str | os.PathLike[str]) -> None: ...
+    def to_json(self) -> str: ...
+    @property
+    def passes(self) -> int: ...
+    @property
+    def exponents_fitted(self) -> bool: ...
+    @property
+    def surface(self) -> str: ...
+    @property
+    def speed_range_mps(self) -> tuple[float, float]: ...
+    def reference(self, speed_mps: float) -> tuple[float, float, float, float]: ...
+
+def calibrate(
+    runs: Sequence[tuple[_ArrayLike, _ArrayLike]],
+    *,
+    fs: float = 8000.0,
+    circumference_m: float | None = None,
+    surface: str = "cement",
+    model: Model | None = None,
+) -> Calibration: ...
 
 def train(
     features: _ArrayLike,

@@ -96,6 +96,7 @@ class Flags:
     LOW_CONFIDENCE = 1 << 7
     EXTERNAL_SPEED = 1 << 8
     NO_PERIOD = 1 << 9
+    UNCALIBRATED = 1 << 12
     STALE = 1 << 16
 
     NAMES = (
@@ -109,6 +110,7 @@ class Flags:
         (LOW_CONFIDENCE, "low-confidence"),
         (EXTERNAL_SPEED, "external-speed"),
         (NO_PERIOD, "no-period"),
+        (UNCALIBRATED, "uncalibrated"),
         (STALE, "stale"),
     )
 

@@ -17,10 +17,12 @@ use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
 use tire_dsp::{ChainConfig, FeatureChain, FeatureVector, Pass, Sample};
+use tire_nn::calibration::REFERENCED;
 use tire_nn::train::LabelledVector;
+use tire_nn::{Calibration, CalibrationPrior};
 use tire_sim::{
-    BrakeStart, PassTruth, Road, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
-    kmh_to_mps,
+    BrakeStart, Installation, InstallationSpread, PassTruth, Road, Scenario, SimSample, Simulator,
+    SpeedProfile, SurfaceKind, kmh_to_mps,
 };
 
 use crate::CliError;
@@ -89,8 +91,165 @@ pub struct DatasetConfig {
     /// measured V scatters by a few ‰ around 10, stay in), and the last revolutions of a
     /// hard stop (below ≈ 9 km/h at 0.75 g) are where the chain's edge timing breaks down.
     pub min_speed_kmh: f64,
-    /// The signal chain (same defaults as the daemon).
+    /// The signal chain (same defaults as the daemon). With installations, its circumference
+    /// is replaced by each installation's (the user configures the tire they drive).
     pub chain: ChainConfig,
+    /// Randomised installations, each with its own calibration drive; `None` simulates the
+    /// nominal tire only and writes no reference columns.
+    pub installations: Option<InstallationPlan>,
+}
+
+/// How many installations a dataset draws and from which ranges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstallationPlan {
+    /// Number of installations; every run belongs to one of them.
+    pub count: usize,
+    /// Ranges they are drawn from.
+    pub spread: InstallationSpread,
+}
+
+impl Default for InstallationPlan {
+    fn default() -> Self {
+        Self {
+            count: 60,
+            spread: InstallationSpread::default(),
+        }
+    }
+}
+
+/// Seconds driven at each of the two speeds of a simulated calibration drive (20 s in all:
+/// the shortest drive docs/calibration.md promises to work).
+pub const CALIBRATION_SECONDS_PER_SPEED: f64 = 10.0;
+
+/// The calibration drive of an installation: constant speed on cement at each of `speeds_kmh`
+/// for `seconds_each`, through the chain, fitted by [`Calibration::fit`] — the same code a
+/// user's `tire calibrate` runs. Both speeds share `seed`, so they are one drive of one
+/// installation (same nuisance draw).
+pub fn calibration_drive(
+    installation: &Installation,
+    surface: SurfaceKind,
+    speeds_kmh: &[f64],
+    seconds_each: f64,
+    seed: u64,
+    chain: &ChainConfig,
+    prior: &CalibrationPrior,
+) -> Result<Calibration, CliError> {
+    let mut chain = chain.clone();
+    chain.circumference_m = installation.rolling_circumference_m as f32;
+    let mut passes = Vec::new();
+    for &kmh in speeds_kmh {
+        let mut scenario =
+            Scenario::constant(kmh_to_mps(kmh), Road::uniform(surface), seconds_each, seed);
+        installation.apply(&mut scenario);
+        passes.extend(trusted_passes(&scenario, &chain, "calibration drive")?);
+    }
+    Calibration::fit(&passes, chain.circumference_m, prior).map_err(|source| CliError::Calibration {
+        what: format!("simulated drive on {surface} at {speeds_kmh:?} km/h, seed {seed}"),
+        source,
+    })
+}
+
+/// Feature vectors of the passes the chain trusts in one simulated run.
+pub fn trusted_passes(
+    scenario: &Scenario,
+    chain: &ChainConfig,
+    what: &str,
+) -> Result<Vec<FeatureVector>, CliError> {
+    let mut sim = Simulator::new(scenario).map_err(|source| CliError::Simulator {
+        what: what.to_owned(),
+        source,
+    })?;
+    let mut fc = FeatureChain::new(chain).map_err(CliError::Chain)?;
+    Ok(sim
+        .by_ref()
+        .filter_map(|s| fc.push(chain_sample(&s)))
+        .filter(|p| p.flags.trusted())
+        .map(|p| p.features)
+        .collect())
+}
+
+/// The two speeds of installation `k`'s calibration drive: one slow (10–25 km/h), one fast
+/// (30–50 km/h), drawn from its seed.
+pub fn calibration_speeds_kmh(seed: u64) -> [f64; 2] {
+    let u = |k: u64| (mix(seed, k) >> 11) as f64 / (1u64 << 53) as f64;
+    [10.0 + 15.0 * u(1), 30.0 + 20.0 * u(2)]
+}
+
+/// The nominal paper tire's calibration drive (20 and 40 km/h, seed 0): the default
+/// calibration shipped in the model file.
+pub fn nominal_calibration(chain: &ChainConfig) -> Result<Calibration, CliError> {
+    calibration_drive(
+        &Installation::default(),
+        SurfaceKind::Cement,
+        &[20.0, 40.0],
+        CALIBRATION_SECONDS_PER_SPEED,
+        0,
+        chain,
+        &CalibrationPrior::default(),
+    )
+}
+
+/// One drawn installation of a dataset, with its calibration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimInstallation {
+    /// Its parameters.
+    pub installation: Installation,
+    /// Its calibration drive, fitted.
+    pub calibration: Calibration,
+}
+
+/// Draws the dataset's installations and runs each one's calibration drive (on `threads`).
+pub fn installations(
+    config: &DatasetConfig,
+    plan: &InstallationPlan,
+    threads: usize,
+) -> Result<Vec<SimInstallation>, CliError> {
+    parallel_map(plan.count, threads, |k| {
+        let seed = mix(config.seed, 0xCA1B_0000_0000 | k as u64);
+        let installation = Installation::draw(&plan.spread, seed);
+        let calibration = calibration_drive(
+            &installation,
+            SurfaceKind::Cement,
+            &calibration_speeds_kmh(seed),
+            CALIBRATION_SECONDS_PER_SPEED,
+            seed,
+            &config.chain,
+            &CalibrationPrior::default(),
+        )?;
+        Ok(SimInstallation {
+            installation,
+            calibration,
+        })
+    })
+}
+
+/// `f(0..n)` on up to `threads` threads, results in index order (the first error wins).
+pub fn parallel_map<T: Send>(
+    n: usize,
+    threads: usize,
+    f: impl Fn(usize) -> Result<T, CliError> + Sync,
+) -> Result<Vec<T>, CliError> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out = std::sync::Mutex::new(Vec::with_capacity(n));
+    std::thread::scope(|scope| {
+        for _ in 0..threads.clamp(1, n.max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if i >= n {
+                        break;
+                    }
+                    let r = f(i);
+                    if let Ok(mut g) = out.lock() {
+                        g.push((i, r));
+                    }
+                }
+            });
+        }
+    });
+    let mut v = out.into_inner().unwrap_or_default();
+    v.sort_by_key(|(i, _)| *i);
+    v.into_iter().map(|(_, r)| r).collect()
 }
 
 impl Default for DatasetConfig {
@@ -103,6 +262,7 @@ impl Default for DatasetConfig {
             passes_per_run: 8,
             min_speed_kmh: 9.5,
             chain: ChainConfig::default(),
+            installations: Some(InstallationPlan::default()),
         }
     }
 }
@@ -136,13 +296,37 @@ pub struct DatasetRow {
     pub true_entry_s: f64,
     /// Truth: exit time, s.
     pub true_exit_s: f64,
+    /// Installation (or recording) the row belongs to; cross-validation by group never
+    /// validates on a group it trained on. Empty when unknown.
+    pub group: String,
+    /// The installation's calibration reference of `eps_peak`, `W`, `A_pp`, `sigma` at this
+    /// pass's V (columns `ref_eps_peak_ue`, `ref_W_m`, `ref_A_pp_mps2`, `ref_sigma_mps2`).
+    pub reference: Option<[f32; REFERENCED]>,
 }
 
 impl DatasetRow {
+    /// The features the net is trained on: relative to the row's reference when it has one
+    /// (V unchanged, the others divided by their reference level), else absolute.
+    pub fn net_features(&self) -> FeatureVector {
+        match self.reference {
+            Some(r) => {
+                let f = self.features;
+                FeatureVector {
+                    speed_mps: f.speed_mps,
+                    strain_peak_ue: f.strain_peak_ue / r[0],
+                    contact_length_m: f.contact_length_m / r[1],
+                    accel_pp_mps2: f.accel_pp_mps2 / r[2],
+                    sigma_mps2: f.sigma_mps2 / r[3],
+                }
+            }
+            None => self.features,
+        }
+    }
+
     /// The trainer's view of the row.
     pub fn labelled(&self) -> LabelledVector {
         LabelledVector {
-            features: self.features,
+            features: self.net_features(),
             mu: self.mu,
             surface: self.surface.clone(),
         }
@@ -207,20 +391,32 @@ pub fn run_scenario(
 }
 
 /// Simulates one run and returns its trusted, truth-matched passes (at most `max_rows`).
+#[allow(clippy::too_many_arguments)]
 fn run_rows(
     config: &DatasetConfig,
+    installs: &[SimInstallation],
     run: u32,
     condition: Condition,
     surface: SurfaceKind,
     seed: u64,
     max_rows: usize,
 ) -> Result<Vec<DatasetRow>, CliError> {
-    let scenario = run_scenario(condition, surface, config.passes_per_run, seed);
+    let mut scenario = run_scenario(condition, surface, config.passes_per_run, seed);
+    let mut chain_config = config.chain.clone();
+    // Which installation this run drives, from its seed.
+    let install = (!installs.is_empty()).then(|| {
+        let k = (mix(seed, 7) % installs.len() as u64) as usize;
+        (k, &installs[k])
+    });
+    if let Some((_, i)) = install {
+        i.installation.apply(&mut scenario);
+        chain_config.circumference_m = i.installation.rolling_circumference_m as f32;
+    }
     let mut sim = Simulator::new(&scenario).map_err(|source| CliError::Simulator {
         what: format!("dataset run {run}"),
         source,
     })?;
-    let mut chain = FeatureChain::new(&config.chain).map_err(CliError::Chain)?;
+    let mut chain = FeatureChain::new(&chain_config).map_err(CliError::Chain)?;
     let mut passes = Vec::new();
     for s in sim.by_ref() {
         if let Some(p) = chain.push(chain_sample(&s)) {
@@ -260,13 +456,15 @@ fn run_rows(
             true_contact_length_m: t.contact_length_m,
             true_entry_s: t.entry_s,
             true_exit_s: t.exit_s,
+            group: install.map_or_else(String::new, |(k, _)| format!("sim-installation-{k}")),
+            reference: install.map(|(_, i)| i.calibration.reference(p.features.speed_mps)),
         });
     }
     Ok(rows)
 }
 
 /// SplitMix64 step: derives independent run seeds from the dataset seed.
-fn mix(seed: u64, k: u64) -> u64 {
+pub fn mix(seed: u64, k: u64) -> u64 {
     let mut z = seed
         .wrapping_add(0x9E37_79B9_7F4A_7C15)
         .wrapping_add(k.wrapping_mul(0xBF58_476D_1CE4_E5B9));
@@ -284,6 +482,10 @@ pub fn generate(config: &DatasetConfig, threads: usize) -> Result<Vec<DatasetRow
             "a dataset needs size > 0, at least one surface and one condition".into(),
         ));
     }
+    let installs = match &config.installations {
+        Some(plan) => installations(config, plan, threads)?,
+        None => Vec::new(),
+    };
     let cells: Vec<(usize, Condition, SurfaceKind)> = config
         .conditions
         .iter()
@@ -304,7 +506,7 @@ pub fn generate(config: &DatasetConfig, threads: usize) -> Result<Vec<DatasetRow
                         break;
                     };
                     let quota = per_cell + usize::from(cell < extra);
-                    let r = cell_rows(config, cell, condition, surface, quota);
+                    let r = cell_rows(config, &installs, cell, condition, surface, quota);
                     if let Ok(mut guard) = results.lock() {
                         guard.push((cell, r));
                     }
@@ -333,6 +535,7 @@ pub fn generate(config: &DatasetConfig, threads: usize) -> Result<Vec<DatasetRow
 
 fn cell_rows(
     config: &DatasetConfig,
+    installs: &[SimInstallation],
     cell: usize,
     condition: Condition,
     surface: SurfaceKind,
@@ -347,7 +550,9 @@ fn cell_rows(
         }
         let seed = mix(config.seed, ((cell as u64) << 32) | k as u64);
         let take = (quota - rows.len()).min(config.passes_per_run);
-        rows.extend(run_rows(config, k as u32, condition, surface, seed, take)?);
+        rows.extend(run_rows(
+            config, installs, k as u32, condition, surface, seed, take,
+        )?);
     }
     if rows.len() < quota {
         return Err(CliError::Dataset(format!(
@@ -366,6 +571,11 @@ fn cell_rows(
 /// CSV header of a dataset file, in column order.
 pub const CSV_HEADER: &str = "run,run_seed,condition,nominal_kmh,surface,entry_s,exit_s,V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,true_speed_mps,true_contact_length_m,true_entry_s,true_exit_s";
 
+/// Optional columns after [`CSV_HEADER`]: the row's group and its calibration reference
+/// (empty cells when the row has none). A file without them reads as groupless, absolute rows.
+pub const CSV_REFERENCE_COLUMNS: [&str; 5] =
+    ["group", "ref_eps_peak_ue", "ref_W_m", "ref_A_pp_mps2", "ref_sigma_mps2"];
+
 /// Writes rows as CSV with [`CSV_HEADER`]. Floats use the shortest text that reads back to
 /// the same bits.
 pub fn write_csv(path: &Path, rows: &[DatasetRow]) -> Result<(), CliError> {
@@ -378,12 +588,16 @@ pub fn write_csv(path: &Path, rows: &[DatasetRow]) -> Result<(), CliError> {
     }
     let mut text = String::with_capacity(rows.len() * 160);
     text.push_str(CSV_HEADER);
+    for c in CSV_REFERENCE_COLUMNS {
+        text.push(',');
+        text.push_str(c);
+    }
     text.push('\n');
     for r in rows {
         let f = r.features;
         let _ = writeln!(
             text,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.run,
             r.run_seed,
             r.condition,
@@ -400,7 +614,12 @@ pub fn write_csv(path: &Path, rows: &[DatasetRow]) -> Result<(), CliError> {
             r.true_speed_mps,
             r.true_contact_length_m,
             r.true_entry_s,
-            r.true_exit_s
+            r.true_exit_s,
+            r.group,
+            r.reference.map_or_else(
+                || ",,,".to_owned(),
+                |x| format!("{},{},{},{}", x[0], x[1], x[2], x[3])
+            )
         );
     }
     let mut file = std::fs::File::create(path).map_err(io)?;
@@ -438,6 +657,10 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
             .ok_or_else(|| bad(1, format!("missing column `{name}`")))
     };
     let idx: Vec<usize> = CSV_HEADER.split(',').map(col).collect::<Result<_, _>>()?;
+    let optional: Vec<Option<usize>> = CSV_REFERENCE_COLUMNS
+        .iter()
+        .map(|c| names.iter().position(|n| n == c))
+        .collect();
     let mut rows = Vec::new();
     for (k, line) in lines.enumerate() {
         let lineno = k + 2;
@@ -473,6 +696,22 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
         let name = |c: usize| CSV_HEADER.split(',').nth(c).unwrap_or("?");
         let f32c = |c: usize| -> Result<f32, CliError> { num(get(c)?, name(c), lineno, &bad) };
         let f64c = |c: usize| -> Result<f64, CliError> { num(get(c)?, name(c), lineno, &bad) };
+        let cell = |k: usize| optional[k].and_then(|i| cells.get(i)).map(|c| c.trim());
+        let group = cell(0).unwrap_or("").to_owned();
+        let mut reference = [0.0f32; REFERENCED];
+        let mut present = 0;
+        for (k, slot) in reference.iter_mut().enumerate() {
+            if let Some(text) = cell(k + 1).filter(|c| !c.is_empty()) {
+                *slot = num(text, CSV_REFERENCE_COLUMNS[k + 1], lineno, &bad)?;
+                present += 1;
+            }
+        }
+        if present != 0 && present != REFERENCED {
+            return Err(bad(
+                lineno,
+                "the ref_* columns must be all filled or all empty".into(),
+            ));
+        }
         rows.push(DatasetRow {
             run: num(get(0)?, name(0), lineno, &bad)?,
             run_seed: num(get(1)?, name(1), lineno, &bad)?,
@@ -493,6 +732,8 @@ pub fn read_csv(path: &Path) -> Result<Vec<DatasetRow>, CliError> {
             true_contact_length_m: f32c(14)?,
             true_entry_s: f64c(15)?,
             true_exit_s: f64c(16)?,
+            group,
+            reference: (present == REFERENCED).then_some(reference),
         });
     }
     Ok(rows)

@@ -5,6 +5,8 @@
 //!   [`tire_sim`] runs, labelled with the simulator's truth; CSV in and out.
 //! - [`trace`]: a scenario pushed through [`tire_nn::Estimator`] (the per-wheel chain), with
 //!   the truth beside every estimate — the μ trace across a road change.
+//! - [`calibrate`]: a wheel's calibration from a recording on the reference surface.
+//! - [`transfer`]: leave-one-tire-out, calibrated and uncalibrated side by side.
 //! - [`reproduce`]: regenerates `docs/reproduction.md` (SPEC §4 rows, ours beside the
 //!   paper's, and the command that produced each number).
 //!
@@ -12,10 +14,12 @@
 
 use std::path::PathBuf;
 
+pub mod calibrate;
 pub mod dataset;
 pub mod reproduce;
 pub mod trace;
 pub mod training;
+pub mod transfer;
 
 /// Errors of the `tire` tool's library.
 #[derive(Debug, thiserror::Error)]
@@ -63,4 +67,16 @@ pub enum CliError {
     /// Bad command-line input.
     #[error("{0}")]
     Usage(String),
+    /// Reference passes could not support a calibration.
+    #[error("calibration ({what}): {source}")]
+    Calibration {
+        /// Which drive or recording.
+        what: String,
+        /// What is missing or contradicts the reference surface.
+        #[source]
+        source: tire_nn::CalibrationError,
+    },
+    /// A calibration file is bad.
+    #[error(transparent)]
+    CalibrationFile(#[from] tire_nn::CalibrationFileError),
 }

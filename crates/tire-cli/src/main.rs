@@ -13,11 +13,12 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 
 mod sim_cmd;
+use tire_cli::calibrate;
 use tire_cli::dataset::{self, DatasetConfig};
 use tire_cli::reproduce::{self, ReproduceConfig};
 use tire_cli::training::{self, DatasetOrigin};
 use tire_dsp::FeatureVector;
-use tire_nn::Model;
+use tire_nn::{CalibrationRecord, Model};
 use tire_nn::train::{self as trainer, TrainConfig};
 
 /// Road-friction estimation from an in-tire accelerometer and strain gauge (simulated data).
@@ -42,6 +43,31 @@ enum Command {
     Predict(PredictArgs),
     /// Regenerate docs/reproduction.md: the paper's results beside ours, with commands.
     Reproduce(ReproduceArgs),
+    /// Fit a wheel's calibration from a recording driven on the reference surface.
+    Calibrate(CalibrateArgs),
+}
+
+#[derive(Debug, Args)]
+struct CalibrateArgs {
+    /// Recording (MCAP, e.g. from `tire-daemon --record` or `tire sim --out`) driven on the
+    /// reference surface: about 20 s at two speeds or 40 s at one, 10–50 km/h.
+    #[arg(long, value_name = "REF.mcap")]
+    recording: PathBuf,
+    /// Wheel (FL, FR, RL, RR, W4…); may be omitted when the recording holds one wheel.
+    #[arg(long)]
+    wheel: Option<String>,
+    /// The surface driven; only a rigid, high-μ surface can be a reference.
+    #[arg(long, default_value = "cement")]
+    surface: String,
+    /// Rolling circumference of the tire, m (the chain's V and W depend on it).
+    #[arg(long, default_value_t = tire_dsp::ChainConfig::default().circumference_m)]
+    circumference_m: f32,
+    /// Model whose prior the fit uses (speed exponents, the reference envelope).
+    #[arg(long, short, default_value = "models/default.json")]
+    model: PathBuf,
+    /// Calibration file to write.
+    #[arg(long, short)]
+    out: PathBuf,
 }
 
 /// How to simulate a dataset.
@@ -126,6 +152,10 @@ struct EvalArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Calibration file of the installation the dataset came from; by default the rows' own
+    /// reference columns are used, else the model's default calibration.
+    #[arg(long)]
+    calibration: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -133,6 +163,9 @@ struct PredictArgs {
     /// Model file.
     #[arg(long, short, default_value = "models/default.json")]
     model: PathBuf,
+    /// Calibration file of the installation (default: the model's default calibration).
+    #[arg(long)]
+    calibration: Option<PathBuf>,
     /// One feature vector "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2" (repeatable).
     #[arg(long, short, value_name = "V,EPS,W,APP,SIGMA")]
     features: Vec<String>,
@@ -227,9 +260,38 @@ fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
             threads(a.threads),
         )?,
     };
-    let data: Vec<_> = rows.iter().map(|r| r.labelled()).collect();
+    // One calibration for all rows when given; else each row's own reference columns (the
+    // net then sees the relative features directly); else the model's default.
+    let own_references = rows.iter().all(|r| r.reference.is_some()) && model.reference.is_some();
+    let (network, data): (_, Vec<_>) = match &a.calibration {
+        Some(path) => {
+            let cal = CalibrationRecord::load(path)?;
+            let net = model.network_for(Some(&cal.calibration))?;
+            let data = rows
+                .iter()
+                .map(|r| trainer::LabelledVector {
+                    features: r.features,
+                    ..r.labelled()
+                })
+                .collect();
+            (net, data)
+        }
+        None if own_references => (
+            model.network.without_reference(),
+            rows.iter().map(|r| r.labelled()).collect(),
+        ),
+        None => (
+            model.network,
+            rows.iter()
+                .map(|r| trainer::LabelledVector {
+                    features: r.features,
+                    ..r.labelled()
+                })
+                .collect(),
+        ),
+    };
     let all: Vec<usize> = (0..data.len()).collect();
-    let e = trainer::evaluate(&model.network, &data, &all);
+    let e = trainer::evaluate(&network, &data, &all);
     println!(
         "{} on {} vectors (simulated{}):",
         a.model.display(),
@@ -269,11 +331,15 @@ fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
         return Err("give --features V,EPS,W,APP,SIGMA or --input FILE.csv".into());
     }
     let model = Model::load(&a.model)?;
+    let network = match &a.calibration {
+        Some(path) => model.network_for(Some(&CalibrationRecord::load(path)?.calibration))?,
+        None => model.network,
+    };
     println!(
         "V_mps,eps_peak_ue,W_m,A_pp_mps2,sigma_mps2,mu,confidence,out_of_domain,clamped_features"
     );
     for f in vectors {
-        let p = model.network.predict(&f);
+        let p = network.predict(&f);
         let x = f.to_array();
         println!(
             "{},{},{},{},{},{:.6},{:.6},{},{}",
@@ -303,6 +369,43 @@ fn run_reproduce(a: ReproduceArgs) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
+fn run_calibrate(a: CalibrateArgs) -> Result<(), Box<dyn Error>> {
+    let model = Model::load(&a.model)?;
+    if a.surface != "cement" {
+        return Err(format!(
+            "--surface {}: the reference must be a rigid, high-μ surface like the model's \
+             (this model knows \"cement\")",
+            a.surface
+        )
+        .into());
+    }
+    let chain = tire_dsp::ChainConfig {
+        circumference_m: a.circumference_m,
+        ..tire_dsp::ChainConfig::default()
+    };
+    let (wheel, cal) = calibrate::calibrate_recording(
+        &a.recording,
+        a.wheel.as_deref(),
+        &chain,
+        &model.calibration_prior(),
+    )?;
+    let mut record = CalibrationRecord::new(cal, &a.surface, a.circumference_m);
+    record.wheel = wheel;
+    record.source = format!(
+        "tire calibrate {} from {}",
+        env!("CARGO_PKG_VERSION"),
+        a.recording.display()
+    );
+    record.created_utc = trainer::utc_timestamp();
+    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    record.save(&a.out)?;
+    println!("{}", record.summary());
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
 fn try_main() -> Result<(), Box<dyn Error>> {
     match Cli::parse().command {
         Command::Sim(a) => sim_cmd::run(a),
@@ -311,6 +414,7 @@ fn try_main() -> Result<(), Box<dyn Error>> {
         Command::Eval(a) => run_eval(a),
         Command::Predict(a) => run_predict(a),
         Command::Reproduce(a) => run_reproduce(a),
+        Command::Calibrate(a) => run_calibrate(a),
     }
 }
 

@@ -94,7 +94,7 @@ pub struct SimArgs {
 }
 
 /// Names of the estimate flags, for the `flag_names` field of the JSON records.
-const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
+const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 11] = [
     (EstimateFlags::VALID, "VALID"),
     (EstimateFlags::OUT_OF_DOMAIN, "OUT_OF_DOMAIN"),
     (EstimateFlags::SATURATED, "SATURATED"),
@@ -105,6 +105,7 @@ const ESTIMATE_FLAG_NAMES: [(EstimateFlags, &str); 10] = [
     (EstimateFlags::LOW_CONFIDENCE, "LOW_CONFIDENCE"),
     (EstimateFlags::EXTERNAL_SPEED, "EXTERNAL_SPEED"),
     (EstimateFlags::NO_PERIOD, "NO_PERIOD"),
+    (EstimateFlags::UNCALIBRATED, "UNCALIBRATED"),
 ];
 
 /// What the chain sees of a wire sample (the receiver's view: counts back to SI).

@@ -5,8 +5,12 @@ use std::fmt::Write as _;
 
 use tire_nn::train::{self, CrossValidation, DataOrigin, Evaluation, LabelledVector, TrainConfig};
 
+use tire_dsp::{ChainConfig, FeatureVector};
+use tire_nn::calibration::REFERENCED;
+use tire_nn::{Calibration, CalibrationPrior, CalibrationRecord};
+
 use crate::CliError;
-use crate::dataset::DatasetRow;
+use crate::dataset::{self, DatasetRow};
 
 /// What a training run produced: the model file and the runs behind it.
 pub use tire_nn::train::TrainedModel as TrainingOutcome;
@@ -34,7 +38,87 @@ pub fn train_model(
         ),
         dataset_seed: origin.seed,
     };
-    Ok(train::train_model(&data, config, origin)?)
+    let mut outcome = train::train_model(&data, config, origin)?;
+    if let Some((prior, default)) = reference_of(rows, chain_for_default())? {
+        outcome.model = outcome.model.with_reference(prior, default);
+    }
+    Ok(outcome)
+}
+
+fn chain_for_default() -> &'static ChainConfig {
+    static CHAIN: std::sync::OnceLock<ChainConfig> = std::sync::OnceLock::new();
+    CHAIN.get_or_init(ChainConfig::default)
+}
+
+/// For a dataset whose rows carry calibration references: the prior a reference drive must
+/// fit (from the dataset's own installations) and the nominal tire's calibration, which
+/// the model ships as its default. `None` when the rows have no references (an absolute model).
+///
+/// Each group's reference curves are recovered exactly from its rows (`ln ref` is linear in
+/// `ln V`); the prior's exponents are their median, the tolerances three times their spread
+/// (at least the physics' default), and the accepted W at 10 m/s the groups' range widened
+/// by 15 %. The centripetal-ratio envelope stays the physics' default: the rows do not say
+/// each installation's circumference.
+pub fn reference_of(
+    rows: &[DatasetRow],
+    chain: &ChainConfig,
+) -> Result<Option<(CalibrationPrior, CalibrationRecord)>, CliError> {
+    if rows.is_empty() || rows.iter().any(|r| r.reference.is_none()) {
+        return Ok(None);
+    }
+    let mut groups = std::collections::BTreeMap::<&str, Vec<FeatureVector>>::new();
+    for r in rows {
+        if let Some(x) = r.reference {
+            groups.entry(r.group.as_str()).or_default().push(FeatureVector::from_array([
+                r.features.speed_mps,
+                x[0],
+                x[1],
+                x[2],
+                x[3],
+            ]));
+        }
+    }
+    let loose = CalibrationPrior {
+        exponent_tolerance: [f32::MAX; REFERENCED],
+        contact_length_m: [1e-6, f32::MAX],
+        centripetal_ratio: [1e-9, f32::MAX],
+        ..CalibrationPrior::default()
+    };
+    let fits: Vec<Calibration> = groups
+        .values()
+        .filter_map(|v| Calibration::fit(v, chain.circumference_m, &loose).ok())
+        .filter(|c| c.exponents_fitted)
+        .collect();
+    let base = CalibrationPrior::default();
+    let mut prior = base;
+    if fits.len() >= 3 {
+        for k in 0..REFERENCED {
+            let mut e: Vec<f32> = fits.iter().map(|c| c.curves[k].exponent).collect();
+            e.sort_by(f32::total_cmp);
+            let median = e[e.len() / 2];
+            let mean = e.iter().sum::<f32>() / e.len() as f32;
+            let sd = (e.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / e.len() as f32).sqrt();
+            prior.exponents[k] = median;
+            prior.exponent_tolerance[k] = (3.0 * sd).max(base.exponent_tolerance[k]);
+        }
+        let range = |f: &dyn Fn(&Calibration) -> f32| {
+            let (lo, hi) = fits
+                .iter()
+                .map(f)
+                .fold((f32::INFINITY, 0.0f32), |(l, h), x| (l.min(x), h.max(x)));
+            [lo / 1.15, hi * 1.15]
+        };
+        let v0 = tire_nn::calibration::REFERENCE_SPEED_MPS;
+        prior.contact_length_m = range(&|c| c.curves[1].at(v0));
+    }
+    let nominal = dataset::nominal_calibration(chain)?;
+    let mut record = CalibrationRecord::new(nominal, "cement", chain.circumference_m);
+    record.wheel = "nominal".into();
+    record.source = format!(
+        "tire-sim {}: nominal paper tire, 10 s each at 20 and 40 km/h on cement, seed 0 (simulated)",
+        env!("CARGO_PKG_VERSION")
+    );
+    Ok(Some((prior, record)))
 }
 
 /// A metrics table of an evaluation: overall, per surface, per speed bin.

@@ -136,6 +136,11 @@ pub struct WheelConfig {
     pub index: u32,
     /// Where this wheel's frames come from.
     pub source: SourceConfig,
+    /// Calibration file of this wheel's installation (`tire calibrate`, docs/calibration.md);
+    /// without one the model's default calibration (the nominal simulated tire) is used and
+    /// estimates it cannot stand behind are flagged UNCALIBRATED.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
 }
 
 /// How fast a recording is replayed.
@@ -328,6 +333,7 @@ impl Config {
                     repeat: true,
                     realtime: true,
                 },
+                calibration: None,
             })
             .collect();
         Self {

@@ -53,6 +53,24 @@ pub enum DaemonError {
     /// Bad model file (exit code 2).
     #[error("model: {0}")]
     Model(#[from] tire_nn::ModelError),
+    /// Bad calibration file (exit code 2).
+    #[error("wheel[{wheel}].calibration: {source}")]
+    Calibration {
+        /// Index of the `[[wheel]]` entry.
+        wheel: usize,
+        /// What is wrong with the file (names file and field).
+        source: tire_nn::CalibrationFileError,
+    },
+    /// A calibration was given for a model that reads absolute features (exit code 2).
+    #[error("wheel[{wheel}].calibration {}: {source}", path.display())]
+    CalibrationUnused {
+        /// Index of the `[[wheel]]` entry.
+        wheel: usize,
+        /// The calibration file.
+        path: PathBuf,
+        /// Why it cannot be applied.
+        source: tire_nn::NoReference,
+    },
     /// The recording file could not be created (exit code 2: it is a configured path).
     #[error("record.path {path}: {source}")]
     Record {
@@ -84,7 +102,11 @@ impl DaemonError {
     /// 2 for everything a user fixes in a file (config, model, record path), 1 otherwise.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Self::Config(_) | Self::Model(_) | Self::Record { .. } => 2,
+            Self::Config(_)
+            | Self::Model(_)
+            | Self::Calibration { .. }
+            | Self::CalibrationUnused { .. }
+            | Self::Record { .. } => 2,
             _ => 1,
         }
     }
@@ -126,8 +148,9 @@ pub struct RunSummary {
 pub struct Prepared {
     /// The configuration.
     pub config: Config,
-    /// The network of the model file.
-    pub network: Network,
+    /// The network of each `[[wheel]]` entry, in order: the model's with that wheel's
+    /// calibration, or its default calibration when the wheel has none.
+    pub networks: Vec<Network>,
     /// Chain parameters for every wheel.
     pub chain: ChainConfig,
 }
@@ -153,9 +176,28 @@ pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError>
         }
         .into());
     }
+    let mut networks = Vec::with_capacity(config.wheels.len());
+    for (i, w) in config.wheels.iter().enumerate() {
+        let calibration = match &w.calibration {
+            Some(path) => Some(
+                tire_nn::CalibrationRecord::load(path)
+                    .map_err(|source| DaemonError::Calibration { wheel: i, source })?
+                    .calibration,
+            ),
+            None => None,
+        };
+        let network = model.network_for(calibration.as_ref()).map_err(|source| {
+            DaemonError::CalibrationUnused {
+                wheel: i,
+                path: w.calibration.clone().unwrap_or_default(),
+                source,
+            }
+        })?;
+        networks.push(network);
+    }
     Ok(Prepared {
         config,
-        network: model.network,
+        networks,
         chain,
     })
 }
@@ -294,14 +336,14 @@ fn apply_realtime(priority: i32, log: &SyncSender<String>) {
 pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, DaemonError> {
     let Prepared {
         config,
-        network,
+        networks,
         chain,
     } = prepared;
     let stale_after_ns = config.publish.stale_after_ms * 1_000_000;
     let status_period_ns = config.publish.status_period_ms * 1_000_000;
 
     let mut wheels = Vec::with_capacity(config.wheels.len());
-    for w in &config.wheels {
+    for (w, network) in config.wheels.iter().zip(networks) {
         let mut p = WheelProcessor::new(w.index, network, &chain, stale_after_ns).map_err(|e| {
             ConfigError::Invalid {
                 origin: Origin::CommandLine,

@@ -40,6 +40,10 @@ struct Cli {
     /// Serial device of the next wheel (repeat for up to four: FL, FR, RL, RR).
     #[arg(long, value_name = "DEVICE")]
     serial: Vec<PathBuf>,
+    /// Calibration file of the next wheel (repeatable: the k-th applies to the k-th
+    /// --serial, or to the k-th [[wheel]] of --config when no --serial is given).
+    #[arg(long, value_name = "FILE")]
+    calibration: Vec<PathBuf>,
     /// Estimate service name (overrides [publish] service).
     #[arg(long, value_name = "NAME")]
     service: Option<String>,
@@ -138,9 +142,25 @@ fn load_config(cli: &Cli) -> Result<(Config, Origin, Vec<&'static str>), DaemonE
                     device: device.clone(),
                     baud_rate: 921_600,
                 },
+                calibration: None,
             })
             .collect();
         overridden.push("wheel");
+    }
+    if cli.calibration.len() > config.wheels.len() {
+        return Err(ConfigError::Invalid {
+            origin: Origin::CommandLine,
+            field: "calibration".to_owned(),
+            reason: format!(
+                "{} --calibration files for {} wheel(s)",
+                cli.calibration.len(),
+                config.wheels.len()
+            ),
+        }
+        .into());
+    }
+    for (w, c) in config.wheels.iter_mut().zip(&cli.calibration) {
+        w.calibration = Some(c.clone());
     }
     Ok((config, origin, overridden))
 }

@@ -88,13 +88,16 @@ pub mod flags {
     pub const EXTERNAL_SPEED: u32 = E::EXTERNAL_SPEED.bits() as u32;
     /// No previous contact-patch entry (first pass or first after a gap).
     pub const NO_PERIOD: u32 = E::NO_PERIOD.bits() as u32;
+    /// On the model's default calibration (no calibration of this installation) and not a
+    /// pass the model can stand behind on an unknown installation (docs/calibration.md).
+    pub const UNCALIBRATED: u32 = E::UNCALIBRATED.bits() as u32;
     /// Daemon: the samples of this pass reached the daemon more than `stale_after_ms` later
     /// than timely samples do (a link stall delivered them in a late burst), so μ describes
     /// road the tire has long left. Never set together with [`VALID`].
     pub const STALE: u32 = 1 << 16;
 
     /// Flag names in bit order, for printing.
-    pub const NAMES: [(u32, &str); 11] = [
+    pub const NAMES: [(u32, &str); 12] = [
         (VALID, "valid"),
         (OUT_OF_DOMAIN, "out-of-domain"),
         (SATURATED, "saturated"),
@@ -105,6 +108,7 @@ pub mod flags {
         (LOW_CONFIDENCE, "low-confidence"),
         (EXTERNAL_SPEED, "external-speed"),
         (NO_PERIOD, "no-period"),
+        (UNCALIBRATED, "uncalibrated"),
         (STALE, "stale"),
     ];
 }

@@ -341,3 +341,81 @@ fn bad_arguments_exit_2_and_say_what_is_wrong() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--duration"), "{err}");
 }
+
+/// A calibration file that validates (the nominal tire's, as the default model ships it).
+fn calibration() -> Value {
+    let m = model();
+    m["reference"]["default_calibration"].clone()
+}
+
+#[test]
+fn each_calibration_field_wrong_in_turn_exits_2_naming_file_and_field() {
+    if model().get("reference").is_none() {
+        // An absolute (format version 1) model takes no calibration: checked below.
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let model_path = common::any_model();
+    let cases: [(&str, fn(&mut Value), &[&str]); 5] = [
+        ("zero_scale", |c| c["features"][1]["scale"] = json!(0.0), &["features[1].scale", "outside"]),
+        ("wrong_name", |c| c["features"][2]["name"] = json!("sigma"), &["features[2].name", "expected \"A_pp\""]),
+        ("version", |c| c["format_version"] = json!(7), &["format_version", "unsupported"]),
+        ("unknown_key", |c| c["gain"] = json!(1.0), &["unknown field `gain`"]),
+        ("three_curves", |c| {
+            c["features"].as_array_mut().unwrap().pop();
+        }, &["features", "expected 4 entries, found 3"]),
+    ];
+    for (name, edit, needles) in cases {
+        let mut c = calibration();
+        edit(&mut c);
+        let path = d.join(format!("{name}.json"));
+        std::fs::write(&path, serde_json::to_string_pretty(&c).unwrap()).unwrap();
+        let config = d.join(format!("{name}.toml"));
+        std::fs::write(
+            &config,
+            format!("[model]\npath = {model_path:?}\n{WHEEL}calibration = {path:?}\n"),
+        )
+        .unwrap();
+        assert_check_config_rejects(&config, &path, name, needles);
+        // The same file through --calibration.
+        let (code, err) = run(&[
+            "--model",
+            model_path.to_str().unwrap(),
+            "--serial",
+            "/dev/null",
+            "--calibration",
+            path.to_str().unwrap(),
+            "--check-config",
+        ]);
+        assert_eq!(code, Some(2), "{name}: {err}");
+        assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
+    }
+    // A good one passes --check-config.
+    let good = d.join("good.json");
+    std::fs::write(&good, serde_json::to_string_pretty(&calibration()).unwrap()).unwrap();
+    let (code, err) = run(&[
+        "--model",
+        model_path.to_str().unwrap(),
+        "--serial",
+        "/dev/null",
+        "--calibration",
+        good.to_str().unwrap(),
+        "--check-config",
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    // More calibrations than wheels is the command line's mistake.
+    let (code, err) = run(&[
+        "--model",
+        model_path.to_str().unwrap(),
+        "--serial",
+        "/dev/null",
+        "--calibration",
+        good.to_str().unwrap(),
+        "--calibration",
+        good.to_str().unwrap(),
+        "--check-config",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("calibration"), "{err}");
+}

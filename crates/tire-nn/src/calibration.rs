@@ -91,20 +91,24 @@ pub struct CalibrationPrior {
     /// W is a length (edge timing × speed), independent of any sensor gain, and fresh snow
     /// doubles it: this is the surest sign the drive was not on a rigid road.
     pub contact_length_m: [f32; 2],
-    /// `sigma / A_pp` at [`REFERENCE_SPEED_MPS`] a reference surface may have `[min, max]`:
-    /// the vibration relative to the centripetal level, a ratio of one accelerometer's readings
-    /// (its gain cancels). Snow damps the vibration to a third.
-    pub vibration_ratio: [f32; 2],
+    /// `A_pp` at [`REFERENCE_SPEED_MPS`] over the centripetal level `V² · 2π / C` there
+    /// (`C` the rolling circumference) a reference surface may have `[min, max]`. Free of the
+    /// strain gain and of the tire size: on a rigid road the liner is flattened and the edge
+    /// pulses add to the full centripetal level (≈ 2), on snow the patch keeps most of its
+    /// curvature (≈ 0.6).
+    pub centripetal_ratio: [f32; 2],
 }
 
 impl Default for CalibrationPrior {
     fn default() -> Self {
         Self {
-            // eps, W nearly flat; A_pp centripetal ∝ V²; σ ∝ V^1.5 (texture excitation).
-            exponents: [0.0, 0.0, 2.0, 1.5],
-            exponent_tolerance: [0.5, 0.3, 0.5, 0.6],
+            // eps, W nearly flat; A_pp a little below the centripetal V² (the edge pulses
+            // widen with speed); σ (texture excitation plus the edge pulses the smoothing
+            // does not follow) ≈ V^2.2, measured on tire-sim's nominal tire.
+            exponents: [0.0, 0.0, 1.8, 2.2],
+            exponent_tolerance: [0.6, 0.4, 0.6, 1.5],
             contact_length_m: [0.05, 0.20],
-            vibration_ratio: [0.005, 0.2],
+            centripetal_ratio: [1.2, 3.5],
         }
     }
 }
@@ -117,14 +121,14 @@ impl CalibrationPrior {
             .iter()
             .chain(&self.exponent_tolerance)
             .chain(&self.contact_length_m)
-            .chain(&self.vibration_ratio)
+            .chain(&self.centripetal_ratio)
             .all(|x| x.is_finite());
         finite
             && self.exponent_tolerance.iter().all(|t| *t > 0.0)
             && self.contact_length_m[0] > 0.0
             && self.contact_length_m[0] < self.contact_length_m[1]
-            && self.vibration_ratio[0] > 0.0
-            && self.vibration_ratio[0] < self.vibration_ratio[1]
+            && self.centripetal_ratio[0] > 0.0
+            && self.centripetal_ratio[0] < self.centripetal_ratio[1]
     }
 }
 
@@ -164,9 +168,10 @@ pub enum CalibrationError {
         /// Accepted range, m.
         range_m: [f32; 2],
     },
-    /// `sigma / A_pp` is not one of a rigid road (snow damps the vibration).
-    VibrationRatio {
-        /// Fitted σ/A_pp at [`REFERENCE_SPEED_MPS`].
+    /// `A_pp` over the centripetal level is not one of a rigid road (on snow the patch keeps
+    /// its curvature).
+    CentripetalRatio {
+        /// Fitted A_pp / (V² 2π/C) at [`REFERENCE_SPEED_MPS`].
         found: f32,
         /// Accepted range.
         range: [f32; 2],
@@ -221,10 +226,11 @@ impl fmt::Display for CalibrationError {
                  the rolling circumference wrong?",
                 range_m[0], range_m[1]
             ),
-            Self::VibrationRatio { found, range } => write!(
+            Self::CentripetalRatio { found, range } => write!(
                 f,
-                "sigma/A_pp {found:.4} at {kmh:.0} km/h is outside [{:.4}, {:.4}] of a rigid \
-                 reference surface: was the drive on snow or another damping surface?",
+                "A_pp is {found:.2} × the centripetal level at {kmh:.0} km/h, outside \
+                 [{:.2}, {:.2}] of a rigid reference surface: was the drive on snow or another \
+                 soft surface, or is the rolling circumference wrong?",
                 range[0], range[1]
             ),
             Self::Exponent {
@@ -284,9 +290,11 @@ impl Calibration {
     /// slower than [`MIN_SPEED_MPS`] are ignored here.
     ///
     /// Two rounds: a least-squares fit, then a refit without passes further than four rms from
-    /// the first curve. Then the plausibility checks against `prior`.
+    /// the first curve. Then the plausibility checks against `prior`. `circumference_m` is
+    /// the rolling circumference the chain measured V with.
     pub fn fit(
         passes: &[FeatureVector],
+        circumference_m: f32,
         prior: &CalibrationPrior,
     ) -> Result<Self, CalibrationError> {
         if !prior.is_valid() {
@@ -333,7 +341,7 @@ impl Calibration {
             // The outlier cut left too few: keep the first round rather than fail on it.
             cal = first;
         }
-        cal.check(prior)?;
+        cal.check(circumference_m, prior)?;
         Ok(cal)
     }
 
@@ -416,7 +424,7 @@ impl Calibration {
     }
 
     /// The checks that the fitted curves belong to a rigid, high-μ reference surface.
-    fn check(&self, prior: &CalibrationPrior) -> Result<(), CalibrationError> {
+    fn check(&self, circumference_m: f32, prior: &CalibrationPrior) -> Result<(), CalibrationError> {
         let at_ref = self.reference(REFERENCE_SPEED_MPS);
         let w = at_ref[1];
         if !(w >= prior.contact_length_m[0] && w <= prior.contact_length_m[1]) {
@@ -425,11 +433,13 @@ impl Calibration {
                 range_m: prior.contact_length_m,
             });
         }
-        let ratio = at_ref[3] / at_ref[2];
-        if !(ratio >= prior.vibration_ratio[0] && ratio <= prior.vibration_ratio[1]) {
-            return Err(CalibrationError::VibrationRatio {
+        let centripetal =
+            REFERENCE_SPEED_MPS * REFERENCE_SPEED_MPS * core::f32::consts::TAU / circumference_m;
+        let ratio = at_ref[2] / centripetal;
+        if !(ratio >= prior.centripetal_ratio[0] && ratio <= prior.centripetal_ratio[1]) {
+            return Err(CalibrationError::CentripetalRatio {
                 found: ratio,
-                range: prior.vibration_ratio,
+                range: prior.centripetal_ratio,
             });
         }
         for k in 0..REFERENCED {
@@ -501,7 +511,8 @@ mod tests {
         })
     }
 
-    const RIGID: [(f32, f32); REFERENCED] = [(500.0, 0.1), (0.12, 0.05), (330.0, 2.0), (9.0, 1.4)];
+    const RIGID: [(f32, f32); REFERENCED] = [(500.0, 0.1), (0.12, 0.05), (630.0, 1.8), (40.0, 2.2)];
+    const C: f32 = 1.99;
 
     #[test]
     fn two_speeds_recover_scales_and_exponents() {
@@ -520,7 +531,7 @@ mod tests {
     #[test]
     fn one_speed_fits_scales_with_prior_exponents() {
         let prior = CalibrationPrior::default();
-        let c = Calibration::fit(&passes_on(RIGID, &[8.0]), &prior).unwrap();
+        let c = Calibration::fit(&passes_on(RIGID, &[8.0]), C, &prior).unwrap();
         assert!(!c.exponents_fitted);
         for k in 0..REFERENCED {
             assert_eq!(c.curves[k].exponent, prior.exponents[k]);
@@ -534,7 +545,7 @@ mod tests {
     fn a_snow_length_contact_patch_is_rejected() {
         let mut snow = RIGID;
         snow[1].0 = 0.25;
-        let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), &CalibrationPrior::default());
+        let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), C, &CalibrationPrior::default());
         assert!(
             matches!(e, Err(CalibrationError::ContactLength { .. })),
             "{e:?}"
@@ -542,10 +553,10 @@ mod tests {
     }
 
     #[test]
-    fn a_snow_like_vibration_growth_is_rejected() {
+    fn a_snow_like_centripetal_level_is_rejected() {
         let mut snow = RIGID;
-        snow[3].1 = 2.5;
-        let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), &CalibrationPrior::default());
+        snow[2].0 = 200.0;
+        let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), C, &CalibrationPrior::default());
         assert!(
             matches!(
                 e,
@@ -561,7 +572,7 @@ mod tests {
     #[test]
     fn too_few_passes_say_how_many_are_missing() {
         let p = passes_on(RIGID, &[8.0]);
-        let e = Calibration::fit(&p[..10], &CalibrationPrior::default()).unwrap_err();
+        let e = Calibration::fit(&p[..10], C, &CalibrationPrior::default()).unwrap_err();
         assert_eq!(
             e,
             CalibrationError::TooFewPasses {
@@ -575,7 +586,7 @@ mod tests {
     #[test]
     fn relative_features_are_one_on_the_reference() {
         let p = passes_on(RIGID, &[5.0, 12.0]);
-        let c = Calibration::fit(&p, &CalibrationPrior::default()).unwrap();
+        let c = Calibration::fit(&p, C, &CalibrationPrior::default()).unwrap();
         let r = c.relative(&p[3]).to_array();
         assert_eq!(r[0], p[3].speed_mps);
         for x in &r[1..] {
@@ -587,7 +598,7 @@ mod tests {
     fn one_outlier_pass_does_not_move_the_curve() {
         let mut p = passes_on(RIGID, &[5.0, 12.0]);
         p[7].strain_peak_ue *= 3.0;
-        let c = Calibration::fit(&p, &CalibrationPrior::default()).unwrap();
+        let c = Calibration::fit(&p, C, &CalibrationPrior::default()).unwrap();
         assert_eq!(c.passes, 39);
         assert!((c.curves[0].scale / RIGID[0].0 - 1.0).abs() < 1e-3);
     }

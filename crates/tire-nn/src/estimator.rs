@@ -13,7 +13,7 @@ use tire_dsp::{
     ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, PassFlags, Sample,
 };
 
-use crate::network::{Network, Prediction};
+use crate::network::{Network, Prediction, ReferenceSource};
 
 /// Confidence below which an estimate is not [`EstimateFlags::VALID`] by default.
 ///
@@ -22,6 +22,12 @@ use crate::network::{Network, Prediction};
 /// (|μ̂ − μₖ| > h/√2), or with a feature more than ≈ 1.2 spreads beyond the free distance. `tire eval` prints the mean
 /// confidence on an independent simulated set; for the committed model it rounds to 1.000.
 pub const DEFAULT_MIN_CONFIDENCE: f32 = 0.5;
+
+/// Largest class distance (per-feature z-score, see [`Network::predict`]) a pass may have to
+/// be VALID when the estimator runs on the model's default calibration: there a feature level
+/// off the training classes is as likely the installation as the road, so only passes that
+/// sit among the training vectors of a class are trusted.
+pub const UNCALIBRATED_MAX_DISTANCE: f32 = 3.0;
 
 /// Condition flags of a [`FrictionEstimate`]. Publish μ as trustworthy only when
 /// [`VALID`](Self::VALID) is set; every other bit says why it is not (or how V was measured).
@@ -53,6 +59,11 @@ impl EstimateFlags {
     pub const EXTERNAL_SPEED: Self = Self(1 << 8);
     /// No previous contact-patch entry (first pass or first after a gap).
     pub const NO_PERIOD: Self = Self(1 << 9);
+    /// The estimator runs on the model's default calibration (the nominal simulated tire, no
+    /// calibration of this installation was given) and the pass is not one the model can
+    /// stand behind on an installation it does not know: a feature outside the training
+    /// domain, low confidence, or a class distance beyond [`UNCALIBRATED_MAX_DISTANCE`].
+    pub const UNCALIBRATED: Self = Self(1 << 12);
 
     /// Raw bits (stable: part of the daemon's payload).
     #[inline]
@@ -241,7 +252,21 @@ impl Estimator {
         {
             flags |= EstimateFlags::LOW_CONFIDENCE;
         }
-        if pass.trusted() && !p.out_of_domain && !flags.contains(EstimateFlags::LOW_CONFIDENCE) {
+        let on_default = matches!(
+            self.network.reference(),
+            Some((_, ReferenceSource::ModelDefault))
+        );
+        // NaN-safe: a NaN distance counts as too far.
+        let near_class = p.distance <= UNCALIBRATED_MAX_DISTANCE;
+        if on_default
+            && (p.out_of_domain || flags.contains(EstimateFlags::LOW_CONFIDENCE) || !near_class)
+        {
+            flags |= EstimateFlags::UNCALIBRATED;
+        }
+        if pass.trusted()
+            && !p.out_of_domain
+            && !flags.intersects(EstimateFlags::LOW_CONFIDENCE | EstimateFlags::UNCALIBRATED)
+        {
             flags |= EstimateFlags::VALID;
         }
         FrictionEstimate {

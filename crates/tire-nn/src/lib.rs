@@ -41,11 +41,14 @@ pub use calibration::{Calibration, CalibrationError, CalibrationPrior, Reference
 pub use calibration_file::{
     CalibrationFile, CalibrationFileError, CalibrationProblem, CalibrationRecord,
 };
-pub use estimator::{DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate};
+pub use estimator::{
+    DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate, UNCALIBRATED_MAX_DISTANCE,
+};
 #[cfg(feature = "std")]
-pub use model::{Model, ModelError, ModelFile, Problem, Provenance};
+pub use model::{Model, ModelError, ModelFile, ModelReference, NoReference, Problem, Provenance};
 pub use network::{
     BatchLengthMismatch, ConfidenceError, ConfidenceModel, DEFAULT_FREE_DISTANCE, FeatureBounds,
-    HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, SurfaceClass,
+    HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, ReferenceSource,
+    SurfaceClass,
     Weights,
 };

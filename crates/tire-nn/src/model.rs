@@ -11,14 +11,23 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tire_dsp::{FEATURE_NAMES, FEATURE_UNITS};
 
-use crate::network::{
+use crate::calibration::{Calibration, CalibrationPrior, REFERENCED};
+use crate::calibration_file::{CalibrationFile, CalibrationRecord};
+use crate::network::{ReferenceSource, 
     ConfidenceError, ConfidenceModel, FeatureBounds, HIDDEN, INPUTS, Network, SurfaceClass, Weights,
 };
 
 /// Value of the `format` field.
 pub const FORMAT_NAME: &str = "tire-friction-model";
-/// The one `format_version` this build reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+/// The `format_version` this build writes. Version 1 files (absolute features, no
+/// `inputs` field) still load, as absolute-feature models.
+pub const FORMAT_VERSION: u32 = 2;
+/// `inputs` of a model that reads features relative to an installation's calibration.
+pub const INPUTS_RELATIVE: &str = "reference_relative";
+/// `inputs` of a model that reads the absolute features (every version 1 file).
+pub const INPUTS_ABSOLUTE: &str = "absolute";
+/// Units of the features of a reference-relative model: V absolute, the rest ratios.
+pub const RELATIVE_UNITS: [&str; INPUTS] = ["m/s", "1", "1", "1", "1"];
 /// Activation of the hidden layer.
 pub const HIDDEN_ACTIVATION: &str = "tanh";
 /// Activation of the output layer.
@@ -91,7 +100,7 @@ pub enum Problem {
         found: String,
     },
     /// `format_version` is not one this build reads.
-    #[error("unsupported format version {found} (this build reads version {FORMAT_VERSION})")]
+    #[error("unsupported format version {found} (this build reads versions 1 and {FORMAT_VERSION})")]
     Version {
         /// The value found.
         found: u32,
@@ -131,6 +140,18 @@ pub enum Problem {
     /// A number is NaN or infinite (for example a JSON literal beyond the f32 range).
     #[error("not a finite number")]
     NonFinite,
+    /// `inputs` is neither `"absolute"` nor `"reference_relative"`.
+    #[error("expected \"{INPUTS_ABSOLUTE}\" or \"{INPUTS_RELATIVE}\", found {found:?}")]
+    Inputs {
+        /// The value found.
+        found: String,
+    },
+    /// A reference-relative model without its `reference` section, or an absolute one with.
+    #[error("{0}")]
+    Reference(&'static str),
+    /// The embedded default calibration is invalid.
+    #[error("{0}")]
+    Calibration(String),
     /// Normalisation bounds with `min >= max`.
     #[error("min {min} must be smaller than max {max}")]
     Bounds {
@@ -284,8 +305,11 @@ pub struct Provenance {
 pub struct ModelFile {
     /// Always [`FORMAT_NAME`].
     pub format: String,
-    /// Always [`FORMAT_VERSION`] for this build.
+    /// [`FORMAT_VERSION`] when written by this build; 1 is read as an absolute model.
     pub format_version: u32,
+    /// [`INPUTS_RELATIVE`] or [`INPUTS_ABSOLUTE`] (absent in version 1: absolute).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inputs: Option<String>,
     /// The five input features, in network input order.
     pub features: Vec<FeatureSpec>,
     /// Hidden then output layer.
@@ -294,7 +318,70 @@ pub struct ModelFile {
     pub confidence: ConfidenceSpec,
     /// Where the model came from.
     pub provenance: Provenance,
+    /// Calibration prior and default calibration of a reference-relative model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<ReferenceSpec>,
 }
+
+/// The `reference` section of a reference-relative model file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSpec {
+    /// What a reference drive must look like ([`CalibrationPrior`]).
+    pub prior: PriorSpec,
+    /// The calibration used when none is given: the nominal simulated tire's.
+    pub default_calibration: CalibrationFile,
+}
+
+/// [`CalibrationPrior`], as serialised.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PriorSpec {
+    /// Speed exponents of eps_peak, W, A_pp, sigma used when only one speed was driven.
+    pub exponents: [f32; REFERENCED],
+    /// Largest accepted distance of a fitted exponent from the prior's.
+    pub exponent_tolerance: [f32; REFERENCED],
+    /// Accepted W at 10 m/s on the reference surface, m.
+    pub contact_length_m: [f32; 2],
+    /// Accepted A_pp over the centripetal level at 10 m/s on the reference surface.
+    pub centripetal_ratio: [f32; 2],
+}
+
+impl From<CalibrationPrior> for PriorSpec {
+    fn from(p: CalibrationPrior) -> Self {
+        Self {
+            exponents: p.exponents,
+            exponent_tolerance: p.exponent_tolerance,
+            contact_length_m: p.contact_length_m,
+            centripetal_ratio: p.centripetal_ratio,
+        }
+    }
+}
+
+impl From<&PriorSpec> for CalibrationPrior {
+    fn from(p: &PriorSpec) -> Self {
+        Self {
+            exponents: p.exponents,
+            exponent_tolerance: p.exponent_tolerance,
+            contact_length_m: p.contact_length_m,
+            centripetal_ratio: p.centripetal_ratio,
+        }
+    }
+}
+
+/// What a reference-relative model carries besides the net.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelReference {
+    /// What a reference drive must look like; [`Calibration::fit`] takes it.
+    pub prior: CalibrationPrior,
+    /// The nominal simulated tire's calibration, used when none is given.
+    pub default_calibration: CalibrationRecord,
+}
+
+/// A calibration was given for a model that reads absolute features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the model reads absolute features (format version 1 or inputs \"absolute\"); it takes no calibration")]
+pub struct NoReference;
 
 /// A validated model: the runnable [`Network`] plus what the file says about it.
 #[derive(Debug, Clone, PartialEq)]
@@ -307,6 +394,9 @@ pub struct Model {
     pub class_counts: Vec<usize>,
     /// Where it came from.
     pub provenance: Provenance,
+    /// `Some` for a reference-relative model (then `network` carries the default calibration
+    /// as its reference), `None` for an absolute one.
+    pub reference: Option<ModelReference>,
 }
 
 struct Checker<'a> {
@@ -418,7 +508,7 @@ impl ModelFile {
                 },
             ));
         }
-        if self.format_version != FORMAT_VERSION {
+        if !(self.format_version == 1 || self.format_version == FORMAT_VERSION) {
             return Err(c.err(
                 "format_version",
                 Problem::Version {
@@ -427,6 +517,19 @@ impl ModelFile {
             ));
         }
 
+        let relative = match (self.format_version, self.inputs.as_deref()) {
+            (1, None) | (FORMAT_VERSION, Some(INPUTS_ABSOLUTE)) => false,
+            (FORMAT_VERSION, Some(INPUTS_RELATIVE)) => true,
+            (_, found) => {
+                return Err(c.err(
+                    "inputs",
+                    Problem::Inputs {
+                        found: found.unwrap_or("(absent)").to_owned(),
+                    },
+                ));
+            }
+        };
+        let units = if relative { RELATIVE_UNITS } else { FEATURE_UNITS };
         c.len("features", INPUTS, self.features.len())?;
         let mut bounds = FeatureBounds {
             min: [0.0; INPUTS],
@@ -442,11 +545,11 @@ impl ModelFile {
                     },
                 ));
             }
-            if f.unit != FEATURE_UNITS[i] {
+            if f.unit != units[i] {
                 return Err(c.err(
                     format_args!("features[{i}].unit"),
                     Problem::Name {
-                        expected: FEATURE_UNITS[i],
+                        expected: units[i],
                         found: f.unit.clone(),
                     },
                 ));
@@ -539,8 +642,49 @@ impl ModelFile {
 
         // Every check above mirrors one in `Network::new`, so this cannot fail; map it
         // anyway rather than unwrap.
-        let network = Network::new(weights, bounds, confidence)
+        let mut network = Network::new(weights, bounds, confidence)
             .map_err(|_| c.err("layers", Problem::NonFinite))?;
+        let reference = match (&self.reference, relative) {
+            (None, false) => None,
+            (Some(_), false) => {
+                return Err(c.err(
+                    "reference",
+                    Problem::Reference("an absolute model takes no reference section"),
+                ));
+            }
+            (None, true) => {
+                return Err(c.err(
+                    "reference",
+                    Problem::Reference(
+                        "a reference-relative model needs its prior and default calibration",
+                    ),
+                ));
+            }
+            (Some(r), true) => {
+                let prior = CalibrationPrior::from(&r.prior);
+                if !prior.is_valid() {
+                    return Err(c.err(
+                        "reference.prior",
+                        Problem::Reference("non-finite values or unordered ranges"),
+                    ));
+                }
+                let default_calibration = r.default_calibration.validate(path).map_err(|e| {
+                    c.err(
+                        format_args!(
+                            "reference.default_calibration.{}",
+                            e.field().unwrap_or("")
+                        ),
+                        Problem::Calibration(e.to_string()),
+                    )
+                })?;
+                network = network
+                    .with_reference(default_calibration.calibration, ReferenceSource::ModelDefault);
+                Some(ModelReference {
+                    prior,
+                    default_calibration,
+                })
+            }
+        };
 
         let mut order: Vec<usize> = (0..conf.classes.len()).collect();
         order.sort_by(|a, b| conf.classes[*a].mu.total_cmp(&conf.classes[*b].mu));
@@ -552,6 +696,7 @@ impl ModelFile {
                 .collect(),
             class_counts: order.iter().map(|k| conf.classes[*k].count).collect(),
             provenance: p.clone(),
+            reference,
         })
     }
 }
@@ -591,13 +736,26 @@ impl Model {
         let w = n.weights();
         let b = n.bounds();
         let classes = n.confidence_model().classes();
+        let units = if self.reference.is_some() {
+            RELATIVE_UNITS
+        } else {
+            FEATURE_UNITS
+        };
         ModelFile {
             format: FORMAT_NAME.to_owned(),
             format_version: FORMAT_VERSION,
+            inputs: Some(
+                if self.reference.is_some() {
+                    INPUTS_RELATIVE
+                } else {
+                    INPUTS_ABSOLUTE
+                }
+                .to_owned(),
+            ),
             features: (0..INPUTS)
                 .map(|i| FeatureSpec {
                     name: FEATURE_NAMES[i].to_owned(),
-                    unit: FEATURE_UNITS[i].to_owned(),
+                    unit: units[i].to_owned(),
                     min: b.min[i],
                     max: b.max[i],
                 })
@@ -633,7 +791,44 @@ impl Model {
                     .collect(),
             },
             provenance: self.provenance.clone(),
+            reference: self.reference.as_ref().map(|r| ReferenceSpec {
+                prior: r.prior.into(),
+                default_calibration: r.default_calibration.to_file(),
+            }),
         }
+    }
+
+    /// Makes this a reference-relative model: the net's inputs are features relative to an
+    /// installation's calibration, `default` (the nominal tire's) is used when none is given.
+    pub fn with_reference(mut self, prior: CalibrationPrior, default: CalibrationRecord) -> Self {
+        self.network = self
+            .network
+            .with_reference(default.calibration, ReferenceSource::ModelDefault);
+        self.reference = Some(ModelReference {
+            prior,
+            default_calibration: default,
+        });
+        self
+    }
+
+    /// The network for an installation: with its calibration when given, else the model's
+    /// default. Fails for an absolute model handed a calibration (it has no use for one).
+    pub fn network_for(&self, calibration: Option<&Calibration>) -> Result<Network, NoReference> {
+        match (calibration, &self.reference) {
+            (None, _) => Ok(self.network),
+            (Some(c), Some(_)) => Ok(self
+                .network
+                .with_reference(*c, ReferenceSource::Installation)),
+            (Some(_), None) => Err(NoReference),
+        }
+    }
+
+    /// The prior a calibration for this model is fitted with ([`CalibrationPrior::default`]
+    /// for an absolute model).
+    pub fn calibration_prior(&self) -> CalibrationPrior {
+        self.reference
+            .as_ref()
+            .map_or_else(CalibrationPrior::default, |r| r.prior)
     }
 
     /// Pretty-printed JSON of this model.

@@ -13,6 +13,7 @@
 
 use core::fmt;
 
+use crate::calibration::Calibration;
 use tire_dsp::{FEATURE_COUNT, FeatureVector};
 
 /// Number of network inputs: the five features of SPEC §3, in [`tire_dsp::FEATURE_NAMES`] order.
@@ -345,6 +346,26 @@ pub struct Network {
     confidence: ConfidenceModel,
     /// Load-time form of the three above for [`predict`](Self::predict).
     fused: Fused,
+    /// The installation reference the net reads features relative to (`None`: the net's
+    /// inputs are the absolute features).
+    reference: Option<Reference>,
+}
+
+/// Where a network's installation reference came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReferenceSource {
+    /// A calibration of this installation (a calibration file or [`Calibration::fit`]).
+    Installation,
+    /// The model's default: the nominal simulated tire's calibration, shipped in the model
+    /// file, used when no calibration was given. The estimator trusts fewer passes on it
+    /// (see [`crate::EstimateFlags::UNCALIBRATED`]).
+    ModelDefault,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Reference {
+    calibration: Calibration,
+    source: ReferenceSource,
 }
 
 /// Lanes of the hidden layer as evaluated: 7 neurons padded to 8 (two SSE / one AVX f32
@@ -562,7 +583,38 @@ impl Network {
             bounds,
             confidence,
             fused: Fused::new(&weights, &bounds, &confidence),
+            reference: None,
         })
+    }
+
+    /// The same network reading its features relative to `calibration` (see
+    /// [`Calibration::relative`]): for a model trained on reference-relative features.
+    pub fn with_reference(mut self, calibration: Calibration, source: ReferenceSource) -> Self {
+        self.reference = Some(Reference {
+            calibration,
+            source,
+        });
+        self
+    }
+
+    /// The same network without an installation reference (inputs taken as they come).
+    pub fn without_reference(mut self) -> Self {
+        self.reference = None;
+        self
+    }
+
+    /// The installation reference and where it came from, if the net reads relative features.
+    pub fn reference(&self) -> Option<(&Calibration, ReferenceSource)> {
+        self.reference.as_ref().map(|r| (&r.calibration, r.source))
+    }
+
+    /// The features as the net's inputs: relative to the reference when there is one.
+    #[inline]
+    pub fn inputs(&self, features: &FeatureVector) -> [f32; INPUTS] {
+        match &self.reference {
+            Some(r) => r.calibration.relative(features).to_array(),
+            None => features.to_array(),
+        }
     }
 
     /// The weights.
@@ -593,12 +645,17 @@ impl Network {
     ///   spread); 1 within [`ConfidenceModel::free_distance`], then a half-Gaussian decay;
     /// - margin score: how far μ̂ sits from the decision boundary between the surface
     ///   classes, see [`ConfidenceModel::margin_score`].
+    ///
+    /// With a reference ([`with_reference`](Self::with_reference)) the features are first
+    /// divided by the installation's reference levels at their speed; bounds, classes and
+    /// clamping are then in that relative space.
     #[inline]
     pub fn predict(&self, features: &FeatureVector) -> Prediction {
-        self.predict_array(&features.to_array())
+        self.predict_array(&self.inputs(features))
     }
 
-    /// [`predict`](Self::predict) on a raw array in input order.
+    /// [`predict`](Self::predict) on an array already in the net's input space (relative
+    /// features for a net with a reference; no reference is applied here).
     ///
     /// Runs the load-time form (scaling folded into the first layer, a rational tanh for the
     /// hidden layer and the sigmoid, one division per activation; see `Fused` in the source): it agrees

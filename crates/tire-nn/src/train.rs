@@ -1027,6 +1027,7 @@ pub fn train_model(
         surfaces: trained.surfaces.clone(),
         class_counts: trained.class_counts.clone(),
         provenance,
+        reference: None,
     };
     Ok(TrainedModel {
         model,

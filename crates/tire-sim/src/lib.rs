@@ -38,6 +38,7 @@
 //! and `load_n`. Entry/exit truth is defined in docs/simulator.md §4.
 
 mod error;
+mod installation;
 mod road;
 mod scenario;
 mod shape;
@@ -45,6 +46,7 @@ mod sim;
 mod surface;
 
 pub use error::SimError;
+pub use installation::{Installation, InstallationSpread};
 pub use road::{PAPER_SNOW_LENGTH_M, PAPER_SNOW_START_M, Road, RoadSegment};
 pub use scenario::{
     BrakeStart, Nuisance, STANDARD_GRAVITY_MPS2, Scenario, SensorParams, SpeedProfile,

@@ -1,0 +1,265 @@
+//! Leave-one-tire-out: the model on installations outside its training draws, calibrated and
+//! uncalibrated side by side (a section of `tire reproduce`; simulated data).
+//!
+//! Each held-out installation drives its own 20 s calibration drive on cement (fitted by the
+//! same [`tire_nn::Calibration::fit`] a user runs), then the paper's nine conditions on cement
+//! and on fresh snow. Every run is pushed through two [`Estimator`]s: one with that
+//! calibration, one on the model's default calibration (the nominal tire's), so the only
+//! difference between the two columns is the calibration.
+
+use tire_dsp::ChainConfig;
+use tire_nn::{Calibration, Estimator, Model};
+use tire_sim::{Installation, Simulator, SurfaceKind};
+
+use crate::CliError;
+use crate::dataset::{self, CALIBRATION_SECONDS_PER_SPEED, Condition, chain_sample};
+
+/// Passes slower than this are not scored (the paper's 10–50 km/h, see `DatasetConfig`).
+const MIN_SPEED_KMH: f64 = 9.5;
+
+/// A held-out installation.
+#[derive(Debug, Clone, Copy)]
+pub struct HeldOut {
+    /// What is unusual about it.
+    pub name: &'static str,
+    /// Its parameters.
+    pub installation: Installation,
+}
+
+/// The held-out installations: each one parameter at or beyond the edge of the training
+/// ranges (`InstallationSpread::default`), and one with all of them at once.
+pub fn held_out() -> Vec<HeldOut> {
+    let n = Installation::default();
+    vec![
+        HeldOut {
+            name: "strain gain ×2.5",
+            installation: Installation {
+                strain_gain: 2.5,
+                ..n
+            },
+        },
+        HeldOut {
+            name: "circumference 2.25 m",
+            installation: Installation {
+                rolling_circumference_m: 2.25,
+                ..n
+            },
+        },
+        HeldOut {
+            name: "snow strain ratio at the range end (curvature kept 0.85)",
+            installation: Installation {
+                snow_curvature_retained: 0.85,
+                ..n
+            },
+        },
+        HeldOut {
+            name: "another vibration spectrum (texture 2800 Hz, Q 1.6, snow low-pass 1600 Hz)",
+            installation: Installation {
+                texture_centre_hz: 2800.0,
+                texture_q: 1.6,
+                snow_lowpass_hz: 1600.0,
+                ..n
+            },
+        },
+        HeldOut {
+            name: "all at once, strain gain ×0.35, circumference 1.85 m",
+            installation: Installation {
+                strain_gain: 0.35,
+                rolling_circumference_m: 1.85,
+                snow_curvature_retained: 0.85,
+                texture_centre_hz: 2800.0,
+                texture_q: 1.6,
+                snow_lowpass_hz: 1600.0,
+                ..n
+            },
+        },
+    ]
+}
+
+/// Scores of one estimator mode on one installation.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Score {
+    /// Passes scored: chain-trusted, truth-matched, at ≥ 9.5 km/h.
+    pub passes: usize,
+    /// Of those, VALID.
+    pub valid: usize,
+    /// VALID and within 0.15 of the true μ.
+    pub valid_within: usize,
+    /// VALID on the wrong side of the midpoint between cement and snow.
+    pub valid_wrong_side: usize,
+    /// Sum of squared errors over VALID passes.
+    sq_valid: f64,
+    /// Sum of |μ̂ − μ|/μ over VALID passes.
+    rel_valid: f64,
+    /// Sum of squared errors over all scored passes.
+    sq_all: f64,
+}
+
+impl Score {
+    fn add(&mut self, mu_hat: f32, mu: f32, valid: bool, midpoint: f32) {
+        let e = f64::from(mu_hat - mu);
+        self.passes += 1;
+        self.sq_all += e * e;
+        if valid {
+            self.valid += 1;
+            self.sq_valid += e * e;
+            self.rel_valid += e.abs() / f64::from(mu);
+            if e.abs() <= 0.15 {
+                self.valid_within += 1;
+            }
+            if (mu > midpoint) != (mu_hat > midpoint) {
+                self.valid_wrong_side += 1;
+            }
+        }
+    }
+
+    /// Accumulates another score.
+    pub fn merge(&mut self, o: &Score) {
+        self.passes += o.passes;
+        self.valid += o.valid;
+        self.valid_within += o.valid_within;
+        self.valid_wrong_side += o.valid_wrong_side;
+        self.sq_valid += o.sq_valid;
+        self.rel_valid += o.rel_valid;
+        self.sq_all += o.sq_all;
+    }
+
+    /// RMSE over the VALID passes.
+    pub fn rmse_valid(&self) -> f64 {
+        (self.sq_valid / self.valid.max(1) as f64).sqrt()
+    }
+
+    /// RMSE over every scored pass, VALID or not (what a user ignoring the flags would see).
+    pub fn rmse_all(&self) -> f64 {
+        (self.sq_all / self.passes.max(1) as f64).sqrt()
+    }
+
+    /// Accuracy 1 − mean(|μ̂ − μ|/μ) over the VALID passes.
+    pub fn accuracy_valid(&self) -> f64 {
+        1.0 - self.rel_valid / self.valid.max(1) as f64
+    }
+
+    /// Share of scored passes that are VALID and within 0.15.
+    pub fn share_valid_within(&self) -> f64 {
+        self.valid_within as f64 / self.passes.max(1) as f64
+    }
+
+    /// Share of scored passes that are VALID.
+    pub fn share_valid(&self) -> f64 {
+        self.valid as f64 / self.passes.max(1) as f64
+    }
+}
+
+/// The result on one held-out installation.
+#[derive(Debug, Clone)]
+pub struct TransferResult {
+    /// Which one.
+    pub name: &'static str,
+    /// Its calibration, or why the calibration drive failed.
+    pub calibration: Result<Calibration, String>,
+    /// With its calibration.
+    pub calibrated: Score,
+    /// On the model's default calibration.
+    pub uncalibrated: Score,
+    /// What a calibration drive on fresh snow gave: `Err` (the reason) is the right answer.
+    pub snow_calibration: Result<Calibration, String>,
+}
+
+/// Runs the leave-one-tire-out evaluation of `model` (on `threads`).
+pub fn evaluate(
+    model: &Model,
+    chain: &ChainConfig,
+    seeds_per_condition: u64,
+    threads: usize,
+) -> Result<Vec<TransferResult>, CliError> {
+    let cases = held_out();
+    let midpoint = 0.5 * (0.75 + 0.23);
+    dataset::parallel_map(cases.len(), threads, |k| {
+        let case = cases[k];
+        let seed = 0x7E57_0000 + k as u64;
+        let mut chain = chain.clone();
+        chain.circumference_m = case.installation.rolling_circumference_m as f32;
+        let drive = |surface| {
+            dataset::calibration_drive(
+                &case.installation,
+                surface,
+                &[15.0, 40.0],
+                CALIBRATION_SECONDS_PER_SPEED,
+                seed,
+                &chain,
+                &model.calibration_prior(),
+            )
+            .map_err(|e| e.to_string())
+        };
+        let calibration = drive(SurfaceKind::Cement);
+        let snow_calibration = drive(SurfaceKind::FreshSnow);
+        let mut calibrated = Score::default();
+        let mut uncalibrated = Score::default();
+        let default_net = model.network;
+        let own_net = calibration
+            .as_ref()
+            .ok()
+            .and_then(|c| model.network_for(Some(c)).ok());
+        for (c, condition) in Condition::PAPER.iter().enumerate() {
+            for surface in [SurfaceKind::Cement, SurfaceKind::FreshSnow] {
+                for s in 0..seeds_per_condition {
+                    let run_seed = dataset::mix(seed, ((c as u64) << 16) | (s << 1) | surface.index() as u64);
+                    let mut scenario = dataset::run_scenario(*condition, surface, 8, run_seed);
+                    case.installation.apply(&mut scenario);
+                    let mut sim = Simulator::new(&scenario).map_err(|source| CliError::Simulator {
+                        what: format!("held-out run ({})", case.name),
+                        source,
+                    })?;
+                    let mut on_default = Estimator::new(default_net, &chain).map_err(CliError::Chain)?;
+                    let mut on_own = match own_net {
+                        Some(n) => Some(Estimator::new(n, &chain).map_err(CliError::Chain)?),
+                        None => None,
+                    };
+                    let mut pairs = Vec::new();
+                    for sample in sim.by_ref() {
+                        let x = chain_sample(&sample);
+                        let d = on_default.push(x);
+                        let o = on_own.as_mut().and_then(|e| e.push(x));
+                        if let Some(d) = d {
+                            pairs.push((d, o));
+                        }
+                    }
+                    let truths = sim.take_passes();
+                    for (d, o) in pairs {
+                        let tol = 0.5 * d.patch.duration_s().abs().max(1e-3);
+                        let Some(t) = truths
+                            .iter()
+                            .find(|t| (t.entry_s - d.patch.entry_s).abs() <= tol)
+                        else {
+                            continue;
+                        };
+                        let chain_trusted = !d.flags.intersects(
+                            tire_nn::EstimateFlags::GAP
+                                | tire_nn::EstimateFlags::NO_SPEED
+                                | tire_nn::EstimateFlags::NO_PERIOD
+                                | tire_nn::EstimateFlags::SATURATED
+                                | tire_nn::EstimateFlags::CLIPPED
+                                | tire_nn::EstimateFlags::NON_FINITE,
+                        );
+                        let fast = f64::from(t.speed_mps) * 3.6 >= MIN_SPEED_KMH
+                            && f64::from(d.features.speed_mps) * 3.6 >= MIN_SPEED_KMH;
+                        if !(chain_trusted && fast && t.surface == surface) {
+                            continue;
+                        }
+                        uncalibrated.add(d.mu, t.mu, d.flags.is_valid(), midpoint);
+                        if let Some(o) = o {
+                            calibrated.add(o.mu, t.mu, o.flags.is_valid(), midpoint);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(TransferResult {
+            name: case.name,
+            calibration,
+            calibrated,
+            uncalibrated,
+            snow_calibration,
+        })
+    })
+}

@@ -279,7 +279,7 @@ fn transfer_section(
         let c = &r.calibrated;
         let u = &r.uncalibrated;
         let snow = match &r.snow_calibration {
-            Err(e) => format!("rejected: {}", e.split(": ").last().unwrap_or(e)),
+            Err(e) => format!("rejected: {}", e.split_once("): ").map_or(e.as_str(), |(_, m)| m)),
             Ok(_) => "**accepted** (not detected)".to_owned(),
         };
         let cal_cols = if r.calibration.is_ok() {
@@ -356,6 +356,142 @@ fn transfer_section(
             r.default_calibration.summary()
         );
     }
+}
+
+/// The first-revolution study of one driving condition.
+struct FirstRevolution {
+    label: String,
+    runs: usize,
+    /// Runs whose first VALID estimate below 0.4 came within one revolution + 50 ms.
+    met: usize,
+    /// Lag of that estimate in revolutions, per run that had one.
+    lags_revs: Vec<f64>,
+    /// VALID estimates on the wrong side of the midpoint (by the pass's true surface).
+    wrong_side: usize,
+}
+
+/// Over `seeds` runs of each condition across the paper's site: when does the first VALID
+/// estimate below 0.4 come after the contact centre reaches the snow?
+fn first_revolution(
+    network: &Network,
+    chain: &ChainConfig,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<Vec<FirstRevolution>, CliError> {
+    let conditions: Vec<(String, bool, f64)> = [35.0, 40.0, 45.0, 50.0]
+        .iter()
+        .map(|v| (format!("braking from {v} km/h"), true, *v))
+        .chain(
+            [10.0, 20.0, 30.0, 40.0, 50.0]
+                .iter()
+                .map(|v| (format!("constant {v} km/h"), false, *v)),
+        )
+        .collect();
+    let jobs: Vec<(usize, u64)> = (0..conditions.len())
+        .flat_map(|c| seeds.iter().map(move |s| (c, *s)))
+        .collect();
+    let results = dataset::parallel_map(jobs.len(), threads, |i| {
+        let (c, seed) = jobs[i];
+        let (_, braking, v) = &conditions[c];
+        let scenario = if *braking {
+            Scenario::paper_braking(*v, seed)
+        } else {
+            Scenario::paper_constant(*v, seed)
+        };
+        let trace = trace::run(&scenario, *network, chain)?;
+        let response = trace::entry_response(
+            &trace,
+            SurfaceKind::FreshSnow,
+            0.75,
+            0.23,
+            f64::from(chain.circumference_m),
+        );
+        let lag = response.and_then(|r| {
+            trace
+                .points
+                .iter()
+                .find(|p| {
+                    p.estimate.time_s >= r.entry_s
+                        && p.estimate.flags.is_valid()
+                        && p.estimate.mu < 0.4
+                })
+                .map(|p| (p.estimate.time_s - r.entry_s, r.period_s))
+        });
+        let wrong = trace
+            .points
+            .iter()
+            .filter(|p| p.estimate.flags.is_valid())
+            .filter(|p| {
+                p.truth
+                    .is_some_and(|t| (t.surface == SurfaceKind::FreshSnow) != (p.estimate.mu < 0.49))
+            })
+            .count();
+        Ok((c, lag, wrong))
+    })?;
+    Ok(conditions
+        .iter()
+        .enumerate()
+        .map(|(c, (label, _, _))| {
+            let mine: Vec<_> = results.iter().filter(|r| r.0 == c).collect();
+            FirstRevolution {
+                label: label.clone(),
+                runs: mine.len(),
+                met: mine
+                    .iter()
+                    .filter(|r| r.1.is_some_and(|(lag, period)| lag <= period + 0.05))
+                    .count(),
+                lags_revs: mine
+                    .iter()
+                    .filter_map(|r| r.1.map(|(lag, period)| lag / period))
+                    .collect(),
+                wrong_side: mine.iter().map(|r| r.2).sum(),
+            }
+        })
+        .collect())
+}
+
+fn first_revolution_section(w: &mut String, rows: &[FirstRevolution], seeds: &[u64]) {
+    let _ = writeln!(w, "## The first revolution on snow\n");
+    let _ = writeln!(
+        w,
+        "Goal: the first VALID estimate below 0.4 within one revolution + 50 ms of the contact \
+         centre reaching the snow, in ≥ 95 % of runs, with no VALID estimate on the wrong side \
+         of 0.49 (by the pass's true surface). `Scenario::paper_braking` / `paper_constant` over \
+         the paper's site, seeds {}–{}, nominal tire on the model's default calibration, through \
+         `tire_nn::Estimator`. Simulated data.\n",
+        seeds.first().copied().unwrap_or(0),
+        seeds.last().copied().unwrap_or(0)
+    );
+    let _ = writeln!(
+        w,
+        "| condition | runs | within 1 rev + 50 ms | lag, revolutions (median / max) | VALID on the wrong side |"
+    );
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|");
+    let (mut runs, mut met, mut wrong) = (0, 0, 0);
+    for r in rows {
+        runs += r.runs;
+        met += r.met;
+        wrong += r.wrong_side;
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} ({:.1} %) | {:.2} / {:.2} | {} |",
+            r.label,
+            r.runs,
+            r.met,
+            100.0 * r.met as f64 / r.runs.max(1) as f64,
+            median(r.lags_revs.clone()),
+            r.lags_revs.iter().copied().fold(f64::NAN, f64::max),
+            r.wrong_side
+        );
+    }
+    let share = met as f64 / runs.max(1) as f64;
+    let _ = writeln!(
+        w,
+        "| **all** | {runs} | {met} ({:.1} %) | | {wrong} |\n\nGoal {}: {:.1} % of runs (target ≥ 95 %), {wrong} VALID on the wrong side (target 0).\n",
+        100.0 * share,
+        if share >= 0.95 && wrong == 0 { "met" } else { "**missed**" },
+        100.0 * share
+    );
 }
 
 /// Runs the whole reproduction and returns the Markdown of docs/reproduction.md.
@@ -453,6 +589,13 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         .collect();
     let example = entries.iter().find(|e| e.v0_kmh == 35.0);
     let base = deceleration_baseline(&rows, &outcome.model.network);
+    let first_rev_seeds: Vec<u64> = (101..=140).collect();
+    let first_rev = first_revolution(
+        &outcome.model.network,
+        &config.dataset.chain,
+        &first_rev_seeds,
+        config.threads,
+    )?;
     let transfer = crate::transfer::evaluate(
         &outcome.model,
         &config.dataset.chain,
@@ -645,6 +788,7 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     );
 
     transfer_section(w, &transfer, &outcome.model);
+    first_revolution_section(w, &first_rev, &first_rev_seeds);
 
     let _ = writeln!(
         w,

@@ -18,7 +18,7 @@ use tire_cli::dataset::{self, DatasetConfig};
 use tire_cli::reproduce::{self, ReproduceConfig};
 use tire_cli::training::{self, DatasetOrigin};
 use tire_dsp::FeatureVector;
-use tire_nn::{CalibrationRecord, Model};
+use tire_nn::CalibrationRecord;
 use tire_nn::train::{self as trainer, TrainConfig};
 
 /// Road-friction estimation from an in-tire accelerometer and strain gauge (simulated data).
@@ -62,9 +62,10 @@ struct CalibrateArgs {
     /// Rolling circumference of the tire, m (the chain's V and W depend on it).
     #[arg(long, default_value_t = tire_dsp::ChainConfig::default().circumference_m)]
     circumference_m: f32,
-    /// Model whose prior the fit uses (speed exponents, the reference envelope).
-    #[arg(long, short, default_value = "models/default.json")]
-    model: PathBuf,
+    /// Model whose prior the fit uses (speed exponents, the reference envelope; default: the
+    /// built-in model).
+    #[arg(long, short)]
+    model: Option<PathBuf>,
     /// Calibration file to write.
     #[arg(long, short)]
     out: PathBuf,
@@ -137,9 +138,9 @@ struct TrainArgs {
 
 #[derive(Debug, Args)]
 struct EvalArgs {
-    /// Model file.
-    #[arg(long, short, default_value = "models/default.json")]
-    model: PathBuf,
+    /// Model file (default: the built-in model, the committed models/default.json).
+    #[arg(long, short)]
+    model: Option<PathBuf>,
     /// Dataset CSV; by default an independent one is simulated with --data-seed 2.
     #[arg(long)]
     dataset: Option<PathBuf>,
@@ -160,9 +161,9 @@ struct EvalArgs {
 
 #[derive(Debug, Args)]
 struct PredictArgs {
-    /// Model file.
-    #[arg(long, short, default_value = "models/default.json")]
-    model: PathBuf,
+    /// Model file (default: the built-in model, the committed models/default.json).
+    #[arg(long, short)]
+    model: Option<PathBuf>,
     /// Calibration file of the installation (default: the model's default calibration).
     #[arg(long)]
     calibration: Option<PathBuf>,
@@ -248,7 +249,7 @@ fn run_train(a: TrainArgs) -> Result<(), Box<dyn Error>> {
 }
 
 fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
-    let model = Model::load(&a.model)?;
+    let model = tire_cli::load_model(a.model.as_deref())?;
     let rows = match &a.dataset {
         Some(path) => dataset::read_csv(path)?,
         None => dataset::generate(
@@ -294,7 +295,7 @@ fn run_eval(a: EvalArgs) -> Result<(), Box<dyn Error>> {
     let e = trainer::evaluate(&network, &data, &all);
     println!(
         "{} on {} vectors (simulated{}):",
-        a.model.display(),
+        tire_cli::model_name(a.model.as_deref()),
         data.len(),
         a.dataset
             .as_ref()
@@ -330,7 +331,7 @@ fn run_predict(a: PredictArgs) -> Result<(), Box<dyn Error>> {
     if vectors.is_empty() {
         return Err("give --features V,EPS,W,APP,SIGMA or --input FILE.csv".into());
     }
-    let model = Model::load(&a.model)?;
+    let model = tire_cli::load_model(a.model.as_deref())?;
     let network = match &a.calibration {
         Some(path) => model.network_for(Some(&CalibrationRecord::load(path)?.calibration))?,
         None => model.network,
@@ -370,7 +371,7 @@ fn run_reproduce(a: ReproduceArgs) -> Result<(), Box<dyn Error>> {
 }
 
 fn run_calibrate(a: CalibrateArgs) -> Result<(), Box<dyn Error>> {
-    let model = Model::load(&a.model)?;
+    let model = tire_cli::load_model(a.model.as_deref())?;
     if a.surface != "cement" {
         return Err(format!(
             "--surface {}: the reference must be a rigid, high-μ surface like the model's \

@@ -45,7 +45,10 @@ pub use estimator::{
     DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate, UNCALIBRATED_MAX_DISTANCE,
 };
 #[cfg(feature = "std")]
-pub use model::{Model, ModelError, ModelFile, ModelReference, NoReference, Problem, Provenance};
+pub use model::{
+    BUILTIN_MODEL_JSON, BUILTIN_MODEL_LABEL, Model, ModelError, ModelFile, ModelReference,
+    NoReference, Problem, Provenance,
+};
 pub use network::{
     BatchLengthMismatch, ConfidenceError, ConfidenceModel, DEFAULT_FREE_DISTANCE, FeatureBounds,
     HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, ReferenceSource,

@@ -518,6 +518,7 @@ mod tests {
     fn two_speeds_recover_scales_and_exponents() {
         let c = Calibration::fit(
             &passes_on(RIGID, &[5.0, 12.0]),
+            C,
             &CalibrationPrior::default(),
         )
         .unwrap();
@@ -558,13 +559,7 @@ mod tests {
         snow[2].0 = 200.0;
         let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), C, &CalibrationPrior::default());
         assert!(
-            matches!(
-                e,
-                Err(CalibrationError::Exponent {
-                    feature: "sigma",
-                    ..
-                })
-            ),
+            matches!(e, Err(CalibrationError::CentripetalRatio { .. })),
             "{e:?}"
         );
     }

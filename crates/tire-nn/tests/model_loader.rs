@@ -54,7 +54,12 @@ fn wrong_format_name() {
 
 #[test]
 fn unknown_version() {
-    assert_names(|v| v["format_version"] = json!(2), "format_version");
+    assert_names(|v| v["format_version"] = json!(3), "format_version");
+}
+
+#[test]
+fn version_2_without_inputs() {
+    assert_names(|v| v["format_version"] = json!(2), "inputs");
 }
 
 #[test]

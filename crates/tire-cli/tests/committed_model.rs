@@ -27,9 +27,12 @@ fn committed_model_meets_targets_on_unseen_simulated_runs() {
         2,
     )
     .expect("dataset");
+    // Each simulated row carries its installation's calibration reference, so the net sees
+    // the relative features directly (not through the model's default calibration).
+    assert!(model.reference.is_some() && rows.iter().all(|r| r.reference.is_some()));
     let data: Vec<_> = rows.iter().map(|r| r.labelled()).collect();
     let all: Vec<usize> = (0..data.len()).collect();
-    let e = train::evaluate(&model.network, &data, &all);
+    let e = train::evaluate(&model.network.without_reference(), &data, &all);
     // SPEC targets are for the test split (RMSE ≤ 0.015, R² ≥ 0.96, accuracy ≥ 96 %); on
     // fresh runs with new nuisance draws allow a little slack on RMSE and accuracy.
     assert!(e.overall.rmse <= 0.02, "RMSE {}", e.overall.rmse);

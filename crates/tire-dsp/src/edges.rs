@@ -1196,8 +1196,10 @@ impl EdgeTemplate {
         // offset of the radial edge from the strain edge.
         let wide = libm::round(h as f64 / step).max(1.0) as u64;
         let fine = libm::round(TEMPLATE_FINE_HALF / du).max(1.0) as u64;
-        let reach = (wide + wide / 2).min(centre - wide - 2);
-        let fine_reach = reach.min(centre - fine - 2);
+        // Saturating: a wide window as long as the template half (very broad edges, e.g. deep
+        // snow on a large tire at low speed) leaves no reach rather than underflowing.
+        let reach = (wide + wide / 2).min(centre.saturating_sub(wide + 2));
+        let fine_reach = reach.min(centre.saturating_sub(fine + 2));
         let mut locate = Locate::Linear {
             lo: centre - fine_reach,
             hi: centre + fine_reach,

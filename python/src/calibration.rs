@@ -140,8 +140,9 @@ pub fn calibrate(
             }
         });
     }
-    let cal = tire_nn::Calibration::fit(&passes, config.circumference_m, &model.calibration_prior())
-        .map_err(errors::calibration)?;
+    let cal =
+        tire_nn::Calibration::fit(&passes, config.circumference_m, &model.calibration_prior())
+            .map_err(errors::calibration)?;
     let mut record = CalibrationRecord::new(cal, surface, config.circumference_m);
     record.source = format!(
         "tirefriction {} calibrate() on {} run(s)",

@@ -234,9 +234,10 @@ pub fn calibration_msg(reason: &str, message: String) -> PyErr {
 pub fn calibration_file(e: tire_nn::CalibrationFileError) -> PyErr {
     use tire_nn::CalibrationFileError as F;
     let path = match &e {
-        F::Read { path, .. } | F::Write { path, .. } | F::Parse { path, .. } | F::Invalid { path, .. } => {
-            path.display().to_string()
-        }
+        F::Read { path, .. }
+        | F::Write { path, .. }
+        | F::Parse { path, .. }
+        | F::Invalid { path, .. } => path.display().to_string(),
     };
     let field = e.field().map(str::to_owned);
     with_attrs::<CalibrationFormatError>(
@@ -256,6 +257,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("TrainingError", py.get_type::<TrainingError>())?;
     m.add("CalibrationError", py.get_type::<CalibrationError>())?;
-    m.add("CalibrationFormatError", py.get_type::<CalibrationFormatError>())?;
+    m.add(
+        "CalibrationFormatError",
+        py.get_type::<CalibrationFormatError>(),
+    )?;
     Ok(())
 }

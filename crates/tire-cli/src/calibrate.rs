@@ -22,8 +22,7 @@ pub fn recording_passes(
     let bad = |e: &dyn std::fmt::Display| CliError::Dataset(format!("{}: {e}", path.display()));
     let replay = Replay::open(path).map_err(|e| bad(&e))?;
     // Per wheel: its chain and the sample index it expects next (to see lost frames).
-    let mut wheels: BTreeMap<u8, (FeatureChain, Option<u64>, Vec<FeatureVector>)> =
-        BTreeMap::new();
+    let mut wheels: BTreeMap<u8, (FeatureChain, Option<u64>, Vec<FeatureVector>)> = BTreeMap::new();
     for item in replay {
         let item = item.map_err(|e| bad(&e))?;
         let ReplayItem::Frame(frame) = item.item else {
@@ -94,12 +93,18 @@ pub fn calibrate_recording(
         CliError::Usage(format!(
             "{} has no frames of wheel {name} (it has {})",
             path.display(),
-            if names.is_empty() { "none".to_owned() } else { names.join(", ") }
+            if names.is_empty() {
+                "none".to_owned()
+            } else {
+                names.join(", ")
+            }
         ))
     })?;
-    let cal = Calibration::fit(&passes, chain.circumference_m, prior).map_err(|source| CliError::Calibration {
-        what: format!("{} wheel {name}", path.display()),
-        source,
+    let cal = Calibration::fit(&passes, chain.circumference_m, prior).map_err(|source| {
+        CliError::Calibration {
+            what: format!("{} wheel {name}", path.display()),
+            source,
+        }
     })?;
     Ok((name, cal))
 }

@@ -143,9 +143,11 @@ pub fn calibration_drive(
         installation.apply(&mut scenario);
         passes.extend(trusted_passes(&scenario, &chain, "calibration drive")?);
     }
-    Calibration::fit(&passes, chain.circumference_m, prior).map_err(|source| CliError::Calibration {
-        what: format!("simulated drive on {surface} at {speeds_kmh:?} km/h, seed {seed}"),
-        source,
+    Calibration::fit(&passes, chain.circumference_m, prior).map_err(|source| {
+        CliError::Calibration {
+            what: format!("simulated drive on {surface} at {speeds_kmh:?} km/h, seed {seed}"),
+            source,
+        }
     })
 }
 
@@ -573,8 +575,13 @@ pub const CSV_HEADER: &str = "run,run_seed,condition,nominal_kmh,surface,entry_s
 
 /// Optional columns after [`CSV_HEADER`]: the row's group and its calibration reference
 /// (empty cells when the row has none). A file without them reads as groupless, absolute rows.
-pub const CSV_REFERENCE_COLUMNS: [&str; 5] =
-    ["group", "ref_eps_peak_ue", "ref_W_m", "ref_A_pp_mps2", "ref_sigma_mps2"];
+pub const CSV_REFERENCE_COLUMNS: [&str; 5] = [
+    "group",
+    "ref_eps_peak_ue",
+    "ref_W_m",
+    "ref_A_pp_mps2",
+    "ref_sigma_mps2",
+];
 
 /// Writes rows as CSV with [`CSV_HEADER`]. Floats use the shortest text that reads back to
 /// the same bits.

@@ -231,12 +231,11 @@ fn deceleration_baseline(rows: &[DatasetRow], net: &Network) -> Baseline {
     }
 }
 
-fn transfer_section(
-    w: &mut String,
-    results: &[crate::transfer::TransferResult],
-    model: &Model,
-) {
-    let _ = writeln!(w, "## Leave-one-tire-out: installations the model never saw\n");
+fn transfer_section(w: &mut String, results: &[crate::transfer::TransferResult], model: &Model) {
+    let _ = writeln!(
+        w,
+        "## Leave-one-tire-out: installations the model never saw\n"
+    );
     let _ = writeln!(
         w,
         "The model is trained on randomised installations (`InstallationSpread::default`, \
@@ -253,7 +252,10 @@ fn transfer_section(
         w,
         "| installation | passes | calibrated: VALID | VALID within 0.15 | VALID wrong side | RMSE (VALID) | accuracy (VALID) | uncalibrated: VALID | VALID wrong side | RMSE (VALID) | RMSE, all passes, flags ignored | calibration drive on snow |"
     );
-    let _ = writeln!(w, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(
+        w,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
+    );
     let mut cal_all = crate::transfer::Score::default();
     let mut unc_all = crate::transfer::Score::default();
     for r in results {
@@ -262,7 +264,10 @@ fn transfer_section(
         let c = &r.calibrated;
         let u = &r.uncalibrated;
         let snow = match &r.snow_calibration {
-            Err(e) => format!("rejected: {}", e.split_once("): ").map_or(e.as_str(), |(_, m)| m)),
+            Err(e) => format!(
+                "rejected: {}",
+                e.split_once("): ").map_or(e.as_str(), |(_, m)| m)
+            ),
             Ok(_) => "**accepted** (not detected)".to_owned(),
         };
         let cal_cols = if r.calibration.is_ok() {
@@ -311,11 +316,23 @@ fn transfer_section(
          on the wrong side; uncalibrated 0 VALID on the wrong side. Measured: calibrated {:.1} % \
          VALID within 0.15 ({}), {} on the wrong side ({}); uncalibrated {} on the wrong side ({}).\n",
         100.0 * cal_all.share_valid_within(),
-        if cal_all.share_valid_within() >= 0.9 { "met" } else { "**missed**" },
+        if cal_all.share_valid_within() >= 0.9 {
+            "met"
+        } else {
+            "**missed**"
+        },
         cal_all.valid_wrong_side,
-        if cal_all.valid_wrong_side == 0 { "met" } else { "**missed**" },
+        if cal_all.valid_wrong_side == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
         unc_all.valid_wrong_side,
-        if unc_all.valid_wrong_side == 0 { "met" } else { "**missed**" },
+        if unc_all.valid_wrong_side == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
     );
     if let Some(r) = &model.reference {
         let p = &r.prior;
@@ -405,8 +422,9 @@ fn first_revolution(
             .iter()
             .filter(|p| p.estimate.flags.is_valid())
             .filter(|p| {
-                p.truth
-                    .is_some_and(|t| (t.surface == SurfaceKind::FreshSnow) != (p.estimate.mu < 0.49))
+                p.truth.is_some_and(|t| {
+                    (t.surface == SurfaceKind::FreshSnow) != (p.estimate.mu < 0.49)
+                })
             })
             .count();
         Ok((c, lag, wrong))
@@ -472,7 +490,11 @@ fn first_revolution_section(w: &mut String, rows: &[FirstRevolution], seeds: &[u
         w,
         "| **all** | {runs} | {met} ({:.1} %) | | {wrong} |\n\nGoal {}: {:.1} % of runs (target ≥ 95 %), {wrong} VALID on the wrong side (target 0).\n",
         100.0 * share,
-        if share >= 0.95 && wrong == 0 { "met" } else { "**missed**" },
+        if share >= 0.95 && wrong == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
         100.0 * share
     );
 }

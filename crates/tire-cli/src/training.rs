@@ -69,13 +69,16 @@ pub fn reference_of(
     let mut groups = std::collections::BTreeMap::<&str, Vec<FeatureVector>>::new();
     for r in rows {
         if let Some(x) = r.reference {
-            groups.entry(r.group.as_str()).or_default().push(FeatureVector::from_array([
-                r.features.speed_mps,
-                x[0],
-                x[1],
-                x[2],
-                x[3],
-            ]));
+            groups
+                .entry(r.group.as_str())
+                .or_default()
+                .push(FeatureVector::from_array([
+                    r.features.speed_mps,
+                    x[0],
+                    x[1],
+                    x[2],
+                    x[3],
+                ]));
         }
     }
     let loose = CalibrationPrior {

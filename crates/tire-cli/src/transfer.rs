@@ -203,14 +203,17 @@ pub fn evaluate(
         for (c, condition) in Condition::PAPER.iter().enumerate() {
             for surface in [SurfaceKind::Cement, SurfaceKind::FreshSnow] {
                 for s in 0..seeds_per_condition {
-                    let run_seed = dataset::mix(seed, ((c as u64) << 16) | (s << 1) | surface.index() as u64);
+                    let run_seed =
+                        dataset::mix(seed, ((c as u64) << 16) | (s << 1) | surface.index() as u64);
                     let mut scenario = dataset::run_scenario(*condition, surface, 8, run_seed);
                     case.installation.apply(&mut scenario);
-                    let mut sim = Simulator::new(&scenario).map_err(|source| CliError::Simulator {
-                        what: format!("held-out run ({})", case.name),
-                        source,
-                    })?;
-                    let mut on_default = Estimator::new(default_net, &chain).map_err(CliError::Chain)?;
+                    let mut sim =
+                        Simulator::new(&scenario).map_err(|source| CliError::Simulator {
+                            what: format!("held-out run ({})", case.name),
+                            source,
+                        })?;
+                    let mut on_default =
+                        Estimator::new(default_net, &chain).map_err(CliError::Chain)?;
                     let mut on_own = match own_net {
                         Some(n) => Some(Estimator::new(n, &chain).map_err(CliError::Chain)?),
                         None => None,

@@ -56,7 +56,11 @@ fn a_cement_drive_calibrates_and_the_file_serves_predict() {
     let record = tire_nn::CalibrationRecord::load(&cal).unwrap();
     assert_eq!(record.wheel, "FL");
     // 20 s at 30 km/h is ≈ 80 revolutions; one speed: exponents from the model's prior.
-    assert!(record.calibration.passes >= 60, "{}", record.calibration.passes);
+    assert!(
+        record.calibration.passes >= 60,
+        "{}",
+        record.calibration.passes
+    );
     assert!(!record.calibration.exponents_fitted);
     let (ok, out, err) = tire(&[
         "predict",
@@ -92,8 +96,16 @@ fn a_drive_too_short_says_what_is_missing() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("short.mcap");
     let (ok, _, err) = tire(&[
-        "sim", "--out", mcap.to_str().unwrap(), "--road", "cement@0", "--speed-kmh", "20",
-        "--duration-s", "3", "--frames-only",
+        "sim",
+        "--out",
+        mcap.to_str().unwrap(),
+        "--road",
+        "cement@0",
+        "--speed-kmh",
+        "20",
+        "--duration-s",
+        "3",
+        "--frames-only",
     ]);
     assert!(ok, "{err}");
     let (ok, _, err) = tire(&[

@@ -358,13 +358,33 @@ fn each_calibration_field_wrong_in_turn_exits_2_naming_file_and_field() {
     let d = dir.path();
     let model_path = common::any_model();
     let cases: [(&str, fn(&mut Value), &[&str]); 5] = [
-        ("zero_scale", |c| c["features"][1]["scale"] = json!(0.0), &["features[1].scale", "outside"]),
-        ("wrong_name", |c| c["features"][2]["name"] = json!("sigma"), &["features[2].name", "expected \"A_pp\""]),
-        ("version", |c| c["format_version"] = json!(7), &["format_version", "unsupported"]),
-        ("unknown_key", |c| c["gain"] = json!(1.0), &["unknown field `gain`"]),
-        ("three_curves", |c| {
-            c["features"].as_array_mut().unwrap().pop();
-        }, &["features", "expected 4 entries, found 3"]),
+        (
+            "zero_scale",
+            |c| c["features"][1]["scale"] = json!(0.0),
+            &["features[1].scale", "outside"],
+        ),
+        (
+            "wrong_name",
+            |c| c["features"][2]["name"] = json!("sigma"),
+            &["features[2].name", "expected \"A_pp\""],
+        ),
+        (
+            "version",
+            |c| c["format_version"] = json!(7),
+            &["format_version", "unsupported"],
+        ),
+        (
+            "unknown_key",
+            |c| c["gain"] = json!(1.0),
+            &["unknown field `gain`"],
+        ),
+        (
+            "three_curves",
+            |c| {
+                c["features"].as_array_mut().unwrap().pop();
+            },
+            &["features", "expected 4 entries, found 3"],
+        ),
     ];
     for (name, edit, needles) in cases {
         let mut c = calibration();

@@ -424,7 +424,11 @@ impl Calibration {
     }
 
     /// The checks that the fitted curves belong to a rigid, high-μ reference surface.
-    fn check(&self, circumference_m: f32, prior: &CalibrationPrior) -> Result<(), CalibrationError> {
+    fn check(
+        &self,
+        circumference_m: f32,
+        prior: &CalibrationPrior,
+    ) -> Result<(), CalibrationError> {
         let at_ref = self.reference(REFERENCE_SPEED_MPS);
         let w = at_ref[1];
         if !(w >= prior.contact_length_m[0] && w <= prior.contact_length_m[1]) {
@@ -546,7 +550,11 @@ mod tests {
     fn a_snow_length_contact_patch_is_rejected() {
         let mut snow = RIGID;
         snow[1].0 = 0.25;
-        let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), C, &CalibrationPrior::default());
+        let e = Calibration::fit(
+            &passes_on(snow, &[5.0, 12.0]),
+            C,
+            &CalibrationPrior::default(),
+        );
         assert!(
             matches!(e, Err(CalibrationError::ContactLength { .. })),
             "{e:?}"
@@ -557,7 +565,11 @@ mod tests {
     fn a_snow_like_centripetal_level_is_rejected() {
         let mut snow = RIGID;
         snow[2].0 = 200.0;
-        let e = Calibration::fit(&passes_on(snow, &[5.0, 12.0]), C, &CalibrationPrior::default());
+        let e = Calibration::fit(
+            &passes_on(snow, &[5.0, 12.0]),
+            C,
+            &CalibrationPrior::default(),
+        );
         assert!(
             matches!(e, Err(CalibrationError::CentripetalRatio { .. })),
             "{e:?}"

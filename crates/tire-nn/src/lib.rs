@@ -52,6 +52,5 @@ pub use model::{
 pub use network::{
     BatchLengthMismatch, ConfidenceError, ConfidenceModel, DEFAULT_FREE_DISTANCE, FeatureBounds,
     HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, ReferenceSource,
-    SurfaceClass,
-    Weights,
+    SurfaceClass, Weights,
 };

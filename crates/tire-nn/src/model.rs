@@ -13,8 +13,9 @@ use tire_dsp::{FEATURE_NAMES, FEATURE_UNITS};
 
 use crate::calibration::{Calibration, CalibrationPrior, REFERENCED};
 use crate::calibration_file::{CalibrationFile, CalibrationRecord};
-use crate::network::{ReferenceSource, 
-    ConfidenceError, ConfidenceModel, FeatureBounds, HIDDEN, INPUTS, Network, SurfaceClass, Weights,
+use crate::network::{
+    ConfidenceError, ConfidenceModel, FeatureBounds, HIDDEN, INPUTS, Network, ReferenceSource,
+    SurfaceClass, Weights,
 };
 
 /// Value of the `format` field.
@@ -100,7 +101,9 @@ pub enum Problem {
         found: String,
     },
     /// `format_version` is not one this build reads.
-    #[error("unsupported format version {found} (this build reads versions 1 and {FORMAT_VERSION})")]
+    #[error(
+        "unsupported format version {found} (this build reads versions 1 and {FORMAT_VERSION})"
+    )]
     Version {
         /// The value found.
         found: u32,
@@ -380,7 +383,9 @@ pub struct ModelReference {
 
 /// A calibration was given for a model that reads absolute features.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("the model reads absolute features (format version 1 or inputs \"absolute\"); it takes no calibration")]
+#[error(
+    "the model reads absolute features (format version 1 or inputs \"absolute\"); it takes no calibration"
+)]
 pub struct NoReference;
 
 /// A validated model: the runnable [`Network`] plus what the file says about it.
@@ -529,7 +534,11 @@ impl ModelFile {
                 ));
             }
         };
-        let units = if relative { RELATIVE_UNITS } else { FEATURE_UNITS };
+        let units = if relative {
+            RELATIVE_UNITS
+        } else {
+            FEATURE_UNITS
+        };
         c.len("features", INPUTS, self.features.len())?;
         let mut bounds = FeatureBounds {
             min: [0.0; INPUTS],
@@ -670,15 +679,14 @@ impl ModelFile {
                 }
                 let default_calibration = r.default_calibration.validate(path).map_err(|e| {
                     c.err(
-                        format_args!(
-                            "reference.default_calibration.{}",
-                            e.field().unwrap_or("")
-                        ),
+                        format_args!("reference.default_calibration.{}", e.field().unwrap_or("")),
                         Problem::Calibration(e.to_string()),
                     )
                 })?;
-                network = network
-                    .with_reference(default_calibration.calibration, ReferenceSource::ModelDefault);
+                network = network.with_reference(
+                    default_calibration.calibration,
+                    ReferenceSource::ModelDefault,
+                );
                 Some(ModelReference {
                     prior,
                     default_calibration,

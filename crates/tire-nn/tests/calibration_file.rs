@@ -46,7 +46,11 @@ fn a_bad_calibration_field_is_named_with_the_file() {
     v["features"][3]["scale"] = serde_json::json!(-1.0);
     let e = CalibrationRecord::from_json(&v.to_string(), Path::new("cal-FL.json")).unwrap_err();
     assert_eq!(e.field(), Some("features[3].scale"));
-    assert!(e.to_string().starts_with("cal-FL.json: field `features[3].scale`"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("cal-FL.json: field `features[3].scale`"),
+        "{e}"
+    );
     let e = CalibrationRecord::from_json("{\"format\": 1}", Path::new("cal.json")).unwrap_err();
     assert!(e.to_string().contains("cal.json"), "{e}");
 }
@@ -105,5 +109,9 @@ fn a_relative_model_without_its_reference_section_is_rejected_naming_the_field()
     let mut v: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
     v["reference"]["default_calibration"]["features"][0]["scale"] = serde_json::json!(0.0);
     let e = Model::from_json(&v.to_string(), Path::new("m.json")).unwrap_err();
-    assert!(e.to_string().contains("reference.default_calibration.features[0].scale"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("reference.default_calibration.features[0].scale"),
+        "{e}"
+    );
 }

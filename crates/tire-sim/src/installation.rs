@@ -127,9 +127,8 @@ impl Installation {
     pub fn draw(spread: &InstallationSpread, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1A57_A11A_7105_0000);
         let mut uniform = |r: [f64; 2]| r[0] + (r[1] - r[0]) * rng.random::<f64>();
-        let log_uniform = |r: [f64; 2], u: &mut dyn FnMut([f64; 2]) -> f64| {
-            u([r[0].ln(), r[1].ln()]).exp()
-        };
+        let log_uniform =
+            |r: [f64; 2], u: &mut dyn FnMut([f64; 2]) -> f64| u([r[0].ln(), r[1].ln()]).exp();
         let s = spread;
         Self {
             rolling_circumference_m: uniform(s.rolling_circumference_m),

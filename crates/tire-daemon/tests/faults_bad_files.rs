@@ -143,9 +143,9 @@ fn each_model_field_wrong_in_turn_exits_2_naming_file_and_field() {
     // Unknown version, wrong format name.
     assert_model_rejected(
         d,
-        "version_2",
-        &edited(|m| m["format_version"] = json!(2)),
-        &["format_version", "unsupported format version 2"],
+        "version_3",
+        &edited(|m| m["format_version"] = json!(3)),
+        &["format_version", "unsupported format version 3"],
     );
     assert_model_rejected(
         d,

@@ -121,7 +121,7 @@ pub fn calibrate(
     let config = chain_config(fs, circumference_m, 51, 2)?;
     let mut passes = Vec::new();
     for (k, (radial, strain)) in runs.iter().enumerate() {
-        same_length(radial.len(), strain.len(), &format!("calibrate: run {k}"))?;
+        same_length(radial.len()?, strain.len()?, &format!("calibrate: run {k}"))?;
         let radial = contiguous(radial);
         let strain = contiguous(strain);
         let mut chain = FeatureChain::new(&config).map_err(errors::config)?;

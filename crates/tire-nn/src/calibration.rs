@@ -284,6 +284,9 @@ struct Sums {
     xy: [f64; REFERENCED],
 }
 
+// Parallel fixed arrays indexed by feature read like the formulas; the negated comparisons
+// are deliberate: a NaN must fail every plausibility check.
+#[allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 impl Calibration {
     /// Fits a calibration to passes driven on the reference surface. `passes` are the chain's
     /// feature vectors of trusted passes (the caller drops passes the chain flagged); passes

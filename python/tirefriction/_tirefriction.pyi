@@ -48,6 +48,13 @@ class TrainingError(TireFrictionError):
     row: int | None
     feature: str | None
 
+class CalibrationError(TireFrictionError):
+    reason: str | None
+
+class CalibrationFormatError(TireFrictionError):
+    path: str | None
+    field: str | None
+
 def savgol_coeffs(
     window_length: int,
     polyorder: int,
@@ -165,6 +172,7 @@ class Estimator:
         window_length: int = 51,
         polyorder: int = 2,
         min_confidence: float | None = None,
+        calibration: Calibration | None = None,
     ) -> None: ...
     def process(
         self,
@@ -185,6 +193,30 @@ class Estimator:
     def fs(self) -> float: ...
     @property
     def min_confidence(self) -> float: ...
+
+class Calibration:
+    @staticmethod
+    def load(path: str | os.PathLike[str]) -> Calibration: ...
+    def save(self, path: str | os.PathLike[str]) -> None: ...
+    def to_json(self) -> str: ...
+    @property
+    def passes(self) -> int: ...
+    @property
+    def exponents_fitted(self) -> bool: ...
+    @property
+    def surface(self) -> str: ...
+    @property
+    def speed_range_mps(self) -> tuple[float, float]: ...
+    def reference(self, speed_mps: float) -> tuple[float, float, float, float]: ...
+
+def calibrate(
+    runs: Sequence[tuple[_ArrayLike, _ArrayLike]],
+    *,
+    fs: float = 8000.0,
+    circumference_m: float | None = None,
+    surface: str = "cement",
+    model: Model | None = None,
+) -> Calibration: ...
 
 def train(
     features: _ArrayLike,

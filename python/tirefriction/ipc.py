@@ -98,6 +98,7 @@ class Flags:
     NO_PERIOD = 1 << 9
     SENSOR_FAULT = 1 << 10
     IMPLAUSIBLE_PERIOD = 1 << 11
+    UNCALIBRATED = 1 << 12
     UNVERIFIED_PERIOD = 1 << 13
     STALE = 1 << 16
 
@@ -116,6 +117,7 @@ class Flags:
         (NO_PERIOD, "NO_PERIOD"),
         (SENSOR_FAULT, "SENSOR_FAULT"),
         (IMPLAUSIBLE_PERIOD, "IMPLAUSIBLE_PERIOD"),
+        (UNCALIBRATED, "UNCALIBRATED"),
         (UNVERIFIED_PERIOD, "UNVERIFIED_PERIOD"),
         (STALE, "STALE"),
     )

@@ -97,6 +97,9 @@ pub mod flags {
     pub const IMPLAUSIBLE_PERIOD: u32 = E::IMPLAUSIBLE_PERIOD.bits() as u32;
     /// The revolution period could not be checked: the first since the chain (re)started.
     pub const UNVERIFIED_PERIOD: u32 = E::UNVERIFIED_PERIOD.bits() as u32;
+    /// On the model's default calibration (no calibration of this installation) and not a
+    /// pass the model can stand behind on an unknown installation (docs/calibration.md).
+    pub const UNCALIBRATED: u32 = E::UNCALIBRATED.bits() as u32;
     /// Daemon: the samples of this pass reached the daemon more than `stale_after_ms` later
     /// than timely samples do (a link stall delivered them in a late burst), so μ describes
     /// road the tire has long left. Never set together with [`VALID`].

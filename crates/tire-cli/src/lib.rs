@@ -7,6 +7,8 @@
 //!   (`tire dataset --recording`, docs/field-data.md).
 //! - [`trace`]: a scenario pushed through [`tire_nn::Estimator`] (the per-wheel chain), with
 //!   the truth beside every estimate — the μ trace across a road change.
+//! - [`calibrate`]: a wheel's calibration from a recording on the reference surface.
+//! - [`transfer`]: leave-one-tire-out, calibrated and uncalibrated side by side.
 //! - [`reproduce`]: regenerates `docs/reproduction.md` (SPEC §4 rows, ours beside the
 //!   paper's, and the command that produced each number).
 //!
@@ -15,11 +17,13 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod calibrate;
 pub mod dataset;
 pub mod field;
 pub mod reproduce;
 pub mod trace;
 pub mod training;
+pub mod transfer;
 
 /// The model file at `path`, or the built-in model (the committed `models/default.json`,
 /// compiled in) when none is given, so the tool runs from any directory.
@@ -84,4 +88,16 @@ pub enum CliError {
     /// Bad command-line input.
     #[error("{0}")]
     Usage(String),
+    /// Reference passes could not support a calibration.
+    #[error("calibration ({what}): {source}")]
+    Calibration {
+        /// Which drive or recording.
+        what: String,
+        /// What is missing or contradicts the reference surface.
+        #[source]
+        source: tire_nn::CalibrationError,
+    },
+    /// A calibration file is bad.
+    #[error(transparent)]
+    CalibrationFile(#[from] tire_nn::CalibrationFileError),
 }

@@ -32,6 +32,8 @@ pub struct ReproduceConfig {
     pub entry_seeds: Vec<u64>,
     /// Worker threads.
     pub threads: usize,
+    /// Runs per (condition, surface) on each held-out installation.
+    pub transfer_seeds: u64,
 }
 
 impl Default for ReproduceConfig {
@@ -45,6 +47,7 @@ impl Default for ReproduceConfig {
             },
             entry_seeds: (1..=10).collect(),
             threads: 2,
+            transfer_seeds: 2,
         }
     }
 }
@@ -228,6 +231,274 @@ fn deceleration_baseline(rows: &[DatasetRow], net: &Network) -> Baseline {
     }
 }
 
+fn transfer_section(w: &mut String, results: &[crate::transfer::TransferResult], model: &Model) {
+    let _ = writeln!(
+        w,
+        "## Leave-one-tire-out: installations the model never saw\n"
+    );
+    let _ = writeln!(
+        w,
+        "The model is trained on randomised installations (`InstallationSpread::default`, \
+         docs/calibration.md), each expressed relative to its own simulated calibration drive. \
+         Here it meets installations outside those draws. Each drives 10 s at 15 and 10 s at \
+         40 km/h on cement (its calibration, fitted by `Calibration::fit`), then the paper's \
+         nine conditions on cement and on fresh snow; every run goes through two estimators, \
+         one with that calibration and one on the model's default (the nominal tire's). Scored: \
+         every pass the chain trusts (not the first pass of a run, which has no period) at \
+         ≥ 9.5 km/h. Wrong side = VALID with μ̂ across the midpoint 0.49 from the true μ. \
+         Simulated data.\n"
+    );
+    let _ = writeln!(
+        w,
+        "| installation | passes | calibrated: VALID | VALID within 0.15 | VALID wrong side | RMSE (VALID) | accuracy (VALID) | uncalibrated: VALID | VALID wrong side | RMSE (VALID) | RMSE, all passes, flags ignored | calibration drive on snow |"
+    );
+    let _ = writeln!(
+        w,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
+    );
+    let mut cal_all = crate::transfer::Score::default();
+    let mut unc_all = crate::transfer::Score::default();
+    for r in results {
+        cal_all.merge(&r.calibrated);
+        unc_all.merge(&r.uncalibrated);
+        let c = &r.calibrated;
+        let u = &r.uncalibrated;
+        let snow = match &r.snow_calibration {
+            Err(e) => format!(
+                "rejected: {}",
+                e.split_once("): ").map_or(e.as_str(), |(_, m)| m)
+            ),
+            Ok(_) => "**accepted** (not detected)".to_owned(),
+        };
+        let cal_cols = if r.calibration.is_ok() {
+            format!(
+                "{:.1} % | {:.1} % | {} | {:.4} | {:.2} %",
+                100.0 * c.share_valid(),
+                100.0 * c.share_valid_within(),
+                c.valid_wrong_side,
+                c.rmse_valid(),
+                100.0 * c.accuracy_valid()
+            )
+        } else {
+            format!(
+                "calibration failed: {} | – | – | – | –",
+                r.calibration.as_ref().err().map_or("", |e| e.as_str())
+            )
+        };
+        let _ = writeln!(
+            w,
+            "| {} | {} | {cal_cols} | {:.1} % | {} | {:.4} | {:.4} | {snow} |",
+            r.name,
+            u.passes,
+            100.0 * u.share_valid(),
+            u.valid_wrong_side,
+            u.rmse_valid(),
+            u.rmse_all(),
+        );
+    }
+    let _ = writeln!(
+        w,
+        "| **all held-out** | {} | {:.1} % | {:.1} % | {} | {:.4} | {:.2} % | {:.1} % | {} | {:.4} | {:.4} | |\n",
+        unc_all.passes,
+        100.0 * cal_all.share_valid(),
+        100.0 * cal_all.share_valid_within(),
+        cal_all.valid_wrong_side,
+        cal_all.rmse_valid(),
+        100.0 * cal_all.accuracy_valid(),
+        100.0 * unc_all.share_valid(),
+        unc_all.valid_wrong_side,
+        unc_all.rmse_valid(),
+        unc_all.rmse_all(),
+    );
+    let _ = writeln!(
+        w,
+        "Targets (issue \"Done when\"): calibrated ≥ 90 % of passes VALID and within 0.15, 0 VALID \
+         on the wrong side; uncalibrated 0 VALID on the wrong side. Measured: calibrated {:.1} % \
+         VALID within 0.15 ({}), {} on the wrong side ({}); uncalibrated {} on the wrong side ({}).\n",
+        100.0 * cal_all.share_valid_within(),
+        if cal_all.share_valid_within() >= 0.9 {
+            "met"
+        } else {
+            "**missed**"
+        },
+        cal_all.valid_wrong_side,
+        if cal_all.valid_wrong_side == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
+        unc_all.valid_wrong_side,
+        if unc_all.valid_wrong_side == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
+    );
+    if let Some(r) = &model.reference {
+        let p = &r.prior;
+        let _ = writeln!(
+            w,
+            "The model's calibration prior (from its training installations): speed exponents \
+             eps_peak {:.2} ± {:.2}, W {:.2} ± {:.2}, A_pp {:.2} ± {:.2}, sigma {:.2} ± {:.2}; \
+             W at 36 km/h {:.3}–{:.3} m; A_pp over the centripetal level at 36 km/h {:.2}–{:.2}. Default calibration: {}.\n",
+            p.exponents[0],
+            p.exponent_tolerance[0],
+            p.exponents[1],
+            p.exponent_tolerance[1],
+            p.exponents[2],
+            p.exponent_tolerance[2],
+            p.exponents[3],
+            p.exponent_tolerance[3],
+            p.contact_length_m[0],
+            p.contact_length_m[1],
+            p.centripetal_ratio[0],
+            p.centripetal_ratio[1],
+            r.default_calibration.summary()
+        );
+    }
+}
+
+/// The first-revolution study of one driving condition.
+struct FirstRevolution {
+    label: String,
+    runs: usize,
+    /// Runs whose first VALID estimate below 0.4 came within one revolution + 50 ms.
+    met: usize,
+    /// Lag of that estimate in revolutions, per run that had one.
+    lags_revs: Vec<f64>,
+    /// VALID estimates on the wrong side of the midpoint (by the pass's true surface).
+    wrong_side: usize,
+}
+
+/// Over `seeds` runs of each condition across the paper's site: when does the first VALID
+/// estimate below 0.4 come after the contact centre reaches the snow?
+fn first_revolution(
+    network: &Network,
+    chain: &ChainConfig,
+    seeds: &[u64],
+    threads: usize,
+) -> Result<Vec<FirstRevolution>, CliError> {
+    let conditions: Vec<(String, bool, f64)> = [35.0, 40.0, 45.0, 50.0]
+        .iter()
+        .map(|v| (format!("braking from {v} km/h"), true, *v))
+        .chain(
+            [10.0, 20.0, 30.0, 40.0, 50.0]
+                .iter()
+                .map(|v| (format!("constant {v} km/h"), false, *v)),
+        )
+        .collect();
+    let jobs: Vec<(usize, u64)> = (0..conditions.len())
+        .flat_map(|c| seeds.iter().map(move |s| (c, *s)))
+        .collect();
+    let results = dataset::parallel_map(jobs.len(), threads, |i| {
+        let (c, seed) = jobs[i];
+        let (_, braking, v) = &conditions[c];
+        let scenario = if *braking {
+            Scenario::paper_braking(*v, seed)
+        } else {
+            Scenario::paper_constant(*v, seed)
+        };
+        let trace = trace::run(&scenario, *network, chain)?;
+        let response = trace::entry_response(
+            &trace,
+            SurfaceKind::FreshSnow,
+            0.75,
+            0.23,
+            f64::from(chain.circumference_m),
+        );
+        let lag = response.and_then(|r| {
+            trace
+                .points
+                .iter()
+                .find(|p| {
+                    p.estimate.time_s >= r.entry_s
+                        && p.estimate.flags.is_valid()
+                        && p.estimate.mu < 0.4
+                })
+                .map(|p| (p.estimate.time_s - r.entry_s, r.period_s))
+        });
+        let wrong = trace
+            .points
+            .iter()
+            .filter(|p| p.estimate.flags.is_valid())
+            .filter(|p| {
+                p.truth.is_some_and(|t| {
+                    (t.surface == SurfaceKind::FreshSnow) != (p.estimate.mu < 0.49)
+                })
+            })
+            .count();
+        Ok((c, lag, wrong))
+    })?;
+    Ok(conditions
+        .iter()
+        .enumerate()
+        .map(|(c, (label, _, _))| {
+            let mine: Vec<_> = results.iter().filter(|r| r.0 == c).collect();
+            FirstRevolution {
+                label: label.clone(),
+                runs: mine.len(),
+                met: mine
+                    .iter()
+                    .filter(|r| r.1.is_some_and(|(lag, period)| lag <= period + 0.05))
+                    .count(),
+                lags_revs: mine
+                    .iter()
+                    .filter_map(|r| r.1.map(|(lag, period)| lag / period))
+                    .collect(),
+                wrong_side: mine.iter().map(|r| r.2).sum(),
+            }
+        })
+        .collect())
+}
+
+fn first_revolution_section(w: &mut String, rows: &[FirstRevolution], seeds: &[u64]) {
+    let _ = writeln!(w, "## The first revolution on snow\n");
+    let _ = writeln!(
+        w,
+        "Goal: the first VALID estimate below 0.4 within one revolution + 50 ms of the contact \
+         centre reaching the snow, in ≥ 95 % of runs, with no VALID estimate on the wrong side \
+         of 0.49 (by the pass's true surface). `Scenario::paper_braking` / `paper_constant` over \
+         the paper's site, seeds {}–{}, nominal tire on the model's default calibration, through \
+         `tire_nn::Estimator`. Simulated data.\n",
+        seeds.first().copied().unwrap_or(0),
+        seeds.last().copied().unwrap_or(0)
+    );
+    let _ = writeln!(
+        w,
+        "| condition | runs | within 1 rev + 50 ms | lag, revolutions (median / max) | VALID on the wrong side |"
+    );
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|");
+    let (mut runs, mut met, mut wrong) = (0, 0, 0);
+    for r in rows {
+        runs += r.runs;
+        met += r.met;
+        wrong += r.wrong_side;
+        let _ = writeln!(
+            w,
+            "| {} | {} | {} ({:.1} %) | {:.2} / {:.2} | {} |",
+            r.label,
+            r.runs,
+            r.met,
+            100.0 * r.met as f64 / r.runs.max(1) as f64,
+            median(r.lags_revs.clone()),
+            r.lags_revs.iter().copied().fold(f64::NAN, f64::max),
+            r.wrong_side
+        );
+    }
+    let share = met as f64 / runs.max(1) as f64;
+    let _ = writeln!(
+        w,
+        "| **all** | {runs} | {met} ({:.1} %) | | {wrong} |\n\nGoal {}: {:.1} % of runs (target ≥ 95 %), {wrong} VALID on the wrong side (target 0).\n",
+        100.0 * share,
+        if share >= 0.95 && wrong == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
+        100.0 * share
+    );
+}
+
 /// Runs the whole reproduction and returns the Markdown of docs/reproduction.md.
 pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let rows = dataset::generate(&config.dataset, config.threads)?;
@@ -323,6 +594,19 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         .collect();
     let example = entries.iter().find(|e| e.v0_kmh == 35.0);
     let base = deceleration_baseline(&rows, &outcome.model.network);
+    let first_rev_seeds: Vec<u64> = (101..=140).collect();
+    let first_rev = first_revolution(
+        &outcome.model.network,
+        &config.dataset.chain,
+        &first_rev_seeds,
+        config.threads,
+    )?;
+    let transfer = crate::transfer::evaluate(
+        &outcome.model,
+        &config.dataset.chain,
+        config.transfer_seeds,
+        config.threads,
+    )?;
 
     let mut s = String::new();
     let w = &mut s;
@@ -507,6 +791,9 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         base.ours_constant_rmse,
         base.constant_passes
     );
+
+    transfer_section(w, &transfer, &outcome.model);
+    first_revolution_section(w, &first_rev, &first_rev_seeds);
 
     let _ = writeln!(
         w,

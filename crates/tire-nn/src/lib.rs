@@ -41,13 +41,16 @@ pub use calibration::{Calibration, CalibrationError, CalibrationPrior, Reference
 pub use calibration_file::{
     CalibrationFile, CalibrationFileError, CalibrationProblem, CalibrationRecord,
 };
-pub use estimator::{DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate};
+pub use estimator::{
+    DEFAULT_MIN_CONFIDENCE, EstimateFlags, Estimator, FrictionEstimate, UNCALIBRATED_MAX_DISTANCE,
+};
 #[cfg(feature = "std")]
 pub use model::{
-    BUILTIN_MODEL_JSON, BUILTIN_MODEL_LABEL, Model, ModelError, ModelFile, Problem, Provenance,
+    BUILTIN_MODEL_JSON, BUILTIN_MODEL_LABEL, Model, ModelError, ModelFile, ModelReference,
+    NoReference, Problem, Provenance,
 };
 pub use network::{
     BatchLengthMismatch, ConfidenceError, ConfidenceModel, DEFAULT_FREE_DISTANCE, FeatureBounds,
-    HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, SurfaceClass,
-    Weights,
+    HIDDEN, INPUTS, MAX_CLASSES, MIN_SPREAD, Network, NetworkError, Prediction, ReferenceSource,
+    SurfaceClass, Weights,
 };

@@ -130,7 +130,7 @@ pub fn calibrate(
                 let sample = tire_dsp::Sample {
                     radial_mps2: *r as f32,
                     strain_ue: *s as f32,
-                    saturated: false,
+                    ..tire_dsp::Sample::default()
                 };
                 if let Some(p) = chain.push(sample)
                     && p.flags.trusted()

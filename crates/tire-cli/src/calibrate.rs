@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use tire_dsp::{ChainConfig, FeatureChain, FeatureVector, Sample};
+use tire_dsp::{ChainConfig, FeatureChain, FeatureVector};
 use tire_io::record::{Replay, ReplayItem};
 use tire_nn::{Calibration, CalibrationPrior};
 
@@ -50,12 +50,8 @@ pub fn recording_passes(
         let samples = frame.samples();
         *expected = Some(first + samples.len() as u64);
         for raw in samples {
-            let sample = Sample {
-                radial_mps2: raw.radial_mps2(),
-                strain_ue: raw.strain_ue(),
-                saturated: raw.accel_saturated(),
-            };
-            if let Some(p) = fc.push(sample)
+            // The one wire-to-chain mapping: a flagged frame's passes are untrusted, dropped.
+            if let Some(p) = fc.push(raw.chain_sample(h.flags))
                 && p.flags.trusted()
             {
                 passes.push(p.features);

@@ -134,7 +134,7 @@ pub fn calibration_drive(
     chain: &ChainConfig,
     prior: &CalibrationPrior,
 ) -> Result<Calibration, CliError> {
-    let mut chain = chain.clone();
+    let mut chain = *chain;
     chain.circumference_m = installation.rolling_circumference_m as f32;
     let mut passes = Vec::new();
     for &kmh in speeds_kmh {
@@ -411,7 +411,7 @@ fn run_rows(
     max_rows: usize,
 ) -> Result<Vec<DatasetRow>, CliError> {
     let mut scenario = run_scenario(condition, surface, config.passes_per_run, seed);
-    let mut chain_config = config.chain.clone();
+    let mut chain_config = config.chain;
     // Which installation this run drives, from its seed.
     let install = (!installs.is_empty()).then(|| {
         let k = (mix(seed, 7) % installs.len() as u64) as usize;

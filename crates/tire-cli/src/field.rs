@@ -473,6 +473,8 @@ pub fn recording_rows(
                 true_exit_s: f64::NAN,
                 wheel: wheel.short_name().to_string(),
                 group: group.to_owned(),
+                // Recorded rows carry no calibration reference yet: they train absolute models.
+                reference: None,
             });
         }
         out.passes.insert(wheel, counts);

@@ -190,6 +190,9 @@ struct Baseline {
 
 fn deceleration_baseline(rows: &[DatasetRow], net: &Network) -> Baseline {
     let g = tire_sim::STANDARD_GRAVITY_MPS2;
+    // Each row is already expressed against its own installation's calibration
+    // (`net_features`), so the net must not apply its default reference on top.
+    let net = net.clone().without_reference();
     let (mut braking, mut constant) = (Vec::new(), Vec::new());
     for pair in rows.windows(2) {
         let (a, b) = (&pair[0], &pair[1]);
@@ -204,7 +207,7 @@ fn deceleration_baseline(rows: &[DatasetRow], net: &Network) -> Baseline {
         let decel_tire =
             f64::from(a.features.speed_mps - b.features.speed_mps) / (b.entry_s - a.entry_s);
         let mu_tire = (decel_tire / g).max(0.0) as f32;
-        let ours = net.predict(&b.features).mu;
+        let ours = net.predict(&b.net_features()).mu;
         let truly_braking = b.true_speed_mps < 0.99 * a.true_speed_mps;
         if truly_braking {
             braking.push((mu_decel, ours, b.mu, mu_tire));
@@ -244,7 +247,7 @@ fn transfer_section(w: &mut String, results: &[crate::transfer::TransferResult],
          40 km/h on cement (its calibration, fitted by `Calibration::fit`), then the paper's \
          nine conditions on cement and on fresh snow; every run goes through two estimators, \
          one with that calibration and one on the model's default (the nominal tire's). Scored: \
-         every pass the chain trusts (not the first pass of a run, which has no period) at \
+         every pass the chain trusts (not the first two passes of a run: the first has no period, the second's period has nothing yet to be checked against) at \
          ≥ 9.5 km/h. Wrong side = VALID with μ̂ across the midpoint 0.49 from the true μ. \
          Simulated data.\n"
     );

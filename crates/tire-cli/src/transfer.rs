@@ -177,7 +177,7 @@ pub fn evaluate(
     dataset::parallel_map(cases.len(), threads, |k| {
         let case = cases[k];
         let seed = 0x7E57_0000 + k as u64;
-        let mut chain = chain.clone();
+        let mut chain = *chain;
         chain.circumference_m = case.installation.rolling_circumference_m as f32;
         let drive = |surface| {
             dataset::calibration_drive(
@@ -242,7 +242,9 @@ pub fn evaluate(
                                 | tire_nn::EstimateFlags::NO_PERIOD
                                 | tire_nn::EstimateFlags::SATURATED
                                 | tire_nn::EstimateFlags::CLIPPED
-                                | tire_nn::EstimateFlags::NON_FINITE,
+                                | tire_nn::EstimateFlags::NON_FINITE
+                                | tire_nn::EstimateFlags::SENSOR_FAULT
+                                | tire_nn::EstimateFlags::UNVERIFIED_PERIOD,
                         );
                         let fast = f64::from(t.speed_mps) * 3.6 >= MIN_SPEED_KMH
                             && f64::from(d.features.speed_mps) * 3.6 >= MIN_SPEED_KMH;

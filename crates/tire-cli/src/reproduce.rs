@@ -192,7 +192,7 @@ fn deceleration_baseline(rows: &[DatasetRow], net: &Network) -> Baseline {
     let g = tire_sim::STANDARD_GRAVITY_MPS2;
     // Each row is already expressed against its own installation's calibration
     // (`net_features`), so the net must not apply its default reference on top.
-    let net = net.clone().without_reference();
+    let net = (*net).without_reference();
     let (mut braking, mut constant) = (Vec::new(), Vec::new());
     for pair in rows.windows(2) {
         let (a, b) = (&pair[0], &pair[1]);

@@ -348,6 +348,9 @@ fn calibration() -> Value {
     m["reference"]["default_calibration"].clone()
 }
 
+/// A damaged-file case: its name, the damage done to the JSON, what the message must name.
+type Case = (&'static str, fn(&mut Value), &'static [&'static str]);
+
 #[test]
 fn each_calibration_field_wrong_in_turn_exits_2_naming_file_and_field() {
     if model().get("reference").is_none() {
@@ -357,7 +360,7 @@ fn each_calibration_field_wrong_in_turn_exits_2_naming_file_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let model_path = common::any_model();
-    let cases: [(&str, fn(&mut Value), &[&str]); 5] = [
+    let cases: [Case; 5] = [
         (
             "zero_scale",
             |c| c["features"][1]["scale"] = json!(0.0),

@@ -172,11 +172,15 @@ fn recorded_passes_carry_the_estimators_features_and_the_truths_labels() {
     }
 
     // Exactly the estimator's trusted passes inside a label are rows; counts add up.
+    // What the chain does not trust (tire_dsp::PassFlags::UNTRUSTED, as estimate flags).
     let untrusted = EstimateFlags::SATURATED
         | EstimateFlags::CLIPPED
         | EstimateFlags::GAP
         | EstimateFlags::NO_SPEED
-        | EstimateFlags::NON_FINITE;
+        | EstimateFlags::NON_FINITE
+        | EstimateFlags::SENSOR_FAULT
+        | EstimateFlags::IMPLAUSIBLE_PERIOD
+        | EstimateFlags::UNVERIFIED_PERIOD;
     for (wheel, name) in [(0u8, "FL"), (1, "FR")] {
         let mine: Vec<&FrictionEstimate> = est
             .iter()

@@ -129,8 +129,23 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
             })
             .map(|e| e.mu)
             .collect();
+        // The wheels run on the model's default calibration (the nominal tire's). A wheel whose
+        // nuisance draw puts its cement passes outside what that calibration covers must
+        // withhold them, saying why (UNCALIBRATED), never publish them as VALID; otherwise
+        // at least two VALID cement estimates near 0.75.
+        let cement_passes: Vec<&&FrictionEstimate> = mine
+            .iter()
+            .filter(|e| {
+                matching_pass(e, truth)
+                    .is_some_and(|p| p.surface == SurfaceKind::Cement && p.entry_s < snow_start_s)
+            })
+            .collect();
+        let withheld_uncalibrated = !cement_passes.is_empty()
+            && cement_passes
+                .iter()
+                .all(|e| !e.is_valid() && e.flags & flags::UNCALIBRATED != 0);
         assert!(
-            cement.len() >= 2,
+            cement.len() >= 2 || withheld_uncalibrated,
             "wheel {}: valid cement estimates {cement:?}\n{report}",
             w.index
         );

@@ -34,12 +34,29 @@ def test_vectors(doc, n=500, seed=2):
 test_vectors.__test__ = False  # a helper, not a test
 
 
+def absolute_features(doc, x):
+    """The features a reference-relative model (docs/model-format.md) turns into the inputs
+    `x`: V unchanged, every other feature times its default calibration's reference
+    `scale · (V / reference_speed)^exponent`. An absolute model's inputs are the features."""
+    if doc.get("inputs") != "reference_relative":
+        return x
+    cal = doc["reference"]["default_calibration"]
+    v = x[:, 0]
+    ref = np.stack(
+        [f["scale"] * (v / cal["reference_speed_mps"]) ** f["exponent"] for f in cal["features"]],
+        axis=1,
+    )
+    return np.concatenate([x[:, :1], x[:, 1:] * ref], axis=1)
+
+
 @pytest.mark.parametrize("path", MODELS, ids=lambda p: p.name)
 def test_predict_equals_numpy_forward_pass_of_the_file(path):
     doc = json.loads(path.read_text())
     model = tf.Model.load(path)
-    x = test_vectors(doc)
-    mu_ref, ood_ref = numpy_forward(doc, x)
+    # Inputs spanning the training box (and beyond), as the features that produce them.
+    z = test_vectors(doc)
+    mu_ref, ood_ref = numpy_forward(doc, z)
+    x = absolute_features(doc, z)
     mu = model.predict(x)
     assert mu.shape == (len(x),) and mu.dtype == np.float64
     # The Rust net runs in f32: agreement to f32 rounding of inputs and activations.

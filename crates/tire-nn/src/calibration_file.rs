@@ -358,18 +358,14 @@ impl CalibrationRecord {
 
     /// Parses and validates calibration JSON; `path` only labels errors.
     pub fn from_json(text: &str, path: &Path) -> Result<Self> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let file: CalibrationFile = serde_path_to_error::deserialize(de).map_err(|e| {
-            let mut field = e.path().to_string();
-            if field.is_empty() {
-                field = "\"\" (empty key)".to_owned();
-            }
-            CalibrationFileError::Parse {
-                path: path.to_path_buf(),
-                field,
-                message: e.into_inner().to_string(),
-            }
-        })?;
+        let file: CalibrationFile =
+            crate::model::parse_json(text).map_err(|(field, message)| {
+                CalibrationFileError::Parse {
+                    path: path.to_path_buf(),
+                    field,
+                    message,
+                }
+            })?;
         file.validate(path)
     }
 

@@ -709,6 +709,22 @@ impl ModelFile {
     }
 }
 
+/// Deserialises JSON text, or says at which field it failed and why: the JSON path of the
+/// field (`"" (empty key)` for a key `""`, whose path would otherwise print as nothing) and
+/// the message. The model and calibration loaders share it, so their errors read alike.
+pub(crate) fn parse_json<T: serde::de::DeserializeOwned>(
+    text: &str,
+) -> core::result::Result<T, (String, String)> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let mut field = e.path().to_string();
+        if field.is_empty() {
+            field = "\"\" (empty key)".to_owned();
+        }
+        (field, e.into_inner().to_string())
+    })
+}
+
 /// How the built-in model is named in messages (it has no path of its own).
 pub const BUILTIN_MODEL_LABEL: &str = "built-in model (models/default.json at build time)";
 
@@ -739,18 +755,10 @@ impl Model {
 
     /// Parses and validates model JSON; `path` only labels errors.
     pub fn from_json(text: &str, path: &Path) -> Result<Self> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let file: ModelFile = serde_path_to_error::deserialize(de).map_err(|e| {
-            let mut field = e.path().to_string();
-            if field.is_empty() {
-                // A JSON key `""` gives an empty path; say so rather than print nothing.
-                field = "\"\" (empty key)".to_owned();
-            }
-            ModelError::Parse {
-                path: path.to_path_buf(),
-                field,
-                message: e.into_inner().to_string(),
-            }
+        let file: ModelFile = parse_json(text).map_err(|(field, message)| ModelError::Parse {
+            path: path.to_path_buf(),
+            field,
+            message,
         })?;
         file.validate(path)
     }

@@ -47,6 +47,21 @@ def threads(pid: int) -> dict[int, tuple[str, int]]:
     return out
 
 
+def wakeups(pid: int) -> int:
+    """Voluntary context switches of every thread of `pid`: each is one sleep (and so one
+    wake-up) of a thread that waited for input or a timer."""
+    total = 0
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/status") as f:
+                for line in f:
+                    if line.startswith("voluntary_ctxt_switches:"):
+                        total += int(line.split()[1])
+        except (FileNotFoundError, ProcessLookupError):
+            pass
+    return total
+
+
 def status_kib(pid: int, key: str) -> int:
     with open(f"/proc/{pid}/status") as f:
         for line in f:
@@ -103,10 +118,12 @@ def main() -> int:
     time.sleep(a.warmup_s)
     _, c0 = cpu_ticks(daemon.pid)
     th0 = threads(daemon.pid)
+    v0 = wakeups(daemon.pid)
     w0 = time.monotonic()
     time.sleep(a.duration_s)
     _, c1 = cpu_ticks(daemon.pid)
     th1 = threads(daemon.pid)
+    v1 = wakeups(daemon.pid)
     w1 = time.monotonic()
     hwm = status_kib(daemon.pid, "VmHWM")
     rss = status_kib(daemon.pid, "VmRSS")
@@ -135,6 +152,7 @@ def main() -> int:
         "cpu_percent_of_one_core": (c1 - c0) / CLK_TCK / wall * 100.0,
         "cpu_percent_by_thread": dict(sorted(per_thread.items(), key=lambda kv: -kv[1])),
         "clk_tck": CLK_TCK,
+        "wakeups_per_s": (v1 - v0) / wall,
         "vm_hwm_kib": hwm,
         "vm_rss_kib_at_end": rss,
         "daemon_summary": [l for l in stderr.splitlines() if "stopped" in l][-1:] or stderr.splitlines()[-3:],
@@ -143,7 +161,8 @@ def main() -> int:
         "started_after_go_s": w0 - t_go,
     }
     r2p = daemon_latency["receive_to_publish"]
-    print(f"daemon: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, VmHWM {hwm / 1024:.1f} MiB, "
+    print(f"daemon: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, "
+          f"{result['wakeups_per_s']:.0f} wake-ups/s, VmHWM {hwm / 1024:.1f} MiB, "
           f"{latency['n']} estimates received; in-daemon receive->publish p50 {r2p['p50_ns'] / 1e3:.1f} us "
           f"p99 {r2p['p99_ns'] / 1e3:.1f} us (n = {r2p['n']})", file=sys.stderr)
     text = json.dumps(result, indent=2)

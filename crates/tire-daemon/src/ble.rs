@@ -17,7 +17,7 @@ use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, SyncSender, TrySendError};
-use std::thread::{JoinHandle, Thread};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bluer::{Adapter, AdapterEvent, Address, Device, DeviceEvent, DeviceProperty, Session};
@@ -26,6 +26,7 @@ use futures_util::future::join_all;
 
 use crate::gatt::{self, BleMessage, MAX_NOTIFICATION, NodeIdentity, Notification};
 use crate::payload::SourceState;
+use crate::poller::Waker;
 use crate::sys;
 
 /// Primary service every node advertises ([`gatt::SERVICE_UUID`]).
@@ -113,7 +114,7 @@ fn bus_address() -> String {
 #[allow(clippy::type_complexity)]
 pub fn start(
     wheels: Vec<BleWheel>,
-    wake: Thread,
+    wake: Waker,
     stop: Arc<AtomicBool>,
 ) -> Result<(Vec<mpsc::Receiver<BleMessage>>, JoinHandle<()>), BleError> {
     let mut txs = Vec::new();
@@ -159,7 +160,7 @@ pub fn start(
 async fn run(
     wheels: Vec<BleWheel>,
     txs: Vec<SyncSender<BleMessage>>,
-    wake: Thread,
+    wake: Waker,
     stop: Arc<AtomicBool>,
     ready: mpsc::Sender<Result<(), BleError>>,
 ) {
@@ -271,7 +272,7 @@ struct Counts {
 /// The sending end of one wheel's queue.
 struct Feed {
     tx: SyncSender<BleMessage>,
-    wake: Thread,
+    wake: Waker,
     wheel: String,
     counts: Counts,
 }
@@ -283,13 +284,13 @@ impl Feed {
         for _ in 0..200 {
             match self.tx.try_send(msg) {
                 Ok(()) => {
-                    self.wake.unpark();
+                    self.wake.wake();
                     return;
                 }
                 Err(TrySendError::Disconnected(_)) => return,
                 Err(TrySendError::Full(m)) => {
                     msg = m;
-                    self.wake.unpark();
+                    self.wake.wake();
                     tokio::time::sleep(Duration::from_millis(5)).await;
                 }
             }
@@ -328,10 +329,10 @@ impl Feed {
         }
         let n = Notification::new(value, unterminated, received_at);
         match self.tx.try_send(BleMessage::Data(n)) {
-            Ok(()) => self.wake.unpark(),
+            Ok(()) => self.wake.wake(),
             Err(TrySendError::Full(_)) => {
                 self.counts.queue_full += 1;
-                self.wake.unpark();
+                self.wake.wake();
             }
             Err(TrySendError::Disconnected(_)) => {}
         }
@@ -343,7 +344,7 @@ impl Feed {
         for _ in 0..20 {
             match self.tx.try_send(msg) {
                 Ok(()) => {
-                    self.wake.unpark();
+                    self.wake.wake();
                     return;
                 }
                 Err(TrySendError::Full(m)) => {
@@ -372,7 +373,7 @@ impl Drop for Feed {
         if self.tx.try_send(BleMessage::Log(line.clone())).is_err() {
             eprintln!("tire-daemon: wheel {}: {line}", self.wheel);
         } else {
-            self.wake.unpark();
+            self.wake.wake();
         }
     }
 }

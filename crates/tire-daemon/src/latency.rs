@@ -3,18 +3,22 @@
 //! Three intervals per published estimate, each in its own histogram (HdrHistogram, three
 //! significant digits, memory fixed at start-up, so recording never allocates):
 //!
-//! - **receive → publish**: from the moment the read that brought the pass's *last* bytes
-//!   returned on the reader thread (`tire_io::serial::Chunk::received_at`) to the moment
-//!   `publish_estimate` returned. This is the daemon's whole share of the latency; the
-//!   Savitzky–Golay lag (25 samples = 3.125 ms at 8 kHz) and the edge detector's look-ahead
-//!   come before the last sample of the pass is *needed* and are reported separately (they are
-//!   sample counts, not host time).
-//! - **queue wait**: receive → the processing loop took the chunk off the reader's queue
-//!   (the hand-over between threads, including the loop's wake-up);
-//! - **process + publish**: taken off the queue → `publish_estimate` returned (decode, chain,
-//!   net, loan/write/send/notify).
+//! - **receive → publish**: from the return of the poller's wait that reported the serial
+//!   device holding the pass's *last* bytes readable (the bytes were in the kernel by then)
+//!   to the moment `publish_estimate` returned. This is the daemon's whole share of the
+//!   latency but for the loop's wake-up itself (the kernel's time from the bytes arriving to
+//!   the wait returning, which no timestamp inside the process can see; docs/performance.md
+//!   measures it from the writer's side). The Savitzky–Golay lag (25 samples = 3.125 ms at
+//!   8 kHz) and the edge detector's look-ahead come before the last sample of the pass is
+//!   *needed* and are reported separately (they are sample counts, not host time).
+//! - **queue wait**: the wait returned → the loop read the bytes (the time the device waited
+//!   behind the other wheels' work in the same pass);
+//! - **process + publish**: read → `publish_estimate` returned (decode, chain, net,
+//!   loan/write/send/notify).
 //!
-//! Inputs without a host receive time (MCAP replay) are not recorded.
+//! BLE notifications start at their receive time on the BLE thread, so their queue wait
+//! includes the hand-over between threads. Inputs without a host receive time (MCAP replay)
+//! are not recorded.
 
 use std::path::Path;
 
@@ -75,9 +79,9 @@ impl Interval {
 pub struct LatencyStats {
     /// Last bytes of the pass received → estimate published.
     pub receive_to_publish: Interval,
-    /// Received → taken off the queue by the processing loop.
+    /// Received (the wait returned) → read by the processing loop.
     pub queue_wait: Interval,
-    /// Taken off the queue → estimate published.
+    /// Read → estimate published.
     pub process_and_publish: Interval,
 }
 

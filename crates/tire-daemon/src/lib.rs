@@ -24,6 +24,7 @@ pub mod daemon;
 pub mod gatt;
 pub mod latency;
 pub mod notify;
+pub mod poller;
 pub mod print;
 pub mod source;
 mod sys;

@@ -1,36 +1,36 @@
-//! Wheel sources, each on its own thread, each handing bytes to the processing loop through a
-//! bounded queue that the loop drains without blocking:
+//! Wheel sources, each handing bytes to the processing loop without blocking it:
 //!
-//! - **serial**: [`tire_io::serial::SerialSource`] on a tty (BLE dongle, UART bridge, pty);
+//! - **serial**: [`tire_io::serial::SerialDevice`] on a tty (BLE dongle, UART bridge, pty),
+//!   read by the loop itself when its [`Poller`] reports the device readable; no thread;
 //! - **ble** (cargo feature `ble`): nodes through BlueZ, one thread for every BLE wheel
-//!   (`crate::ble`); each notification reaches the loop with its receive time and goes to the
-//!   same decoder as serial bytes;
-//! - **sim**: the built-in simulated sensor node. A thread runs [`tire_sim::Simulator`]
-//!   through [`tire_io::node::SensorNode`] (frame encoder, paced at 8 kHz) into the master of
-//!   a pseudo-terminal; the wheel then reads the pty *slave* with the same `SerialSource` as
-//!   real hardware, so everything from the tty onward is the production path;
+//!   (`crate::ble`); each notification reaches the loop through a queue with its receive time
+//!   and goes to the same decoder as serial bytes;
+//! - **sim** (cargo feature `sim`): the built-in simulated sensor node. A thread runs
+//!   [`tire_sim::Simulator`] through [`tire_io::node::SensorNode`] (frame encoder, paced at
+//!   8 kHz) into the master of a pseudo-terminal; the wheel then reads the pty *slave* as a
+//!   serial device, so everything from the tty onward is the production path;
 //! - **mcap**: a recording replayed by one thread per file (at recorded pace or as fast as
 //!   possible), frames re-encoded to wire bytes so they pass the same decoder and continuity
 //!   checks as live data.
+//!
+//! The threaded sources wake the loop through the poller's [`Waker`] after queueing input.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
-use std::thread::{JoinHandle, Thread};
-use std::time::Duration;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
-use serialport::{SerialPort, TTYPort};
-use tire_io::node::{Pacing, SensorNode};
+use tire_io::WireFrame;
 use tire_io::record::{Pace, Replay};
-use tire_io::serial::{OnFull, SerialConfig, SerialSource, SourceEvent, SourceMessage};
-use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition, WireFrame};
-use tire_sim::{Scenario, SpeedProfile};
+use tire_io::serial::{DeviceRead, SerialConfig, SerialDevice, SourceEvent};
 
-use crate::config::{ReplayPace, SimScenario, SourceConfig, WheelConfig};
+use crate::config::{ReplayPace, SourceConfig, WheelConfig};
 use crate::gatt::{BleMessage, Notification};
 use crate::payload::SourceState;
+use crate::poller::{Poller, Waker};
 
 /// Frames queued per wheel between a replay thread and the loop (about 0.9 s at 8 kHz).
 const REPLAY_QUEUE_FRAMES: usize = 256;
@@ -38,15 +38,8 @@ const REPLAY_QUEUE_FRAMES: usize = 256;
 /// Starting a source failed.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
-    /// The serial reader could not start.
-    #[error("wheel {wheel}: {source}")]
-    Serial {
-        /// Wheel name.
-        wheel: String,
-        /// Cause.
-        source: tire_io::serial::SerialError,
-    },
     /// No pseudo-terminal could be created for the simulated node.
+    #[cfg(feature = "sim")]
     #[error("wheel {wheel}: cannot create a pseudo-terminal for the simulated node: {source}")]
     Pty {
         /// Wheel name.
@@ -55,6 +48,7 @@ pub enum SourceError {
         source: serialport::Error,
     },
     /// The simulator scenario is invalid.
+    #[cfg(feature = "sim")]
     #[error("wheel {wheel}: simulator: {source}")]
     Sim {
         /// Wheel name.
@@ -90,6 +84,14 @@ pub enum SourceError {
         /// Wheel name.
         wheel: String,
     },
+    /// A simulated wheel in a build without the `sim` feature.
+    #[error(
+        "wheel {wheel}: source kind \"sim\" needs a tire-daemon built with the cargo feature `sim`"
+    )]
+    SimUnsupported {
+        /// Wheel name.
+        wheel: String,
+    },
     /// A thread could not be spawned.
     #[error("cannot spawn thread {name}: {source}")]
     Spawn {
@@ -116,9 +118,15 @@ pub enum ReplayMessage {
 /// What the loop got from a source in one poll.
 #[derive(Debug)]
 #[allow(clippy::large_enum_variant)]
-pub enum Input {
-    /// Bytes from a serial device (dropping returns the buffer to the pool).
-    Chunk(tire_io::serial::Chunk),
+pub enum Input<'a> {
+    /// Bytes read from a serial device.
+    Bytes {
+        /// The bytes, in device order (the wheel's read buffer).
+        bytes: &'a [u8],
+        /// When the poller's wait that reported the device readable returned
+        /// ([`crate::monotonic_ns`]): the bytes were in the kernel by then.
+        ready_ns: u64,
+    },
     /// One re-encoded recorded frame.
     Frame(WireFrame),
     /// One BLE notification with its receive time.
@@ -129,10 +137,94 @@ pub enum Input {
     Log(String),
 }
 
+/// Bytes read per `read(2)`: about 58 ms of one wheel at 8 kHz, far more than one wait
+/// lets accumulate.
+const READ_BYTES: usize = 4096;
+
+/// A serial device the loop reads itself: the device, its read buffer and what the poller
+/// last said about it.
+#[derive(Debug)]
+pub struct SerialInput {
+    device: SerialDevice,
+    buf: Box<[u8]>,
+    /// Its token in the poller (the wheel's slot).
+    token: u64,
+    /// The poller reported it readable and a read has not yet found it empty.
+    readable: bool,
+    /// The poller reported a hang-up or error.
+    hangup: bool,
+    /// When the wait that reported it readable returned.
+    ready_ns: u64,
+}
+
+impl SerialInput {
+    fn new(config: &SerialConfig, token: u64) -> Self {
+        Self {
+            device: SerialDevice::new(config),
+            buf: vec![0; READ_BYTES].into_boxed_slice(),
+            token,
+            readable: false,
+            hangup: false,
+            ready_ns: 0,
+        }
+    }
+
+    /// When a closed device is due for its next open attempt (`None` while open).
+    pub fn open_due(&self) -> Option<Instant> {
+        self.device.open_due()
+    }
+
+    fn poll(&mut self, poller: &Poller) -> Option<Input<'_>> {
+        if !self.device.is_open() {
+            let event = self.device.poll_open(Instant::now())?;
+            if let (SourceEvent::Connected { .. }, Some(fd)) = (&event, self.device.fd())
+                && let Err(e) = poller.add(fd, self.token)
+            {
+                let lost = self.device.lose(e);
+                return Some(event_state(&lost));
+            }
+            self.readable = self.device.is_open();
+            self.hangup = false;
+            self.ready_ns = crate::monotonic_ns();
+            return Some(event_state(&event));
+        }
+        if !self.readable {
+            return None;
+        }
+        match self.device.read(&mut self.buf) {
+            DeviceRead::Data(n) => {
+                // A short read emptied the kernel's buffer; a full one may have left more,
+                // which the next pass reads without waiting.
+                self.readable = n == self.buf.len();
+                Some(Input::Bytes {
+                    bytes: &self.buf[..n],
+                    ready_ns: self.ready_ns,
+                })
+            }
+            DeviceRead::Empty if self.hangup => {
+                let lost = self.device.lose(std::io::Error::new(
+                    std::io::ErrorKind::ConnectionAborted,
+                    "device hung up",
+                ));
+                self.readable = false;
+                Some(event_state(&lost))
+            }
+            DeviceRead::Empty => {
+                self.readable = false;
+                None
+            }
+            DeviceRead::Lost(event) => {
+                self.readable = false;
+                Some(event_state(&event))
+            }
+        }
+    }
+}
+
 /// The loop's end of one wheel's source.
 pub enum WheelInput {
-    /// A serial reader (also used for the simulated node's pty slave).
-    Serial(SerialSource),
+    /// A serial device (also the simulated node's pty slave).
+    Serial(SerialInput),
     /// Frames from a replay thread.
     Replay(Receiver<ReplayMessage>),
     /// Notifications and states from the BLE thread.
@@ -142,13 +234,34 @@ pub enum WheelInput {
 }
 
 impl WheelInput {
-    /// The next input if one is queued; never blocks.
-    pub fn poll(&mut self) -> Option<Input> {
+    /// Marks a serial input readable after the poller reported `token` at `ready_ns`.
+    pub fn mark_ready(&mut self, token: u64, hangup: bool, ready_ns: u64) {
+        if let Self::Serial(s) = self
+            && s.token == token
+            && s.device.is_open()
+        {
+            if !s.readable {
+                s.ready_ns = ready_ns;
+            }
+            s.readable = true;
+            s.hangup |= hangup;
+        }
+    }
+
+    /// When a closed serial device is due for its next open attempt.
+    pub fn open_due(&self) -> Option<Instant> {
         match self {
-            Self::Serial(s) => match s.try_recv()? {
-                SourceMessage::Data(chunk) => Some(Input::Chunk(chunk)),
-                SourceMessage::Event(e) => Some(event_state(&e)),
-            },
+            Self::Serial(s) => s.open_due(),
+            _ => None,
+        }
+    }
+
+    /// The next input if one is ready; never blocks. A serial device is read (at most one
+    /// `read(2)`) only after the poller reported it readable; a closed one is reopened here
+    /// when its backoff has passed.
+    pub fn poll(&mut self, poller: &Poller) -> Option<Input<'_>> {
+        match self {
+            Self::Serial(s) => s.poll(poller),
             Self::Replay(rx) => match rx.try_recv() {
                 Ok(ReplayMessage::Frame(f)) => Some(Input::Frame(f)),
                 Ok(ReplayMessage::Finished) => {
@@ -189,7 +302,7 @@ impl WheelInput {
     }
 }
 
-fn event_state(e: &SourceEvent) -> Input {
+fn event_state(e: &SourceEvent) -> Input<'static> {
     match e {
         SourceEvent::Connected { path, reconnects } => Input::State(
             SourceState::Connecting,
@@ -240,20 +353,14 @@ impl Drop for SourceThreads {
     }
 }
 
-fn serial_config(path: &Path, baud_rate: u32, wake: &Thread) -> SerialConfig {
+fn serial_config(path: &Path, baud_rate: u32) -> SerialConfig {
     let mut c = SerialConfig::new(path);
     c.baud_rate = baud_rate;
-    // The loop parks when every queue is empty; the reader wakes it per chunk.
-    c.wake = Some(wake.clone());
-    // Live control: never let the chain lag behind the sensor; drops are counted.
-    c.on_full = OnFull::DropNewest;
-    // Short read timeout: the reader notices a stop request quickly.
-    c.read_timeout = Duration::from_millis(20);
-    // Issue 8: a wheel resumes within 1 s of its device returning. The reopen delay doubles
-    // from 50 ms; tire-io's default cap of 2 s could leave a device that was away for a while
-    // unopened for up to 2 s after it came back. Capped at 250 ms, the worst case is one
-    // 250 ms wait plus the open, well inside the 1 s budget, at the cost of at most four
-    // failed open() calls a second on an absent device.
+    // A wheel resumes within 1 s of its device returning (docs/reliability.md). The reopen
+    // delay doubles from 50 ms; tire-io's default cap of 2 s could leave a device that was
+    // away for a while unopened for up to 2 s after it came back. Capped at 250 ms, the worst
+    // case is one 250 ms wait plus the open, well inside the 1 s budget, at the cost of at
+    // most four failed open() calls a second on an absent device.
     c.backoff_max = RECONNECT_BACKOFF_MAX;
     c
 }
@@ -262,11 +369,12 @@ fn serial_config(path: &Path, baud_rate: u32, wake: &Thread) -> SerialConfig {
 const RECONNECT_BACKOFF_MAX: Duration = Duration::from_millis(250);
 
 /// Starts every wheel's source; returns the loop's inputs in wheel order plus the helper
-/// threads. Every source unparks `wake` (the processing loop's thread) after queueing input.
+/// threads. Serial devices are opened by the loop's first poll; the threaded sources wake
+/// the loop through `waker` after queueing input.
 pub fn start(
     wheels: &[WheelConfig],
     sample_rate_hz: f32,
-    wake: Thread,
+    waker: &Waker,
 ) -> Result<(Vec<WheelInput>, SourceThreads), SourceError> {
     let mut threads = SourceThreads::default();
     let mut inputs: Vec<Option<WheelInput>> = (0..wheels.len()).map(|_| None).collect();
@@ -280,13 +388,10 @@ pub fn start(
     for (i, w) in wheels.iter().enumerate() {
         match &w.source {
             SourceConfig::Serial { device, baud_rate } => {
-                let s = SerialSource::spawn(serial_config(device, *baud_rate, &wake)).map_err(
-                    |source| SourceError::Serial {
-                        wheel: w.name.clone(),
-                        source,
-                    },
-                )?;
-                inputs[i] = Some(WheelInput::Serial(s));
+                inputs[i] = Some(WheelInput::Serial(SerialInput::new(
+                    &serial_config(device, *baud_rate),
+                    i as u64,
+                )));
             }
             SourceConfig::Sim {
                 scenario,
@@ -297,47 +402,47 @@ pub fn start(
                 realtime,
                 layout,
             } => {
-                let (master, slave) = TTYPort::pair().map_err(|source| SourceError::Pty {
-                    wheel: w.name.clone(),
-                    source,
-                })?;
-                let slave_path = PathBuf::from(slave.name().unwrap_or_default());
-                let plan = SimPlan {
-                    scenario: *scenario,
-                    speed_kmh: *speed_kmh,
-                    seed: *seed,
-                    axle_offset_m: *axle_offset_m,
-                    repeat: *repeat,
-                    pacing: if *realtime {
-                        Pacing::RealTime
-                    } else {
-                        Pacing::Unpaced
-                    },
-                    wheel: w.index as u8,
-                    sample_rate_hz,
-                    // Validated with the configuration.
-                    layout: Layout::from_data_id(*layout).unwrap_or_default(),
-                };
-                // Check the scenario now, so a bad one stops start-up instead of a thread.
-                plan.scenario_for(0).map_err(|source| SourceError::Sim {
-                    wheel: w.name.clone(),
-                    source,
-                })?;
-                let stop = Arc::clone(&threads.stop);
-                let name = format!("sim node {}", w.name);
-                let t = std::thread::Builder::new()
-                    .name(name.clone())
-                    .spawn(move || plan.run(master, slave, &stop))
-                    .map_err(|source| SourceError::Spawn { name, source })?;
-                threads.threads.push(t);
-                threads.pty_paths.push((w.name.clone(), slave_path.clone()));
-                let s = SerialSource::spawn(serial_config(&slave_path, 921_600, &wake)).map_err(
-                    |source| SourceError::Serial {
+                #[cfg(feature = "sim")]
+                {
+                    let plan = sim::SimPlan {
+                        scenario: *scenario,
+                        speed_kmh: *speed_kmh,
+                        seed: *seed,
+                        axle_offset_m: *axle_offset_m,
+                        repeat: *repeat,
+                        pacing: if *realtime {
+                            tire_io::node::Pacing::RealTime
+                        } else {
+                            tire_io::node::Pacing::Unpaced
+                        },
+                        wheel: w.index as u8,
+                        sample_rate_hz,
+                        // Validated with the configuration.
+                        layout: tire_io::Layout::from_data_id(*layout).unwrap_or_default(),
+                    };
+                    let slave_path = sim::start(&w.name, plan, &mut threads)?;
+                    threads.pty_paths.push((w.name.clone(), slave_path.clone()));
+                    inputs[i] = Some(WheelInput::Serial(SerialInput::new(
+                        &serial_config(&slave_path, 921_600),
+                        i as u64,
+                    )));
+                }
+                #[cfg(not(feature = "sim"))]
+                {
+                    let _ = (
+                        scenario,
+                        speed_kmh,
+                        seed,
+                        axle_offset_m,
+                        repeat,
+                        realtime,
+                        layout,
+                    );
+                    let _ = sample_rate_hz;
+                    return Err(SourceError::SimUnsupported {
                         wheel: w.name.clone(),
-                        source,
-                    },
-                )?;
-                inputs[i] = Some(WheelInput::Serial(s));
+                    });
+                }
             }
             SourceConfig::Mcap {
                 path,
@@ -392,7 +497,7 @@ pub fn start(
     #[cfg(feature = "ble")]
     if !ble_wheels.is_empty() {
         let (slots, list): (Vec<usize>, Vec<_>) = ble_wheels.into_iter().unzip();
-        let (rxs, handle) = crate::ble::start(list, wake.clone(), Arc::clone(&threads.stop))?;
+        let (rxs, handle) = crate::ble::start(list, waker.clone(), Arc::clone(&threads.stop))?;
         for (i, rx) in slots.into_iter().zip(rxs) {
             inputs[i] = Some(WheelInput::Ble(rx));
         }
@@ -417,7 +522,7 @@ pub fn start(
         }
         let stop = Arc::clone(&threads.stop);
         let name = format!("replay {}", path.display());
-        let wake = wake.clone();
+        let wake = waker.clone();
         let t = std::thread::Builder::new()
             .name(name.clone())
             .spawn(move || run_replay(replay, &senders, &stop, recorded_pace, &wake))
@@ -437,7 +542,7 @@ fn run_replay<R: std::io::Read>(
     senders: &[(u8, SyncSender<ReplayMessage>)],
     stop: &AtomicBool,
     recorded_pace: bool,
-    wake: &Thread,
+    wake: &Waker,
 ) {
     let send = |tx: &SyncSender<ReplayMessage>, mut msg: ReplayMessage| {
         // At recorded pace a full queue means the loop is behind: drop (the decoder counts the
@@ -445,7 +550,7 @@ fn run_replay<R: std::io::Read>(
         loop {
             match tx.try_send(msg) {
                 Ok(()) => {
-                    wake.unpark();
+                    wake.wake();
                     return true;
                 }
                 Err(mpsc::TrySendError::Disconnected(_)) => return false,
@@ -479,6 +584,7 @@ fn run_replay<R: std::io::Read>(
                 for (_, tx) in senders {
                     let _ = tx.send(ReplayMessage::Failed(e.to_string()));
                 }
+                wake.wake();
                 return;
             }
         }
@@ -486,115 +592,164 @@ fn run_replay<R: std::io::Read>(
     for (_, tx) in senders {
         let _ = tx.send(ReplayMessage::Finished);
     }
+    wake.wake();
 }
 
-/// What the simulated node of one wheel plays.
-#[derive(Debug, Clone, Copy)]
-struct SimPlan {
-    scenario: SimScenario,
-    speed_kmh: f32,
-    seed: u64,
-    axle_offset_m: f32,
-    repeat: bool,
-    pacing: Pacing,
-    wheel: u8,
-    sample_rate_hz: f32,
-    layout: Layout,
-}
+#[cfg(feature = "sim")]
+pub use sim::simulated_scenario;
 
-impl SimPlan {
-    fn scenario_for(&self, run: u64) -> Result<Scenario, tire_sim::SimError> {
-        simulated_scenario(
-            self.scenario,
-            self.speed_kmh,
-            self.seed,
-            self.axle_offset_m,
-            self.sample_rate_hz,
-            run,
-        )
+#[cfg(feature = "sim")]
+mod sim {
+    //! The built-in simulated sensor node: tire-sim → frame encoder → pty master.
+
+    use std::path::PathBuf;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::Duration;
+
+    use serialport::{SerialPort, TTYPort};
+    use tire_io::node::{Pacing, SensorNode};
+    use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition};
+    use tire_sim::{Scenario, SpeedProfile};
+
+    use super::{SourceError, SourceThreads};
+    use crate::config::SimScenario;
+
+    /// Starts the simulated node `plan` of wheel `wheel` on a new pty; returns the slave's
+    /// path, which the wheel then reads as a serial device.
+    pub(super) fn start(
+        wheel: &str,
+        plan: SimPlan,
+        threads: &mut SourceThreads,
+    ) -> Result<PathBuf, SourceError> {
+        let (master, slave) = TTYPort::pair().map_err(|source| SourceError::Pty {
+            wheel: wheel.to_owned(),
+            source,
+        })?;
+        let slave_path = PathBuf::from(slave.name().unwrap_or_default());
+        // Check the scenario now, so a bad one stops start-up instead of a thread.
+        plan.scenario_for(0).map_err(|source| SourceError::Sim {
+            wheel: wheel.to_owned(),
+            source,
+        })?;
+        let stop = Arc::clone(&threads.stop);
+        let name = format!("sim node {wheel}");
+        let t = std::thread::Builder::new()
+            .name(name.clone())
+            .spawn(move || plan.run(master, slave, &stop))
+            .map_err(|source| SourceError::Spawn { name, source })?;
+        threads.threads.push(t);
+        Ok(slave_path)
     }
 
-    /// Thread body: one SensorNode per run into the pty master; a new run starts a new
-    /// encoder (the receiver sees a node restart).
-    fn run(self, master: TTYPort, slave: TTYPort, stop: &AtomicBool) {
-        let mut master = master;
-        // A write that cannot complete within a second means nobody reads the slave; the
-        // node drops that frame (as a radio would) and goes on.
-        let _ = master.set_timeout(Duration::from_secs(1));
-        let mut run = 0u64;
-        loop {
-            if stop.load(Ordering::Relaxed) {
-                break;
-            }
-            let Ok(scenario) = self.scenario_for(run) else {
-                break;
-            };
-            let Ok(sim) = tire_sim::Simulator::new(&scenario) else {
-                break;
-            };
-            let layout = self.layout;
-            let samples = sim.map(move |s| RawSample {
-                accel_counts: s.accel_counts,
-                strain_counts: layout.strain_counts_from_ue(s.strain_ue),
-            });
-            let config = EncoderConfig {
-                node_id: 0x5100 + u16::from(self.wheel),
-                wheel: WheelPosition(self.wheel),
-                sample_rate_hz: self.sample_rate_hz as u16,
-                ..EncoderConfig::full_frames(layout)
-            };
-            let node = match SensorNode::new(&mut master, self.pacing).stream(config, samples) {
-                Ok(n) => n,
-                Err(_) => break,
-            };
-            if node.run(Some(stop)).is_err() {
-                break;
-            }
-            run += 1;
-            if !self.repeat {
-                break;
-            }
+    /// What the simulated node of one wheel plays.
+    #[derive(Debug, Clone, Copy)]
+    pub(super) struct SimPlan {
+        pub(super) scenario: SimScenario,
+        pub(super) speed_kmh: f32,
+        pub(super) seed: u64,
+        pub(super) axle_offset_m: f32,
+        pub(super) repeat: bool,
+        pub(super) pacing: Pacing,
+        pub(super) wheel: u8,
+        pub(super) sample_rate_hz: f32,
+        pub(super) layout: Layout,
+    }
+
+    impl SimPlan {
+        fn scenario_for(&self, run: u64) -> Result<Scenario, tire_sim::SimError> {
+            simulated_scenario(
+                self.scenario,
+                self.speed_kmh,
+                self.seed,
+                self.axle_offset_m,
+                self.sample_rate_hz,
+                run,
+            )
         }
-        // Keep the pty open until stopped, so the reader sees silence (stale), not a hang-up,
-        // when a finite run ends.
-        while !stop.load(Ordering::Relaxed) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        drop(slave);
-    }
-}
 
-/// The scenario the built-in simulated node plays for run `run` (0, 1, ... when repeating):
-/// public so that tests can rebuild the ground truth of what the daemon was fed.
-///
-/// The seed advances per run so laps differ. A wheel `axle_offset_m` behind the front axle
-/// starts that much further back and so meets every road feature later. The simulator has no
-/// vehicle model (each wheel brakes at μ·g of its own surface), so a rear wheel replays the
-/// front wheel's run delayed by the wheelbase: it brakes at the same road position, 3.2 m
-/// before the snow. Braking both axles at the same moment would stop a rear wheel that brakes
-/// on cement before it ever reaches the snow.
-pub fn simulated_scenario(
-    scenario: SimScenario,
-    speed_kmh: f32,
-    seed: u64,
-    axle_offset_m: f32,
-    sample_rate_hz: f32,
-    run: u64,
-) -> Result<Scenario, tire_sim::SimError> {
-    let seed = seed.wrapping_add(run.wrapping_mul(1_000_003));
-    let v = f64::from(speed_kmh);
-    let mut s = match scenario {
-        SimScenario::PaperBraking => Scenario::paper_braking(v, seed),
-        SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
-    };
-    s.sample_rate_hz = f64::from(sample_rate_hz);
-    let offset = f64::from(axle_offset_m);
-    s.start_position_m -= offset;
-    if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
-        s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
+        /// Thread body: one SensorNode per run into the pty master; a new run starts a new
+        /// encoder (the receiver sees a node restart).
+        fn run(self, master: TTYPort, slave: TTYPort, stop: &AtomicBool) {
+            let mut master = master;
+            // A write that cannot complete within a second means nobody reads the slave; the
+            // node drops that frame (as a radio would) and goes on.
+            let _ = master.set_timeout(Duration::from_secs(1));
+            let mut run = 0u64;
+            loop {
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
+                let Ok(scenario) = self.scenario_for(run) else {
+                    break;
+                };
+                let Ok(sim) = tire_sim::Simulator::new(&scenario) else {
+                    break;
+                };
+                let layout = self.layout;
+                let samples = sim.map(move |s| RawSample {
+                    accel_counts: s.accel_counts,
+                    strain_counts: layout.strain_counts_from_ue(s.strain_ue),
+                });
+                let config = EncoderConfig {
+                    node_id: 0x5100 + u16::from(self.wheel),
+                    wheel: WheelPosition(self.wheel),
+                    sample_rate_hz: self.sample_rate_hz as u16,
+                    ..EncoderConfig::full_frames(layout)
+                };
+                let node = match SensorNode::new(&mut master, self.pacing).stream(config, samples) {
+                    Ok(n) => n,
+                    Err(_) => break,
+                };
+                if node.run(Some(stop)).is_err() {
+                    break;
+                }
+                run += 1;
+                if !self.repeat {
+                    break;
+                }
+            }
+            // Keep the pty open until stopped, so the reader sees silence (stale), not a hang-up,
+            // when a finite run ends.
+            while !stop.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            drop(slave);
+        }
     }
-    tire_sim::Simulator::new(&s)?;
-    Ok(s)
+
+    /// The scenario the built-in simulated node plays for run `run` (0, 1, ... when repeating):
+    /// public so that tests can rebuild the ground truth of what the daemon was fed.
+    ///
+    /// The seed advances per run so laps differ. A wheel `axle_offset_m` behind the front axle
+    /// starts that much further back and so meets every road feature later. The simulator has no
+    /// vehicle model (each wheel brakes at μ·g of its own surface), so a rear wheel replays the
+    /// front wheel's run delayed by the wheelbase: it brakes at the same road position, 3.2 m
+    /// before the snow. Braking both axles at the same moment would stop a rear wheel that brakes
+    /// on cement before it ever reaches the snow.
+    pub fn simulated_scenario(
+        scenario: SimScenario,
+        speed_kmh: f32,
+        seed: u64,
+        axle_offset_m: f32,
+        sample_rate_hz: f32,
+        run: u64,
+    ) -> Result<Scenario, tire_sim::SimError> {
+        let seed = seed.wrapping_add(run.wrapping_mul(1_000_003));
+        let v = f64::from(speed_kmh);
+        let mut s = match scenario {
+            SimScenario::PaperBraking => Scenario::paper_braking(v, seed),
+            SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
+        };
+        s.sample_rate_hz = f64::from(sample_rate_hz);
+        let offset = f64::from(axle_offset_m);
+        s.start_position_m -= offset;
+        if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
+            s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
+        }
+        tire_sim::Simulator::new(&s)?;
+        Ok(s)
+    }
 }
 
 #[cfg(test)]
@@ -603,7 +758,7 @@ mod tests {
 
     #[test]
     fn serial_reopen_back_off_is_capped_so_a_returning_device_resumes_within_1_s() {
-        let c = serial_config(Path::new("/dev/null"), 921_600, &std::thread::current());
+        let c = serial_config(Path::new("/dev/null"), 921_600);
         assert_eq!(c.backoff_max, Duration::from_millis(250));
         assert!(c.backoff_initial <= c.backoff_max);
     }

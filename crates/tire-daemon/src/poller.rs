@@ -1,0 +1,153 @@
+//! The processing loop's one place to sleep: an epoll set holding every open serial device
+//! and an eventfd that the threaded sources (replay, BLE) write after queueing input.
+//!
+//! The loop reads the devices itself when epoll reports them readable, so a byte goes from
+//! the kernel's tty buffer into the decoder with no thread hand-over, and one wake-up serves
+//! every device that became readable meanwhile (see docs/performance.md, "The daemon's loop").
+
+use std::io;
+use std::os::fd::{AsFd, BorrowedFd, OwnedFd};
+use std::sync::Arc;
+use std::time::Duration;
+
+use rustix::event::epoll::{self, CreateFlags, Event, EventData, EventFlags};
+use rustix::event::{EventfdFlags, eventfd};
+
+/// Token of the eventfd in the epoll set (wheel tokens are their slot numbers).
+const WAKE_TOKEN: u64 = u64::MAX;
+/// Events taken per wait; more ready descriptors stay ready for the next wait.
+const EVENTS: usize = 16;
+
+/// Wakes the loop from another thread (cloned into each source thread).
+#[derive(Debug, Clone)]
+pub struct Waker {
+    fd: Arc<OwnedFd>,
+}
+
+impl Waker {
+    /// Makes the loop's current or next wait return. One `write(2)` on an eventfd: it never
+    /// blocks (the counter cannot overflow at any real rate) and never allocates.
+    #[inline]
+    pub fn wake(&self) {
+        let _ = rustix::io::write(&*self.fd, &1u64.to_ne_bytes());
+    }
+}
+
+/// What one [`Poller::wait`] saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Readiness {
+    /// The descriptor registered under `token` has bytes, or (`hangup`) its other end is
+    /// gone or it failed.
+    Device {
+        /// The token it was added with.
+        token: u64,
+        /// EPOLLHUP, EPOLLRDHUP or EPOLLERR was set.
+        hangup: bool,
+    },
+    /// A source thread queued input.
+    Woken,
+}
+
+/// The epoll set of the processing loop.
+pub struct Poller {
+    epoll: OwnedFd,
+    waker: Waker,
+    events: [Event; EVENTS],
+}
+
+impl std::fmt::Debug for Poller {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Poller")
+            .field("epoll", &self.epoll)
+            .finish()
+    }
+}
+
+impl Poller {
+    /// An epoll set with the waker's eventfd in it (start-up: may allocate).
+    pub fn new() -> io::Result<Self> {
+        let epoll = epoll::create(CreateFlags::CLOEXEC)?;
+        let fd = eventfd(0, EventfdFlags::CLOEXEC | EventfdFlags::NONBLOCK)?;
+        epoll::add(&epoll, &fd, EventData::new_u64(WAKE_TOKEN), EventFlags::IN)?;
+        let empty = Event {
+            flags: EventFlags::empty(),
+            data: EventData::new_u64(0),
+        };
+        Ok(Self {
+            epoll,
+            waker: Waker { fd: Arc::new(fd) },
+            events: [empty; EVENTS],
+        })
+    }
+
+    /// A handle that wakes this poller.
+    pub fn waker(&self) -> Waker {
+        self.waker.clone()
+    }
+
+    /// Watches `fd` for input under `token` (level-triggered: a device still holding bytes
+    /// after a read is reported again by the next wait). A closed descriptor leaves the set
+    /// by itself.
+    pub fn add(&self, fd: BorrowedFd<'_>, token: u64) -> io::Result<()> {
+        epoll::add(
+            &self.epoll,
+            fd,
+            EventData::new_u64(token),
+            EventFlags::IN | EventFlags::RDHUP,
+        )
+        .map_err(io::Error::from)
+    }
+
+    /// Sleeps until a registered device is readable, a source thread wakes the loop, or
+    /// `timeout` passes (zero: only looks), and calls `ready` for each with the time the wait
+    /// returned ([`crate::monotonic_ns`]); returns `false` when a signal cut the wait short.
+    /// Never allocates.
+    pub fn wait(&mut self, timeout: Duration, mut ready: impl FnMut(Readiness, u64)) -> bool {
+        let ts = rustix::time::Timespec {
+            tv_sec: timeout.as_secs() as _,
+            tv_nsec: timeout.subsec_nanos() as _,
+        };
+        let n = match epoll::wait(&self.epoll, &mut self.events, Some(&ts)) {
+            Ok(n) => n,
+            Err(rustix::io::Errno::INTR) => return false,
+            // No other error is possible on a valid epoll descriptor with a valid buffer.
+            Err(_) => return true,
+        };
+        let woke_ns = crate::monotonic_ns();
+        for e in &self.events[..n] {
+            // The kernel's epoll_event is packed: copy the fields out before using them.
+            let (flags, data) = (e.flags, e.data);
+            let token = data.u64();
+            if token == WAKE_TOKEN {
+                let mut counter = [0u8; 8];
+                let _ = rustix::io::read(self.waker.fd.as_fd(), &mut counter);
+                ready(Readiness::Woken, woke_ns);
+            } else {
+                let hangup =
+                    flags.intersects(EventFlags::HUP | EventFlags::RDHUP | EventFlags::ERR);
+                ready(Readiness::Device { token, hangup }, woke_ns);
+            }
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wake_from_another_thread_ends_the_wait_and_is_consumed() {
+        let mut p = Poller::new().unwrap();
+        let w = p.waker();
+        std::thread::spawn(move || w.wake()).join().unwrap();
+        let mut seen = Vec::new();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(seen, [Readiness::Woken]);
+        seen.clear();
+        let t0 = std::time::Instant::now();
+        assert!(p.wait(Duration::from_millis(20), |r, _| seen.push(r)));
+        assert!(seen.is_empty(), "the eventfd was reset by the first wait");
+        assert!(t0.elapsed() >= Duration::from_millis(15));
+    }
+}

@@ -3,6 +3,7 @@
 
 Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
 latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
+daemon_load_realtime.json,
 python_compare.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
 """
@@ -57,6 +58,7 @@ def main() -> int:
     pipe_pub = load(os.path.join(res_dir, "latency_pipeline_pub.json"))
     pipe_sub = load(os.path.join(res_dir, "latency_pipeline_sub.json"))
     load_ = load(os.path.join(res_dir, "daemon_load.json"))
+    load_rt = load(os.path.join(res_dir, "daemon_load_realtime.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
 
     crit_cmd = "`cargo bench -p tire-friction --bench {b} -- --warm-up-time 1 --measurement-time 2`"
@@ -161,29 +163,53 @@ def main() -> int:
                      f"{fmt_ns(pipe_sub['p50_ns'])} / {fmt_ns(pipe_sub['p99_ns'])} / {fmt_ns(pipe_sub['max_ns'])} (n = {pipe_sub['n']})",
                      pipe_cmd))
 
-    # 3. Load.
+    # 3. Load: the daemon binary on four ptys, normal scheduling and --realtime.
     load_cmd = "`scripts/bench/daemon_load.py` (4 × `--serial` pty, 60 s)"
+    rt_cmd = "`scripts/bench/daemon_load.py --realtime` (4 × `--serial` pty, 60 s, SCHED_FIFO)"
     if load_:
         cpu, hwm = load_["cpu_percent_of_one_core"], load_["vm_hwm_kib"] / 1024
+        wake = load_.get("wakeups_per_s")
         rows.append(("tire-daemon CPU, 4 wheels × 8 kHz from ptys, 60 s", "< 1 % of one core",
                      f"{cpu:.2f} % ({verdict(cpu < 1.0)})", load_cmd))
+        if wake is not None:
+            rows.append(("tire-daemon wake-ups (voluntary context switches, all threads)", "—",
+                         f"{wake:.0f} /s", load_cmd))
         rows.append(("tire-daemon peak RSS (VmHWM)", "≤ 16 MiB", f"{hwm:.1f} MiB ({verdict(hwm <= 16)})", load_cmd))
-        d = load_["daemon_latency"]
-        t = d["receive_to_publish"]
-        rows.append(("tire-daemon: last bytes of a pass received (serial read returned) → estimate published, timestamps inside the daemon, p50 / p99 / max",
-                     "p99 ≤ 20 µs",
-                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])} / {fmt_ns(t['max_ns'])} (n = {t['n']}; {verdict(t['p99_ns'] <= 20000)})",
-                     load_cmd + " → `tire-daemon --latency-report`"))
-        for key, label in (("queue_wait", "of which: reader thread → loop (queue hand-over and wake-up)"),
-                           ("process_and_publish", "of which: decode + chain + net + publish")):
-            q = d[key]
-            rows.append((f"tire-daemon, {label}, p50 / p99", "—",
-                         f"{fmt_ns(q['p50_ns'])} / {fmt_ns(q['p99_ns'])}", load_cmd + " → `tire-daemon --latency-report`"))
-        l = load_["receive_to_subscriber"]
-        rows.append(("tire-daemon: bytes received → estimate received by a subscriber in another process, p50 / p99 / max", "—",
-                     f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']}, lost {l['lost']})", load_cmd))
     else:
         rows.append(("tire-daemon CPU / peak RSS", "< 1 % / ≤ 16 MiB", "missing", load_cmd))
+    if load_rt:
+        cpu, hwm = load_rt["cpu_percent_of_one_core"], load_rt["vm_hwm_kib"] / 1024
+        rows.append(("tire-daemon with --realtime: CPU / wake-ups / peak RSS (mlockall keeps every page resident)",
+                     "< 1 % / — / ≤ 16 MiB",
+                     f"{cpu:.2f} % / {load_rt.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB "
+                     f"({verdict(cpu < 1.0 and hwm <= 16)})", rt_cmd))
+    for run, cmd, goal_us, label in ((load_, load_cmd, 100, "normal scheduling"),
+                                     (load_rt, rt_cmd, 50, "--realtime")):
+        if not run:
+            rows.append((f"tire-daemon receive → published, {label}", f"p99 ≤ {goal_us} µs", "missing", cmd))
+            continue
+        d = run["daemon_latency"]
+        t = d["receive_to_publish"]
+        rows.append((f"tire-daemon, {label}: the loop's wait that saw a pass's last bytes returned → estimate published, timestamps inside the daemon, p50 / p99 / max",
+                     f"p99 ≤ {goal_us} µs",
+                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])} / {fmt_ns(t['max_ns'])} (n = {t['n']}; {verdict(t['p99_ns'] <= goal_us * 1000)} without the kernel's wait)",
+                     cmd + " → `tire-daemon --latency-report`"))
+        k = run.get("kernel_wait")
+        if k:
+            rows.append((f"tire-daemon, {label}: a byte's wait in the kernel, pty write → the daemon's poller returns (the oldest byte of each wake-up), p50 / p99 / max", "—",
+                         f"{fmt_ns(k['p50_ns'])} / {fmt_ns(k['p99_ns'])} / {fmt_ns(k['max_ns'])} (n = {k['n']})",
+                         cmd + " → `latency-publisher pty-wake`"))
+            both = t["p99_ns"] + k["p99_ns"]
+            rows.append((f"tire-daemon, {label}: kernel wait + receive → published, sum of the two p99s (by the union bound, at most 2 % of estimates exceed it)",
+                         f"p99 ≤ {goal_us} µs", f"{fmt_ns(both)} ({verdict(both <= goal_us * 1000)})", cmd))
+        for key, what in (("queue_wait", "of which: the wait returned → the loop read the bytes"),
+                          ("process_and_publish", "of which: read → decode + chain + net + publish")):
+            q = d[key]
+            rows.append((f"tire-daemon, {label}, {what}, p50 / p99", "—",
+                         f"{fmt_ns(q['p50_ns'])} / {fmt_ns(q['p99_ns'])}", cmd + " → `tire-daemon --latency-report`"))
+        l = run["receive_to_subscriber"]
+        rows.append((f"tire-daemon, {label}: bytes received → estimate received by a subscriber in another process, p50 / p99 / max", "—",
+                     f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']}, lost {l['lost']})", cmd))
 
     # 4. Python.
     py_cmd = "`.venv/bin/python scripts/bench/python_compare.py`"
@@ -229,6 +255,19 @@ def main() -> int:
         lines.append(f"| {fig} | {goal} | {val} | {cmd} |")
     lines += [
         "",
+        "## The daemon's loop",
+        "",
+        "One thread reads every serial device and runs every wheel's chain: `tire_daemon::poller` holds the open",
+        "ttys (opened non-blocking by `tire_io::serial::SerialDevice`) and an eventfd for the replay and BLE",
+        "threads in one epoll set; the loop sleeps in `epoll_wait` until a device is readable, reads each readable",
+        "one once (up to 4 KiB), decodes, runs the chain and publishes, and sleeps again. There is no reader",
+        "thread, no queue between reading and processing and no batching timer: wake-ups follow the data, and",
+        "devices that became readable together (the four nodes send on one schedule) are served by one wake-up.",
+        "A byte therefore waits in the kernel from its arrival until the loop's wait returns (the pty's or",
+        "driver's flush to the line discipline, plus the loop's wake-up), or, when it arrives while the loop is",
+        "busy, until the pass in progress ends. The daemon's histograms start when the wait returns; the kernel's",
+        "part is measured beside them (*kernel wait* rows), and a row adds the two.",
+        "",
         "## What each figure measures",
         "",
         "- **SG integer O(1)**: `tire_dsp::SlidingSavGol` on raw 16-bit counts: the window's moments slid by the",
@@ -251,14 +290,20 @@ def main() -> int:
         "  `DaemonPublisher`, as the daemon loop does; measured from handing over the frame that holds the sample",
         "  completing a pass to `publish_estimate` returning: the per-wheel path without the daemon's threads.",
         "- **tire-daemon receive → publish**: the daemon binary's own histograms (`--latency-report`, module",
-        "  `tire_daemon::latency`): from the return of the serial read that brought the bytes completing a pass",
-        "  (`Chunk::received_at`, on the reader thread) to `publish_estimate` returning, split into the hand-over",
-        "  to the processing loop (which parks until a reader unparks it) and the processing itself. The",
+        "  `tire_daemon::latency`): from the return of the loop's epoll wait that reported the device holding the",
+        "  bytes completing a pass readable to `publish_estimate` returning, split into the wait for the loop to",
+        "  read that device (behind the other wheels' work in the same pass) and the processing itself. The",
         "  payload's `monotonic_ns` is that receive time, so a subscriber's `now − monotonic_ns` is the age of",
         "  the data. The Savitzky–Golay lag and the detector's look-ahead are sample counts, reported above.",
+        "- **Kernel wait**: what no timestamp inside the daemon sees, from a byte entering the kernel to the",
+        "  loop's wait returning. `latency-publisher pty-wake` stamps each frame just before writing it into a pty",
+        "  master and sleeps in the daemon's poller on the slave, opened as the daemon opens it; with",
+        "  `--realtime` the probe runs under `chrt -f 50`. The loop has no batching timer, so this is the whole",
+        "  wait: the pty's flush to the line discipline (a kernel worker) plus the loop's wake-up.",
         "- **Daemon load**: `sensor-feeder` (separate process) streams four simulated wheels into four ptys at",
         "  8 kHz; `tire-daemon --serial ×4 --quiet` reads them. CPU = Δ(utime + stime) over a 60 s window after",
-        "  5 s of warm-up, from `/proc/<pid>/stat`; peak RSS = `VmHWM`.",
+        "  5 s of warm-up, from `/proc/<pid>/stat`; wake-ups = Δ voluntary context switches of all its threads;",
+        "  peak RSS = `VmHWM`.",
         "- **Python**: same process, same arrays, thread CPU time, medians over repeats, interleaved.",
         "",
     ]

@@ -7,8 +7,13 @@ would read a BLE dongle, so the CPU and memory measured are the daemon's alone. 
 ``latency-subscriber`` on the daemon's estimate service records, for every estimate, host
 receipt minus the payload's ``monotonic_ns`` (when the daemon's serial reader received the
 bytes that completed the pass): the real daemon's receive → subscriber latency. The daemon's
-own histograms (``--latency-report``: receive → published, split into queue wait and
-process + publish, timestamps taken inside the daemon) are read back into the result.
+own histograms (``--latency-report``: the loop's wait that saw the bytes returned →
+published, split into queue wait and process + publish, timestamps taken inside the daemon)
+are read back into the result. The part no timestamp inside the daemon sees, a byte's wait in
+the kernel before the loop's wait returns, is measured after the run by
+``latency-publisher pty-wake`` (pty write → the daemon's own poller returns, same
+scheduling as the daemon) and reported beside it. ``--realtime`` runs the daemon with
+``--realtime`` (SCHED_FIFO + mlockall) and the probe under ``chrt -f``.
 
 CPU share: utime + stime from /proc/<pid>/stat over a steady window (after start-up),
 divided by the wall time of the window; per thread from /proc/<pid>/task/*/stat. Peak RSS:
@@ -77,6 +82,7 @@ def main() -> int:
     ap.add_argument("--warmup-s", type=float, default=5.0)
     ap.add_argument("--speed-kmh", type=float, default=50.0)
     ap.add_argument("--model", default=None)
+    ap.add_argument("--realtime", action="store_true", help="daemon with --realtime, probe under chrt -f")
     ap.add_argument("--out")
     a = ap.parse_args()
 
@@ -100,6 +106,8 @@ def main() -> int:
            "--latency-report", report]
     if a.model:
         cmd += ["--model", a.model]
+    if a.realtime:
+        cmd += ["--realtime"]
     for p in ptys:
         cmd += ["--serial", p]
     daemon = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
@@ -131,6 +139,16 @@ def main() -> int:
     sub.wait(timeout=60)
     feeder.wait(timeout=60)
 
+    # The kernel's share, measured apart with the daemon's poller on a pty.
+    probe_out = f"/tmp/{service.replace('/', '_')}_ptywake.json"
+    probe = [f"{bins}/examples/latency-publisher", "pty-wake", "--count", "10000", "--out", probe_out]
+    if a.realtime:
+        probe = ["chrt", "-f", "50"] + probe
+    subprocess.run(probe, check=True)
+    with open(probe_out) as f:
+        kernel_wait = json.load(f)["write_to_wake"]
+    os.unlink(probe_out)
+
     wall = w1 - w0
     per_thread = {}
     for tid, (name, t1) in th1.items():
@@ -147,6 +165,7 @@ def main() -> int:
         "wheels": 4,
         "sample_rate_hz": 8000,
         "speed_kmh": a.speed_kmh,
+        "realtime": a.realtime,
         "data": "simulated (tire-sim) sensor nodes in a separate process, on ptys",
         "window_s": wall,
         "cpu_percent_of_one_core": (c1 - c0) / CLK_TCK / wall * 100.0,
@@ -158,13 +177,15 @@ def main() -> int:
         "daemon_summary": [l for l in stderr.splitlines() if "stopped" in l][-1:] or stderr.splitlines()[-3:],
         "receive_to_subscriber": latency,
         "daemon_latency": daemon_latency,
+        "kernel_wait": kernel_wait,
         "started_after_go_s": w0 - t_go,
     }
     r2p = daemon_latency["receive_to_publish"]
     print(f"daemon: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, "
           f"{result['wakeups_per_s']:.0f} wake-ups/s, VmHWM {hwm / 1024:.1f} MiB, "
           f"{latency['n']} estimates received; in-daemon receive->publish p50 {r2p['p50_ns'] / 1e3:.1f} us "
-          f"p99 {r2p['p99_ns'] / 1e3:.1f} us (n = {r2p['n']})", file=sys.stderr)
+          f"p99 {r2p['p99_ns'] / 1e3:.1f} us (n = {r2p['n']}); kernel wait p99 "
+          f"{kernel_wait['p99_ns'] / 1e3:.1f} us", file=sys.stderr)
     text = json.dumps(result, indent=2)
     if a.out:
         with open(a.out, "w") as f:

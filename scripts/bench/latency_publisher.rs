@@ -16,9 +16,17 @@
 //!   receive. Also reported: the algorithmic delay from the patch exit to that last sample
 //!   (trailing pass window + edge-timing margin) and the Savitzky–Golay lag, separately.
 //!
-//! Not covered here (the real daemon adds them): the serial reader thread and the hand-over
-//! to the processing loop. `scripts/bench/daemon_load.py` measures the real daemon with its
-//! own timestamps (`tire-daemon --latency-report`: serial read returned → published).
+//! - `pty-wake`: the kernel's share, which no timestamp inside the daemon sees: a writer
+//!   thread stamps `monotonic_ns` and writes one frame into a pty master; the reader sleeps
+//!   in the daemon's own poller (`tire_daemon::poller::Poller`, epoll) on the slave opened as
+//!   the daemon opens it (`tire_io::serial::SerialDevice`) and stamps when the wait returns.
+//!   Recorded: write → wait returned, i.e. how long a byte waits in the kernel before the
+//!   daemon's loop sees it. Run it under `chrt -f` to see the `--realtime` case.
+//!
+//! Not covered by `pipeline` (the real daemon adds them): reading the device and the loop's
+//! wake-up. `scripts/bench/daemon_load.py` measures the real daemon with its own timestamps
+//! (`tire-daemon --latency-report`: the wait that saw the bytes returned → published) and
+//! runs `pty-wake` for the kernel's part.
 
 #[path = "../../benches/common/mod.rs"]
 mod common;
@@ -76,6 +84,18 @@ enum Mode {
         /// Simulated (and wall-clock) duration, s.
         #[arg(long, default_value_t = 30.0)]
         duration_s: f64,
+        /// Write the JSON summary here (default: stdout).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// A byte's wait in the kernel: pty write → the daemon's poller returns.
+    PtyWake {
+        /// Frames to write.
+        #[arg(long, default_value_t = 20_000)]
+        count: u64,
+        /// Pause between frames, µs (844 µs: four wheels' frames at 8 kHz, 27 samples each).
+        #[arg(long, default_value_t = 844)]
+        interval_us: u64,
         /// Write the JSON summary here (default: stdout).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -229,6 +249,77 @@ fn pipeline(
     Ok(())
 }
 
+fn pty_wake(
+    count: u64,
+    interval_us: u64,
+    out: &Option<PathBuf>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use tire_daemon::poller::{Poller, Readiness};
+    use tire_io::serial::{DeviceRead, Pty, SerialConfig, SerialDevice};
+
+    let counts = common::simulated_counts(50.0, 1.0, 7);
+    let frame = common::encode(&counts, 1, WheelPosition(0)).swap_remove(0);
+    let frame_len = frame.len() as u64;
+    let pty = Pty::create(Duration::from_secs(1))?;
+    let mut device = SerialDevice::new(&SerialConfig::new(pty.path()));
+    if let Some(tire_io::serial::SourceEvent::OpenFailed { error, .. }) =
+        device.poll_open(Instant::now())
+    {
+        return Err(error.into());
+    }
+    let mut poller = Poller::new()?;
+    poller.add(device.fd().ok_or("pty slave not open")?, 0)?;
+    let written: Arc<Vec<AtomicU64>> = Arc::new((0..count).map(|_| AtomicU64::new(0)).collect());
+    let mut master = pty.master.try_clone_native()?;
+    let stamps = Arc::clone(&written);
+    let writer = std::thread::spawn(move || {
+        use std::io::Write;
+        let start = Instant::now();
+        for j in 0..count as usize {
+            let due = start + Duration::from_micros(interval_us * (j as u64 + 1));
+            if let Some(d) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+            stamps[j].store(monotonic_ns(), Ordering::Release);
+            if master.write_all(&frame).is_err() {
+                break;
+            }
+        }
+    });
+    let mut buf = vec![0u8; 4096];
+    let (mut bytes, mut waits) = (0u64, Vec::with_capacity(count as usize));
+    while bytes < count * frame_len {
+        let mut woke = None;
+        poller.wait(Duration::from_secs(2), |r, t| {
+            if let Readiness::Device { .. } = r {
+                woke = Some(t);
+            }
+        });
+        let Some(woke_ns) = woke else { break };
+        // The first byte of the frame this wake-up delivers was written at its stamp.
+        let Some(stamp) = written.get((bytes / frame_len) as usize) else {
+            break;
+        };
+        waits.push(woke_ns.saturating_sub(stamp.load(Ordering::Acquire)));
+        while let DeviceRead::Data(n) = device.read(&mut buf) {
+            bytes += n as u64;
+        }
+    }
+    writer.join().map_err(|_| "writer thread panicked")?;
+    let s = json!({
+        "mode": "pty-wake",
+        "interval_us": interval_us,
+        "frames": count,
+        "frame_bytes": frame_len,
+        "write_to_wake": latency_common::summary(&mut waits),
+    });
+    latency_common::print_summary("pty write → poller woke", &s["write_to_wake"]);
+    write_out(out, &s)?;
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     set_log_level_from_env_or(LogLevel::Error);
     match Args::parse().mode {
@@ -245,5 +336,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             duration_s,
             out,
         } => pipeline(&service, wheels, speed_kmh, duration_s, &out),
+        Mode::PtyWake {
+            count,
+            interval_us,
+            out,
+        } => pty_wake(count, interval_us, &out),
     }
 }

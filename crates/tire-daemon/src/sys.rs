@@ -14,7 +14,7 @@ pub fn monotonic_ns() -> u64 {
 }
 
 /// Converts [`std::time::Instant`]s (taken by threads that know nothing of the daemon's
-/// clock, e.g. the serial reader's receive time) to [`monotonic_ns`]. On Linux `Instant` *is*
+/// clock, e.g. the BLE thread's receive time) to [`monotonic_ns`]. On Linux `Instant` *is*
 /// `CLOCK_MONOTONIC`; std only hides the raw value, so one pair of readings taken back to back
 /// anchors the two (offset error: the few tens of nanoseconds between the two reads).
 #[derive(Debug, Clone, Copy)]

@@ -1,6 +1,8 @@
-//! Serial source: a tty opened raw at a configured baud rate, read on its own thread into a
-//! bounded queue that the chain drains without blocking.
+//! Serial devices: a tty opened raw at a configured baud rate, read either by an event loop
+//! ([`SerialDevice`]: non-blocking, no thread, its descriptor in the caller's epoll set; what
+//! the daemon uses) or on a thread of its own into a bounded queue ([`SerialSource`]).
 //!
+//! [`SerialSource`] in detail:
 //! Buffers circulate in a fixed pool: the reader thread takes a free buffer, fills it from
 //! the tty and sends it; the consumer decodes it and dropping the [`Chunk`] returns the
 //! buffer to the pool. After start-up nothing is allocated per read. When the consumer falls
@@ -814,5 +816,81 @@ impl Worker {
         } else {
             self.scratch = buf;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn wait_readable(device: &mut SerialDevice, buf: &mut [u8]) -> DeviceRead {
+        let t0 = Instant::now();
+        loop {
+            match device.read(buf) {
+                DeviceRead::Empty if t0.elapsed() < Duration::from_secs(5) => {
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                other => return other,
+            }
+        }
+    }
+
+    #[test]
+    fn a_device_reads_what_was_written_then_reports_the_hang_up_and_backs_off_its_reopen() {
+        let mut pty = Pty::create(Duration::from_secs(1)).unwrap();
+        let mut config = SerialConfig::new(pty.path());
+        config.backoff_initial = Duration::from_millis(50);
+        config.backoff_max = Duration::from_millis(120);
+        let mut device = SerialDevice::new(&config);
+        let mut buf = [0u8; 64];
+        assert!(
+            matches!(device.read(&mut buf), DeviceRead::Empty),
+            "closed: nothing to read"
+        );
+        let now = Instant::now();
+        assert!(matches!(
+            device.poll_open(now),
+            Some(SourceEvent::Connected { reconnects: 0, .. })
+        ));
+        assert!(device.fd().is_some() && device.open_due().is_none());
+        assert!(
+            matches!(device.read(&mut buf), DeviceRead::Empty),
+            "a quiet device does not block"
+        );
+
+        pty.master.write_all(b"\x00abc\x00").unwrap();
+        let DeviceRead::Data(n) = wait_readable(&mut device, &mut buf) else {
+            panic!("no data");
+        };
+        assert_eq!(&buf[..n], b"\x00abc\x00");
+        assert_eq!(device.bytes_read(), 6);
+
+        // Closing the master hangs the slave up and removes its path.
+        drop(pty);
+        assert!(matches!(
+            wait_readable(&mut device, &mut buf),
+            DeviceRead::Lost(SourceEvent::Disconnected { .. })
+        ));
+        assert!(!device.is_open());
+        assert_eq!(device.disconnects(), 1);
+        let t = Instant::now();
+        let retries: Vec<Duration> = (0..4)
+            .map(
+                |_| match device.poll_open(device.open_due().unwrap().max(t)) {
+                    Some(SourceEvent::OpenFailed { retry_in, .. }) => retry_in,
+                    other => panic!("expected a failed open, got {other:?}"),
+                },
+            )
+            .collect();
+        assert_eq!(
+            retries,
+            [50, 100, 120, 120].map(Duration::from_millis),
+            "the delay doubles up to its cap"
+        );
+        assert!(
+            device.poll_open(t).is_none(),
+            "no attempt before the backoff has passed"
+        );
     }
 }

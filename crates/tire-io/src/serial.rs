@@ -859,12 +859,13 @@ mod tests {
             "a quiet device does not block"
         );
 
-        pty.master.write_all(b"\x00abc\x00").unwrap();
+        let written = b"\x00abc\x00";
+        pty.master.write_all(written).unwrap();
         let DeviceRead::Data(n) = wait_readable(&mut device, &mut buf) else {
             panic!("no data");
         };
-        assert_eq!(&buf[..n], b"\x00abc\x00");
-        assert_eq!(device.bytes_read(), 6);
+        assert_eq!(&buf[..n], written);
+        assert_eq!(device.bytes_read(), written.len() as u64);
 
         // Closing the master hangs the slave up and removes its path.
         drop(pty);

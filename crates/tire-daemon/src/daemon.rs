@@ -22,18 +22,18 @@ use std::time::Duration;
 use iceoryx2::node::NodeCreationFailure;
 use iceoryx2::prelude::*;
 use tire_dsp::ChainConfig;
-use tire_io::record::{RecordError, Recorder, RecorderBuilder, RecorderStats};
-use tire_io::records::{EstimateRecord, FeatureRecord};
-use tire_io::{Frame, WheelPosition};
-use tire_nn::{FrictionEstimate as ChainEstimate, Network};
+use tire_io::WheelPosition;
+use tire_io::record::{RecordError, RecorderBuilder, RecorderStats};
+use tire_nn::Network;
 
 use crate::config::{Config, ConfigError, Origin, SourceConfig};
 use crate::latency::LatencyStats;
 use crate::notify;
-use crate::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, SourceState, flags};
+use crate::payload::{DaemonStatus, MAX_WHEELS, SourceState};
 use crate::poller::{Poller, Readiness};
 use crate::print;
 use crate::publish::{DaemonPublisher, PublishError};
+use crate::recorder::{RecordMessage, spawn_recorder};
 use crate::source::{self, Input, SourceError, SourceThreads, WheelInput};
 use crate::sys;
 use crate::wheel::{Rejection, WheelEvent, WheelProcessor};
@@ -43,8 +43,6 @@ use crate::wheel::{Rejection, WheelEvent, WheelProcessor};
 pub const IDLE_WAKE: Duration = Duration::from_millis(5);
 /// Inputs taken from one wheel per loop pass, so a flooding wheel cannot starve the others.
 const MAX_INPUTS_PER_WHEEL: usize = 8;
-/// Messages queued for the recorder thread; beyond that records are dropped and counted.
-const RECORD_QUEUE: usize = 8192;
 
 /// Everything that can stop the daemon. [`DaemonError::exit_code`] maps them to exit codes.
 #[derive(Debug, thiserror::Error)]
@@ -211,89 +209,6 @@ pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError>
         networks,
         chain,
     })
-}
-
-#[allow(
-    clippy::large_enum_variant,
-    reason = "sent through a bounded channel; boxing the frame would allocate per frame on the processing thread"
-)]
-enum RecordMessage {
-    Frame {
-        log_time_ns: u64,
-        frame: Frame,
-    },
-    Estimate {
-        log_time_ns: u64,
-        node_id: u16,
-        chain: ChainEstimate,
-        published: FrictionEstimate,
-    },
-}
-
-fn spawn_recorder(
-    mut recorder: Recorder<std::io::BufWriter<std::fs::File>>,
-) -> Result<(SyncSender<RecordMessage>, JoinHandle<Option<RecorderStats>>), DaemonError> {
-    let (tx, rx) = mpsc::sync_channel::<RecordMessage>(RECORD_QUEUE);
-    let handle = std::thread::Builder::new()
-        .name("mcap recorder".to_owned())
-        .spawn(move || {
-            for msg in rx {
-                let result = match msg {
-                    RecordMessage::Frame { log_time_ns, frame } => {
-                        recorder.write_frame(log_time_ns, &frame)
-                    }
-                    RecordMessage::Estimate {
-                        log_time_ns,
-                        node_id,
-                        chain,
-                        published,
-                    } => {
-                        let features = FeatureRecord {
-                            wheel: published.wheel as u8,
-                            node_id,
-                            time_s: published.sensor_time_s(),
-                            speed_mps: chain.features.speed_mps,
-                            strain_peak_ue: chain.features.strain_peak_ue,
-                            contact_length_m: chain.features.contact_length_m,
-                            accel_pp_mps2: chain.features.accel_pp_mps2,
-                            sigma_mps2: chain.features.sigma_mps2,
-                            flags: u32::from(chain.flags.bits()),
-                        };
-                        let estimate = EstimateRecord {
-                            wheel: published.wheel as u8,
-                            node_id,
-                            time_s: published.sensor_time_s(),
-                            mu: published.mu,
-                            confidence: published.confidence,
-                            flags: published.flags,
-                            flag_names: flags::names(published.flags).map(str::to_owned).collect(),
-                            features,
-                        };
-                        // Features of a degenerate pass can be non-finite; the recorder
-                        // refuses and counts them, which is what we want.
-                        let _ = recorder.write_features(log_time_ns, &features);
-                        recorder.write_estimate(log_time_ns, &estimate)
-                    }
-                };
-                if let Err(e) = result
-                    && !matches!(e, RecordError::NonFinite { .. })
-                {
-                    eprintln!("tire-daemon: recording: {e}");
-                }
-            }
-            match recorder.finish() {
-                Ok(stats) => Some(stats),
-                Err(e) => {
-                    eprintln!("tire-daemon: closing the recording failed: {e}");
-                    None
-                }
-            }
-        })
-        .map_err(|source| DaemonError::Spawn {
-            name: "mcap recorder",
-            source,
-        })?;
-    Ok((tx, handle))
 }
 
 /// Log lines go through a queue to their own thread, so the loop never writes to a

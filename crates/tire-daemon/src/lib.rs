@@ -26,6 +26,7 @@ pub mod latency;
 pub mod notify;
 pub mod poller;
 pub mod print;
+mod recorder;
 pub mod source;
 mod sys;
 pub mod wheel;

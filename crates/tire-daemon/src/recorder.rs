@@ -1,0 +1,99 @@
+//! The MCAP recorder thread: frames and estimates reach it through a bounded queue, so the
+//! processing loop never writes a file itself.
+
+use std::sync::mpsc::{self, SyncSender};
+use std::thread::JoinHandle;
+
+use tire_io::Frame;
+use tire_io::record::{RecordError, Recorder, RecorderStats};
+use tire_io::records::{EstimateRecord, FeatureRecord};
+use tire_nn::FrictionEstimate as ChainEstimate;
+
+use crate::daemon::DaemonError;
+use crate::payload::{FrictionEstimate, flags};
+
+/// Messages queued for the recorder thread; beyond that records are dropped and counted.
+const RECORD_QUEUE: usize = 8192;
+
+#[allow(
+    clippy::large_enum_variant,
+    reason = "sent through a bounded channel; boxing the frame would allocate per frame on the processing thread"
+)]
+pub(crate) enum RecordMessage {
+    Frame {
+        log_time_ns: u64,
+        frame: Frame,
+    },
+    Estimate {
+        log_time_ns: u64,
+        node_id: u16,
+        chain: ChainEstimate,
+        published: FrictionEstimate,
+    },
+}
+
+pub(crate) fn spawn_recorder(
+    mut recorder: Recorder<std::io::BufWriter<std::fs::File>>,
+) -> Result<(SyncSender<RecordMessage>, JoinHandle<Option<RecorderStats>>), DaemonError> {
+    let (tx, rx) = mpsc::sync_channel::<RecordMessage>(RECORD_QUEUE);
+    let handle = std::thread::Builder::new()
+        .name("mcap recorder".to_owned())
+        .spawn(move || {
+            for msg in rx {
+                let result = match msg {
+                    RecordMessage::Frame { log_time_ns, frame } => {
+                        recorder.write_frame(log_time_ns, &frame)
+                    }
+                    RecordMessage::Estimate {
+                        log_time_ns,
+                        node_id,
+                        chain,
+                        published,
+                    } => {
+                        let features = FeatureRecord {
+                            wheel: published.wheel as u8,
+                            node_id,
+                            time_s: published.sensor_time_s(),
+                            speed_mps: chain.features.speed_mps,
+                            strain_peak_ue: chain.features.strain_peak_ue,
+                            contact_length_m: chain.features.contact_length_m,
+                            accel_pp_mps2: chain.features.accel_pp_mps2,
+                            sigma_mps2: chain.features.sigma_mps2,
+                            flags: u32::from(chain.flags.bits()),
+                        };
+                        let estimate = EstimateRecord {
+                            wheel: published.wheel as u8,
+                            node_id,
+                            time_s: published.sensor_time_s(),
+                            mu: published.mu,
+                            confidence: published.confidence,
+                            flags: published.flags,
+                            flag_names: flags::names(published.flags).map(str::to_owned).collect(),
+                            features,
+                        };
+                        // Features of a degenerate pass can be non-finite; the recorder
+                        // refuses and counts them, which is what we want.
+                        let _ = recorder.write_features(log_time_ns, &features);
+                        recorder.write_estimate(log_time_ns, &estimate)
+                    }
+                };
+                if let Err(e) = result
+                    && !matches!(e, RecordError::NonFinite { .. })
+                {
+                    eprintln!("tire-daemon: recording: {e}");
+                }
+            }
+            match recorder.finish() {
+                Ok(stats) => Some(stats),
+                Err(e) => {
+                    eprintln!("tire-daemon: closing the recording failed: {e}");
+                    None
+                }
+            }
+        })
+        .map_err(|source| DaemonError::Spawn {
+            name: "mcap recorder",
+            source,
+        })?;
+    Ok((tx, handle))
+}

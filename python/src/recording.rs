@@ -362,6 +362,13 @@ enum LabelFiles {
     Many(Vec<PathBuf>),
 }
 
+/// One calibration or several (one per wheel).
+#[derive(FromPyObject)]
+enum Calibrations<'py> {
+    One(PyRef<'py, crate::calibration::Calibration>),
+    Many(Vec<PyRef<'py, crate::calibration::Calibration>>),
+}
+
 /// Dataset rows from a recording's raw frames and a label file, as ``tire dataset
 /// --recording PATH --labels LABELS`` writes them: one entry per kept pass, in the CSV's
 /// columns (numbers as float64/int64 arrays, text as lists of str), plus ``features`` (n×5,
@@ -372,13 +379,19 @@ enum LabelFiles {
 /// done by the same Rust code as the command (``tire_cli::field``). Raises
 /// ``RecordingError`` for an unreadable recording and ``ValueError`` naming file, line and
 /// field for a bad label file.
+///
+/// ``calibration`` (a ``Calibration`` or a list, one per wheel, as ``tire dataset
+/// --calibration``): the rows then carry each wheel's reference in ``ref_eps_peak_ue``,
+/// ``ref_W_m``, ``ref_A_pp_mps2`` and ``ref_sigma_mps2`` (NaN without one), and a labelled
+/// wheel no calibration is for raises ``ValueError``.
 #[pyfunction]
-#[pyo3(signature = (path, labels, *, min_speed_kmh = None))]
+#[pyo3(signature = (path, labels, *, min_speed_kmh = None, calibration = None))]
 fn features_from_recording<'py>(
     py: Python<'py>,
     path: PathBuf,
     labels: LabelFiles,
     min_speed_kmh: Option<f64>,
+    calibration: Option<Calibrations<'py>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     use tire_cli::CliError;
     use tire_cli::dataset::DatasetConfig;
@@ -389,8 +402,25 @@ fn features_from_recording<'py>(
     let config = DatasetConfig::default();
     let min_speed = min_speed_kmh.unwrap_or(config.min_speed_kmh);
     let recordings = [path.clone()];
+    let mut calibrations = tire_cli::field::WheelCalibrations::default();
+    let given = match calibration {
+        None => Vec::new(),
+        Some(Calibrations::One(c)) => vec![c],
+        Some(Calibrations::Many(v)) => v,
+    };
+    for (k, c) in given.into_iter().enumerate() {
+        calibrations
+            .insert(PathBuf::from(format!("calibration[{k}]")), c.inner.clone())
+            .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+    }
     let result = py.detach(|| {
-        tire_cli::field::dataset_from_recordings(&recordings, &labels, &config.chain, min_speed)
+        tire_cli::field::dataset_from_recordings(
+            &recordings,
+            &labels,
+            &config.chain,
+            &calibrations,
+            min_speed,
+        )
     });
     let (rows, outcomes) = result.map_err(|e| match e {
         CliError::Csv { .. } | CliError::Usage(_) => {
@@ -434,6 +464,12 @@ fn features_from_recording<'py>(
         d.set_item(
             *name,
             f64s(&|r| f64::from(r.features.to_array()[k])).into_pyarray(py),
+        )?;
+    }
+    for (k, name) in tire_cli::dataset::CSV_REFERENCE_COLUMNS.iter().enumerate() {
+        d.set_item(
+            *name,
+            f64s(&|r| r.reference.map_or(f64::NAN, |x| f64::from(x[k]))).into_pyarray(py),
         )?;
     }
     d.set_item("mu", f64s(&|r| f64::from(r.mu)).into_pyarray(py))?;

@@ -16,6 +16,10 @@
 //! minimum speed, when no label range holds it, or when it straddles a label boundary.
 //! Samples of frames the node flagged [`FrameFlags::SENSOR_FAULT`] are not evidence: the chain
 //! sees them as lost samples, so the revolution they touch is dropped too.
+//!
+//! With [`WheelCalibrations`] (`tire dataset --calibration FILE`), every row also carries its
+//! wheel's calibration reference at the pass's V, so `tire train` builds a reference-relative
+//! model from the user's own drives (docs/calibration.md); without, rows are absolute.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -24,6 +28,7 @@ use std::path::{Path, PathBuf};
 use tire_dsp::{ChainConfig, FeatureChain};
 use tire_io::record::Replay;
 use tire_io::{Continuity, Decoder, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, WheelPosition};
+use tire_nn::{Calibration, CalibrationRecord};
 
 use crate::CliError;
 use crate::dataset::DatasetRow;
@@ -280,6 +285,108 @@ pub fn assign_labels(
     Ok(out)
 }
 
+/// The calibrations recorded rows are expressed against, one per wheel.
+///
+/// Each file applies to the wheel its `wheel` field names; a file whose `wheel` is empty
+/// applies to every wheel no other file names. Each wheel's passes are extracted with the
+/// rolling circumference its calibration was made with (when the file records one), because
+/// V and W, and so the reference they are divided by, depend on it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WheelCalibrations {
+    by_wheel: BTreeMap<WheelPosition, (PathBuf, CalibrationRecord)>,
+    any_wheel: Option<(PathBuf, CalibrationRecord)>,
+}
+
+impl WheelCalibrations {
+    /// Loads calibration files. Two files for one wheel, two files without a wheel, or a
+    /// `wheel` field that names no wheel position are errors naming the files.
+    pub fn load(paths: &[PathBuf]) -> Result<Self, CliError> {
+        let mut out = Self::default();
+        for path in paths {
+            let record = CalibrationRecord::load(path)?;
+            out.insert(path.clone(), record)?;
+        }
+        Ok(out)
+    }
+
+    /// Adds one calibration (`path` labels messages).
+    pub fn insert(&mut self, path: PathBuf, record: CalibrationRecord) -> Result<(), CliError> {
+        let name = record.wheel.trim();
+        let slot = if name.is_empty() {
+            &mut self.any_wheel
+        } else {
+            let wheel = parse_wheel(name).ok_or_else(|| {
+                CliError::Usage(format!(
+                    "{}: field `wheel` is {name:?}, not a wheel position (FL, FR, RL, RR, W4…)",
+                    path.display()
+                ))
+            })?;
+            match self.by_wheel.entry(wheel) {
+                std::collections::btree_map::Entry::Vacant(e) => {
+                    e.insert((path, record));
+                    return Ok(());
+                }
+                std::collections::btree_map::Entry::Occupied(e) => {
+                    return Err(CliError::Usage(format!(
+                        "{} and {} are both calibrations of wheel {wheel}",
+                        e.get().0.display(),
+                        path.display()
+                    )));
+                }
+            }
+        };
+        if let Some((first, _)) = slot {
+            return Err(CliError::Usage(format!(
+                "{} and {} both name no wheel: set `wheel` in one of them, or give one",
+                first.display(),
+                path.display()
+            )));
+        }
+        *slot = Some((path, record));
+        Ok(())
+    }
+
+    /// True when no calibration was given (rows stay absolute).
+    pub fn is_empty(&self) -> bool {
+        self.by_wheel.is_empty() && self.any_wheel.is_none()
+    }
+
+    /// The calibration of `wheel` and the file it came from.
+    pub fn get(&self, wheel: WheelPosition) -> Option<(&Path, &CalibrationRecord)> {
+        self.by_wheel
+            .get(&wheel)
+            .or(self.any_wheel.as_ref())
+            .map(|(p, r)| (p.as_path(), r))
+    }
+
+    /// `chain` with the rolling circumference `wheel`'s calibration was made with.
+    fn chain_for(&self, wheel: WheelPosition, chain: &ChainConfig) -> ChainConfig {
+        let mut c = *chain;
+        if let Some((_, r)) = self.get(wheel)
+            && r.rolling_circumference_m > 0.0
+        {
+            c.circumference_m = r.rolling_circumference_m;
+        }
+        c
+    }
+
+    fn calibration(&self, wheel: WheelPosition) -> Option<&Calibration> {
+        self.get(wheel).map(|(_, r)| &r.calibration)
+    }
+
+    fn names(&self) -> String {
+        let mut v: Vec<String> = self
+            .by_wheel
+            .keys()
+            .map(|w| w.short_name().to_string())
+            .collect();
+        if self.any_wheel.is_some() {
+            v.push("any wheel".into());
+        }
+        v.join(", ")
+    }
+}
+
 /// What happened to the passes of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct PassCounts {
@@ -368,10 +475,14 @@ struct WheelReplay {
 /// kept (the dataset's [`crate::dataset::DatasetConfig::min_speed_kmh`]). Frames at another
 /// sample rate than `chain` is configured for stop with an error: every time, period, V and
 /// W would be off by the ratio. Errors of the reader come back with the file name.
+///
+/// With `calibrations` not empty, every labelled wheel must have one (else an error naming
+/// the wheel), and its rows carry that calibration's reference.
 pub fn recording_rows(
     path: &Path,
     labels: &[Label],
     chain: &ChainConfig,
+    calibrations: &WheelCalibrations,
     min_speed_kmh: f64,
     run: u32,
     group: &str,
@@ -398,7 +509,8 @@ pub fn recording_rows(
             std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::btree_map::Entry::Vacant(e) => e.insert(WheelReplay {
                 decoder: Decoder::default(),
-                chain: FeatureChain::new(chain).map_err(CliError::Chain)?,
+                chain: FeatureChain::new(&calibrations.chain_for(h.wheel, chain))
+                    .map_err(CliError::Chain)?,
                 node_id: None,
                 origin_s: 0.0,
                 frames: FrameCounts::default(),
@@ -429,6 +541,14 @@ pub fn recording_rows(
     };
     for (wheel, w) in wheels {
         let ranges: Vec<&Label> = labels.iter().filter(|l| l.wheel == wheel).collect();
+        let calibration = calibrations.calibration(wheel);
+        if !calibrations.is_empty() && calibration.is_none() && !ranges.is_empty() {
+            return Err(CliError::Usage(format!(
+                "{}: wheel {wheel} is labelled but no --calibration is for it (given: {})",
+                path.display(),
+                calibrations.names()
+            )));
+        }
         let mut counts = PassCounts::default();
         for (origin_s, p) in &w.passes {
             counts.passes += 1;
@@ -473,8 +593,7 @@ pub fn recording_rows(
                 true_exit_s: f64::NAN,
                 wheel: wheel.short_name().to_string(),
                 group: group.to_owned(),
-                // Recorded rows carry no calibration reference yet: they train absolute models.
-                reference: None,
+                reference: calibration.map(|c| c.reference(p.features.speed_mps)),
             });
         }
         out.passes.insert(wheel, counts);
@@ -555,11 +674,12 @@ pub fn labels_without_frames<'a>(labels: &'a [Label], r: &RecordingRows) -> Vec<
 }
 
 /// Builds the dataset of several recordings: recording k gets `run` k and its file stem as
-/// `group`. Returns the rows and each recording's outcome, in the order given.
+/// `group`; rows are expressed against `calibrations` as in [`recording_rows`]. Returns the rows and each recording's outcome, in the order given.
 pub fn dataset_from_recordings(
     recordings: &[PathBuf],
     label_files: &[PathBuf],
     chain: &ChainConfig,
+    calibrations: &WheelCalibrations,
     min_speed_kmh: f64,
 ) -> Result<(Vec<DatasetRow>, Vec<RecordingRows>), CliError> {
     let labels = assign_labels(recordings, label_files)?;
@@ -570,6 +690,7 @@ pub fn dataset_from_recordings(
             path,
             labels,
             chain,
+            calibrations,
             min_speed_kmh,
             k as u32,
             &recording_group(path),

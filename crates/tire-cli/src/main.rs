@@ -118,6 +118,11 @@ struct DatasetArgs {
     /// `recording` column names the recording). See docs/field-data.md.
     #[arg(long, value_name = "RUN.labels.csv", requires = "recording")]
     labels: Vec<PathBuf>,
+    /// Calibration file (`tire calibrate`) of a recorded wheel (repeatable, one per wheel; a
+    /// file whose `wheel` is empty serves every wheel): rows then carry its reference, and
+    /// `tire train` on them builds a reference-relative model. See docs/field-data.md.
+    #[arg(long, value_name = "cal.json", requires = "recording")]
+    calibration: Vec<PathBuf>,
 }
 
 /// How `tire train` splits the dataset.
@@ -234,6 +239,7 @@ fn run_dataset_from_recordings(a: DatasetArgs) -> Result<(), Box<dyn Error>> {
     let t0 = Instant::now();
     let config = DatasetConfig::default();
     let labels = field::assign_labels(&a.recording, &a.labels)?;
+    let calibrations = field::WheelCalibrations::load(&a.calibration)?;
     let mut rows = Vec::new();
     let mut total = field::PassCounts::default();
     for (k, (path, labels)) in a.recording.iter().zip(&labels).enumerate() {
@@ -244,6 +250,7 @@ fn run_dataset_from_recordings(a: DatasetArgs) -> Result<(), Box<dyn Error>> {
             path,
             labels,
             &config.chain,
+            &calibrations,
             config.min_speed_kmh,
             k as u32,
             &field::recording_group(path),
@@ -286,9 +293,14 @@ fn run_dataset_from_recordings(a: DatasetArgs) -> Result<(), Box<dyn Error>> {
         total.straddling
     );
     eprintln!(
-        "wrote {} in {:.1} s (recorded data)",
+        "wrote {} in {:.1} s (recorded data; {})",
         a.out.display(),
-        t0.elapsed().as_secs_f64()
+        t0.elapsed().as_secs_f64(),
+        if calibrations.is_empty() {
+            "absolute features: no --calibration"
+        } else {
+            "with each wheel's calibration reference"
+        }
     );
     Ok(())
 }

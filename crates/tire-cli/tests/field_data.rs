@@ -236,6 +236,7 @@ fn one_label_file_can_name_several_recordings_and_the_library_counts_match() {
         &[a.clone(), b.clone()],
         std::slice::from_ref(&labels),
         &ChainConfig::default(),
+        &field::WheelCalibrations::default(),
         DatasetConfig::default().min_speed_kmh,
     )
     .unwrap();
@@ -399,8 +400,18 @@ fn lost_and_faulty_frames_drop_the_revolutions_they_touch() {
     let path = dir.path().join("l.csv");
     std::fs::write(&path, labels).unwrap();
     let labels = field::read_labels(&path).unwrap();
-    let rows =
-        |p: &Path| field::recording_rows(p, &labels, &ChainConfig::default(), 9.5, 0, "g").unwrap();
+    let rows = |p: &Path| {
+        field::recording_rows(
+            p,
+            &labels,
+            &ChainConfig::default(),
+            &field::WheelCalibrations::default(),
+            9.5,
+            0,
+            "g",
+        )
+        .unwrap()
+    };
     let (a, b) = (rows(&clean), rows(&faulty));
     let fl = WheelPosition::FRONT_LEFT;
     let f = b.frames[&fl];
@@ -426,4 +437,79 @@ fn lost_and_faulty_frames_drop_the_revolutions_they_touch() {
             );
         }
     }
+}
+
+#[test]
+fn rows_against_a_calibration_carry_its_reference_and_an_uncalibrated_wheel_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = record(dir.path(), "drive_c", 31);
+    let labels = dir.path().join("drive_c.labels.csv");
+    std::fs::write(&labels, labels_from_truth(&truth(&mcap), "drive_c")).unwrap();
+    let model = Model::load(repo().join("models/default.json")).unwrap();
+    let nominal = model.reference.unwrap().default_calibration;
+    // Two installations: FR's reference is FL's with every level doubled, so a row's
+    // reference must come from its own wheel's file.
+    let mut fl = nominal.clone();
+    fl.wheel = "FL".into();
+    let mut fr = nominal.clone();
+    fr.wheel = "FR".into();
+    for c in &mut fr.calibration.curves {
+        c.scale *= 2.0;
+    }
+    let (fl_path, fr_path) = (dir.path().join("FL.json"), dir.path().join("FR.json"));
+    fl.save(&fl_path).unwrap();
+    fr.save(&fr_path).unwrap();
+
+    let csv = dir.path().join("ds.csv");
+    let out = Command::new(TIRE)
+        .arg("dataset")
+        .arg("--recording")
+        .arg(&mcap)
+        .arg("--labels")
+        .arg(&labels)
+        .args(["--calibration".as_ref(), fl_path.as_os_str()])
+        .args(["--calibration".as_ref(), fr_path.as_os_str()])
+        .arg("--out")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = dataset::read_csv(&csv).unwrap();
+    assert!(rows.iter().any(|r| r.wheel == "FL") && rows.iter().any(|r| r.wheel == "FR"));
+    for r in &rows {
+        let cal = if r.wheel == "FL" { &fl } else { &fr }.calibration;
+        let expected = cal.reference(r.features.speed_mps);
+        // The CSV keeps f32 to its shortest round-trip text, so the value comes back exactly.
+        assert_eq!(
+            r.reference.map(|x| x.map(f32::to_bits)),
+            Some(expected.map(f32::to_bits))
+        );
+        assert_eq!(
+            r.net_features().to_array().map(f32::to_bits),
+            cal.relative(&r.features).to_array().map(f32::to_bits)
+        );
+    }
+
+    // Only FL's calibration: FR is labelled, so the command refuses and names it.
+    let out = Command::new(TIRE)
+        .arg("dataset")
+        .arg("--recording")
+        .arg(&mcap)
+        .arg("--labels")
+        .arg(&labels)
+        .args(["--calibration".as_ref(), fl_path.as_os_str()])
+        .arg("--out")
+        .arg(dir.path().join("none.csv"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("wheel FR is labelled but no --calibration is for it"),
+        "{stderr}"
+    );
 }

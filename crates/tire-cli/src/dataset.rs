@@ -366,7 +366,23 @@ pub fn match_truth<'a>(pass: &Pass, truths: &'a [PassTruth]) -> Option<&'a PassT
         })
 }
 
-/// The scenario of one dataset run: `condition` on a road of one `surface`.
+/// How far a constant-speed run's speed lies from its condition's nominal speed, relative:
+/// the run holds `nominal × (1 ± HELD_SPEED_SPREAD)`, drawn per run.
+///
+/// A driver holding "50 km/h" holds 47–53, and the chain's V on the first pass after a
+/// surface change jumps by up to ≈ 5 % (the new surface moves the entry edge, which shortens
+/// that one period). Trained on the nominal speeds only, the model's V domain ended at
+/// 50.3 km/h, and the first snow pass at a steady 50 km/h was withheld as out of domain.
+pub const HELD_SPEED_SPREAD: f64 = 0.07;
+
+/// The speed a constant-speed run with `seed` holds, km/h.
+pub fn held_speed_kmh(nominal_kmh: f64, seed: u64) -> f64 {
+    let u = (mix(seed, 0x5BEE_D000) >> 11) as f64 / (1u64 << 53) as f64;
+    nominal_kmh * (1.0 + HELD_SPEED_SPREAD * (2.0 * u - 1.0))
+}
+
+/// The scenario of one dataset run: `condition` on a road of one `surface` (a constant
+/// speed held as [`held_speed_kmh`] draws it).
 pub fn run_scenario(
     condition: Condition,
     surface: SurfaceKind,
@@ -376,7 +392,7 @@ pub fn run_scenario(
     let road = Road::uniform(surface);
     match condition {
         Condition::Constant { speed_kmh } => {
-            let v = kmh_to_mps(speed_kmh);
+            let v = kmh_to_mps(held_speed_kmh(speed_kmh, seed));
             // Two revolutions for the chain to lock on (first pass has no period), then
             // `passes` revolutions, plus one for the last pass window to complete.
             let revs = passes as f64 + 3.0;

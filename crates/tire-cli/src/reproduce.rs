@@ -1,4 +1,4 @@
-//! `tire reproduce`: regenerates `docs/reproduction.md` — the rows of SPEC §4, the paper's
+//! `tire reproduce`: regenerates `docs/reproduction.md` — the rows of docs/method.md section 4, the paper's
 //! value beside ours and the command that produced ours — from nothing but seeds.
 //!
 //! Everything is recomputed: the dataset is simulated, features are extracted by the chain,
@@ -315,7 +315,7 @@ fn transfer_section(w: &mut String, results: &[crate::transfer::TransferResult],
     );
     let _ = writeln!(
         w,
-        "Targets (issue \"Done when\"): calibrated ≥ 90 % of passes VALID and within 0.15, 0 VALID \
+        "Targets: calibrated ≥ 90 % of passes VALID and within 0.15, 0 VALID \
          on the wrong side; uncalibrated 0 VALID on the wrong side. Measured: calibrated {:.1} % \
          VALID within 0.15 ({}), {} on the wrong side ({}); uncalibrated {} on the wrong side ({}).\n",
         100.0 * cal_all.share_valid_within(),
@@ -371,6 +371,12 @@ struct FirstRevolution {
     lags_revs: Vec<f64>,
     /// VALID estimates on the wrong side of the midpoint (by the pass's true surface).
     wrong_side: usize,
+    /// Missed runs whose first pass on snow itself ended later than one revolution + 50 ms
+    /// (the sensor met the snow just after the patch had: no check could help).
+    missed_late_pass: usize,
+    /// Flags of the first snow pass of the other missed runs (it came in time but was
+    /// withheld).
+    missed_withheld: Vec<EstimateFlags>,
 }
 
 /// Over `seeds` runs of each condition across the paper's site: when does the first VALID
@@ -420,6 +426,21 @@ fn first_revolution(
                 })
                 .map(|p| (p.estimate.time_s - r.entry_s, r.period_s))
         });
+        // Why a run misses: its first snow pass came too late, or it was withheld.
+        let miss = response.and_then(|r| {
+            let first = trace
+                .points
+                .iter()
+                .find(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::FreshSnow))?;
+            let met = lag.is_some_and(|(lag, period)| lag <= period + 0.05);
+            (!met).then(|| {
+                if first.estimate.time_s - r.entry_s > r.period_s + 0.05 {
+                    None
+                } else {
+                    Some(first.estimate.flags)
+                }
+            })
+        });
         let wrong = trace
             .points
             .iter()
@@ -430,7 +451,7 @@ fn first_revolution(
                 })
             })
             .count();
-        Ok((c, lag, wrong))
+        Ok((c, lag, wrong, miss))
     })?;
     Ok(conditions
         .iter()
@@ -449,6 +470,8 @@ fn first_revolution(
                     .filter_map(|r| r.1.map(|(lag, period)| lag / period))
                     .collect(),
                 wrong_side: mine.iter().map(|r| r.2).sum(),
+                missed_late_pass: mine.iter().filter(|r| r.3 == Some(None)).count(),
+                missed_withheld: mine.iter().filter_map(|r| r.3.flatten()).collect(),
             }
         })
         .collect())
@@ -468,30 +491,43 @@ fn first_revolution_section(w: &mut String, rows: &[FirstRevolution], seeds: &[u
     );
     let _ = writeln!(
         w,
-        "| condition | runs | within 1 rev + 50 ms | lag, revolutions (median / max) | VALID on the wrong side |"
+        "| condition | runs | within 1 rev + 50 ms | lag, revolutions (median / max) | VALID on the wrong side | missed: first snow pass too late | missed: first snow pass withheld |"
     );
-    let _ = writeln!(w, "|---|---:|---:|---:|---:|");
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|---:|---:|");
     let (mut runs, mut met, mut wrong) = (0, 0, 0);
+    let (mut late, mut withheld) = (0, 0);
     for r in rows {
         runs += r.runs;
         met += r.met;
         wrong += r.wrong_side;
         let _ = writeln!(
             w,
-            "| {} | {} | {} ({:.1} %) | {:.2} / {:.2} | {} |",
+            "| {} | {} | {} ({:.1} %) | {:.2} / {:.2} | {} | {} | {} |",
             r.label,
             r.runs,
             r.met,
             100.0 * r.met as f64 / r.runs.max(1) as f64,
             median(r.lags_revs.clone()),
             r.lags_revs.iter().copied().fold(f64::NAN, f64::max),
-            r.wrong_side
+            r.wrong_side,
+            r.missed_late_pass,
+            if r.missed_withheld.is_empty() {
+                "0".to_owned()
+            } else {
+                r.missed_withheld
+                    .iter()
+                    .map(|f| flags_text(*f))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            }
         );
+        late += r.missed_late_pass;
+        withheld += r.missed_withheld.len();
     }
     let share = met as f64 / runs.max(1) as f64;
     let _ = writeln!(
         w,
-        "| **all** | {runs} | {met} ({:.1} %) | | {wrong} |\n\nGoal {}: {:.1} % of runs (target ≥ 95 %), {wrong} VALID on the wrong side (target 0).\n",
+        "| **all** | {runs} | {met} ({:.1} %) | | {wrong} | {late} | {withheld} |\n\nGoal {}: {:.1} % of runs (target ≥ 95 %), {wrong} VALID on the wrong side (target 0).\n",
         100.0 * share,
         if share >= 0.95 && wrong == 0 {
             "met"
@@ -499,6 +535,16 @@ fn first_revolution_section(w: &mut String, rows: &[FirstRevolution], seeds: &[u
             "**missed**"
         },
         100.0 * share
+    );
+    let _ = writeln!(
+        w,
+        "Of the {} missed runs, {late} are physics: the patch met the snow just after the \
+         sensor had passed through it, so the first pass on snow starts almost a revolution \
+         later and, with one patch length of window after it and the smoothing delay, ends \
+         beyond one revolution + 50 ms (most likely at 10 km/h, where 50 ms is a small share \
+         of the 714 ms revolution); {withheld} came in time but were withheld (flags in the \
+         table).\n",
+        runs - met
     );
 }
 
@@ -644,9 +690,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     );
     let _ = writeln!(
         w,
-        "  balanced over the paper's nine conditions (constant 10–50 km/h, braking from \
-         35/40/45/50 km/h) × cement and fresh snow; μ drawn per run from 0.75 ± 0.013 and \
-         0.23 ± 0.011; nuisance parameters drawn per run; passes below {} km/h dropped.",
+        "  balanced over the paper's nine conditions (constant 10–50 km/h, each run holding \
+         its nominal speed within ±{:.0} %; braking from 35/40/45/50 km/h) × cement and fresh \
+         snow; μ drawn per run from 0.75 ± 0.013 and 0.23 ± 0.011; nuisance parameters drawn \
+         per run; passes below {} km/h dropped.",
+        100.0 * dataset::HELD_SPEED_SPREAD,
         config.dataset.min_speed_kmh
     );
     let _ = writeln!(
@@ -688,7 +736,10 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
         }
     );
 
-    let _ = writeln!(w, "## SPEC §4, side by side\n");
+    let _ = writeln!(
+        w,
+        "## The paper's claims, side by side (docs/method.md, section 4)\n"
+    );
     let _ = writeln!(w, "| claim | paper | ours (simulated) | command |");
     let _ = writeln!(w, "|---|---|---|---|");
     let _ = writeln!(
@@ -902,41 +953,63 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
             a.feature, a.rmse.mean, a.rmse.std, a.rmse_increase, a.contribution_pct
         );
     }
-    let top = order.first().map_or("?", |a| a.feature);
-    let cement_braking = |f: &dyn Fn(&DatasetRow) -> f64| {
-        mean(
-            rows.iter()
-                .filter(|r| r.surface == CEMENT && r.condition == "braking")
-                .map(f),
-        )
+    let top = order.first().copied();
+    // The net's inputs (relative to each row's calibration reference), per surface.
+    let ratio_range = |surface: &str, k: usize, keep: &dyn Fn(&DatasetRow) -> bool| {
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.surface == surface && keep(r))
+            .map(|r| f64::from(r.net_features().to_array()[k]))
+            .collect();
+        (percentile(v.clone(), 0.01), percentile(v, 0.99))
     };
-    let strain = |s: &str| {
-        train::Spread::of(
-            rows.iter()
-                .filter(|r| r.surface == s)
-                .map(|r| f64::from(r.features.strain_peak_ue)),
-        )
+    let all = |_: &DatasetRow| true;
+    let gap = |k: usize| {
+        let (c, s) = (ratio_range(CEMENT, k, &all), ratio_range(SNOW, k, &all));
+        format!("cement {:.2}–{:.2}, snow {:.2}–{:.2}", c.0, c.1, s.0, s.1)
     };
+    let slow = |r: &DatasetRow| r.condition == "constant" && r.nominal_kmh == 10.0;
+    let sigma_slow = (ratio_range(CEMENT, 4, &slow), ratio_range(SNOW, 4, &slow));
+    let worst = top.filter(|a| a.contribution_pct > 50.0);
     let _ = writeln!(
         w,
-        "\nWhy ours differs: the net leans on whichever feature separates the surfaces most \
-         cleanly, and in our simulator that is {top}. The strain peak is {:.0} ± {:.0} µε on \
-         cement and {:.0} ± {:.0} µε on snow (mean ± s.d. over all speeds), so without it the \
-         net must separate the classes with the others; W is the next best, but the chain's W \
-         on braking cement runs averages {:.0} mm against {:.0} mm true contact length (V comes \
-         from the previous revolution's period, which lags a wheel braking at μ·g), \
-         so cement and snow W overlap in their tails. Removing a feature that another one \
-         duplicates (A_pp and σ, Pearson {:+.2}; V, which both encode) costs little, and \
-         increases smaller than the ± column are fold-to-fold noise. The paper's order comes \
-         from field data whose strain gauge, snow and noise we do not know; our contributions \
-         measure our simulator's redundancy, not the physical importance.\n",
-        strain(CEMENT).mean,
-        strain(CEMENT).std,
-        strain(SNOW).mean,
-        strain(SNOW).std,
-        1e3 * cement_braking(&|r| f64::from(r.features.contact_length_m)),
-        1e3 * cement_braking(&|r| f64::from(r.true_contact_length_m)),
-        pearson[3][4]
+        "\nGoal (no feature above 50 %): {}.\n",
+        match worst {
+            Some(a) => format!(
+                "**missed**, {} carries {:.1} %",
+                a.feature, a.contribution_pct
+            ),
+            None => "met".to_owned(),
+        }
+    );
+    let _ = writeln!(
+        w,
+        "Why: the net's inputs are each feature over its installation's reference (1st–99th \
+         percentile of the ratio over the dataset): eps_peak {}, W {}, A_pp {}, sigma {}. \
+         eps_peak and A_pp both measure how far the liner flattens in the patch, which on \
+         snow is set by one simulator parameter, the curvature the snow leaves \
+         (`snow_curvature_retained`, docs/simulator.md): they approach the gap between the \
+         classes together, on the same runs (Pearson of the two inputs {:+.2}). sigma is the \
+         weakest separator: at 10 km/h its ratio spans {:.2}–{:.2} on cement and {:.2}–{:.2} on \
+         snow, where the tread vibration is near the accelerometer's noise and quantisation \
+         floor, which the power-law reference (docs/calibration.md) does not model, and each \
+         run draws its own vibration level and speed exponent around the calibration drive's. \
+         W, a length free of every sensor gain, is the one input independent of the retained \
+         curvature: without it, the runs nearest the eps_peak/A_pp gap are scored toward the \
+         middle, which is most of the increase; every other feature is covered by W plus the \
+         rest. The increases are small against the RMSE floor of the per-run μ draw (about \
+         0.012), and increases smaller than the ± column are fold-to-fold noise. The paper's \
+         order comes from field data whose gauge, snow and noise we do not know; ours \
+         measures the simulator's redundancy, not the physical importance.\n",
+        gap(1),
+        gap(2),
+        gap(3),
+        gap(4),
+        pearson[1][3],
+        sigma_slow.0.0,
+        sigma_slow.0.1,
+        sigma_slow.1.0,
+        sigma_slow.1.1,
     );
 
     let _ = writeln!(

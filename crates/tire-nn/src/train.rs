@@ -1,6 +1,6 @@
 //! The trainer (feature `train`): Adam on MSE with early stopping, seeded Xavier
 //! initialisation, the 70/10/20 split, k-fold cross-validation, metrics, feature ablation and
-//! the Pearson matrix (SPEC §3–§4).
+//! the Pearson matrix (docs/method.md, sections 3–4).
 //!
 //! Determinism: all arithmetic is f64 in a fixed order, every random draw comes from a
 //! ChaCha8 generator seeded from [`TrainConfig::seed`] (and the fold or job index), and
@@ -37,7 +37,7 @@ pub struct LabelledVector {
     pub surface: String,
 }
 
-/// Training settings. [`Default`] is the paper's recipe (SPEC §3).
+/// Training settings. [`Default`] is the paper's recipe (docs/method.md, section 3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainConfig {
     /// Adam learning rate (paper: 0.001).
@@ -162,7 +162,7 @@ pub enum TrainError {
     },
 }
 
-/// Regression metrics (SPEC §4 definitions).
+/// Regression metrics (definitions in docs/method.md, section 4).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Metrics {
     /// Number of vectors.

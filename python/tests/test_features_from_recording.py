@@ -5,6 +5,7 @@ scenario its metadata carries: the simulator is re-run from it in Python to get 
 """
 
 import csv
+import json
 import subprocess
 
 import numpy as np
@@ -103,3 +104,36 @@ def _ok(tmp_path):
     p = tmp_path / "ok.csv"
     p.write_text("wheel,start_s,end_s,surface,mu\nFL,0,1,cement,0.7\n")
     return p
+
+
+def test_rows_against_a_calibration_carry_its_reference_as_the_cli_writes_it(drive, tire_bin, tmp_path):
+    path, labels, _, _ = drive
+    with open(REPO / "models" / "default.json") as f:
+        record = json.load(f)["reference"]["default_calibration"]
+    record["wheel"] = "FL"
+    cal_path = tmp_path / "FL.json"
+    cal_path.write_text(json.dumps(record))
+    cal = tf.Calibration.load(cal_path)
+    out = tmp_path / "ds_cal.csv"
+    subprocess.run(
+        [tire_bin, "dataset", "--recording", str(path), "--labels", str(labels),
+         "--calibration", str(cal_path), "--out", str(out)],
+        check=True, cwd=REPO, capture_output=True, timeout=600,
+    )
+    with open(out, newline="") as f:
+        table = list(csv.DictReader(f))
+    got = tf.features_from_recording(path, labels, calibration=cal)
+    plain = tf.features_from_recording(path, labels)
+    assert np.isnan(plain["ref_W_m"]).all()
+    v = got["V_mps"]
+    for k, name in enumerate(("ref_eps_peak_ue", "ref_W_m", "ref_A_pp_mps2", "ref_sigma_mps2")):
+        want = np.array([np.float32(r[name]) for r in table], dtype=np.float64)
+        np.testing.assert_array_equal(got[name], want, err_msg=name)
+        # Oracle: the file's power law, scale · (V / 10 m/s)^exponent.
+        c = record["features"][k]
+        np.testing.assert_allclose(got[name], c["scale"] * (v / 10.0) ** c["exponent"], rtol=1e-5)
+    with pytest.raises(ValueError, match="wheel FL is labelled but no --calibration is for it"):
+        other = dict(record, wheel="FR")
+        p = tmp_path / "FR.json"
+        p.write_text(json.dumps(other))
+        tf.features_from_recording(path, labels, calibration=[tf.Calibration.load(p)])

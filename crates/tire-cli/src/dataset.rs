@@ -8,9 +8,10 @@
 //! parameters (contact length, pulse shape, vibration spectrum, noise, load, pressure, gain).
 //!
 //! The default recipe (1200 vectors) is balanced over the paper's nine driving conditions
-//! (constant 10/20/30/40/50 km/h, braking from 35/40/45/50 km/h) × two surfaces. Each run
-//! rolls on one surface only, so every label is unambiguous; the cement→snow transition is
-//! kept for the μ trace in `tire reproduce`, which the net never sees in training.
+//! (constant 10/20/30/40/50 km/h, each run within ±7 %, braking from 35/40/45/50 km/h) × two
+//! surfaces. Each run rolls on one surface only, so every label is unambiguous; the
+//! cement→snow transition is kept for the μ trace in `tire reproduce`, which the net never
+//! sees in training.
 
 use std::fmt::Write as _;
 use std::io::{BufRead, Write};
@@ -371,8 +372,9 @@ pub fn match_truth<'a>(pass: &Pass, truths: &'a [PassTruth]) -> Option<&'a PassT
 ///
 /// A driver holding "50 km/h" holds 47–53, and the chain's V on the first pass after a
 /// surface change jumps by up to ≈ 5 % (the new surface moves the entry edge, which shortens
-/// that one period). Trained on the nominal speeds only, the model's V domain ended at
-/// 50.3 km/h, and the first snow pass at a steady 50 km/h was withheld as out of domain.
+/// that one period). Trained on the nominal speeds alone, the model's V domain would end at
+/// about 50.3 km/h and the first snow pass at a steady 50 km/h would be withheld as out of
+/// domain, a revolution before the next one.
 pub const HELD_SPEED_SPREAD: f64 = 0.07;
 
 /// The speed a constant-speed run with `seed` holds, km/h.

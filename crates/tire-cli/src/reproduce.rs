@@ -433,13 +433,8 @@ fn first_revolution(
                 .iter()
                 .find(|p| p.truth.is_some_and(|t| t.surface == SurfaceKind::FreshSnow))?;
             let met = lag.is_some_and(|(lag, period)| lag <= period + 0.05);
-            (!met).then(|| {
-                if first.estimate.time_s - r.entry_s > r.period_s + 0.05 {
-                    None
-                } else {
-                    Some(first.estimate.flags)
-                }
-            })
+            let too_late = first.estimate.time_s - r.entry_s > r.period_s + 0.05;
+            (!met).then_some((!too_late).then_some(first.estimate.flags))
         });
         let wrong = trace
             .points

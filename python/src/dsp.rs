@@ -15,6 +15,7 @@ use tire_dsp::{
 };
 
 use crate::errors;
+use crate::fir::{Kernel, SymmetricFir};
 
 /// Float64 coefficients with the crate's default capacity (windows up to 255 samples).
 pub type Coeffs = SavGolCoeffs<f64, DEFAULT_MAX_WINDOW>;
@@ -124,7 +125,10 @@ fn savgol_coeffs<'py>(
 /// Integer arrays (``int16``, or ``int32``/``int64`` whose values fit in 16 bits — sensor
 /// counts) take the exact integer path: sliding window moments, O(1) per sample whatever the
 /// window, the exact rational result rounded once to float64 (counts units). Any other input
-/// is converted to float64 and filtered by the direct form. The GIL is released meanwhile.
+/// is converted to float64 and filtered by the direct form, folded at the window centre, with
+/// the fastest kernel this CPU has (AVX-512, AVX2 + FMA, NEON or scalar; all give the same
+/// bits). It runs on the calling thread with the GIL released, so several arrays can be
+/// filtered from several Python threads at once.
 ///
 /// Raises:
 ///     ConfigError: invalid window/order.
@@ -137,7 +141,6 @@ fn savgol<'py>(
     polyorder: usize,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let c = coeffs(window_length, polyorder)?;
-    let n_out = |len: usize| (len + 1).saturating_sub(window_length);
     // Integer counts: the exact path, reading an int16 array in place when contiguous.
     let exact = if let Ok(a) = x.cast::<PyArray1<i16>>() {
         let r = a.readonly();
@@ -160,13 +163,59 @@ fn savgol<'py>(
     }
     // Float input (or an order/window outside the integer path): the direct form.
     let x: ArrayIn<'py> = x.extract()?;
-    let x = contiguous(&x);
+    Ok(savgol_float(py, &x, &c, Kernel::best()))
+}
+
+/// The float64 direct form of `savgol` with one kernel, the GIL released.
+fn savgol_float<'py>(
+    py: Python<'py>,
+    x: &ArrayIn<'py>,
+    c: &Coeffs,
+    kernel: Kernel,
+) -> Bound<'py, PyArray1<f64>> {
+    let x = contiguous(x);
+    let fir = SymmetricFir::from_symmetric(c.smoothing());
     let y = py.detach(|| {
-        let mut y = vec![0.0; n_out(x.len())];
-        c.smooth_valid_vectorised(&x, &mut y);
+        let mut y = Vec::new();
+        fir.apply(kernel, &x, &mut y);
         y
     });
-    Ok(y.into_pyarray(py))
+    y.into_pyarray(py)
+}
+
+/// Names of the float64 `savgol` kernels this CPU can run, fastest first (the first is the
+/// one `savgol` uses). For tests and benchmarks.
+#[pyfunction]
+fn _savgol_kernels() -> Vec<&'static str> {
+    Kernel::ALL
+        .into_iter()
+        .filter(|k| k.available())
+        .map(Kernel::name)
+        .collect()
+}
+
+/// `savgol` on float64 with a named kernel (one of `_savgol_kernels()`); every kernel gives
+/// the same bits. For tests and benchmarks.
+#[pyfunction]
+#[pyo3(signature = (x, window_length, polyorder, kernel))]
+fn _savgol_with_kernel<'py>(
+    py: Python<'py>,
+    x: ArrayIn<'py>,
+    window_length: usize,
+    polyorder: usize,
+    kernel: &str,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let c = coeffs(window_length, polyorder)?;
+    let k = Kernel::ALL
+        .into_iter()
+        .find(|k| k.available() && k.name() == kernel)
+        .ok_or_else(|| {
+            errors::config_msg(
+                "kernel",
+                format!("kernel {kernel:?} is not one of {:?}", _savgol_kernels()),
+            )
+        })?;
+    Ok(savgol_float(py, &x, &c, k))
 }
 
 /// An `int32`/`int64` array narrowed to 16-bit counts, or `None` for any other input or a
@@ -489,6 +538,8 @@ fn extract_features<'py>(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(savgol_coeffs, m)?)?;
     m.add_function(wrap_pyfunction!(savgol, m)?)?;
+    m.add_function(wrap_pyfunction!(_savgol_kernels, m)?)?;
+    m.add_function(wrap_pyfunction!(_savgol_with_kernel, m)?)?;
     m.add_function(wrap_pyfunction!(detect_contact_patches, m)?)?;
     m.add_function(wrap_pyfunction!(extract_features, m)?)?;
     m.add_class::<SavitzkyGolay>()?;

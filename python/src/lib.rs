@@ -7,6 +7,7 @@
 mod calibration;
 mod dsp;
 mod errors;
+mod fir;
 mod nn;
 mod recording;
 mod sim;

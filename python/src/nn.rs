@@ -508,6 +508,20 @@ impl Estimator {
         let next_index = &mut self.next_index;
         let out = py.detach(|| {
             let mut out = Vec::new();
+            if index.is_none() && saturated.is_none() && source_flags.is_none() {
+                // The common call (two float arrays): a loop with nothing but the chain in it.
+                for (&r, &s) in radial.iter().zip(strain.iter()) {
+                    let sample = tire_dsp::Sample {
+                        radial_mps2: r as f32,
+                        strain_ue: s as f32,
+                        ..Default::default()
+                    };
+                    if let Some(e) = est.push(sample) {
+                        out.push(Estimate { inner: e });
+                    }
+                }
+                return out;
+            }
             for i in 0..n {
                 if let Some(idx) = &index {
                     let k = idx[i];

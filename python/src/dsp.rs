@@ -174,7 +174,7 @@ fn savgol_float<'py>(
     kernel: Kernel,
 ) -> Bound<'py, PyArray1<f64>> {
     let x = contiguous(x);
-    let fir = SymmetricFir::from_symmetric(c.smoothing());
+    let fir = SymmetricFir::savgol(c.smoothing(), c.order());
     let y = py.detach(|| {
         let mut y = Vec::new();
         fir.apply(kernel, &x, &mut y);

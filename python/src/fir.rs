@@ -1,15 +1,22 @@
-//! The float64 block kernel behind `tirefriction.savgol`: the Savitzky–Golay smoothing
-//! weights as a symmetric FIR folded at its centre, run with AVX-512 or AVX2 + FMA when the
-//! CPU has them (detected at run time), with NEON on aarch64, or as plain scalar code.
+//! The float64 block kernels behind `tirefriction.savgol`, run with AVX-512 or AVX2 + FMA
+//! when the CPU has them (detected at run time), with NEON on aarch64, or as plain scalar
+//! code. Two forms of the same filter:
 //!
-//! Every kernel computes each output with the same operations in the same order,
-//! `acc = h_c·x_c`, then `acc = fma(e_k, x_k + x_{W−1−k}, acc)` for the tap pairs from the
-//! window's ends inward, so all kernels are bit-identical: the vector kernels only compute
-//! one output per lane, which reassociates nothing. Their speed comes from register
-//! blocking: a block of outputs stays in registers across all taps (each output is stored
-//! once, never reloaded), and the block holds enough independent FMA chains to hide the FMA
-//! latency. scipy's `correlate1d` runs one output at a time with one chained sum, which is
-//! what bounds it.
+//! - **Folded FIR** (any order): `acc = h_c·x_c`, then `acc = fma(e_k, x_k + x_{W−1−k}, acc)`
+//!   for the tap pairs from the window's ends inward. A block of outputs stays in registers
+//!   across all taps, so each output is stored once and the block holds enough independent
+//!   FMA chains to keep the FMA units busy; about 2 floating-point operations per tap.
+//! - **Prefix moments** (orders 0–3, whose centre weights are a quadratic `a₀ + a₂k²` in the
+//!   tap offset k; long windows, where it is the faster form): per block of [`MOMENT_BLOCK`] outputs, running sums of `x`, `r·x` and
+//!   `r²·x` (r = offset from the block's centre) make each window's `Σx` and `Σk²x` two
+//!   differences, whatever the window: a cost independent of W. The block restarts the sums,
+//!   so rounding stays at the size of one block's terms (measured ≤ 1e-12 of the output's
+//!   scale); a block with a non-finite or huge sample takes the FIR instead, so NaN and ∞
+//!   reach exactly the outputs whose window holds them, as in scipy.
+//!
+//! Every kernel runs the same body with the same operations in the same order per output,
+//! so all kernels are bit-identical: the vector kernels only put independent outputs (or
+//! independent blocks) in different lanes, which reassociates nothing.
 //!
 //! No threads: a numpy-style function is expected to run on the caller's thread, and the
 //! GIL is released meanwhile so a caller can run several arrays in parallel if it wants to.
@@ -76,19 +83,51 @@ impl Kernel {
 pub struct SymmetricFir {
     centre: f64,
     pairs: Vec<f64>,
+    /// `(a₀, a₂)` when the weights are `a₀ + a₂k²`: the prefix-moment form applies.
+    quadratic: Option<(f64, f64)>,
 }
+
+/// Outputs per block of the prefix-moment form; [`MOMENT_LANES`] blocks run interleaved.
+pub const MOMENT_BLOCK: usize = 256;
+/// Blocks whose running sums advance together (independent add chains).
+const MOMENT_LANES: usize = 4;
+/// Samples beyond this magnitude send their block to the FIR (`r²·x` must not overflow).
+const MOMENT_LIMIT: f64 = 1e150;
+/// Shortest window given to the prefix-moment form. Measured with `_savgol_with_kernel` on
+/// 480 000 samples (thread CPU time, medians): the moments cost 3.0–3.7 ns/sample at any
+/// window, the FIR 2.9 at W = 51 and 5.5 at W = 101, so the crossover lies between.
+const MOMENT_MIN_WINDOW: usize = 75;
 
 impl SymmetricFir {
     /// From odd-length weights in dot order. Savitzky–Golay smoothing weights are symmetric
     /// up to the last bit of their fit; each pair weight is the mean of its two entries.
-    pub fn from_symmetric(h: &[f64]) -> Self {
+    fn from_symmetric(h: &[f64]) -> Self {
         debug_assert!(h.len() % 2 == 1, "an odd window");
         let w = h.len();
         let c = w / 2;
         Self {
             centre: h[c],
             pairs: (0..c).map(|k| 0.5 * (h[k] + h[w - 1 - k])).collect(),
+            quadratic: None,
         }
+    }
+
+    /// The Savitzky–Golay smoothing filter of `window` (odd) and `order`, from its weights
+    /// `h` in dot order. Orders up to 3 also get the exact quadratic form of their weights
+    /// (Savitzky & Golay's closed form, m = W/2): `a₀ = 3(3m² + 3m − 1)/D`, `a₂ = −15/D`,
+    /// D = (2m + 3)(2m + 1)(2m − 1), and `1/W` for orders 0 and 1.
+    pub fn savgol(h: &[f64], order: usize) -> Self {
+        let mut fir = Self::from_symmetric(h);
+        let m = (h.len() / 2) as f64;
+        fir.quadratic = match order {
+            0 | 1 => Some((1.0 / h.len() as f64, 0.0)),
+            2 | 3 if h.len() >= 3 => {
+                let d = (2.0 * m + 3.0) * (2.0 * m + 1.0) * (2.0 * m - 1.0);
+                Some((3.0 * (3.0 * m * m + 3.0 * m - 1.0) / d, -15.0 / d))
+            }
+            _ => None,
+        };
+        fir
     }
 
     /// Window length, samples.
@@ -118,8 +157,8 @@ impl SymmetricFir {
                 unsafe { blocked_avx2(self, x, n, y) }
             }
             #[cfg(target_arch = "aarch64")]
-            Kernel::Neon => blocked::<32>(self, x, n, y),
-            _ => (0..n).for_each(|i| y.push(self.one(&x[i..]))),
+            Kernel::Neon => run::<32>(self, x, n, y),
+            _ => run::<1>(self, x, n, y),
         }
     }
 
@@ -140,23 +179,113 @@ impl SymmetricFir {
 fn blocked_avx2(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
     // 16 ymm registers: 32 outputs are 8 accumulators, which leaves registers for the
     // operands; measured faster than 16 (too few FMA chains) and 64 (spills).
-    blocked::<32>(fir, x, n, y);
+    run::<32>(fir, x, n, y);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 fn blocked_avx512(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
     // 32 zmm registers: 128 outputs are 16 accumulators; measured faster than 64 and 256.
-    blocked::<128>(fir, x, n, y);
+    run::<128>(fir, x, n, y);
 }
 
-/// `n` outputs, `B` at a time held in one accumulator array across every tap, the last
-/// `n mod B` one at a time; the same operations per output as [`SymmetricFir::one`].
+/// All `n` outputs: super-blocks of `MOMENT_LANES × MOMENT_BLOCK` outputs by prefix moments
+/// where the weights allow it and the samples are finite, everything else by the FIR with
+/// `B` outputs per register block.
 #[inline(always)]
-fn blocked<const B: usize>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
+fn run<const B: usize>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
+    let w = fir.window();
+    let Some((a0, a2)) = fir.quadratic.filter(|_| w >= MOMENT_MIN_WINDOW) else {
+        return blocked::<B>(fir, x, 0, n, y);
+    };
+    let span = MOMENT_LANES * MOMENT_BLOCK;
+    let mut sums = vec![[0.0f64; MOMENT_LANES]; 3 * (MOMENT_BLOCK + w)];
+    let mut i = 0;
+    while i + span <= n {
+        let inputs = &x[i..i + span + w - 1];
+        // `&` over the whole slice (no early exit) vectorises; NaN compares false.
+        if inputs
+            .iter()
+            .fold(true, |ok, v| ok & (v.abs() <= MOMENT_LIMIT))
+        {
+            moments(a0, a2, w, inputs, y, &mut sums);
+        } else {
+            blocked::<B>(fir, x, i, i + span, y);
+        }
+        i += span;
+    }
+    blocked::<B>(fir, x, i, n, y);
+}
+
+/// `MOMENT_LANES` consecutive blocks of `MOMENT_BLOCK` outputs from `x` (their inputs), by
+/// block-local prefix sums; `sums` is scratch for the three running sums of every lane.
+#[inline(always)]
+fn moments(
+    a0: f64,
+    a2: f64,
+    w: usize,
+    x: &[f64],
+    y: &mut Vec<f64>,
+    sums: &mut [[f64; MOMENT_LANES]],
+) {
+    const L: usize = MOMENT_BLOCK;
+    let m = w / 2;
+    let len = L + w;
+    let (q0s, rest) = sums.split_at_mut(len);
+    let (q1s, q2s) = rest.split_at_mut(len);
+    // r = offset from the block's centre keeps r²·x small next to what it is summed with.
+    let centre = ((L + w - 1) / 2) as f64;
+    let (mut q0, mut q1, mut q2) = (
+        [0.0f64; MOMENT_LANES],
+        [0.0f64; MOMENT_LANES],
+        [0.0f64; MOMENT_LANES],
+    );
+    q0s[0] = q0;
+    q1s[0] = q1;
+    q2s[0] = q2;
+    for s in 0..L + w - 1 {
+        let r = s as f64 - centre;
+        for j in 0..MOMENT_LANES {
+            let v = x[j * L + s];
+            let rv = r * v;
+            q0[j] += v;
+            q1[j] += rv;
+            q2[j] = r.mul_add(rv, q2[j]);
+        }
+        q0s[s + 1] = q0;
+        q1s[s + 1] = q1;
+        q2s[s + 1] = q2;
+    }
+    // Window of output u: k = s − u − m, r = k + c with c = u + m − centre, so
+    // Σx = Δq0 and Σk²x = Δq2 − 2c·Δq1 + c²·Δq0.
+    for j in 0..MOMENT_LANES {
+        let mut out = [0.0f64; L];
+        for (u, o) in out.iter_mut().enumerate() {
+            let c = (u + m) as f64 - centre;
+            let s0 = q0s[u + w][j] - q0s[u][j];
+            let d1 = q1s[u + w][j] - q1s[u][j];
+            let d2 = q2s[u + w][j] - q2s[u][j];
+            let s2 = (c * c).mul_add(s0, (-2.0 * c).mul_add(d1, d2));
+            *o = a2.mul_add(s2, a0 * s0);
+        }
+        y.extend_from_slice(&out);
+    }
+}
+
+/// Outputs `from..to`, `B` at a time held in one accumulator array across every tap, the
+/// rest one at a time; the same operations per output as [`SymmetricFir::one`].
+#[inline(always)]
+fn blocked<const B: usize>(
+    fir: &SymmetricFir,
+    x: &[f64],
+    from: usize,
+    to: usize,
+    y: &mut Vec<f64>,
+) {
+    let n = to;
     let w = fir.window();
     let c = w / 2;
-    let mut i = 0;
+    let mut i = from;
     while i + B <= n {
         let mut acc = [0.0f64; B];
         let xc = &x[i + c..i + c + B];

@@ -11,11 +11,13 @@ from tirefriction import _tirefriction as ext
 
 KERNELS = ext._savgol_kernels()
 VECTOR_KERNELS = [k for k in KERNELS if k != "scalar"]
+# Windows of 75 and more with orders up to 3 take the prefix-moment form, the rest the FIR.
 PAIRS = [(1, 0), (3, 1), (5, 2), (7, 3), (11, 0), (21, 4), (31, 1), (51, 2), (51, 3), (51, 4),
-         (101, 2), (151, 2), (255, 3)]
-# Outputs per block are 32 (AVX2, NEON) and 128 (AVX-512): lengths around those
-# multiples, and lengths with no output or a single one.
-EXTRA = [-1, 0, 1, 2, 31, 32, 33, 63, 64, 65, 127, 128, 129, 255, 256, 257, 1001]
+         (75, 0), (75, 1), (101, 2), (101, 4), (151, 2), (201, 3), (255, 3)]
+# Outputs per FIR block are 32 (AVX2, NEON) and 128 (AVX-512), per prefix-moment span 1024:
+# lengths around those multiples, and lengths with no output or a single one.
+EXTRA = [-1, 0, 1, 2, 31, 32, 33, 63, 64, 65, 127, 128, 129, 255, 256, 257, 1001, 1023, 1024,
+         1025, 2048 + 77]
 
 
 def signal(n, seed=11):
@@ -70,10 +72,10 @@ def test_tiny_inputs_give_no_output_or_one(kernel):
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_non_finite_samples_spread_exactly_as_in_scipys_convolution(kernel):
-    window, order = 51, 2
-    x = signal(3000)
-    x[[100, 700, 701, 2990]] = [np.nan, np.inf, -np.inf, np.inf]
+@pytest.mark.parametrize("window,order", [(51, 2), (101, 2), (201, 3)])
+def test_non_finite_samples_spread_exactly_as_in_scipys_convolution(kernel, window, order):
+    x = signal(6000)
+    x[[100, 700, 701, 5990]] = [np.nan, np.inf, -np.inf, np.inf]
     x[1500] = np.inf
     x[1520] = np.inf  # two infinities of one sign in one window
     m = window // 2
@@ -82,9 +84,20 @@ def test_non_finite_samples_spread_exactly_as_in_scipys_convolution(kernel):
     for test in (np.isnan, np.isposinf, np.isneginf):
         np.testing.assert_array_equal(test(ours), test(ref))
     finite = np.isfinite(ref)
-    assert finite.sum() > 2000
+    assert finite.sum() > 4000
     np.testing.assert_allclose(ours[finite], ref[finite], rtol=0, atol=1e-9 * np.max(np.abs(ref[finite])))
     np.testing.assert_array_equal(ours, ext._savgol_with_kernel(x, window, order, "scalar"))
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_huge_samples_keep_the_prefix_moments_finite(kernel):
+    x = signal(5000)
+    x[2500] = 1e200  # r²·x would overflow in the running sums; its block takes the FIR
+    m = 50
+    ours = ext._savgol_with_kernel(x, 101, 2, kernel)
+    ref = convolve1d(x, savgol_coeffs(101, 2), mode="constant")[m:len(x) - m]
+    assert np.all(np.isfinite(ours))
+    np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-9 * np.max(np.abs(signal(5000))))
 
 
 def test_an_unknown_kernel_is_a_config_error():

@@ -5,7 +5,9 @@ with numpy/scipy instead.
 1. ``tirefriction.savgol`` vs ``scipy.signal.savgol_filter`` (window 51, order 2) on one
    simulated minute of radial acceleration (float64: the direct form), and on the same
    minute's radial ADXL372 counts (int16 into tirefriction's exact integer path, the same
-   counts as float64 into scipy).
+   counts as float64 into scipy). Then, on the 20 km/h float64 minute, every (window, order)
+   of ``SWEEP``: the goal (≥ 10×, agreement ≤ 1e-9 of the output's scale) holds for all of
+   them or it is reported missed where it does not.
 2. ``tirefriction.Estimator.process`` (THE Rust chain) vs a straightforward numpy/scipy
    implementation of the same chain: savgol_filter, find_peaks-style contact-patch edges on
    the SG derivative, numpy features over the pass window (patch ± one patch length), and a
@@ -45,6 +47,7 @@ savgol = _get("savgol")
 Estimator = _get("Estimator")
 Model = _get("Model")
 simulate = _get("simulate")
+_savgol_kernels = getattr(_ext, "_savgol_kernels", lambda: ["folded"])
 
 CIRCUMFERENCE_M = 1.99
 LINER_RADIUS_M = 0.30
@@ -119,6 +122,33 @@ def numpy_chain(radial, strain, fs, weights, fmin, fmax, window=51, order=2):
     return np.asarray(times), mu
 
 
+SWEEP = [(5, 2), (11, 2), (21, 2), (51, 2), (51, 4), (101, 2), (101, 4), (255, 3)]
+
+
+def savgol_windows(x, repeats):
+    """Float64 `savgol` against scipy at each (window, order) of SWEEP, same array."""
+    n, rows = len(x), {}
+    for w, p in SWEEP:
+        t_tf, t_sp = [], []
+        for _ in range(repeats):
+            dt, y_tf = timed(savgol, x, w, p)
+            t_tf.append(dt)
+            dt, y_sp = timed(savgol_filter, x, w, p)
+            t_sp.append(dt)
+        m = w // 2
+        ref = y_sp[m:n - m]
+        med_tf, med_sp = statistics.median(t_tf), statistics.median(t_sp)
+        rows[f"{w},{p}"] = {
+            "window": w,
+            "polyorder": p,
+            "tirefriction_ns_per_sample": med_tf / n,
+            "scipy_ns_per_sample": med_sp / n,
+            "ratio_scipy_over_tirefriction": med_sp / med_tf,
+            "max_rel_diff_interior": float(np.max(np.abs(y_tf - ref)) / np.max(np.abs(ref))),
+        }
+    return rows
+
+
 def timed(fn, *args):
     """Thread CPU time of one call, ns (the box is shared: wall time would measure the
     scheduler; the Rust code runs on this thread even with the GIL released)."""
@@ -130,7 +160,7 @@ def timed(fn, *args):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="JSON summary path")
-    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--duration-s", type=float, default=60.0)
     args = ap.parse_args()
 
@@ -180,15 +210,21 @@ def main() -> int:
         med_tfi, med_spi = statistics.median(t_tfi), statistics.median(t_spi)
         result["savgol"][key] = {
             "samples": n,
+            "kernel": _savgol_kernels()[0],
             "tirefriction_ns_per_sample": med_tf / n,
             "scipy_ns_per_sample": med_sp / n,
             "ratio_scipy_over_tirefriction": med_sp / med_tf,
             "max_abs_diff_interior": agree,
+            "max_rel_diff_interior": agree / float(np.max(np.abs(y_sp[m:n - m]))),
             "counts_tirefriction_ns_per_sample": med_tfi / n,
             "counts_scipy_ns_per_sample": med_spi / n,
             "counts_ratio_scipy_over_tirefriction": med_spi / med_tfi,
             "counts_max_abs_diff_interior": agree_i,
         }
+
+        # 1b. The other windows and orders `savgol` takes, float64, on the 20 km/h minute.
+        if kmh == 20.0:
+            result["savgol_windows"] = savgol_windows(radial, args.repeats)
 
         # 2. The whole chain.
         t_est, t_np = [], []

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use tire_daemon::config::{Config, ConfigError, Origin};
+use tire_daemon::config::{Config, ConfigFileError, Origin};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
@@ -16,7 +16,7 @@ fuzz_target!(|data: &[u8]| {
         .and_then(|c| c.validate(&Origin::File(path.to_owned())).map(|()| c));
     match result {
         Ok(_) => {}
-        Err(e @ (ConfigError::Parse { .. } | ConfigError::Invalid { .. })) => {
+        Err(e @ (ConfigFileError::Parse { .. } | ConfigFileError::Invalid { .. })) => {
             assert!(e.to_string().contains("fuzz.toml"), "{e}");
         }
         Err(e) => panic!("unexpected error kind: {e:?}"),

@@ -66,7 +66,7 @@ def daemon_binary() -> pathlib.Path:
 
 
 def test_ctypes_mirror_matches_the_rust_layout():
-    E = ipc.FrictionEstimate
+    E = ipc.EstimatePayload
     assert E.type_name() == "tire_friction::FrictionEstimate::v1"
     assert iox2.get_type_name(E) == E.type_name()
     assert (iox2.get_type_name(ipc.DaemonStatus)) == "tire_friction::DaemonStatus::v3"

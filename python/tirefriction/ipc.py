@@ -45,7 +45,7 @@ __all__ = [
     "EVENT_STATUS",
     "Flags",
     "SourceState",
-    "FrictionEstimate",
+    "EstimatePayload",
     "WheelStatus",
     "DaemonStatus",
     "subscribe",
@@ -80,7 +80,7 @@ EVENT_STATUS = 2
 
 
 class Flags:
-    """Bits of :attr:`FrictionEstimate.flags` (stable IPC values).
+    """Bits of :attr:`EstimatePayload.flags` (stable IPC values).
 
     The low 16 bits are those of the Rust ``tire_nn::EstimateFlags`` (and of
     ``tirefriction.EstimateFlag``); ``STALE`` is the daemon's own.
@@ -145,7 +145,7 @@ class SourceState:
     NOTIFYING = 9
 
 
-class FrictionEstimate(ctypes.Structure):
+class EstimatePayload(ctypes.Structure):
     """One estimate: one contact-patch pass (tire revolution) of one wheel. 64 bytes."""
 
     _fields_ = [
@@ -166,7 +166,8 @@ class FrictionEstimate(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        """The Rust payload's ``#[type_name]``: iceoryx2 matches services by it."""
+        """The Rust payload's ``#[type_name]``: iceoryx2 matches services by it (the name
+        the layout was first published under, kept so that subscribers stay compatible)."""
         return "tire_friction::FrictionEstimate::v1"
 
     @property
@@ -184,15 +185,15 @@ class FrictionEstimate(ctypes.Structure):
         """Names of the set flags."""
         return Flags.names(self.flags)
 
-    def copy(self) -> "FrictionEstimate":
+    def copy(self) -> "EstimatePayload":
         """A copy that outlives the iceoryx2 sample it was read from."""
-        out = FrictionEstimate()
+        out = EstimatePayload()
         ctypes.pointer(out)[0] = self
         return out
 
     def __repr__(self) -> str:
         return (
-            f"FrictionEstimate(wheel={self.wheel}, seq={self.sequence}, "
+            f"EstimatePayload(wheel={self.wheel}, seq={self.sequence}, "
             f"t={self.sensor_time_s:.3f}s, mu={self.mu:.3f}, conf={self.confidence:.2f}, "
             f"flags={self.flag_names})"
         )
@@ -271,7 +272,7 @@ class DaemonStatus(ctypes.Structure):
         return out
 
 
-assert ctypes.sizeof(FrictionEstimate) == 64 and ctypes.alignment(FrictionEstimate) == 8
+assert ctypes.sizeof(EstimatePayload) == 64 and ctypes.alignment(EstimatePayload) == 8
 assert ctypes.sizeof(WheelStatus) == 184 and ctypes.sizeof(DaemonStatus) == 768
 
 
@@ -301,11 +302,11 @@ def _service(node, service_name: str, payload, buffer: int, history: int):
 def subscribe(node, service_name: str = SERVICE_NAME):
     """An iceoryx2 subscriber of the estimate service.
 
-    Its samples' ``payload().contents`` is a :class:`FrictionEstimate`. Opens (or creates) the
+    Its samples' ``payload().contents`` is a :class:`EstimatePayload`. Opens (or creates) the
     service with the daemon's settings, so it may start before or after the daemon.
     """
     service = _service(
-        node, service_name, FrictionEstimate, SUBSCRIBER_BUFFER_SIZE, HISTORY_SIZE
+        node, service_name, EstimatePayload, SUBSCRIBER_BUFFER_SIZE, HISTORY_SIZE
     )
     return service.subscriber_builder().buffer_size(SUBSCRIBER_BUFFER_SIZE).create()
 

@@ -1,6 +1,6 @@
 //! Publisher half of the cross-process latency benchmark, on the daemon's own iceoryx2
 //! service, payload and publishing code (`tire_daemon::publish::DaemonPublisher`, payload
-//! `tire_daemon::FrictionEstimate`). Pair it with `latency_subscriber.rs` in another process.
+//! `tire_daemon::EstimatePayload`). Pair it with `latency_subscriber.rs` in another process.
 //!
 //! Two modes:
 //! - `synthetic`: publishes `--count` estimates, one every `--interval-us`, stamping
@@ -31,7 +31,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use iceoryx2::prelude::*;
 use serde_json::json;
-use tire_daemon::FrictionEstimate;
+use tire_daemon::EstimatePayload;
 use tire_daemon::monotonic_ns;
 use tire_daemon::payload::flags;
 use tire_daemon::publish::DaemonPublisher;
@@ -114,14 +114,14 @@ fn synthetic(
     let mut calls = Vec::with_capacity(count as usize);
     let mut failures = 0u64;
     for i in 0..count {
-        let mut e = FrictionEstimate {
+        let mut e = EstimatePayload {
             // Four wheels, each with its own sequence (as the daemon numbers them).
             sequence: i / 4,
             wheel: (i % 4) as u32,
             flags: flags::VALID,
             mu: 0.75,
             confidence: 1.0,
-            ..FrictionEstimate::default()
+            ..EstimatePayload::default()
         };
         let t0 = monotonic_ns();
         e.monotonic_ns = t0;

@@ -24,7 +24,7 @@ use tire_daemon::monotonic_ns;
 use tire_daemon::payload::MAX_WHEELS;
 use tire_daemon::publish::EstimateSubscriber;
 
-/// Receives FrictionEstimates and writes a latency summary (JSON).
+/// Receives EstimatePayloads and writes a latency summary (JSON).
 #[derive(Debug, Parser)]
 struct Args {
     /// Estimate service name (unique per run).

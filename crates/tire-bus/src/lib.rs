@@ -26,4 +26,4 @@
 pub mod payload;
 pub mod publish;
 
-pub use payload::{DaemonStatus, FrictionEstimate, SERVICE_NAME, STATUS_SERVICE_NAME, WheelStatus};
+pub use payload::{DaemonStatus, EstimatePayload, SERVICE_NAME, STATUS_SERVICE_NAME, WheelStatus};

@@ -9,7 +9,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Default name of the publish-subscribe service that carries [`FrictionEstimate`]s. An event
+/// Default name of the publish-subscribe service that carries [`EstimatePayload`]s. An event
 /// service of the same name signals [`EVENT_ESTIMATE`] after every estimate.
 pub const SERVICE_NAME: &str = "tire/friction";
 
@@ -56,7 +56,7 @@ pub const EVENT_ESTIMATE: usize = 1;
 /// Event id notified on the status event service after each published status.
 pub const EVENT_STATUS: usize = 2;
 
-/// Bits of [`FrictionEstimate::flags`]. The low 16 bits are exactly
+/// Bits of [`EstimatePayload::flags`]. The low 16 bits are exactly
 /// [`tire_nn::EstimateFlags`] (one set of bit values across the estimator, the Python
 /// package's `EstimateFlag` and this payload); bits from 16 up are the daemon's own. Stable IPC
 /// values: bits are only ever added.
@@ -118,7 +118,12 @@ pub mod flags {
     pub const ALL: u32 = E::all().bits() as u32 | STALE;
 }
 
-/// One friction estimate: one contact-patch pass (one revolution) of one wheel.
+/// One friction estimate as published: one contact-patch pass (one revolution) of one wheel,
+/// built from the estimator's [`tire_nn::FrictionEstimate`].
+///
+/// Its iceoryx2 type name is `tire_friction::FrictionEstimate::v1`: the name the layout was
+/// published under, which every subscriber (Rust, the Python `ipc` mirror, C) matches, so it
+/// stays until the layout itself changes.
 ///
 /// 64 bytes, 8-byte aligned, no implicit padding. Times are nanoseconds: `sensor_time_ns` on
 /// the sensor's own clock (its sample counter divided by the sample rate), `monotonic_ns` on
@@ -126,7 +131,7 @@ pub mod flags {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[type_name("tire_friction::FrictionEstimate::v1")]
-pub struct FrictionEstimate {
+pub struct EstimatePayload {
     /// Sensor time of the contact-patch entry of this pass, ns since the sensor's sample 0.
     pub sensor_time_ns: u64,
     /// Host `CLOCK_MONOTONIC` when the bytes that completed this pass were received (the
@@ -158,7 +163,7 @@ pub struct FrictionEstimate {
     pub reserved: u32,
 }
 
-impl FrictionEstimate {
+impl EstimatePayload {
     /// True when [`flags::VALID`] is set.
     #[inline]
     pub fn is_valid(&self) -> bool {
@@ -344,22 +349,22 @@ mod tests {
     // The Python mirror and docs/ipc.md quote these offsets; a change here must change both
     // and the version suffix of the type names.
     #[test]
-    fn friction_estimate_layout_is_the_documented_one() {
-        assert_eq!(size_of::<FrictionEstimate>(), 64);
-        assert_eq!(align_of::<FrictionEstimate>(), 8);
-        assert_eq!(offset_of!(FrictionEstimate, sensor_time_ns), 0);
-        assert_eq!(offset_of!(FrictionEstimate, monotonic_ns), 8);
-        assert_eq!(offset_of!(FrictionEstimate, sequence), 16);
-        assert_eq!(offset_of!(FrictionEstimate, wheel), 24);
-        assert_eq!(offset_of!(FrictionEstimate, flags), 28);
-        assert_eq!(offset_of!(FrictionEstimate, mu), 32);
-        assert_eq!(offset_of!(FrictionEstimate, confidence), 36);
-        assert_eq!(offset_of!(FrictionEstimate, speed_mps), 40);
-        assert_eq!(offset_of!(FrictionEstimate, strain_peak_ue), 44);
-        assert_eq!(offset_of!(FrictionEstimate, contact_length_m), 48);
-        assert_eq!(offset_of!(FrictionEstimate, accel_pp_mps2), 52);
-        assert_eq!(offset_of!(FrictionEstimate, sigma_mps2), 56);
-        assert_eq!(offset_of!(FrictionEstimate, reserved), 60);
+    fn estimate_payload_layout_is_the_documented_one() {
+        assert_eq!(size_of::<EstimatePayload>(), 64);
+        assert_eq!(align_of::<EstimatePayload>(), 8);
+        assert_eq!(offset_of!(EstimatePayload, sensor_time_ns), 0);
+        assert_eq!(offset_of!(EstimatePayload, monotonic_ns), 8);
+        assert_eq!(offset_of!(EstimatePayload, sequence), 16);
+        assert_eq!(offset_of!(EstimatePayload, wheel), 24);
+        assert_eq!(offset_of!(EstimatePayload, flags), 28);
+        assert_eq!(offset_of!(EstimatePayload, mu), 32);
+        assert_eq!(offset_of!(EstimatePayload, confidence), 36);
+        assert_eq!(offset_of!(EstimatePayload, speed_mps), 40);
+        assert_eq!(offset_of!(EstimatePayload, strain_peak_ue), 44);
+        assert_eq!(offset_of!(EstimatePayload, contact_length_m), 48);
+        assert_eq!(offset_of!(EstimatePayload, accel_pp_mps2), 52);
+        assert_eq!(offset_of!(EstimatePayload, sigma_mps2), 56);
+        assert_eq!(offset_of!(EstimatePayload, reserved), 60);
     }
 
     #[test]
@@ -403,7 +408,7 @@ mod tests {
         #[allow(unsafe_code)]
         let names = unsafe {
             [
-                FrictionEstimate::type_name(),
+                EstimatePayload::type_name(),
                 WheelStatus::type_name(),
                 DaemonStatus::type_name(),
             ]

@@ -18,7 +18,7 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateE
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use iceoryx2::service::service_name::ServiceNameError;
 
-use crate::payload::{DaemonStatus, EVENT_ESTIMATE, EVENT_STATUS, FrictionEstimate, qos};
+use crate::payload::{DaemonStatus, EVENT_ESTIMATE, EVENT_STATUS, EstimatePayload, qos};
 
 /// Iceoryx2 set-up failed; every variant names the service.
 #[derive(Debug, thiserror::Error)]
@@ -106,7 +106,7 @@ fn service_name(name: &str) -> Result<ServiceName, PublishError> {
 pub fn estimate_service(
     node: &Node<ipc::Service>,
     name: &str,
-) -> Result<publish_subscribe::PortFactory<ipc::Service, FrictionEstimate, ()>, PublishError> {
+) -> Result<publish_subscribe::PortFactory<ipc::Service, EstimatePayload, ()>, PublishError> {
     pubsub_service(node, name, qos::SUBSCRIBER_BUFFER_SIZE, qos::HISTORY_SIZE)
 }
 
@@ -169,11 +169,11 @@ pub fn event_service(
 /// Subscriber side: a subscriber with the shared buffer size plus a listener on the
 /// accompanying event service.
 pub struct EstimateSubscriber {
-    /// Receives [`FrictionEstimate`]s.
-    pub subscriber: Subscriber<ipc::Service, FrictionEstimate, ()>,
+    /// Receives [`EstimatePayload`]s.
+    pub subscriber: Subscriber<ipc::Service, EstimatePayload, ()>,
     /// Wakes up when the daemon notified [`EVENT_ESTIMATE`].
     pub listener: Listener<ipc::Service>,
-    _service: publish_subscribe::PortFactory<ipc::Service, FrictionEstimate, ()>,
+    _service: publish_subscribe::PortFactory<ipc::Service, EstimatePayload, ()>,
     _event: event::PortFactory<ipc::Service>,
 }
 
@@ -207,7 +207,7 @@ impl EstimateSubscriber {
     }
 
     /// Waits up to `timeout` for a notification, then returns everything received.
-    pub fn wait_and_receive(&self, timeout: Duration) -> Vec<FrictionEstimate> {
+    pub fn wait_and_receive(&self, timeout: Duration) -> Vec<EstimatePayload> {
         // The event only wakes us; the samples are drained below whether it fired or not, so
         // a notification lost to a race costs at most one timeout of latency.
         let _ = self.listener.timed_wait(|_| {}, timeout);
@@ -257,11 +257,11 @@ impl StatusSubscriber {
 /// The daemon's publishing side: ports are created at start-up, so publishing allocates
 /// nothing.
 pub struct DaemonPublisher {
-    estimates: Publisher<ipc::Service, FrictionEstimate, ()>,
+    estimates: Publisher<ipc::Service, EstimatePayload, ()>,
     estimate_notifier: Notifier<ipc::Service>,
     status: Publisher<ipc::Service, DaemonStatus, ()>,
     status_notifier: Notifier<ipc::Service>,
-    _estimate_service: publish_subscribe::PortFactory<ipc::Service, FrictionEstimate, ()>,
+    _estimate_service: publish_subscribe::PortFactory<ipc::Service, EstimatePayload, ()>,
     _estimate_event: event::PortFactory<ipc::Service>,
     _status_service: publish_subscribe::PortFactory<ipc::Service, DaemonStatus, ()>,
     _status_event: event::PortFactory<ipc::Service>,
@@ -314,7 +314,7 @@ impl DaemonPublisher {
     }
 
     /// Publishes one estimate and wakes the listeners.
-    pub fn publish_estimate(&self, estimate: &FrictionEstimate) -> Result<(), SendFailure> {
+    pub fn publish_estimate(&self, estimate: &EstimatePayload) -> Result<(), SendFailure> {
         let sample = self.estimates.loan_uninit().map_err(SendFailure::Loan)?;
         sample
             .write_payload(*estimate)

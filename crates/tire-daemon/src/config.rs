@@ -277,9 +277,10 @@ impl fmt::Display for Origin {
     }
 }
 
-/// A configuration that cannot be used. Every variant names the file and the field.
+/// A daemon configuration (TOML file or command line) that cannot be used; every variant
+/// names the file and the field. The chain's own parameter errors are [`tire_dsp::ConfigError`].
 #[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
+pub enum ConfigFileError {
     /// The file could not be read.
     #[error("cannot read config file {path}: {source}")]
     Read {
@@ -317,8 +318,8 @@ pub enum ConfigError {
 impl Config {
     /// Reads and parses a configuration file (unknown keys and wrong types are errors);
     /// call [`Config::validate`] after applying command-line overrides.
-    pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+    pub fn from_file(path: &Path) -> Result<Self, ConfigFileError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
             path: path.to_owned(),
             source,
         })?;
@@ -326,7 +327,7 @@ impl Config {
     }
 
     /// Parses TOML text (not yet validated); `path` is only used in messages.
-    pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigFileError> {
         toml::from_str(text).map_err(|e: toml::de::Error| {
             let offset = e.span().map(|s| s.start).unwrap_or(0);
             let (line, column) = line_column(text, offset);
@@ -334,7 +335,7 @@ impl Config {
                 Some(span) => field_path_at(text, span.start, e.message()),
                 None => "?".to_owned(),
             };
-            ConfigError::Parse {
+            ConfigFileError::Parse {
                 path: path.to_owned(),
                 line,
                 column,
@@ -376,8 +377,8 @@ impl Config {
     }
 
     /// Checks every value that parsed but may still be unusable.
-    pub fn validate(&self, origin: &Origin) -> Result<(), ConfigError> {
-        let bad = |field: &str, reason: String| ConfigError::Invalid {
+    pub fn validate(&self, origin: &Origin) -> Result<(), ConfigFileError> {
+        let bad = |field: &str, reason: String| ConfigFileError::Invalid {
             origin: origin.clone(),
             field: field.to_owned(),
             reason,
@@ -718,7 +719,7 @@ fn key_of_offending_value(from_span: &str, message: &str) -> Option<String> {
 mod tests {
     use super::*;
 
-    fn parse(text: &str) -> Result<Config, ConfigError> {
+    fn parse(text: &str) -> Result<Config, ConfigFileError> {
         let c = Config::from_toml(text, Path::new("test.toml"))?;
         c.validate(&Origin::File("test.toml".into()))?;
         Ok(c)
@@ -760,7 +761,7 @@ source = { kind = "sim", seed = 3 }
         let msg = e.to_string();
         assert!(msg.contains("test.toml"), "{msg}");
         assert!(msg.contains("publish.stale_afer_ms"), "{msg}");
-        assert!(matches!(e, ConfigError::Parse { line: 2, .. }), "{e:?}");
+        assert!(matches!(e, ConfigFileError::Parse { line: 2, .. }), "{e:?}");
     }
 
     #[test]
@@ -782,7 +783,7 @@ source = { kind = "sim", seed = 3 }
     fn an_even_smoothing_window_is_rejected_by_validation() {
         let e = parse(&GOOD.replace("= 51", "= 50")).unwrap_err();
         match e {
-            ConfigError::Invalid { field, .. } => assert_eq!(field, "chain.smoothing_window"),
+            ConfigFileError::Invalid { field, .. } => assert_eq!(field, "chain.smoothing_window"),
             other => panic!("{other:?}"),
         }
     }
@@ -884,7 +885,7 @@ source = { kind = "ble", node_id = 0x1234, adapter = "hci1" }
         ] {
             let text = BLE.replace(from, to);
             match parse(&text).unwrap_err() {
-                ConfigError::Invalid { field: f, .. } => assert_eq!(f, field, "{to}"),
+                ConfigFileError::Invalid { field: f, .. } => assert_eq!(f, field, "{to}"),
                 other => panic!("{to}: {other:?}"),
             }
         }

@@ -24,12 +24,12 @@ use tire_dsp::ChainConfig;
 use tire_io::record::{RecordError, Recorder, RecorderBuilder, RecorderStats};
 use tire_io::records::{EstimateRecord, FeatureRecord};
 use tire_io::{Frame, WheelPosition};
-use tire_nn::{FrictionEstimate as ChainEstimate, Network};
+use tire_nn::{FrictionEstimate, Network};
 
-use crate::config::{Config, ConfigError, Origin, SourceConfig};
+use crate::config::{Config, ConfigFileError, Origin, SourceConfig};
 use crate::latency::LatencyStats;
 use crate::notify;
-use crate::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, SourceState, flags};
+use crate::payload::{DaemonStatus, EstimatePayload, MAX_WHEELS, SourceState, flags};
 use crate::print;
 use crate::publish::{DaemonPublisher, PublishError};
 use crate::source::{self, Input, SourceError, WheelInput};
@@ -49,7 +49,7 @@ const RECORD_QUEUE: usize = 8192;
 pub enum DaemonError {
     /// Bad configuration (exit code 2).
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(#[from] ConfigFileError),
     /// Bad model file (exit code 2).
     #[error("model: {0}")]
     Model(#[from] tire_nn::ModelError),
@@ -173,7 +173,7 @@ pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError>
     };
     // The chain has the last word on its parameters (e.g. window vs sample rate).
     if let Err(e) = tire_nn::Estimator::new(model.network, &chain) {
-        return Err(ConfigError::Invalid {
+        return Err(ConfigFileError::Invalid {
             origin: origin.clone(),
             field: "chain".to_owned(),
             reason: e.to_string(),
@@ -218,8 +218,8 @@ enum RecordMessage {
     Estimate {
         log_time_ns: u64,
         node_id: u16,
-        chain: ChainEstimate,
-        published: FrictionEstimate,
+        chain: FrictionEstimate,
+        published: EstimatePayload,
     },
 }
 
@@ -349,7 +349,7 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
     let mut wheels = Vec::with_capacity(config.wheels.len());
     for (w, network) in config.wheels.iter().zip(networks) {
         let mut p = WheelProcessor::new(w.index, network, &chain, stale_after_ns).map_err(|e| {
-            ConfigError::Invalid {
+            ConfigFileError::Invalid {
                 origin: Origin::CommandLine,
                 field: "chain".to_owned(),
                 reason: e.to_string(),

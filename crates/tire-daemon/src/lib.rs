@@ -4,7 +4,7 @@
 //! (serial device, BLE node through BlueZ with the cargo feature `ble`, MCAP replay, or the
 //! built-in simulated sensor node on a pseudo-terminal)
 //! → [`tire_io::Decoder`] (CRC, resync, gaps) → [`tire_nn::Estimator`] (smoothing → contact
-//! patch → five features → 5-7-1 net) → one [`payload::FrictionEstimate`] per revolution,
+//! patch → five features → 5-7-1 net) → one [`payload::EstimatePayload`] per revolution,
 //! published on the iceoryx2 service `tire/friction` with an event service of the same name
 //! so subscribers sleep until an estimate arrives. A status service (`tire/friction/status`,
 //! about 10 Hz and on every change) tells per wheel what arrived, what was lost, and whether
@@ -29,10 +29,9 @@ pub mod source;
 mod sys;
 pub mod wheel;
 
-pub use config::{Config, ConfigError};
+pub use config::{Config, ConfigFileError};
 pub use daemon::{DaemonError, RunOptions, RunSummary, prepare, run};
 pub use sys::monotonic_ns;
 pub use tire_bus::{
-    DaemonStatus, FrictionEstimate, SERVICE_NAME, STATUS_SERVICE_NAME, WheelStatus, payload,
-    publish,
+    DaemonStatus, EstimatePayload, SERVICE_NAME, STATUS_SERVICE_NAME, WheelStatus, payload, publish,
 };

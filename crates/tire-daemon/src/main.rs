@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Parser, ValueEnum};
-use tire_daemon::config::{Config, ConfigError, Origin, SourceConfig, WheelConfig};
+use tire_daemon::config::{Config, ConfigFileError, Origin, SourceConfig, WheelConfig};
 use tire_daemon::payload::MAX_WHEELS;
 use tire_daemon::{DaemonError, RunOptions};
 
@@ -149,7 +149,7 @@ fn load_config(cli: &Cli) -> Result<(Config, Origin, Vec<&'static str>), DaemonE
         overridden.push("wheel");
     }
     if cli.calibration.len() > config.wheels.len() {
-        return Err(ConfigError::Invalid {
+        return Err(ConfigFileError::Invalid {
             origin: Origin::CommandLine,
             field: "calibration".to_owned(),
             reason: format!(
@@ -171,10 +171,10 @@ fn try_main(cli: &Cli) -> Result<(), DaemonError> {
     let prepared = tire_daemon::prepare(config, &origin).map_err(|e| match e {
         // An invalid value that came from an option is the command line's fault, not the
         // file's.
-        DaemonError::Config(ConfigError::Invalid { field, reason, .. })
+        DaemonError::Config(ConfigFileError::Invalid { field, reason, .. })
             if overridden.iter().any(|o| field.starts_with(o)) =>
         {
-            DaemonError::Config(ConfigError::Invalid {
+            DaemonError::Config(ConfigFileError::Invalid {
                 origin: Origin::CommandLine,
                 field,
                 reason,
@@ -194,7 +194,7 @@ fn try_main(cli: &Cli) -> Result<(), DaemonError> {
     }
     let duration = match cli.duration {
         Some(d) if !(d.is_finite() && d >= 0.0) => {
-            return Err(ConfigError::Invalid {
+            return Err(ConfigFileError::Invalid {
                 origin: Origin::CommandLine,
                 field: "--duration".to_owned(),
                 reason: format!("must be a non-negative number of seconds, got {d}"),

@@ -15,7 +15,7 @@ use std::time::Duration;
 use iceoryx2::prelude::*;
 
 use crate::daemon::DaemonError;
-use crate::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, SourceState, flags};
+use crate::payload::{DaemonStatus, EstimatePayload, MAX_WHEELS, SourceState, flags};
 use crate::publish::{EstimateSubscriber, StatusSubscriber};
 
 /// μ at or above which a surface reads as high grip.
@@ -59,7 +59,7 @@ impl Printer {
     }
 
     /// The lines for one estimate: possibly a banner, then the estimate line.
-    pub fn estimate_lines(&mut self, e: &FrictionEstimate) -> String {
+    pub fn estimate_lines(&mut self, e: &EstimatePayload) -> String {
         let slot = e.wheel as usize % MAX_WHEELS;
         let name = self.names[slot].as_str();
         let mut out = String::new();
@@ -225,13 +225,13 @@ pub fn spawn(
 mod tests {
     use super::*;
 
-    fn estimate(mu: f32, valid: bool) -> FrictionEstimate {
-        FrictionEstimate {
+    fn estimate(mu: f32, valid: bool) -> EstimatePayload {
+        EstimatePayload {
             mu,
             confidence: 0.9,
             flags: if valid { flags::VALID } else { flags::GAP },
             speed_mps: 9.0,
-            ..FrictionEstimate::default()
+            ..EstimatePayload::default()
         }
     }
 

@@ -6,7 +6,7 @@
 
 use std::io;
 
-/// `CLOCK_MONOTONIC` in nanoseconds: the clock of [`crate::payload::FrictionEstimate::monotonic_ns`].
+/// `CLOCK_MONOTONIC` in nanoseconds: the clock of [`crate::payload::EstimatePayload::monotonic_ns`].
 /// Python's `time.monotonic_ns()` reads the same clock on Linux.
 pub fn monotonic_ns() -> u64 {
     let ts = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);

@@ -1,5 +1,5 @@
 //! One wheel's processing: bytes from its source → frame decoder → gap handling →
-//! [`tire_nn::Estimator`] → [`FrictionEstimate`] payloads.
+//! [`tire_nn::Estimator`] → [`EstimatePayload`] payloads.
 //!
 //! This is the per-sample path. It holds fixed-size state only and allocates nothing after
 //! [`WheelProcessor::new`] (the `no_alloc` test drives it under a counting allocator). It
@@ -10,9 +10,9 @@ use tire_io::{
     Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness, Watchdog,
     WheelPosition,
 };
-use tire_nn::{Estimator, FrictionEstimate as ChainEstimate, Network};
+use tire_nn::{Estimator, FrictionEstimate, Network};
 
-use crate::payload::{FrictionEstimate, SourceState, WheelStatus, flags};
+use crate::payload::{EstimatePayload, SourceState, WheelStatus, flags};
 
 /// Lateness tracking lets the sensor clock run up to this much slower than the host clock
 /// (crystal tolerance, ppm) before the drift itself would read as lateness.
@@ -58,9 +58,9 @@ pub enum WheelEvent<'a> {
     /// An estimate was made: `published` is the payload, `chain` what the estimator said.
     Estimate {
         /// The payload to publish.
-        published: &'a FrictionEstimate,
+        published: &'a EstimatePayload,
         /// The estimator's output (features, patch, detailed flags).
-        chain: &'a ChainEstimate,
+        chain: &'a FrictionEstimate,
         /// Node id of the stream.
         node_id: u16,
     },
@@ -441,7 +441,7 @@ impl WheelProcessor {
         self.lateness_ns = (offset - baseline) as u64;
     }
 
-    fn make_payload(&mut self, e: &ChainEstimate, now_ns: u64) -> FrictionEstimate {
+    fn make_payload(&mut self, e: &FrictionEstimate, now_ns: u64) -> EstimatePayload {
         // The estimator's bits are the payload's low 16 bits (see `payload::flags`).
         let mut bits = u32::from(e.flags.bits());
         // The chain drops the pass a gap touches; the first estimate after it carries GAP so a
@@ -457,7 +457,7 @@ impl WheelProcessor {
         }
         let entry_s = self.origin_sample as f64 / self.sample_rate_hz + e.patch.entry_s;
         let f = e.features;
-        let out = FrictionEstimate {
+        let out = EstimatePayload {
             sensor_time_ns: (entry_s.max(0.0) * 1e9) as u64,
             monotonic_ns: now_ns,
             sequence: self.sequence,
@@ -604,10 +604,7 @@ mod tests {
         out
     }
 
-    fn estimates_of(
-        wheel: &mut WheelProcessor,
-        frames: &[(f64, Vec<u8>)],
-    ) -> Vec<FrictionEstimate> {
+    fn estimates_of(wheel: &mut WheelProcessor, frames: &[(f64, Vec<u8>)]) -> Vec<EstimatePayload> {
         let mut out = Vec::new();
         for (t, bytes) in frames {
             wheel.process_bytes(bytes, (t * 1e9) as u64 + 1_000_000, &mut |e| {

@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use common::{Daemon, collect, matching_pass, truth_passes, unique_service};
 use tire_daemon::config::SimScenario;
-use tire_daemon::payload::{FrictionEstimate, flags};
+use tire_daemon::payload::{EstimatePayload, flags};
 use tire_daemon::publish::EstimateSubscriber;
 use tire_sim::SurfaceKind;
 
@@ -82,8 +82,7 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
     assert_eq!(status.and_then(|s| s.code()), Some(0), "daemon: {stderr}");
 
     for (w, truth) in WHEELS.iter().zip(&truths) {
-        let mine: Vec<&FrictionEstimate> =
-            estimates.iter().filter(|e| e.wheel == w.index).collect();
+        let mine: Vec<&EstimatePayload> = estimates.iter().filter(|e| e.wheel == w.index).collect();
         let seqs: Vec<u64> = mine.iter().map(|e| e.sequence).collect();
         let expected: Vec<u64> = (0..mine.len() as u64).collect();
         assert_eq!(
@@ -133,7 +132,7 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
         // nuisance draw puts its cement passes outside what that calibration covers must
         // withhold them, saying why (UNCALIBRATED), never publish them as VALID; otherwise
         // at least two VALID cement estimates near 0.75.
-        let cement_passes: Vec<&&FrictionEstimate> = mine
+        let cement_passes: Vec<&&EstimatePayload> = mine
             .iter()
             .filter(|e| {
                 matching_pass(e, truth)
@@ -158,7 +157,7 @@ fn estimates_over_iceoryx2_follow_cement_snow_cement_with_nothing_lost() {
         }
 
         // The first estimate of a pass on the snow already reads low grip.
-        let on_snow: Vec<&&FrictionEstimate> = mine
+        let on_snow: Vec<&&EstimatePayload> = mine
             .iter()
             .filter(|e| {
                 matching_pass(e, truth).is_some_and(|p| p.surface == SurfaceKind::FreshSnow)

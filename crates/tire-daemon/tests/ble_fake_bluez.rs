@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use ble_support::{Bus, FakeBluez, NodeFrames, PtyNodes, config, daemon_on_bus};
 use faults_support::{NodeLog, Observed, flag_names, valid_across_gaps};
 use serde_json::json;
-use tire_daemon::payload::{FrictionEstimate, SourceState, flags};
+use tire_daemon::payload::{EstimatePayload, SourceState, flags};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 /// One test at a time: each streams up to four real-time nodes on a 2-core machine.
@@ -28,7 +28,7 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 /// What must be equal, bit for bit, between two runs of the same frames: everything but the
 /// host times, the global sequence and the lateness flag STALE (host scheduling), which also
 /// clears VALID; VALID itself follows from the other flags and the confidence compared here.
-fn fingerprint(e: &FrictionEstimate) -> [u64; 9] {
+fn fingerprint(e: &EstimatePayload) -> [u64; 9] {
     [
         e.sensor_time_ns,
         u64::from(e.flags & !(flags::STALE | flags::VALID)),

@@ -15,7 +15,7 @@ mod common;
 mod faults_support;
 
 use faults_support::{Fault, Injected, LiveRun, NodeLog, flag_names};
-use tire_daemon::payload::FrictionEstimate;
+use tire_daemon::payload::EstimatePayload;
 
 /// Seconds of streaming per run.
 const STREAM_S: f64 = 6.0;
@@ -27,15 +27,15 @@ const LATE_LIMIT_S: f64 = 0.15;
 /// Why a VALID estimate `e` should not have been VALID; `prev` is the wheel's estimate before
 /// it (a VALID estimate times V from the period that starts at that pass's entry).
 fn violation(
-    e: &FrictionEstimate,
-    prev: Option<&FrictionEstimate>,
+    e: &EstimatePayload,
+    prev: Option<&EstimatePayload>,
     log: &NodeLog,
     released_ns: u64,
     v_ref: f64,
 ) -> Option<String> {
     let fs = log.rate_hz;
     let duration =
-        |e: &FrictionEstimate| f64::from(e.contact_length_m) / f64::from(e.speed_mps).max(0.1);
+        |e: &EstimatePayload| f64::from(e.contact_length_m) / f64::from(e.speed_mps).max(0.1);
     let entry = e.sensor_time_s();
     let v = f64::from(e.speed_mps).max(0.1);
     let patch = duration(e);

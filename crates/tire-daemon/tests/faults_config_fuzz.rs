@@ -7,7 +7,7 @@
 use std::path::Path;
 
 use proptest::prelude::*;
-use tire_daemon::config::{Config, ConfigError, Origin};
+use tire_daemon::config::{Config, ConfigFileError, Origin};
 
 fn example() -> String {
     std::fs::read_to_string(
@@ -115,10 +115,10 @@ proptest! {
             match &e {
                 // A TOML syntax error is about a position, not always a field (the message
                 // then reads "field ``": cosmetic, reported); line and column are given.
-                ConfigError::Parse { line, column, .. } => {
+                ConfigFileError::Parse { line, column, .. } => {
                     prop_assert!(*line >= 1 && *column >= 1, "{}", msg);
                 }
-                ConfigError::Invalid { field, .. } => prop_assert!(!field.is_empty(), "{}", msg),
+                ConfigFileError::Invalid { field, .. } => prop_assert!(!field.is_empty(), "{}", msg),
                 other => prop_assert!(false, "unexpected {:?}", other),
             }
         }

@@ -15,7 +15,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{Daemon, unique_service};
-use tire_daemon::payload::{FrictionEstimate, qos};
+use tire_daemon::payload::{EstimatePayload, qos};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 use tire_io::FrameFlags;
 use tire_io::record::Replay;
@@ -86,7 +86,7 @@ fn spawn_subscriber(service: &str) -> Result<Child, String> {
     }
 }
 
-fn check_contiguous(all: &[FrictionEstimate], wheels: u32) {
+fn check_contiguous(all: &[EstimatePayload], wheels: u32) {
     for w in 0..wheels {
         let seq: Vec<u64> = all
             .iter()

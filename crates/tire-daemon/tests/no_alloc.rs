@@ -8,7 +8,7 @@ mod common;
 use std::alloc::System;
 
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, Stats, StatsAlloc};
-use tire_daemon::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, flags};
+use tire_daemon::payload::{DaemonStatus, EstimatePayload, MAX_WHEELS, flags};
 use tire_daemon::publish::{DaemonPublisher, EstimateSubscriber};
 use tire_daemon::wheel::{WheelEvent, WheelProcessor};
 use tire_dsp::ChainConfig;
@@ -88,9 +88,9 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
 
     // Estimates of one chunk are buffered in a fixed array, so processing and publishing can
     // be measured apart.
-    let mut pending = [FrictionEstimate::default(); 64];
+    let mut pending = [EstimatePayload::default(); 64];
     let process =
-        |wheel: &mut WheelProcessor, bytes: &[u8], pending: &mut [FrictionEstimate; 64]| {
+        |wheel: &mut WheelProcessor, bytes: &[u8], pending: &mut [EstimatePayload; 64]| {
             let now = tire_daemon::monotonic_ns();
             let mut n = 0;
             wheel.process_bytes(bytes, now, &mut |event| {
@@ -108,7 +108,7 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
             let _ = wheel.is_stale(now);
             (n.min(64), status)
         };
-    let publish = |estimates: &[FrictionEstimate], status: &DaemonStatus| {
+    let publish = |estimates: &[EstimatePayload], status: &DaemonStatus| {
         for e in estimates {
             publisher.publish_estimate(e).unwrap();
         }

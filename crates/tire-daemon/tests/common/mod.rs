@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 use tire_daemon::config::SimScenario;
-use tire_daemon::payload::FrictionEstimate;
+use tire_daemon::payload::EstimatePayload;
 use tire_daemon::publish::EstimateSubscriber;
 use tire_sim::{PassTruth, Simulator};
 
@@ -131,8 +131,8 @@ impl Drop for Daemon {
 pub fn collect(
     sub: &EstimateSubscriber,
     timeout: Duration,
-    mut done: impl FnMut(&[FrictionEstimate]) -> bool,
-) -> Vec<FrictionEstimate> {
+    mut done: impl FnMut(&[EstimatePayload]) -> bool,
+) -> Vec<EstimatePayload> {
     let deadline = Instant::now() + timeout;
     let mut all = Vec::new();
     while Instant::now() < deadline {
@@ -158,7 +158,7 @@ pub fn truth_passes(scenario: SimScenario, speed_kmh: f32, seed: u64) -> Vec<Pas
 }
 
 /// The truth pass whose entry is nearest to the estimate's, if within 15 ms.
-pub fn matching_pass<'a>(e: &FrictionEstimate, passes: &'a [PassTruth]) -> Option<&'a PassTruth> {
+pub fn matching_pass<'a>(e: &EstimatePayload, passes: &'a [PassTruth]) -> Option<&'a PassTruth> {
     let t = e.sensor_time_s();
     passes
         .iter()

@@ -13,7 +13,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use serialport::{SerialPort, TTYPort};
-use tire_daemon::payload::{DaemonStatus, FrictionEstimate, flags};
+use tire_daemon::payload::{DaemonStatus, EstimatePayload, flags};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 use tire_io::{
     Encoder, EncoderConfig, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, RawSample, WheelPosition,
@@ -664,7 +664,7 @@ pub fn serial_config(dir: &Path, service: &str, links: &[PathBuf], extra: &str) 
 #[derive(Default)]
 pub struct Observed {
     /// Every estimate, in arrival order.
-    pub estimates: Vec<FrictionEstimate>,
+    pub estimates: Vec<EstimatePayload>,
     /// Every status, in arrival order.
     pub statuses: Vec<DaemonStatus>,
 }
@@ -685,7 +685,7 @@ impl Observed {
     }
 
     /// Estimates of one wheel.
-    pub fn of(&self, wheel: u32) -> Vec<FrictionEstimate> {
+    pub fn of(&self, wheel: u32) -> Vec<EstimatePayload> {
         self.estimates
             .iter()
             .filter(|e| e.wheel == wheel)
@@ -698,7 +698,7 @@ impl Observed {
 /// (previous entry minus one patch length: the chain's pass window is the patch plus one patch
 /// length either side) to the end of this pass window. Must be empty: nothing may be computed
 /// across a gap. 20 % margin on the patch duration.
-pub fn valid_across_gaps(estimates: &[FrictionEstimate], log: &NodeLog) -> Vec<FrictionEstimate> {
+pub fn valid_across_gaps(estimates: &[EstimatePayload], log: &NodeLog) -> Vec<EstimatePayload> {
     let lost = log.lost_ranges();
     estimates
         .iter()
@@ -729,12 +729,12 @@ pub fn valid_across_gaps(estimates: &[FrictionEstimate], log: &NodeLog) -> Vec<F
 /// VALID, or withheld only because it was late (STALE): on this shared 2-core machine the
 /// daemon is sometimes starved of CPU for more than the stale timeout, and the lateness check
 /// then flags estimates of a perfectly clean wheel — correct behaviour, not a data fault.
-pub fn valid_or_only_late(e: &FrictionEstimate) -> bool {
+pub fn valid_or_only_late(e: &EstimatePayload) -> bool {
     e.is_valid() || e.flags & !flags::STALE == 0 && e.flags & flags::STALE != 0
 }
 
 /// The flag names of an estimate, for messages.
-pub fn flag_names(e: &FrictionEstimate) -> String {
+pub fn flag_names(e: &EstimatePayload) -> String {
     flags::names(e.flags).collect::<Vec<_>>().join("|")
 }
 

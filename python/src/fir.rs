@@ -10,7 +10,7 @@
 //!   tap offset k; long windows, where it is the faster form): per block of [`MOMENT_BLOCK`] outputs, running sums of `x`, `r·x` and
 //!   `r²·x` (r = offset from the block's centre) make each window's `Σx` and `Σk²x` two
 //!   differences, whatever the window: a cost independent of W. The block restarts the sums,
-//!   so rounding stays at the size of one block's terms (measured ≤ 1e-12 of the output's
+//!   so rounding stays at the size of one block's terms (about 1e-12 of the output's
 //!   scale); a block with a non-finite or huge sample takes the FIR instead, so NaN and ∞
 //!   reach exactly the outputs whose window holds them, as in scipy.
 //!

@@ -273,7 +273,7 @@ def main() -> int:
         "  also as a fraction of the largest output. Its float64 kernel is the fastest this CPU runs",
         "  (AVX-512, AVX2 + FMA, NEON or scalar, all bit-identical), on the caller's thread: no threads.",
         "  `Estimator.process` converts each sample and pushes it through `tire_nn::Estimator`; its time",
-        "  is the Rust chain's.",
+        "  is nearly all the Rust chain's.",
         "",
     ]
     if load_:

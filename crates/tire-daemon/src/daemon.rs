@@ -26,7 +26,7 @@ use tire_io::WheelPosition;
 use tire_io::record::{RecordError, RecorderBuilder, RecorderStats};
 use tire_nn::Network;
 
-use crate::config::{Config, ConfigError, Origin, SourceConfig};
+use crate::config::{Config, ConfigFileError, Origin, SourceConfig};
 use crate::latency::LatencyStats;
 use crate::notify;
 use crate::payload::{DaemonStatus, MAX_WHEELS, SourceState};
@@ -49,7 +49,7 @@ const MAX_INPUTS_PER_WHEEL: usize = 8;
 pub enum DaemonError {
     /// Bad configuration (exit code 2).
     #[error(transparent)]
-    Config(#[from] ConfigError),
+    Config(#[from] ConfigFileError),
     /// Bad model file (exit code 2).
     #[error("model: {0}")]
     Model(#[from] tire_nn::ModelError),
@@ -178,7 +178,7 @@ pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError>
     };
     // The chain has the last word on its parameters (e.g. window vs sample rate).
     if let Err(e) = tire_nn::Estimator::new(model.network, &chain) {
-        return Err(ConfigError::Invalid {
+        return Err(ConfigFileError::Invalid {
             origin: origin.clone(),
             field: "chain".to_owned(),
             reason: e.to_string(),
@@ -530,7 +530,7 @@ impl Daemon {
         for (w, network) in config.wheels.iter().zip(networks) {
             let mut p =
                 WheelProcessor::new(w.index, network, chain, stale_after_ns).map_err(|e| {
-                    ConfigError::Invalid {
+                    ConfigFileError::Invalid {
                         origin: Origin::CommandLine,
                         field: "chain".to_owned(),
                         reason: e.to_string(),

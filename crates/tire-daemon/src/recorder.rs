@@ -7,10 +7,10 @@ use std::thread::JoinHandle;
 use tire_io::Frame;
 use tire_io::record::{RecordError, Recorder, RecorderStats};
 use tire_io::records::{EstimateRecord, FeatureRecord};
-use tire_nn::FrictionEstimate as ChainEstimate;
+use tire_nn::FrictionEstimate;
 
 use crate::daemon::DaemonError;
-use crate::payload::{FrictionEstimate, flags};
+use crate::payload::{EstimatePayload, flags};
 
 /// Messages queued for the recorder thread; beyond that records are dropped and counted.
 const RECORD_QUEUE: usize = 8192;
@@ -27,8 +27,8 @@ pub(crate) enum RecordMessage {
     Estimate {
         log_time_ns: u64,
         node_id: u16,
-        chain: ChainEstimate,
-        published: FrictionEstimate,
+        chain: FrictionEstimate,
+        published: EstimatePayload,
     },
 }
 

@@ -25,6 +25,7 @@ import json
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import scipy
@@ -67,8 +68,30 @@ def _attr(obj, name):
     return v() if callable(v) else v
 
 
-def numpy_chain(radial, strain, fs, weights, fmin, fmax, window=51, order=2):
-    """The chain as a numpy/scipy user would write it. Returns (entry_s, mu) per pass."""
+def default_reference(path):
+    """The net's input transform of a model file (docs/model-format.md): for a
+    reference-relative model, every feature but V divided by its default calibration's
+    reference `scale · (V / reference_speed)^exponent`; an absolute model's inputs are the
+    features themselves."""
+    doc = json.loads(Path(path).read_text())
+    if doc.get("inputs") != "reference_relative":
+        return lambda f: f
+    cal = doc["reference"]["default_calibration"]
+
+    def relative(f):
+        v = f[:, :1]
+        ref = np.concatenate(
+            [c["scale"] * (v / cal["reference_speed_mps"]) ** c["exponent"] for c in cal["features"]],
+            axis=1,
+        )
+        return np.concatenate([v, f[:, 1:] / ref], axis=1)
+
+    return relative
+
+
+def numpy_chain(radial, strain, fs, weights, fmin, fmax, inputs, window=51, order=2):
+    """The chain as a numpy/scipy user would write it. Returns (entry_s, mu) per pass;
+    `inputs` maps the features to the net's inputs (`default_reference`)."""
     y = savgol_filter(radial, window, order)
     slope = savgol_filter(radial, window, order, deriv=1) * fs  # m/s³
     resid = radial - y
@@ -115,7 +138,7 @@ def numpy_chain(radial, strain, fs, weights, fmin, fmax, window=51, order=2):
         times.append(entries[k] / fs)
     if not feats:
         return np.array([]), np.array([])
-    f = np.asarray(feats)
+    f = inputs(np.asarray(feats))
     z = np.clip((f - fmin) / (fmax - fmin), 0.0, 1.0)
     h = np.tanh(z @ weights["hidden_weights"].T + weights["hidden_biases"])
     mu = 1.0 / (1.0 + np.exp(-(h @ weights["output_weights"] + weights["output_bias"])))
@@ -175,6 +198,8 @@ def main() -> int:
         "chain": {},
     }
     model = Model.default()
+    # The same file `Model.default()` embeds (crates/tire-nn: models/default.json).
+    inputs = default_reference(Path(__file__).resolve().parents[2] / "models" / "default.json")
     weights = _attr(model, "weights")
     fmin, fmax = np.asarray(_attr(model, "feature_min")), np.asarray(_attr(model, "feature_max"))
 
@@ -233,7 +258,7 @@ def main() -> int:
             est = Estimator(model)
             dt, est_out = timed(est.process, radial, strain)
             t_est.append(dt)
-            dt, np_out = timed(numpy_chain, radial, strain, fs, weights, fmin, fmax)
+            dt, np_out = timed(numpy_chain, radial, strain, fs, weights, fmin, fmax, inputs)
             t_np.append(dt)
         rust_t = np.array([_attr(e, "patch").entry_s for e in est_out])
         rust_mu = np.array([_attr(e, "mu") for e in est_out])

@@ -5,18 +5,21 @@
 //! Prints one slave path per line, then `ready`; streams after a line arrives on stdin (so
 //! the pty buffers do not fill before the daemon reads them). Each wheel: tire-sim at a
 //! constant speed on a road with a 5 m fresh-snow patch every 40 m (all data simulated),
-//! framed by `tire_io::Encoder` (27 samples per frame), written at sensor pace (one frame
-//! every 27 / 8000 s, absolute schedule, so a late write is caught up, not accumulated).
+//! through `tire_io::sim::SimulatedNode` (27 samples per frame, layout 1), written at sensor
+//! pace (each frame when its last sample would have been acquired, on an absolute schedule,
+//! so a late write is caught up, not accumulated).
 
 #[path = "../../benches/common/mod.rs"]
 mod common;
 
 use std::io::{BufRead, Write};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use clap::Parser;
-use serialport::{SerialPort, TTYPort};
-use tire_io::WheelPosition;
+use tire_io::node::Pacing;
+use tire_io::sim::SimulatedNode;
+use tire_io::{EncoderConfig, WheelPosition};
+use tire_sim::{Scenario, Simulator, kmh_to_mps};
 
 /// Simulated sensor nodes on ptys.
 #[derive(Debug, Parser)]
@@ -34,44 +37,39 @@ struct Args {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = Args::parse();
+    let v = kmh_to_mps(args.speed_kmh);
     let mut nodes = Vec::new();
     for k in 0..args.wheels {
-        let counts = common::simulated_counts(args.speed_kmh, args.duration_s, 200 + u64::from(k));
-        let frames = common::encode(&counts, u16::from(k) + 1, WheelPosition(k));
-        let (master, slave) = TTYPort::pair()?;
-        println!("{}", slave.name().ok_or("pty slave without a name")?);
-        nodes.push((master, slave, frames));
+        let road = common::patchy_road(v * args.duration_s);
+        let scenario = Scenario::constant(v, road, args.duration_s, 200 + u64::from(k));
+        let sim = Simulator::new(&scenario)?;
+        let config = EncoderConfig {
+            node_id: u16::from(k) + 1,
+            wheel: WheelPosition(k),
+            ..EncoderConfig::default()
+        };
+        // A frame the daemon does not take within a second is dropped and counted.
+        let node = SimulatedNode::create(Duration::from_secs(1))?;
+        println!("{}", node.path().display());
+        nodes.push((node, config, sim));
     }
     println!("ready");
     std::io::stdout().flush()?;
     let mut go = String::new();
     std::io::stdin().lock().read_line(&mut go)?;
 
-    let frame_s = 27.0 / common::SAMPLE_RATE_HZ;
-    let start = Instant::now();
     let threads: Vec<_> = nodes
         .into_iter()
-        .map(|(mut master, slave, frames)| {
-            std::thread::spawn(move || {
-                let _keep_open = slave;
-                let mut late = 0u64;
-                for (j, f) in frames.iter().enumerate() {
-                    let due = start + Duration::from_secs_f64((j + 1) as f64 * frame_s);
-                    let now = Instant::now();
-                    if due > now {
-                        std::thread::sleep(due - now);
-                    } else if now - due > Duration::from_millis(5) {
-                        late += 1;
-                    }
-                    if master.write_all(f).is_err() {
-                        break;
-                    }
-                }
-                late
-            })
+        .map(|(mut node, config, sim)| {
+            std::thread::spawn(move || node.run(Pacing::RealTime, [(config, sim)], None))
         })
         .collect();
-    let late: u64 = threads.into_iter().map(|t| t.join().unwrap_or(0)).sum();
-    eprintln!("sensor_feeder: done, {late} frames written more than 5 ms late");
+    let mut dropped = 0;
+    for t in threads {
+        if let Ok(Ok(stats)) = t.join() {
+            dropped += stats.frames_dropped;
+        }
+    }
+    eprintln!("sensor_feeder: done, {dropped} frames dropped (the reader did not drain)");
     Ok(())
 }

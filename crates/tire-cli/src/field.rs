@@ -2,7 +2,8 @@
 //! RUN.labels.csv` (docs/field-data.md).
 //!
 //! A recording's raw frames (`/tire/W/frames`, read with [`tire_io::record::Replay`]) are
-//! checked by the same [`tire_io::Decoder`] the daemon runs and pushed sample by sample
+//! tracked by the stream tracker inside the daemon's [`tire_io::Decoder`] (they were checked
+//! when read, so they need no framing) and pushed sample by sample
 //! through [`tire_dsp::FeatureChain`], the chain inside [`tire_nn::Estimator`]. Each pass the
 //! chain finds is labelled from the user's label file by wheel and sensor time, and becomes
 //! one [`DatasetRow`] of the CSV `tire train` reads.
@@ -23,7 +24,8 @@ use std::path::{Path, PathBuf};
 
 use tire_dsp::{ChainConfig, FeatureChain};
 use tire_io::record::Replay;
-use tire_io::{Continuity, Decoder, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, WheelPosition};
+use tire_io::track::StreamTracker;
+use tire_io::{Continuity, Frame, FrameFlags, WheelPosition};
 
 use crate::CliError;
 use crate::dataset::DatasetRow;
@@ -320,7 +322,7 @@ pub struct FrameCounts {
     pub missing_samples: u64,
     /// Node restarts (the chain started afresh).
     pub restarts: u64,
-    /// Frames the decoder refused (duplicates, late frames).
+    /// Frames the stream tracker refused (duplicates, late frames).
     pub refused: u64,
     /// Frames from a second node on a wheel already followed, skipped.
     pub foreign: u64,
@@ -352,7 +354,7 @@ impl RecordingRows {
 
 /// One wheel's replay state: the daemon's stream handling in miniature.
 struct WheelReplay {
-    decoder: Decoder,
+    tracker: StreamTracker,
     chain: FeatureChain,
     /// Node id followed on this wheel (the first one seen).
     node_id: Option<u16>,
@@ -381,7 +383,6 @@ pub fn recording_rows(
     };
     let replay = Replay::open(path).map_err(replay_err)?;
     let mut wheels: BTreeMap<WheelPosition, WheelReplay> = BTreeMap::new();
-    let mut wire = [0u8; MAX_WIRE_FRAME_LEN];
     for item in replay.frames() {
         let (_, frame) = item.map_err(replay_err)?;
         let h = frame.header;
@@ -397,7 +398,7 @@ pub fn recording_rows(
         let w = match wheels.entry(h.wheel) {
             std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::btree_map::Entry::Vacant(e) => e.insert(WheelReplay {
-                decoder: Decoder::default(),
+                tracker: StreamTracker::default(),
                 chain: FeatureChain::new(chain).map_err(CliError::Chain)?,
                 node_id: None,
                 origin_s: 0.0,
@@ -410,16 +411,10 @@ pub fn recording_rows(
             w.frames.foreign += 1;
             continue;
         }
-        let n = frame.encode_wire(&mut wire);
-        let mut rest = &wire[..n];
-        while !rest.is_empty() {
-            let (used, outcome) = w.decoder.push(rest);
-            rest = &rest[used..];
-            match outcome {
-                Some(Ok(decoded)) => w.frame(&decoded.frame, decoded.continuity),
-                Some(Err(_)) => w.frames.refused += 1,
-                None => {}
-            }
+        // Checked when read: only the stream's continuity is left to judge.
+        match w.tracker.track(&frame.header) {
+            Ok(continuity) => w.frame(&frame, continuity),
+            Err(_) => w.frames.refused += 1,
         }
     }
     let mut out = RecordingRows {

@@ -3,9 +3,9 @@
 //! [`RawSample`]s, are framed like a node would frame them, and go to an MCAP file
 //! (`--out`), a new pseudo-terminal (`--pty`) or an existing serial device (`--tty`).
 //!
-//! All data are simulated. Four wheels share one road: the rear wheels start one wheelbase
-//! behind the front ones, so they meet a surface change later, as on a car; each wheel has
-//! its own seed (nuisance draw, phase, noise).
+//! All data are simulated. Four wheels share one road: the rear wheels run one wheelbase
+//! behind the front ones (`tire_sim::Scenario::for_wheel`), so they meet a surface change
+//! later, as on a car; each wheel has its own seed (nuisance draw, phase, noise).
 
 use std::collections::BTreeMap;
 use std::error::Error;
@@ -14,15 +14,15 @@ use std::time::{Duration, Instant};
 
 use clap::Args;
 use tire_dsp::ChainConfig;
-use tire_io::node::{Interleaver, NodeStats, Pacing, SensorNode};
+use tire_io::node::{Interleaver, NodeStats, Pacing};
 use tire_io::record::{RecordError, RecorderBuilder};
-use tire_io::records::{EstimateRecord, FeatureRecord};
-use tire_io::serial::{Pty, open_writer};
-use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition};
+use tire_io::records::{EstimateRecord, FeatureRecord, RecordedEstimate};
+use tire_io::serial::open_writer;
+use tire_io::sim::{SimulatedNode, WireSamples, sensor_node};
+use tire_io::{EncoderConfig, Layout, WheelPosition};
 use tire_nn::{Estimator, FrictionEstimate};
 use tire_sim::{
-    BrakeStart, Road, RoadSegment, Scenario, SimSample, Simulator, SpeedProfile, SurfaceKind,
-    kmh_to_mps,
+    BrakeStart, Road, RoadSegment, Scenario, Simulator, SpeedProfile, SurfaceKind, kmh_to_mps,
 };
 
 /// Write timeout of pty/tty output: a frame that cannot be written within it is dropped
@@ -55,7 +55,9 @@ pub struct SimArgs {
     /// Brake at μ·g from --speed-kmh, starting --brake-at-m along the road.
     #[arg(long)]
     pub braking: bool,
-    /// Road position where braking starts (front axle), m (paper: 3.2 m before the snow).
+    /// Road position where braking starts, m: each wheel brakes when it gets there, so the
+    /// rear wheels meet the surfaces at the front wheels' speed (paper: 3.2 m before the
+    /// snow).
     #[arg(long, default_value_t = tire_sim::PAPER_SNOW_START_M - 3.2)]
     pub brake_at_m: f64,
     /// Road layout: `paper` (cement, 5 m of fresh snow from 10 m, cement) or segments
@@ -102,28 +104,18 @@ pub struct SimArgs {
     pub frames_only: bool,
 }
 
-/// The JSON records of one estimate.
+/// The JSON records of one estimate. The stream's sample counter starts at 0 with the
+/// estimator, so the patch entry on the estimator's clock is the one on the stream's.
 pub fn estimate_records(
     wheel: WheelPosition,
     node_id: u16,
     e: &FrictionEstimate,
 ) -> (FeatureRecord, EstimateRecord) {
-    let f = e.features;
-    let features = FeatureRecord {
-        wheel: wheel.0,
+    RecordedEstimate {
+        wheel,
         node_id,
-        time_s: e.patch.entry_s,
-        speed_mps: f.speed_mps,
-        strain_peak_ue: f.strain_peak_ue,
-        contact_length_m: f.contact_length_m,
-        accel_pp_mps2: f.accel_pp_mps2,
-        sigma_mps2: f.sigma_mps2,
-        flags: u32::from(e.flags.bits()),
-    };
-    let estimate = EstimateRecord {
-        wheel: wheel.0,
-        node_id,
-        time_s: e.time_s,
+        entry_s: e.patch.entry_s,
+        features: &e.features,
         mu: e.mu,
         confidence: e.confidence,
         flags: u32::from(e.flags.bits()),
@@ -132,19 +124,8 @@ pub fn estimate_records(
             .iter_names()
             .map(|(name, _)| name.to_owned())
             .collect(),
-        features,
-    };
-    (features, estimate)
-}
-
-/// The sample as the node puts it on the wire in `layout`: the simulator already produces
-/// ADXL372 counts (quantised, clipped); strain is rounded once, from µε, to the layout's
-/// resolution (0.5 µε in layout 1, 1 µε in layout 2).
-pub fn raw_sample(s: &SimSample, layout: Layout) -> RawSample {
-    layout.quantise(RawSample {
-        accel_counts: s.accel_counts,
-        strain_counts: layout.strain_counts_from_ue(s.strain_ue),
-    })
+    }
+    .records()
 }
 
 /// Parses `--layout`: one layout for every wheel, or one per wheel.
@@ -221,31 +202,16 @@ pub fn wheel_scenario(a: &SimArgs, k: u8) -> Result<Scenario, Box<dyn Error>> {
     if let Some(d) = a.duration_s {
         s.duration_s = d;
     }
-    if k >= 2 {
-        // Rear axle: one wheelbase behind, so it reaches every road position (and the brake
-        // point, which the front axle defines) later. The simulator's braking load transfer
-        // is a front-wheel model; rear wheels run without it.
-        let wheelbase = s.vehicle.wheelbase_m;
-        s.start_position_m -= wheelbase;
-        if let SpeedProfile::Braking {
-            start: BrakeStart::AtPosition { position_m },
-            ..
-        } = &mut s.speed
-        {
-            *position_m -= wheelbase;
-        }
-        s.vehicle.load_transfer = false;
-    }
+    // Rear wheels one wheelbase behind, braking where the front wheels brake.
+    s = s.for_wheel(k);
     if a.nominal {
         s = s.without_nuisance();
     }
     Ok(s)
 }
 
-type Samples = Box<dyn Iterator<Item = RawSample> + Send>;
-
-/// One wheel's stream: encoder identity, its samples, and the scenario behind them.
-type WheelStream = (EncoderConfig, Samples, Scenario);
+/// One wheel's stream: encoder identity, its simulator, and the scenario behind it.
+type WheelStream = (EncoderConfig, Simulator, Scenario);
 
 fn streams(a: &SimArgs) -> Result<Vec<WheelStream>, Box<dyn Error>> {
     let layouts = parse_layouts(&a.layout, a.wheels)?;
@@ -262,8 +228,7 @@ fn streams(a: &SimArgs) -> Result<Vec<WheelStream>, Box<dyn Error>> {
                 samples_per_frame: a.samples_per_frame.unwrap_or(layout.max_samples() as u8),
                 layout,
             };
-            let samples: Samples = Box::new(sim.map(move |s| raw_sample(&s, layout)));
-            Ok((config, samples, scenario))
+            Ok((config, sim, scenario))
         })
         .collect()
 }
@@ -281,12 +246,12 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
         "command".to_string(),
         std::env::args().collect::<Vec<_>>().join(" "),
     );
-    for (config, samples, scenario) in streams(a)? {
+    for (config, sim, scenario) in streams(a)? {
         meta.insert(
             format!("scenario_{}", config.wheel.short_name()),
             serde_json::to_string(&scenario)?,
         );
-        frames = frames.stream(config, samples)?;
+        frames = frames.stream(config, WireSamples::new(sim, config.layout))?;
     }
     rec.write_metadata("tire_sim", meta)?;
     let mut estimators = if a.frames_only {
@@ -317,6 +282,8 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
             if let Some(e) = estimator.push(sample) {
                 let (features, estimate) =
                     estimate_records(frame.header.wheel, frame.header.node_id, &e);
+                // Log time: when the estimate became available; the records carry the
+                // pass's patch entry.
                 let t_ns = (e.time_s * 1e9) as u64;
                 // A non-finite record is refused and counted by the recorder; keep going.
                 for written in [
@@ -344,17 +311,19 @@ fn record(a: &SimArgs, path: &PathBuf) -> Result<(), Box<dyn Error>> {
     Ok(())
 }
 
-fn stream_to(a: &SimArgs, out: impl std::io::Write) -> Result<NodeStats, Box<dyn Error>> {
-    let pacing = if a.unpaced {
+fn pacing(a: &SimArgs) -> Pacing {
+    if a.unpaced {
         Pacing::Unpaced
     } else {
         Pacing::RealTime
-    };
-    let mut node = SensorNode::new(out, pacing);
-    for (config, samples, _) in streams(a)? {
-        node = node.stream(config, samples)?;
     }
-    Ok(node.run(None)?)
+}
+
+fn wheels(a: &SimArgs) -> Result<Vec<(EncoderConfig, Simulator)>, Box<dyn Error>> {
+    Ok(streams(a)?
+        .into_iter()
+        .map(|(config, sim, _)| (config, sim))
+        .collect())
 }
 
 fn report(stats: &NodeStats, t0: Instant) {
@@ -376,19 +345,19 @@ pub fn run(a: SimArgs) -> Result<(), Box<dyn Error>> {
     let t0 = Instant::now();
     if let Some(path) = &a.tty {
         let port = open_writer(path, a.baud, WRITE_TIMEOUT)?;
-        let stats = stream_to(&a, port)?;
+        let stats = sensor_node(port, pacing(&a), wheels(&a)?)?.run(None)?;
         report(&stats, t0);
         return Ok(());
     }
     if a.pty {
-        let mut pty = Pty::create(WRITE_TIMEOUT)?;
+        let mut node = SimulatedNode::create(WRITE_TIMEOUT)?;
         // The path is the only thing on stdout, so scripts can read it.
-        println!("{}", pty.path().display());
+        println!("{}", node.path().display());
         use std::io::Write as _;
         std::io::stdout().flush()?;
-        let stats = stream_to(&a, &mut pty.master)?;
+        let stats = node.run(pacing(&a), wheels(&a)?, None)?;
         // Closing the pty discards what the reader has not read yet; give it a moment.
-        if !pty.drain(Duration::from_secs(2)) {
+        if !node.drain(Duration::from_secs(2)) {
             eprintln!("warning: the reader did not take the last bytes within 2 s");
         }
         report(&stats, t0);
@@ -412,22 +381,6 @@ mod tests {
         let mut v = vec!["tire-sim"];
         v.extend_from_slice(extra);
         Cli::parse_from(v).sim
-    }
-
-    #[test]
-    fn sim_samples_keep_their_counts_and_strain_to_half_microstrain() {
-        let scenario = wheel_scenario(&args(&["--duration-s", "0.05"]), 0).unwrap();
-        for s in Simulator::new(&scenario).unwrap() {
-            let r = raw_sample(&s, Layout::Full);
-            assert_eq!(r.accel_counts, s.accel_counts);
-            assert!((r.strain_ue() - s.strain_ue).abs() <= 0.25 + 1e-3);
-            assert_eq!(r.accel_saturated(), s.saturated);
-            // Layout 2: the radial count unchanged, strain to the nearest µε, no x or y.
-            let c = raw_sample(&s, Layout::Compact);
-            assert_eq!(c.accel_counts, [0, 0, s.accel_counts[2]]);
-            assert!((c.strain_ue() - s.strain_ue).abs() <= 0.5 + 1e-3);
-            assert_eq!(c.strain_counts % 2, 0);
-        }
     }
 
     #[test]

@@ -22,7 +22,7 @@ use iceoryx2::node::NodeCreationFailure;
 use iceoryx2::prelude::*;
 use tire_dsp::ChainConfig;
 use tire_io::record::{RecordError, Recorder, RecorderBuilder, RecorderStats};
-use tire_io::records::{EstimateRecord, FeatureRecord};
+use tire_io::records::RecordedEstimate;
 use tire_io::{Frame, WheelPosition};
 use tire_nn::{FrictionEstimate as ChainEstimate, Network};
 
@@ -241,27 +241,17 @@ fn spawn_recorder(
                         chain,
                         published,
                     } => {
-                        let features = FeatureRecord {
-                            wheel: published.wheel as u8,
+                        let (features, estimate) = RecordedEstimate {
+                            wheel: WheelPosition(published.wheel as u8),
                             node_id,
-                            time_s: published.sensor_time_s(),
-                            speed_mps: chain.features.speed_mps,
-                            strain_peak_ue: chain.features.strain_peak_ue,
-                            contact_length_m: chain.features.contact_length_m,
-                            accel_pp_mps2: chain.features.accel_pp_mps2,
-                            sigma_mps2: chain.features.sigma_mps2,
-                            flags: u32::from(chain.flags.bits()),
-                        };
-                        let estimate = EstimateRecord {
-                            wheel: published.wheel as u8,
-                            node_id,
-                            time_s: published.sensor_time_s(),
+                            entry_s: published.sensor_time_s(),
+                            features: &chain.features,
                             mu: published.mu,
                             confidence: published.confidence,
                             flags: published.flags,
                             flag_names: flags::names(published.flags).map(str::to_owned).collect(),
-                            features,
-                        };
+                        }
+                        .records();
                         // Features of a degenerate pass can be non-finite; the recorder
                         // refuses and counts them, which is what we want.
                         let _ = recorder.write_features(log_time_ns, &features);
@@ -543,14 +533,21 @@ pub fn run(prepared: Prepared, options: &RunOptions) -> Result<RunSummary, Daemo
                 // chain starts afresh, and the next estimate carries GAP.
                 let bytes: &[u8] = match &item {
                     Input::Chunk(chunk) => chunk,
-                    Input::Frame(frame) => frame.as_bytes(),
                     Input::Notification(n) => n.bytes(),
-                    Input::State(..) | Input::Log(_) => &[],
+                    Input::Frame(_) | Input::State(..) | Input::Log(_) => &[],
                 };
-                if !bytes.is_empty() {
-                    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        wheel.process_bytes(bytes, received_ns, &mut on_event)
-                    }));
+                let recorded = match &item {
+                    Input::Frame(frame) => Some(frame),
+                    _ => None,
+                };
+                if !bytes.is_empty() || recorded.is_some() {
+                    let result =
+                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match recorded {
+                            Some(frame) => {
+                                wheel.process_recorded_frame(frame, received_ns, &mut on_event)
+                            }
+                            None => wheel.process_bytes(bytes, received_ns, &mut on_event),
+                        }));
                     if result.is_err() {
                         wheel.reset_after_fault();
                         let _ = log.try_send(format!(

@@ -6,12 +6,12 @@
 //!   (`crate::ble`); each notification reaches the loop with its receive time and goes to the
 //!   same decoder as serial bytes;
 //! - **sim**: the built-in simulated sensor node. A thread runs [`tire_sim::Simulator`]
-//!   through [`tire_io::node::SensorNode`] (frame encoder, paced at 8 kHz) into the master of
-//!   a pseudo-terminal; the wheel then reads the pty *slave* with the same `SerialSource` as
+//!   through [`tire_io::sim::SimulatedNode`] (frame encoder, paced at 8 kHz, onto a
+//!   pseudo-terminal); the wheel then reads the pty *slave* with the same `SerialSource` as
 //!   real hardware, so everything from the tty onward is the production path;
 //! - **mcap**: a recording replayed by one thread per file (at recorded pace or as fast as
-//!   possible), frames re-encoded to wire bytes so they pass the same decoder and continuity
-//!   checks as live data.
+//!   possible). Its frames were checked when read, so they skip the framing and go straight
+//!   to the wheel decoder's stream tracking (gaps, duplicates, restarts), as live frames do.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -21,12 +21,12 @@ use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::thread::{JoinHandle, Thread};
 use std::time::Duration;
 
-use serialport::{SerialPort, TTYPort};
-use tire_io::node::{Pacing, SensorNode};
+use tire_io::node::Pacing;
 use tire_io::record::{Pace, Replay};
 use tire_io::serial::{OnFull, SerialConfig, SerialSource, SourceEvent, SourceMessage};
-use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition, WireFrame};
-use tire_sim::{Scenario, SpeedProfile};
+use tire_io::sim::SimulatedNode;
+use tire_io::{EncoderConfig, Frame, Layout, WheelPosition};
+use tire_sim::Scenario;
 
 use crate::config::{ReplayPace, SimScenario, SourceConfig, WheelConfig};
 use crate::gatt::{BleMessage, Notification};
@@ -52,7 +52,7 @@ pub enum SourceError {
         /// Wheel name.
         wheel: String,
         /// Cause.
-        source: serialport::Error,
+        source: tire_io::serial::SerialError,
     },
     /// The simulator scenario is invalid.
     #[error("wheel {wheel}: simulator: {source}")]
@@ -105,8 +105,8 @@ pub enum SourceError {
 #[derive(Debug)]
 #[allow(clippy::large_enum_variant)]
 pub enum ReplayMessage {
-    /// One frame as wire bytes.
-    Frame(WireFrame),
+    /// One recorded frame (checked when it was read; the wheel's decoder tracks its stream).
+    Frame(Frame),
     /// The recording ended.
     Finished,
     /// The recording could not be read further.
@@ -119,8 +119,8 @@ pub enum ReplayMessage {
 pub enum Input {
     /// Bytes from a serial device (dropping returns the buffer to the pool).
     Chunk(tire_io::serial::Chunk),
-    /// One re-encoded recorded frame.
-    Frame(WireFrame),
+    /// One recorded frame, for the wheel's stream tracking (it needs no framing).
+    Frame(Frame),
     /// One BLE notification with its receive time.
     Notification(Notification),
     /// A state change, with a line for the log.
@@ -297,11 +297,15 @@ pub fn start(
                 realtime,
                 layout,
             } => {
-                let (master, slave) = TTYPort::pair().map_err(|source| SourceError::Pty {
-                    wheel: w.name.clone(),
-                    source,
+                // A write that cannot complete within a second means nobody reads the
+                // slave; the node drops that frame (as a radio would) and goes on.
+                let node = SimulatedNode::create(Duration::from_secs(1)).map_err(|source| {
+                    SourceError::Pty {
+                        wheel: w.name.clone(),
+                        source,
+                    }
                 })?;
-                let slave_path = PathBuf::from(slave.name().unwrap_or_default());
+                let slave_path = node.path().to_path_buf();
                 let plan = SimPlan {
                     scenario: *scenario,
                     speed_kmh: *speed_kmh,
@@ -327,7 +331,7 @@ pub fn start(
                 let name = format!("sim node {}", w.name);
                 let t = std::thread::Builder::new()
                     .name(name.clone())
-                    .spawn(move || plan.run(master, slave, &stop))
+                    .spawn(move || plan.run(node, &stop))
                     .map_err(|source| SourceError::Spawn { name, source })?;
                 threads.threads.push(t);
                 threads.pty_paths.push((w.name.clone(), slave_path.clone()));
@@ -467,7 +471,7 @@ fn run_replay<R: std::io::Read>(
             Ok((_, frame)) => {
                 let wheel = frame.header.wheel.0;
                 if let Some((_, tx)) = senders.iter().find(|(w, _)| *w == wheel) {
-                    send(tx, ReplayMessage::Frame(WireFrame::new(frame)));
+                    send(tx, ReplayMessage::Frame(frame));
                 }
             }
             // One unparsable frame message is a lost frame, as a CRC error is on a serial
@@ -514,13 +518,9 @@ impl SimPlan {
         )
     }
 
-    /// Thread body: one SensorNode per run into the pty master; a new run starts a new
-    /// encoder (the receiver sees a node restart).
-    fn run(self, master: TTYPort, slave: TTYPort, stop: &AtomicBool) {
-        let mut master = master;
-        // A write that cannot complete within a second means nobody reads the slave; the
-        // node drops that frame (as a radio would) and goes on.
-        let _ = master.set_timeout(Duration::from_secs(1));
+    /// Thread body: one run after another into the node's pty; a new run starts new
+    /// encoders (the receiver sees a node restart).
+    fn run(self, mut node: SimulatedNode, stop: &AtomicBool) {
         let mut run = 0u64;
         loop {
             if stop.load(Ordering::Relaxed) {
@@ -532,22 +532,13 @@ impl SimPlan {
             let Ok(sim) = tire_sim::Simulator::new(&scenario) else {
                 break;
             };
-            let layout = self.layout;
-            let samples = sim.map(move |s| RawSample {
-                accel_counts: s.accel_counts,
-                strain_counts: layout.strain_counts_from_ue(s.strain_ue),
-            });
             let config = EncoderConfig {
                 node_id: 0x5100 + u16::from(self.wheel),
                 wheel: WheelPosition(self.wheel),
                 sample_rate_hz: self.sample_rate_hz as u16,
-                ..EncoderConfig::full_frames(layout)
+                ..EncoderConfig::full_frames(self.layout)
             };
-            let node = match SensorNode::new(&mut master, self.pacing).stream(config, samples) {
-                Ok(n) => n,
-                Err(_) => break,
-            };
-            if node.run(Some(stop)).is_err() {
+            if node.run(self.pacing, [(config, sim)], Some(stop)).is_err() {
                 break;
             }
             run += 1;
@@ -560,7 +551,7 @@ impl SimPlan {
         while !stop.load(Ordering::Relaxed) {
             std::thread::sleep(Duration::from_millis(20));
         }
-        drop(slave);
+        drop(node);
     }
 }
 
@@ -568,11 +559,7 @@ impl SimPlan {
 /// public so that tests can rebuild the ground truth of what the daemon was fed.
 ///
 /// The seed advances per run so laps differ. A wheel `axle_offset_m` behind the front axle
-/// starts that much further back and so meets every road feature later. The simulator has no
-/// vehicle model (each wheel brakes at μ·g of its own surface), so a rear wheel replays the
-/// front wheel's run delayed by the wheelbase: it brakes at the same road position, 3.2 m
-/// before the snow. Braking both axles at the same moment would stop a rear wheel that brakes
-/// on cement before it ever reaches the snow.
+/// replays the front wheel's run that much later ([`Scenario::behind_front_axle`]).
 pub fn simulated_scenario(
     scenario: SimScenario,
     speed_kmh: f32,
@@ -588,11 +575,7 @@ pub fn simulated_scenario(
         SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
     };
     s.sample_rate_hz = f64::from(sample_rate_hz);
-    let offset = f64::from(axle_offset_m);
-    s.start_position_m -= offset;
-    if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
-        s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
-    }
+    let s = s.behind_front_axle(f64::from(axle_offset_m));
     tire_sim::Simulator::new(&s)?;
     Ok(s)
 }

@@ -260,6 +260,40 @@ impl WheelProcessor {
         if bytes.is_empty() {
             return;
         }
+        self.mark_streaming();
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            let (used, outcome) = self.decoder.push(rest);
+            rest = &rest[used..];
+            // Errors (CRC, COBS, duplicates, late frames) are counted by the decoder and
+            // the bytes skipped; nothing else to do here.
+            if let Some(Ok(decoded)) = outcome {
+                self.process_frame(&decoded, now_ns, on_event);
+            }
+        }
+    }
+
+    /// Feeds one recorded frame, taken at `now_ns`: it was checked when it was read, so it
+    /// skips the framing and only its stream is tracked (duplicates and late frames are
+    /// counted and dropped, as live ones are). Allocation-free.
+    pub fn process_recorded_frame(
+        &mut self,
+        frame: &Frame,
+        now_ns: u64,
+        on_event: &mut impl FnMut(WheelEvent<'_>),
+    ) {
+        self.mark_streaming();
+        if let Ok(continuity) = self.decoder.track(frame) {
+            let decoded = DecodedFrame {
+                frame: *frame,
+                continuity,
+            };
+            self.process_frame(&decoded, now_ns, on_event);
+        }
+    }
+
+    /// Data arrived: a source still connecting is streaming now.
+    fn mark_streaming(&mut self) {
         if matches!(
             self.state,
             SourceState::Connecting
@@ -270,16 +304,6 @@ impl WheelProcessor {
                 | SourceState::Notifying
         ) {
             self.state = SourceState::Streaming;
-        }
-        let mut rest = bytes;
-        while !rest.is_empty() {
-            let (used, outcome) = self.decoder.push(rest);
-            rest = &rest[used..];
-            // Errors (CRC, COBS, duplicates, late frames) are counted by the decoder and
-            // the bytes skipped; nothing else to do here.
-            if let Some(Ok(decoded)) = outcome {
-                self.process_frame(&decoded, now_ns, on_event);
-            }
         }
     }
 

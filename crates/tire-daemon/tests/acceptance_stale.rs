@@ -1,5 +1,5 @@
 //! Acceptance: two wheels on serial devices that are pty slaves fed by this process (the
-//! simulator through tire-io's SensorNode into the pty masters). Killing one master makes
+//! simulator through `tire_io::sim::SimulatedNode`). Killing one master makes
 //! that wheel stale in the status service within 200 ms and it publishes nothing new, while
 //! the other wheel goes on.
 
@@ -10,39 +10,31 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use common::{Daemon, unique_service};
-use serialport::{SerialPort, TTYPort};
 use tire_daemon::payload::SourceState;
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
-use tire_io::node::{Pacing, SensorNode};
-use tire_io::{EncoderConfig, RawSample, WheelPosition};
+use tire_io::node::Pacing;
+use tire_io::sim::SimulatedNode;
+use tire_io::{EncoderConfig, WheelPosition};
 use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
 /// A simulated node writing real-time frames into a pty master until stopped; dropping the
 /// thread's master is the "kill".
 fn node(wheel: u8, seed: u64) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<()>) {
-    let (mut master, slave) = TTYPort::pair().unwrap();
-    let path = slave.name().unwrap();
-    master.set_timeout(Duration::from_secs(1)).unwrap();
+    let mut node = SimulatedNode::create(Duration::from_secs(1)).unwrap();
+    let path = node.path().display().to_string();
     let stop = Arc::new(AtomicBool::new(false));
     let stop_thread = Arc::clone(&stop);
     let handle = std::thread::spawn(move || {
         let scenario =
             Scenario::constant(30.0 / 3.6, Road::uniform(SurfaceKind::Cement), 30.0, seed);
-        let samples = Simulator::new(&scenario).unwrap().map(|s| RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-        });
         let config = EncoderConfig {
             node_id: 7,
             wheel: WheelPosition(wheel),
             ..EncoderConfig::default()
         };
-        let _ = SensorNode::new(&mut master, Pacing::RealTime)
-            .stream(config, samples)
-            .unwrap()
-            .run(Some(&stop_thread));
-        drop(master);
-        drop(slave);
+        let sim = Simulator::new(&scenario).unwrap();
+        let _ = node.run(Pacing::RealTime, [(config, sim)], Some(&stop_thread));
+        drop(node);
     });
     (path, stop, handle)
 }

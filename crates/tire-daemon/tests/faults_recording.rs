@@ -12,7 +12,8 @@ use tire_daemon::payload::SourceState;
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 use tire_io::node::Interleaver;
 use tire_io::record::RecorderBuilder;
-use tire_io::{EncoderConfig, RawSample, WheelPosition};
+use tire_io::sim::raw_sample;
+use tire_io::{EncoderConfig, Layout, WheelPosition};
 use tire_sim::{Road, Scenario, Simulator};
 
 const RECORDING_S: f64 = 6.0;
@@ -27,10 +28,9 @@ fn record(path: &Path) {
             RECORDING_S,
             7 + u64::from(wheel),
         );
-        let samples = Simulator::new(&scenario).unwrap().map(|s| RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-        });
+        let samples = Simulator::new(&scenario)
+            .unwrap()
+            .map(|s| raw_sample(&s, Layout::Full));
         let config = EncoderConfig {
             node_id: 0x6000 + u16::from(wheel),
             wheel: WheelPosition(wheel),

@@ -24,7 +24,8 @@ use std::time::{Duration, Instant};
 
 use tire_io::node::Interleaver;
 use tire_io::record::RecorderBuilder;
-use tire_io::{EncoderConfig, RawSample, WheelPosition};
+use tire_io::sim::raw_sample;
+use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition};
 use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
 /// The simulator as a sample iterator that counts the true contact-patch passes it produced.
@@ -51,10 +52,7 @@ impl Iterator for Counted {
                 .count();
             self.passes.set(self.passes.get() + complete as u64);
         }
-        s.map(|s| RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-        })
+        s.map(|s| raw_sample(&s, Layout::Full))
     }
 }
 

@@ -12,7 +12,8 @@ use tire_daemon::payload::{DaemonStatus, FrictionEstimate, MAX_WHEELS, flags};
 use tire_daemon::publish::{DaemonPublisher, EstimateSubscriber};
 use tire_daemon::wheel::{WheelEvent, WheelProcessor};
 use tire_dsp::ChainConfig;
-use tire_io::{Decoder, Encoder, EncoderConfig, RawSample};
+use tire_io::sim::raw_sample;
+use tire_io::{Decoder, Encoder, EncoderConfig, Layout};
 use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
 fn add(total: &mut Stats, d: Stats) {
@@ -58,10 +59,7 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
     let mut wire = Vec::new();
     let mut frame_index = 0;
     for s in samples {
-        let raw = RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-        };
+        let raw = raw_sample(&s, Layout::Full);
         if let Some(frame) = encoder.push(raw) {
             let mut bytes = frame.as_bytes().to_vec();
             if frame_index == corrupt {

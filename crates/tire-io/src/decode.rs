@@ -1,17 +1,13 @@
 //! The receiver side: a sans-io decoder. Bytes go in, in any chunking; checked frames come out
-//! together with what the counters say about the stream (in order, gap, restart). Memory is
-//! fixed: one encoded-frame buffer and a table of [`MAX_STREAMS`] streams.
+//! together with what the counters say about the stream (in order, gap, restart). It is the
+//! composition of a [`Framer`] (COBS, CRC, length and layout checks) and a [`StreamTracker`]
+//! (per-stream continuity). Memory is fixed: one encoded-frame buffer, one frame and a table
+//! of [`MAX_STREAMS`] streams.
 
-use crate::protocol::{Frame, FrameFlags, MAX_ENCODED_LEN, ParseError, WheelPosition};
-use crate::unstuff::{self, COPY_WIDTH};
-
-/// Streams (node id, wheel) the decoder tracks at once; the least recently seen is evicted
-/// when a further one appears (a car has four, a trailer adds a few).
-pub const MAX_STREAMS: usize = 8;
-
-/// Frames remembered per stream to tell a duplicate from a late frame (a 64-bit window of
-/// sequence numbers, as in IPsec anti-replay).
-pub const REPLAY_WINDOW_FRAMES: u16 = 64;
+use crate::framer::{Framer, FramerStats};
+use crate::protocol::{Frame, MAX_ENCODED_LEN, ParseError, WheelPosition};
+pub use crate::track::{MAX_STREAMS, REPLAY_WINDOW_FRAMES};
+use crate::track::{StreamTracker, TrackerStats};
 
 /// Decoder settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,7 +122,9 @@ impl core::fmt::Display for FrameError {
 
 impl core::error::Error for FrameError {}
 
-/// Counters kept by the [`Decoder`] (monotonic until [`Decoder::reset_stats`]).
+/// Counters kept by the [`Decoder`] (monotonic until [`Decoder::reset_stats`]): the
+/// [`FramerStats`] and [`TrackerStats`] side by side, `frames` counting frames the tracker
+/// accepted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
 pub struct DecoderStats {
@@ -166,34 +164,7 @@ pub struct DecoderStats {
     pub evicted_streams: u64,
 }
 
-#[derive(Debug, Clone, Copy)]
-struct StreamState {
-    node_id: u16,
-    wheel: WheelPosition,
-    last_sequence: u16,
-    last_first_sample: u32,
-    next_sample: u32,
-    /// Bit k set: sequence `last_sequence - k` was delivered or already judged.
-    seen: u64,
-    last_used: u64,
-}
-
-impl StreamState {
-    fn start(frame: &Frame, tick: u64) -> Self {
-        let h = &frame.header;
-        Self {
-            node_id: h.node_id,
-            wheel: h.wheel,
-            last_sequence: h.sequence,
-            last_first_sample: h.first_sample,
-            next_sample: h.first_sample.wrapping_add(u32::from(h.sample_count)),
-            seen: 1,
-            last_used: tick,
-        }
-    }
-}
-
-/// The sans-io frame decoder.
+/// The sans-io frame decoder: a [`Framer`] feeding a [`StreamTracker`].
 ///
 /// ```
 /// use tire_io::{Decoder, Encoder, EncoderConfig, RawSample};
@@ -217,16 +188,9 @@ impl StreamState {
 /// ```
 #[derive(Debug, Clone)]
 pub struct Decoder {
-    config: DecoderConfig,
-    /// The encoded block so far in `buf[..len]`; the slack after [`MAX_ENCODED_LEN`] lets
-    /// COBS decoding move whole runs (`unstuff`).
-    buf: [u8; MAX_ENCODED_LEN + COPY_WIDTH],
-    len: usize,
-    /// The un-stuffed frame of the block being finished (same slack).
-    frame_bytes: [u8; MAX_ENCODED_LEN + COPY_WIDTH],
-    discarding: bool,
-    streams: [Option<StreamState>; MAX_STREAMS],
-    tick: u64,
+    framer: Framer,
+    tracker: StreamTracker,
+    /// Both stages' counters, refreshed after every step.
     stats: DecoderStats,
 }
 
@@ -240,13 +204,8 @@ impl Decoder {
     /// A decoder with empty buffers and no known streams.
     pub fn new(config: DecoderConfig) -> Self {
         Self {
-            config,
-            buf: [0; MAX_ENCODED_LEN + COPY_WIDTH],
-            len: 0,
-            frame_bytes: [0; MAX_ENCODED_LEN + COPY_WIDTH],
-            discarding: false,
-            streams: [None; MAX_STREAMS],
-            tick: 0,
+            framer: Framer::new(),
+            tracker: StreamTracker::new(config),
             stats: DecoderStats::default(),
         }
     }
@@ -258,29 +217,27 @@ impl Decoder {
 
     /// Zeroes the counters (stream state is kept).
     pub fn reset_stats(&mut self) {
-        self.stats = DecoderStats::default();
+        self.framer.reset_stats();
+        self.tracker.reset_stats();
+        self.refresh_stats();
     }
 
     /// Forgets partial input and every stream (after a device reopen, say). Counters are kept.
     pub fn reset(&mut self) {
-        self.len = 0;
-        self.discarding = false;
-        self.streams = [None; MAX_STREAMS];
+        self.framer.clear();
+        self.tracker.forget_streams();
     }
 
     /// Drops a partly received frame but keeps every stream's counters, so a gap across a
     /// device reconnect is still measured. Call it when the byte source reconnects.
     pub fn discard_partial(&mut self) {
-        if self.len > 0 {
-            self.stats.discarded_bytes += self.len as u64;
-        }
-        self.len = 0;
-        self.discarding = false;
+        self.framer.discard_partial();
+        self.refresh_stats();
     }
 
     /// Bytes of an unfinished frame held in the buffer.
     pub fn buffered_len(&self) -> usize {
-        self.len
+        self.framer.buffered_len()
     }
 
     /// Iterates over the frames and errors completed by `bytes`. Bytes after the last
@@ -296,178 +253,54 @@ impl Decoder {
     /// Low-level step: consumes bytes up to and including the first delimiter that completes
     /// a block (or all of them) and returns how many were consumed and the block's outcome.
     pub fn push(&mut self, bytes: &[u8]) -> (usize, Option<Result<DecodedFrame, FrameError>>) {
-        // Whole runs of non-delimiter bytes at a time (find the next 0, copy the run in one
-        // go) rather than a branchy step per byte: same outcomes and statistics.
-        let mut at = 0;
-        while at < bytes.len() {
-            let rest = &bytes[at..];
-            let delimiter = memchr::memchr(0, rest);
-            let run = &rest[..delimiter.unwrap_or(rest.len())];
-            if self.discarding {
-                self.stats.discarded_bytes += run.len() as u64;
-            } else {
-                let room = MAX_ENCODED_LEN - self.len;
-                if run.len() > room {
-                    // The byte after a full buffer makes the block too long.
-                    let used = at + room + 1;
-                    self.stats.bytes += used as u64;
-                    self.stats.length_errors += 1;
-                    self.stats.resyncs += 1;
-                    self.stats.discarded_bytes += MAX_ENCODED_LEN as u64 + 1;
-                    self.discarding = true;
-                    self.len = 0;
-                    return (used, Some(Err(FrameError::TooLong)));
-                }
-                self.buf[self.len..self.len + run.len()].copy_from_slice(run);
-                self.len += run.len();
-            }
-            let Some(d) = delimiter else {
-                break;
-            };
-            at += d + 1;
-            if self.discarding {
-                self.discarding = false;
-                self.len = 0;
-                continue;
-            }
-            if self.len == 0 {
-                // Empty block: senders may emit extra delimiters to flush a line.
-                continue;
-            }
-            self.stats.bytes += at as u64;
-            let outcome = self.finish_block();
-            self.len = 0;
-            return (at, Some(outcome));
+        let (used, outcome) = self.framer.push(bytes);
+        let tracker = &mut self.tracker;
+        let outcome = outcome.map(|framed| {
+            let frame = framed?;
+            let continuity = tracker.track(&frame.header)?;
+            Ok(DecodedFrame {
+                frame: *frame,
+                continuity,
+            })
+        });
+        self.refresh_stats();
+        (used, outcome)
+    }
+
+    /// The verdict on a frame that is already checked (read from a recording, say): the
+    /// stream tracking of [`Decoder::push`] without the framing.
+    pub fn track(&mut self, frame: &Frame) -> Result<Continuity, FrameError> {
+        let verdict = self.tracker.track(&frame.header);
+        self.refresh_stats();
+        verdict
+    }
+
+    fn refresh_stats(&mut self) {
+        self.stats = DecoderStats::from_parts(self.framer.stats(), self.tracker.stats());
+    }
+}
+
+impl DecoderStats {
+    /// The counters of a framer and the tracker it feeds, as one set.
+    pub fn from_parts(framer: &FramerStats, tracker: &TrackerStats) -> Self {
+        Self {
+            bytes: framer.bytes,
+            frames: tracker.frames,
+            crc_errors: framer.crc_errors,
+            cobs_errors: framer.cobs_errors,
+            length_errors: framer.length_errors,
+            format_errors: framer.format_errors,
+            resyncs: framer.resyncs,
+            discarded_bytes: framer.discarded_bytes,
+            gaps: tracker.gaps,
+            missing_samples: tracker.missing_samples,
+            missing_frames: tracker.missing_frames,
+            duplicates: tracker.duplicates,
+            reordered: tracker.reordered,
+            restarts: tracker.restarts,
+            sequence_mismatches: tracker.sequence_mismatches,
+            evicted_streams: tracker.evicted_streams,
         }
-        self.stats.bytes += bytes.len() as u64;
-        (bytes.len(), None)
-    }
-
-    fn reject(&mut self, e: FrameError) -> Result<DecodedFrame, FrameError> {
-        self.stats.resyncs += 1;
-        self.stats.discarded_bytes += self.len as u64 + 1;
-        match e {
-            FrameError::Cobs => self.stats.cobs_errors += 1,
-            FrameError::Invalid(ParseError::Crc { .. }) => self.stats.crc_errors += 1,
-            FrameError::Invalid(ParseError::TooShort { .. })
-            | FrameError::Invalid(ParseError::LengthMismatch { .. }) => {
-                self.stats.length_errors += 1
-            }
-            FrameError::Invalid(_) => self.stats.format_errors += 1,
-            _ => {}
-        }
-        Err(e)
-    }
-
-    fn finish_block(&mut self) -> Result<DecodedFrame, FrameError> {
-        let Some(decoded_len) = unstuff::decode_block(&self.buf, self.len, &mut self.frame_bytes)
-        else {
-            return self.reject(FrameError::Cobs);
-        };
-        let frame = match Frame::parse(&self.frame_bytes[..decoded_len]) {
-            Ok(f) => f,
-            Err(e) => return self.reject(FrameError::Invalid(e)),
-        };
-        self.check_continuity(frame)
-    }
-
-    fn check_continuity(&mut self, frame: Frame) -> Result<DecodedFrame, FrameError> {
-        self.tick += 1;
-        let tick = self.tick;
-        let h = frame.header;
-        let slot = self
-            .streams
-            .iter()
-            .position(|s| matches!(s, Some(s) if s.node_id == h.node_id && s.wheel == h.wheel));
-        let Some(index) = slot else {
-            let free = self.streams.iter().position(Option::is_none);
-            let index = free.unwrap_or_else(|| {
-                self.stats.evicted_streams += 1;
-                self.streams
-                    .iter()
-                    .enumerate()
-                    .min_by_key(|(_, s)| s.map_or(0, |s| s.last_used))
-                    .map_or(0, |(i, _)| i)
-            });
-            self.streams[index] = Some(StreamState::start(&frame, tick));
-            return Ok(self.deliver(frame, Continuity::First));
-        };
-        let Some(mut state) = self.streams[index] else {
-            return Ok(self.deliver(frame, Continuity::First));
-        };
-        state.last_used = tick;
-        let back = state.last_sequence.wrapping_sub(h.sequence);
-        let seen = back < REPLAY_WINDOW_FRAMES && state.seen & (1u64 << back) != 0;
-        let ahead = h.first_sample.wrapping_sub(state.next_sample) as i32;
-        let repeat_of_last = back == 0 && h.first_sample == state.last_first_sample;
-        // A STREAM_START frame that sits behind the stream inside the replay window is
-        // indistinguishable by its counters from the node's first frame arriving late; it is
-        // treated as late (or duplicate), so the chain is never fed time backwards. A real
-        // restart is recognised once the old stream is more than the window behind.
-        let plausibly_late = ahead < 0 && back < REPLAY_WINDOW_FRAMES;
-        let restart = if h.flags.contains(FrameFlags::STREAM_START) {
-            !repeat_of_last && !plausibly_late
-        } else {
-            ahead < 0 && ahead.unsigned_abs() > self.config.restart_after_samples
-        };
-        let continuity = if restart {
-            self.stats.restarts += 1;
-            state = StreamState::start(&frame, tick);
-            Continuity::Restart
-        } else if ahead < 0 {
-            let err = if seen {
-                self.stats.duplicates += 1;
-                FrameError::Duplicate {
-                    node_id: h.node_id,
-                    wheel: h.wheel,
-                    sequence: h.sequence,
-                }
-            } else {
-                if back < REPLAY_WINDOW_FRAMES {
-                    state.seen |= 1u64 << back;
-                }
-                self.stats.reordered += 1;
-                FrameError::Late {
-                    node_id: h.node_id,
-                    wheel: h.wheel,
-                    sequence: h.sequence,
-                }
-            };
-            self.streams[index] = Some(state);
-            return Err(err);
-        } else {
-            let step = h.sequence.wrapping_sub(state.last_sequence);
-            state.seen = if step >= REPLAY_WINDOW_FRAMES {
-                1
-            } else {
-                (state.seen << step) | 1
-            };
-            state.last_sequence = h.sequence;
-            state.last_first_sample = h.first_sample;
-            state.next_sample = h.first_sample.wrapping_add(u32::from(h.sample_count));
-            if ahead == 0 {
-                if step != 1 {
-                    self.stats.sequence_mismatches += 1;
-                }
-                Continuity::InOrder
-            } else {
-                let missing_frames = step.wrapping_sub(1);
-                self.stats.gaps += 1;
-                self.stats.missing_samples += u64::from(ahead.unsigned_abs());
-                self.stats.missing_frames += u64::from(missing_frames);
-                Continuity::Gap {
-                    missing_samples: ahead.unsigned_abs(),
-                    missing_frames,
-                }
-            }
-        };
-        self.streams[index] = Some(state);
-        Ok(self.deliver(frame, continuity))
-    }
-
-    fn deliver(&mut self, frame: Frame, continuity: Continuity) -> DecodedFrame {
-        self.stats.frames += 1;
-        DecodedFrame { frame, continuity }
     }
 }
 

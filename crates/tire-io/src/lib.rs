@@ -9,13 +9,17 @@
 //!
 //! * [`Encoder`] (node side) and the sans-io [`Decoder`] (receiver side) are `no_std` and
 //!   allocation-free: fixed buffers, bounded memory whatever the input, never a panic.
-//!   The decoder counts CRC failures, resyncs, gaps (with the number of missing samples),
-//!   duplicates and reordering in [`DecoderStats`].
+//!   The decoder is two stages: a [`framer::Framer`] (COBS, CRC, length and layout checks:
+//!   bytes → frames) and a [`track::StreamTracker`] (per-stream counters: gaps with the
+//!   number of missing samples, duplicates, reordering, restarts), which a recording's
+//!   frames enter directly. Both count what they see; [`DecoderStats`] holds both sets.
 //! * With feature `std` (default): [`serial::SerialSource`] (a tty read on its own thread
 //!   into a bounded queue, reopened with backoff when the device goes away),
 //!   [`record::Recorder`] / [`record::Replay`] (MCAP), [`node::SensorNode`] (a paced writer
 //!   that frames any iterator of [`RawSample`]s) and the JSON records of features and
 //!   estimates ([`records`]).
+//! * With feature `sim`: `sim`, simulated sensor nodes (tire-sim samples through the
+//!   encoder, onto a pseudo-terminal).
 //!
 //! Not implemented: a BLE source through BlueZ (an optional `ble` feature with the `bluer`
 //! crate was planned); today BLE data must arrive through a dongle or UART bridge as a
@@ -50,7 +54,9 @@
 pub mod airtime;
 pub mod decode;
 pub mod encode;
+pub mod framer;
 pub mod protocol;
+pub mod track;
 mod unstuff;
 
 #[cfg(feature = "std")]
@@ -61,6 +67,8 @@ pub mod record;
 pub mod records;
 #[cfg(feature = "std")]
 pub mod serial;
+#[cfg(feature = "sim")]
+pub mod sim;
 
 pub use decode::{
     Continuity, DEFAULT_STALE_AFTER_NS, DecodedFrame, Decoder, DecoderConfig, DecoderStats,

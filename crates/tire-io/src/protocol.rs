@@ -711,6 +711,36 @@ impl Frame {
     /// Parses and checks an un-stuffed frame: length, CRC, version, data id, sample count,
     /// sample rate and accelerometer range, in that order (so corruption shows as a CRC error).
     pub fn parse(bytes: &[u8]) -> Result<Self, ParseError> {
+        let mut frame = Self::placeholder();
+        frame.parse_from(bytes)?;
+        Ok(frame)
+    }
+
+    /// A frame of one zero sample in layout 1, to be overwritten by [`Frame::parse_from`].
+    pub(crate) const fn placeholder() -> Self {
+        Self {
+            header: FrameHeader {
+                version: PROTOCOL_VERSION,
+                data_id: DATA_ID_ADXL372_STRAIN,
+                node_id: 0,
+                wheel: WheelPosition::UNASSIGNED,
+                flags: FrameFlags::empty(),
+                sequence: 0,
+                sample_rate_hz: 1,
+                first_sample: 0,
+                sample_count: 1,
+            },
+            samples: [RawSample {
+                accel_counts: [0; 3],
+                strain_counts: 0,
+            }; MAX_SAMPLES_PER_FRAME],
+        }
+    }
+
+    /// [`Frame::parse`] into `self`, reusing its storage (a receiver keeps one frame rather
+    /// than building and moving a new one per frame). On error `self` still holds a frame of
+    /// its old header, but its samples may have been overwritten.
+    pub(crate) fn parse_from(&mut self, bytes: &[u8]) -> Result<(), ParseError> {
         let len = bytes.len();
         if len < MIN_FRAME_LEN {
             return Err(ParseError::TooShort { len });
@@ -743,19 +773,25 @@ impl Frame {
         if header.sample_rate_hz == 0 {
             return Err(ParseError::ZeroSampleRate);
         }
-        let mut samples = [RawSample::default(); MAX_SAMPLES_PER_FRAME];
-        for (i, (slot, chunk)) in samples
-            .iter_mut()
-            .zip(body[HEADER_LEN..].chunks_exact(step))
-            .enumerate()
-        {
-            *slot = layout.read_sample(chunk);
-            // Layout 2's 12-bit fields cannot leave the range; layout 1's i16 can.
-            if !slot.accel_in_range() {
-                return Err(ParseError::SampleOutOfRange { index: i as u8 });
+        let wire = body[HEADER_LEN..].chunks_exact(step);
+        match layout {
+            Layout::Full => {
+                for (i, (slot, chunk)) in self.samples.iter_mut().zip(wire).enumerate() {
+                    *slot = RawSample::read_from(chunk);
+                    if !slot.accel_in_range() {
+                        return Err(ParseError::SampleOutOfRange { index: i as u8 });
+                    }
+                }
+            }
+            // 12-bit fields cannot leave the range.
+            Layout::Compact => {
+                for (slot, chunk) in self.samples.iter_mut().zip(wire) {
+                    *slot = Layout::Compact.read_sample(chunk);
+                }
             }
         }
-        Ok(Self { header, samples })
+        self.header = header;
+        Ok(())
     }
 
     /// COBS-encodes the frame and appends the `0x00` delimiter; returns the wire length.

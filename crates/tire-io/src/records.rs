@@ -1,20 +1,26 @@
 //! JSON records for MCAP channels of features and estimates (plottable in Foxglove).
 //!
-//! These are plain serde structs so that tire-io depends on neither tire-dsp nor tire-nn:
-//! callers convert their `FeatureVector` / `FrictionEstimate` into them. Field names carry
-//! units; the JSON Schemas ([`FEATURES_JSON_SCHEMA`], [`ESTIMATE_JSON_SCHEMA`]) name the
-//! paper's symbols (`V`, `eps_peak`, `W`, `A_pp`, `sigma`) and the units in each description.
+//! Plain serde structs, built in one place ([`RecordedEstimate::records`]) by every producer
+//! (`tire sim --out`, the daemon's `--record`), so that one schema has one meaning: `time_s`
+//! is always the pass's contact-patch entry on the stream's sample clock (the node's sample
+//! counter divided by the sample rate), in both records. When the estimate became available
+//! is the MCAP `log_time` the producer writes with. Field names carry units; the JSON Schemas
+//! ([`FEATURES_JSON_SCHEMA`], [`ESTIMATE_JSON_SCHEMA`]) name the paper's symbols (`V`,
+//! `eps_peak`, `W`, `A_pp`, `sigma`) and the units in each description.
 
 use serde::{Deserialize, Serialize};
+use tire_dsp::FeatureVector;
 
-/// The five features of one contact-patch pass (SPEC §3), in network input order.
+use crate::protocol::WheelPosition;
+
+/// The five features of one contact-patch pass (`docs/method.md`), in network input order.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FeatureRecord {
     /// Wheel position (`0` FL, `1` FR, `2` RL, `3` RR).
     pub wheel: u8,
     /// Node id of the stream the pass came from.
     pub node_id: u16,
-    /// Time of the pass (patch entry), s on the stream's sample clock.
+    /// Contact-patch entry of the pass, s on the stream's sample clock.
     pub time_s: f64,
     /// `V`: vehicle speed, m/s.
     pub speed_mps: f32,
@@ -26,7 +32,8 @@ pub struct FeatureRecord {
     pub accel_pp_mps2: f32,
     /// `sigma`: standard deviation of the high-frequency residual, m/s².
     pub sigma_mps2: f32,
-    /// Pass flags as raw bits (meaning defined by the producer, e.g. tire-dsp `PassFlags`).
+    /// Flag bits of the estimate made from these features (the same bits as
+    /// [`EstimateRecord::flags`]).
     pub flags: u32,
 }
 
@@ -37,18 +44,72 @@ pub struct EstimateRecord {
     pub wheel: u8,
     /// Node id of the stream.
     pub node_id: u16,
-    /// Time the estimate refers to, s on the stream's sample clock.
+    /// Contact-patch entry of the pass the estimate was made from, s on the stream's sample
+    /// clock (the same as `features.time_s`).
     pub time_s: f64,
     /// Estimated friction coefficient μ, 0..1.
     pub mu: f32,
     /// Confidence, 0..1.
     pub confidence: f32,
-    /// Estimate flags as raw bits (e.g. tire-nn `EstimateFlags`).
+    /// Estimate flags as raw bits: tire-nn `EstimateFlags` in the low 16 bits, and the
+    /// daemon's source conditions above them when the daemon recorded it (as published).
     pub flags: u32,
     /// Names of the set flags, for people reading the recording.
     pub flag_names: Vec<String>,
     /// The features the estimate was made from.
     pub features: FeatureRecord,
+}
+
+/// What one estimate is recorded from, filled by each producer from its own types; the one
+/// place the feature and estimate records are built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedEstimate<'a> {
+    /// Wheel of the stream.
+    pub wheel: WheelPosition,
+    /// Node id of the stream.
+    pub node_id: u16,
+    /// Contact-patch entry of the pass, s on the stream's sample clock (the node's sample
+    /// counter divided by the sample rate).
+    pub entry_s: f64,
+    /// The pass's features as the network saw them (before clamping).
+    pub features: &'a FeatureVector,
+    /// Estimated μ.
+    pub mu: f32,
+    /// Confidence.
+    pub confidence: f32,
+    /// Flag bits, as [`EstimateRecord::flags`] describes.
+    pub flags: u32,
+    /// Names of the set flags, from the flag type that defines `flags`.
+    pub flag_names: Vec<String>,
+}
+
+impl RecordedEstimate<'_> {
+    /// The feature record and the estimate record (which embeds the former).
+    pub fn records(self) -> (FeatureRecord, EstimateRecord) {
+        let f = self.features;
+        let features = FeatureRecord {
+            wheel: self.wheel.0,
+            node_id: self.node_id,
+            time_s: self.entry_s,
+            speed_mps: f.speed_mps,
+            strain_peak_ue: f.strain_peak_ue,
+            contact_length_m: f.contact_length_m,
+            accel_pp_mps2: f.accel_pp_mps2,
+            sigma_mps2: f.sigma_mps2,
+            flags: self.flags,
+        };
+        let estimate = EstimateRecord {
+            wheel: self.wheel.0,
+            node_id: self.node_id,
+            time_s: self.entry_s,
+            mu: self.mu,
+            confidence: self.confidence,
+            flags: self.flags,
+            flag_names: self.flag_names,
+            features,
+        };
+        (features, estimate)
+    }
 }
 
 /// A record field that is NaN or infinite (JSON has no such numbers; serde_json would write
@@ -126,13 +187,13 @@ macro_rules! feature_properties {
     () => {
         r#""wheel": { "type": "integer", "minimum": 0, "maximum": 255, "description": "wheel position: 0 FL, 1 FR, 2 RL, 3 RR" },
     "node_id": { "type": "integer", "minimum": 0, "maximum": 65535, "description": "sensor node id" },
-    "time_s": { "type": "number", "description": "time of the pass (patch entry) on the stream's sample clock, s" },
+    "time_s": { "type": "number", "description": "contact-patch entry of the pass on the stream's sample clock, s" },
     "speed_mps": { "type": "number", "description": "V: vehicle speed, m/s" },
     "strain_peak_ue": { "type": "number", "description": "eps_peak: peak absolute strain of the pass, microstrain" },
     "contact_length_m": { "type": "number", "description": "W: contact-patch length along the rolling direction, m" },
     "accel_pp_mps2": { "type": "number", "description": "A_pp: peak-to-peak smoothed radial acceleration over the pass window, m/s^2" },
     "sigma_mps2": { "type": "number", "description": "sigma: standard deviation of raw minus smoothed radial acceleration, m/s^2" },
-    "flags": { "type": "integer", "minimum": 0, "description": "pass flag bits" }"#
+    "flags": { "type": "integer", "minimum": 0, "description": "flag bits of the estimate made from these features" }"#
     };
 }
 
@@ -170,7 +231,7 @@ pub const ESTIMATE_JSON_SCHEMA: &str = concat!(
   "properties": {
     "wheel": { "type": "integer", "minimum": 0, "maximum": 255, "description": "wheel position: 0 FL, 1 FR, 2 RL, 3 RR" },
     "node_id": { "type": "integer", "minimum": 0, "maximum": 65535, "description": "sensor node id" },
-    "time_s": { "type": "number", "description": "time the estimate refers to on the stream's sample clock, s" },
+    "time_s": { "type": "number", "description": "contact-patch entry of the pass the estimate was made from, on the stream's sample clock, s" },
     "mu": { "type": "number", "minimum": 0, "maximum": 1, "description": "estimated friction coefficient" },
     "confidence": { "type": "number", "minimum": 0, "maximum": 1, "description": "confidence of the estimate" },
     "flags": { "type": "integer", "minimum": 0, "description": "estimate flag bits" },

@@ -417,6 +417,39 @@ impl Scenario {
         self
     }
 
+    /// The same run seen from a wheel `offset_m` behind the front axle (the wheelbase for a
+    /// rear wheel): it starts that much further back, so it meets every road feature later.
+    ///
+    /// The simulator has no vehicle model (each wheel brakes at μ·g of its own surface), so
+    /// the rear wheel replays the front wheel's run delayed by the offset: it brakes at the
+    /// same road position and reaches the same surfaces at the same speed. Braking both axles
+    /// at the same moment instead would stop a rear wheel that brakes on cement before it ever
+    /// reaches the paper's snow. A constant-speed run is lengthened by the time the offset
+    /// takes, so the rear wheel covers the front wheel's road. The braking load transfer is a
+    /// front-wheel model, so a wheel behind the axle runs without it.
+    pub fn behind_front_axle(mut self, offset_m: f64) -> Scenario {
+        if offset_m <= 0.0 {
+            return self;
+        }
+        self.start_position_m -= offset_m;
+        if let SpeedProfile::Constant { speed_mps } = self.speed {
+            self.duration_s += offset_m / speed_mps.max(0.1);
+        }
+        self.vehicle.load_transfer = false;
+        self
+    }
+
+    /// The run as wheel `wheel` sees it (0 front left, 1 front right, 2 rear left, 3 rear
+    /// right): a rear wheel is [`Scenario::behind_front_axle`] by the vehicle's wheelbase.
+    pub fn for_wheel(self, wheel: u8) -> Scenario {
+        let offset_m = if wheel >= 2 {
+            self.vehicle.wheelbase_m
+        } else {
+            0.0
+        };
+        self.behind_front_axle(offset_m)
+    }
+
     /// Number of samples the run produces at most.
     pub fn max_samples(&self) -> u64 {
         (self.duration_s * self.sample_rate_hz).floor() as u64

@@ -10,7 +10,8 @@ use std::time::{Duration, Instant};
 
 use serialport::{SerialPort, TTYPort};
 use tire_daemon::gatt::NodeIdentity;
-use tire_io::{Encoder, EncoderConfig, RawSample, WheelPosition};
+use tire_io::sim::raw_sample;
+use tire_io::{Encoder, EncoderConfig, Layout, WheelPosition};
 use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
 /// A private message bus, killed on drop.
@@ -92,10 +93,9 @@ impl NodeFrames {
             duration_s,
             seed,
         );
-        let sim = Simulator::new(&scenario).unwrap().map(|s| RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-        });
+        let sim = Simulator::new(&scenario)
+            .unwrap()
+            .map(|s| raw_sample(&s, Layout::Full));
         let mut encoder = Encoder::new(EncoderConfig {
             node_id,
             wheel: WheelPosition(wheel),

@@ -2,7 +2,7 @@
 //! writes real-time frames into a pseudo-terminal and damages its own byte stream on purpose,
 //! keeping an exact log of which samples can no longer reach the daemon, plus a recorder of
 //! everything the daemon publishes. Daemon start/stop and service names come from
-//! `tests/common` (the daemon agent's helpers).
+//! `tests/common`.
 #![allow(dead_code)]
 
 use std::io::Write;
@@ -15,8 +15,9 @@ use std::time::{Duration, Instant};
 use serialport::{SerialPort, TTYPort};
 use tire_daemon::payload::{DaemonStatus, FrictionEstimate, flags};
 use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
+use tire_io::sim::raw_sample;
 use tire_io::{
-    Encoder, EncoderConfig, Frame, FrameFlags, MAX_WIRE_FRAME_LEN, RawSample, WheelPosition,
+    Encoder, EncoderConfig, Frame, FrameFlags, Layout, MAX_WIRE_FRAME_LEN, RawSample, WheelPosition,
 };
 use tire_sim::{Road, Scenario, Simulator, SurfaceKind};
 
@@ -292,10 +293,7 @@ fn run_node(
     let mut sim = Simulator::new(&scenario)
         .unwrap()
         .step_by(decimate)
-        .map(|s| RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::from_si([0.0; 3], s.strain_ue).strain_counts,
-        });
+        .map(|s| raw_sample(&s, Layout::Full));
     let mut encoder = Encoder::new(EncoderConfig {
         node_id: 0x7700 + u16::from(spec.wheel),
         wheel: WheelPosition(spec.wheel),

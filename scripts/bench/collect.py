@@ -109,9 +109,21 @@ def main() -> int:
                  fmt_ns(r) + (f" (load-time form is {r / s:.2f}× faster)" if r and s else ""), crit_cmd.format(b="stages")))
     rows.append(("Inference, batch of 1024, per vector", "—", fmt_ns(per("inference/batch/1024")), crit_cmd.format(b="stages")))
     pf, pb = per("decode/per_frame"), per("decode/per_byte")
-    rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "≥ 1 GB/s",
-                 f"{fmt_ns(pf)} / {fmt_ns(pb)}" + (f" ({1e3 / pb:.0f} MB/s; {verdict(pb <= 1.0)})" if pb else ""),
+    rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "—",
+                 f"{fmt_ns(pf)} / {fmt_ns(pb)}" + (f" ({1e3 / pb:.0f} MB/s)" if pb else ""),
                  crit_cmd.format(b="stages")))
+    # Decode speed: tire-io's own bench, one simulated wheel per layout, framer alone beside.
+    codec_cmd = ("`cargo bench -p tire-io --features sim --bench codec -- --warm-up-time 1 "
+                 "--measurement-time 2 decode_stream`")
+    for layout, label in (("layout1", "layout 1, 27 samples per frame"), ("layout2", "layout 2, 74 samples per frame")):
+        d, f = per(f"decode_stream/{layout}/decoder"), per(f"decode_stream/{layout}/framer")
+        text = "missing"
+        if d:
+            text = f"{fmt_ns(d)} per byte ({1e3 / d:.0f} MB/s; {verdict(d <= 1.0)})"
+            if f:
+                text += f"; framer alone {fmt_ns(f)} per byte ({1e3 / f:.0f} MB/s)"
+        rows.append((f"Decoder (`Framer` + `StreamTracker`: COBS, CRC-32C, checks, continuity), one simulated wheel, {label}",
+                     "≥ 1 GB/s", text, codec_cmd))
     hw, sw = per("crc32c/frame_crc"), per("crc32c/software")
     rows.append(("CRC-32C of a full frame (236 B): `frame_crc` (CPU instruction where present) / software slice-by-16, same run", "—",
                  (f"{fmt_ns(hw * 236)} / {fmt_ns(sw * 236)} (instruction path {sw / hw:.1f}× faster)" if hw and sw else "missing"),

@@ -4,6 +4,10 @@
 //! the figure to compare (the bytes differ). `crc32c_full_frame` compares, in the same run, the
 //! CRC the decoder uses (`frame_crc`: the CPU instruction where there is one) with the portable
 //! software path (`FRAME_CRC`, slice-by-16) on a frame of the largest length (`MAX_FRAME_LEN`).
+//! `decode_stream` is the decode-speed figure of docs/performance.md: one simulated wheel
+//! (tire-sim, 50 km/h, 1 s) in full frames of each layout, fed in one call, per byte; the
+//! framer alone (no stream tracking, no copy of the frame out) is measured beside it:
+//! `cargo bench -p tire-io --features sim --bench codec -- decode_stream`.
 
 // Thread CPU time, as the workspace benches measure (the machine is shared).
 #[path = "../../../benches/cpu_time/mod.rs"]
@@ -11,10 +15,14 @@ mod cpu_time;
 
 use cpu_time::ThreadCpuTime;
 
-use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
+use tire_io::framer::Framer;
+use tire_io::node::Pacing;
 use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
+use tire_io::sim::sensor_node;
 use tire_io::{Decoder, Encoder, EncoderConfig, Layout, RawSample, WheelPosition};
+use tire_sim::{Scenario, Simulator};
 
 /// One second of four interleaved wheels (8000 samples each), as wire bytes.
 fn four_wheel_second(layout: Layout) -> Vec<u8> {
@@ -80,6 +88,65 @@ fn decode_layout(c: &mut Criterion<ThreadCpuTime>, layout: Layout, name: &str) {
     group.finish();
 }
 
+/// One simulated second of one wheel at 50 km/h in full frames of `layout`, as wire bytes.
+fn simulated_wire(layout: Layout) -> Vec<u8> {
+    let mut scenario = Scenario::paper_constant(50.0, 11);
+    scenario.duration_s = 1.0;
+    let config = EncoderConfig::full_frames(layout);
+    let mut wire = Vec::new();
+    sensor_node(
+        &mut wire,
+        Pacing::Unpaced,
+        [(config, Simulator::new(&scenario).unwrap())],
+    )
+    .unwrap()
+    .run(None)
+    .unwrap();
+    wire
+}
+
+fn decode_stream(c: &mut Criterion<ThreadCpuTime>) {
+    let mut group = c.benchmark_group("decode_stream");
+    for (layout, name) in [(Layout::Full, "layout1"), (Layout::Compact, "layout2")] {
+        let wire = simulated_wire(layout);
+        group.throughput(Throughput::Bytes(wire.len() as u64));
+        group.bench_function(BenchmarkId::new(name, "decoder"), |b| {
+            b.iter_batched_ref(
+                Decoder::default,
+                |d| {
+                    let mut samples = 0usize;
+                    for f in d.feed(black_box(&wire)).flatten() {
+                        samples += f.frame.samples().len();
+                    }
+                    assert_eq!(samples, 8000);
+                    samples
+                },
+                BatchSize::SmallInput,
+            )
+        });
+        group.bench_function(BenchmarkId::new(name, "framer"), |b| {
+            b.iter_batched_ref(
+                Framer::new,
+                |framer| {
+                    let mut samples = 0usize;
+                    let mut rest = black_box(&wire[..]);
+                    while !rest.is_empty() {
+                        let (used, outcome) = framer.push(rest);
+                        rest = &rest[used..];
+                        if let Some(Ok(frame)) = outcome {
+                            samples += frame.samples().len();
+                        }
+                    }
+                    assert_eq!(samples, 8000);
+                    samples
+                },
+                BatchSize::SmallInput,
+            )
+        });
+    }
+    group.finish();
+}
+
 fn encode(c: &mut Criterion<ThreadCpuTime>) {
     let mut group = c.benchmark_group("encode_1_wheel");
     group.throughput(Throughput::Elements(8000));
@@ -118,6 +185,6 @@ fn crc(c: &mut Criterion<ThreadCpuTime>) {
 criterion_group! {
     name = benches;
     config = cpu_time::criterion();
-    targets = decode, crc, encode
+    targets = decode_stream, decode, crc, encode
 }
 criterion_main!(benches);

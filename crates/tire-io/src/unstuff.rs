@@ -21,6 +21,9 @@ pub(crate) const COPY_WIDTH: usize = 32;
 #[inline]
 pub(crate) fn decode_block(src: &[u8], len: usize, out: &mut [u8]) -> Option<usize> {
     let len = len.min(src.len()).min(out.len());
+    if (1..=SHORT_BLOCK).contains(&len) {
+        return decode_short_block(&src[..len], out);
+    }
     let (mut read, mut written) = (0, 0);
     while read < len {
         let code = usize::from(src[read]);
@@ -46,6 +49,34 @@ pub(crate) fn decode_block(src: &[u8], len: usize, out: &mut [u8]) -> Option<usi
         }
     }
     Some(written)
+}
+
+/// Longest block that cannot hold a `0xFF` code (254 data bytes without a zero need a
+/// 255-byte block); every frame of both layouts is one.
+const SHORT_BLOCK: usize = 254;
+
+/// [`decode_block`] for a block of at most [`SHORT_BLOCK`] bytes. Without `0xFF` codes every
+/// code byte but the first stands for a zero one place earlier in the output, so the output is
+/// the block shifted by one (one move), with a zero stored at each code's place: the walk along
+/// the codes does one store per run instead of one move per run.
+#[inline]
+fn decode_short_block(block: &[u8], out: &mut [u8]) -> Option<usize> {
+    let len = block.len();
+    out[..len - 1].copy_from_slice(&block[1..]);
+    let mut read = usize::from(block[0]);
+    if read == 0 || read > len {
+        return None;
+    }
+    while read < len {
+        let code = usize::from(block[read]);
+        let next = read + code;
+        if code == 0 || next > len {
+            return None;
+        }
+        out[read - 1] = 0;
+        read = next;
+    }
+    Some(len - 1)
 }
 
 #[cfg(test)]

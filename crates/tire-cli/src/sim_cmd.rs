@@ -199,11 +199,12 @@ pub fn wheel_scenario(a: &SimArgs, k: u8) -> Result<Scenario, Box<dyn Error>> {
         };
     }
     s.sample_rate_hz = f64::from(a.sample_rate_hz);
+    // Rear wheels one wheelbase behind, braking where the front wheels brake. A duration
+    // given on the command line holds for every wheel.
+    s = s.for_wheel(k);
     if let Some(d) = a.duration_s {
         s.duration_s = d;
     }
-    // Rear wheels one wheelbase behind, braking where the front wheels brake.
-    s = s.for_wheel(k);
     if a.nominal {
         s = s.without_nuisance();
     }

@@ -147,6 +147,8 @@ fn bit_for_bit(samples: &[RawSample]) -> usize {
 struct Bounds {
     strain_peak_ue: f32,
     mu: f32,
+    /// Patch entry (the records' `time_s`), s: within one sample period.
+    entry_s: f64,
 }
 
 // The two layouts round the same µε value to 0.5 µε and to 1 µε: the samples differ by at
@@ -159,6 +161,7 @@ struct Bounds {
 const BOUNDS: Bounds = Bounds {
     strain_peak_ue: 1.5,
     mu: 0.005,
+    entry_s: 1.0 / 8000.0,
 };
 
 #[test]
@@ -269,7 +272,13 @@ fn recorded_layout_2_runs_replay_bit_for_bit_and_match_layout_1_within_the_round
     // And the recorded layout-1 and layout-2 estimates of FL agree within the rounding.
     assert_eq!(recorded1[0].len(), rec.len());
     for (a, b) in recorded1[0].iter().zip(rec) {
-        assert_eq!(a.time_s, b.time_s);
+        // `time_s` is the refined patch entry, which the strain rounding may move a little.
+        assert!(
+            (a.time_s - b.time_s).abs() <= BOUNDS.entry_s,
+            "{} vs {}",
+            a.time_s,
+            b.time_s
+        );
         assert!((a.mu - b.mu).abs() <= BOUNDS.mu, "{} vs {}", a.mu, b.mu);
         assert!(
             (a.features.strain_peak_ue - b.features.strain_peak_ue).abs() <= BOUNDS.strain_peak_ue

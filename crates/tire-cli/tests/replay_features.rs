@@ -73,7 +73,8 @@ fn replayed_frames_reproduce_the_recorded_features_bit_for_bit() {
             assert_eq!(e.mu.to_bits(), rec.mu.to_bits());
             assert_eq!(e.confidence.to_bits(), rec.confidence.to_bits());
             assert_eq!(u32::from(e.flags.bits()), rec.flags);
-            assert_eq!(e.time_s.to_bits(), rec.time_s.to_bits());
+            // The records carry the pass's patch entry (the stream starts at sample 0).
+            assert_eq!(e.patch.entry_s.to_bits(), rec.time_s.to_bits());
         }
     }
 }

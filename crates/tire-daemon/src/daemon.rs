@@ -645,18 +645,27 @@ impl Daemon {
                 let index = wheel.index() as usize;
                 let bytes: &[u8] = match &item {
                     Input::Bytes { bytes, .. } => bytes,
-                    Input::Frame(frame) => frame.as_bytes(),
                     Input::Notification(n) => n.bytes(),
-                    Input::State(..) | Input::Log(_) => &[],
+                    Input::Frame(_) | Input::State(..) | Input::Log(_) => &[],
                 };
-                if !bytes.is_empty() {
+                let recorded = match &item {
+                    Input::Frame(frame) => Some(frame),
+                    _ => None,
+                };
+                if !bytes.is_empty() || recorded.is_some() {
                     // A panic inside one wheel's chain (a bug: the chain is written not to
                     // panic on any input) must not stop the other wheels: it is caught, that
                     // wheel's chain starts afresh, and the next estimate carries GAP.
                     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        wheel.process_bytes(bytes, received_ns, &mut |event| {
+                        let mut on_event = |event: WheelEvent<'_>| {
                             sinks.on_event(index, event, received_ns, receive_ns, taken_ns)
-                        })
+                        };
+                        match recorded {
+                            Some(frame) => {
+                                wheel.process_recorded_frame(frame, received_ns, &mut on_event)
+                            }
+                            None => wheel.process_bytes(bytes, received_ns, &mut on_event),
+                        }
                     }));
                     if result.is_err() {
                         wheel.reset_after_fault();

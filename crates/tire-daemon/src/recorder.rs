@@ -4,9 +4,9 @@
 use std::sync::mpsc::{self, SyncSender};
 use std::thread::JoinHandle;
 
-use tire_io::Frame;
+use tire_io::{Frame, WheelPosition};
 use tire_io::record::{RecordError, Recorder, RecorderStats};
-use tire_io::records::{EstimateRecord, FeatureRecord};
+use tire_io::records::RecordedEstimate;
 use tire_nn::FrictionEstimate;
 
 use crate::daemon::DaemonError;
@@ -50,27 +50,17 @@ pub(crate) fn spawn_recorder(
                         chain,
                         published,
                     } => {
-                        let features = FeatureRecord {
-                            wheel: published.wheel as u8,
+                        let (features, estimate) = RecordedEstimate {
+                            wheel: WheelPosition(published.wheel as u8),
                             node_id,
-                            time_s: published.sensor_time_s(),
-                            speed_mps: chain.features.speed_mps,
-                            strain_peak_ue: chain.features.strain_peak_ue,
-                            contact_length_m: chain.features.contact_length_m,
-                            accel_pp_mps2: chain.features.accel_pp_mps2,
-                            sigma_mps2: chain.features.sigma_mps2,
-                            flags: u32::from(chain.flags.bits()),
-                        };
-                        let estimate = EstimateRecord {
-                            wheel: published.wheel as u8,
-                            node_id,
-                            time_s: published.sensor_time_s(),
+                            entry_s: published.sensor_time_s(),
+                            features: &chain.features,
                             mu: published.mu,
                             confidence: published.confidence,
                             flags: published.flags,
                             flag_names: flags::names(published.flags).map(str::to_owned).collect(),
-                            features,
-                        };
+                        }
+                        .records();
                         // Features of a degenerate pass can be non-finite; the recorder
                         // refuses and counts them, which is what we want.
                         let _ = recorder.write_features(log_time_ns, &features);

@@ -6,12 +6,12 @@
 //!   (`crate::ble`); each notification reaches the loop through a queue with its receive time
 //!   and goes to the same decoder as serial bytes;
 //! - **sim** (cargo feature `sim`): the built-in simulated sensor node. A thread runs
-//!   [`tire_sim::Simulator`] through [`tire_io::node::SensorNode`] (frame encoder, paced at
-//!   8 kHz) into the master of a pseudo-terminal; the wheel then reads the pty *slave* as a
-//!   serial device, so everything from the tty onward is the production path;
+//!   [`tire_sim::Simulator`] through [`tire_io::sim::SimulatedNode`] (frame encoder, paced at
+//!   8 kHz, onto a pseudo-terminal); the wheel then reads the pty *slave* as a serial device,
+//!   so everything from the tty onward is the production path;
 //! - **mcap**: a recording replayed by one thread per file (at recorded pace or as fast as
-//!   possible), frames re-encoded to wire bytes so they pass the same decoder and continuity
-//!   checks as live data.
+//!   possible). Its frames were checked when read, so they skip the framing and go straight
+//!   to the wheel decoder's stream tracking (gaps, duplicates, restarts), as live frames do.
 //!
 //! The threaded sources wake the loop through the poller's [`Waker`] after queueing input.
 
@@ -23,7 +23,7 @@ use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use tire_io::WireFrame;
+use tire_io::Frame;
 use tire_io::record::{Pace, Replay};
 use tire_io::serial::{DeviceRead, SerialConfig, SerialDevice, SourceEvent};
 
@@ -45,7 +45,7 @@ pub enum SourceError {
         /// Wheel name.
         wheel: String,
         /// Cause.
-        source: serialport::Error,
+        source: tire_io::serial::SerialError,
     },
     /// The simulator scenario is invalid.
     #[cfg(feature = "sim")]
@@ -107,8 +107,8 @@ pub enum SourceError {
 #[derive(Debug)]
 #[allow(clippy::large_enum_variant)]
 pub enum ReplayMessage {
-    /// One frame as wire bytes.
-    Frame(WireFrame),
+    /// One recorded frame (checked when it was read; the wheel's decoder tracks its stream).
+    Frame(Frame),
     /// The recording ended.
     Finished,
     /// The recording could not be read further.
@@ -127,8 +127,8 @@ pub enum Input<'a> {
         /// ([`crate::monotonic_ns`]): the bytes were in the kernel by then.
         ready_ns: u64,
     },
-    /// One re-encoded recorded frame.
-    Frame(WireFrame),
+    /// One recorded frame, for the wheel's stream tracking (it needs no framing).
+    Frame(Frame),
     /// One BLE notification with its receive time.
     Notification(Notification),
     /// A state change, with a line for the log.
@@ -572,7 +572,7 @@ fn run_replay<R: std::io::Read>(
             Ok((_, frame)) => {
                 let wheel = frame.header.wheel.0;
                 if let Some((_, tx)) = senders.iter().find(|(w, _)| *w == wheel) {
-                    send(tx, ReplayMessage::Frame(WireFrame::new(frame)));
+                    send(tx, ReplayMessage::Frame(frame));
                 }
             }
             // One unparsable frame message is a lost frame, as a CRC error is on a serial
@@ -607,10 +607,10 @@ mod sim {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::time::Duration;
 
-    use serialport::{SerialPort, TTYPort};
-    use tire_io::node::{Pacing, SensorNode};
-    use tire_io::{EncoderConfig, Layout, RawSample, WheelPosition};
-    use tire_sim::{Scenario, SpeedProfile};
+    use tire_io::node::Pacing;
+    use tire_io::sim::SimulatedNode;
+    use tire_io::{EncoderConfig, Layout, WheelPosition};
+    use tire_sim::Scenario;
 
     use super::{SourceError, SourceThreads};
     use crate::config::SimScenario;
@@ -622,11 +622,15 @@ mod sim {
         plan: SimPlan,
         threads: &mut SourceThreads,
     ) -> Result<PathBuf, SourceError> {
-        let (master, slave) = TTYPort::pair().map_err(|source| SourceError::Pty {
-            wheel: wheel.to_owned(),
-            source,
+        // A write that cannot complete within a second means nobody reads the slave; the node
+        // drops that frame (as a radio would) and goes on.
+        let node = SimulatedNode::create(Duration::from_secs(1)).map_err(|source| {
+            SourceError::Pty {
+                wheel: wheel.to_owned(),
+                source,
+            }
         })?;
-        let slave_path = PathBuf::from(slave.name().unwrap_or_default());
+        let slave_path = node.path().to_path_buf();
         // Check the scenario now, so a bad one stops start-up instead of a thread.
         plan.scenario_for(0).map_err(|source| SourceError::Sim {
             wheel: wheel.to_owned(),
@@ -636,7 +640,7 @@ mod sim {
         let name = format!("sim node {wheel}");
         let t = std::thread::Builder::new()
             .name(name.clone())
-            .spawn(move || plan.run(master, slave, &stop))
+            .spawn(move || plan.run(node, &stop))
             .map_err(|source| SourceError::Spawn { name, source })?;
         threads.threads.push(t);
         Ok(slave_path)
@@ -668,13 +672,9 @@ mod sim {
             )
         }
 
-        /// Thread body: one SensorNode per run into the pty master; a new run starts a new
-        /// encoder (the receiver sees a node restart).
-        fn run(self, master: TTYPort, slave: TTYPort, stop: &AtomicBool) {
-            let mut master = master;
-            // A write that cannot complete within a second means nobody reads the slave; the
-            // node drops that frame (as a radio would) and goes on.
-            let _ = master.set_timeout(Duration::from_secs(1));
+        /// Thread body: one run after another into the node's pty; a new run starts new
+        /// encoders (the receiver sees a node restart).
+        fn run(self, mut node: SimulatedNode, stop: &AtomicBool) {
             let mut run = 0u64;
             loop {
                 if stop.load(Ordering::Relaxed) {
@@ -686,22 +686,13 @@ mod sim {
                 let Ok(sim) = tire_sim::Simulator::new(&scenario) else {
                     break;
                 };
-                let layout = self.layout;
-                let samples = sim.map(move |s| RawSample {
-                    accel_counts: s.accel_counts,
-                    strain_counts: layout.strain_counts_from_ue(s.strain_ue),
-                });
                 let config = EncoderConfig {
                     node_id: 0x5100 + u16::from(self.wheel),
                     wheel: WheelPosition(self.wheel),
                     sample_rate_hz: self.sample_rate_hz as u16,
-                    ..EncoderConfig::full_frames(layout)
+                    ..EncoderConfig::full_frames(self.layout)
                 };
-                let node = match SensorNode::new(&mut master, self.pacing).stream(config, samples) {
-                    Ok(n) => n,
-                    Err(_) => break,
-                };
-                if node.run(Some(stop)).is_err() {
+                if node.run(self.pacing, [(config, sim)], Some(stop)).is_err() {
                     break;
                 }
                 run += 1;
@@ -709,12 +700,12 @@ mod sim {
                     break;
                 }
             }
-            // Keep the pty open until stopped, so the reader sees silence (stale), not a hang-up,
-            // when a finite run ends.
+            // Keep the pty open until stopped, so the reader sees silence (stale), not a
+            // hang-up, when a finite run ends.
             while !stop.load(Ordering::Relaxed) {
                 std::thread::sleep(Duration::from_millis(20));
             }
-            drop(slave);
+            drop(node);
         }
     }
 
@@ -722,11 +713,7 @@ mod sim {
     /// public so that tests can rebuild the ground truth of what the daemon was fed.
     ///
     /// The seed advances per run so laps differ. A wheel `axle_offset_m` behind the front axle
-    /// starts that much further back and so meets every road feature later. The simulator has no
-    /// vehicle model (each wheel brakes at μ·g of its own surface), so a rear wheel replays the
-    /// front wheel's run delayed by the wheelbase: it brakes at the same road position, 3.2 m
-    /// before the snow. Braking both axles at the same moment would stop a rear wheel that brakes
-    /// on cement before it ever reaches the snow.
+    /// replays the front wheel's run that much later ([`Scenario::behind_front_axle`]).
     pub fn simulated_scenario(
         scenario: SimScenario,
         speed_kmh: f32,
@@ -742,11 +729,7 @@ mod sim {
             SimScenario::PaperConstant => Scenario::paper_constant(v, seed),
         };
         s.sample_rate_hz = f64::from(sample_rate_hz);
-        let offset = f64::from(axle_offset_m);
-        s.start_position_m -= offset;
-        if offset > 0.0 && matches!(s.speed, SpeedProfile::Constant { .. }) {
-            s.duration_s += offset / tire_sim::kmh_to_mps(v).max(0.1);
-        }
+        let s = s.behind_front_axle(f64::from(axle_offset_m));
         tire_sim::Simulator::new(&s)?;
         Ok(s)
     }

@@ -2,7 +2,7 @@
 """scipy oracle for tire-dsp's Savitzky–Golay filters.
 
 Writes crates/tire-dsp/tests/data/savgol_oracle.json, which the Rust tests compare against:
-  * savgol_coeffs(W, p, deriv=d, use="dot") for the SPEC windows and a few harder ones, and
+  * savgol_coeffs(W, p, deriv=d, use="dot") for the windows of docs/method.md §3 and a few harder ones, and
     the same weights in exact rational arithmetic (scipy itself drifts at high orders),
   * savgol_filter on a seeded random walk (float) and on a seeded integer-count walk
     (ADXL372-like counts, clipped to ±2000), value and first derivative.

@@ -446,7 +446,7 @@ fn run_chain(
 ///     fs: sample rate, Hz.
 ///     circumference_m: rolling circumference, m (default 1.99); used for the speed that
 ///         sizes the detector's windows before the first revolution.
-///     window_length, polyorder: the Savitzky–Golay smoothing (SPEC: 51, 2).
+///     window_length, polyorder: the Savitzky–Golay smoothing (docs/method.md §3: 51, 2).
 ///
 /// Returns:
 ///     list of :class:`ContactPatch`, in time order. A pass is reported about one patch

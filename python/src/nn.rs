@@ -415,7 +415,7 @@ impl Estimator {
     ///     model: a :class:`Model` (default: ``Model.default()``).
     ///     fs: sample rate, Hz.
     ///     circumference_m: rolling circumference for V, m (default 1.99).
-    ///     window_length, polyorder: Savitzky–Golay smoothing (SPEC: 51, 2).
+    ///     window_length, polyorder: Savitzky–Golay smoothing (docs/method.md §3: 51, 2).
     ///     min_confidence: confidence below which an estimate is not VALID (default 0.5).
     ///     calibration: this installation's :class:`Calibration` (``calibrate`` or
     ///         ``Calibration.load``); without one the model's default calibration (the

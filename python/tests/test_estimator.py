@@ -72,7 +72,7 @@ def test_contact_patches_match_simulator_truth():
     for p in patches:
         k = np.argmin(np.abs(entry - p.entry_s))
         errs += [p.entry_s - entry[k], p.exit_s - exit_[k]]
-    # tire-dsp's contract against simulator truth (issue 2): median |error| <= 1 sample,
+    # tire-dsp's contract against simulator truth (docs/method.md §4): median |error| <= 1 sample,
     # every error <= 3 samples (the 99th percentile bound, on this short run).
     dt = 1.0 / r["fs"]
     assert np.median(np.abs(errs)) <= dt, np.median(np.abs(errs))

@@ -9,7 +9,7 @@
 //!   the truth beside every estimate — the μ trace across a road change.
 //! - [`calibrate`]: a wheel's calibration from a recording on the reference surface.
 //! - [`transfer`]: leave-one-tire-out, calibrated and uncalibrated side by side.
-//! - [`reproduce`]: regenerates `docs/reproduction.md` (SPEC §4 rows, ours beside the
+//! - [`reproduce`]: regenerates `docs/reproduction.md` (docs/method.md §4 rows, ours beside the
 //!   paper's, and the command that produced each number).
 //!
 //! All data here are simulated (there is no public in-tire recording), except what a user

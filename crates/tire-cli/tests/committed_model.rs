@@ -1,4 +1,4 @@
-//! models/default.json meets the SPEC §4 targets on an independent simulated set (a data
+//! models/default.json meets the docs/method.md §4 targets on an independent simulated set (a data
 //! seed the model was not trained on), through the same evaluation as `tire eval`.
 
 use std::path::PathBuf;
@@ -33,7 +33,7 @@ fn committed_model_meets_targets_on_unseen_simulated_runs() {
     let data: Vec<_> = rows.iter().map(|r| r.labelled()).collect();
     let all: Vec<usize> = (0..data.len()).collect();
     let e = train::evaluate(&model.network.without_reference(), &data, &all);
-    // SPEC targets are for the test split (RMSE ≤ 0.015, R² ≥ 0.96, accuracy ≥ 96 %); on
+    // The paper's targets (docs/method.md §4) are for the test split (RMSE ≤ 0.015, R² ≥ 0.96, accuracy ≥ 96 %); on
     // fresh runs with new nuisance draws allow a little slack on RMSE and accuracy.
     assert!(e.overall.rmse <= 0.02, "RMSE {}", e.overall.rmse);
     assert!(e.overall.r2 >= 0.96, "R² {}", e.overall.r2);

@@ -1,4 +1,4 @@
-//! Bad files and arguments (issue 8 §3), end to end through the `tire-daemon` binary: a model
+//! Bad files and arguments (docs/reliability.md §3), end to end through the `tire-daemon` binary: a model
 //! file with each field wrong in turn, and a configuration with an unknown key, a wrong type, a
 //! missing device, an impossible sample rate. Every case must stop start-up with exit code 2
 //! and a message that names the file and the field. (The loaders' own unit tests check the

@@ -1,4 +1,4 @@
-//! Config loader, fuzz-ish (issue 8 §1): the documented example file with random damage — a
+//! Config loader, fuzz-ish (docs/reliability.md §1): the documented example file with random damage — a
 //! line deleted or repeated, a value replaced by an arbitrary token, the text truncated, bytes
 //! inserted — is either accepted or rejected with an error that names the file and a field
 //! (or line); it never panics. Bounded case count; the cargo-fuzz target `config_loader`

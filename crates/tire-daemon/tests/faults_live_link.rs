@@ -1,4 +1,4 @@
-//! Link faults on a live daemon (issue 8 §2): four wheels on pseudo-terminals, one clean and
+//! Link faults on a live daemon (docs/reliability.md §2): four wheels on pseudo-terminals, one clean and
 //! three whose byte streams are damaged on purpose — random byte corruption at 1e-3 per byte,
 //! dropped bytes, bursts of garbage. The nodes log exactly which frames cannot arrive, so the
 //! daemon's counters are checked for equality, not plausibility.

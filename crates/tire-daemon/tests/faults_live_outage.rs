@@ -1,4 +1,4 @@
-//! Outages on a live daemon (issue 8 §2): four wheels on pseudo-terminals — one clean, one
+//! Outages on a live daemon (docs/reliability.md §2): four wheels on pseudo-terminals — one clean, one
 //! whose frame stream stops for 1 s and resumes (the node kept sampling, so its counters jump),
 //! one whose device disappears for 1.5 s and comes back at the same path (a BLE dongle
 //! re-enumerating; the node's counters run on), and one node at half the configured rate.
@@ -143,7 +143,7 @@ fn a_pause_and_an_unplugged_device_are_never_bridged_and_recover_within_1_s() {
 
 /// The node's counters ran on while its device was gone: the daemon must count the samples
 /// lost across the reconnect and flag the first estimate after it GAP. Until e165895 (the
-/// daemon agent's fix after this test reported it) `WheelProcessor::set_state(Disconnected)`
+/// fix after this test reported it) `WheelProcessor::set_state(Disconnected)`
 /// called `Decoder::reset()`, which forgot the stream: the first frame after the reconnect was
 /// `First`, not a `Gap`, so no gap was counted, the estimator was neither told of the gap nor
 /// reset, and the sensor-time origin was re-based.

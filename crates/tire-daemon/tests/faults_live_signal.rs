@@ -1,4 +1,4 @@
-//! Implausible signals on a live daemon (issue 8 §2): four wheels on pseudo-terminals — one
+//! Implausible signals on a live daemon (docs/reliability.md §2): four wheels on pseudo-terminals — one
 //! clean, one node that runs at the wrong sample rate (16 kHz, and says so in every header,
 //! against the configured 8 kHz), one whose accelerometer saturates (100 km/h: v²/r ≈ 262 g
 //! is beyond the ADXL372's ±200 g), one whose sensor sticks at a constant output for 2 s.

@@ -1,4 +1,4 @@
-//! Process faults (issue 8 §4): subscribers killed with SIGKILL mid-stream — while holding
+//! Process faults (docs/reliability.md §4): subscribers killed with SIGKILL mid-stream — while holding
 //! borrowed samples, and more of them than the service has subscriber slots — must not affect
 //! the daemon or the other subscribers; the daemon killed with SIGKILL leaves an MCAP recording
 //! that is readable up to its last completed chunk, and a restart on the same services works.

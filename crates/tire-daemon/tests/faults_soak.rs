@@ -1,4 +1,4 @@
-//! Soak (issue 8 §4): four wheels of simulated data recorded to MCAP, replayed by the daemon
+//! Soak (docs/reliability.md §4): four wheels of simulated data recorded to MCAP, replayed by the daemon
 //! as fast as it runs (`pace = "fast"`). Checked: resident memory flat after warm-up, one
 //! published estimate per simulated contact-patch pass, and no iceoryx2 shared-memory file
 //! left behind after exit.

@@ -62,7 +62,7 @@ pub const ACCEL_COUNT_MIN: i16 = -2048;
 /// See [`ACCEL_COUNT_MIN`].
 pub const ACCEL_COUNT_MAX: i16 = 2047;
 /// Magnitude at or above which a count is treated as clipped (±200 g, the sensor's rated
-/// range; the project's convention in ARCHITECTURE.md).
+/// range; docs/method.md §2).
 pub const ACCEL_CLIP_COUNTS: i16 = 2000;
 
 /// Strain resolution on the wire: 0.5 µε per count, so an i16 covers ±16 383.5 µε (±1.6 %),

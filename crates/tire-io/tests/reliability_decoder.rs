@@ -1,4 +1,4 @@
-//! Reliability properties of the frame decoder (issue 8 §1), beside the IO agent's
+//! Reliability properties of the frame decoder (docs/reliability.md §1), beside
 //! `decoder_props.rs` (chunking + mixed damage): here each fault class alone, with the exact
 //! outcome it must have — resynchronisation within one frame after any garbage, one bit flip
 //! costs at most the frame it hits and the next, reordered frames are never fed out of order,

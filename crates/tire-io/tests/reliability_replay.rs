@@ -1,5 +1,5 @@
-//! NaN and infinities at the replay boundary (issue 8 §2). The recorder refuses non-finite
-//! feature and estimate records (IO agent's `mcap_roundtrip.rs`); a recording written by
+//! NaN and infinities at the replay boundary (docs/reliability.md §2). The recorder refuses non-finite
+//! feature and estimate records (`mcap_roundtrip.rs`); a recording written by
 //! anything else must not smuggle them back in: JSON has no NaN, but a number beyond f32
 //! (`1e39`) deserialises to ∞. Replay must reject such a record with an error (which the caller
 //! counts), and go on with the next message.

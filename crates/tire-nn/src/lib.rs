@@ -1,4 +1,4 @@
-//! The 5-7-1 friction network of SPEC §3: a model file, allocation-free inference, THE
+//! The 5-7-1 friction network of docs/method.md §3: a model file, allocation-free inference, THE
 //! per-wheel estimator, and the trainer.
 //!
 //! Layers of this crate, bottom-up:

@@ -232,7 +232,7 @@ pub struct ConfidenceSpec {
     pub classes: Vec<ClassSpec>,
 }
 
-/// Test metrics (SPEC §4 definitions).
+/// Test metrics (docs/method.md §4 definitions).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MetricsSpec {

@@ -16,7 +16,7 @@ use core::fmt;
 use crate::calibration::Calibration;
 use tire_dsp::{FEATURE_COUNT, FeatureVector};
 
-/// Number of network inputs: the five features of SPEC §3, in [`tire_dsp::FEATURE_NAMES`] order.
+/// Number of network inputs: the five features of docs/method.md §3, in [`tire_dsp::FEATURE_NAMES`] order.
 pub const INPUTS: usize = FEATURE_COUNT;
 /// Number of hidden neurons. The paper's network is 5-7-1 (its quoted rule of thumb,
 /// 2 × inputs + 1, would give 11; we follow the topology it actually reports).

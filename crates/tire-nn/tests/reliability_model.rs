@@ -1,4 +1,4 @@
-//! Reliability properties of the model-file loader (issue 8 §1), beside the field-by-field
+//! Reliability properties of the model-file loader (docs/reliability.md §1), beside the field-by-field
 //! cases of `model_loader.rs`: random damage to the committed-format fixture — a leaf replaced
 //! by an arbitrary value, a key removed, the text truncated or overwritten with random bytes —
 //! never panics, and every rejection names the file and a field. Whatever loads still gives a

@@ -28,7 +28,7 @@
 //! ```
 
 //!
-//! Interface (ARCHITECTURE.md contract, refined): [`Scenario`] (with
+//! Interface: [`Scenario`] (with
 //! [`Scenario::paper_constant`], [`Scenario::paper_braking`], [`Scenario::without_nuisance`]),
 //! the streaming [`Simulator`] (`Iterator<Item = SimSample>`; completed passes through
 //! [`Simulator::pop_pass`], [`Simulator::take_passes`] and [`Simulator::pending_passes`], the

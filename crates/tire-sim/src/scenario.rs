@@ -249,7 +249,7 @@ impl Default for StrainParams {
 pub struct Nuisance {
     /// Master switch.
     pub enabled: bool,
-    /// Contact length, relative (SPEC: ±15 %).
+    /// Contact length, relative (docs/method.md §5: ±15 %).
     pub contact_length_rel: f64,
     /// Pass-to-pass contact-length jitter, relative.
     pub contact_length_pass_rel: f64,
@@ -314,7 +314,7 @@ impl Nuisance {
 }
 
 impl Default for Nuisance {
-    /// On, with the SPEC §5 ranges (dataset generation).
+    /// On, with the docs/method.md §5 ranges (dataset generation).
     fn default() -> Self {
         Nuisance::DEFAULT
     }

@@ -48,7 +48,7 @@ pub struct SimSample {
 /// Ground truth of one contact-patch pass, available once the sensor has left the patch.
 ///
 /// `entry_s` is the instant of steepest fall of the noise-free radial acceleration at the
-/// leading edge, `exit_s` the steepest rise at the trailing edge (SPEC §3); by construction
+/// leading edge, `exit_s` the steepest rise at the trailing edge (docs/method.md §3); by construction
 /// the distance rolled between them is the contact length.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PassTruth {

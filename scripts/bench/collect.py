@@ -266,7 +266,7 @@ def main() -> int:
         "- Criterion figures are medians of thread CPU time (`CLOCK_THREAD_CPUTIME_ID`, `benches/cpu_time`), so",
         "  other processes' CPU use is not counted, but shared caches still are. Latency and load figures are",
         "  wall-clock and do suffer from the shared machine (the scheduler decides when a woken process runs).",
-        "- Goals are targets from issues 7 and 16, not tests; a miss is reported as a miss.",
+        "- Goals are the targets we set ourselves, not tests; a miss is reported as a miss.",
         "",
         "| figure | goal | measured (median unless stated) | command |",
         "|---|---|---|---|",

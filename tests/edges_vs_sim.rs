@@ -576,3 +576,117 @@ fn paper_braking_runs_over_cement_and_snow_detect_every_pass_above_10_kmh() {
     }
     assert!(bad.is_empty(), "{bad:#?}");
 }
+
+/// The runs whose every pass is recorded in `tests/data/chain_passes.json`: both surfaces at
+/// low and high speed, a surface change, a braking run and the radial channel alone, so every
+/// path of the edge detector (radial and strain anchors, template restarts, the edge-matched
+/// derivative) is exercised.
+fn recorded_runs() -> Vec<(String, Scenario, ChainConfig)> {
+    let base = ChainConfig::default();
+    let mut runs = Vec::new();
+    for (surface, kmh) in [
+        (SurfaceKind::Cement, 10.0),
+        (SurfaceKind::Cement, 50.0),
+        (SurfaceKind::FreshSnow, 10.0),
+        (SurfaceKind::FreshSnow, 30.0),
+    ] {
+        let scenario = Scenario::constant(kmh_to_mps(kmh), Road::uniform(surface), 20.0, 7 + kmh as u64);
+        runs.push((format!("{surface:?} {kmh} km/h"), scenario, base));
+    }
+    let v = kmh_to_mps(20.0);
+    let road = Road::new(vec![
+        RoadSegment { start_m: 0.0, surface: SurfaceKind::Cement },
+        RoadSegment { start_m: 25.0, surface: SurfaceKind::FreshSnow },
+        RoadSegment { start_m: 45.0, surface: SurfaceKind::Cement },
+    ])
+    .expect("increasing segment starts");
+    runs.push(("cement/snow/cement 20 km/h".into(), Scenario::constant(v, road, 12.0, 11), base));
+    runs.push(("paper braking from 40 km/h".into(), Scenario::paper_braking(40.0, 13), base));
+    let radial = ChainConfig { strain_edges: false, ..base };
+    let scenario = Scenario::constant(kmh_to_mps(30.0), Road::uniform(SurfaceKind::Cement), 12.0, 17);
+    runs.push(("radial only, cement 30 km/h".into(), scenario, radial));
+    runs
+}
+
+/// Every value of every pass of one run, as f64 bit patterns (hex), with the index of the sample
+/// whose push returned it.
+fn pass_bits(scenario: &Scenario, config: &ChainConfig) -> Vec<Vec<String>> {
+    let config = ChainConfig {
+        sample_rate_hz: scenario.sample_rate_hz as f32,
+        circumference_m: scenario.tire.rolling_circumference_m as f32,
+        ..*config
+    };
+    let mut chain = FeatureChain::new(&config).expect("valid chain config");
+    let mut out = Vec::new();
+    for (n, s) in Simulator::new(scenario).expect("valid scenario").enumerate() {
+        let sample = Sample {
+            radial_mps2: s.accel_mps2[2],
+            strain_ue: s.strain_ue,
+            saturated: s.saturated,
+            ..Default::default()
+        };
+        if let Some(p) = chain.push(sample) {
+            let c = p.patch;
+            let f = p.features;
+            let values = [
+                n as f64,
+                c.entry_s,
+                c.exit_s,
+                c.entry_slope_mps3 as f64,
+                c.exit_slope_mps3 as f64,
+                c.entry_peak_mps2 as f64,
+                c.exit_peak_mps2 as f64,
+                c.min_mps2 as f64,
+                c.period_s.unwrap_or(-1.0),
+                f.speed_mps as f64,
+                f.strain_peak_ue as f64,
+                f.contact_length_m as f64,
+                f.accel_pp_mps2 as f64,
+                f.sigma_mps2 as f64,
+                p.flags.bits() as f64,
+            ];
+            out.push(values.iter().map(|v| format!("{:016x}", v.to_bits())).collect());
+        }
+    }
+    out
+}
+
+/// The chain's output does not depend on how its code is organised or how its work is spread
+/// over the samples: every pass of [`recorded_runs`] (the sample it comes out at, edge times,
+/// slopes, levels, period, features and flags) equals, bit for bit, the passes recorded in
+/// `tests/data/chain_passes.json`. `CHAIN_PASSES_WRITE=1` rewrites the file — only for a change
+/// meant to alter the output, whose edges_vs_sim table is then checked anew.
+#[test]
+fn every_recorded_pass_comes_out_bit_identical() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/chain_passes.json");
+    let got: Vec<(String, Vec<Vec<String>>)> = recorded_runs()
+        .into_iter()
+        .map(|(label, scenario, config)| {
+            let bits = pass_bits(&scenario, &config);
+            (label, bits)
+        })
+        .collect();
+    if std::env::var_os("CHAIN_PASSES_WRITE").is_some() {
+        let text = serde_json::to_string(&got).expect("serialises");
+        std::fs::write(&path, text).expect("writes the recorded passes");
+        return;
+    }
+    let text = std::fs::read_to_string(&path).expect("tests/data/chain_passes.json reads");
+    let want: Vec<(String, Vec<Vec<String>>)> = serde_json::from_str(&text).expect("parses");
+    assert_eq!(got.len(), want.len(), "number of recorded runs");
+    let names = [
+        "sample", "entry_s", "exit_s", "entry_slope", "exit_slope", "entry_peak", "exit_peak",
+        "min", "period_s", "V", "eps_peak", "W", "A_pp", "sigma", "flags",
+    ];
+    for ((label, g), (wlabel, w)) in got.iter().zip(&want) {
+        assert_eq!(label, wlabel);
+        assert!(w.len() >= 10, "{label}: too few recorded passes");
+        assert_eq!(g.len(), w.len(), "{label}: number of passes");
+        for (k, (gp, wp)) in g.iter().zip(w).enumerate() {
+            for (i, (a, b)) in gp.iter().zip(wp).enumerate() {
+                let value = |h: &str| f64::from_bits(u64::from_str_radix(h, 16).expect("hex"));
+                assert_eq!(a, b, "{label}, pass {k}: {} is {} (recorded {})", names[i], value(a), value(b));
+            }
+        }
+    }
+}

@@ -20,7 +20,7 @@ use std::hint::black_box;
 
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tire_daemon::wheel::{WheelEvent, WheelProcessor};
-use tire_dsp::{ChainConfig, FeatureChain};
+use tire_dsp::{ChainConfig, EdgeConfig, FeatureChain};
 use tire_io::WheelPosition;
 use tire_nn::Estimator;
 
@@ -35,7 +35,10 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
     let estimator = Estimator::new(net, &config).unwrap();
     let features = FeatureChain::new(&config).unwrap();
     let radial_only = FeatureChain::new(&ChainConfig {
-        strain_edges: false,
+        edges: EdgeConfig {
+            strain_edges: false,
+            ..config.edges
+        },
         ..config
     })
     .unwrap();

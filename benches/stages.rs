@@ -211,7 +211,13 @@ fn aligned(speed_kmh: f64, duration_s: f64, seed: u64) -> Aligned {
 }
 
 fn detector() -> EdgeDetector {
-    EdgeDetector::new(EdgeConfig::default())
+    let chain = tire_dsp::ChainConfig::default();
+    EdgeDetector::new(
+        EdgeConfig::default(),
+        chain.sample_rate_hz,
+        chain.circumference_m,
+    )
+    .expect("default edge settings")
 }
 
 /// Runs the detector over the whole stream; returns the passes found.

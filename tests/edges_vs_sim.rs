@@ -27,7 +27,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use tire_dsp::{ChainConfig, FeatureChain, Pass, Sample};
+use tire_dsp::{ChainConfig, EdgeConfig, FeatureChain, Pass, Sample};
 use tire_sim::{PassTruth, Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
 
 const FS: f64 = 8000.0;
@@ -144,11 +144,14 @@ fn run_with(label: &str, scenario: &Scenario, min_speed_mps: f32, strain: Strain
     let config = ChainConfig {
         sample_rate_hz: scenario.sample_rate_hz as f32,
         circumference_m: scenario.tire.rolling_circumference_m as f32,
-        edge_window_fraction: std::env::var("EDGES_FRAC")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(ChainConfig::default().edge_window_fraction),
-        strain_edges: std::env::var_os("EDGES_RADIAL_ONLY").is_none(),
+        edges: EdgeConfig {
+            window_fraction: std::env::var("EDGES_FRAC")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(EdgeConfig::default().window_fraction),
+            strain_edges: std::env::var_os("EDGES_RADIAL_ONLY").is_none(),
+            ..EdgeConfig::default()
+        },
         ..ChainConfig::default()
     };
     let mut chain = FeatureChain::new(&config).expect("valid chain config");
@@ -590,20 +593,53 @@ fn recorded_runs() -> Vec<(String, Scenario, ChainConfig)> {
         (SurfaceKind::FreshSnow, 10.0),
         (SurfaceKind::FreshSnow, 30.0),
     ] {
-        let scenario = Scenario::constant(kmh_to_mps(kmh), Road::uniform(surface), 20.0, 7 + kmh as u64);
+        let scenario = Scenario::constant(
+            kmh_to_mps(kmh),
+            Road::uniform(surface),
+            20.0,
+            7 + kmh as u64,
+        );
         runs.push((format!("{surface:?} {kmh} km/h"), scenario, base));
     }
     let v = kmh_to_mps(20.0);
     let road = Road::new(vec![
-        RoadSegment { start_m: 0.0, surface: SurfaceKind::Cement },
-        RoadSegment { start_m: 25.0, surface: SurfaceKind::FreshSnow },
-        RoadSegment { start_m: 45.0, surface: SurfaceKind::Cement },
+        RoadSegment {
+            start_m: 0.0,
+            surface: SurfaceKind::Cement,
+        },
+        RoadSegment {
+            start_m: 25.0,
+            surface: SurfaceKind::FreshSnow,
+        },
+        RoadSegment {
+            start_m: 45.0,
+            surface: SurfaceKind::Cement,
+        },
     ])
     .expect("increasing segment starts");
-    runs.push(("cement/snow/cement 20 km/h".into(), Scenario::constant(v, road, 12.0, 11), base));
-    runs.push(("paper braking from 40 km/h".into(), Scenario::paper_braking(40.0, 13), base));
-    let radial = ChainConfig { strain_edges: false, ..base };
-    let scenario = Scenario::constant(kmh_to_mps(30.0), Road::uniform(SurfaceKind::Cement), 12.0, 17);
+    runs.push((
+        "cement/snow/cement 20 km/h".into(),
+        Scenario::constant(v, road, 12.0, 11),
+        base,
+    ));
+    runs.push((
+        "paper braking from 40 km/h".into(),
+        Scenario::paper_braking(40.0, 13),
+        base,
+    ));
+    let radial = ChainConfig {
+        edges: EdgeConfig {
+            strain_edges: false,
+            ..base.edges
+        },
+        ..base
+    };
+    let scenario = Scenario::constant(
+        kmh_to_mps(30.0),
+        Road::uniform(SurfaceKind::Cement),
+        12.0,
+        17,
+    );
     runs.push(("radial only, cement 30 km/h".into(), scenario, radial));
     runs
 }
@@ -618,7 +654,10 @@ fn pass_bits(scenario: &Scenario, config: &ChainConfig) -> Vec<Vec<String>> {
     };
     let mut chain = FeatureChain::new(&config).expect("valid chain config");
     let mut out = Vec::new();
-    for (n, s) in Simulator::new(scenario).expect("valid scenario").enumerate() {
+    for (n, s) in Simulator::new(scenario)
+        .expect("valid scenario")
+        .enumerate()
+    {
         let sample = Sample {
             radial_mps2: s.accel_mps2[2],
             strain_ue: s.strain_ue,
@@ -645,7 +684,12 @@ fn pass_bits(scenario: &Scenario, config: &ChainConfig) -> Vec<Vec<String>> {
                 f.sigma_mps2 as f64,
                 p.flags.bits() as f64,
             ];
-            out.push(values.iter().map(|v| format!("{:016x}", v.to_bits())).collect());
+            out.push(
+                values
+                    .iter()
+                    .map(|v| format!("{:016x}", v.to_bits()))
+                    .collect(),
+            );
         }
     }
     out
@@ -658,7 +702,8 @@ fn pass_bits(scenario: &Scenario, config: &ChainConfig) -> Vec<Vec<String>> {
 /// meant to alter the output, whose edges_vs_sim table is then checked anew.
 #[test]
 fn every_recorded_pass_comes_out_bit_identical() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/chain_passes.json");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/chain_passes.json");
     let got: Vec<(String, Vec<Vec<String>>)> = recorded_runs()
         .into_iter()
         .map(|(label, scenario, config)| {
@@ -675,8 +720,21 @@ fn every_recorded_pass_comes_out_bit_identical() {
     let want: Vec<(String, Vec<Vec<String>>)> = serde_json::from_str(&text).expect("parses");
     assert_eq!(got.len(), want.len(), "number of recorded runs");
     let names = [
-        "sample", "entry_s", "exit_s", "entry_slope", "exit_slope", "entry_peak", "exit_peak",
-        "min", "period_s", "V", "eps_peak", "W", "A_pp", "sigma", "flags",
+        "sample",
+        "entry_s",
+        "exit_s",
+        "entry_slope",
+        "exit_slope",
+        "entry_peak",
+        "exit_peak",
+        "min",
+        "period_s",
+        "V",
+        "eps_peak",
+        "W",
+        "A_pp",
+        "sigma",
+        "flags",
     ];
     for ((label, g), (wlabel, w)) in got.iter().zip(&want) {
         assert_eq!(label, wlabel);
@@ -685,7 +743,14 @@ fn every_recorded_pass_comes_out_bit_identical() {
         for (k, (gp, wp)) in g.iter().zip(w).enumerate() {
             for (i, (a, b)) in gp.iter().zip(wp).enumerate() {
                 let value = |h: &str| f64::from_bits(u64::from_str_radix(h, 16).expect("hex"));
-                assert_eq!(a, b, "{label}, pass {k}: {} is {} (recorded {})", names[i], value(a), value(b));
+                assert_eq!(
+                    a,
+                    b,
+                    "{label}, pass {k}: {} is {} (recorded {})",
+                    names[i],
+                    value(a),
+                    value(b)
+                );
             }
         }
     }

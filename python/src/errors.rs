@@ -121,6 +121,7 @@ pub fn config(e: tire_dsp::ConfigError) -> PyErr {
         tire_dsp::ConfigError::Circumference { .. } => "circumference",
         tire_dsp::ConfigError::SaturationLevel { .. } => "saturation_level",
         tire_dsp::ConfigError::MaxAcceleration { .. } => "max_accel_mps2",
+        tire_dsp::ConfigError::OutOfRange { .. } => "out_of_range",
     };
     with_attrs::<ConfigError>(e.to_string(), vec![("kind", Some(kind.to_owned()).into())])
 }

@@ -10,7 +10,7 @@ use crate::savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs, check_window};
 /// Standard gravity, m/s².
 pub const STANDARD_GRAVITY_MPS2: f32 = 9.80665;
 
-/// Configuration of a [`FeatureChain`]. `Default` gives the SPEC values.
+/// Configuration of a [`FeatureChain`]. `Default` gives the values of docs/method.md.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainConfig {
     /// Sample rate, Hz (8000).
@@ -24,22 +24,11 @@ pub struct ChainConfig {
     /// |raw radial| at or above this marks the sample clipped, m/s². Default: the ADXL372
     /// range, 2000 counts × 0.980665 m/s² less half a count (1960.84).
     pub clip_level_mps2: f32,
-    /// Edge-timing derivative window as a fraction of the patch duration (0.35).
-    pub edge_window_fraction: f32,
-    /// Largest edge-timing derivative window, samples (odd).
-    pub edge_window_max: usize,
-    /// Pass detection depth as a fraction of the measured centripetal level (0.15).
-    pub detect_fraction: f32,
-    /// Off-patch level tracker time constant as a fraction of the revolution period (1/24).
-    pub level_tau_fraction: f32,
-    /// Remove the edge-timing window bias with a running mean edge shape (true).
-    pub edge_bias_correction: bool,
-    /// Time the edges on the strain channel where it is clear of its noise, the radial
-    /// definition kept through the running mean radial shape (true).
-    pub strain_edges: bool,
     /// Largest longitudinal acceleration the wheel can have, m/s²: the bound of the
     /// revolution-period check ([`PeriodCheck`], 1.2 g).
     pub max_accel_mps2: f32,
+    /// The contact-patch edge detector.
+    pub edges: EdgeConfig,
 }
 
 impl Default for ChainConfig {
@@ -50,19 +39,16 @@ impl Default for ChainConfig {
             smoothing_order: 2,
             circumference_m: 1.99,
             clip_level_mps2: 1999.5 * 0.980665,
-            edge_window_fraction: 0.35,
-            edge_window_max: 255,
-            detect_fraction: 0.15,
-            level_tau_fraction: 1.0 / 24.0,
-            edge_bias_correction: true,
-            strain_edges: true,
             max_accel_mps2: MAX_ACCEL_G * STANDARD_GRAVITY_MPS2,
+            edges: EdgeConfig::default(),
         }
     }
 }
 
 impl ChainConfig {
-    /// Checks every field; the chain calls this in [`FeatureChain::new`].
+    /// Checks every field, once; [`FeatureChain::new`] calls it. The error's
+    /// [`field`](ConfigError::field) names the field (`smoothing_window`,
+    /// `edges.detect_fraction`).
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
             return Err(ConfigError::SampleRate {
@@ -88,7 +74,8 @@ impl ChainConfig {
             self.smoothing_window,
             self.smoothing_order,
             DEFAULT_MAX_WINDOW,
-        )
+        )?;
+        self.edges.validate()
     }
 }
 
@@ -182,7 +169,7 @@ impl core::fmt::Display for PassFlags {
 pub struct Pass {
     /// Edge times and levels.
     pub patch: ContactPatch,
-    /// The five features (SPEC §3, SI units).
+    /// The five features (docs/method.md, SI units).
     pub features: FeatureVector,
     /// Conditions under which they were measured.
     pub flags: PassFlags,
@@ -240,16 +227,8 @@ impl FeatureChain {
         config.validate()?;
         let coeffs = SavGolCoeffs::new(config.smoothing_window, config.smoothing_order)?;
         let smoother = SavGol::new(&coeffs);
-        let detector = EdgeDetector::new(EdgeConfig {
-            sample_rate_hz: config.sample_rate_hz,
-            circumference_m: config.circumference_m,
-            edge_window_fraction: config.edge_window_fraction,
-            max_edge_window: config.edge_window_max.max(7),
-            detect_fraction: config.detect_fraction,
-            level_tau_fraction: config.level_tau_fraction,
-            bias_correction: config.edge_bias_correction,
-            strain_edges: config.strain_edges,
-        });
+        let detector =
+            EdgeDetector::new(config.edges, config.sample_rate_hz, config.circumference_m)?;
         Ok(Self {
             config: *config,
             coeffs,

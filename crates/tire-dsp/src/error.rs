@@ -58,6 +58,34 @@ pub enum ConfigError {
         /// The rejected bound, m/s².
         mps2: f32,
     },
+    /// An edge-detector setting outside its range.
+    OutOfRange {
+        /// The field, as its path in [`ChainConfig`](crate::ChainConfig)
+        /// (`edges.detect_fraction`).
+        field: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// The accepted range, in words.
+        expected: &'static str,
+    },
+}
+
+impl ConfigError {
+    /// The [`ChainConfig`](crate::ChainConfig) field the error is about, as its path
+    /// (`smoothing_window`, `edges.max_window`): for a caller that names the setting in its
+    /// own configuration file.
+    pub fn field(&self) -> &'static str {
+        match *self {
+            Self::EvenWindow { .. } | Self::WindowTooLarge { .. } => "smoothing_window",
+            Self::OrderTooHigh { .. } | Self::IntegerOrderTooHigh { .. } => "smoothing_order",
+            Self::IntegerOverflow { .. } => "smoothing_window",
+            Self::SampleRate { .. } => "sample_rate_hz",
+            Self::Circumference { .. } => "circumference_m",
+            Self::SaturationLevel { .. } => "clip_level_mps2",
+            Self::MaxAcceleration { .. } => "max_accel_mps2",
+            Self::OutOfRange { field, .. } => field,
+        }
+    }
 }
 
 impl fmt::Display for ConfigError {
@@ -100,6 +128,11 @@ impl fmt::Display for ConfigError {
                     "period-check acceleration bound must be finite and > 0 m/s², got {mps2}"
                 )
             }
+            Self::OutOfRange {
+                field,
+                value,
+                expected,
+            } => write!(f, "{field} must be {expected}, got {value}"),
         }
     }
 }

@@ -13,7 +13,7 @@ pub mod real;
 pub mod savgol;
 
 pub use chain::{ChainConfig, FeatureChain, Pass, PassFlags, STANDARD_GRAVITY_MPS2, Sample};
-pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector};
+pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector, MAX_EDGE_WINDOW};
 pub use error::ConfigError;
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};
 pub use history::{HISTORY_SAMPLES, History};

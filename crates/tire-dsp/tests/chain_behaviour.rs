@@ -359,6 +359,135 @@ fn invalid_configs_are_rejected_with_the_field() {
     ));
 }
 
+#[test]
+fn every_setting_out_of_its_range_is_rejected_naming_its_path() {
+    use tire_dsp::{ConfigError, EdgeConfig};
+    let d = ChainConfig::default();
+    let e = d.edges;
+    let edges = |edges: EdgeConfig| ChainConfig { edges, ..d };
+    let cases = [
+        (
+            ChainConfig {
+                sample_rate_hz: -1.0,
+                ..d
+            },
+            "sample_rate_hz",
+        ),
+        (
+            ChainConfig {
+                smoothing_window: 50,
+                ..d
+            },
+            "smoothing_window",
+        ),
+        (
+            ChainConfig {
+                smoothing_order: 60,
+                ..d
+            },
+            "smoothing_order",
+        ),
+        (
+            ChainConfig {
+                circumference_m: f32::INFINITY,
+                ..d
+            },
+            "circumference_m",
+        ),
+        (
+            ChainConfig {
+                clip_level_mps2: 0.0,
+                ..d
+            },
+            "clip_level_mps2",
+        ),
+        (
+            ChainConfig {
+                max_accel_mps2: f32::NAN,
+                ..d
+            },
+            "max_accel_mps2",
+        ),
+        (
+            edges(EdgeConfig {
+                window_fraction: 0.0,
+                ..e
+            }),
+            "edges.window_fraction",
+        ),
+        (
+            edges(EdgeConfig {
+                window_fraction: 1.5,
+                ..e
+            }),
+            "edges.window_fraction",
+        ),
+        (
+            edges(EdgeConfig {
+                max_window: 254,
+                ..e
+            }),
+            "edges.max_window",
+        ),
+        (edges(EdgeConfig { max_window: 5, ..e }), "edges.max_window"),
+        (
+            edges(EdgeConfig {
+                max_window: 1025,
+                ..e
+            }),
+            "edges.max_window",
+        ),
+        (
+            edges(EdgeConfig {
+                detect_fraction: 1.0,
+                ..e
+            }),
+            "edges.detect_fraction",
+        ),
+        (
+            edges(EdgeConfig {
+                detect_fraction: f32::NAN,
+                ..e
+            }),
+            "edges.detect_fraction",
+        ),
+        (
+            edges(EdgeConfig {
+                level_tau_fraction: -0.1,
+                ..e
+            }),
+            "edges.level_tau_fraction",
+        ),
+    ];
+    for (config, field) in cases {
+        let err: ConfigError = config.validate().expect_err(field);
+        assert_eq!(err.field(), field, "{err}");
+        let from_new = FeatureChain::new(&config).err().map(|e| e.field());
+        assert_eq!(from_new, Some(field), "FeatureChain::new checks the same");
+        if field.starts_with("edges.") {
+            assert!(err.to_string().starts_with(field), "{err}");
+        }
+    }
+    // The bounds themselves are accepted.
+    for config in [
+        edges(EdgeConfig {
+            window_fraction: 1.0,
+            ..e
+        }),
+        edges(EdgeConfig { max_window: 7, ..e }),
+        edges(EdgeConfig {
+            max_window: tire_dsp::MAX_EDGE_WINDOW,
+            ..e
+        }),
+        edges(EdgeConfig {
+            level_tau_fraction: 1.0,
+            ..e
+        }),
+    ] {
+        assert_eq!(config.validate(), Ok(()), "{config:?}");
+    }
+}
+
 /// The chain over `radial` with `mark(i, sample)` applied to each sample first.
 fn run_marked(radial: &[f32], mut mark: impl FnMut(usize, &mut Sample)) -> Vec<Pass> {
     let mut chain = FeatureChain::new(&ChainConfig::default()).unwrap();

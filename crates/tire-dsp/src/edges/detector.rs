@@ -1,0 +1,548 @@
+//! The edge detector's state machine (stages 1–2 of the [module doc](super)): coarse pass
+//! detection on the smoothed signal, then each pass moved through edge timing, bias correction
+//! and emission as soon as the samples each step needs are held.
+
+use super::slope::steepest;
+use super::strain::StrainGate;
+use super::template::{EdgeTemplate, PassScale};
+use super::tuning::*;
+use super::{ContactPatch, DetectedPass, EdgeConfig};
+use crate::error::ConfigError;
+use crate::history::History;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Off,
+    In {
+        entry: u64,
+        min: f32,
+    },
+    /// Patch left at `exit`; the edges are timed at `ready_at`.
+    Tail {
+        entry: u64,
+        exit: u64,
+        ready_at: u64,
+    },
+    /// Edges timed; the bias correction runs at `ready_at`.
+    Timed {
+        timed: TimedEdges,
+        ready_at: u64,
+    },
+    /// Edges final; the pass is emitted at `ready_at`, once its whole window is held.
+    Ready {
+        timed: TimedEdges,
+        ready_at: u64,
+    },
+}
+
+/// Streaming contact-patch detector over a [`History`] of smoothed and raw samples.
+#[derive(Debug, Clone)]
+pub struct EdgeDetector {
+    config: EdgeConfig,
+    fs: f64,
+    /// Rolling circumference, m: used only to guess the revolution period from the
+    /// centripetal level before the first two entries have been seen.
+    circumference_m: f32,
+    /// Liner radius guess, m (circumference / 2π × 0.95), only for the start-up period guess.
+    radius_m: f32,
+    initialised: bool,
+    /// Off-patch level `R`, m/s² (frozen inside the patch): Brown's double exponential
+    /// smoothing `2·s1 − s2`, which follows a ramp (the gravity wobble) without lag.
+    level: f32,
+    s1: f32,
+    s2: f32,
+    /// Centripetal level `C`, m/s².
+    centripetal: f32,
+    /// Variance of the smoothed signal about the off-patch level, (m/s²)².
+    noise_var: f32,
+    phase: Phase,
+    /// Smoothed revolution period, s.
+    period_est_s: Option<f64>,
+    /// Smoothed patch duration, samples.
+    patch_est: Option<f64>,
+    last_entry_s: Option<f64>,
+    /// Mean shapes anchored at the edges in use (strain edges where the gauge gives them).
+    entry_template: EdgeTemplate,
+    exit_template: EdgeTemplate,
+    /// Cached tracker gains `(a_c, a_r)` and the period estimate they were computed for
+    /// (NaN: recompute).
+    gains: (f32, f32),
+    gains_period_s: f64,
+}
+
+impl EdgeDetector {
+    /// New detector for samples at `sample_rate_hz` from a tire of rolling circumference
+    /// `circumference_m` (both finite and positive; errors name the [`ChainConfig`] field).
+    ///
+    /// [`ChainConfig`]: crate::ChainConfig
+    pub fn new(
+        config: EdgeConfig,
+        sample_rate_hz: f32,
+        circumference_m: f32,
+    ) -> Result<Self, ConfigError> {
+        config.validate()?;
+        if !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
+            return Err(ConfigError::SampleRate { hz: sample_rate_hz });
+        }
+        if !(circumference_m.is_finite() && circumference_m > 0.0) {
+            return Err(ConfigError::Circumference { m: circumference_m });
+        }
+        Ok(Self::fresh(config, sample_rate_hz as f64, circumference_m))
+    }
+
+    fn fresh(config: EdgeConfig, fs: f64, circumference_m: f32) -> Self {
+        Self {
+            config,
+            fs,
+            circumference_m,
+            radius_m: circumference_m / core::f32::consts::TAU * LINER_RADIUS_SHARE,
+            initialised: false,
+            level: 0.0,
+            s1: 0.0,
+            s2: 0.0,
+            centripetal: 0.0,
+            noise_var: 0.0,
+            phase: Phase::Off,
+            period_est_s: None,
+            patch_est: None,
+            last_entry_s: None,
+            entry_template: EdgeTemplate::new(),
+            exit_template: EdgeTemplate::new(),
+            gains: (0.0, 0.0),
+            gains_period_s: f64::NAN,
+        }
+    }
+
+    /// Back to the freshly constructed state.
+    pub fn reset(&mut self) {
+        *self = Self::fresh(self.config, self.fs, self.circumference_m);
+    }
+
+    /// A discontinuity: the pass in progress is dropped and the next pass has no period.
+    /// Level estimates are kept (the road and speed rarely change during a short gap).
+    pub fn invalidate(&mut self) {
+        self.phase = Phase::Off;
+        self.entry_template.forget();
+        self.exit_template.forget();
+        self.last_entry_s = None;
+    }
+
+    /// Measured centripetal level (≈ v²/r at the sensor), m/s².
+    pub fn centripetal_mps2(&self) -> f32 {
+        self.centripetal
+    }
+
+    /// Revolution period the detector currently assumes, s.
+    pub fn period_estimate_s(&self) -> f64 {
+        match self.period_est_s {
+            Some(t) => t,
+            None => {
+                let c = self.centripetal.max(MIN_CENTRIPETAL_MPS2);
+                let v = libm::sqrtf(c * self.radius_m);
+                (self.circumference_m / v) as f64
+            }
+        }
+    }
+
+    fn expected_patch_samples(&self) -> f64 {
+        match self.patch_est {
+            Some(p) => p,
+            None => {
+                let v = (self.circumference_m as f64) / self.period_estimate_s();
+                TYPICAL_CONTACT_M as f64 / v * self.fs
+            }
+        }
+    }
+
+    /// Feeds the sample at `index`, which must already be written to `hist`. Returns a pass
+    /// once its trailing window has been seen.
+    pub fn push<const H: usize>(&mut self, hist: &History<H>, index: u64) -> Option<DetectedPass> {
+        let y = hist.smooth(index);
+        if !y.is_finite() {
+            return None;
+        }
+        if !(self.level.is_finite() && self.centripetal.is_finite() && self.noise_var.is_finite()) {
+            // Absurd but finite input (e.g. 1e38 m/s²) overflowed a tracker: start afresh
+            // rather than stay stuck on NaN.
+            self.initialised = false;
+            self.noise_var = 0.0;
+            self.phase = Phase::Off;
+        }
+        if !self.initialised {
+            self.initialised = true;
+            self.level = y;
+            self.s1 = y;
+            self.s2 = y;
+            self.centripetal = y.abs();
+        }
+        let (a_c, a_r) = self.gains();
+        self.centripetal = (1.0 - a_c) * self.centripetal + a_c * y;
+
+        match self.phase {
+            Phase::Off => {
+                if self.level - y > self.threshold() {
+                    self.phase = Phase::In {
+                        entry: index,
+                        min: y,
+                    };
+                } else {
+                    self.track_level(a_r, y);
+                }
+                None
+            }
+            Phase::In { entry, min } => {
+                let min = min.min(y);
+                let dur = (index - entry) as f64;
+                let expected = self.expected_patch_samples();
+                // A quarter of the history: the pass window (three patches) and its margins must fit.
+                let max_patch = (MAX_PATCH_FACTOR * expected).min(H as f64 / 4.0);
+                if y > self.level - self.threshold_level() {
+                    if dur >= MIN_PATCH_SAMPLES
+                        && dur >= MIN_PATCH_SHARE * expected
+                        && dur <= max_patch
+                    {
+                        let pc = index - entry;
+                        let h = self.edge_half_width(pc);
+                        // The edge search reaches `pc/4 + 2 + h` past the exit crossing and
+                        // its last slope needs `h + 1` more raw samples (median + derivative
+                        // half-width; see `time_edges`).
+                        let ready_at = index + pc / SEARCH_REACH_DIVISOR + 2 * h + 3;
+                        self.phase = Phase::Tail {
+                            entry,
+                            exit: index,
+                            ready_at,
+                        };
+                    } else {
+                        self.phase = Phase::Off;
+                    }
+                } else if dur > max_patch {
+                    // Stuck below the line (speed collapsed, or a bad level): start afresh.
+                    self.phase = Phase::Off;
+                    self.restart_level(y);
+                } else {
+                    self.phase = Phase::In { entry, min };
+                }
+                None
+            }
+            Phase::Tail { .. } | Phase::Timed { .. } | Phase::Ready { .. } => {
+                self.track_level(a_r, y);
+                self.advance_pass(hist, index)
+            }
+        }
+    }
+
+    #[inline]
+    fn track_level(&mut self, a: f32, y: f32) {
+        let d = y - self.level;
+        // Written as `(1 − a)·s + a·x`, not `s + a·(x − s)`: the loop-carried dependency of
+        // each tracker is then one multiply and one add per sample instead of three
+        // operations, and these chains bound the per-sample cost.
+        let b = NOISE_GAIN_SHARE * a;
+        self.noise_var = (1.0 - b) * self.noise_var + b * (d * d);
+        self.s1 = (1.0 - a) * self.s1 + a * y;
+        self.s2 = (1.0 - a) * self.s2 + a * self.s1;
+        self.level = 2.0 * self.s1 - self.s2;
+    }
+
+    fn restart_level(&mut self, y: f32) {
+        self.s1 = y;
+        self.s2 = y;
+        self.level = y;
+    }
+
+    /// Gains of the centripetal (`a_c`, ≈ 2 revolutions) and off-patch level (`a_r`, 1/24
+    /// revolution) trackers. They change only with the period estimate, so they are kept
+    /// from one sample to the next instead of two f64 divisions per sample.
+    #[inline]
+    fn gains(&mut self) -> (f32, f32) {
+        if self.period_est_s == Some(self.gains_period_s) {
+            return self.gains;
+        }
+        let period = self.period_estimate_s();
+        let a_c = (1.0 / (CENTRIPETAL_REVOLUTIONS * period * self.fs)).min(1.0) as f32;
+        let tau = (period * self.config.level_tau_fraction as f64)
+            .clamp(LEVEL_TAU_MIN_S, LEVEL_TAU_MAX_S);
+        let a_r = (1.0 / (tau * self.fs)).min(1.0) as f32;
+        self.gains = (a_c, a_r);
+        // Only a measured period is stable; the start-up guess follows `C` every sample.
+        self.gains_period_s = self.period_est_s.unwrap_or(f64::NAN);
+        self.gains
+    }
+
+    /// Depth below the off-patch level that starts and ends a pass, m/s².
+    ///
+    /// It follows the centripetal level, but never sinks into the noise: at 5 km/h v²/r is
+    /// only 6.4 m/s² and 15 % of it is ~1.5σ of the smoothed sensor noise, which would start
+    /// a candidate pass every few milliseconds.
+    #[inline]
+    fn threshold_level(&self) -> f32 {
+        (self.config.detect_fraction * self.centripetal.max(0.0))
+            .max(NOISE_SIGMAS * libm::sqrtf(self.noise_var))
+    }
+
+    /// [`threshold_level`](Self::threshold_level), or +∞ while it is not positive (no pass
+    /// can start on a zero threshold).
+    #[inline]
+    fn threshold(&self) -> f32 {
+        let t = self.threshold_level();
+        if t > 0.0 { t } else { f32::INFINITY }
+    }
+
+    /// Half-width of the edge-timing derivative for a pass whose threshold crossings are
+    /// `pc` samples apart.
+    fn edge_half_width(&self, pc: u64) -> u64 {
+        let max_h = (self.config.max_window / 2) as u64;
+        // Window from the steepest-to-steepest duration of the recent passes when known (the
+        // threshold crossings of this pass sit inside the edges by an amount that depends on
+        // the threshold), else from this pass's crossings.
+        let scale = match self.patch_est {
+            Some(p)
+                if (p / pc as f64) < PATCH_ESTIMATE_FACTOR
+                    && (p / pc as f64) > 1.0 / PATCH_ESTIMATE_FACTOR =>
+            {
+                p as f32
+            }
+            _ => pc as f32,
+        };
+        (libm::roundf(self.config.window_fraction * scale * 0.5) as u64).clamp(MIN_EDGE_HALF, max_h)
+    }
+
+    /// Moves a pass that has left the patch through its stages as soon as the samples each
+    /// needs are held: edge timing (the in-use derivative window past the exit), bias
+    /// correction (the template span past the exit edge), then emission (the pass window:
+    /// one patch length past the exit). Waiting for exactly those samples, not for the
+    /// largest derivative window, is pure latency: ~30 ms less at 50 km/h.
+    fn advance_pass<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        index: u64,
+    ) -> Option<DetectedPass> {
+        loop {
+            match self.phase {
+                Phase::Tail {
+                    entry,
+                    exit,
+                    ready_at,
+                } if index >= ready_at => match self.time_edges(hist, entry, exit) {
+                    Some(timed) => {
+                        let ready_at = if self.config.bias_correction {
+                            let span = TEMPLATE_HALF_SPAN * (timed.exit_pos - timed.entry_pos);
+                            (timed.exit_pos + span).max(0.0) as u64 + 2
+                        } else {
+                            index
+                        };
+                        self.phase = Phase::Timed { timed, ready_at };
+                    }
+                    None => {
+                        self.phase = Phase::Off;
+                        return None;
+                    }
+                },
+                Phase::Timed { timed, ready_at } if index >= ready_at => {
+                    match self.correct_edges(hist, timed) {
+                        Some(timed) => {
+                            let (_, window_end) = pass_window(&timed);
+                            self.phase = Phase::Ready {
+                                timed,
+                                ready_at: window_end - 1,
+                            };
+                        }
+                        None => {
+                            self.phase = Phase::Off;
+                            return None;
+                        }
+                    }
+                }
+                Phase::Ready { timed, ready_at } if index >= ready_at => {
+                    self.phase = Phase::Off;
+                    return Some(self.emit(hist, timed));
+                }
+                _ => return None,
+            }
+        }
+    }
+
+    /// Steepest fall and rise around the threshold crossings (stage 2 of the module doc).
+    fn time_edges<const H: usize>(
+        &self,
+        hist: &History<H>,
+        entry: u64,
+        exit: u64,
+    ) -> Option<TimedEdges> {
+        let pc = exit - entry;
+        let h = self.edge_half_width(pc);
+        let reach = pc / SEARCH_REACH_DIVISOR + 2;
+        let e_lo = entry.saturating_sub(reach + h);
+        let e_hi = entry + reach;
+        let x_lo = exit.saturating_sub(reach);
+        let x_hi = exit + reach + h;
+        let h2 = 2 * h;
+        // Slopes need h + 1 samples either side (median + derivative half-width); the older
+        // side keeps a wider margin, it costs no latency.
+        if !hist.holds(e_lo.saturating_sub(h2 + 2), x_hi + h + 2) || e_lo < h2 + 2 {
+            return None;
+        }
+        let despiked = |i: u64| hist.raw_despiked(i);
+        let (entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, h, -1.0);
+        let (exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, h, 1.0);
+        let mut t = TimedEdges {
+            entry_pos,
+            exit_pos,
+            entry_slope,
+            exit_slope,
+            h,
+            entry_strain: false,
+            exit_strain: false,
+        };
+        if self.config.strain_edges && pc >= STRAIN_MIN_PATCH {
+            let gate = StrainGate::of(hist, entry, exit, h, self.config.window_fraction);
+            // Strain rises into the patch (the flattened liner is in tension) and falls out.
+            if let Some(e) = gate.edge(hist, entry_pos, (e_lo, e_hi), h, 1.0) {
+                t.entry_pos = e;
+                t.entry_strain = true;
+            }
+            if let Some(x) = gate.edge(hist, exit_pos, (x_lo, x_hi), h, -1.0) {
+                t.exit_pos = x;
+                t.exit_strain = true;
+            }
+        }
+        Some(t)
+    }
+
+    /// Bias correction with the running mean shapes (stage 3); `None` when the edges cross.
+    fn correct_edges<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        mut t: TimedEdges,
+    ) -> Option<TimedEdges> {
+        if self.config.bias_correction {
+            let p = t.exit_pos - t.entry_pos;
+            let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
+            // Revolution period in samples, 0 before one is measured (no carried offset).
+            let pass = PassScale {
+                patch: p,
+                h: t.h,
+                scale,
+                rev_samples: self.period_est_s.map_or(0.0, |t| t * self.fs),
+            };
+            let edges = [
+                (t.entry_pos, t.entry_strain, -1.0f32),
+                (t.exit_pos, t.exit_strain, 1.0),
+            ];
+            let mut out = [t.entry_pos, t.exit_pos];
+            for (k, (pos, strain, sign)) in edges.into_iter().enumerate() {
+                let shape = if k == 0 {
+                    &mut self.entry_template
+                } else {
+                    &mut self.exit_template
+                };
+                // Radial anchor: the wide extremum less the bias its mean shape shows (stage
+                // 3). Strain anchor: the strain edge plus the offset of the radial edge that
+                // the strain-anchored mean shape measures (stage 4).
+                if let Some(e) = shape.refine(hist, pos, &pass, sign, strain) {
+                    out[k] = e;
+                }
+            }
+            [t.entry_pos, t.exit_pos] = out;
+        }
+        (t.exit_pos > t.entry_pos).then_some(t)
+    }
+
+    /// The pass with its levels over the pass window; updates the period and patch
+    /// estimates.
+    fn emit<const H: usize>(&mut self, hist: &History<H>, t: TimedEdges) -> DetectedPass {
+        let TimedEdges {
+            entry_pos,
+            exit_pos,
+            entry_slope,
+            exit_slope,
+            ..
+        } = t;
+        let entry_s = entry_pos / self.fs;
+        let exit_s = exit_pos / self.fs;
+        let e_idx = libm::floor(entry_pos) as u64;
+        let x_idx = libm::ceil(exit_pos) as u64;
+        let (window_start, window_end) = pass_window(&t);
+        let window_complete = hist.holds(window_start, window_end);
+        let (ws, we) = (window_start.max(hist.first()), window_end.min(hist.end()));
+
+        let mut entry_peak = f32::NEG_INFINITY;
+        for i in ws..=e_idx.min(we.saturating_sub(1)) {
+            entry_peak = entry_peak.max(hist.smooth(i));
+        }
+        let mut exit_peak = f32::NEG_INFINITY;
+        for i in x_idx.max(ws)..we {
+            exit_peak = exit_peak.max(hist.smooth(i));
+        }
+        let mut min = f32::INFINITY;
+        for i in e_idx.max(ws)..=x_idx.min(we.saturating_sub(1)) {
+            min = min.min(hist.smooth(i));
+        }
+
+        let period_s = self.last_entry_s.map(|t| entry_s - t);
+        self.last_entry_s = Some(entry_s);
+        if let Some(t) = period_s {
+            // Plausible periods only: a missed pass would double it.
+            let ok = match self.period_est_s {
+                Some(est) => t > PERIOD_PLAUSIBLE.0 * est && t < PERIOD_PLAUSIBLE.1 * est,
+                None => t > 0.0,
+            };
+            if ok || self.period_est_s.is_none() {
+                self.period_est_s = Some(match self.period_est_s {
+                    Some(est) if ok => (1.0 - PERIOD_GAIN) * est + PERIOD_GAIN * t,
+                    _ => t,
+                });
+            } else {
+                let est = self.period_est_s.unwrap_or(t);
+                self.period_est_s =
+                    Some((1.0 - PERIOD_GAIN_IMPLAUSIBLE) * est + PERIOD_GAIN_IMPLAUSIBLE * t);
+            }
+        }
+        let dur = exit_pos - entry_pos;
+        self.patch_est = Some(match self.patch_est {
+            Some(p) => (1.0 - PATCH_GAIN) * p + PATCH_GAIN * dur,
+            None => dur,
+        });
+        let fs = self.fs as f32;
+        DetectedPass {
+            patch: ContactPatch {
+                entry_s,
+                exit_s,
+                entry_slope_mps3: entry_slope * fs,
+                exit_slope_mps3: exit_slope * fs,
+                entry_peak_mps2: entry_peak,
+                exit_peak_mps2: exit_peak,
+                min_mps2: min,
+                period_s,
+            },
+            window_start,
+            window_end,
+            window_complete,
+        }
+    }
+}
+
+/// Edge times of a pass in progress, samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TimedEdges {
+    entry_pos: f64,
+    exit_pos: f64,
+    /// Slopes at the edges, per sample.
+    entry_slope: f32,
+    exit_slope: f32,
+    /// Derivative half-width in use, samples.
+    h: u64,
+    /// The entry / exit time is the strain edge (else the radial wide-window extremum).
+    entry_strain: bool,
+    exit_strain: bool,
+}
+
+/// Shortest patch (threshold crossings apart, samples; ~95 km/h) whose edges are timed on the
+/// strain: the strain noise is estimated on the in-patch plateau, which needs some length.
+/// Pass window `[start, end)`: the patch plus one patch length on either side.
+fn pass_window(t: &TimedEdges) -> (u64, u64) {
+    let p = libm::round(t.exit_pos - t.entry_pos) as u64;
+    let e_idx = libm::floor(t.entry_pos) as u64;
+    let x_idx = libm::ceil(t.exit_pos) as u64;
+    (e_idx.saturating_sub(p), x_idx + p + 1)
+}

@@ -2,7 +2,7 @@
 //! detection on the smoothed signal, then each pass moved through edge timing, bias correction
 //! and emission as soon as the samples each step needs are held.
 
-use super::slope::steepest;
+use super::slope::{CachedSlope, steepest};
 use super::strain::StrainGate;
 use super::template::{EdgeTemplate, PassScale};
 use super::tuning::*;
@@ -68,6 +68,9 @@ pub struct EdgeDetector {
     /// (NaN: recompute).
     gains: (f32, f32),
     gains_period_s: f64,
+    /// The linear kernels of the wide radial derivative and of the strain edges.
+    wide_slope: CachedSlope,
+    strain_slope: CachedSlope,
 }
 
 impl EdgeDetector {
@@ -110,6 +113,8 @@ impl EdgeDetector {
             exit_template: EdgeTemplate::new(),
             gains: (0.0, 0.0),
             gains_period_s: f64::NAN,
+            wide_slope: CachedSlope::new(1),
+            strain_slope: CachedSlope::new(1),
         }
     }
 
@@ -364,7 +369,7 @@ impl EdgeDetector {
 
     /// Steepest fall and rise around the threshold crossings (stage 2 of the module doc).
     fn time_edges<const H: usize>(
-        &self,
+        &mut self,
         hist: &History<H>,
         entry: u64,
         exit: u64,
@@ -383,8 +388,9 @@ impl EdgeDetector {
             return None;
         }
         let despiked = |i: u64| hist.raw_despiked(i);
-        let (entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, h, -1.0);
-        let (exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, h, 1.0);
+        let line = self.wide_slope.get(h);
+        let (entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, line, -1.0);
+        let (exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, line, 1.0);
         let mut t = TimedEdges {
             entry_pos,
             exit_pos,
@@ -395,13 +401,15 @@ impl EdgeDetector {
             exit_strain: false,
         };
         if self.config.strain_edges && pc >= STRAIN_MIN_PATCH {
-            let gate = StrainGate::of(hist, entry, exit, h, self.config.window_fraction);
+            let fraction = self.config.window_fraction;
+            let gate = StrainGate::of(hist, entry, exit, h, fraction, &mut self.strain_slope);
+            let line = self.strain_slope.current();
             // Strain rises into the patch (the flattened liner is in tension) and falls out.
-            if let Some(e) = gate.edge(hist, entry_pos, (e_lo, e_hi), h, 1.0) {
+            if let Some(e) = gate.edge(hist, entry_pos, (e_lo, e_hi), h, line, 1.0) {
                 t.entry_pos = e;
                 t.entry_strain = true;
             }
-            if let Some(x) = gate.edge(hist, exit_pos, (x_lo, x_hi), h, -1.0) {
+            if let Some(x) = gate.edge(hist, exit_pos, (x_lo, x_hi), h, line, -1.0) {
                 t.exit_pos = x;
                 t.exit_strain = true;
             }

@@ -1,45 +1,39 @@
 //! Slope kernels of the edge timing: least-squares first derivatives of a sampled signal and
 //! the sub-sample position of their extremum.
 
-use super::tuning::{LSQ_TOP, TEMPLATE_POINTS, VERTEX_TOP};
-
-/// Least-squares slope (per sample) of the signal `x` at `c`, half-width `h` (the SG
-/// first-derivative weights of order 1 and 2 are the same: `k / Σk²`).
-pub(super) fn slope_at<F: Fn(u64) -> f32>(x: &F, c: u64, h: u64) -> f32 {
-    let mut acc = 0.0f32;
-    for k in 1..=h {
-        acc += k as f32 * (x(c + k) - x(c - k));
-    }
-    let s2 = (h * (h + 1) * (2 * h + 1) / 3) as f32;
-    acc / s2
-}
+use super::tuning::{LSQ_TOP, MAX_EDGE_WINDOW, TEMPLATE_POINTS, VERTEX_TOP};
+use crate::savgol::fit_weights;
 
 /// Most slope values [`steepest`] keeps at once (the edge search spans at most a quarter of
 /// the longest plausible patch, `H / 4`, on either side plus one derivative window; a longer
 /// span falls back to evaluating every slope directly).
 const SLOPE_SCRATCH: usize = 2048;
 
-/// Sub-sample extremum of the slope over `[lo, hi]`; `sign` −1 for the steepest fall, +1
-/// for the steepest rise. Returns (position in samples, slope per sample).
+/// Sub-sample extremum of the linear least-squares slope `line` ([`OddSlope::linear`]) over
+/// `[lo, hi]`; `sign` −1 for the steepest fall, +1 for the steepest rise. Returns (position
+/// in samples, slope per sample).
 ///
-/// The slopes of consecutive centres are slid in O(1) each instead of O(h): with the window
-/// sum `A(c)`, `S(c + 1) = S(c) + h·x(c − h) + (h + 1)·x(c + h + 1) − A(c + 1)` for
-/// `S(c) = Σₖ k·(x(c + k) − x(c − k))`. In f64 the terms (integer multiples of f32 values)
-/// add exactly, so nothing drifts along the span; this was ~70 % of the detector's time.
+/// The linear weights are `w_k = k·w₁`, so the slopes of consecutive centres are slid in O(1)
+/// each instead of O(h): with the window sum `A(c)`,
+/// `S(c + 1) = S(c) + h·x(c − h) + (h + 1)·x(c + h + 1) − A(c + 1)` for
+/// `S(c) = Σₖ k·(x(c + k) − x(c − k))`, and the slope is `w₁·S(c)`. In f64 the terms (integer
+/// multiples of f32 values) add exactly, so nothing drifts along the span; this was ~70 % of
+/// the detector's time.
 pub(super) fn steepest<F: Fn(u64) -> f32>(
     x: &F,
     lo: u64,
     hi: u64,
-    h: u64,
+    line: &OddSlope,
     sign: f32,
 ) -> (f64, f32) {
+    let h = line.m;
     let n = (hi - lo + 1) as usize;
     if n > SLOPE_SCRATCH {
-        let (pos, v) = steepest_of(&|c| sign * slope_at(x, c, h), lo, hi, h, VERTEX_TOP);
+        let (pos, v) = steepest_of(&|c| sign * line.at(x, c) as f32, lo, hi, h, VERTEX_TOP);
         return (pos, sign * v);
     }
     let mut slopes = [0.0f32; SLOPE_SCRATCH];
-    let s2 = (h * (h + 1) * (2 * h + 1) / 3) as f64;
+    let w1 = line.w[1];
     let hf = h as f64;
     let (mut a, mut acc) = (0.0f64, 0.0f64);
     for k in 0..=2 * h {
@@ -47,14 +41,14 @@ pub(super) fn steepest<F: Fn(u64) -> f32>(
         a += v;
         acc += (k as f64 - hf) * v;
     }
-    slopes[0] = sign * (acc / s2) as f32;
+    slopes[0] = sign * (acc * w1) as f32;
     for (i, slot) in slopes.iter_mut().enumerate().take(n).skip(1) {
         let c = lo + i as u64 - 1;
         let out = x(c - h) as f64;
         let inn = x(c + h + 1) as f64;
         a += inn - out;
         acc += hf * out + (hf + 1.0) * inn - a;
-        *slot = sign * (acc / s2) as f32;
+        *slot = sign * (acc * w1) as f32;
     }
     let (pos, v) = steepest_of(&|c| slopes[(c - lo) as usize], lo, hi, h, VERTEX_TOP);
     (pos, sign * v)
@@ -136,15 +130,22 @@ pub(super) fn steepest_of<V: Fn(u64) -> f32>(
     (pos, val)
 }
 
-/// Largest half-width of the odd-polynomial derivatives on a template, grid points.
+/// Largest half-width of the slope kernels, samples or grid points: the widest edge-timing
+/// derivative ([`MAX_EDGE_WINDOW`] / 2) and half a template.
 pub(super) const MAX_ODD_HALF: usize = TEMPLATE_POINTS / 2;
+const _: () = assert!(MAX_EDGE_WINDOW / 2 <= MAX_ODD_HALF);
+/// Capacity of the window the kernels are fitted over.
+const FIT_POINTS: usize = 2 * MAX_ODD_HALF + 1;
 
-/// Least-squares slope (per sample) from a fit of odd polynomial terms to the antisymmetric
-/// part `x(c + k) − x(c − k)`, `k = 1..=m`: order 3 (`k, k³`) has much less bias on a curved
-/// slope than the linear fit of the same width, order 5 (`k, k³, k⁵`) less again (bias falls
-/// with the sixth power of the window instead of the fourth). The fit is linear in the data,
-/// so it is kept as fixed weights: one multiply-add per `k` and candidate centre instead of
-/// the normal equations at every centre.
+/// Least-squares slope (per sample) at the centre of a polynomial fit over `c ± m`, as fixed
+/// weights on the antisymmetric part: `slope(c) = Σ_{k=1..m} w_k·(x(c + k) − x(c − k))`.
+///
+/// On a symmetric window the even terms of the polynomial do not touch the slope at the
+/// centre, so the weights of order 2p+1 are those of order 2p+2; they are the first-derivative
+/// Savitzky–Golay weights of [`savgol::fit_weights`](crate::savgol), taken from one
+/// orthonormal basis instead of the normal equations. Order 3 has much less bias on a curved
+/// slope than the linear fit of the same width, order 5 less again (bias falls with the sixth
+/// power of the window instead of the fourth). One multiply-add per `k` and candidate centre.
 #[derive(Debug, Clone)]
 pub(super) struct OddSlope {
     w: [f64; MAX_ODD_HALF + 1],
@@ -152,59 +153,36 @@ pub(super) struct OddSlope {
 }
 
 impl OddSlope {
-    /// Cubic fit over `c ± m`.
-    pub(super) fn cubic(m: u64) -> Self {
+    /// The fit of polynomial order `order` over `c ± m` (`m` at most [`MAX_ODD_HALF`]; the
+    /// order is capped at what `2m + 1` points determine).
+    fn fit(m: u64, order: usize) -> Self {
         let m = m.min(MAX_ODD_HALF as u64);
-        let (mut s2, mut s4, mut s6) = (0.0f64, 0.0, 0.0);
-        for k in 1..=m {
-            let k2 = (k * k) as f64;
-            s2 += 2.0 * k2;
-            s4 += 2.0 * k2 * k2;
-            s6 += 2.0 * k2 * k2 * k2;
-        }
-        let det = s2 * s6 - s4 * s4;
+        let window = 2 * m as usize + 1;
+        let mut value = [0.0f64; FIT_POINTS];
+        let mut slope = [0.0f64; FIT_POINTS];
+        fit_weights(window, order.min(window - 1), &mut value, &mut slope);
         let mut w = [0.0f64; MAX_ODD_HALF + 1];
-        for k in 1..=m {
-            let kf = k as f64;
-            w[k as usize] = if det.abs() < 1e-300 {
-                kf / s2.max(1.0)
-            } else {
-                (s6 * kf - s4 * kf * kf * kf) / det
-            };
+        for k in 1..=m as usize {
+            w[k] = slope[m as usize + k];
         }
         Self { w, m }
     }
 
-    /// Quintic fit over `c ± m` (`k` scaled by `m` for conditioning); the cubic one below
-    /// three points.
-    pub(super) fn quintic(m: u64) -> Self {
-        let m = m.min(MAX_ODD_HALF as u64);
-        let inv = 1.0 / m as f64;
-        let (mut s2, mut s4, mut s6, mut s8, mut s10) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-        for k in 1..=m {
-            let t = k as f64 * inv;
-            let t2 = t * t;
-            let t4 = t2 * t2;
-            s2 += t2;
-            s4 += t4;
-            s6 += t4 * t2;
-            s8 += t4 * t4;
-            s10 += t4 * t4 * t2;
-        }
-        // Normal equations of d = 2 (a₁ t + a₃ t³ + a₅ t⁵); the slope is a₁ / m, and a₁ is
-        // the first row of their inverse (cofactors over the determinant) times Σ tⁱ·d.
-        let det = s2 * (s6 * s10 - s8 * s8) - s4 * (s4 * s10 - s8 * s6) + s6 * (s4 * s8 - s6 * s6);
-        if m < 3 || det.abs() < 1e-300 {
-            return Self::cubic(m);
-        }
-        let (c1, c3, c5) = (s6 * s10 - s8 * s8, s6 * s8 - s4 * s10, s4 * s8 - s6 * s6);
-        let mut w = [0.0f64; MAX_ODD_HALF + 1];
-        for k in 1..=m {
-            let t = k as f64 * inv;
-            let t2 = t * t;
-            w[k as usize] = 0.5 * inv * t * (c1 + t2 * (c3 + t2 * c5)) / det;
-        }
-        Self { w, m }
+    /// Linear (= quadratic) fit over `c ± m`: `w_k = k / Σ_{j=−m..m} j²`.
+    pub(super) fn linear(m: u64) -> Self {
+        Self::fit(m, 1)
+    }
+
+    /// Cubic fit over `c ± m`.
+    pub(super) fn cubic(m: u64) -> Self {
+        Self::fit(m, 3)
+    }
+
+    /// Standard deviation of the slope estimate per unit white noise on the samples:
+    /// `√(2 Σ w_k²)`.
+    pub(super) fn noise_gain(&self) -> f64 {
+        let s: f64 = self.w[1..=self.m as usize].iter().map(|w| w * w).sum();
+        libm::sqrt(2.0 * s)
     }
 
     /// Slope of `x` at `c`, per sample.
@@ -273,6 +251,37 @@ impl OddSlope {
     }
 }
 
+/// A slope kernel kept from one pass to the next and refitted only when the half-width it is
+/// asked for changes (the edge-timing widths follow the patch duration, which changes slowly).
+#[derive(Debug, Clone)]
+pub(super) struct CachedSlope {
+    order: usize,
+    kernel: OddSlope,
+}
+
+impl CachedSlope {
+    /// A cache of fits of polynomial order `order`.
+    pub(super) fn new(order: usize) -> Self {
+        Self {
+            order,
+            kernel: OddSlope::fit(0, order),
+        }
+    }
+
+    /// The kernel of half-width `m`.
+    pub(super) fn get(&mut self, m: u64) -> &OddSlope {
+        if self.kernel.m != m.min(MAX_ODD_HALF as u64) {
+            self.kernel = OddSlope::fit(m, self.order);
+        }
+        &self.kernel
+    }
+
+    /// The kernel of the last [`get`](Self::get).
+    pub(super) fn current(&self) -> &OddSlope {
+        &self.kernel
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -292,6 +301,72 @@ mod tests {
         x
     }
 
+    /// The weights as derived by hand from the normal equations of the odd terms (`k / Σk²`;
+    /// Cramer's rule for `k, k³`; cofactors for `k, k³, k⁵` with `k` scaled by `m`).
+    fn closed_form(m: u64, order: usize) -> Vec<f64> {
+        let mf = m as f64;
+        let t = |k: u64| k as f64 / mf;
+        let s = |p: i32| (1..=m).map(|k| t(k).powi(p)).sum::<f64>();
+        match order {
+            1 => {
+                let s2: f64 = (1..=m).map(|k| 2.0 * (k * k) as f64).sum();
+                (1..=m).map(|k| k as f64 / s2).collect()
+            }
+            3 => {
+                let (s2, s4, s6) = (2.0 * s(2), 2.0 * s(4), 2.0 * s(6));
+                let det = s2 * s6 - s4 * s4;
+                (1..=m)
+                    .map(|k| (s6 * t(k) - s4 * t(k).powi(3)) / det / mf)
+                    .collect()
+            }
+            _ => {
+                let (s2, s4, s6, s8, s10) = (s(2), s(4), s(6), s(8), s(10));
+                let det = s2 * (s6 * s10 - s8 * s8) - s4 * (s4 * s10 - s8 * s6)
+                    + s6 * (s4 * s8 - s6 * s6);
+                let (c1, c3, c5) = (s6 * s10 - s8 * s8, s6 * s8 - s4 * s10, s4 * s8 - s6 * s6);
+                (1..=m)
+                    .map(|k| {
+                        let t2 = t(k) * t(k);
+                        0.5 / mf * t(k) * (c1 + t2 * (c3 + t2 * c5)) / det
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    fn quintic(m: u64) -> OddSlope {
+        OddSlope::fit(m, 5)
+    }
+
+    #[test]
+    fn kernel_weights_from_the_savgol_fit_equal_the_closed_forms() {
+        for (order, kernel) in [
+            (1, OddSlope::linear as fn(u64) -> OddSlope),
+            (3, OddSlope::cubic),
+            (5, quintic),
+        ] {
+            for m in [order as u64 / 2 + 1, 4, 16, 40, 64, 127, 128] {
+                let k = kernel(m);
+                let want = closed_form(m, order);
+                let scale = want.iter().fold(0.0f64, |a, w| a.max(w.abs()));
+                for (i, w) in want.iter().enumerate() {
+                    let d = (k.w[i + 1] - w).abs() / scale;
+                    assert!(
+                        d < 1e-12,
+                        "order {order}, m {m}, k {}: {} vs {w}",
+                        i + 1,
+                        k.w[i + 1]
+                    );
+                }
+            }
+        }
+        // Below the points an order needs, the fit drops to the highest order they determine.
+        let close =
+            |a: &OddSlope, b: &OddSlope| a.w.iter().zip(&b.w).all(|(x, y)| (x - y).abs() < 1e-12);
+        assert!(close(&quintic(2), &OddSlope::cubic(2)));
+        assert!(close(&OddSlope::cubic(1), &OddSlope::linear(1)));
+    }
+
     #[test]
     fn sliding_slopes_find_the_same_extremum_as_direct_ones() {
         let x = signal(1024);
@@ -299,8 +374,10 @@ mod tests {
         for h in [3u64, 17, 60, 127] {
             for sign in [-1.0f32, 1.0] {
                 let (lo, hi) = (h + 2, 1023 - h - 2);
-                let (p, v) = steepest(&f, lo, hi, h, sign);
-                let (pd, vd) = steepest_of(&|c| sign * slope_at(&f, c, h), lo, hi, h, VERTEX_TOP);
+                let line = OddSlope::linear(h);
+                let (p, v) = steepest(&f, lo, hi, &line, sign);
+                let direct = |c| sign * line.at(&f, c) as f32;
+                let (pd, vd) = steepest_of(&direct, lo, hi, h, VERTEX_TOP);
                 let vd = sign * vd;
                 assert!((p - pd).abs() < 1e-3, "h {h} sign {sign}: {p} vs {pd}");
                 assert!(
@@ -327,11 +404,8 @@ mod tests {
         for m in [4u64, 20, 60] {
             let cubic = OddSlope::cubic(m).at(&quartic, c);
             assert!((cubic - 2.0 / 50.0).abs() < 2e-5, "cubic m {m}: {cubic}");
-            let quintic = OddSlope::quintic(m).at(&sextic, c);
-            assert!(
-                (quintic - 2.0 / 50.0).abs() < 2e-5,
-                "quintic m {m}: {quintic}"
-            );
+            let fifth = quintic(m).at(&sextic, c);
+            assert!((fifth - 2.0 / 50.0).abs() < 2e-5, "quintic m {m}: {fifth}");
         }
         // And the quintic fit is not exact by accident of a too-low order: the cubic one
         // misses the fifth-degree term.

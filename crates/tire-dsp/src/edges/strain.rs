@@ -2,7 +2,7 @@
 //! gauge's step at the patch, accepted only where the step stands clear of the strain noise
 //! and of the strain's own slopes inside the patch.
 
-use super::slope::{slope_at, steepest};
+use super::slope::{CachedSlope, OddSlope, steepest};
 use super::tuning::{
     STRAIN_EDGE_DOMINANCE, STRAIN_EDGE_FRACTION, STRAIN_EDGE_SNR, STRAIN_NOISE_SAMPLES,
 };
@@ -11,21 +11,21 @@ use crate::history::History;
 /// What a strain edge must beat, for one pass.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct StrainGate {
-    /// Derivative half-width on the strain, samples.
-    pub hs: u64,
     /// Smallest slope a strain edge may have, µε per sample.
     pub floor: f64,
 }
 
 impl StrainGate {
     /// The gate of a pass whose threshold crossings are `entry`, `exit`, timed with the wide
-    /// radial half-width `h` (`h = window_fraction × duration / 2`).
+    /// radial half-width `h` (`h = window_fraction × duration / 2`); leaves the strain
+    /// derivative of the pass in `kernel`.
     pub(super) fn of<const H: usize>(
         hist: &History<H>,
         entry: u64,
         exit: u64,
         h: u64,
         window_fraction: f32,
+        kernel: &mut CachedSlope,
     ) -> Self {
         let pc = exit - entry;
         // Strain noise from the first differences of the in-patch plateau (white noise:
@@ -46,22 +46,21 @@ impl StrainGate {
         // The steepest strain slope inside the patch (middle half, every `hs` samples): an
         // edge must stand out against it, so a strain that is smooth but not a step at the
         // patch (drift, a slow oscillation, another load case) is not taken for one.
+        let line = kernel.get(hs);
         let strain = |i: u64| hist.strain(i);
-        let mut inner = 0.0f32;
+        let mut inner = 0.0f64;
         let mut c = (entry + pc / 4).max(hs + 1);
         while c + hs + 1 < exit - pc / 4 {
-            inner = inner.max(libm::fabsf(slope_at(&strain, c, hs)));
+            inner = inner.max(libm::fabs(line.at(&strain, c)));
             c += hs;
         }
-        // Noise of the slope estimate: σ / √Σk².
-        let s2 = (hs * (hs + 1) * (2 * hs + 1) / 3) as f64;
         let floor =
-            (STRAIN_EDGE_SNR * noise / libm::sqrt(s2)).max(STRAIN_EDGE_DOMINANCE * inner as f64);
-        Self { hs, floor }
+            (STRAIN_EDGE_SNR * noise * line.noise_gain()).max(STRAIN_EDGE_DOMINANCE * inner);
+        Self { floor }
     }
 
     /// The strain edge within `radial ± h` (clipped to `[lo, hi]`): steepest rise (`sign` +1)
-    /// or fall (−1) of the strain on a linear derivative of half-width `hs`; `None` unless
+    /// or fall (−1) of the strain on the linear derivative `line` of half-width `hs`; `None` unless
     /// that slope exceeds the floor: no gauge, a dead channel or a strain without a step at
     /// the patch give none.
     pub(super) fn edge<const H: usize>(
@@ -70,6 +69,7 @@ impl StrainGate {
         radial: f64,
         (lo, hi): (u64, u64),
         h: u64,
+        line: &OddSlope,
         sign: f32,
     ) -> Option<f64> {
         let c = libm::round(radial) as u64;
@@ -78,7 +78,7 @@ impl StrainGate {
             return None;
         }
         let strain = |i: u64| hist.strain(i);
-        let (pos, slope) = steepest(&strain, a, b, self.hs, sign);
+        let (pos, slope) = steepest(&strain, a, b, line, sign);
         (sign as f64 * slope as f64 > self.floor && (pos - radial).abs() <= h as f64).then_some(pos)
     }
 }

@@ -2,7 +2,7 @@
 //! edge-timing derivative, and the offset of the radial edge from the strain edge, measured on
 //! a quiet average of many passes instead of on one noisy pass.
 
-use super::slope::{OddSlope, steepest};
+use super::slope::{CachedSlope, OddSlope, steepest};
 use super::tuning::{
     FINE_MIN_PASSES, FINE_WIDTH_FACTOR, MAX_CELL_SAMPLES, OFFSET_VAR_MIN_GAIN, SHARP_EDGE_WIDTH,
     STRAIN_MEAN_PASSES, STRAIN_MIN_PASSES, STRAIN_OFFSET_CARRIED, STRAIN_OFFSET_PRIOR,
@@ -25,32 +25,30 @@ pub(super) struct PassScale {
 }
 
 /// Where a template's steepest point is measured.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 enum Locate {
-    /// Linear least-squares slope of half-width `h` over `[lo, hi]`.
-    Linear { lo: u64, hi: u64, h: u64 },
-    /// Edge-matched quintic slope over `[lo, hi]`.
-    Quintic { lo: u64, hi: u64, slope: OddSlope },
+    /// The linear slope of half-width [`FINE_HALF`] over `[lo, hi]`.
+    Linear { lo: u64, hi: u64 },
+    /// The edge-matched quintic slope over `[lo, hi]`.
+    Quintic { lo: u64, hi: u64 },
     /// The same, its extremum refined by a least-squares parabola over the top of the pulse.
-    QuinticLsq { lo: u64, hi: u64, slope: OddSlope },
-}
-
-impl Locate {
-    /// Sub-sample grid position of the steepest fall (`sign` −1) or rise (+1) of `v`.
-    fn at(&self, v: &[f32; TEMPLATE_POINTS], sign: f32) -> f64 {
-        let x = |i: u64| v[i as usize];
-        match self {
-            Locate::Linear { lo, hi, h } => steepest(&x, *lo, *hi, *h, sign).0,
-            Locate::Quintic { lo, hi, slope } => slope.steepest(&x, *lo, *hi, sign as f64),
-            Locate::QuinticLsq { lo, hi, slope } => slope.steepest_lsq(v, *lo, *hi, sign as f64),
-        }
-    }
+    QuinticLsq { lo: u64, hi: u64 },
 }
 
 /// Grid spacing of a template, patch durations.
 const GRID_STEP: f64 = 2.0 * TEMPLATE_HALF_SPAN / (TEMPLATE_POINTS - 1) as f64;
 /// Index of the template's centre point (the anchor).
 const CENTRE: u64 = (TEMPLATE_POINTS / 2) as u64;
+/// Half-width of the linear derivative on the template, grid points.
+const FINE_HALF: u64 = round_half(TEMPLATE_FINE_HALF / GRID_STEP, 1);
+/// Half-width of the cubic probe of the edge width, grid points.
+const PROBE_HALF: u64 = round_half(WIDTH_PROBE_HALF / GRID_STEP, 2);
+
+/// `max(round(x), min)` for a positive `x`, at compile time.
+const fn round_half(x: f64, min: u64) -> u64 {
+    let r = (x + 0.5) as u64;
+    if r < min { min } else { r }
+}
 
 /// Running mean shape of one edge, on a grid in units of the patch duration, used to remove
 /// the bias of the wide edge-timing derivative.
@@ -83,6 +81,11 @@ pub(super) struct EdgeTemplate {
     last_offset_rev: f64,
     /// The prior is an offset measured on an earlier mean shape (not the cold-start 0).
     carried: bool,
+    /// The derivatives on the grid: the linear one, the width probe and the edge-matched
+    /// quintic one.
+    fine_linear: OddSlope,
+    probe: OddSlope,
+    quintic: CachedSlope,
 }
 
 impl EdgeTemplate {
@@ -98,6 +101,9 @@ impl EdgeTemplate {
             prior_offset_rev: 0.0,
             last_offset_rev: 0.0,
             carried: false,
+            fine_linear: OddSlope::linear(FINE_HALF),
+            probe: OddSlope::cubic(PROBE_HALF),
+            quintic: CachedSlope::new(5),
         }
     }
 
@@ -133,9 +139,9 @@ impl EdgeTemplate {
         // (so the first pass corrects itself).
         self.add_pass(hist, coarse, step, (lo, hi), pass.scale);
         let locate = self.choose_locate(pass.h, step, sign);
-        let mut c = (locate.at(&self.values, sign) - CENTRE as f64) * step;
+        let mut c = (self.steepest(locate, &self.values, sign) - CENTRE as f64) * step;
         if strain_anchor {
-            let single = (locate.at(&self.single, sign) - CENTRE as f64) * step;
+            let single = (self.steepest(locate, &self.single, sign) - CENTRE as f64) * step;
             c = self.shrink_offset(c, single, pass.rev_samples);
         }
         // Never move an edge by more than the wide window itself.
@@ -228,7 +234,7 @@ impl EdgeTemplate {
     /// the strain edge.
     fn choose_locate(&mut self, h: u64, step: f64, sign: f32) -> Locate {
         let wide = libm::round(h as f64 / step).max(1.0) as u64;
-        let fine = libm::round(TEMPLATE_FINE_HALF / GRID_STEP).max(1.0) as u64;
+        let fine = FINE_HALF;
         // Saturating: a wide window as long as the template half (very broad edges, e.g. deep
         // snow on a large tire at low speed) leaves no reach rather than underflowing.
         let reach = (wide + wide / 2).min(CENTRE.saturating_sub(wide + 2));
@@ -236,7 +242,6 @@ impl EdgeTemplate {
         let linear = Locate::Linear {
             lo: CENTRE - fine_reach,
             hi: CENTRE + fine_reach,
-            h: fine,
         };
         if self.count < FINE_MIN_PASSES && !self.strain_anchor {
             return linear;
@@ -250,7 +255,7 @@ impl EdgeTemplate {
         }
         // Quintic, not cubic: on the noise-free simulated signal the cubic fit of this width
         // still left ≈ 1 sample of inward bias at 10 km/h (0.003 P).
-        let slope = OddSlope::quintic(fine);
+        self.quintic.get(fine);
         if self.strain_anchor {
             // The radial edge is near the strain edge (the offset prior is a few samples):
             // candidates within one derivative half-width of it (1.5 FWHM of the slope pulse,
@@ -260,14 +265,23 @@ impl EdgeTemplate {
             Locate::QuinticLsq {
                 lo: CENTRE - r,
                 hi: CENTRE + r,
-                slope,
             }
         } else {
             Locate::Quintic {
                 lo: CENTRE - fine_reach,
                 hi: CENTRE + fine_reach,
-                slope,
             }
+        }
+    }
+
+    /// Sub-sample grid position of the steepest fall (`sign` −1) or rise (+1) of `v`.
+    fn steepest(&self, locate: Locate, v: &[f32; TEMPLATE_POINTS], sign: f32) -> f64 {
+        let x = |i: u64| v[i as usize];
+        let quintic = self.quintic.current();
+        match locate {
+            Locate::Linear { lo, hi } => steepest(&x, lo, hi, &self.fine_linear, sign).0,
+            Locate::Quintic { lo, hi } => quintic.steepest(&x, lo, hi, sign as f64),
+            Locate::QuinticLsq { lo, hi } => quintic.steepest_lsq(v, lo, hi, sign as f64),
         }
     }
 
@@ -276,10 +290,10 @@ impl EdgeTemplate {
     fn update_width(&mut self, reach: u64, sign: f32) {
         let vals = &self.values;
         let x = |i: u64| vals[i as usize];
-        let m0 = libm::round(WIDTH_PROBE_HALF / GRID_STEP).max(2.0) as u64;
+        let m0 = PROBE_HALF;
         let r0 = reach.min(CENTRE - m0 - 2);
         let (lo0, hi0) = (CENTRE - r0, CENTRE + r0);
-        let probe = OddSlope::cubic(m0);
+        let probe = &self.probe;
         let u0 = libm::round(probe.steepest(&x, lo0, hi0, sign as f64)) as u64;
         let peak = sign as f64 * probe.at(&x, u0);
         let mut l = u0;

@@ -42,10 +42,10 @@ impl Default for EdgeConfig {
     }
 }
 
-/// Largest [`EdgeConfig::max_window`], samples: twice the half-span the slope search keeps in
-/// its fixed scratch buffer is far more than any patch needs (a 0.25 m snow patch at 5 km/h
-/// is ~1440 samples, 0.35 of it 504).
-pub const MAX_EDGE_WINDOW: usize = 1023;
+/// Largest [`EdgeConfig::max_window`], samples: the slope kernels are fitted in fixed arrays
+/// of this many points. 255 is 0.35 of a 729-sample patch (0.13 m at 5 km/h at 8 kHz); longer
+/// patches keep the 255-sample window.
+pub const MAX_EDGE_WINDOW: usize = 255;
 
 impl EdgeConfig {
     /// Checks every field; errors name it as `edges.<field>`.
@@ -68,7 +68,7 @@ impl EdgeConfig {
             return Err(ConfigError::OutOfRange {
                 field: "edges.max_window",
                 value: w as f64,
-                expected: "odd, 7 to 1023 samples",
+                expected: "odd, 7 to 255 samples",
             });
         }
         let f = self.detect_fraction;

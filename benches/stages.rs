@@ -5,10 +5,8 @@
 //! byte, so criterion prints rates directly. `scripts/bench/run-all.sh` runs these with short
 //! warm-up/measurement times and writes the medians into `docs/performance.md`.
 //!
-//! - `savgol/{direct_f64,direct_f32,integer}/W`: streaming Savitzky–Golay (order 2) at windows
-//!   11, 51, 201. The direct form is a W-tap dot product per sample (grows with W); the
-//!   integer path reads two prefix-moment rows (O(1) in W) and returns exact value *and*
-//!   slope as rationals.
+//! - `savgol/{direct_f64,direct_f32}/W`: streaming Savitzky–Golay (order 2) at windows
+//!   11, 51, 201: a W-tap dot product per sample (grows with W).
 //! - `savgol/direct_f64_block/W`: the float block form for whole arrays
 //!   (`smooth_valid_vectorised`: taps outer, axpy over a block of outputs inner, symmetric
 //!   taps folded), what the Python `savgol` runs on float input.
@@ -37,7 +35,7 @@ use std::hint::black_box;
 use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use tire_dsp::{
     DEFAULT_MAX_WINDOW, DetectedPass, EdgeConfig, EdgeDetector, FeatureExtractor, FeatureVector,
-    History, IntSavGol, IntSavGolCoeffs, SavGol, SavGolCoeffs, SlidingSavGol, SlidingSavGolCoeffs,
+    History, SavGol, SavGolCoeffs, SlidingSavGol, SlidingSavGolCoeffs,
 };
 use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
 use tire_io::{Decoder, WheelPosition};
@@ -83,19 +81,6 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
                 for &v in x {
                     if let Some(y) = s32.process(&c32, v) {
                         acc += y;
-                    }
-                }
-                black_box(acc)
-            })
-        });
-        let ci = IntSavGolCoeffs::new(w, 2).unwrap();
-        let mut si = IntSavGol::<256>::new(&ci);
-        g.bench_with_input(BenchmarkId::new("integer", w), &radial_i16, |b, x| {
-            b.iter(|| {
-                let mut acc = 0i128;
-                for &v in x {
-                    if let Some(o) = si.process(&ci, v) {
-                        acc = acc.wrapping_add(o.value.num).wrapping_add(o.slope.num);
                     }
                 }
                 black_box(acc)

@@ -81,10 +81,10 @@ def main() -> int:
                      f"{fmt_ns(blk)} ({verdict(blk <= 2.0)}) / {fmt_ns(sl)} ({verdict(sl <= 2.0)})",
                      crit_cmd.format(b="stages")))
     for w in (11, 51, 201):
-        i, f32, f64, f64b = (per(f"savgol/integer/{w}"), per(f"savgol/direct_f32/{w}"),
-                             per(f"savgol/direct_f64/{w}"), per(f"savgol/direct_f64_block/{w}"))
-        rows.append((f"SG other paths, W={w}, per sample: integer multi-window prefix moments (`IntSavGol`, exact value + slope) / direct f32 / direct f64 streaming / direct f64 block (folded, vectorised)",
-                     "—", " / ".join(fmt_ns(x) for x in (i, f32, f64, f64b)), crit_cmd.format(b="stages")))
+        f32, f64, f64b = (per(f"savgol/direct_f32/{w}"), per(f"savgol/direct_f64/{w}"),
+                          per(f"savgol/direct_f64_block/{w}"))
+        rows.append((f"SG other paths, W={w}, per sample: direct f32 / direct f64 streaming / direct f64 block (folded, vectorised)",
+                     "—", " / ".join(fmt_ns(x) for x in (f32, f64, f64b)), crit_cmd.format(b="stages")))
     i11, i201 = per("savgol/integer_block/11"), per("savgol/integer_block/201")
     d11, d201 = per("savgol/direct_f32/11"), per("savgol/direct_f32/201")
     if i11 and i201 and d11 and d201:
@@ -233,9 +233,9 @@ def main() -> int:
         "",
         "- **SG integer O(1)**: `tire_dsp::SlidingSavGol` on raw 16-bit counts: the window's moments slid by the",
         "  O(p) recurrence in wrapping `i64` (exact, no drift), the value a fixed combination of them; block form",
-        "  over a slice and streaming form (ring of the last W counts). `IntSavGol` (prefix moments, any window up",
-        "  to the ring from one state, exact value and slope) is what the edge detector's multi-scale derivatives",
-        "  need. The direct forms (`SavGol<f32|f64>`) are a W-tap dot product. The O(1) claim is the flat cost",
+        "  over a slice and streaming form (ring of the last W counts); the Python `savgol` runs it on integer",
+        "  arrays. The direct forms (`SavGol<f32|f64>`) are a W-tap dot product; the chain smooths with the f32 one.",
+        "  The O(1) claim is the flat cost",
         "  from W = 11 to 201.",
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",

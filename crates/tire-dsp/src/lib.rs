@@ -18,8 +18,7 @@ pub use error::ConfigError;
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};
 pub use history::{HISTORY_SAMPLES, History};
 pub use moments::{
-    IntSavGol, IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, PrefixMoments, Ratio, SlidingSavGol,
-    SlidingSavGolCoeffs,
+    IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, Ratio, SlidingSavGol, SlidingSavGolCoeffs,
 };
 pub use period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
 pub use real::Real;

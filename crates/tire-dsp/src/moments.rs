@@ -3,25 +3,15 @@
 //! A least-squares polynomial fit over a window only sees the window's *moments*
 //! `M_r = Σ_k k^r x[c+k]` (k = −m..m around the centre c): the fitted value at the centre is
 //! `Σ_j n_j M_j / D` and the fitted slope `Σ_j n'_j M_j / D'`, with integer `n_j`, `D`
-//! computed once, exactly, from the normal equations (fraction-free, checked `i128`).
+//! computed once, exactly, from the normal equations (fraction-free, checked `i128`):
+//! [`IntSavGolCoeffs`].
 //!
-//! The moments come from running prefix sums `P_r(i) = Σ_{j≤i} j^r x_j` kept in a ring:
-//! any window `[a, b]` has `Σ_{j=a}^{b} (j−c)^r x_j = Σ_s C(r,s) (−c)^{r−s} (P_s(b) − P_s(a−1))`.
-//! All of it is done in wrapping `i64`: the identity is a polynomial one, so it holds modulo
-//! 2^64, and the true window moment fits easily in `i64` (a 255-sample window of ±2^15 counts
-//! has |M_5| < 2^57). The prefix sums therefore may wrap freely — the result is exact after
-//! any number of hours, with no floating-point drift and no periodic re-sync — and one ring
-//! gives the moments of *every* window length up to its size at the same O(p²) cost, which the
-//! edge timing uses for derivatives at several scales.
-//!
-//! Two integer paths, one set of exact weights ([`IntSavGolCoeffs`]):
-//!
-//! | type | for | cost |
-//! |---|---|---|
-//! | [`IntSavGol`] / [`PrefixMoments`] | any window length around any held centre from one ring (multi-scale derivatives in the edge detector) | O(p²) re-centring + `i128` per query |
-//! | [`SlidingSavGol`] / [`SlidingSavGolCoeffs`] | one fixed window, streaming (`process`) or over a slice (`value_valid`, `slope_valid`, `numerators_valid`) | O(p) slide, `i64` evaluation when provably safe |
-//!
-//! Both are exact and agree sample for sample (tests/sliding_savgol.rs).
+//! [`SlidingSavGol`] / [`SlidingSavGolCoeffs`] slide the moments of one fixed window in
+//! wrapping `i64` (oldest sample out, newest in, binomial re-centring), streaming (`process`)
+//! or over a slice (`value_valid`, `slope_valid`, `numerators_valid`), evaluated in `i64`
+//! when provably safe. The Python `savgol` runs it on integer arrays; the chain itself smooths
+//! `f32` m/s² with [`crate::savgol`], and the edge detector uses neither (its slopes are the
+//! kernels of `edges/slope.rs`).
 
 use crate::error::ConfigError;
 use crate::real::Real;
@@ -294,15 +284,7 @@ pub struct IntSmoothed {
     pub slope: Ratio,
 }
 
-/// Running prefix moments of an integer stream in a ring of `R` entries (power of two).
-#[derive(Debug, Clone)]
-pub struct PrefixMoments<const R: usize = 256> {
-    ring: [[i64; NM]; R],
-    order: usize,
-    next: u64,
-    count: u64,
-}
-
+/// Binomial coefficients `C(r, s)` of the moment re-centring.
 const BINOM: [[i64; NM]; NM] = {
     let mut b = [[0i64; NM]; NM];
     let mut r = 0;
@@ -318,164 +300,16 @@ const BINOM: [[i64; NM]; NM] = {
     b
 };
 
-impl<const R: usize> PrefixMoments<R> {
-    const MASK: usize = {
-        assert!(R.is_power_of_two(), "ring length must be a power of two");
-        R - 1
-    };
-
-    /// Empty stream whose first sample will have absolute index `first_index`, keeping moments
-    /// up to `order` (≤ [`MAX_INT_ORDER`]).
-    pub fn new(order: usize, first_index: u64) -> Self {
-        Self {
-            ring: [[0; NM]; R],
-            order: order.min(MAX_INT_ORDER),
-            next: first_index,
-            count: 0,
-        }
-    }
-
-    /// Appends the sample with the next index.
-    #[inline]
-    pub fn push(&mut self, x: i16) {
-        let i = self.next;
-        let prev = if self.count == 0 {
-            [0; NM]
-        } else {
-            self.ring[(i.wrapping_sub(1) as usize) & Self::MASK]
-        };
-        let mut cur = [0i64; NM];
-        let mut term = x as i64;
-        let iw = i as i64;
-        for r in 0..=self.order {
-            cur[r] = prev[r].wrapping_add(term);
-            term = term.wrapping_mul(iw);
-        }
-        self.ring[(i as usize) & Self::MASK] = cur;
-        self.next = i.wrapping_add(1);
-        self.count += 1;
-    }
-
-    /// Index the next sample will get.
-    pub fn next_index(&self) -> u64 {
-        self.next
-    }
-
-    /// Moments `M_r = Σ_{k=−h}^{h} k^r x[centre+k]`, r = 0..=order, or `None` if the window
-    /// is not (or no longer) in the ring.
-    #[inline]
-    pub fn moments(&self, centre: u64, half: usize) -> Option<[i64; NM]> {
-        let h = half as u64;
-        let newest = self.next.wrapping_sub(1);
-        // Window [centre−h, centre+h] must be pushed, and P(centre−h−1) still held (or be
-        // the implicit zero before the first sample).
-        let ahead = newest.wrapping_sub(centre.wrapping_add(h));
-        let span = 2 * h + 1;
-        if self.count == 0 || ahead >= self.count || ahead >= R as u64 || ahead + span > self.count
-        {
-            return None;
-        }
-        let before_first = ahead + span == self.count;
-        if !before_first && ahead + span + 1 > R as u64 {
-            return None;
-        }
-        let hi = self.ring[(centre.wrapping_add(h) as usize) & Self::MASK];
-        let lo = if before_first {
-            [0; NM]
-        } else {
-            self.ring[(centre.wrapping_sub(h + 1) as usize) & Self::MASK]
-        };
-        let mut diff = [0i64; NM];
-        for r in 0..=self.order {
-            diff[r] = hi[r].wrapping_sub(lo[r]);
-        }
-        let neg_c = (centre as i64).wrapping_neg();
-        let mut out = [0i64; NM];
-        for r in 0..=self.order {
-            // Σ_s C(r,s) (−c)^{r−s} D_s
-            let mut acc = 0i64;
-            let mut pw = 1i64; // (−c)^{r−s}, s from r down to 0
-            for s in (0..=r).rev() {
-                acc = acc.wrapping_add(BINOM[r][s].wrapping_mul(pw).wrapping_mul(diff[s]));
-                pw = pw.wrapping_mul(neg_c);
-            }
-            out[r] = acc;
-        }
-        Some(out)
-    }
-}
-
-/// Streaming exact Savitzky–Golay smoother (value and slope) for 16-bit counts.
-///
-/// `R` is the ring length (power of two, > window). One [`IntSavGolCoeffs`] may drive many
-/// states.
-#[derive(Debug, Clone)]
-pub struct IntSavGol<const R: usize = 256> {
-    prefix: PrefixMoments<R>,
-    half: usize,
-    pushed: u64,
-}
-
-impl<const R: usize> IntSavGol<R> {
-    /// Empty state for `coeffs`, first sample at index 0.
-    pub fn new(coeffs: &IntSavGolCoeffs) -> Self {
-        Self::starting_at(coeffs, 0)
-    }
-
-    /// Empty state whose first sample has absolute index `first_index` (e.g. the stream's
-    /// sample counter); any value works, the prefix sums wrap exactly.
-    pub fn starting_at(coeffs: &IntSavGolCoeffs, first_index: u64) -> Self {
-        Self {
-            prefix: PrefixMoments::new(coeffs.order(), first_index),
-            half: coeffs.delay_samples(),
-            pushed: 0,
-        }
-    }
-
-    /// The moment ring, for windows of other lengths around any held centre.
-    pub fn prefix(&self) -> &PrefixMoments<R> {
-        &self.prefix
-    }
-
-    /// Forgets all samples; the next one gets index `first_index`.
-    pub fn reset(&mut self, first_index: u64) {
-        self.prefix = PrefixMoments::new(self.prefix.order, first_index);
-        self.pushed = 0;
-    }
-
-    /// Pushes one count; once a full window is held, returns the exact value and slope at its
-    /// centre (the sample pushed `(W−1)/2` calls ago).
-    #[inline]
-    pub fn process(&mut self, coeffs: &IntSavGolCoeffs, x: i16) -> Option<IntSmoothed> {
-        self.prefix.push(x);
-        self.pushed += 1;
-        if self.pushed < (2 * self.half + 1) as u64 {
-            return None;
-        }
-        let centre = self.prefix.next_index().wrapping_sub(1 + self.half as u64);
-        let mom = self.prefix.moments(centre, self.half)?;
-        let (value, slope) = coeffs.evaluate(&mom);
-        Some(IntSmoothed {
-            index: centre,
-            value,
-            slope,
-        })
-    }
-}
-
 /// Configuration of the fixed-window exact smoother [`SlidingSavGol`]: window, the integer
 /// weights of [`IntSavGolCoeffs`] and, when the construction-time bound allows it, the same
 /// weights in `i64`.
 ///
 /// `ORDER` (≤ [`MAX_INT_ORDER`]) is a const generic so the moment recurrence and the
-/// evaluation unroll completely and the `ORDER + 1` moments stay in registers: the SPEC case
-/// is `SlidingSavGolCoeffs<2>` (value from M₀, M₂; slope from M₁ alone). Orders 2 and 3 have
+/// evaluation unroll completely and the `ORDER + 1` moments stay in registers: the chain's
+/// case is `SlidingSavGolCoeffs<2>` (value from M₀, M₂; slope from M₁ alone). Orders 2 and 3 have
 /// the same value weights; the slope differs.
 ///
-/// Why a second integer path: [`IntSavGol`] keeps *prefix* moments so one ring answers any
-/// window length around any held centre (the edge timing needs several scales), at the price
-/// of a binomial re-centring per query and `i128` evaluation (≈ 28 ns/sample). When the
-/// window is fixed, the window moments themselves can slide: remove the oldest sample, add the
+/// With the window fixed, the window moments themselves can slide: remove the oldest sample, add the
 /// newest, re-centre with the binomial shift `M'_r = Σ_s C(r,s) (−1)^{r−s} T_s`
 /// (`M'₁ = T₁ − T₀`, `M'₂ = T₂ − 2T₁ + T₀`, …). All of it is wrapping `i64`: every state is
 /// congruent modulo 2⁶⁴ to the true window moments, and the true moments of 16-bit samples
@@ -680,7 +514,7 @@ impl<const ORDER: usize> SlidingSavGolCoeffs<ORDER> {
     /// rounding of the numerator and one multiplication by `scale / den`. Returns the number
     /// of outputs written (`x.len() − W + 1`, limited by `y.len()`; 0 if `x` is too short).
     ///
-    /// Orders 2 and 3 (the SPEC case; their value weights coincide) run a value-only
+    /// Orders 2 and 3 (the chain's case; their value weights coincide) run a value-only
     /// recurrence with four multiplications per sample: with `d = n − o` (entering, leaving),
     /// `M₀' = M₀ + d`, `M₁' = M₁ − M₀ + h(n + o) + o`, and the value numerator
     /// `V = n₀M₀ + n₂M₂` itself as state, `V' = V + n₂(M₀ − 2M₁) + (n₀ + n₂h²)·n − (n₀ + n₂(h+1)²)·o`
@@ -757,7 +591,8 @@ impl<const ORDER: usize> SlidingSavGolCoeffs<ORDER> {
 /// (power of two, ≥ W) and the current window moments. Allocation-free; one
 /// [`SlidingSavGolCoeffs`] may drive many states.
 ///
-/// Output equals [`IntSavGol::process`] sample for sample (same index, same exact ratios).
+/// Output equals the direct form `Σ_j n_j M_j` of [`IntSavGolCoeffs`] sample for sample
+/// (tests/sliding_savgol.rs).
 #[derive(Debug, Clone)]
 pub struct SlidingSavGol<const ORDER: usize, const R: usize = 256> {
     ring: [i16; R],

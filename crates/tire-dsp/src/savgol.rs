@@ -13,8 +13,8 @@
 //! Two block forms: `smooth_valid`/`slope_valid` compute each output with the same dot
 //! product as the streaming state (bit-equal to it, for tests and replays), while
 //! `smooth_valid_vectorised`/`slope_valid_vectorised` reorganise the sum for throughput over
-//! long arrays (equal to rounding). For 16-bit counts the exact integer paths in
-//! [`crate::moments`] are faster still and independent of the window.
+//! long arrays (equal to rounding). For 16-bit counts the exact integer path in
+//! [`crate::moments`] is faster still and independent of the window.
 
 use crate::error::ConfigError;
 use crate::real::{Real, dot};

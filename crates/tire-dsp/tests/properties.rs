@@ -3,7 +3,28 @@
 //! floating-point direct form.
 
 use proptest::prelude::*;
-use tire_dsp::{IntSavGol, IntSavGolCoeffs, PrefixMoments, SavGol, SavGolCoeffs};
+use tire_dsp::{
+    IntSavGolCoeffs, IntSmoothed, SavGol, SavGolCoeffs, SlidingSavGol, SlidingSavGolCoeffs,
+};
+
+/// Every output of the fixed-window exact smoother of order `p` over `xs`, the first sample at
+/// index `first_index`.
+fn exact_outputs(w: usize, p: usize, xs: &[i16], first_index: u64) -> Vec<IntSmoothed> {
+    fn run<const P: usize>(w: usize, xs: &[i16], first_index: u64) -> Vec<IntSmoothed> {
+        let c = SlidingSavGolCoeffs::<P>::new(w).unwrap();
+        let mut s = SlidingSavGol::<P>::starting_at(&c, first_index).unwrap();
+        xs.iter().filter_map(|&x| s.process(&c, x)).collect()
+    }
+    match p {
+        0 => run::<0>(w, xs, first_index),
+        1 => run::<1>(w, xs, first_index),
+        2 => run::<2>(w, xs, first_index),
+        3 => run::<3>(w, xs, first_index),
+        4 => run::<4>(w, xs, first_index),
+        5 => run::<5>(w, xs, first_index),
+        _ => unreachable!("MAX_INT_ORDER is 5"),
+    }
+}
 
 fn poly(a: &[f64], t: f64) -> f64 {
     a.iter().rev().fold(0.0, |acc, c| acc * t + c)
@@ -84,7 +105,6 @@ proptest! {
         origin in -3i64..3,
     ) {
         let degree = degree_pick.min(p);
-        let coeffs = IntSavGolCoeffs::new(w, p).unwrap();
         let n = 2 * w + 3;
         let centre0 = n as i64 / 2 + origin;
         // Integer coefficients shrunk per degree so the values stay 16-bit.
@@ -97,11 +117,11 @@ proptest! {
         };
         let xs: Vec<i64> = (0..n as i64).map(val).collect();
         prop_assume!(xs.iter().all(|v| v.abs() <= i16::MAX as i64));
-        let mut st = IntSavGol::<256>::new(&coeffs);
-        for (i, &x) in xs.iter().enumerate() {
-            if let Some(out) = st.process(&coeffs, x as i16) {
+        let counts: Vec<i16> = xs.iter().map(|&x| x as i16).collect();
+        for (k, out) in exact_outputs(w, p, &counts, 0).into_iter().enumerate() {
+            {
                 let c = out.index as i64;
-                prop_assert_eq!(c, i as i64 - (w / 2) as i64);
+                prop_assert_eq!(c, (k + w / 2) as i64);
                 prop_assert_eq!(out.value.num, val(c) as i128 * out.value.den, "value at {}", c);
                 if p >= 1 {
                     prop_assert_eq!(out.slope.num, dval(c) as i128 * out.slope.den, "slope at {}", c);
@@ -117,7 +137,6 @@ proptest! {
         start in any::<u64>(),
     ) {
         prop_assume!(xs.len() >= w);
-        let ic = IntSavGolCoeffs::new(w, p).unwrap();
         let fc = SavGolCoeffs::<f64>::new(w, p).unwrap();
         let xf: Vec<f64> = xs.iter().map(|&v| v as f64).collect();
         let mut yv = vec![0.0; xs.len() - w + 1];
@@ -125,10 +144,9 @@ proptest! {
         fc.smooth_valid(&xf, &mut yv);
         fc.slope_valid(&xf, &mut ys);
         // Any starting index, including ones that wrap u64 mid-stream.
-        let mut st = IntSavGol::<256>::starting_at(&ic, start);
         let mut j = 0;
-        for &x in &xs {
-            if let Some(out) = st.process(&ic, x) {
+        for out in exact_outputs(w, p, &xs, start) {
+            {
                 prop_assert_eq!(out.index, start.wrapping_add((j + w / 2) as u64));
                 prop_assert!((out.value.to_f64() - yv[j]).abs() <= 1e-12 * 2000.0,
                     "value {j}: {} vs {}", out.value.to_f64(), yv[j]);
@@ -142,15 +160,9 @@ proptest! {
 
     #[test]
     fn integer_impulse_response_is_the_exact_coefficient_vector((w, p) in window_order(255, 5)) {
-        let ic = IntSavGolCoeffs::new(w, p).unwrap();
         let fc = SavGolCoeffs::<f64>::new(w, p).unwrap();
-        let mut st = IntSavGol::<256>::new(&ic);
-        let mut out = Vec::new();
-        for i in 0..3 * w {
-            if let Some(o) = st.process(&ic, if i == w { 1 } else { 0 }) {
-                out.push(o);
-            }
-        }
+        let impulse: Vec<i16> = (0..3 * w).map(|i| i16::from(i == w)).collect();
+        let out = exact_outputs(w, p, &impulse, 0);
         let m = w / 2;
         for k in 0..w {
             let o = out[w - 2 * m + k];
@@ -166,68 +178,6 @@ fn integer_weights_of_the_spec_filter_are_the_textbook_fractions() {
     let c = IntSavGolCoeffs::new(51, 2).unwrap();
     assert_eq!(c.value_weights(), (&[1949i128, 0, -5][..], 44149));
     assert_eq!(c.slope_weights(), (&[0i128, 1, 0][..], 11050));
-}
-
-#[test]
-fn prefix_moments_give_any_window_length_exactly() {
-    let xs: Vec<i16> = (0..400)
-        .map(|i: i32| ((i * 7919) % 4001 - 2000) as i16)
-        .collect();
-    let mut pm = PrefixMoments::<512>::new(5, 10_000);
-    for &x in &xs {
-        pm.push(x);
-    }
-    for half in [0usize, 3, 10, 25, 100] {
-        for centre_off in [half, 200, 399 - half] {
-            let centre = 10_000 + centre_off as u64;
-            let got = pm.moments(centre, half).unwrap();
-            for (r, g) in got.iter().enumerate() {
-                let want: i64 = (-(half as i64)..=half as i64)
-                    .map(|k| k.pow(r as u32) * xs[(centre_off as i64 + k) as usize] as i64)
-                    .sum();
-                assert_eq!(*g, want, "half {half} centre {centre} r {r}");
-            }
-        }
-    }
-    assert!(
-        pm.moments(10_000 + 399, 1).is_none(),
-        "window past the newest sample"
-    );
-}
-
-#[test]
-fn hours_of_counts_do_not_drift() {
-    // 40 min at 8 kHz = 19.2 M samples through wrapping prefix sums: the last window's
-    // output must still equal the exact result computed from scratch.
-    let w = 51;
-    let ic = IntSavGolCoeffs::new(w, 2).unwrap();
-    let mut st = IntSavGol::<256>::new(&ic);
-    let mut rng = 0x9E37_79B9_7F4A_7C15u64;
-    let mut tail = std::collections::VecDeque::new();
-    let mut last = None;
-    for _ in 0..19_200_000u64 {
-        rng ^= rng << 13;
-        rng ^= rng >> 7;
-        rng ^= rng << 17;
-        let x = ((rng >> 40) % 4001) as i16 - 2000;
-        tail.push_back(x);
-        if tail.len() > w {
-            tail.pop_front();
-        }
-        last = st.process(&ic, x);
-    }
-    let last = last.unwrap();
-    let (vn, vd) = ic.value_weights();
-    let m = (w / 2) as i64;
-    let mom = |r: u32| -> i128 {
-        tail.iter()
-            .enumerate()
-            .map(|(i, &x)| ((i as i64 - m).pow(r) * x as i64) as i128)
-            .sum()
-    };
-    let num: i128 = vn.iter().enumerate().map(|(j, n)| n * mom(j as u32)).sum();
-    assert_eq!(last.value.num, num);
-    assert_eq!(last.value.den, vd);
 }
 
 #[test]

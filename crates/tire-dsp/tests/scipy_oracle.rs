@@ -189,9 +189,27 @@ fn f32_path_tracks_scipy_to_single_precision() {
     }
 }
 
+/// Every output of the fixed-window exact smoother of order `p` over `xs`, the first sample at
+/// index `first_index`.
+fn exact_outputs(w: usize, p: usize, xs: &[i16], first_index: u64) -> Vec<tire_dsp::IntSmoothed> {
+    fn run<const P: usize>(w: usize, xs: &[i16], first_index: u64) -> Vec<tire_dsp::IntSmoothed> {
+        let c = tire_dsp::SlidingSavGolCoeffs::<P>::new(w).unwrap();
+        let mut s = tire_dsp::SlidingSavGol::<P>::starting_at(&c, first_index).unwrap();
+        xs.iter().filter_map(|&x| s.process(&c, x)).collect()
+    }
+    match p {
+        0 => run::<0>(w, xs, first_index),
+        1 => run::<1>(w, xs, first_index),
+        2 => run::<2>(w, xs, first_index),
+        3 => run::<3>(w, xs, first_index),
+        4 => run::<4>(w, xs, first_index),
+        5 => run::<5>(w, xs, first_index),
+        _ => unreachable!("MAX_INT_ORDER is 5"),
+    }
+}
+
 #[test]
 fn integer_path_on_counts_equals_savgol_filter_to_1e_12_scaled() {
-    use tire_dsp::{IntSavGol, IntSavGolCoeffs};
     let doc = oracle();
     let counts: Vec<i16> = doc["counts"]
         .as_array()
@@ -206,10 +224,8 @@ fn integer_path_on_counts_equals_savgol_filter_to_1e_12_scaled() {
     for f in doc["filters"].as_array().unwrap() {
         let (w, p, d) = case(f);
         let want = f64s(&f["counts"]);
-        let ic = IntSavGolCoeffs::new(w, p).unwrap();
-        let mut st = IntSavGol::<256>::new(&ic);
-        for &x in &counts {
-            if let Some(o) = st.process(&ic, x) {
+        for o in exact_outputs(w, p, &counts, 0) {
+            {
                 let got = if d == 0 { o.value } else { o.slope }.to_f64();
                 let b = want[o.index as usize];
                 assert!(

@@ -1,10 +1,8 @@
 //! The fixed-window exact smoother (`SlidingSavGol`, `SlidingSavGolCoeffs`) against the
-//! direct integer form, the prefix-moment `IntSavGol` and scipy (`tests/data/savgol_oracle.json`).
+//! direct integer form and scipy (`tests/data/savgol_oracle.json`).
 
 use proptest::prelude::*;
-use tire_dsp::{
-    IntSavGol, IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, SlidingSavGol, SlidingSavGolCoeffs,
-};
+use tire_dsp::{IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, SlidingSavGol, SlidingSavGolCoeffs};
 
 /// Value and slope numerators straight from the definition: `Σ_j n_j Σ_k k^j x[c+k]` in i128.
 fn direct(c: &IntSavGolCoeffs, window: &[i16]) -> (i128, i128) {
@@ -24,18 +22,16 @@ fn direct(c: &IntSavGolCoeffs, window: &[i16]) -> (i128, i128) {
     (v, s)
 }
 
-/// Every output of the sliding smoother (streaming and block) equals the direct form and the
-/// prefix-moment smoother; the scaled block output equals num/den to 1 ulp-ish.
+/// Every output of the sliding smoother (streaming and block) equals the direct form; the
+/// scaled block output equals num/den to 1 ulp-ish.
 fn check<const P: usize>(w: usize, x: &[i16], first_index: u64) {
     let sc = SlidingSavGolCoeffs::<P>::new(w).unwrap();
     let ic = IntSavGolCoeffs::new(w, P).unwrap();
     let mut sliding = SlidingSavGol::<P>::starting_at(&sc, first_index).unwrap();
-    let mut prefix = IntSavGol::<256>::starting_at(&ic, first_index);
     let mut streamed: Vec<IntSmoothed> = Vec::new();
     for (k, &v) in x.iter().enumerate() {
         let a = sliding.process(&sc, v);
-        let b = prefix.process(&ic, v);
-        assert_eq!(a, b, "W={w} P={P} sample {k}");
+        assert_eq!(a.is_some(), k + 1 >= w, "W={w} P={P} sample {k}");
         if let Some(o) = a {
             let start = k + 1 - w;
             let (dv, ds) = direct(&ic, &x[start..=k]);
@@ -88,7 +84,7 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 96, ..ProptestConfig::default() })]
 
     #[test]
-    fn sliding_equals_direct_form_and_prefix_moments(
+    fn sliding_equals_the_direct_form(
         half in 0usize..128,
         order in 0usize..=MAX_INT_ORDER,
         extra in 0usize..300,
@@ -163,7 +159,7 @@ fn long_runs_do_not_drift_the_state_is_the_true_window_moments() {
 #[test]
 fn i64_evaluation_where_the_bound_allows_it_and_i128_otherwise() {
     // The SPEC case and every order ≤ 3 evaluate in i64; the widest high-order fits need the
-    // i128 fall-back (both paths are compared with IntSavGol by the tests above).
+    // i128 fall-back (both paths are compared with the direct form by the tests above).
     for w in [11, 51, 201, 255] {
         assert!(SlidingSavGolCoeffs::<2>::new(w).unwrap().evaluates_in_i64());
         assert!(SlidingSavGolCoeffs::<3>::new(w).unwrap().evaluates_in_i64());

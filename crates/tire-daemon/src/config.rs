@@ -57,7 +57,8 @@ impl ModelConfig {
     }
 }
 
-/// `[chain]`: SPEC §3 defaults.
+/// `[chain]`: the serde mirror of [`tire_dsp::ChainConfig`], every field optional with the
+/// chain's own default; `tire_dsp` validates it ([`Config::validate`] names the field).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ChainSettings {
@@ -69,15 +70,94 @@ pub struct ChainSettings {
     pub smoothing_order: usize,
     /// Rolling circumference used to turn the revolution period into speed, m.
     pub circumference_m: f32,
+    /// |raw radial| at or above this marks the sample clipped, m/s².
+    pub clip_level_mps2: f32,
+    /// Bound of the revolution-period check, m/s².
+    pub max_accel_mps2: f32,
+    /// `[chain.edges]`: the contact-patch edge detector.
+    pub edges: EdgeSettings,
+}
+
+/// `[chain.edges]`: the serde mirror of [`tire_dsp::EdgeConfig`].
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EdgeSettings {
+    /// Edge-timing derivative window as a fraction of the patch duration.
+    pub window_fraction: f32,
+    /// Largest edge-timing derivative window, samples (odd).
+    pub max_window: usize,
+    /// Pass detection depth as a fraction of the centripetal level.
+    pub detect_fraction: f32,
+    /// Off-patch level tracker time constant as a fraction of the revolution period.
+    pub level_tau_fraction: f32,
+    /// Remove the edge-timing window bias with a running mean edge shape.
+    pub bias_correction: bool,
+    /// Time the edges on the strain channel where it is clear of its noise.
+    pub strain_edges: bool,
 }
 
 impl Default for ChainSettings {
     fn default() -> Self {
+        tire_dsp::ChainConfig::default().into()
+    }
+}
+
+impl Default for EdgeSettings {
+    fn default() -> Self {
+        tire_dsp::EdgeConfig::default().into()
+    }
+}
+
+impl From<tire_dsp::ChainConfig> for ChainSettings {
+    fn from(c: tire_dsp::ChainConfig) -> Self {
         Self {
-            sample_rate_hz: 8000.0,
-            smoothing_window: 51,
-            smoothing_order: 2,
-            circumference_m: 1.99,
+            sample_rate_hz: c.sample_rate_hz,
+            smoothing_window: c.smoothing_window,
+            smoothing_order: c.smoothing_order,
+            circumference_m: c.circumference_m,
+            clip_level_mps2: c.clip_level_mps2,
+            max_accel_mps2: c.max_accel_mps2,
+            edges: c.edges.into(),
+        }
+    }
+}
+
+impl From<ChainSettings> for tire_dsp::ChainConfig {
+    fn from(c: ChainSettings) -> Self {
+        Self {
+            sample_rate_hz: c.sample_rate_hz,
+            smoothing_window: c.smoothing_window,
+            smoothing_order: c.smoothing_order,
+            circumference_m: c.circumference_m,
+            clip_level_mps2: c.clip_level_mps2,
+            max_accel_mps2: c.max_accel_mps2,
+            edges: c.edges.into(),
+        }
+    }
+}
+
+impl From<tire_dsp::EdgeConfig> for EdgeSettings {
+    fn from(e: tire_dsp::EdgeConfig) -> Self {
+        Self {
+            window_fraction: e.window_fraction,
+            max_window: e.max_window,
+            detect_fraction: e.detect_fraction,
+            level_tau_fraction: e.level_tau_fraction,
+            bias_correction: e.bias_correction,
+            strain_edges: e.strain_edges,
+        }
+    }
+}
+
+impl From<EdgeSettings> for tire_dsp::EdgeConfig {
+    fn from(e: EdgeSettings) -> Self {
+        Self {
+            window_fraction: e.window_fraction,
+            max_window: e.max_window,
+            detect_fraction: e.detect_fraction,
+            level_tau_fraction: e.level_tau_fraction,
+            bias_correction: e.bias_correction,
+            strain_edges: e.strain_edges,
         }
     }
 }
@@ -394,27 +474,10 @@ impl Config {
                 ),
             ));
         }
-        if c.smoothing_window.is_multiple_of(2) || c.smoothing_window < 3 {
-            return Err(bad(
-                "chain.smoothing_window",
-                format!("must be odd and at least 3, got {}", c.smoothing_window),
-            ));
-        }
-        if c.smoothing_order >= c.smoothing_window {
-            return Err(bad(
-                "chain.smoothing_order",
-                format!(
-                    "must be below smoothing_window ({}), got {}",
-                    c.smoothing_window, c.smoothing_order
-                ),
-            ));
-        }
-        if !(c.circumference_m.is_finite() && c.circumference_m > 0.0) {
-            return Err(bad(
-                "chain.circumference_m",
-                format!("must be a positive length in m, got {}", c.circumference_m),
-            ));
-        }
+        // Every other field is the chain's to judge, named by its path under `chain.`.
+        tire_dsp::ChainConfig::from(*c)
+            .validate()
+            .map_err(|e| bad(&format!("chain.{}", e.field()), e.to_string()))?;
         let p = &self.publish;
         for (field, name) in [
             ("publish.service", &p.service),
@@ -785,6 +848,36 @@ source = { kind = "sim", seed = 3 }
             ConfigError::Invalid { field, .. } => assert_eq!(field, "chain.smoothing_window"),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn an_edge_setting_out_of_range_is_named_by_its_path_under_chain() {
+        let text = GOOD.replace(
+            "[chain]\n",
+            "[chain.edges]\ndetect_fraction = 1.5\n[chain]\n",
+        );
+        match parse(&text).unwrap_err() {
+            ConfigError::Invalid { field, reason, .. } => {
+                assert_eq!(field, "chain.edges.detect_fraction");
+                assert!(reason.contains("1.5"), "{reason}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let c = Config::from_toml(
+            "[chain.edges]\nstrain_edges = false\n",
+            Path::new("test.toml"),
+        )
+        .unwrap();
+        let chain = tire_dsp::ChainConfig::from(c.chain);
+        assert!(!chain.edges.strain_edges);
+        assert_eq!(
+            tire_dsp::ChainConfig {
+                edges: tire_dsp::EdgeConfig::default(),
+                ..chain
+            },
+            tire_dsp::ChainConfig::default(),
+            "the other settings keep the chain's defaults"
+        );
     }
 
     #[test]

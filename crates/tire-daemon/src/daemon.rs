@@ -163,14 +163,7 @@ pub struct Prepared {
 pub fn prepare(config: Config, origin: &Origin) -> Result<Prepared, DaemonError> {
     config.validate(origin)?;
     let model = config.model.load()?;
-    let c = &config.chain;
-    let chain = ChainConfig {
-        sample_rate_hz: c.sample_rate_hz,
-        smoothing_window: c.smoothing_window,
-        smoothing_order: c.smoothing_order,
-        circumference_m: c.circumference_m,
-        ..ChainConfig::default()
-    };
+    let chain = ChainConfig::from(config.chain);
     // The chain has the last word on its parameters (e.g. window vs sample rate).
     if let Err(e) = tire_nn::Estimator::new(model.network, &chain) {
         return Err(ConfigError::Invalid {

@@ -10,6 +10,10 @@
 //! - `chain/daemon_wheel/*`: wire bytes in → `tire_daemon::wheel::WheelProcessor` (frame
 //!   decoder, gap handling, Estimator, payload) out: the daemon's whole per-sample path
 //!   except the iceoryx2 send (measured by `scripts/bench/latency_*`).
+//! - `chain/pass_work/*`: the single slowest `push` of the feature chain over one revolution
+//!   after 10 s of the run (found by timing every push of that revolution, median of 15
+//!   clones each): the work done at once when a pass completes (edge timing, the mean edge
+//!   shapes' refinement, or emission with the features), one push per iteration.
 //!
 //! `Throughput::Elements` = samples, so criterion prints samples/s.
 
@@ -89,6 +93,17 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
             });
         }
 
+        let (slowest, sample) = slowest_push(&features, &counts);
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(BenchmarkId::new("pass_work", &id), |b| {
+            b.iter_batched_ref(
+                || slowest.clone(),
+                |chain| black_box(chain.push(black_box(sample))),
+                BatchSize::SmallInput,
+            )
+        });
+        g.throughput(Throughput::Elements(counts.len() as u64));
+
         // A host clock that follows the sensor clock, so no estimate is judged late.
         let frame_ns = (27.0 / SAMPLE_RATE_HZ * 1e9) as u64;
         g.bench_function(BenchmarkId::new("daemon_wheel", &id), |b| {
@@ -112,6 +127,39 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
         });
     }
     g.finish();
+}
+
+/// The chain state just before its slowest push over one revolution after 10 s, and the sample
+/// of that push. Each push of the revolution is timed on 15 fresh clones (thread CPU time),
+/// the median taken.
+fn slowest_push(
+    chain: &FeatureChain,
+    counts: &[tire_io::RawSample],
+) -> (FeatureChain, tire_dsp::Sample) {
+    let start = (10.0 * SAMPLE_RATE_HZ) as usize;
+    let mut chain = chain.clone();
+    for r in &counts[..start] {
+        chain.push(to_sample(r));
+    }
+    let revolution = (chain.detector().period_estimate_s() * SAMPLE_RATE_HZ) as usize;
+    let mut worst = (0u64, chain.clone(), to_sample(&counts[start]));
+    for r in &counts[start..start + revolution] {
+        let sample = to_sample(r);
+        let mut times: Vec<u64> = (0..15)
+            .map(|_| {
+                let mut c = chain.clone();
+                let t0 = cpu_time::thread_cpu_ns();
+                black_box(c.push(black_box(sample)));
+                cpu_time::thread_cpu_ns() - t0
+            })
+            .collect();
+        times.sort_unstable();
+        if times[7] > worst.0 {
+            worst = (times[7], chain.clone(), sample);
+        }
+        chain.push(sample);
+    }
+    (worst.1, worst.2)
 }
 
 criterion_group! {

@@ -22,7 +22,9 @@ pub struct ThreadCpuTime {
 /// Borrowed for its duration formatter only.
 static WALL: WallTime = WallTime;
 
-fn thread_cpu_ns() -> u64 {
+/// This thread's CPU time, ns.
+#[allow(dead_code)] // benches/chain.rs reads it directly; stages.rs does not
+pub fn thread_cpu_ns() -> u64 {
     let t = clock_gettime(ClockId::ThreadCPUTime);
     t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
 }

@@ -119,14 +119,23 @@ def main() -> int:
     for kmh in ("20kmh", "50kmh"):
         for what, label in [("estimator", "Whole chain (counts → μ, `Estimator`)"),
                             ("feature_chain", "Feature chain only (counts → features)"),
-                            ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`strain_edges` off), same run"),
+                            ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`edges.strain_edges` off), same run"),
                             ("daemon_wheel", "Daemon per-wheel path (wire bytes → payload)")]:
             r = per(f"chain/{what}/{kmh}")
-            goal = "≥ 20 M samples/s" if what == "estimator" else "—"
+            # Goals in M samples/s: the whole chain at 50 km/h, the daemon's per-wheel path.
+            target = {("estimator", "50kmh"): 40, ("daemon_wheel", "20kmh"): 25,
+                      ("daemon_wheel", "50kmh"): 25}.get((what, kmh))
+            goal = f"≥ {target} M samples/s" if target else "—"
             val = "missing" if r is None else f"{1e3 / r:.1f} M samples/s ({fmt_ns(r)}/sample)"
-            if what == "estimator" and r is not None:
-                val += f" ({verdict(1e3 / r >= 20)})"
+            if target and r is not None:
+                val += f" ({verdict(1e3 / r >= target)})"
             rows.append((f"{label}, simulated minute at {kmh[:2]} km/h", goal, val, crit_cmd.format(b="chain")))
+        # The slowest single push of a revolution: the work done at once when a pass completes.
+        r = per(f"chain/pass_work/{kmh}")
+        rows.append((f"Feature chain, slowest push of a revolution (the work when a pass completes), {kmh[:2]} km/h",
+                     "≤ 10 µs",
+                     "missing" if r is None else f"{r / 1e3:.1f} µs ({verdict(r <= 10e3)})",
+                     crit_cmd.format(b="chain")))
 
     # 2. Latency.
     lat_cmd = "`latency-subscriber` + `latency-publisher synthetic --count 10000 --interval-us 1000`"

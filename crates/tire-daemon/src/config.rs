@@ -858,7 +858,7 @@ source = { kind = "sim", seed = 3 }
             "[chain.edges]\ndetect_fraction = 1.5\n[chain]\n",
         );
         match parse(&text).unwrap_err() {
-            ConfigError::Invalid { field, reason, .. } => {
+            ConfigFileError::Invalid { field, reason, .. } => {
                 assert_eq!(field, "chain.edges.detect_fraction");
                 assert!(reason.contains("1.5"), "{reason}");
             }

@@ -4,9 +4,9 @@
 use std::sync::mpsc::{self, SyncSender};
 use std::thread::JoinHandle;
 
-use tire_io::{Frame, WheelPosition};
 use tire_io::record::{RecordError, Recorder, RecorderStats};
 use tire_io::records::RecordedEstimate;
+use tire_io::{Frame, WheelPosition};
 use tire_nn::FrictionEstimate;
 
 use crate::daemon::DaemonError;

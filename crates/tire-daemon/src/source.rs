@@ -624,12 +624,11 @@ mod sim {
     ) -> Result<PathBuf, SourceError> {
         // A write that cannot complete within a second means nobody reads the slave; the node
         // drops that frame (as a radio would) and goes on.
-        let node = SimulatedNode::create(Duration::from_secs(1)).map_err(|source| {
-            SourceError::Pty {
+        let node =
+            SimulatedNode::create(Duration::from_secs(1)).map_err(|source| SourceError::Pty {
                 wheel: wheel.to_owned(),
                 source,
-            }
-        })?;
+            })?;
         let slave_path = node.path().to_path_buf();
         // Check the scenario now, so a bad one stops start-up instead of a thread.
         plan.scenario_for(0).map_err(|source| SourceError::Sim {

@@ -377,10 +377,18 @@ pub fn match_truth<'a>(pass: &Pass, truths: &'a [PassTruth]) -> Option<&'a PassT
 /// domain, a revolution before the next one.
 pub const HELD_SPEED_SPREAD: f64 = 0.07;
 
-/// The speed a constant-speed run with `seed` holds, km/h.
+/// The lowest speed a constant-speed run holds, km/h: the paper's range starts at 10 km/h,
+/// and so does the edge detector's specification (docs/method.md §4). Below it the detector
+/// can lose the exit edge on soft snow without a flag (seen at 9.7 km/h: W shrinking from
+/// 0.20 to 0.02 m over five unflagged passes), so a model trained there would extend its
+/// V domain into speeds where its features cannot be trusted.
+pub const HELD_SPEED_MIN_KMH: f64 = 10.0;
+
+/// The speed a constant-speed run with `seed` holds, km/h: `nominal × (1 ± HELD_SPEED_SPREAD)`,
+/// never below [`HELD_SPEED_MIN_KMH`].
 pub fn held_speed_kmh(nominal_kmh: f64, seed: u64) -> f64 {
     let u = (mix(seed, 0x5BEE_D000) >> 11) as f64 / (1u64 << 53) as f64;
-    nominal_kmh * (1.0 + HELD_SPEED_SPREAD * (2.0 * u - 1.0))
+    (nominal_kmh * (1.0 + HELD_SPEED_SPREAD * (2.0 * u - 1.0))).max(HELD_SPEED_MIN_KMH)
 }
 
 /// The scenario of one dataset run: `condition` on a road of one `surface` (a constant

@@ -686,10 +686,11 @@ pub fn run(config: &ReproduceConfig) -> Result<String, CliError> {
     let _ = writeln!(
         w,
         "  balanced over the paper's nine conditions (constant 10–50 km/h, each run holding \
-         its nominal speed within ±{:.0} %; braking from 35/40/45/50 km/h) × cement and fresh \
+         its nominal speed within ±{:.0} % but not below {} km/h; braking from 35/40/45/50 km/h) × cement and fresh \
          snow; μ drawn per run from 0.75 ± 0.013 and 0.23 ± 0.011; nuisance parameters drawn \
          per run; passes below {} km/h dropped.",
         100.0 * dataset::HELD_SPEED_SPREAD,
+        dataset::HELD_SPEED_MIN_KMH,
         config.dataset.min_speed_kmh
     );
     let _ = writeln!(

@@ -107,7 +107,8 @@ bitflags::bitflags! {
         const SATURATED = 1;
         /// A gap (or the chain start) cuts the pass window: features are not trusted.
         const GAP = 1 << 1;
-        /// No previous entry (first pass, or the first after a gap): no period.
+        /// No period: no previous entry (first pass, or the first after a gap), or an entry-to-
+        /// entry interval the edge detector judges no revolution (a missed or spurious pass).
         const NO_PERIOD = 1 << 2;
         /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`], or the
         /// source marked the strain of one clipped.

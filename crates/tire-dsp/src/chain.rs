@@ -107,8 +107,7 @@ bitflags::bitflags! {
         const SATURATED = 1;
         /// A gap (or the chain start) cuts the pass window: features are not trusted.
         const GAP = 1 << 1;
-        /// No period: no previous entry (first pass, or the first after a gap), or an entry-to-
-        /// entry interval the edge detector judges no revolution (a missed or spurious pass).
+        /// No previous entry (first pass, or the first after a gap): no period.
         const NO_PERIOD = 1 << 2;
         /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`], or the
         /// source marked the strain of one clipped.
@@ -123,7 +122,9 @@ bitflags::bitflags! {
         const SENSOR_FAULT = 1 << 7;
         /// The revolution period contradicts the wheel's recent history by more than braking
         /// or accelerating at [`ChainConfig::max_accel_mps2`] allows (a missed or spurious
-        /// pass; see [`PeriodCheck`]). Set only when `V` comes from the period.
+        /// pass; see [`PeriodCheck`]), or lies outside 0.5–1.6 of the edge detector's running
+        /// period (a missed pass at low speed, which the 1.2 g bound allows over two
+        /// revolutions). Set only when `V` comes from the period.
         const IMPLAUSIBLE_PERIOD = 1 << 8;
         /// The revolution period could not be checked: no earlier period since the chain
         /// started (or a disagreeing pair). Set only when `V` comes from the period.
@@ -424,6 +425,9 @@ impl FeatureChain {
                 PeriodVerdict::Plausible => {}
                 PeriodVerdict::Implausible => period_flags |= PassFlags::IMPLAUSIBLE_PERIOD,
                 PeriodVerdict::Unverified => period_flags |= PassFlags::UNVERIFIED_PERIOD,
+            }
+            if !det.period_plausible {
+                period_flags |= PassFlags::IMPLAUSIBLE_PERIOD;
             }
             if !period_flags.is_empty() {
                 // The next pass must not carry this period forward in its speed either.

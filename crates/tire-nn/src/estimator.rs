@@ -62,8 +62,7 @@ bitflags::bitflags! {
         const LOW_CONFIDENCE = 1 << 7;
         /// V came from [`Estimator::set_external_speed`] rather than the revolution period.
         const EXTERNAL_SPEED = 1 << 8;
-        /// No revolution period: no previous contact-patch entry (first pass or first after a
-        /// gap), or an entry-to-entry interval that spans a missed or spurious pass.
+        /// No previous contact-patch entry (first pass or first after a gap).
         const NO_PERIOD = 1 << 9;
         /// The source flagged a sample the estimate rests on (docs/protocol.md §2:
         /// `SENSOR_FAULT` or `SOURCE_OVERRUN`): in the pass window, or — when V comes from

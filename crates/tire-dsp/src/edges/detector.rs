@@ -487,21 +487,16 @@ impl EdgeDetector {
             min = min.min(hist.smooth(i));
         }
 
-        let mut period_s = self.last_entry_s.map(|t| entry_s - t);
+        let period_s = self.last_entry_s.map(|t| entry_s - t);
         self.last_entry_s = Some(entry_s);
+        let mut period_plausible = true;
         if let Some(t) = period_s {
             // Plausible periods only: a missed pass would double it.
             let ok = match self.period_est_s {
                 Some(est) => t > PERIOD_PLAUSIBLE.0 * est && t < PERIOD_PLAUSIBLE.1 * est,
                 None => t > 0.0,
             };
-            if !ok {
-                // Entry to entry spans a missed pass (or a spurious one): it is no revolution
-                // period, and a speed taken from it would be wrong with nothing to say so
-                // (a pass missed at 20 km/h halves V, within what braking allows over two
-                // revolutions). The pass has no period; the next one measures afresh.
-                period_s = None;
-            }
+            period_plausible = ok;
             if ok || self.period_est_s.is_none() {
                 self.period_est_s = Some(match self.period_est_s {
                     Some(est) if ok => (1.0 - PERIOD_GAIN) * est + PERIOD_GAIN * t,
@@ -533,6 +528,7 @@ impl EdgeDetector {
             window_start,
             window_end,
             window_complete,
+            period_plausible,
         }
     }
 }

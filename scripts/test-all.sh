@@ -40,6 +40,9 @@ step "cargo clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets -- -D warnings
 cargo clippy -p tire-daemon --all-targets --features ble -- -D warnings
 
+step "no_std builds (tire-dsp, tire-nn, tire-io without their std features)"
+cargo check -p tire-dsp -p tire-nn -p tire-io --no-default-features
+
 step "cargo build (binaries the Python tests drive)"
 cargo build --workspace --bins
 

@@ -150,7 +150,7 @@ pub fn budget(layout: Layout, phy: Phy, sample_rate_hz: f64, encrypted: bool) ->
         notifications_per_s,
         notification_us,
         wheel_share,
-        wheels_per_adapter: (AIRTIME_MARGIN / wheel_share).floor() as u32,
+        wheels_per_adapter: libm::floor(AIRTIME_MARGIN / wheel_share) as u32,
     }
 }
 
@@ -193,7 +193,7 @@ impl IntervalPlan {
     pub fn new(b: &Budget, sample_rate_hz: f64, interval_ms: f64, wheels: u32) -> Self {
         let frame_period_ms = 1e3 * b.samples_per_frame as f64 / sample_rate_hz;
         let frames_per_event = interval_ms / frame_period_ms;
-        let event_notifications = frames_per_event.ceil() as u32 + 1;
+        let event_notifications = libm::ceil(frames_per_event) as u32 + 1;
         Self {
             interval_ms,
             frames_per_event,

@@ -331,7 +331,7 @@ impl Calibration {
         let end = |near: f32| {
             passes
                 .iter()
-                .filter(|p| usable(p) && (p.speed_mps / near).ln().abs() < 0.1)
+                .filter(|p| usable(p) && libm::logf(p.speed_mps / near).abs() < 0.1)
                 .count()
         };
         let fit_exponents = v_max / v_min >= MIN_SPEED_RATIO_FOR_EXPONENTS

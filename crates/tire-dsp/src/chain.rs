@@ -122,8 +122,8 @@ bitflags::bitflags! {
         const SENSOR_FAULT = 1 << 7;
         /// The revolution period contradicts the wheel's recent history by more than braking
         /// or accelerating at [`ChainConfig::max_accel_mps2`] allows (a missed or spurious
-        /// pass; see [`PeriodCheck`]), or lies outside 0.5–1.6 of the edge detector's running
-        /// period (a missed pass at low speed, which the 1.2 g bound allows over two
+        /// pass; see [`PeriodCheck`]), or lies outside 0.5–1.6 of the last entry-to-entry
+        /// interval that was a revolution (a missed pass at low speed, which the 1.2 g bound allows over two
         /// revolutions). Set only when `V` comes from the period.
         const IMPLAUSIBLE_PERIOD = 1 << 8;
         /// The revolution period could not be checked: no earlier period since the chain

@@ -61,6 +61,10 @@ pub struct EdgeDetector {
     /// Smoothed patch duration, samples.
     patch_est: Option<f64>,
     last_entry_s: Option<f64>,
+    /// The last entry-to-entry interval judged a revolution period, s (None after start or a
+    /// gap), and the last interval whatever it was.
+    period_ref_s: Option<f64>,
+    last_interval_s: Option<f64>,
     /// Mean shapes anchored at the edges in use (strain edges where the gauge gives them).
     entry_template: EdgeTemplate,
     exit_template: EdgeTemplate,
@@ -109,6 +113,8 @@ impl EdgeDetector {
             period_est_s: None,
             patch_est: None,
             last_entry_s: None,
+            period_ref_s: None,
+            last_interval_s: None,
             entry_template: EdgeTemplate::new(),
             exit_template: EdgeTemplate::new(),
             gains: (0.0, 0.0),
@@ -130,6 +136,8 @@ impl EdgeDetector {
         self.entry_template.forget();
         self.exit_template.forget();
         self.last_entry_s = None;
+        self.period_ref_s = None;
+        self.last_interval_s = None;
     }
 
     /// Measured centripetal level (≈ v²/r at the sensor), m/s².
@@ -489,14 +497,28 @@ impl EdgeDetector {
 
         let period_s = self.last_entry_s.map(|t| entry_s - t);
         self.last_entry_s = Some(entry_s);
-        let mut period_plausible = true;
+        // An interval is a revolution period only if it lies within 0.5–1.6 of the last one
+        // that was: a missed pass doubles it, a spurious one halves it, a stall stretches it.
+        // Two intervals in a row that agree with each other become the new reference (the
+        // speed did change, e.g. during an outage), so a wheel is never judged against a
+        // speed it has left.
+        let in_band = |t: f64, r: f64| t > PERIOD_PLAUSIBLE.0 * r && t < PERIOD_PLAUSIBLE.1 * r;
+        let period_plausible = match (period_s, self.period_ref_s) {
+            (Some(t), Some(r)) => in_band(t, r),
+            _ => true,
+        };
+        if let Some(t) = period_s {
+            if period_plausible || self.last_interval_s.is_some_and(|l| in_band(t, l)) {
+                self.period_ref_s = Some(t);
+            }
+        }
+        self.last_interval_s = period_s;
         if let Some(t) = period_s {
             // Plausible periods only: a missed pass would double it.
             let ok = match self.period_est_s {
                 Some(est) => t > PERIOD_PLAUSIBLE.0 * est && t < PERIOD_PLAUSIBLE.1 * est,
                 None => t > 0.0,
             };
-            period_plausible = ok;
             if ok || self.period_est_s.is_none() {
                 self.period_est_s = Some(match self.period_est_s {
                     Some(est) if ok => (1.0 - PERIOD_GAIN) * est + PERIOD_GAIN * t,

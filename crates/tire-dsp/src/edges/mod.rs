@@ -118,8 +118,8 @@ pub struct DetectedPass {
     pub window_end: u64,
     /// True when the whole window was available (no gap or start-up inside it).
     pub window_complete: bool,
-    /// False when the entry-to-entry interval lies outside 0.5–1.6 of the detector's running
-    /// period: it spans a missed (or a spurious) pass and is no revolution period. The
+    /// False when the entry-to-entry interval lies outside 0.5–1.6 of the last interval that
+    /// was a revolution period: it spans a missed (or a spurious) pass or a stall. The
     /// chain's 1.2 g period check cannot see that at low speed: a pass missed at 20 km/h
     /// halves V, which braking could do over two revolutions.
     pub period_plausible: bool,

@@ -610,3 +610,37 @@ fn a_missed_pass_is_an_implausible_period_and_the_next_pair_re_anchors() {
         assert!(p.flags.trusted(), "re-anchored: {:?}", p.flags);
     }
 }
+
+/// At 20 km/h a missed pass halves V over two revolutions, which braking at 1.2 g could also
+/// do, so the period check alone passes it; the edge detector's own judgement (the interval is
+/// twice the last revolution period) must flag it, and the pass after it must take its speed
+/// from its own period, not extrapolate from the halved one.
+#[test]
+fn a_missed_pass_at_20_kmh_is_flagged_and_the_next_speed_is_right() {
+    let (_, mut run) = synth(20.0);
+    let reference = run_chain(&run.radial, &ChainConfig::default());
+    let k = 6;
+    let t = &reference[k];
+    let (a, b) = (
+        ((2.0 * t.patch.entry_s - t.patch.exit_s) * FS) as usize,
+        ((2.0 * t.patch.exit_s - t.patch.entry_s) * FS) as usize,
+    );
+    let level = run.radial[a - 1];
+    run.radial[a..b].fill(level);
+    let passes = run_chain(&run.radial, &ChainConfig::default());
+    assert_eq!(passes.len(), reference.len() - 1, "the pass is missed");
+    let next = &passes[k];
+    assert!(
+        next.flags.contains(PassFlags::IMPLAUSIBLE_PERIOD) && !next.flags.trusted(),
+        "{:?}",
+        next.flags
+    );
+    let after = &passes[k + 1];
+    assert!(after.flags.trusted(), "{:?}", after.flags);
+    let v_ref = reference[k + 2].features.speed_mps;
+    assert!(
+        (after.features.speed_mps - v_ref).abs() < 0.01 * v_ref,
+        "V {} vs {v_ref}",
+        after.features.speed_mps
+    );
+}

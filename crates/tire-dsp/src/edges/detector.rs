@@ -507,10 +507,10 @@ impl EdgeDetector {
             (Some(t), Some(r)) => in_band(t, r),
             _ => true,
         };
-        if let Some(t) = period_s {
-            if period_plausible || self.last_interval_s.is_some_and(|l| in_band(t, l)) {
-                self.period_ref_s = Some(t);
-            }
+        if let Some(t) = period_s
+            && (period_plausible || self.last_interval_s.is_some_and(|l| in_band(t, l)))
+        {
+            self.period_ref_s = Some(t);
         }
         self.last_interval_s = period_s;
         if let Some(t) = period_s {

@@ -137,6 +137,9 @@ def main() -> int:
     rss = status_kib(daemon.pid, "VmRSS")
     _, stderr = daemon.communicate(timeout=60)
     sub.wait(timeout=60)
+    # The feeder's job ends with the window: its simulated rear wheels play runs lengthened by
+    # the axle offset (Scenario::behind_front_axle), so it may still be writing.
+    feeder.terminate()
     feeder.wait(timeout=60)
 
     # The kernel's share, measured apart with the daemon's poller on a pty.

@@ -586,13 +586,12 @@ fn the_first_period_is_unverified_then_periods_are_checked() {
     }
 }
 
-#[test]
-fn a_missed_pass_is_an_implausible_period_and_the_next_pair_re_anchors() {
-    let (_, mut run) = synth(40.0);
+/// The passes of a synthetic run at `kmh`, and of the same run with pass `k` erased: the
+/// signal held at its value before that pass's window through the window.
+fn with_pass_missed(kmh: f64, k: usize) -> (Vec<tire_dsp::Pass>, Vec<tire_dsp::Pass>) {
+    let (_, mut run) = synth(kmh);
     let reference = run_chain(&run.radial, &ChainConfig::default());
-    let k = 8;
     let t = &reference[k];
-    // Hold the signal at its value before the pass window through the window.
     let (a, b) = (
         ((2.0 * t.patch.entry_s - t.patch.exit_s) * FS) as usize,
         ((2.0 * t.patch.exit_s - t.patch.entry_s) * FS) as usize,
@@ -600,6 +599,13 @@ fn a_missed_pass_is_an_implausible_period_and_the_next_pair_re_anchors() {
     let level = run.radial[a - 1];
     run.radial[a..b].fill(level);
     let passes = run_chain(&run.radial, &ChainConfig::default());
+    (reference, passes)
+}
+
+#[test]
+fn a_missed_pass_is_an_implausible_period_and_the_next_pair_re_anchors() {
+    let k = 8;
+    let (reference, passes) = with_pass_missed(40.0, k);
     assert_eq!(passes.len(), reference.len() - 1, "the pass is missed");
     let next = &passes[k];
     assert!((next.patch.entry_s - reference[k + 1].patch.entry_s).abs() < 1e-3);
@@ -617,17 +623,8 @@ fn a_missed_pass_is_an_implausible_period_and_the_next_pair_re_anchors() {
 /// from its own period, not extrapolate from the halved one.
 #[test]
 fn a_missed_pass_at_20_kmh_is_flagged_and_the_next_speed_is_right() {
-    let (_, mut run) = synth(20.0);
-    let reference = run_chain(&run.radial, &ChainConfig::default());
     let k = 6;
-    let t = &reference[k];
-    let (a, b) = (
-        ((2.0 * t.patch.entry_s - t.patch.exit_s) * FS) as usize,
-        ((2.0 * t.patch.exit_s - t.patch.entry_s) * FS) as usize,
-    );
-    let level = run.radial[a - 1];
-    run.radial[a..b].fill(level);
-    let passes = run_chain(&run.radial, &ChainConfig::default());
+    let (reference, passes) = with_pass_missed(20.0, k);
     assert_eq!(passes.len(), reference.len() - 1, "the pass is missed");
     let next = &passes[k];
     assert!(

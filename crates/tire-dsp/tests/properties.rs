@@ -2,29 +2,11 @@
 //! impulse response is the coefficient vector, and the exact integer path agrees with the
 //! floating-point direct form.
 
-use proptest::prelude::*;
-use tire_dsp::{
-    IntSavGolCoeffs, IntSmoothed, SavGol, SavGolCoeffs, SlidingSavGol, SlidingSavGolCoeffs,
-};
+mod common;
 
-/// Every output of the fixed-window exact smoother of order `p` over `xs`, the first sample at
-/// index `first_index`.
-fn exact_outputs(w: usize, p: usize, xs: &[i16], first_index: u64) -> Vec<IntSmoothed> {
-    fn run<const P: usize>(w: usize, xs: &[i16], first_index: u64) -> Vec<IntSmoothed> {
-        let c = SlidingSavGolCoeffs::<P>::new(w).unwrap();
-        let mut s = SlidingSavGol::<P>::starting_at(&c, first_index).unwrap();
-        xs.iter().filter_map(|&x| s.process(&c, x)).collect()
-    }
-    match p {
-        0 => run::<0>(w, xs, first_index),
-        1 => run::<1>(w, xs, first_index),
-        2 => run::<2>(w, xs, first_index),
-        3 => run::<3>(w, xs, first_index),
-        4 => run::<4>(w, xs, first_index),
-        5 => run::<5>(w, xs, first_index),
-        _ => unreachable!("MAX_INT_ORDER is 5"),
-    }
-}
+use common::exact_outputs;
+use proptest::prelude::*;
+use tire_dsp::{IntSavGolCoeffs, SavGol, SavGolCoeffs};
 
 fn poly(a: &[f64], t: f64) -> f64 {
     a.iter().rev().fold(0.0, |acc, c| acc * t + c)

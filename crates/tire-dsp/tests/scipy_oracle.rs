@@ -1,6 +1,9 @@
 //! Savitzky–Golay against the scipy oracle (`scripts/savgol_oracle.py` →
 //! `tests/data/savgol_oracle.json`).
 
+mod common;
+
+use common::exact_outputs;
 use serde_json::Value;
 use tire_dsp::{SavGol, SavGolCoeffs};
 
@@ -186,25 +189,6 @@ fn f32_path_tracks_scipy_to_single_precision() {
                 "f32 ({w},{p}): {a} vs {b}"
             );
         }
-    }
-}
-
-/// Every output of the fixed-window exact smoother of order `p` over `xs`, the first sample at
-/// index `first_index`.
-fn exact_outputs(w: usize, p: usize, xs: &[i16], first_index: u64) -> Vec<tire_dsp::IntSmoothed> {
-    fn run<const P: usize>(w: usize, xs: &[i16], first_index: u64) -> Vec<tire_dsp::IntSmoothed> {
-        let c = tire_dsp::SlidingSavGolCoeffs::<P>::new(w).unwrap();
-        let mut s = tire_dsp::SlidingSavGol::<P>::starting_at(&c, first_index).unwrap();
-        xs.iter().filter_map(|&x| s.process(&c, x)).collect()
-    }
-    match p {
-        0 => run::<0>(w, xs, first_index),
-        1 => run::<1>(w, xs, first_index),
-        2 => run::<2>(w, xs, first_index),
-        3 => run::<3>(w, xs, first_index),
-        4 => run::<4>(w, xs, first_index),
-        5 => run::<5>(w, xs, first_index),
-        _ => unreachable!("MAX_INT_ORDER is 5"),
     }
 }
 

@@ -276,3 +276,27 @@ pub fn evaluate(truth: &[(f64, f64)], passes: &[Pass], duration_s: f64) -> Stats
     st.spurious = used.iter().filter(|u| !**u).count();
     st
 }
+
+/// Every output of the fixed-window exact smoother of order `p` over `xs`, the first sample at
+/// index `first_index`.
+pub fn exact_outputs(
+    w: usize,
+    p: usize,
+    xs: &[i16],
+    first_index: u64,
+) -> Vec<tire_dsp::IntSmoothed> {
+    fn run<const P: usize>(w: usize, xs: &[i16], first_index: u64) -> Vec<tire_dsp::IntSmoothed> {
+        let c = tire_dsp::SlidingSavGolCoeffs::<P>::new(w).unwrap();
+        let mut s = tire_dsp::SlidingSavGol::<P>::starting_at(&c, first_index).unwrap();
+        xs.iter().filter_map(|&x| s.process(&c, x)).collect()
+    }
+    match p {
+        0 => run::<0>(w, xs, first_index),
+        1 => run::<1>(w, xs, first_index),
+        2 => run::<2>(w, xs, first_index),
+        3 => run::<3>(w, xs, first_index),
+        4 => run::<4>(w, xs, first_index),
+        5 => run::<5>(w, xs, first_index),
+        _ => unreachable!("MAX_INT_ORDER is 5"),
+    }
+}

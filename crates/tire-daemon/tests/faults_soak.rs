@@ -96,10 +96,16 @@ fn record(path: &Path, minutes: f64) -> [u64; 4] {
     [0, 1, 2, 3].map(|i| counters[i].get())
 }
 
-fn rss_kib(pid: u32) -> Option<u64> {
+/// `(VmRSS, RssAnon)` of `pid`, KiB. RssAnon is the private anonymous memory (heap, stacks):
+/// what a leak grows. VmRSS also counts pages of the executable and of the iceoryx2 shared
+/// memory the first time they are touched, which can happen late in a run without any leak.
+fn rss_kib(pid: u32) -> Option<(u64, u64)> {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmRSS:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
+    let field = |name: &str| -> Option<u64> {
+        let line = s.lines().find(|l| l.starts_with(name))?;
+        line.split_whitespace().nth(1)?.parse().ok()
+    };
+    Some((field("VmRSS:")?, field("RssAnon:")?))
 }
 
 /// Files under `dir` whose name contains `prefix`.
@@ -159,8 +165,8 @@ fn soak(minutes: f64) {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        if let Some(k) = rss_kib(pid) {
-            rss.push((t.elapsed().as_secs_f64(), k));
+        if let Some((vm, anon)) = rss_kib(pid) {
+            rss.push((t.elapsed().as_secs_f64(), vm, anon));
         }
         shm_seen |= !files_with(Path::new("/dev/shm"), &prefix).is_empty();
         assert!(t.elapsed() < Duration::from_secs(3600), "soak did not end");
@@ -186,22 +192,29 @@ fn soak(minutes: f64) {
         .collect();
     assert!(line.contains("send failures 0"), "{line}");
 
-    // RSS after warm-up (the first half of the run): flat. The daemon's start-up allocations
-    // (iceoryx2 segments, recorder buffers) reach their plateau within a fraction of a second
-    // when the box is idle (11.3 MB debug build, flat from the first reading after 20 %), but
-    // on a loaded 2-core CI box they once stretched past 20 % of this 2.4 s run (7.7 → 11.3
-    // MB). A leak shows as growth over the second half all the same.
-    let warm = rss
+    // Private memory after warm-up (the first half of the run): no growth above the level at
+    // mid-run. The daemon's start-up allocations reach their plateau within a fraction of a
+    // second when the box is idle, but on a loaded 2-core CI box they can stretch past 20 % of
+    // this short run; a leak shows as growth over the second half all the same. Growth is
+    // measured from the mid-run reading, not from the lowest one: the last reading can fall in
+    // the shutdown, after the daemon has freed its buffers, and a drop there is not growth.
+    // Judged on RssAnon (heap and stacks), not VmRSS, which also grows when executable and
+    // shared-memory pages are touched for the first time.
+    let warm: Vec<u64> = rss
         .iter()
-        .filter(|(t, _)| *t > 0.5 * run_s)
-        .map(|(_, k)| *k);
-    let (lo, hi) = warm.fold((u64::MAX, 0), |(lo, hi), k| (lo.min(k), hi.max(k)));
-    let peak = rss.iter().map(|(_, k)| *k).max().unwrap_or(0);
+        .filter(|(t, _, _)| *t > 0.5 * run_s)
+        .map(|&(_, _, anon)| anon)
+        .collect();
+    let (lo, hi) = (
+        warm.first().copied().unwrap_or(0),
+        warm.iter().copied().max().unwrap_or(0),
+    );
+    let peak = rss.iter().map(|&(_, vm, _)| vm).max().unwrap_or(0);
     let samples = (minutes * 60.0 * 8000.0 * 4.0) as u64;
     eprintln!(
         "soak {minutes} simulated min x 4 wheels ({samples} samples): recorded in {record_s:.1} s, \
          replayed in {run_s:.1} s ({:.0}x real time); true passes {truth:?}, estimates \
-         {estimates:?}; RSS after warm-up {lo}..{hi} KiB (peak {peak} KiB, {} readings)",
+         {estimates:?}; RssAnon at mid-run {lo} KiB, highest after {hi} KiB (VmRSS peak {peak} KiB, {} readings)",
         minutes * 60.0 / run_s,
         rss.len()
     );
@@ -210,7 +223,7 @@ fn soak(minutes: f64) {
         "too few RSS readings ({}) to judge",
         rss.len()
     );
-    assert!(hi - lo <= 2048, "RSS grew {} KiB after warm-up", hi - lo);
+    assert!(hi - lo <= 1024, "private memory (RssAnon) grew {} KiB after warm-up", hi - lo);
     for w in 0..4 {
         // Measured: equal on the three cement wheels; the fresh-snow wheel (shallow dips, the
         // chain's hardest case) is one short in 3 minutes. At most one per wheel may go missing;

@@ -40,10 +40,7 @@ pub fn simulated_counts(speed_kmh: f64, duration_s: f64, seed: u64) -> Vec<RawSa
     let scenario = Scenario::constant(v, patchy_road(v * duration_s), duration_s, seed);
     Simulator::new(&scenario)
         .expect("valid bench scenario")
-        .map(|s| RawSample {
-            accel_counts: s.accel_counts,
-            strain_counts: RawSample::strain_counts_from_ue(s.strain_ue),
-        })
+        .map(|s| tire_io::sim::raw_sample(&s, tire_io::Layout::Full))
         .collect()
 }
 

@@ -33,7 +33,7 @@ use tire_io::{Continuity, Frame, FrameFlags, WheelPosition};
 use tire_nn::{Calibration, CalibrationRecord};
 
 use crate::CliError;
-use crate::dataset::DatasetRow;
+use crate::dataset::{DatasetRow, csv_error, read_text};
 
 /// Value of the `condition` column for rows extracted from a recording.
 pub const RECORDED_CONDITION: &str = "recorded";
@@ -83,15 +83,8 @@ pub fn parse_wheel(text: &str) -> Option<WheelPosition> {
 /// Every error names the file, the line and the field. Overlapping ranges on the same
 /// recording and wheel are refused: a pass in the overlap would have two labels.
 pub fn read_labels(path: &Path) -> Result<Vec<Label>, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CliError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let bad = |line: usize, message: String| CliError::Csv {
-        path: path.to_path_buf(),
-        line,
-        message,
-    };
+    let text = read_text(path)?;
+    let bad = |line: usize, message: String| csv_error(path, line, message);
     let mut lines = text
         .lines()
         .enumerate()

@@ -1,0 +1,136 @@
+//! Leave-one-tire-out: the retrained model on installations outside its training draws.
+
+use std::fmt::Write as _;
+
+use tire_nn::Model;
+
+use crate::transfer::{Score, TransferResult};
+
+/// The section "Leave-one-tire-out": each held-out installation, calibrated and not, and the
+/// model's calibration prior.
+pub(super) fn section(w: &mut String, results: &[TransferResult], model: &Model) {
+    let _ = writeln!(
+        w,
+        "## Leave-one-tire-out: installations the model never saw\n"
+    );
+    let _ = writeln!(
+        w,
+        "The model is trained on randomised installations (`InstallationSpread::default`, \
+         docs/calibration.md), each expressed relative to its own simulated calibration drive. \
+         Here it meets installations outside those draws. Each drives 10 s at 15 and 10 s at \
+         40 km/h on cement (its calibration, fitted by `Calibration::fit`), then the paper's \
+         nine conditions on cement and on fresh snow; every run goes through two estimators, \
+         one with that calibration and one on the model's default (the nominal tire's). Scored: \
+         every pass the chain trusts (not the first two passes of a run: the first has no period, the second's period has nothing yet to be checked against) at \
+         ≥ 9.5 km/h. Wrong side = VALID with μ̂ across the midpoint 0.49 from the true μ. \
+         Simulated data.\n"
+    );
+    let _ = writeln!(
+        w,
+        "| installation | passes | calibrated: VALID | VALID within 0.15 | VALID wrong side | RMSE (VALID) | accuracy (VALID) | uncalibrated: VALID | VALID wrong side | RMSE (VALID) | RMSE, all passes, flags ignored | calibration drive on snow |"
+    );
+    let _ = writeln!(
+        w,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
+    );
+    let mut cal_all = Score::default();
+    let mut unc_all = Score::default();
+    for r in results {
+        cal_all.merge(&r.calibrated);
+        unc_all.merge(&r.uncalibrated);
+        let c = &r.calibrated;
+        let u = &r.uncalibrated;
+        let snow = match &r.snow_calibration {
+            Err(e) => format!(
+                "rejected: {}",
+                e.split_once("): ").map_or(e.as_str(), |(_, m)| m)
+            ),
+            Ok(_) => "**accepted** (not detected)".to_owned(),
+        };
+        let cal_cols = if r.calibration.is_ok() {
+            format!(
+                "{:.1} % | {:.1} % | {} | {:.4} | {:.2} %",
+                100.0 * c.share_valid(),
+                100.0 * c.share_valid_within(),
+                c.valid_wrong_side,
+                c.rmse_valid(),
+                100.0 * c.accuracy_valid()
+            )
+        } else {
+            format!(
+                "calibration failed: {} | – | – | – | –",
+                r.calibration.as_ref().err().map_or("", |e| e.as_str())
+            )
+        };
+        let _ = writeln!(
+            w,
+            "| {} | {} | {cal_cols} | {:.1} % | {} | {:.4} | {:.4} | {snow} |",
+            r.name,
+            u.passes,
+            100.0 * u.share_valid(),
+            u.valid_wrong_side,
+            u.rmse_valid(),
+            u.rmse_all(),
+        );
+    }
+    let _ = writeln!(
+        w,
+        "| **all held-out** | {} | {:.1} % | {:.1} % | {} | {:.4} | {:.2} % | {:.1} % | {} | {:.4} | {:.4} | |\n",
+        unc_all.passes,
+        100.0 * cal_all.share_valid(),
+        100.0 * cal_all.share_valid_within(),
+        cal_all.valid_wrong_side,
+        cal_all.rmse_valid(),
+        100.0 * cal_all.accuracy_valid(),
+        100.0 * unc_all.share_valid(),
+        unc_all.valid_wrong_side,
+        unc_all.rmse_valid(),
+        unc_all.rmse_all(),
+    );
+    let _ = writeln!(
+        w,
+        "Targets: calibrated ≥ 90 % of passes VALID and within 0.15, 0 VALID \
+         on the wrong side; uncalibrated 0 VALID on the wrong side. Measured: calibrated {:.1} % \
+         VALID within 0.15 ({}), {} on the wrong side ({}); uncalibrated {} on the wrong side ({}).\n",
+        100.0 * cal_all.share_valid_within(),
+        if cal_all.share_valid_within() >= 0.9 {
+            "met"
+        } else {
+            "**missed**"
+        },
+        cal_all.valid_wrong_side,
+        if cal_all.valid_wrong_side == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
+        unc_all.valid_wrong_side,
+        if unc_all.valid_wrong_side == 0 {
+            "met"
+        } else {
+            "**missed**"
+        },
+    );
+    if let Some(r) = &model.reference {
+        let p = &r.prior;
+        let _ = writeln!(
+            w,
+            "The model's calibration prior (from its training installations): speed exponents \
+             eps_peak {:.2} ± {:.2}, W {:.2} ± {:.2}, A_pp {:.2} ± {:.2}, sigma {:.2} ± {:.2}; \
+             W at 36 km/h {:.3}–{:.3} m; A_pp over the centripetal level at 36 km/h {:.2}–{:.2}. Default calibration: {}.\n",
+            p.exponents[0],
+            p.exponent_tolerance[0],
+            p.exponents[1],
+            p.exponent_tolerance[1],
+            p.exponents[2],
+            p.exponent_tolerance[2],
+            p.exponents[3],
+            p.exponent_tolerance[3],
+            p.contact_length_m[0],
+            p.contact_length_m[1],
+            p.centripetal_ratio[0],
+            p.centripetal_ratio[1],
+            r.default_calibration.summary()
+        );
+    }
+}

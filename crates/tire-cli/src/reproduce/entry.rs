@@ -10,6 +10,7 @@ use tire_sim::{Scenario, SurfaceKind};
 use super::render::flags_text;
 use super::stats::{max, mean, median};
 use crate::CliError;
+use crate::dataset;
 use crate::trace::{self, EntryResponse, Trace};
 
 /// Initial speeds of the braking runs, km/h.
@@ -36,42 +37,34 @@ fn entry_runs(
         .iter()
         .flat_map(|v| seeds.iter().map(move |s| (*v, *s)))
         .collect();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let out = std::sync::Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..threads.clamp(1, jobs.len().max(1)) {
-            scope.spawn(|| {
-                loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&(v0_kmh, seed)) = jobs.get(i) else {
-                        break;
-                    };
-                    let scenario = Scenario::paper_braking(v0_kmh, seed);
-                    let r = trace::run(&scenario, *network, chain).map(|trace| {
-                        let response = trace::entry_response(
-                            &trace,
-                            SurfaceKind::FreshSnow,
-                            0.75,
-                            0.23,
-                            f64::from(chain.circumference_m),
-                        );
-                        EntryRun {
-                            v0_kmh,
-                            seed,
-                            trace,
-                            response,
-                        }
-                    });
-                    if let Ok(mut g) = out.lock() {
-                        g.push((i, r));
-                    }
-                }
-            });
-        }
-    });
-    let mut v = out.into_inner().unwrap_or_default();
-    v.sort_by_key(|(i, _)| *i);
-    v.into_iter().map(|(_, r)| r).collect()
+    dataset::parallel_map(jobs.len(), threads, |i| {
+        let (v0_kmh, seed) = jobs[i];
+        let (trace, response) = snow_entry(&Scenario::paper_braking(v0_kmh, seed), network, chain)?;
+        Ok(EntryRun {
+            v0_kmh,
+            seed,
+            trace,
+            response,
+        })
+    })
+}
+
+/// One run through [`tire_nn::Estimator`] and how fast its estimate followed the road onto
+/// the snow (from the paper's 0.75 to 0.23).
+pub(super) fn snow_entry(
+    scenario: &Scenario,
+    network: &Network,
+    chain: &ChainConfig,
+) -> Result<(Trace, Option<EntryResponse>), CliError> {
+    let trace = trace::run(scenario, *network, chain)?;
+    let response = trace::entry_response(
+        &trace,
+        SurfaceKind::FreshSnow,
+        0.75,
+        0.23,
+        f64::from(chain.circumference_m),
+    );
+    Ok((trace, response))
 }
 
 /// A_pp of the first pass on snow relative to the last cement pass before it.

@@ -7,11 +7,11 @@ use tire_dsp::ChainConfig;
 use tire_nn::{EstimateFlags, Network};
 use tire_sim::{Scenario, SurfaceKind};
 
-use super::render::flags_text;
+use super::entry::snow_entry;
+use super::render::{flags_text, verdict};
 use super::stats::{max, median};
 use crate::CliError;
 use crate::dataset;
-use crate::trace;
 
 /// Seeds of the runs per condition.
 const SEEDS: std::ops::RangeInclusive<u64> = 101..=140;
@@ -81,14 +81,7 @@ fn conditions(
         } else {
             Scenario::paper_constant(*v, seed)
         };
-        let trace = trace::run(&scenario, *network, chain)?;
-        let response = trace::entry_response(
-            &trace,
-            SurfaceKind::FreshSnow,
-            0.75,
-            0.23,
-            f64::from(chain.circumference_m),
-        );
+        let (trace, response) = snow_entry(&scenario, network, chain)?;
         let lag = response.and_then(|r| {
             trace
                 .points
@@ -200,11 +193,7 @@ pub(super) fn section(w: &mut String, study: &FirstRevolutionStudy) {
         w,
         "| **all** | {runs} | {met} ({:.1} %) | | {wrong} | {late} | {withheld} |\n\nGoal {}: {:.1} % of runs (target ≥ 95 %), {wrong} VALID on the wrong side (target 0).\n",
         100.0 * share,
-        if share >= 0.95 && wrong == 0 {
-            "met"
-        } else {
-            "**missed**"
-        },
+        verdict(share >= 0.95 && wrong == 0),
         100.0 * share
     );
     let _ = writeln!(

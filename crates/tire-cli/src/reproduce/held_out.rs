@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 
 use tire_nn::Model;
 
+use super::render::verdict;
 use crate::transfer::{Score, TransferResult};
 
 /// The section "Leave-one-tire-out": each held-out installation, calibrated and not, and the
@@ -93,23 +94,11 @@ pub(super) fn section(w: &mut String, results: &[TransferResult], model: &Model)
          on the wrong side; uncalibrated 0 VALID on the wrong side. Measured: calibrated {:.1} % \
          VALID within 0.15 ({}), {} on the wrong side ({}); uncalibrated {} on the wrong side ({}).\n",
         100.0 * cal_all.share_valid_within(),
-        if cal_all.share_valid_within() >= 0.9 {
-            "met"
-        } else {
-            "**missed**"
-        },
+        verdict(cal_all.share_valid_within() >= 0.9),
         cal_all.valid_wrong_side,
-        if cal_all.valid_wrong_side == 0 {
-            "met"
-        } else {
-            "**missed**"
-        },
+        verdict(cal_all.valid_wrong_side == 0),
         unc_all.valid_wrong_side,
-        if unc_all.valid_wrong_side == 0 {
-            "met"
-        } else {
-            "**missed**"
-        },
+        verdict(unc_all.valid_wrong_side == 0),
     );
     if let Some(r) = &model.reference {
         let p = &r.prior;

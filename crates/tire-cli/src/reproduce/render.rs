@@ -40,6 +40,11 @@ pub(super) fn flags_text(f: EstimateFlags) -> String {
     }
 }
 
+/// How a goal came out: "met", or "missed" in bold so a reader cannot miss it.
+pub(super) fn verdict(met: bool) -> &'static str {
+    if met { "met" } else { "**missed**" }
+}
+
 /// The title, the simulated-data warning and how to regenerate.
 fn header(w: &mut String, r: &Reproduction) {
     let (config, tc) = (&r.config, &r.train);
@@ -315,7 +320,7 @@ fn ablation(w: &mut String, r: &Reproduction) {
                 "**missed**, {} carries {:.1} %",
                 a.feature, a.contribution_pct
             ),
-            None => "met".to_owned(),
+            None => verdict(true).to_owned(),
         }
     );
     let _ = writeln!(

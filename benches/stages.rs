@@ -66,7 +66,7 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
             b.iter(|| {
                 let mut acc = 0.0f64;
                 for &v in x {
-                    if let Some(y) = s64.process(&c64, v) {
+                    if let Some(y) = s64.push(&c64, v) {
                         acc += y;
                     }
                 }
@@ -79,7 +79,7 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
             b.iter(|| {
                 let mut acc = 0.0f32;
                 for &v in x {
-                    if let Some(y) = s32.process(&c32, v) {
+                    if let Some(y) = s32.push(&c32, v) {
                         acc += y;
                     }
                 }
@@ -106,7 +106,7 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
                 b.iter(|| {
                     let mut acc = 0i128;
                     for &v in x {
-                        if let Some(o) = ss.process(&cs, v) {
+                        if let Some(o) = ss.push(&cs, v) {
                             acc = acc.wrapping_add(o.value.num).wrapping_add(o.slope.num);
                         }
                     }
@@ -139,7 +139,7 @@ fn derivative(c: &mut Criterion<ThreadCpuTime>) {
         b.iter(|| {
             let mut acc = 0.0f32;
             for &v in &radial_f32 {
-                if let Some((y, d)) = s32.process_with_slope(&c32, v) {
+                if let Some((y, d)) = s32.push_with_slope(&c32, v) {
                     acc += y + d;
                 }
             }
@@ -152,7 +152,7 @@ fn derivative(c: &mut Criterion<ThreadCpuTime>) {
         b.iter(|| {
             let mut acc = 0.0f64;
             for &v in &radial_f64 {
-                if let Some((y, d)) = s64.process_with_slope(&c64, v) {
+                if let Some((y, d)) = s64.push_with_slope(&c64, v) {
                     acc += y + d;
                 }
             }
@@ -210,7 +210,7 @@ fn detect(a: &Aligned, hist: &mut History, det: &mut EdgeDetector) -> Vec<Detect
     let mut passes = Vec::new();
     for i in a.first..a.raw.len() {
         hist.record(i as u64, a.raw[i], a.smooth[i], a.strain[i]);
-        if let Some(p) = det.push(hist, i as u64) {
+        if let Some(p) = det.advance(hist, i as u64) {
             passes.push(p);
         }
     }

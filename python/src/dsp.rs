@@ -280,7 +280,7 @@ impl SavitzkyGolay {
     /// Pushes one sample; returns the smoothed value of the sample ``delay`` pushes ago, or
     /// None while the window is filling.
     fn push(&mut self, x: f64) -> Option<f64> {
-        self.state.process(&self.coeffs, x)
+        self.state.push(&self.coeffs, x)
     }
 
     /// Pushes every sample of ``x``; returns the smoothed outputs that became available

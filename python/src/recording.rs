@@ -39,7 +39,7 @@ struct FrameColumns {
 }
 
 impl FrameColumns {
-    fn push(&mut self, log_time_ns: u64, publish_time_ns: u64, frame: &Frame) {
+    fn append(&mut self, log_time_ns: u64, publish_time_ns: u64, frame: &Frame) {
         let h = &frame.header;
         self.wheel = h.wheel.0;
         self.node_id = h.node_id;
@@ -279,7 +279,7 @@ fn read_mcap(py: Python<'_>, path: PathBuf, strict: bool) -> PyResult<Bound<'_, 
                 ReplayItem::Frame(f) => {
                     if let Topic::Frames(c) = entry.or_insert_with(|| Topic::Frames(Box::default()))
                     {
-                        c.push(m.log_time_ns, m.publish_time_ns, &f);
+                        c.append(m.log_time_ns, m.publish_time_ns, &f);
                     }
                 }
                 ReplayItem::Features(r) => {

@@ -223,7 +223,11 @@ fn soak(minutes: f64) {
         "too few RSS readings ({}) to judge",
         rss.len()
     );
-    assert!(hi - lo <= 1024, "private memory (RssAnon) grew {} KiB after warm-up", hi - lo);
+    assert!(
+        hi - lo <= 1024,
+        "private memory (RssAnon) grew {} KiB after warm-up",
+        hi - lo
+    );
     for w in 0..4 {
         // Measured: equal on the three cement wheels; the fresh-snow wheel (shallow dips, the
         // chain's hardest case) is one short in 3 minutes. At most one per wheel may go missing;

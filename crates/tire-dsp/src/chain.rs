@@ -337,7 +337,7 @@ impl FeatureChain {
         self.delay_strain[slot] = strain;
         self.delay_bits[slot] = bits;
 
-        let y = self.smoother.process(&self.coeffs, raw)?;
+        let y = self.smoother.push(&self.coeffs, raw)?;
         let m = self.coeffs.delay_samples() as u64;
         let c = n - m;
         let raw_c = self.smoother.centre().unwrap_or(raw);
@@ -346,7 +346,7 @@ impl FeatureChain {
         self.period_bits |= bits_c;
         self.history
             .write(c, raw_c, y, self.delay_strain[cslot], bits_c);
-        let det = self.detector.push(&self.history, c)?;
+        let det = self.detector.advance(&self.history, c)?;
         Some(self.assemble(det))
     }
 

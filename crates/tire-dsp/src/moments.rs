@@ -7,7 +7,7 @@
 //! [`IntSavGolCoeffs`].
 //!
 //! [`SlidingSavGol`] / [`SlidingSavGolCoeffs`] slide the moments of one fixed window in
-//! wrapping `i64` (oldest sample out, newest in, binomial re-centring), streaming (`process`)
+//! wrapping `i64` (oldest sample out, newest in, binomial re-centring), streaming (`push`)
 //! or over a slice (`value_valid`, `slope_valid`, `numerators_valid`), evaluated in `i64`
 //! when provably safe. The Python `savgol` runs it on integer arrays; the chain itself smooths
 //! `f32` m/s² with [`crate::savgol`], and the edge detector uses neither (its slopes are the
@@ -643,7 +643,7 @@ impl<const ORDER: usize, const R: usize> SlidingSavGol<ORDER, R> {
     /// Pushes one count; once a full window is held, returns the exact value and slope at its
     /// centre (the sample pushed `(W−1)/2` calls ago).
     #[inline]
-    pub fn process(&mut self, coeffs: &SlidingSavGolCoeffs<ORDER>, x: i16) -> Option<IntSmoothed> {
+    pub fn push(&mut self, coeffs: &SlidingSavGolCoeffs<ORDER>, x: i16) -> Option<IntSmoothed> {
         let w = coeffs.window();
         let pos = self.pushed as usize;
         // Before the window is full the slot W back was never written since the reset and

@@ -326,7 +326,7 @@ impl<T: Real, const N: usize> SavGol<T, N> {
 
     /// Appends one sample without computing an output.
     #[inline]
-    pub fn push(&mut self, x: T) {
+    pub fn append(&mut self, x: T) {
         let w = self.window;
         let flat = self.buf.as_flattened_mut();
         flat[self.pos] = x;
@@ -356,18 +356,18 @@ impl<T: Real, const N: usize> SavGol<T, N> {
         self.is_full().then(|| self.window()[self.window / 2])
     }
 
-    /// Pushes `x` and returns the smoothed value of the sample `(W−1)/2` pushes ago, once the
+    /// Appends `x` and returns the smoothed value of the sample `(W−1)/2` pushes ago, once the
     /// window is full.
     #[inline]
-    pub fn process(&mut self, coeffs: &SavGolCoeffs<T, N>, x: T) -> Option<T> {
-        self.push(x);
+    pub fn push(&mut self, coeffs: &SavGolCoeffs<T, N>, x: T) -> Option<T> {
+        self.append(x);
         self.is_full().then(|| coeffs.smooth_at(self.window()))
     }
 
-    /// Like [`process`](Self::process), returning `(value, slope per sample)` from the same fit.
+    /// Like [`push`](Self::push), returning `(value, slope per sample)` from the same fit.
     #[inline]
-    pub fn process_with_slope(&mut self, coeffs: &SavGolCoeffs<T, N>, x: T) -> Option<(T, T)> {
-        self.push(x);
+    pub fn push_with_slope(&mut self, coeffs: &SavGolCoeffs<T, N>, x: T) -> Option<(T, T)> {
+        self.append(x);
         self.is_full().then(|| {
             let w = self.window();
             (coeffs.smooth_at(w), coeffs.slope_at(w))
@@ -380,7 +380,7 @@ impl<T: Real, const N: usize> SavGol<T, N> {
     pub fn block(&mut self, coeffs: &SavGolCoeffs<T, N>, x: &[T], y: &mut [T]) -> usize {
         let mut n = 0;
         for &v in x {
-            if let (Some(out), Some(slot)) = (self.process(coeffs, v), y.get_mut(n)) {
+            if let (Some(out), Some(slot)) = (self.push(coeffs, v), y.get_mut(n)) {
                 *slot = out;
                 n += 1;
             }

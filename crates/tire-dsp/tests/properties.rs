@@ -65,7 +65,7 @@ proptest! {
         let mut out = Vec::new();
         for i in 0..3 * w {
             let x = if i == w { 1.0 } else { 0.0 };
-            if let Some((v, s)) = st.process_with_slope(&c, x) {
+            if let Some((v, s)) = st.push_with_slope(&c, x) {
                 out.push((v, s));
             }
         }

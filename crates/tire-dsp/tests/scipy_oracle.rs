@@ -122,7 +122,7 @@ fn streaming_output_is_the_block_output_delayed_by_half_a_window() {
         let mut state = SavGol::new(&coeffs);
         let mut streamed = Vec::new();
         for (k, &v) in x.iter().enumerate() {
-            match state.process(&coeffs, v) {
+            match state.push(&coeffs, v) {
                 Some(y) => streamed.push(y),
                 None => assert!(k + 1 < w, "no output after {} samples", k + 1),
             }
@@ -153,7 +153,7 @@ fn streaming_slope_equals_savgol_filter_deriv_1() {
         let mut state = SavGol::new(&coeffs);
         let mut got = Vec::new();
         for &v in &x {
-            if let Some((_, s)) = state.process_with_slope(&coeffs, v) {
+            if let Some((_, s)) = state.push_with_slope(&coeffs, v) {
                 got.push(s);
             }
         }

@@ -30,7 +30,7 @@ fn check<const P: usize>(w: usize, x: &[i16], first_index: u64) {
     let mut sliding = SlidingSavGol::<P>::starting_at(&sc, first_index).unwrap();
     let mut streamed: Vec<IntSmoothed> = Vec::new();
     for (k, &v) in x.iter().enumerate() {
-        let a = sliding.process(&sc, v);
+        let a = sliding.push(&sc, v);
         assert_eq!(a.is_some(), k + 1 >= w, "W={w} P={P} sample {k}");
         if let Some(o) = a {
             let start = k + 1 - w;
@@ -141,7 +141,7 @@ fn long_runs_do_not_drift_the_state_is_the_true_window_moments() {
             rng as i16 | 0x4000
         };
         ring[(k % 255) as usize] = v;
-        st.process(&sc, v);
+        st.push(&sc, v);
     }
     let oldest = (2_000_000 % 255) as usize;
     let window: Vec<i16> = (0..255).map(|i| ring[(oldest + i) % 255]).collect();
@@ -177,9 +177,9 @@ fn streaming_reset_and_window_above_the_ring_are_handled() {
     assert!(SlidingSavGol::<2, 32>::new(&sc).is_err());
     let mut st = SlidingSavGol::<2, 64>::new(&sc).unwrap();
     let x: Vec<i16> = (0..200).map(|i| (i * 37 % 211) as i16 - 100).collect();
-    let first: Vec<_> = x.iter().filter_map(|&v| st.process(&sc, v)).collect();
+    let first: Vec<_> = x.iter().filter_map(|&v| st.push(&sc, v)).collect();
     st.reset(0);
-    let again: Vec<_> = x.iter().filter_map(|&v| st.process(&sc, v)).collect();
+    let again: Vec<_> = x.iter().filter_map(|&v| st.push(&sc, v)).collect();
     assert_eq!(first, again);
     assert_eq!(first.len(), 200 - 50);
 }

@@ -167,9 +167,14 @@ impl EdgeDetector {
         }
     }
 
-    /// Feeds the sample at `index`, which must already be written to `hist`. Returns a pass
-    /// once its trailing window has been seen.
-    pub fn push<const H: usize>(&mut self, hist: &History<H>, index: u64) -> Option<DetectedPass> {
+    /// Advances to the sample at `index`, which must already be written to `hist` (the
+    /// detector reads the history, it holds no samples of its own). Returns a pass once its
+    /// trailing window has been seen.
+    pub fn advance<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        index: u64,
+    ) -> Option<DetectedPass> {
         let y = hist.smooth(index);
         if !y.is_finite() {
             return None;

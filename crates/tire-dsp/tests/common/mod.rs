@@ -288,7 +288,7 @@ pub fn exact_outputs(
     fn run<const P: usize>(w: usize, xs: &[i16], first_index: u64) -> Vec<tire_dsp::IntSmoothed> {
         let c = tire_dsp::SlidingSavGolCoeffs::<P>::new(w).unwrap();
         let mut s = tire_dsp::SlidingSavGol::<P>::starting_at(&c, first_index).unwrap();
-        xs.iter().filter_map(|&x| s.process(&c, x)).collect()
+        xs.iter().filter_map(|&x| s.push(&c, x)).collect()
     }
     match p {
         0 => run::<0>(w, xs, first_index),

@@ -4,11 +4,14 @@
 //! The loop reads the devices itself when epoll reports them readable, so a byte goes from
 //! the kernel's tty buffer into the decoder with no thread hand-over, and one wake-up serves
 //! every device that became readable meanwhile (see docs/performance.md, "The daemon's loop").
+//!
+//! A read budget ([`Poller::with_read_budget`]) trades latency for wake-ups: the loop then
+//! wakes at most once per budget, and a byte can wait that much longer in the kernel.
 
 use std::io;
 use std::os::fd::{AsFd, BorrowedFd, OwnedFd};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use rustix::event::epoll::{self, CreateFlags, Event, EventData, EventFlags};
 use rustix::event::{EventfdFlags, eventfd};
@@ -53,12 +56,17 @@ pub struct Poller {
     epoll: OwnedFd,
     waker: Waker,
     events: [Event; EVENTS],
+    /// Shortest time between the returns of two waits that saw input (zero: none).
+    read_budget: Duration,
+    /// When the last wait that saw input returned.
+    last_input: Option<Instant>,
 }
 
 impl std::fmt::Debug for Poller {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Poller")
             .field("epoll", &self.epoll)
+            .field("read_budget", &self.read_budget)
             .finish()
     }
 }
@@ -77,7 +85,19 @@ impl Poller {
             epoll,
             waker: Waker { fd: Arc::new(fd) },
             events: [empty; EVENTS],
+            read_budget: Duration::ZERO,
+            last_input: None,
         })
+    }
+
+    /// Batches reads: after a wait that saw input, the next wait first sleeps until `budget`
+    /// has passed since that one returned, so the loop wakes at most once per `budget` while
+    /// input flows and reads what arrived meanwhile in one go. A byte can then wait up to
+    /// `budget` longer in the kernel; an idle loop still wakes at once. Zero (the default)
+    /// waits for input as it comes.
+    pub fn with_read_budget(mut self, budget: Duration) -> Self {
+        self.read_budget = budget;
+        self
     }
 
     /// A handle that wakes this poller.
@@ -102,7 +122,14 @@ impl Poller {
     /// `timeout` passes (zero: only looks), and calls `ready` for each with the time the wait
     /// returned ([`crate::monotonic_ns`]); returns `false` when a signal cut the wait short.
     /// Never allocates.
-    pub fn wait(&mut self, timeout: Duration, mut ready: impl FnMut(Readiness, u64)) -> bool {
+    pub fn wait(&mut self, mut timeout: Duration, mut ready: impl FnMut(Readiness, u64)) -> bool {
+        if let Some(last) = self.last_input {
+            let hold = self.read_budget.saturating_sub(last.elapsed()).min(timeout);
+            if !hold.is_zero() {
+                std::thread::sleep(hold);
+                timeout -= hold;
+            }
+        }
         let ts = rustix::time::Timespec {
             tv_sec: timeout.as_secs() as _,
             tv_nsec: timeout.subsec_nanos() as _,
@@ -114,6 +141,9 @@ impl Poller {
             Err(_) => return true,
         };
         let woke_ns = crate::monotonic_ns();
+        if n > 0 && !self.read_budget.is_zero() {
+            self.last_input = Some(Instant::now());
+        }
         for e in &self.events[..n] {
             // The kernel's epoll_event is packed: copy the fields out before using them.
             let (flags, data) = (e.flags, e.data);
@@ -149,5 +179,43 @@ mod tests {
         assert!(p.wait(Duration::from_millis(20), |r, _| seen.push(r)));
         assert!(seen.is_empty(), "the eventfd was reset by the first wait");
         assert!(t0.elapsed() >= Duration::from_millis(15));
+    }
+
+    #[test]
+    fn a_read_budget_holds_the_next_wait_until_it_has_passed() {
+        let budget = Duration::from_millis(30);
+        let mut p = Poller::new().unwrap().with_read_budget(budget);
+        let w = p.waker();
+        w.wake();
+        let mut seen = 0;
+        assert!(p.wait(Duration::from_secs(5), |_, _| seen += 1));
+        let first = Instant::now();
+        // Input that is already there does not end the hold: it is read once the budget is up.
+        w.wake();
+        assert!(p.wait(Duration::from_secs(5), |_, _| seen += 1));
+        assert_eq!(seen, 2);
+        assert!(
+            first.elapsed() >= budget,
+            "woke after {:?}",
+            first.elapsed()
+        );
+        // The hold never outlasts the caller's timeout.
+        let t0 = Instant::now();
+        assert!(p.wait(Duration::from_millis(1), |_, _| seen += 1));
+        assert!(t0.elapsed() < budget, "held {:?}", t0.elapsed());
+    }
+
+    #[test]
+    fn without_a_budget_input_that_is_there_is_read_at_once() {
+        let mut p = Poller::new().unwrap();
+        let w = p.waker();
+        w.wake();
+        assert!(p.wait(Duration::from_secs(5), |_, _| ()));
+        w.wake();
+        let t0 = Instant::now();
+        let mut seen = 0;
+        assert!(p.wait(Duration::from_secs(5), |_, _| seen += 1));
+        assert_eq!(seen, 1);
+        assert!(t0.elapsed() < Duration::from_millis(500));
     }
 }

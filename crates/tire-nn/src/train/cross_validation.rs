@@ -10,7 +10,8 @@ use super::optimiser::{fit_rows, normalised_rows};
 use super::parallel::parallel;
 use super::split::folds_for;
 use super::{
-    LabelledVector, Metrics, Spread, TrainConfig, TrainError, bounds_of, check, progress_bar,
+    LabelledVector, Metrics, Spread, TrainConfig, TrainError, bounds_of, check, network_of,
+    progress_bar,
 };
 
 /// k-fold cross-validation result.
@@ -28,6 +29,8 @@ pub struct CrossValidation {
     pub accuracy: Spread,
 }
 
+/// Trains on all folds but `fold` (one of them kept for weight selection) and scores the
+/// held-out `fold`; returns its metrics and the epochs run.
 fn cv_fold(
     data: &[LabelledVector],
     config: &TrainConfig,
@@ -54,14 +57,29 @@ fn cv_fold(
         config.seed.wrapping_add(1 + fold as u64),
         bar,
     );
-    let net = Network::new(fit.weights, bounds, confidence).map_err(|_| TrainError::Config {
-        what: "training diverged (non-finite weights)",
-    })?;
+    let net = network_of(&fit, bounds, confidence)?;
     let truth: Vec<f32> = held_out.iter().map(|&r| data[r].mu).collect();
     let pred = predict_rows(&net, data, &held_out, mask);
     Ok((Metrics::compute(&pred, &truth), fit.epochs_run()))
 }
 
+/// The fold of each row, once the data and configuration are fit for k-fold training;
+/// `too_few_folds` is the error when fewer than 3 folds are asked for.
+fn checked_folds(
+    data: &[LabelledVector],
+    config: &TrainConfig,
+    too_few_folds: &'static str,
+) -> Result<Vec<usize>, TrainError> {
+    if config.folds < 3 {
+        return Err(TrainError::Config {
+            what: too_few_folds,
+        });
+    }
+    check(data, config, 3 * config.folds)?;
+    folds_for(data, config)
+}
+
+/// Mean and spread over the folds of one run (the first error, if any fold failed).
 fn summarise(
     results: Vec<Result<(Metrics, usize), TrainError>>,
 ) -> Result<CrossValidation, TrainError> {
@@ -82,13 +100,7 @@ pub fn cross_validate(
     config: &TrainConfig,
 ) -> Result<CrossValidation, TrainError> {
     let k = config.folds;
-    if k < 3 {
-        return Err(TrainError::Config {
-            what: "cross-validation needs at least 3 folds",
-        });
-    }
-    check(data, config, 3 * k)?;
-    let folds = folds_for(data, config)?;
+    let folds = checked_folds(data, config, "cross-validation needs at least 3 folds")?;
     let bar = progress_bar(config, (k * config.max_epochs) as u64, "cross-val");
     let results = parallel(k, config.threads, |fold| {
         cv_fold(data, config, &folds, fold, [true; INPUTS], &bar)
@@ -118,13 +130,7 @@ pub fn ablation(
     config: &TrainConfig,
 ) -> Result<(CrossValidation, Vec<FeatureAblation>), TrainError> {
     let k = config.folds;
-    if k < 3 {
-        return Err(TrainError::Config {
-            what: "ablation needs at least 3 folds",
-        });
-    }
-    check(data, config, 3 * k)?;
-    let folds = folds_for(data, config)?;
+    let folds = checked_folds(data, config, "ablation needs at least 3 folds")?;
     let variants = INPUTS + 1;
     let bar = progress_bar(
         config,

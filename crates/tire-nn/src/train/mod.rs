@@ -30,7 +30,7 @@ use std::io::IsTerminal;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tire_dsp::{FEATURE_NAMES, FeatureVector};
 
-use crate::network::{FeatureBounds, INPUTS, Network};
+use crate::network::{ConfidenceModel, FeatureBounds, INPUTS, Network};
 
 pub use cross_validation::{CrossValidation, FeatureAblation, ablation, cross_validate};
 pub use metrics::{Evaluation, Metrics, Spread, evaluate, pearson, speed_bin_kmh};
@@ -180,6 +180,7 @@ pub enum TrainError {
     },
 }
 
+/// A bar shared by all jobs of one run, counting epochs; hidden when stderr is no terminal.
 fn progress_bar(config: &TrainConfig, total_epochs: u64, message: &str) -> ProgressBar {
     if !(config.progress && std::io::stderr().is_terminal()) {
         return ProgressBar::hidden();
@@ -194,6 +195,7 @@ fn progress_bar(config: &TrainConfig, total_epochs: u64, message: &str) -> Progr
     bar
 }
 
+/// Checks the data size, the labels and the configuration before any training.
 fn check(data: &[LabelledVector], config: &TrainConfig, needed: usize) -> Result<(), TrainError> {
     if data.len() < needed {
         return Err(TrainError::TooSmall {
@@ -225,6 +227,18 @@ fn check(data: &[LabelledVector], config: &TrainConfig, needed: usize) -> Result
     Ok(())
 }
 
+/// The shipped f32 network of a fit; fails when training diverged.
+fn network_of(
+    fit: &Fit,
+    bounds: FeatureBounds,
+    confidence: ConfidenceModel,
+) -> Result<Network, TrainError> {
+    Network::new(fit.weights, bounds, confidence).map_err(|_| TrainError::Config {
+        what: "training diverged (non-finite weights)",
+    })
+}
+
+/// Min–max bounds of the features over `rows`; names the first degenerate feature.
 fn bounds_of(data: &[LabelledVector], rows: &[usize]) -> Result<FeatureBounds, TrainError> {
     let arrays: Vec<[f32; INPUTS]> = rows.iter().map(|&r| data[r].features.to_array()).collect();
     FeatureBounds::from_data(arrays.iter()).ok_or_else(|| {
@@ -271,6 +285,7 @@ pub fn train(data: &[LabelledVector], config: &TrainConfig) -> Result<Trained, T
     trained
 }
 
+/// [`train`] with some inputs held at 0 (`mask[i] == false`).
 fn train_masked(
     data: &[LabelledVector],
     config: &TrainConfig,
@@ -284,10 +299,7 @@ fn train_masked(
     let train_rows = normalised_rows(data, &split.train, &bounds, mask);
     let val_rows = normalised_rows(data, &split.validation, &bounds, mask);
     let fit = fit_rows(&train_rows, &val_rows, config, config.seed, bar);
-    let network =
-        Network::new(fit.weights, bounds, confidence).map_err(|_| TrainError::Config {
-            what: "training diverged (non-finite weights)",
-        })?;
+    let network = network_of(&fit, bounds, confidence)?;
     let test = evaluate(&network, data, &split.test);
     let train = evaluate(&network, data, &split.train);
     Ok(Trained {

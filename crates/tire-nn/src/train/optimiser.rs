@@ -38,6 +38,9 @@ impl Fit {
     }
 }
 
+/// One training row: normalised inputs and the label μ.
+pub(super) type Row = ([f64; INPUTS], f64);
+
 const N_PARAMS: usize = HIDDEN * INPUTS + HIDDEN + HIDDEN + 1;
 const B1: usize = HIDDEN * INPUTS;
 const W2: usize = B1 + HIDDEN;
@@ -94,7 +97,7 @@ impl Params {
         }
     }
 
-    fn mse(&self, rows: &[([f64; INPUTS], f64)]) -> f64 {
+    fn mse(&self, rows: &[Row]) -> f64 {
         if rows.is_empty() {
             return f64::NAN;
         }
@@ -123,12 +126,13 @@ impl Params {
     }
 }
 
+/// The optimiser's rows: features scaled by the training bounds and clamped to [0, 1].
 pub(super) fn normalised_rows(
     data: &[LabelledVector],
     rows: &[usize],
     bounds: &FeatureBounds,
     mask: [bool; INPUTS],
-) -> Vec<([f64; INPUTS], f64)> {
+) -> Vec<Row> {
     rows.iter()
         .map(|&r| {
             let s = bounds.scale(&data[r].features.to_array());
@@ -150,81 +154,143 @@ pub(super) fn normalised_rows(
 /// Trains one network with Adam on `train`, selecting the weights with the lowest loss on
 /// `validation` (or the last epoch if it is empty).
 pub(super) fn fit_rows(
-    train: &[([f64; INPUTS], f64)],
-    validation: &[([f64; INPUTS], f64)],
+    train: &[Row],
+    validation: &[Row],
     config: &TrainConfig,
     seed: u64,
     bar: &ProgressBar,
 ) -> Fit {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut params = Params::xavier(&mut rng);
-    let mut m = [0.0; N_PARAMS];
-    let mut v = [0.0; N_PARAMS];
-    let mut step = 0i32;
+    let mut adam = Adam::default();
     let mut order: Vec<usize> = (0..train.len()).collect();
     let mut history = Vec::with_capacity(config.max_epochs);
-    let mut best = (f64::INFINITY, params, 0usize);
+    let mut best = Best {
+        loss: f64::INFINITY,
+        params,
+        epoch: 0,
+    };
+    let mut early_stop = EarlyStop::new(config);
     let mut stopped_early = false;
-    let mut best_train: Vec<f64> = Vec::with_capacity(config.max_epochs);
-    let batch = config.batch_size.max(1);
 
     for epoch in 1..=config.max_epochs {
         order.shuffle(&mut rng);
-        for chunk in order.chunks(batch) {
-            let mut g = [0.0; N_PARAMS];
-            let scale = 1.0 / chunk.len() as f64;
-            for &r in chunk {
-                params.accumulate_gradient(&train[r].0, train[r].1, scale, &mut g);
-            }
-            step += 1;
-            let c1 = 1.0 - config.beta1.powi(step);
-            let c2 = 1.0 - config.beta2.powi(step);
-            for k in 0..N_PARAMS {
-                m[k] = config.beta1 * m[k] + (1.0 - config.beta1) * g[k];
-                v[k] = config.beta2 * v[k] + (1.0 - config.beta2) * g[k] * g[k];
-                params.0[k] -=
-                    config.learning_rate * (m[k] / c1) / ((v[k] / c2).sqrt() + config.epsilon);
-            }
+        for chunk in order.chunks(config.batch_size.max(1)) {
+            let g = batch_gradient(&params, train, chunk);
+            adam.step(&mut params, &g, config);
         }
         let loss = EpochLoss {
             train: params.mse(train),
             validation: params.mse(validation),
         };
-        let select = if validation.is_empty() {
-            loss.train
-        } else {
-            loss.validation
-        };
-        if select < best.0 {
-            best = (select, params, epoch);
-        }
+        best.keep_if_better(&params, epoch, &loss, validation.is_empty());
         history.push(loss);
         bar.inc(1);
-        // Early stop: the best training loss so far improved by less than
-        // `early_stop_delta` over the last `early_stop_patience` epochs. Best-so-far rather
-        // than the raw epoch loss, because mini-batch noise makes the raw loss wander by more
-        // than 1e-5 up and down while the net is still improving.
-        best_train.push(
-            best_train
-                .last()
-                .map_or(loss.train, |b: &f64| b.min(loss.train)),
-        );
-        let p = config.early_stop_patience.max(1);
-        if best_train.len() > p && epoch < config.max_epochs {
-            let improvement =
-                best_train[best_train.len() - 1 - p] - best_train[best_train.len() - 1];
-            if improvement < config.early_stop_delta {
-                stopped_early = true;
-                bar.inc((config.max_epochs - epoch) as u64);
-                break;
-            }
+        if early_stop.fires(loss.train) && epoch < config.max_epochs {
+            stopped_early = true;
+            bar.inc((config.max_epochs - epoch) as u64);
+            break;
         }
     }
     Fit {
-        weights: best.1.to_weights(),
+        weights: best.params.to_weights(),
         history,
         stopped_early,
-        kept_epoch: best.2,
+        kept_epoch: best.epoch,
+    }
+}
+
+/// Mean gradient of the squared error over the training rows `chunk` (one mini-batch).
+fn batch_gradient(params: &Params, train: &[Row], chunk: &[usize]) -> [f64; N_PARAMS] {
+    let mut g = [0.0; N_PARAMS];
+    let scale = 1.0 / chunk.len() as f64;
+    for &r in chunk {
+        params.accumulate_gradient(&train[r].0, train[r].1, scale, &mut g);
+    }
+    g
+}
+
+/// Adam's moment estimates and step count.
+struct Adam {
+    m: [f64; N_PARAMS],
+    v: [f64; N_PARAMS],
+    step: i32,
+}
+
+impl Default for Adam {
+    fn default() -> Self {
+        Self {
+            m: [0.0; N_PARAMS],
+            v: [0.0; N_PARAMS],
+            step: 0,
+        }
+    }
+}
+
+impl Adam {
+    /// One bias-corrected Adam update of `params` along the gradient `g`.
+    fn step(&mut self, params: &mut Params, g: &[f64; N_PARAMS], config: &TrainConfig) {
+        self.step += 1;
+        let (b1, b2) = (config.beta1, config.beta2);
+        let c1 = 1.0 - b1.powi(self.step);
+        let c2 = 1.0 - b2.powi(self.step);
+        let moments = self.m.iter_mut().zip(&mut self.v);
+        for ((p, (m, v)), &g) in params.0.iter_mut().zip(moments).zip(g) {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= config.learning_rate * (*m / c1) / ((*v / c2).sqrt() + config.epsilon);
+        }
+    }
+}
+
+/// The weights kept so far: lowest validation loss (training loss without validation rows).
+struct Best {
+    loss: f64,
+    params: Params,
+    epoch: usize,
+}
+
+impl Best {
+    fn keep_if_better(&mut self, params: &Params, epoch: usize, loss: &EpochLoss, no_val: bool) {
+        let select = if no_val { loss.train } else { loss.validation };
+        if select < self.loss {
+            *self = Self {
+                loss: select,
+                params: *params,
+                epoch,
+            };
+        }
+    }
+}
+
+/// The early-stop rule: the best training loss so far improved by less than
+/// `early_stop_delta` over the last `early_stop_patience` epochs. Best-so-far rather than the
+/// raw epoch loss, because mini-batch noise makes the raw loss wander by more than 1e-5 up
+/// and down while the net is still improving.
+struct EarlyStop {
+    best_train: Vec<f64>,
+    patience: usize,
+    delta: f64,
+}
+
+impl EarlyStop {
+    fn new(config: &TrainConfig) -> Self {
+        Self {
+            best_train: Vec::with_capacity(config.max_epochs),
+            patience: config.early_stop_patience.max(1),
+            delta: config.early_stop_delta,
+        }
+    }
+
+    /// Records an epoch's training loss; true when the rule says to stop.
+    fn fires(&mut self, train_loss: f64) -> bool {
+        let best = self
+            .best_train
+            .last()
+            .map_or(train_loss, |b| b.min(train_loss));
+        self.best_train.push(best);
+        let n = self.best_train.len();
+        n > self.patience && self.best_train[n - 1 - self.patience] - best < self.delta
     }
 }
 

@@ -34,3 +34,21 @@ pub(super) fn parallel<T: Send>(
     });
     results.into_iter().flatten().collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn results_come_in_job_order_whatever_the_thread_count() {
+        let squares: Vec<usize> = (0..23).map(|j| j * j).collect();
+        for threads in [1, 2, 5, 64] {
+            assert_eq!(
+                parallel(23, threads, |j| j * j),
+                squares,
+                "{threads} threads"
+            );
+        }
+        assert!(parallel(0, 4, |j| j).is_empty());
+    }
+}

@@ -2,6 +2,8 @@
 
 use std::collections::BTreeMap;
 
+use nalgebra::{Const, Dyn, OMatrix};
+
 use crate::network::{INPUTS, Network};
 
 use super::LabelledVector;
@@ -132,34 +134,20 @@ pub fn evaluate(net: &Network, data: &[LabelledVector], rows: &[usize]) -> Evalu
     }
 }
 
-/// Pearson correlation matrix of the five features over `data`.
+/// Pearson correlation matrix of the five features over `data`: the scatter matrix XᵀX of
+/// the column-centred data matrix X, scaled by the columns' norms.
 pub fn pearson(data: &[LabelledVector]) -> [[f64; INPUTS]; INPUTS] {
-    let n = data.len() as f64;
-    let cols: Vec<[f64; INPUTS]> = data
-        .iter()
-        .map(|v| v.features.to_array().map(f64::from))
-        .collect();
-    let mut mean = [0.0; INPUTS];
-    for c in &cols {
-        for i in 0..INPUTS {
-            mean[i] += c[i] / n;
-        }
+    let mut x = OMatrix::<f64, Dyn, Const<INPUTS>>::from_fn(data.len(), |row, i| {
+        f64::from(data[row].features.to_array()[i])
+    });
+    let mean = x.row_mean();
+    for mut row in x.row_iter_mut() {
+        row -= &mean;
     }
-    let mut cov = [[0.0; INPUTS]; INPUTS];
-    for c in &cols {
-        for i in 0..INPUTS {
-            for j in 0..INPUTS {
-                cov[i][j] += (c[i] - mean[i]) * (c[j] - mean[j]);
-            }
-        }
-    }
-    let mut r = [[0.0; INPUTS]; INPUTS];
-    for i in 0..INPUTS {
-        for j in 0..INPUTS {
-            r[i][j] = cov[i][j] / (cov[i][i] * cov[j][j]).sqrt();
-        }
-    }
-    r
+    let scatter = x.tr_mul(&x);
+    let norms = scatter.diagonal().map(f64::sqrt);
+    let r = scatter.component_div(&(norms * norms.transpose()));
+    std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)]))
 }
 
 #[cfg(test)]
@@ -172,5 +160,50 @@ mod tests {
         assert!((m.rmse - 0.05).abs() < 1e-6);
         assert!((m.accuracy - (1.0 - (0.05 / 0.75 + 0.05 / 0.25) / 2.0)).abs() < 1e-6);
         assert!((m.r2 - (1.0 - 0.005 / 0.125)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn pearson_matches_the_pairwise_definition() {
+        let data: Vec<LabelledVector> = (0..40)
+            .map(|k| {
+                let t = k as f32;
+                LabelledVector {
+                    features: tire_dsp::FeatureVector::from_array([
+                        t,
+                        (t * 0.7).sin() * 50.0 + 400.0,
+                        0.1 + 0.002 * t * t,
+                        900.0 - 3.0 * t,
+                        (t * 1.3).cos(),
+                    ]),
+                    mu: 0.5,
+                    surface: String::new(),
+                }
+            })
+            .collect();
+        let col = |i: usize| -> Vec<f64> {
+            data.iter()
+                .map(|v| f64::from(v.features.to_array()[i]))
+                .collect()
+        };
+        let r = pearson(&data);
+        for (i, row) in r.iter().enumerate() {
+            for (j, &rij) in row.iter().enumerate() {
+                let (a, b) = (col(i), col(j));
+                let (ma, mb) = (Spread::of(a.clone()).mean, Spread::of(b.clone()).mean);
+                let dot = |x: &[f64], mx: f64, y: &[f64], my: f64| -> f64 {
+                    x.iter().zip(y).map(|(x, y)| (x - mx) * (y - my)).sum()
+                };
+                let expected =
+                    dot(&a, ma, &b, mb) / (dot(&a, ma, &a, ma) * dot(&b, mb, &b, mb)).sqrt();
+                assert!(
+                    (rij - expected).abs() < 1e-12,
+                    "r[{i}][{j}] {rij} vs {expected}"
+                );
+            }
+        }
+        assert!(
+            (r[0][3] + 1.0).abs() < 1e-12,
+            "a linear falling feature correlates −1"
+        );
     }
 }

@@ -9,6 +9,12 @@ use rand_chacha::ChaCha8Rng;
 
 use super::{LabelledVector, TrainConfig, TrainError};
 
+/// Mixed into the seed of the split's shuffle, by rows or by groups, so that it draws apart
+/// from the folds' shuffle and the initialisation.
+const SPLIT_SALT: u64 = 0x5_1A1D;
+/// Mixed into the seed of the cross-validation folds' shuffle.
+const FOLD_SALT: u64 = 0xF01D;
+
 /// Indices of the train / validation / test splits.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Split {
@@ -23,7 +29,7 @@ pub struct Split {
 /// Shuffles `0..n` with `seed` and cuts it by `fractions` (train, validation; test = rest).
 pub fn split_indices(n: usize, fractions: [f64; 3], seed: u64) -> Split {
     let mut idx: Vec<usize> = (0..n).collect();
-    idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5_1A1D));
+    idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ SPLIT_SALT));
     let n_train = (n as f64 * fractions[0]).round() as usize;
     let n_val = ((n as f64 * fractions[1]).round() as usize).min(n - n_train.min(n));
     let n_train = n_train.min(n);
@@ -37,7 +43,7 @@ pub fn split_indices(n: usize, fractions: [f64; 3], seed: u64) -> Split {
 /// Per-row fold numbers for k-fold CV: a seeded shuffle dealt round-robin into `k` folds.
 pub fn fold_assignment(n: usize, k: usize, seed: u64) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..n).collect();
-    idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0xF01D));
+    idx.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ FOLD_SALT));
     let mut fold = vec![0; n];
     for (pos, &row) in idx.iter().enumerate() {
         fold[row] = pos % k.max(1);
@@ -59,23 +65,36 @@ fn group_rows(groups: &[usize]) -> Vec<Vec<usize>> {
     out
 }
 
+/// The rows of each group, groups in a shuffle seeded with `seed`; `too_few(found)` is the
+/// error text when there are fewer than `needed` groups.
+fn shuffled_groups(
+    groups: &[usize],
+    needed: usize,
+    seed: u64,
+    too_few: impl FnOnce(usize) -> String,
+) -> Result<Vec<Vec<usize>>, TrainError> {
+    let mut by_group = group_rows(groups);
+    if by_group.len() < needed {
+        return Err(TrainError::Groups {
+            what: too_few(by_group.len()),
+        });
+    }
+    by_group.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+    Ok(by_group)
+}
+
 /// The train / validation / test split by whole groups: the groups (`groups[row]`) are
 /// shuffled with `seed`, then dealt from the end of that order to the test split until it
 /// holds at least its fraction of the rows, then likewise to validation; the rest train.
 /// Each split with a fraction > 0 gets at least one group, and training keeps at least one.
 /// Row indices within each split are in ascending order.
 pub fn split_groups(groups: &[usize], fractions: [f64; 3], seed: u64) -> Result<Split, TrainError> {
-    let mut by_group = group_rows(groups);
     let needed = 1 + usize::from(fractions[1] > 0.0) + usize::from(fractions[2] > 0.0);
-    if by_group.len() < needed {
-        return Err(TrainError::Groups {
-            what: format!(
-                "{} group(s), need at least {needed} (one each for training, validation and test)",
-                by_group.len()
-            ),
-        });
-    }
-    by_group.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5_1A1D));
+    let by_group = shuffled_groups(groups, needed, seed ^ SPLIT_SALT, |found| {
+        format!(
+            "{found} group(s), need at least {needed} (one each for training, validation and test)"
+        )
+    })?;
     let n = groups.len() as f64;
     let mut test = Vec::new();
     let mut validation = Vec::new();
@@ -111,16 +130,11 @@ pub fn group_fold_assignment(
     k: usize,
     seed: u64,
 ) -> Result<Vec<usize>, TrainError> {
-    let mut by_group = group_rows(groups);
-    if by_group.len() < k {
-        return Err(TrainError::Groups {
-            what: format!(
-                "{k}-fold cross-validation needs at least {k} groups, found {} (lower --folds)",
-                by_group.len()
-            ),
-        });
-    }
-    by_group.shuffle(&mut ChaCha8Rng::seed_from_u64(seed ^ 0xF01D));
+    let by_group = shuffled_groups(groups, k, seed ^ FOLD_SALT, |found| {
+        format!(
+            "{k}-fold cross-validation needs at least {k} groups, found {found} (lower --folds)"
+        )
+    })?;
     let mut sizes = vec![0usize; k];
     let mut fold = vec![0; groups.len()];
     for rows in &by_group {

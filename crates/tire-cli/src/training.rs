@@ -224,9 +224,13 @@ pub fn evaluation_table(e: &Evaluation) -> String {
 
 /// One-line summary of a cross-validation.
 pub fn cv_line(cv: &CrossValidation) -> String {
+    format!("{}-fold CV: {}", cv.folds.len(), cv_figures(cv))
+}
+
+/// The cross-validation figures: RMSE, R² and accuracy as mean ± sample s.d. over the folds.
+pub fn cv_figures(cv: &CrossValidation) -> String {
     format!(
-        "{}-fold CV: RMSE {:.4} ± {:.4}, R² {:.4} ± {:.4}, accuracy {:.2} ± {:.2} %",
-        cv.folds.len(),
+        "RMSE {:.4} ± {:.4}, R² {:.4} ± {:.4}, accuracy {:.2} ± {:.2} %",
         cv.rmse.mean,
         cv.rmse.std,
         cv.r2.mean,

@@ -153,13 +153,8 @@ fn claims(w: &mut String, r: &Reproduction) {
     if let Some(cv) = cv {
         let _ = writeln!(
             w,
-            "| 10-fold cross-validation | \"favorable stability\" (no figures) | RMSE {:.4} ± {:.4}, R² {:.4} ± {:.4}, accuracy {:.2} ± {:.2} % (mean ± sample s.d. over folds) | `tire train` |",
-            cv.rmse.mean,
-            cv.rmse.std,
-            cv.r2.mean,
-            cv.r2.std,
-            100.0 * cv.accuracy.mean,
-            100.0 * cv.accuracy.std
+            "| 10-fold cross-validation | \"favorable stability\" (no figures) | {} (mean ± sample s.d. over folds) | `tire train` |",
+            crate::training::cv_figures(cv)
         );
     }
     let (sc20, ss20, ss10) = (f.sigma_cement_20, f.sigma_snow_20, f.sigma_snow_10);

@@ -3,7 +3,7 @@
 
 Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
 latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
-daemon_load_realtime.json,
+daemon_load_realtime.json, daemon_load_budget.json,
 python_compare.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
 """
@@ -59,6 +59,7 @@ def main() -> int:
     pipe_sub = load(os.path.join(res_dir, "latency_pipeline_sub.json"))
     load_ = load(os.path.join(res_dir, "daemon_load.json"))
     load_rt = load(os.path.join(res_dir, "daemon_load_realtime.json"))
+    load_budget = load(os.path.join(res_dir, "daemon_load_budget.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
 
     crit_cmd = "`cargo bench -p tire-friction --bench {b} -- --warm-up-time 1 --measurement-time 2`"
@@ -204,6 +205,21 @@ def main() -> int:
                      "< 1 % / — / ≤ 16 MiB",
                      f"{cpu:.2f} % / {load_rt.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB "
                      f"({verdict(cpu < 1.0 and hwm <= 16)})", rt_cmd))
+    budget_cmd = "`scripts/bench/daemon_load.py --read-budget-ms 5` (4 × `--serial` pty, 60 s)"
+    if load_budget:
+        b = load_budget
+        cpu, hwm, ms = b["cpu_percent_of_one_core"], b["vm_hwm_kib"] / 1024, b["read_budget_ms"]
+        t = b["daemon_latency"]["receive_to_publish"]
+        rows.append((f"tire-daemon with `--read-budget-ms {ms:g}` (reads batched, at most one wake-up per {ms:g} ms while data flows): CPU / wake-ups / peak RSS",
+                     "< 1 % / — / ≤ 16 MiB",
+                     f"{cpu:.2f} % / {b.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB ({verdict(cpu < 1.0 and hwm <= 16)})",
+                     budget_cmd))
+        rows.append((f"tire-daemon with `--read-budget-ms {ms:g}`: receive → published p50 / p99 inside the daemon; a byte's wait in the kernel grows by up to the budget",
+                     "—",
+                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])}, + up to {ms:g} ms in the kernel (the price of the batching; the tail goal is measured without a budget)",
+                     budget_cmd + " → `tire-daemon --latency-report`"))
+    else:
+        rows.append(("tire-daemon with a read budget: CPU / wake-ups / peak RSS", "< 1 % / — / ≤ 16 MiB", "missing", budget_cmd))
     for run, cmd, goal_us, label in ((load_, load_cmd, 100, "normal scheduling"),
                                      (load_rt, rt_cmd, 50, "--realtime")):
         if not run:
@@ -290,12 +306,19 @@ def main() -> int:
         "ttys (opened non-blocking by `tire_io::serial::SerialDevice`) and an eventfd for the replay and BLE",
         "threads in one epoll set; the loop sleeps in `epoll_wait` until a device is readable, reads each readable",
         "one once (up to 4 KiB), decodes, runs the chain and publishes, and sleeps again. There is no reader",
-        "thread, no queue between reading and processing and no batching timer: wake-ups follow the data, and",
-        "devices that became readable together (the four nodes send on one schedule) are served by one wake-up.",
-        "A byte therefore waits in the kernel from its arrival until the loop's wait returns (the pty's or",
+        "thread and no queue between reading and processing; by default no batching either: wake-ups follow the",
+        "data, and devices that became readable together (the four nodes send on one schedule) are served by one",
+        "wake-up. A byte therefore waits in the kernel from its arrival until the loop's wait returns (the pty's or",
         "driver's flush to the line discipline, plus the loop's wake-up), or, when it arrives while the loop is",
         "busy, until the pass in progress ends. The daemon's histograms start when the wait returns; the kernel's",
         "part is measured beside them (*kernel wait* rows), and a row adds the two.",
+        "",
+        "`--read-budget-ms B` (TOML `read_budget_ms`) trades that latency for CPU: after a wait that saw input,",
+        "the loop sleeps until B has passed since it returned, then reads everything that arrived meanwhile in one",
+        "go, so it wakes at most 1000/B times a second while data flow. A byte can then wait up to B longer in the",
+        "kernel before the daemon reads it; an estimate is published at most B later than without a budget",
+        "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows measure it; the tail goals are measured",
+        "without one.",
         "",
         "## What each figure measures",
         "",

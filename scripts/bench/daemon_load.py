@@ -83,6 +83,8 @@ def main() -> int:
     ap.add_argument("--speed-kmh", type=float, default=50.0)
     ap.add_argument("--model", default=None)
     ap.add_argument("--realtime", action="store_true", help="daemon with --realtime, probe under chrt -f")
+    ap.add_argument("--read-budget-ms", type=float, default=0.0,
+                    help="daemon with --read-budget-ms (reads batched: at most one wake-up per budget)")
     ap.add_argument("--out")
     a = ap.parse_args()
 
@@ -108,6 +110,8 @@ def main() -> int:
         cmd += ["--model", a.model]
     if a.realtime:
         cmd += ["--realtime"]
+    if a.read_budget_ms > 0:
+        cmd += ["--read-budget-ms", str(a.read_budget_ms)]
     for p in ptys:
         cmd += ["--serial", p]
     daemon = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
@@ -169,6 +173,7 @@ def main() -> int:
         "sample_rate_hz": 8000,
         "speed_kmh": a.speed_kmh,
         "realtime": a.realtime,
+        "read_budget_ms": a.read_budget_ms,
         "data": "simulated (tire-sim) sensor nodes in a separate process, on ptys",
         "window_s": wall,
         "cpu_percent_of_one_core": (c1 - c0) / CLK_TCK / wall * 100.0,

@@ -64,11 +64,13 @@ latency_pair synthetic publish_to_receive synthetic --count 10000 --interval-us 
 echo "== latency: daemon per-wheel path at sensor pace" >&2
 latency_pair pipeline last_sample_to_receive pipeline --wheels 4 --speed-kmh 50 --duration-s 30
 
-echo "== daemon under load (60 s, then 60 s with --realtime)" >&2
+echo "== daemon under load (60 s, then 60 s with --realtime, then 60 s with a 5 ms read budget)" >&2
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --out "$RESULTS/daemon_load.json"
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --realtime --out "$RESULTS/daemon_load_realtime.json"
+"$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
+  --read-budget-ms 5 --out "$RESULTS/daemon_load_budget.json"
 
 echo "== python comparison" >&2
 # The package under test is this tree's: (re)install it into the venv first.

@@ -122,15 +122,17 @@ impl core::fmt::Display for FrameError {
 
 impl core::error::Error for FrameError {}
 
-/// Counters kept by the [`Decoder`] (monotonic until [`Decoder::reset_stats`]): the
-/// [`FramerStats`] and [`TrackerStats`] side by side, `frames` counting frames the tracker
-/// accepted.
+/// Counters of the decoder and of each of its stages (monotonic until `reset_stats`). One
+/// set serves all three: a [`Framer`] counts `bytes`, `frames` and the framing fields (up to
+/// `discarded_bytes`), a [`StreamTracker`] `frames` and the stream fields (from `gaps` on), and
+/// the [`Decoder`] reports the framer's framing fields with the tracker's stream fields.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
 pub struct DecoderStats {
     /// Bytes fed.
     pub bytes: u64,
-    /// Frames delivered.
+    /// Frames delivered: by a framer, blocks that became frames; by the tracker and the
+    /// decoder, frames the tracker accepted (every verdict but a duplicate or a late frame).
     pub frames: u64,
     /// Frames rejected by the CRC.
     pub crc_errors: u64,
@@ -141,10 +143,10 @@ pub struct DecoderStats {
     /// Frames with a CRC-valid but unsupported version, data id, zero rate or an
     /// out-of-range sample.
     pub format_errors: u64,
-    /// Times the decoder discarded bytes and re-aligned on the next delimiter (every rejected
-    /// block, including overlong ones).
+    /// Times bytes were discarded to re-align on the next delimiter (every rejected block,
+    /// including overlong ones).
     pub resyncs: u64,
-    /// Bytes thrown away by those resyncs.
+    /// Bytes thrown away by those resyncs (and by [`Decoder::discard_partial`]).
     pub discarded_bytes: u64,
     /// Gaps reported ([`Continuity::Gap`]).
     pub gaps: u64,
@@ -281,25 +283,18 @@ impl Decoder {
 }
 
 impl DecoderStats {
-    /// The counters of a framer and the tracker it feeds, as one set.
+    /// The counters of a framer and the tracker it feeds, as one set: the framer's framing
+    /// fields, the tracker's `frames` and stream fields.
     pub fn from_parts(framer: &FramerStats, tracker: &TrackerStats) -> Self {
         Self {
             bytes: framer.bytes,
-            frames: tracker.frames,
             crc_errors: framer.crc_errors,
             cobs_errors: framer.cobs_errors,
             length_errors: framer.length_errors,
             format_errors: framer.format_errors,
             resyncs: framer.resyncs,
             discarded_bytes: framer.discarded_bytes,
-            gaps: tracker.gaps,
-            missing_samples: tracker.missing_samples,
-            missing_frames: tracker.missing_frames,
-            duplicates: tracker.duplicates,
-            reordered: tracker.reordered,
-            restarts: tracker.restarts,
-            sequence_mismatches: tracker.sequence_mismatches,
-            evicted_streams: tracker.evicted_streams,
+            ..*tracker
         }
     }
 }

@@ -4,32 +4,14 @@
 //! restarts) is the [`StreamTracker`](crate::track::StreamTracker)'s business, so a source
 //! that already has checked frames (a recording) skips this stage.
 
-use crate::decode::FrameError;
+use crate::decode::{DecoderStats, FrameError};
 use crate::protocol::{Frame, MAX_ENCODED_LEN, ParseError};
 use crate::unstuff::{self, COPY_WIDTH};
 
-/// Counters kept by the [`Framer`] (monotonic until [`Framer::reset_stats`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct FramerStats {
-    /// Bytes fed.
-    pub bytes: u64,
-    /// Blocks that became frames.
-    pub frames: u64,
-    /// Frames rejected by the CRC.
-    pub crc_errors: u64,
-    /// Blocks with invalid COBS.
-    pub cobs_errors: u64,
-    /// Blocks too long, too short, or with a sample count that disagrees with the length.
-    pub length_errors: u64,
-    /// Frames with a CRC-valid but unsupported version, data id, zero rate or an
-    /// out-of-range sample.
-    pub format_errors: u64,
-    /// Times bytes were discarded to re-align on the next delimiter (every rejected block,
-    /// including overlong ones).
-    pub resyncs: u64,
-    /// Bytes thrown away by those resyncs (and by [`Framer::discard_partial`]).
-    pub discarded_bytes: u64,
-}
+/// Counters kept by the [`Framer`] (monotonic until [`Framer::reset_stats`]): `bytes`,
+/// `frames` (blocks that became frames) and the framing fields of the decoder's one counter
+/// set; the stream fields stay 0.
+pub type FramerStats = DecoderStats;
 
 /// The sans-io framer: fixed buffers, no allocation, never a panic on any input.
 ///

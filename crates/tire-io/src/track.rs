@@ -3,7 +3,7 @@
 //! (reordered) frame and a node restart. Frames may come from the [`Framer`](crate::framer::Framer)
 //! or straight from a recording; either way the tracker sees only their headers.
 
-use crate::decode::{Continuity, DecoderConfig, FrameError};
+use crate::decode::{Continuity, DecoderConfig, DecoderStats, FrameError};
 use crate::protocol::{FrameFlags, FrameHeader, WheelPosition};
 
 /// Streams (node id, wheel) the tracker follows at once; the least recently seen is evicted
@@ -14,28 +14,10 @@ pub const MAX_STREAMS: usize = 8;
 /// sequence numbers, as in IPsec anti-replay).
 pub const REPLAY_WINDOW_FRAMES: u16 = 64;
 
-/// Counters kept by the [`StreamTracker`] (monotonic until [`StreamTracker::reset_stats`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct TrackerStats {
-    /// Frames accepted (every verdict but a duplicate or late frame).
-    pub frames: u64,
-    /// Gaps reported ([`Continuity::Gap`]).
-    pub gaps: u64,
-    /// Samples reported missing in those gaps.
-    pub missing_samples: u64,
-    /// Frames reported missing by the sequence counters.
-    pub missing_frames: u64,
-    /// Duplicate frames dropped.
-    pub duplicates: u64,
-    /// Late (reordered) frames dropped.
-    pub reordered: u64,
-    /// Node restarts seen.
-    pub restarts: u64,
-    /// Frames whose sample counter followed on but whose sequence number did not.
-    pub sequence_mismatches: u64,
-    /// Streams evicted from the table because more than [`MAX_STREAMS`] appeared.
-    pub evicted_streams: u64,
-}
+/// Counters kept by the [`StreamTracker`] (monotonic until [`StreamTracker::reset_stats`]):
+/// `frames` (every verdict but a duplicate or late frame) and the stream fields of the
+/// decoder's one counter set; the framing fields stay 0.
+pub type TrackerStats = DecoderStats;
 
 #[derive(Debug, Clone, Copy)]
 struct StreamState {

@@ -63,6 +63,44 @@ impl ChannelKind {
     }
 }
 
+/// A JSON record type with a channel of its own: what recording and replay need of it.
+trait JsonRecord: serde::Serialize + serde::de::DeserializeOwned {
+    /// The channel kind the records go on.
+    const KIND: ChannelKind;
+    /// Wheel position byte of the record.
+    fn wheel(&self) -> u8;
+    /// Time of the record on the stream's sample clock, s (the MCAP publish time).
+    fn time_s(&self) -> f64;
+    /// Every number finite, else the first field that is not.
+    fn check(&self) -> Result<(), NonFinite>;
+}
+
+impl JsonRecord for FeatureRecord {
+    const KIND: ChannelKind = ChannelKind::Features;
+    fn wheel(&self) -> u8 {
+        self.wheel
+    }
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+    fn check(&self) -> Result<(), NonFinite> {
+        self.validate()
+    }
+}
+
+impl JsonRecord for EstimateRecord {
+    const KIND: ChannelKind = ChannelKind::Estimate;
+    fn wheel(&self) -> u8 {
+        self.wheel
+    }
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+    fn check(&self) -> Result<(), NonFinite> {
+        self.validate()
+    }
+}
+
 /// Topic name of a channel (`/tire/FL/frames`, …).
 pub fn topic(wheel: WheelPosition, kind: ChannelKind) -> String {
     format!("/tire/{}/{}", wheel.short_name(), kind.suffix())
@@ -313,15 +351,7 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
         record: &FeatureRecord,
     ) -> Result<(), RecordError> {
-        let (wheel, time_s) = (record.wheel, record.time_s);
-        self.write_json(
-            ChannelKind::Features,
-            wheel,
-            time_s,
-            log_time_ns,
-            record.validate(),
-            record,
-        )?;
+        self.write_json(log_time_ns, record)?;
         self.stats.features += 1;
         Ok(())
     }
@@ -332,39 +362,28 @@ impl<W: Write + Seek> Recorder<W> {
         log_time_ns: u64,
         record: &EstimateRecord,
     ) -> Result<(), RecordError> {
-        let (wheel, time_s) = (record.wheel, record.time_s);
-        self.write_json(
-            ChannelKind::Estimate,
-            wheel,
-            time_s,
-            log_time_ns,
-            record.validate(),
-            record,
-        )?;
+        self.write_json(log_time_ns, record)?;
         self.stats.estimates += 1;
         Ok(())
     }
 
-    /// The JSON channels' common path: refuse (and count) a record that failed validation,
+    /// The JSON channels' common path: refuse (and count) a record that fails validation,
     /// else serialise it onto its wheel's channel with the next sequence number.
-    fn write_json(
+    fn write_json<T: JsonRecord>(
         &mut self,
-        kind: ChannelKind,
-        wheel: u8,
-        time_s: f64,
         log_time_ns: u64,
-        validated: Result<(), NonFinite>,
-        record: &impl serde::Serialize,
+        record: &T,
     ) -> Result<(), RecordError> {
-        let wheel = WheelPosition(wheel);
-        if let Err(source) = validated {
+        let (kind, wheel) = (T::KIND, WheelPosition(record.wheel()));
+        if let Err(source) = record.check() {
             self.stats.rejected_non_finite += 1;
             return Err(RecordError::NonFinite { wheel, source });
         }
         let json = serde_json::to_vec(record)?;
         let id = self.channel(wheel, kind)?;
         let seq = self.next_sequence(wheel, kind);
-        self.write(id, seq, log_time_ns, (time_s * 1e9) as u64, &json)
+        let publish_ns = (record.time_s() * 1e9) as u64;
+        self.write(id, seq, log_time_ns, publish_ns, &json)
     }
 
     /// Writes an MCAP metadata record (e.g. the scenario of a simulated run).
@@ -651,32 +670,20 @@ impl<R: Read> Replay<R> {
     }
 
     /// The JSON channels' common path: parse a record, then refuse (and count) one that fails
-    /// `validate`.
-    fn read_json<T: serde::de::DeserializeOwned>(
-        &mut self,
-        topic: &str,
-        data: &[u8],
-        validate: fn(&T) -> Result<(), NonFinite>,
-    ) -> Result<T, ReplayError> {
-        let record: T = match serde_json::from_slice(data) {
-            Ok(r) => r,
-            Err(source) => {
-                return Err(ReplayError::BadJson {
-                    topic: topic.to_owned(),
-                    source,
-                });
+    /// validation.
+    fn read_json<T: JsonRecord>(&mut self, topic: &str, data: &[u8]) -> Result<T, ReplayError> {
+        let record: T = serde_json::from_slice(data).map_err(|source| ReplayError::BadJson {
+            topic: topic.to_owned(),
+            source,
+        })?;
+        record.check().map_err(|source| {
+            self.rejected_non_finite += 1;
+            ReplayError::NonFinite {
+                topic: topic.to_owned(),
+                source,
             }
-        };
-        match validate(&record) {
-            Ok(()) => Ok(record),
-            Err(source) => {
-                self.rejected_non_finite += 1;
-                Err(ReplayError::NonFinite {
-                    topic: topic.to_owned(),
-                    source,
-                })
-            }
-        }
+        })?;
+        Ok(record)
     }
 
     fn wait_for(&mut self, log_time_ns: u64) {
@@ -725,18 +732,14 @@ impl<R: Read> Iterator for Replay<R> {
                         }));
                     }
                 },
-                Some(FEATURES_SCHEMA_NAME) => {
-                    match self.read_json(&topic, &message.data, FeatureRecord::validate) {
-                        Ok(r) => ReplayItem::Features(r),
-                        Err(e) => return Some(Err(e)),
-                    }
-                }
-                Some(ESTIMATE_SCHEMA_NAME) => {
-                    match self.read_json(&topic, &message.data, EstimateRecord::validate) {
-                        Ok(r) => ReplayItem::Estimate(r),
-                        Err(e) => return Some(Err(e)),
-                    }
-                }
+                Some(FEATURES_SCHEMA_NAME) => match self.read_json(&topic, &message.data) {
+                    Ok(r) => ReplayItem::Features(r),
+                    Err(e) => return Some(Err(e)),
+                },
+                Some(ESTIMATE_SCHEMA_NAME) => match self.read_json(&topic, &message.data) {
+                    Ok(r) => ReplayItem::Estimate(r),
+                    Err(e) => return Some(Err(e)),
+                },
                 _ => continue,
             };
             self.wait_for(message.log_time);

@@ -1,4 +1,9 @@
-//! The streaming simulator.
+//! The streaming simulator: kinematics, the pass set-up at the top of every revolution, and
+//! the sample synthesis (docs/simulator.md has the equations).
+
+mod params;
+mod run;
+mod signal;
 
 use std::collections::VecDeque;
 use std::f64::consts::{PI, TAU};
@@ -8,11 +13,16 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+pub use params::RunParams;
+pub use run::{SimRun, simulate};
+
 use crate::error::SimError;
 use crate::road::RoadCursor;
 use crate::scenario::{BrakeStart, STANDARD_GRAVITY_MPS2, Scenario, SpeedProfile, StopBehaviour};
 use crate::shape::{EdgeShape, PatchProfile};
 use crate::surface::SurfaceKind;
+use params::uniform;
+use signal::{Biquad, Phasor};
 
 /// Reference speed of the vibration law, m/s (20 km/h, where the paper quotes σ).
 const VIBRATION_REF_MPS: f64 = 20.0 / 3.6;
@@ -72,139 +82,6 @@ pub struct PassTruth {
     pub load_n: f32,
 }
 
-/// The values drawn for one run (nominal ones when nuisance is off).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RunParams {
-    /// Sensor angle from the contact centre at t = 0, rad, in [−π, π).
-    pub initial_angle_rad: f64,
-    /// Contact-length factor (nuisance ±15 %).
-    pub contact_length_scale: f64,
-    /// Static wheel load, N.
-    pub static_load_n: f64,
-    /// Inflation pressure, kPa.
-    pub inflation_kpa: f64,
-    /// Leading-edge width factor.
-    pub lead_width_scale: f64,
-    /// Trailing-edge width factor.
-    pub trail_width_scale: f64,
-    /// Pulse offset and half-width factor.
-    pub pulse_geometry_scale: f64,
-    /// Added to every surface's sharp-pulse fraction.
-    pub sharp_fraction_delta: f64,
-    /// Shoulder-length factor.
-    pub shoulder_scale: f64,
-    /// Texture band centre, Hz.
-    pub texture_centre_hz: f64,
-    /// Texture band Q.
-    pub texture_q: f64,
-    /// Vibration rms factor.
-    pub vibration_gain_scale: f64,
-    /// Added to every surface's vibration speed exponent.
-    pub vibration_exponent_delta: f64,
-    /// Tread pitch, m.
-    pub tread_pitch_m: f64,
-    /// Accelerometer noise rms, m/s².
-    pub noise_rms_mps2: f64,
-    /// Accelerometer gain.
-    pub sensor_gain: f64,
-    /// Strain sensitivity factor.
-    pub strain_gain: f64,
-    /// μ of every surface, indexed by [`SurfaceKind::index`].
-    pub mu: [f64; 5],
-}
-
-/// RBJ band-pass biquad, normalised so that white unit-variance input gives unit variance.
-#[derive(Debug, Clone, Copy)]
-struct Biquad {
-    b0: f64,
-    b2: f64,
-    a1: f64,
-    a2: f64,
-    x1: f64,
-    x2: f64,
-    y1: f64,
-    y2: f64,
-}
-
-impl Biquad {
-    fn band_pass(centre_hz: f64, q: f64, fs: f64) -> Biquad {
-        let w0 = TAU * centre_hz / fs;
-        let alpha = w0.sin() / (2.0 * q);
-        let a0 = 1.0 + alpha;
-        let mut f = Biquad {
-            b0: alpha / a0,
-            b2: -alpha / a0,
-            a1: -2.0 * w0.cos() / a0,
-            a2: (1.0 - alpha) / a0,
-            x1: 0.0,
-            x2: 0.0,
-            y1: 0.0,
-            y2: 0.0,
-        };
-        // Output variance for white input = Σ h²; measure it on the impulse response.
-        let mut probe = f;
-        let mut energy = 0.0;
-        for i in 0..32768 {
-            let y = probe.step(if i == 0 { 1.0 } else { 0.0 });
-            energy += y * y;
-        }
-        let g = 1.0 / energy.sqrt();
-        f.b0 *= g;
-        f.b2 *= g;
-        f
-    }
-
-    #[inline]
-    fn step(&mut self, x: f64) -> f64 {
-        let y = self.b0 * x + self.b2 * self.x2 - self.a1 * self.y1 - self.a2 * self.y2;
-        self.x2 = self.x1;
-        self.x1 = x;
-        self.y2 = self.y1;
-        self.y1 = y;
-        y
-    }
-}
-
-/// cos and sin of a small angle by Taylor series (|a| ≤ 0.4 rad: error < 1e-10; the
-/// simulator's increments are ≤ 0.03 rad for the wheel, error < 1e-16).
-#[inline]
-fn small_cos_sin(a: f64) -> (f64, f64) {
-    let a2 = a * a;
-    let c = 1.0 - a2 / 2.0 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0)));
-    let s = a * (1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0))));
-    (c, s)
-}
-
-/// A unit phasor advanced by rotation (no per-sample transcendental calls).
-#[derive(Debug, Clone, Copy)]
-struct Phasor {
-    c: f64,
-    s: f64,
-}
-
-impl Phasor {
-    fn at(angle: f64) -> Phasor {
-        let (s, c) = angle.sin_cos();
-        Phasor { c, s }
-    }
-
-    #[inline]
-    fn rotate(&mut self, da: f64) {
-        let (dc, ds) = if da.abs() <= 0.4 {
-            small_cos_sin(da)
-        } else {
-            let (s, c) = da.sin_cos();
-            (c, s)
-        };
-        let c = self.c * dc - self.s * ds;
-        let s = self.s * dc + self.c * ds;
-        // One Newton step back onto the unit circle keeps hours of rotation exact to 1e-15.
-        let k = 1.5 - 0.5 * (c * c + s * s);
-        self.c = c * k;
-        self.s = s * k;
-    }
-}
-
 /// Everything that is constant during one pass.
 #[derive(Debug, Clone, Copy)]
 struct PassState {
@@ -225,6 +102,46 @@ struct PassState {
     tracking: bool,
     entry_s: Option<f64>,
     centre_speed: f64,
+}
+
+impl PassState {
+    /// Stands in until the first real pass is set up (a flat, short patch; never emitted).
+    fn placeholder() -> Self {
+        let flat = EdgeShape {
+            w: 0.01,
+            pulse_offset: 0.0,
+            pulse_half: 0.01,
+            sharp_fraction: 0.0,
+            shoulder: 0.1,
+        };
+        PassState {
+            profile: PatchProfile::new(&flat, &flat, 0.05, 0.0, 0.0, 2.0),
+            half_len: 0.05,
+            contact_length: 0.1,
+            surface: SurfaceKind::Cement,
+            mu: 0.0,
+            footprint: 0.0,
+            load: 0.0,
+            vib_rms: 0.0,
+            vib_alpha: 1.0,
+            strain_bend: 0.0,
+            strain_membrane: 0.0,
+            tracking: false,
+            entry_s: None,
+            centre_speed: 0.0,
+        }
+    }
+}
+
+/// The pass profile where the sensor is (see [`PatchProfile::eval`]) and the vibration
+/// envelope there.
+#[derive(Debug, Clone, Copy)]
+struct PatchShape {
+    g: f64,
+    gate: f64,
+    pulse: f64,
+    shoulder: f64,
+    envelope: f64,
 }
 
 /// The streaming simulator: an iterator of [`SimSample`] with O(1) memory (no allocation per
@@ -263,83 +180,16 @@ pub struct Simulator {
     passes_dropped: u64,
 }
 
-fn uniform(rng: &mut ChaCha8Rng, on: bool, rel: f64) -> f64 {
-    // Always consume the draw so that the stream does not depend on `enabled`.
-    let u: f64 = rng.random::<f64>() * 2.0 - 1.0;
-    if on { 1.0 + rel * u } else { 1.0 }
-}
-
-fn offset(rng: &mut ChaCha8Rng, on: bool, abs: f64) -> f64 {
-    let u: f64 = rng.random::<f64>() * 2.0 - 1.0;
-    if on { abs * u } else { 0.0 }
-}
-
-fn wrap_angle(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
-}
-
 impl Simulator {
     /// Validates the scenario and draws the run's nuisance values.
     pub fn new(scenario: &Scenario) -> Result<Simulator, SimError> {
         scenario.validate()?;
         let sc = scenario.clone();
-        let mut draw = ChaCha8Rng::seed_from_u64(sc.seed);
-        draw.set_stream(0);
-        let n = &sc.nuisance;
-        let on = n.enabled;
-        let angle0: f64 = draw.random::<f64>() * TAU - PI;
-        let initial_angle_rad = sc.initial_angle_rad.map(wrap_angle).unwrap_or(angle0);
-        let contact_length_scale = uniform(&mut draw, on, n.contact_length_rel);
-        let static_load_n = sc.tire.static_load_n * uniform(&mut draw, on, n.load_rel);
-        let inflation_kpa = sc.tire.inflation_kpa * uniform(&mut draw, on, n.pressure_rel);
-        let lead_width_scale = uniform(&mut draw, on, n.edge_width_rel);
-        let trail_width_scale = uniform(&mut draw, on, n.edge_width_rel);
-        let pulse_geometry_scale = uniform(&mut draw, on, n.pulse_geometry_rel);
-        let sharp_fraction_delta = offset(&mut draw, on, n.sharp_fraction_abs);
-        let shoulder_scale = uniform(&mut draw, on, n.shoulder_rel);
-        let texture_centre_hz =
-            sc.vibration.texture_centre_hz * uniform(&mut draw, on, n.vibration_spectrum_rel);
-        let texture_q = sc.vibration.texture_q * uniform(&mut draw, on, n.vibration_spectrum_rel);
-        let vibration_gain_scale = uniform(&mut draw, on, n.vibration_gain_rel);
-        let vibration_exponent_delta = offset(&mut draw, on, n.vibration_exponent_abs);
-        let tread_pitch_m = sc.vibration.tread_pitch_m * uniform(&mut draw, on, n.tread_pitch_rel);
-        let noise_rms_mps2 =
-            sc.sensor.noise_rms_mps2(sc.sample_rate_hz) * uniform(&mut draw, on, n.noise_rel);
-        let sensor_gain = sc.sensor.gain * uniform(&mut draw, on, n.sensor_gain_rel);
-        let strain_gain = uniform(&mut draw, on, n.strain_gain_rel);
-        let mut mu = [0.0; 5];
-        for kind in SurfaceKind::ALL {
-            let p = sc.surfaces.get(kind);
-            let z: f64 = draw.sample(StandardNormal);
-            mu[kind.index()] = if on && n.draw_mu {
-                (p.mu + p.mu_sd * z).max(0.01)
-            } else {
-                p.mu
-            };
-        }
-        let params = RunParams {
-            initial_angle_rad,
-            contact_length_scale,
-            static_load_n,
-            inflation_kpa,
-            lead_width_scale,
-            trail_width_scale,
-            pulse_geometry_scale,
-            sharp_fraction_delta,
-            shoulder_scale,
-            texture_centre_hz,
-            texture_q,
-            vibration_gain_scale,
-            vibration_exponent_delta,
-            tread_pitch_m,
-            noise_rms_mps2,
-            sensor_gain,
-            strain_gain,
-            mu,
-        };
+        let params = RunParams::draw(&sc);
+        let initial_angle_rad = params.initial_angle_rad;
         let fs = sc.sample_rate_hz;
-        let texture_centre = texture_centre_hz.min(0.45 * fs);
-        let texture = [Biquad::band_pass(texture_centre, texture_q, fs); 3];
+        let texture_centre = params.texture_centre_hz.min(0.45 * fs);
+        let texture = [Biquad::band_pass(texture_centre, params.texture_q, fs); 3];
         let mut noise_rng = ChaCha8Rng::seed_from_u64(sc.seed);
         noise_rng.set_stream(1);
         let mut shape_rng = ChaCha8Rng::seed_from_u64(sc.seed);
@@ -353,48 +203,11 @@ impl Simulator {
         let centre_cursor = RoadCursor::new(&sc.road, sc.start_position_m);
         let footprint0 = sc.start_position_m - initial_angle_rad * rolling_radius;
         let footprint_cursor = RoadCursor::new(&sc.road, footprint0);
-        let max_samples = sc.max_samples();
-        let placeholder = PassState {
-            profile: PatchProfile::new(
-                &EdgeShape {
-                    w: 0.01,
-                    pulse_offset: 0.0,
-                    pulse_half: 0.01,
-                    sharp_fraction: 0.0,
-                    shoulder: 0.1,
-                },
-                &EdgeShape {
-                    w: 0.01,
-                    pulse_offset: 0.0,
-                    pulse_half: 0.01,
-                    sharp_fraction: 0.0,
-                    shoulder: 0.1,
-                },
-                0.05,
-                0.0,
-                0.0,
-                2.0,
-            ),
-            half_len: 0.05,
-            contact_length: 0.1,
-            surface: SurfaceKind::Cement,
-            mu: 0.0,
-            footprint: 0.0,
-            load: 0.0,
-            vib_rms: 0.0,
-            vib_alpha: 1.0,
-            strain_bend: 0.0,
-            strain_membrane: 0.0,
-            tracking: false,
-            entry_s: None,
-            centre_speed: 0.0,
-        };
-        let pass_buffer = sc.pass_buffer;
         let mut sim = Simulator {
             params,
             fs,
             dt: 1.0 / fs,
-            max_samples,
+            max_samples: sc.max_samples(),
             rolling_radius,
             index: 0,
             position_m: sc.start_position_m,
@@ -406,7 +219,7 @@ impl Simulator {
             finished: false,
             centre_cursor,
             footprint_cursor,
-            pass: placeholder,
+            pass: PassState::placeholder(),
             next_pass_index: 0,
             noise_rng,
             shape_rng,
@@ -415,7 +228,7 @@ impl Simulator {
             vib_lp: [0.0; 3],
             strain_lp: 0.0,
             strain_alpha,
-            passes: VecDeque::with_capacity(pass_buffer),
+            passes: VecDeque::with_capacity(sc.pass_buffer),
             passes_dropped: 0,
             sc,
         };
@@ -424,7 +237,6 @@ impl Simulator {
         sim.pass.tracking = sim.angle < -sim.pass.half_len / sim.rolling_radius;
         Ok(sim)
     }
-
     /// The scenario being simulated.
     pub fn scenario(&self) -> &Scenario {
         &self.sc
@@ -560,6 +372,46 @@ impl Simulator {
         let a_c = omega * omega * r_l;
         let x = -self.angle * big_r;
         let pass = self.pass;
+        let shape = self.patch_shape(x);
+        let (cphi, sphi) = (self.wheel.c, self.wheel.s);
+        let a_b = self.decel_mps2;
+        // Specific force in the sensor frame (kinematic acceleration minus gravity).
+        let radial_clean = a_c * shape.g + g0 * cphi - a_b * sphi;
+        // Polar kinematics of the deflected liner: a_θ = 2 ṙ ω, with dr/dφ ≈ r φ · depth.
+        let tangential_clean =
+            -2.0 * a_c * pass.profile.depth * shape.gate * (x / big_r) + g0 * sphi + a_b * cphi
+                - a_b * r_l / big_r;
+        let lateral_clean = 0.02 * a_c * shape.gate;
+        self.vibrate(shape.envelope);
+        let analog = [
+            tangential_clean + self.vib_lp[1],
+            lateral_clean + self.vib_lp[2],
+            radial_clean + self.vib_lp[0],
+        ];
+        let (counts, accel, saturated) = self.measure(analog);
+        let strain = self.strain(&shape);
+
+        let phi_in = pass.half_len / big_r;
+        SimSample {
+            index: self.index,
+            time_s: self.index as f64 / self.fs,
+            accel_mps2: accel,
+            accel_counts: counts,
+            strain_ue: strain as f32,
+            speed_mps: v as f32,
+            surface: surface_now,
+            mu: self.params.mu[surface_now.index()] as f32,
+            saturated,
+            radial_clean_mps2: radial_clean as f32,
+            in_patch: self.angle.abs() <= phi_in && v > 0.0,
+        }
+    }
+
+    /// The pass profile at road offset `x` from the contact centre, with the vibration
+    /// envelope (baseline off the patch, full inside, a smooth taper in between).
+    #[inline]
+    fn patch_shape(&self, x: f64) -> PatchShape {
+        let pass = &self.pass;
         let (g, gate, pulse, shoulder, env) = if pass.profile.in_support(x) {
             let pt = pass.profile.eval(x);
             let y = x.abs() - pass.half_len;
@@ -577,18 +429,20 @@ impl Simulator {
             (pass.profile.level, 0.0, 0.0, 0.0, 0.0)
         };
         let base = self.sc.vibration.envelope_baseline;
-        let env = base + (1.0 - base) * env;
-        let (cphi, sphi) = (self.wheel.c, self.wheel.s);
-        let a_b = self.decel_mps2;
-        // Specific force in the sensor frame (kinematic acceleration minus gravity).
-        let radial_clean = a_c * g + g0 * cphi - a_b * sphi;
-        // Polar kinematics of the deflected liner: a_θ = 2 ṙ ω, with dr/dφ ≈ r φ · depth.
-        let tangential_clean =
-            -2.0 * a_c * pass.profile.depth * gate * (x / big_r) + g0 * sphi + a_b * cphi
-                - a_b * r_l / big_r;
-        let lateral_clean = 0.02 * a_c * gate;
+        PatchShape {
+            g,
+            gate,
+            pulse,
+            shoulder,
+            envelope: base + (1.0 - base) * env,
+        }
+    }
 
-        // Vibration: texture band + tread-block tone, enveloped, porous low-pass.
+    /// Vibration: texture band + tread-block tone, enveloped, porous low-pass (into `vib_lp`,
+    /// radial, tangential, lateral).
+    #[inline]
+    fn vibrate(&mut self, envelope: f64) {
+        let v = self.speed_mps;
         let pitch = self.params.tread_pitch_m;
         self.tread.rotate(TAU * v / pitch * self.dt);
         let share = self.sc.vibration.tread_tone_share;
@@ -597,7 +451,7 @@ impl Simulator {
         let (tc, ts) = (self.tread.c, self.tread.s);
         let tone_r = tone_k * (ts + tc * ts);
         let tone_t = tone_k * (tc + 0.5 * (tc * tc - ts * ts));
-        let amp = pass.vib_rms * env;
+        let amp = self.pass.vib_rms * envelope;
         let n0 = self.normal();
         let n1 = self.normal();
         let n2 = self.normal();
@@ -606,15 +460,17 @@ impl Simulator {
             amp * self.sc.vibration.tangential_ratio * (tex_k * self.texture[1].step(n1) + tone_t),
             amp * self.sc.vibration.lateral_ratio * self.texture[2].step(n2),
         ];
+        let alpha = self.pass.vib_alpha;
         for (lp, x) in self.vib_lp.iter_mut().zip(raw_vib) {
-            *lp += pass.vib_alpha * (x - *lp);
+            *lp += alpha * (x - *lp);
         }
+    }
 
-        let analog = [
-            tangential_clean + self.vib_lp[1],
-            lateral_clean + self.vib_lp[2],
-            radial_clean + self.vib_lp[0],
-        ];
+    /// The accelerometer: gain, noise, quantisation to counts and clipping, per axis
+    /// (tangential, lateral, radial). Returns the counts, their value in m/s² and whether
+    /// any axis clipped.
+    #[inline]
+    fn measure(&mut self, analog: [f64; 3]) -> ([i16; 3], [f32; 3], bool) {
         let noise = self.params.noise_rms_mps2;
         let gain = self.params.sensor_gain;
         let lsb = self.sc.sensor.lsb_mps2;
@@ -633,54 +489,28 @@ impl Simulator {
             counts[axis] = c as i16;
             accel[axis] = (f64::from(c) * lsb) as f32;
         }
+        (counts, accel, saturated)
+    }
 
-        // Strain: liner bending (tension where flattened, compression at the sharp edge
-        // bends, the gauge length averaging the sharp pulse) plus membrane tension.
-        let bend = pass.profile.depth * gate - self.sc.strain.gauge_pulse_share * pulse - shoulder;
-        let strain_true = pass.strain_bend * bend + pass.strain_membrane * gate;
+    /// Strain: liner bending (tension where flattened, compression at the sharp edge bends,
+    /// the gauge length averaging the sharp pulse) plus membrane tension, low-passed by the
+    /// bridge, plus noise; µε.
+    #[inline]
+    fn strain(&mut self, shape: &PatchShape) -> f64 {
+        let pass = &self.pass;
+        let bend = pass.profile.depth * shape.gate
+            - self.sc.strain.gauge_pulse_share * shape.pulse
+            - shape.shoulder;
+        let strain_true = pass.strain_bend * bend + pass.strain_membrane * shape.gate;
         self.strain_lp += self.strain_alpha * (strain_true - self.strain_lp);
-        let strain = self.strain_lp + self.sc.sensor.strain_noise_ue * self.normal();
-
-        let phi_in = pass.half_len / big_r;
-        SimSample {
-            index: self.index,
-            time_s: self.index as f64 / self.fs,
-            accel_mps2: accel,
-            accel_counts: counts,
-            strain_ue: strain as f32,
-            speed_mps: v as f32,
-            surface: surface_now,
-            mu: self.params.mu[surface_now.index()] as f32,
-            saturated,
-            radial_clean_mps2: radial_clean as f32,
-            in_patch: self.angle.abs() <= phi_in && v > 0.0,
-        }
+        self.strain_lp + self.sc.sensor.strain_noise_ue * self.normal()
     }
 
     /// Advances speed, distance and wheel angle by one sample period; records pass truths.
     #[inline]
     fn advance(&mut self, surface_now: SurfaceKind) {
         let t = self.index as f64 / self.fs;
-        if let SpeedProfile::Braking { start, ramp_s, .. } = self.sc.speed {
-            if self.brake_start_s.is_none() {
-                let go = match start {
-                    BrakeStart::AtPosition { position_m } => self.position_m >= position_m,
-                    BrakeStart::AtTime { time_s } => t >= time_s,
-                };
-                if go {
-                    self.brake_start_s = Some(t);
-                }
-            }
-            if let Some(t0) = self.brake_start_s {
-                let ramp = if ramp_s > 0.0 {
-                    ((t - t0) / ramp_s).clamp(0.0, 1.0)
-                } else {
-                    1.0
-                };
-                self.decel_mps2 =
-                    self.params.mu[surface_now.index()] * STANDARD_GRAVITY_MPS2 * ramp;
-            }
-        }
+        self.update_braking(t, surface_now);
         let v0 = self.speed_mps;
         let a = self.decel_mps2;
         let dt = self.dt;
@@ -696,38 +526,8 @@ impl Simulator {
         self.speed_mps = v1;
         self.position_m += ds;
         self.wheel.rotate(dphi);
-        let cross = |target: f64| t + dt * (target - phi0) / (phi1 - phi0);
         if self.pass.tracking && dphi > 0.0 {
-            let phi_edge = self.pass.half_len / self.rolling_radius;
-            if phi0 < -phi_edge && phi1 >= -phi_edge {
-                self.pass.entry_s = Some(cross(-phi_edge));
-            }
-            if phi0 < 0.0 && phi1 >= 0.0 {
-                let f = -phi0 / (phi1 - phi0);
-                self.pass.centre_speed = v0 + f * (v1 - v0);
-            }
-            if phi0 < phi_edge && phi1 >= phi_edge {
-                if let Some(entry_s) = self.pass.entry_s {
-                    let truth = PassTruth {
-                        index: self.next_pass_index,
-                        entry_s,
-                        exit_s: cross(phi_edge),
-                        contact_length_m: self.pass.contact_length as f32,
-                        speed_mps: self.pass.centre_speed as f32,
-                        surface: self.pass.surface,
-                        mu: self.pass.mu as f32,
-                        footprint_m: self.pass.footprint,
-                        load_n: self.pass.load as f32,
-                    };
-                    self.next_pass_index += 1;
-                    if self.passes.len() == self.sc.pass_buffer {
-                        self.passes.pop_front();
-                        self.passes_dropped += 1;
-                    }
-                    self.passes.push_back(truth);
-                }
-                self.pass.tracking = false;
-            }
+            self.track_pass(t, [phi0, phi1], [v0, v1]);
         }
         if phi1 >= PI {
             // Top of the wheel: re-sync the phasor exactly and set up the next pass, whose
@@ -738,6 +538,71 @@ impl Simulator {
             self.setup_pass(footprint);
         } else {
             self.angle = phi1;
+        }
+    }
+
+    /// Starts braking when the profile says so, and sets the deceleration: μ·g of the
+    /// surface under the tire, ramped in over `ramp_s`.
+    #[inline]
+    fn update_braking(&mut self, t: f64, surface_now: SurfaceKind) {
+        let SpeedProfile::Braking { start, ramp_s, .. } = self.sc.speed else {
+            return;
+        };
+        if self.brake_start_s.is_none() {
+            let go = match start {
+                BrakeStart::AtPosition { position_m } => self.position_m >= position_m,
+                BrakeStart::AtTime { time_s } => t >= time_s,
+            };
+            if go {
+                self.brake_start_s = Some(t);
+            }
+        }
+        if let Some(t0) = self.brake_start_s {
+            let ramp = if ramp_s > 0.0 {
+                ((t - t0) / ramp_s).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.decel_mps2 = self.params.mu[surface_now.index()] * STANDARD_GRAVITY_MPS2 * ramp;
+        }
+    }
+
+    /// Notes the entry, centre speed and exit of the tracked pass crossed during the step
+    /// from angle `phi[0]` at speed `v[0]` (time `t`) to `phi[1]`, `v[1]`; queues its truth at
+    /// the exit.
+    #[inline]
+    fn track_pass(&mut self, t: f64, [phi0, phi1]: [f64; 2], [v0, v1]: [f64; 2]) {
+        let dt = self.dt;
+        let cross = |target: f64| t + dt * (target - phi0) / (phi1 - phi0);
+        let phi_edge = self.pass.half_len / self.rolling_radius;
+        if phi0 < -phi_edge && phi1 >= -phi_edge {
+            self.pass.entry_s = Some(cross(-phi_edge));
+        }
+        if phi0 < 0.0 && phi1 >= 0.0 {
+            let f = -phi0 / (phi1 - phi0);
+            self.pass.centre_speed = v0 + f * (v1 - v0);
+        }
+        if phi0 < phi_edge && phi1 >= phi_edge {
+            if let Some(entry_s) = self.pass.entry_s {
+                let truth = PassTruth {
+                    index: self.next_pass_index,
+                    entry_s,
+                    exit_s: cross(phi_edge),
+                    contact_length_m: self.pass.contact_length as f32,
+                    speed_mps: self.pass.centre_speed as f32,
+                    surface: self.pass.surface,
+                    mu: self.pass.mu as f32,
+                    footprint_m: self.pass.footprint,
+                    load_n: self.pass.load as f32,
+                };
+                self.next_pass_index += 1;
+                if self.passes.len() == self.sc.pass_buffer {
+                    self.passes.pop_front();
+                    self.passes_dropped += 1;
+                }
+                self.passes.push_back(truth);
+            }
+            self.pass.tracking = false;
         }
     }
 }
@@ -776,93 +641,4 @@ impl Iterator for Simulator {
             (left, Some(left))
         }
     }
-}
-
-/// A whole run collected into columns (convenience for analysis, tests and datasets).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct SimRun {
-    /// Sample rate, Hz.
-    pub sample_rate_hz: f64,
-    /// Time of each sample, s.
-    pub time_s: Vec<f64>,
-    /// Radial acceleration (quantised), m/s².
-    pub radial_mps2: Vec<f32>,
-    /// Tangential acceleration (quantised), m/s².
-    pub tangential_mps2: Vec<f32>,
-    /// Lateral acceleration (quantised), m/s².
-    pub lateral_mps2: Vec<f32>,
-    /// ADXL372 counts `[tangential, lateral, radial]`.
-    pub accel_counts: Vec<[i16; 3]>,
-    /// Strain, µε.
-    pub strain_ue: Vec<f32>,
-    /// Truth: speed, m/s.
-    pub speed_mps: Vec<f32>,
-    /// Truth: surface under the contact centre.
-    pub surface: Vec<SurfaceKind>,
-    /// Truth: μ under the contact centre.
-    pub mu: Vec<f32>,
-    /// Any axis clipped.
-    pub saturated: Vec<bool>,
-    /// Truth: noise-free radial acceleration, m/s².
-    pub radial_clean_mps2: Vec<f32>,
-    /// Truth: sensor inside a pass.
-    pub in_patch: Vec<bool>,
-    /// Truth of every complete pass.
-    pub passes: Vec<PassTruth>,
-    /// The run's drawn values.
-    pub params: Option<RunParams>,
-}
-
-impl SimRun {
-    /// Number of samples.
-    pub fn len(&self) -> usize {
-        self.time_s.len()
-    }
-
-    /// True when the run has no samples.
-    pub fn is_empty(&self) -> bool {
-        self.time_s.is_empty()
-    }
-}
-
-/// Runs a scenario to the end and collects every channel and every pass truth.
-pub fn simulate(scenario: &Scenario) -> Result<SimRun, SimError> {
-    let mut sim = Simulator::new(scenario)?;
-    let n = sim.size_hint().1.unwrap_or(0);
-    let mut run = SimRun {
-        sample_rate_hz: scenario.sample_rate_hz,
-        time_s: Vec::with_capacity(n),
-        radial_mps2: Vec::with_capacity(n),
-        tangential_mps2: Vec::with_capacity(n),
-        lateral_mps2: Vec::with_capacity(n),
-        accel_counts: Vec::with_capacity(n),
-        strain_ue: Vec::with_capacity(n),
-        speed_mps: Vec::with_capacity(n),
-        surface: Vec::with_capacity(n),
-        mu: Vec::with_capacity(n),
-        saturated: Vec::with_capacity(n),
-        radial_clean_mps2: Vec::with_capacity(n),
-        in_patch: Vec::with_capacity(n),
-        passes: Vec::new(),
-        params: Some(*sim.params()),
-    };
-    while let Some(s) = sim.next() {
-        run.time_s.push(s.time_s);
-        run.tangential_mps2.push(s.accel_mps2[0]);
-        run.lateral_mps2.push(s.accel_mps2[1]);
-        run.radial_mps2.push(s.accel_mps2[2]);
-        run.accel_counts.push(s.accel_counts);
-        run.strain_ue.push(s.strain_ue);
-        run.speed_mps.push(s.speed_mps);
-        run.surface.push(s.surface);
-        run.mu.push(s.mu);
-        run.saturated.push(s.saturated);
-        run.radial_clean_mps2.push(s.radial_clean_mps2);
-        run.in_patch.push(s.in_patch);
-        while let Some(p) = sim.pop_pass() {
-            run.passes.push(p);
-        }
-    }
-    run.passes.extend(sim.take_passes());
-    Ok(run)
 }

@@ -4,9 +4,11 @@
 //! and the field (a JSON path such as `features[2].scale`), so a daemon handed a bad
 //! calibration stops at start-up with a message the operator can act on.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+
+use crate::json_file::{self, FileProblem, JsonFileError};
 
 use crate::calibration::{
     Calibration, REFERENCE_SPEED_MPS, REFERENCED, REFERENCED_NAMES, ReferenceCurve,
@@ -20,57 +22,7 @@ pub const CALIBRATION_FORMAT_VERSION: u32 = 1;
 pub const REFERENCED_UNITS: [&str; REFERENCED] = ["µε", "m", "m/s²", "m/s²"];
 
 /// A calibration file that could not be read, parsed, validated or written.
-#[derive(Debug, thiserror::Error)]
-pub enum CalibrationFileError {
-    /// The file could not be read.
-    #[error("{}: cannot read calibration file: {source}", path.display())]
-    Read {
-        /// The calibration file.
-        path: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The file could not be written.
-    #[error("{}: cannot write calibration file: {source}", path.display())]
-    Write {
-        /// The calibration file.
-        path: PathBuf,
-        /// The I/O error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The file is not JSON of the expected shape; `field` is where parsing stopped.
-    #[error("{}: field `{field}`: {message}", path.display())]
-    Parse {
-        /// The calibration file.
-        path: PathBuf,
-        /// JSON path of the offending element.
-        field: String,
-        /// What serde found wrong, with line and column.
-        message: String,
-    },
-    /// The file parsed but a field holds an unusable value.
-    #[error("{}: field `{field}`: {problem}", path.display())]
-    Invalid {
-        /// The calibration file.
-        path: PathBuf,
-        /// JSON path of the offending field.
-        field: String,
-        /// What is wrong with it.
-        problem: CalibrationProblem,
-    },
-}
-
-impl CalibrationFileError {
-    /// The JSON path of the field at fault, when the error is about a field.
-    pub fn field(&self) -> Option<&str> {
-        match self {
-            Self::Parse { field, .. } | Self::Invalid { field, .. } => Some(field),
-            Self::Read { .. } | Self::Write { .. } => None,
-        }
-    }
-}
+pub type CalibrationFileError = JsonFileError<CalibrationProblem>;
 
 /// What is wrong with a field of a calibration file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -116,6 +68,10 @@ pub enum CalibrationProblem {
         /// Accepted range.
         range: &'static str,
     },
+}
+
+impl FileProblem for CalibrationProblem {
+    const FILE: &'static str = "calibration file";
 }
 
 /// One referenced feature's curve, as serialised.
@@ -349,23 +305,12 @@ impl CalibrationRecord {
     /// Reads and validates a calibration file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_json(&text, path)
+        Self::from_json(&json_file::read(path)?, path)
     }
 
     /// Parses and validates calibration JSON; `path` only labels errors.
     pub fn from_json(text: &str, path: &Path) -> Result<Self> {
-        let file: CalibrationFile =
-            crate::model::parse_json(text).map_err(|(field, message)| {
-                CalibrationFileError::Parse {
-                    path: path.to_path_buf(),
-                    field,
-                    message,
-                }
-            })?;
+        let file: CalibrationFile = json_file::parse(text, path)?;
         file.validate(path)
     }
 
@@ -398,19 +343,12 @@ impl CalibrationRecord {
 
     /// Pretty-printed JSON.
     pub fn to_json(&self) -> String {
-        // Plain structs of numbers and strings always serialise.
-        let mut s = serde_json::to_string_pretty(&self.to_file()).unwrap_or_default();
-        s.push('\n');
-        s
+        json_file::to_pretty(&self.to_file())
     }
 
     /// Writes the calibration as pretty JSON.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        let path = path.as_ref();
-        std::fs::write(path, self.to_json()).map_err(|source| CalibrationFileError::Write {
-            path: path.to_path_buf(),
-            source,
-        })
+        json_file::write(path.as_ref(), &self.to_json())
     }
 
     /// One line saying what was fitted from what.

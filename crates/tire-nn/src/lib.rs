@@ -31,6 +31,8 @@ pub mod calibration;
 pub mod calibration_file;
 pub mod estimator;
 #[cfg(feature = "std")]
+pub mod json_file;
+#[cfg(feature = "std")]
 pub mod model;
 pub mod network;
 #[cfg(feature = "train")]

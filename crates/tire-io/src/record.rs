@@ -75,31 +75,26 @@ trait JsonRecord: serde::Serialize + serde::de::DeserializeOwned {
     fn check(&self) -> Result<(), NonFinite>;
 }
 
-impl JsonRecord for FeatureRecord {
-    const KIND: ChannelKind = ChannelKind::Features;
-    fn wheel(&self) -> u8 {
-        self.wheel
-    }
-    fn time_s(&self) -> f64 {
-        self.time_s
-    }
-    fn check(&self) -> Result<(), NonFinite> {
-        self.validate()
-    }
+/// Both record types carry their wheel and time in fields of those names.
+macro_rules! json_record {
+    ($record:ty, $kind:expr) => {
+        impl JsonRecord for $record {
+            const KIND: ChannelKind = $kind;
+            fn wheel(&self) -> u8 {
+                self.wheel
+            }
+            fn time_s(&self) -> f64 {
+                self.time_s
+            }
+            fn check(&self) -> Result<(), NonFinite> {
+                self.validate()
+            }
+        }
+    };
 }
 
-impl JsonRecord for EstimateRecord {
-    const KIND: ChannelKind = ChannelKind::Estimate;
-    fn wheel(&self) -> u8 {
-        self.wheel
-    }
-    fn time_s(&self) -> f64 {
-        self.time_s
-    }
-    fn check(&self) -> Result<(), NonFinite> {
-        self.validate()
-    }
-}
+json_record!(FeatureRecord, ChannelKind::Features);
+json_record!(EstimateRecord, ChannelKind::Estimate);
 
 /// Topic name of a channel (`/tire/FL/frames`, …).
 pub fn topic(wheel: WheelPosition, kind: ChannelKind) -> String {

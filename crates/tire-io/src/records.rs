@@ -203,20 +203,33 @@ macro_rules! feature_required {
     };
 }
 
+/// The object schema of a [`FeatureRecord`] from `"type"` to its `"required"` list, for the
+/// record alone and nested in the estimate: `$indent` is the indentation of its keys there.
+macro_rules! feature_object {
+    ($indent:literal) => {
+        concat!(
+            "\"type\": \"object\",\n",
+            $indent,
+            "\"properties\": {\n    ",
+            feature_properties!(),
+            "\n",
+            $indent,
+            "},\n",
+            $indent,
+            "\"required\": ",
+            feature_required!(),
+        )
+    };
+}
+
 /// JSON Schema (draft 2020-12) of [`FeatureRecord`].
 pub const FEATURES_JSON_SCHEMA: &str = concat!(
     r#"{
   "$schema": "https://json-schema.org/draft/2020-12/schema",
   "title": "tire_io.FeatureRecord",
   "description": "The five features of one contact-patch pass (one per tire revolution)",
-  "type": "object",
-  "properties": {
-    "#,
-    feature_properties!(),
-    r#"
-  },
-  "required": "#,
-    feature_required!(),
+  "#,
+    feature_object!("  "),
     r#"
 }"#
 );
@@ -237,14 +250,8 @@ pub const ESTIMATE_JSON_SCHEMA: &str = concat!(
     "flags": { "type": "integer", "minimum": 0, "description": "estimate flag bits" },
     "flag_names": { "type": "array", "items": { "type": "string" }, "description": "names of the set flags" },
     "features": {
-      "type": "object",
-      "properties": {
-    "#,
-    feature_properties!(),
-    r#"
-      },
-      "required": "#,
-    feature_required!(),
+      "#,
+    feature_object!("      "),
     r#"
     }
   },

@@ -106,7 +106,6 @@ impl Fused {
         conf: &ConfidenceModel,
         x: &[f32; INPUTS],
     ) -> Prediction {
-        let f = self;
         let mut xc = [0.0f32; INPUTS];
         let mut mask = 0u8;
         let mut finite = true;
@@ -115,7 +114,7 @@ impl Fused {
             xc[i] = if v.is_nan() {
                 finite = false;
                 mask |= 1 << i;
-                f.mid[i]
+                self.mid[i]
             } else if v < lo || v > hi {
                 finite &= v.is_finite();
                 mask |= 1 << i;
@@ -124,10 +123,10 @@ impl Fused {
                 v
             };
         }
-        let mut a = f.b1;
+        let mut a = self.b1;
         for i in 0..INPUTS {
             for j in 0..LANES {
-                a[j] += f.w1[i][j] * xc[i];
+                a[j] += self.w1[i][j] * xc[i];
             }
         }
         // Activations lane-wise (vectorised), then the output sum as a fixed tree.
@@ -135,8 +134,8 @@ impl Fused {
         for j in 0..LANES {
             h[j] = tanh_approx(a[j]);
         }
-        let p: [f32; LANES] = core::array::from_fn(|j| f.w2[j] * h[j]);
-        let out = f.b2 + (((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7])));
+        let p: [f32; LANES] = core::array::from_fn(|j| self.w2[j] * h[j]);
+        let out = self.b2 + (((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7])));
         let mu = sigmoid_approx(out);
         let scored = finite.then(|| {
             // Per class the largest |z| over the features, then the nearest class; select
@@ -144,7 +143,7 @@ impl Fused {
             let mut worst = [0.0f32; MAX_CLASSES];
             for i in 0..INPUTS {
                 for c in 0..MAX_CLASSES {
-                    let z = libm::fabsf(x[i] * f.dist_a[i][c] + f.dist_b[i][c]);
+                    let z = libm::fabsf(x[i] * self.dist_a[i][c] + self.dist_b[i][c]);
                     worst[c] = if z > worst[c] { z } else { worst[c] };
                 }
             }
@@ -152,7 +151,7 @@ impl Fused {
             for w in worst {
                 d = if w < d { w } else { d };
             }
-            (d, conf.distance_score(d) * f.margin_score(mu))
+            (d, conf.distance_score(d) * self.margin_score(mu))
         });
         Prediction::new(mu, mask, scored)
     }

@@ -32,8 +32,8 @@
 //! [`Scenario::paper_constant`], [`Scenario::paper_braking`], [`Scenario::without_nuisance`]),
 //! the streaming [`Simulator`] (`Iterator<Item = SimSample>`; completed passes through
 //! [`Simulator::pop_pass`], [`Simulator::take_passes`] and [`Simulator::pending_passes`], the
-//! latter standing for the contract's `passes_so_far`), and [`simulate`] → [`SimRun`]
-//! (columns + passes). Beyond the contract, [`SimSample`] carries `radial_clean_mps2` (the
+//! passes completed so far), and [`simulate`] → [`SimRun`]
+//! (columns + passes). [`SimSample`] also carries `radial_clean_mps2` (the
 //! noise-free radial truth) and `in_patch`, and [`PassTruth`] carries `index`, `footprint_m`
 //! and `load_n`. Entry/exit truth is defined in docs/simulator.md §4.
 

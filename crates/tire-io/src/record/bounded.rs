@@ -12,13 +12,18 @@
 //! - **Only the records replay needs are parsed**: schemas, channels, messages (or metadata,
 //!   when reading metadata). Indexes, attachments and statistics are skipped unparsed.
 //! - **A parser panic on malformed input is contained** and reported as damage: the mcap crate
-//!   does unchecked arithmetic on some corrupt chunk fields.
+//!   does unchecked arithmetic on some corrupt chunk fields. The process's panic hook is not
+//!   called for a contained panic: the default hook prints to stderr and, with
+//!   `RUST_BACKTRACE` set, resolves a backtrace, which allocates tens of megabytes of symbol
+//!   tables — more than the file bound above allows — for a panic that is only damage.
 //!
 //! Whatever goes wrong ends the reading with one [`Damage`] and the byte offset the parser had
 //! reached; everything yielded before stays valid.
 
+use std::cell::Cell;
 use std::io::{ErrorKind, Read};
 use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Once;
 
 use mcap::records::{Metadata, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -84,7 +89,7 @@ impl<R: Read> BoundedReader<R> {
         if self.done {
             return None;
         }
-        let step = catch_unwind(AssertUnwindSafe(|| self.step()));
+        let step = contained(|| self.step());
         let out = match step {
             Ok(out) => out,
             Err(panic) => Some(Err(Damage::ParserPanic(panic_text(&*panic)))),
@@ -164,6 +169,30 @@ impl<R: Read> BoundedReader<R> {
             }
         }
     }
+}
+
+thread_local! {
+    /// Set while this thread runs the parser inside [`contained`].
+    static CONTAINING: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f`, catching a panic without calling the process's panic hook for it. The hook is
+/// wrapped once (the first time a recording is read): panics anywhere else, on any thread,
+/// still reach the hook that was installed before.
+fn contained<R>(f: impl FnOnce() -> R) -> std::thread::Result<R> {
+    static WRAP_HOOK: Once = Once::new();
+    WRAP_HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !CONTAINING.with(Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let was = CONTAINING.with(|c| c.replace(true));
+    let out = catch_unwind(AssertUnwindSafe(f));
+    CONTAINING.with(|c| c.set(was));
+    out
 }
 
 fn panic_text(panic: &(dyn std::any::Any + Send)) -> String {
@@ -256,5 +285,41 @@ impl Fields<'_> {
             inner.string(what)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    #[test]
+    fn a_contained_panic_skips_the_hook_and_other_panics_still_reach_it() {
+        static SEEN: AtomicUsize = AtomicUsize::new(0);
+        const MARK: &str = "bounded-hook-test-marker";
+        let counting = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if info.to_string().contains(MARK) {
+                SEEN.fetch_add(1, Ordering::SeqCst);
+            } else {
+                counting(info);
+            }
+        }));
+        // The first contained call wraps the hook installed just above.
+        let caught = contained(|| -> () { panic!("{MARK} inside") });
+        assert_eq!(panic_text(&*caught.unwrap_err()), format!("{MARK} inside"));
+        assert_eq!(
+            SEEN.load(Ordering::SeqCst),
+            0,
+            "the hook ran for a contained panic"
+        );
+        assert_eq!(contained(|| 7).unwrap(), 7);
+        let outside = catch_unwind(|| -> () { panic!("{MARK} outside") });
+        assert!(outside.is_err());
+        assert_eq!(
+            SEEN.load(Ordering::SeqCst),
+            1,
+            "a panic outside must reach the hook"
+        );
     }
 }

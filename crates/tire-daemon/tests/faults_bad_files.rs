@@ -215,7 +215,7 @@ fn bad_configuration_values_exit_2_naming_file_and_field() {
         d,
         "unknown_source_key",
         "[[wheel]]\nname = \"FL\"\nindex = 0\nsource = { kind = \"serial\", devise = \"/dev/null\" }\n",
-        &["wheel[0].source", "devise"],
+        &["wheel[0].source.devise"],
     );
     // Wrong types.
     assert_config_rejected(
@@ -234,22 +234,22 @@ fn bad_configuration_values_exit_2_naming_file_and_field() {
         d,
         "unknown_kind",
         "[[wheel]]\nname = \"FL\"\nindex = 0\nsource = { kind = \"usb\", device = \"/dev/null\" }\n",
-        &["wheel[0].source", "usb"],
+        &["wheel[0].source.kind", "usb"],
     );
     // Missing device.
     assert_config_rejected(
         d,
         "missing_device",
         "[[wheel]]\nname = \"FL\"\nindex = 0\nsource = { kind = \"serial\" }\n",
-        &["wheel[0].source", "device"],
+        &["wheel[0].source", "missing field `device`"],
     );
     assert_config_rejected(
         d,
         "missing_source",
         "[[wheel]]\nname = \"FL\"\nindex = 0\n",
-        // Serde reports a missing key at the table: the message gives `wheel`, the line of
-        // the [[wheel]] header and the missing key.
-        &["wheel", "line 3", "missing field `source`"],
+        // Serde reports a missing key at the table: the message gives `wheel[0]`, the line
+        // of the [[wheel]] header and the missing key.
+        &["wheel[0]", "line 3", "missing field `source`"],
     );
     // Impossible sample rates.
     for (name, rate) in [

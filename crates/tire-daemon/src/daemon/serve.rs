@@ -1,0 +1,283 @@
+//! The processing loop: take what every source has, push it through the wheels, publish
+//! the status when due, feed systemd's watchdog, sleep in the poller.
+
+use std::time::Duration;
+
+use super::{Daemon, IDLE_WAKE, MAX_INPUTS_PER_WHEEL, Sinks};
+use crate::config::Config;
+use crate::notify;
+use crate::payload::{DaemonStatus, MAX_WHEELS, SourceState};
+use crate::poller::Readiness;
+use crate::source::{Input, WheelInput};
+use crate::sys;
+use crate::wheel::{WheelEvent, WheelProcessor};
+use tire_io::Frame;
+
+/// The loop's timed duties, as `CLOCK_MONOTONIC` deadlines (ns).
+pub(super) struct Schedule {
+    start_ns: u64,
+    deadline_ns: Option<u64>,
+    status_period_ns: u64,
+    next_status_ns: u64,
+    /// Half the systemd watchdog period, when systemd asks for keep-alives.
+    watchdog_ns: Option<u64>,
+    next_watchdog_ns: u64,
+    /// Termination requests are read from iceoryx2 at least this often.
+    next_signal_check_ns: u64,
+}
+
+impl Schedule {
+    /// The duties of a loop starting at `start_ns`: the first status and keep-alive at once,
+    /// the deadline `duration` later, keep-alives at half systemd's watchdog period.
+    pub(super) fn new(
+        start_ns: u64,
+        duration: Option<Duration>,
+        status_period_ms: u64,
+        notifier: Option<&notify::Notifier>,
+    ) -> Self {
+        Self {
+            start_ns,
+            deadline_ns: duration.map(|d| start_ns.saturating_add(d.as_nanos() as u64)),
+            status_period_ns: status_period_ms * 1_000_000,
+            next_status_ns: start_ns,
+            watchdog_ns: notifier
+                .and_then(|n| n.watchdog_period())
+                .map(|p| p.as_nanos() as u64 / 2),
+            next_watchdog_ns: start_ns,
+            next_signal_check_ns: start_ns,
+        }
+    }
+
+    /// How long the loop may sleep at `now_ns`: until the next timed duty, at most
+    /// [`IDLE_WAKE`], and never past a serial device's next reopen attempt (`reopen`).
+    fn sleep_for(&self, now_ns: u64, reopen: Option<std::time::Instant>) -> Duration {
+        let mut due_ns = now_ns.saturating_add(IDLE_WAKE.as_nanos() as u64);
+        due_ns = due_ns.min(self.next_status_ns.max(now_ns));
+        if self.watchdog_ns.is_some() {
+            due_ns = due_ns.min(self.next_watchdog_ns.max(now_ns));
+        }
+        if let Some(d) = self.deadline_ns {
+            due_ns = due_ns.min(d.max(now_ns));
+        }
+        let sleep = Duration::from_nanos(due_ns - now_ns);
+        match reopen {
+            Some(t) => sleep.min(t.saturating_duration_since(std::time::Instant::now())),
+            None => sleep,
+        }
+    }
+}
+
+impl Daemon {
+    /// The processing loop; returns why it ended. Each pass: take what the sources have,
+    /// publish status when due, keep systemd's watchdog fed, then sleep in the poller until
+    /// a device is readable, a source thread wakes it, or the next duty is due.
+    pub(super) fn serve(&mut self) -> &'static str {
+        loop {
+            let now_ns = sys::monotonic_ns();
+            if self.schedule.deadline_ns.is_some_and(|d| now_ns >= d) {
+                return "duration elapsed";
+            }
+            let more = self.take_inputs();
+            let now_ns = sys::monotonic_ns();
+            self.publish_status_if_due(now_ns);
+            self.feed_watchdog(now_ns);
+            if self.inputs.iter().all(|i| matches!(i, WheelInput::Done)) {
+                return "all sources finished";
+            }
+            // A wheel that hit its per-pass limit has more: only look for new readiness.
+            let sleep = if more {
+                Duration::ZERO
+            } else {
+                let reopen = self.inputs.iter().filter_map(WheelInput::open_due).min();
+                self.schedule.sleep_for(now_ns, reopen)
+            };
+            let inputs = &mut self.inputs;
+            let uninterrupted = self.poller.wait(sleep, |readiness, woke_ns| {
+                if let Readiness::Device { token, hangup } = readiness
+                    && let Some(input) = inputs.get_mut(token as usize)
+                {
+                    input.mark_ready(token, hangup, woke_ns);
+                }
+            });
+            // iceoryx2 records SIGINT/SIGTERM; a signal also cuts the wait short. Reading the
+            // flag costs a system call, so it is read on a signal and every IDLE_WAKE.
+            let now_ns = sys::monotonic_ns();
+            if !uninterrupted || now_ns >= self.schedule.next_signal_check_ns {
+                self.schedule.next_signal_check_ns = now_ns + IDLE_WAKE.as_nanos() as u64;
+                if self.node.wait(Duration::ZERO).is_err() {
+                    return "signal";
+                }
+            }
+        }
+    }
+
+    /// Takes up to [`MAX_INPUTS_PER_WHEEL`] inputs from every wheel's source and pushes them
+    /// through the wheel; returns whether a wheel may have more.
+    fn take_inputs(&mut self) -> bool {
+        let Self {
+            config,
+            wheels,
+            inputs,
+            poller,
+            sinks,
+            instant_clock,
+            ..
+        } = self;
+        let mut more = false;
+        for (wheel, input) in wheels.iter_mut().zip(inputs.iter_mut()) {
+            let mut taken = 0;
+            while taken < MAX_INPUTS_PER_WHEEL {
+                let Some(item) = input.poll(poller) else {
+                    break;
+                };
+                taken += 1;
+                take_input(wheel, item, sinks, instant_clock, config);
+            }
+            more |= taken == MAX_INPUTS_PER_WHEEL;
+        }
+        more
+    }
+
+    /// The status of every wheel at `now_ns`; `finished` reports a still-streaming source as
+    /// finished (the last status, at shutdown).
+    pub(super) fn status(&self, now_ns: u64, finished: bool) -> DaemonStatus {
+        let mut status = DaemonStatus {
+            monotonic_ns: now_ns,
+            sequence: self.status_sequence,
+            uptime_ns: now_ns - self.schedule.start_ns,
+            wheel_count: self.wheels.len() as u32,
+            ..DaemonStatus::default()
+        };
+        for w in &self.wheels {
+            let mut s = w.status(now_ns);
+            if finished && s.source_state == SourceState::Streaming as u32 {
+                s.source_state = SourceState::Finished as u32;
+            }
+            status.wheels[w.index() as usize % MAX_WHEELS] = s;
+        }
+        status
+    }
+
+    /// Publishes the status on its period, and at once when a wheel turns stale or recovers,
+    /// so a consumer learns of a dead wheel within the stale timeout plus one cycle.
+    fn publish_status_if_due(&mut self, now_ns: u64) {
+        let mut changed = false;
+        for w in &self.wheels {
+            let slot = w.index() as usize % MAX_WHEELS;
+            let stale = w.is_stale(now_ns);
+            changed |= stale != self.was_stale[slot];
+            self.was_stale[slot] = stale;
+        }
+        let period_due = now_ns >= self.schedule.next_status_ns;
+        if !changed && !period_due {
+            return;
+        }
+        let status = self.status(now_ns, false);
+        if self.sinks.publisher.publish_status(&status).is_err() {
+            self.sinks.summary.send_failures += 1;
+        }
+        self.status_sequence += 1;
+        if period_due {
+            let s = &mut self.schedule;
+            s.next_status_ns += s.status_period_ns;
+            if s.next_status_ns < now_ns {
+                s.next_status_ns = now_ns + s.status_period_ns;
+            }
+        }
+    }
+
+    fn feed_watchdog(&mut self, now_ns: u64) {
+        if let (Some(n), Some(period)) = (&self.notifier, self.schedule.watchdog_ns)
+            && now_ns >= self.schedule.next_watchdog_ns
+        {
+            let _ = n.watchdog();
+            self.schedule.next_watchdog_ns = now_ns + period;
+        }
+    }
+}
+
+/// One input of a wheel's source: bytes and recorded frames go through the wheel, a state
+/// change or a line from the source is logged under the wheel's name.
+fn take_input(
+    wheel: &mut WheelProcessor,
+    item: Input<'_>,
+    sinks: &mut Sinks,
+    instant_clock: &sys::InstantClock,
+    config: &Config,
+) {
+    let taken_ns = sys::monotonic_ns();
+    // The host time of the bytes: when the poller reported the device readable (serial) or
+    // the BLE thread received the notification; replayed frames have none and take the
+    // loop's time. Estimates, staleness and lateness run on it.
+    let receive_ns = match &item {
+        Input::Bytes { ready_ns, .. } => Some(*ready_ns),
+        Input::Notification(n) => Some(instant_clock.ns(n.received_at())),
+        Input::Frame(_) | Input::State(..) | Input::Log(_) => None,
+    };
+    let times = InputTimes {
+        received_ns: receive_ns.unwrap_or(taken_ns),
+        receive_ns,
+        taken_ns,
+    };
+    let line = match item {
+        Input::Bytes { bytes, .. } => {
+            return process_guarded(wheel, Data::Bytes(bytes), sinks, times);
+        }
+        Input::Notification(n) => {
+            return process_guarded(wheel, Data::Bytes(n.bytes()), sinks, times);
+        }
+        Input::Frame(frame) => return process_guarded(wheel, Data::Frame(&frame), sinks, times),
+        Input::State(state, line) => {
+            wheel.set_state(state);
+            line
+        }
+        Input::Log(line) => line,
+    };
+    let name = config
+        .wheels
+        .iter()
+        .find(|w| w.index == wheel.index())
+        .map_or("?", |w| w.name.as_str());
+    let _ = sinks.log.try_send(format!("wheel {name}: {line}"));
+}
+
+/// When an input's data arrived and was taken ([`Sinks::on_event`] has the meaning of each).
+#[derive(Clone, Copy)]
+struct InputTimes {
+    received_ns: u64,
+    receive_ns: Option<u64>,
+    taken_ns: u64,
+}
+
+/// What a wheel is fed.
+enum Data<'a> {
+    Bytes(&'a [u8]),
+    Frame(&'a Frame),
+}
+
+/// Feeds `data` through the wheel. A panic inside one wheel's chain (a bug: the chain is
+/// written not to panic on any input) must not stop the other wheels: it is caught, that
+/// wheel's chain starts afresh, and the next estimate carries GAP.
+fn process_guarded(wheel: &mut WheelProcessor, data: Data<'_>, sinks: &mut Sinks, t: InputTimes) {
+    if matches!(data, Data::Bytes(b) if b.is_empty()) {
+        return;
+    }
+    let index = wheel.index() as usize;
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut on_event = |event: WheelEvent<'_>| {
+            sinks.on_event(index, event, t.received_ns, t.receive_ns, t.taken_ns)
+        };
+        match data {
+            Data::Frame(frame) => wheel.process_recorded_frame(frame, t.received_ns, &mut on_event),
+            Data::Bytes(bytes) => wheel.process_bytes(bytes, t.received_ns, &mut on_event),
+        }
+    }));
+    if result.is_err() {
+        wheel.reset_after_fault();
+        let _ = sinks.log.try_send(format!(
+            "wheel {}: the chain panicked on its input and was reset (fault {})",
+            wheel.index(),
+            wheel.counters().faults
+        ));
+    }
+}

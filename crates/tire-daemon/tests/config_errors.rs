@@ -22,51 +22,46 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 const WHEEL: &str =
     "[[wheel]]\nname = \"FL\"\nindex = 0\nsource = { kind = \"serial\", device = \"/dev/null\" }\n";
 
-#[test]
-fn an_unknown_key_exits_2_naming_file_and_field() {
+/// Writes `text` as a configuration file, runs the daemon on it with `args`, and checks exit
+/// code 2 and a message naming the file and `field`.
+fn assert_config_rejected(text: &str, args: &[&str], field: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let file = write(
-        dir.path(),
-        "bad.toml",
-        &format!("[publish]\nstale_afer_ms = 50\n{WHEEL}"),
-    );
-    let out = daemon(&["--config", &file, "--check-config"]);
+    let file = write(dir.path(), "bad.toml", text);
+    let mut all = vec!["--config", file.as_str()];
+    all.extend(args);
+    let out = daemon(&all);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains(&file), "{err}");
-    assert!(err.contains("publish.stale_afer_ms"), "{err}");
+    assert!(err.contains(&file) && err.contains(field), "{err}");
+}
+
+#[test]
+fn an_unknown_key_exits_2_naming_file_and_field() {
+    assert_config_rejected(
+        &format!("[publish]\nstale_afer_ms = 50\n{WHEEL}"),
+        &["--check-config"],
+        "publish.stale_afer_ms",
+    );
 }
 
 #[test]
 fn a_wrong_value_inside_a_wheel_source_exits_2_naming_the_field() {
-    let dir = tempfile::tempdir().unwrap();
-    let text = format!(
-        "{WHEEL}\n[[wheel]]\nname = \"FR\"\nindex = 1\nsource = {{ kind = \"sim\", speed_kmh = \"fast\" }}\n"
-    );
-    let file = write(dir.path(), "bad.toml", &text);
-    let out = daemon(&["--config", &file]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains(&file) && err.contains("wheel[1].source.speed_kmh"),
-        "{err}"
+    // Without --check-config: a daemon that would run stops at the file as well.
+    assert_config_rejected(
+        &format!(
+            "{WHEEL}\n[[wheel]]\nname = \"FR\"\nindex = 1\nsource = {{ kind = \"sim\", speed_kmh = \"fast\" }}\n"
+        ),
+        &[],
+        "wheel[1].source.speed_kmh",
     );
 }
 
 #[test]
 fn an_invalid_value_exits_2_naming_file_and_field() {
-    let dir = tempfile::tempdir().unwrap();
-    let file = write(
-        dir.path(),
-        "bad.toml",
+    assert_config_rejected(
         &format!("[chain]\nsmoothing_window = 50\n{WHEEL}"),
-    );
-    let out = daemon(&["--config", &file, "--check-config"]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains(&file) && err.contains("chain.smoothing_window"),
-        "{err}"
+        &["--check-config"],
+        "chain.smoothing_window",
     );
 }
 

@@ -348,6 +348,16 @@ fn calibration() -> Value {
     m["reference"]["default_calibration"].clone()
 }
 
+/// `--check-config` of one serial wheel with `model` and a `--calibration` per entry.
+fn check_serial_wheel(model: &Path, calibrations: &[&Path]) -> (Option<i32>, String) {
+    let mut args = vec!["--model", model.to_str().unwrap(), "--serial", "/dev/null"];
+    for c in calibrations {
+        args.extend(["--calibration", c.to_str().unwrap()]);
+    }
+    args.push("--check-config");
+    run(&args)
+}
+
 /// A damaged-file case: its name, the damage done to the JSON, what the message must name.
 type Case = (&'static str, fn(&mut Value), &'static [&'static str]);
 
@@ -402,43 +412,17 @@ fn each_calibration_field_wrong_in_turn_exits_2_naming_file_and_field() {
         .unwrap();
         assert_check_config_rejects(&config, &path, name, needles);
         // The same file through --calibration.
-        let (code, err) = run(&[
-            "--model",
-            model_path.to_str().unwrap(),
-            "--serial",
-            "/dev/null",
-            "--calibration",
-            path.to_str().unwrap(),
-            "--check-config",
-        ]);
+        let (code, err) = check_serial_wheel(&model_path, &[&path]);
         assert_eq!(code, Some(2), "{name}: {err}");
         assert!(err.contains(path.to_str().unwrap()), "{name}: {err}");
     }
     // A good one passes --check-config.
     let good = d.join("good.json");
     std::fs::write(&good, serde_json::to_string_pretty(&calibration()).unwrap()).unwrap();
-    let (code, err) = run(&[
-        "--model",
-        model_path.to_str().unwrap(),
-        "--serial",
-        "/dev/null",
-        "--calibration",
-        good.to_str().unwrap(),
-        "--check-config",
-    ]);
+    let (code, err) = check_serial_wheel(&model_path, &[&good]);
     assert_eq!(code, Some(0), "{err}");
     // More calibrations than wheels is the command line's mistake.
-    let (code, err) = run(&[
-        "--model",
-        model_path.to_str().unwrap(),
-        "--serial",
-        "/dev/null",
-        "--calibration",
-        good.to_str().unwrap(),
-        "--calibration",
-        good.to_str().unwrap(),
-        "--check-config",
-    ]);
+    let (code, err) = check_serial_wheel(&model_path, &[&good, &good]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("calibration"), "{err}");
 }

@@ -24,6 +24,14 @@ index = 1
 source = { kind = "sim", seed = 3 }
 "#;
 
+/// `GOOD` with `from` replaced by `to` is rejected with a message holding every `needles` entry.
+fn assert_edit_rejected(from: &str, to: &str, needles: &[&str]) {
+    let msg = parse(&GOOD.replace(from, to)).unwrap_err().to_string();
+    for n in needles {
+        assert!(msg.contains(n), "{n:?} not in: {msg}");
+    }
+}
+
 #[test]
 fn a_good_file_parses_with_defaults_filled_in() {
     let c = parse(GOOD).unwrap();
@@ -50,17 +58,12 @@ fn an_unknown_top_level_key_names_file_and_field() {
 
 #[test]
 fn an_unknown_key_in_an_inline_source_table_is_named_with_its_path() {
-    let text = GOOD.replace("device = ", "devise = ");
-    let msg = parse(&text).unwrap_err().to_string();
-    assert!(msg.contains("wheel[0].source"), "{msg}");
-    assert!(msg.contains("devise"), "{msg}");
+    assert_edit_rejected("device = ", "devise = ", &["wheel[0].source.devise"]);
 }
 
 #[test]
 fn a_wrong_type_names_the_field_of_the_second_wheel() {
-    let text = GOOD.replace("seed = 3", "seed = \"three\"");
-    let msg = parse(&text).unwrap_err().to_string();
-    assert!(msg.contains("wheel[1].source.seed"), "{msg}");
+    assert_edit_rejected("seed = 3", "seed = \"three\"", &["wheel[1].source.seed"]);
 }
 
 #[test]
@@ -225,16 +228,18 @@ fn the_committed_example_file_is_valid() {
 
 #[test]
 fn a_key_of_another_source_kind_is_unknown_for_this_kind() {
-    let text = GOOD.replace("seed = 3", "seed = 3, baud_rate = 9600");
-    let msg = parse(&text).unwrap_err().to_string();
-    assert!(msg.contains("wheel[1].source"), "{msg}");
-    assert!(msg.contains("unknown field `baud_rate`"), "{msg}");
+    assert_edit_rejected(
+        "seed = 3",
+        "seed = 3, baud_rate = 9600",
+        &["wheel[1].source", "unknown field `baud_rate`"],
+    );
 }
 
 #[test]
 fn an_unknown_source_kind_is_named_at_its_key() {
-    let text = GOOD.replace("kind = \"serial\"", "kind = \"usb\"");
-    let msg = parse(&text).unwrap_err().to_string();
-    assert!(msg.contains("wheel[0].source.kind"), "{msg}");
-    assert!(msg.contains("unknown variant `usb`"), "{msg}");
+    assert_edit_rejected(
+        "kind = \"serial\"",
+        "kind = \"usb\"",
+        &["wheel[0].source.kind", "unknown variant `usb`"],
+    );
 }

@@ -99,6 +99,88 @@ fn sleep_until(t: Instant) {
     }
 }
 
+/// Until `go` (or `stop`), one delimiter every 10 ms: empty blocks the decoder ignores, but
+/// the status shows bytes once the daemon has opened the device.
+fn handshake(pty: &mut Option<(TTYPort, TTYPort)>, go: &AtomicBool, stop: &AtomicBool) {
+    while !go.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
+        if let Some((m, _)) = pty.as_mut() {
+            let _ = m.write_all(&[0]);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The log entry of a frame sent whole (`intact`) or not.
+fn frame_log(frame: &Frame, intact: bool) -> FrameLog {
+    FrameLog {
+        first_sample: u64::from(frame.header.first_sample),
+        samples: frame.samples().len() as u64,
+        fate: if intact { Fate::Intact } else { Fate::Lost },
+    }
+}
+
+/// What [`damage`] did to a frame's bytes.
+struct Damage {
+    /// No byte of the frame was touched and any garbage before it ended in a delimiter.
+    clean: bool,
+    /// The frame's closing delimiter went out untouched.
+    delimiter_ok: bool,
+}
+
+/// Writes the bytes of frame number `frame_index` into `out` as `fault` damages them: a
+/// garbage burst before it, corrupted or dropped bytes in it. Every damaged byte is logged.
+fn damage(
+    fault: Fault,
+    frame_index: u64,
+    bytes: &[u8],
+    rng: &mut Rng,
+    log: &mut NodeLog,
+    out: &mut Vec<u8>,
+) -> Damage {
+    out.clear();
+    let mut clean = true;
+    if let Fault::GarbageBursts {
+        every_frames,
+        max_len,
+    } = fault
+        && frame_index.is_multiple_of(every_frames)
+    {
+        let len = 1 + (rng.next() as usize) % max_len;
+        for _ in 0..len {
+            out.push(rng.next() as u8);
+        }
+        log.garbage_bursts += 1;
+        log.damaged_bytes += len as u64;
+        // The frame survives only if the garbage happened to end in a delimiter.
+        if out.last() != Some(&0) {
+            clean = false;
+        }
+    }
+    let mut delimiter_ok = true;
+    for (i, &b) in bytes.iter().enumerate() {
+        let is_delimiter = i + 1 == bytes.len();
+        match fault {
+            Fault::Corrupt { per_byte } if rng.chance(per_byte) => {
+                let mask = (rng.next() as u8).max(1);
+                out.push(b ^ mask);
+                log.damaged_bytes += 1;
+                clean = false;
+                delimiter_ok &= !is_delimiter;
+            }
+            Fault::DropBytes { per_byte } if rng.chance(per_byte) => {
+                log.damaged_bytes += 1;
+                clean = false;
+                delimiter_ok &= !is_delimiter;
+            }
+            _ => out.push(b),
+        }
+    }
+    Damage {
+        clean,
+        delimiter_ok,
+    }
+}
+
 fn run_node(
     spec: NodeSpec,
     link: &Path,
@@ -140,13 +222,7 @@ fn run_node(
     };
     let mut pty = Some(open_pty(link));
 
-    // Handshake: one delimiter every 10 ms until the test sees bytes in the status.
-    while !go.load(Ordering::Relaxed) && !stop.load(Ordering::Relaxed) {
-        if let Some((m, _)) = pty.as_mut() {
-            let _ = m.write_all(&[0]);
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    handshake(&mut pty, go, stop);
 
     let total = (duration_s * rate_hz) as u64;
     let start = Instant::now();
@@ -167,15 +243,8 @@ fn run_node(
                 // Flush what is pending so the outage starts on a frame boundary.
                 if let Some(f) = encoder.flush() {
                     let sent = write_bytes(&mut pty, f.as_bytes());
-                    log.frames.push(FrameLog {
-                        first_sample: u64::from(f.frame().header.first_sample),
-                        samples: f.frame().samples().len() as u64,
-                        fate: if sent && prev_delimiter_ok {
-                            Fate::Intact
-                        } else {
-                            Fate::Lost
-                        },
-                    });
+                    log.frames
+                        .push(frame_log(f.frame(), sent && prev_delimiter_ok));
                     prev_delimiter_ok = sent;
                 }
                 let unplug = matches!(spec.fault, Fault::Unplug { .. });
@@ -226,57 +295,20 @@ fn run_node(
         }
         sleep_until(due);
         frame_index += 1;
-        let bytes = wire.as_bytes();
-        let n = wire.frame().samples().len() as u64;
-        out.clear();
-        let mut intact = prev_delimiter_ok;
-        if let Fault::GarbageBursts {
-            every_frames,
-            max_len,
-        } = spec.fault
-            && frame_index.is_multiple_of(every_frames)
-        {
-            let len = 1 + (rng.next() as usize) % max_len;
-            for _ in 0..len {
-                out.push(rng.next() as u8);
-            }
-            log.garbage_bursts += 1;
-            log.damaged_bytes += len as u64;
-            // The frame survives only if the garbage happened to end in a delimiter.
-            if out.last() != Some(&0) {
-                intact = false;
-            }
-        }
-        let mut delimiter_ok = true;
-        for (i, &b) in bytes.iter().enumerate() {
-            let is_delimiter = i + 1 == bytes.len();
-            match spec.fault {
-                Fault::Corrupt { per_byte } if rng.chance(per_byte) => {
-                    let mask = (rng.next() as u8).max(1);
-                    out.push(b ^ mask);
-                    log.damaged_bytes += 1;
-                    intact = false;
-                    delimiter_ok &= !is_delimiter;
-                }
-                Fault::DropBytes { per_byte } if rng.chance(per_byte) => {
-                    log.damaged_bytes += 1;
-                    intact = false;
-                    delimiter_ok &= !is_delimiter;
-                }
-                _ => out.push(b),
-            }
-        }
+        let damage = damage(
+            spec.fault,
+            frame_index,
+            wire.as_bytes(),
+            &mut rng,
+            &mut log,
+            &mut out,
+        );
         let sent = write_bytes(&mut pty, &out);
-        log.frames.push(FrameLog {
-            first_sample: u64::from(wire.frame().header.first_sample),
-            samples: n,
-            fate: if intact && sent {
-                Fate::Intact
-            } else {
-                Fate::Lost
-            },
-        });
-        prev_delimiter_ok = delimiter_ok && sent;
+        log.frames.push(frame_log(
+            wire.frame(),
+            prev_delimiter_ok && damage.clean && sent,
+        ));
+        prev_delimiter_ok = damage.delimiter_ok && sent;
     }
     campaign.flush(&mut pty, &mut log);
     streamed.store(true, Ordering::Relaxed);
@@ -452,11 +484,7 @@ fn send(pty: &mut Option<(TTYPort, TTYPort)>, frame: &Frame, log: &mut NodeLog, 
     if sent && late {
         log.late.push((a, b));
     }
-    log.frames.push(FrameLog {
-        first_sample: a,
-        samples: b - a,
-        fate: if sent { Fate::Intact } else { Fate::Lost },
-    });
+    log.frames.push(frame_log(frame, sent));
 }
 
 fn write_frame(pty: &mut Option<(TTYPort, TTYPort)>, frame: &Frame) -> bool {

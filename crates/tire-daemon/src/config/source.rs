@@ -34,7 +34,8 @@ pub enum SimScenario {
 }
 
 /// A wheel's source: `source = { kind = "serial", device = "/dev/ttyUSB0" }`. Read through
-/// [`SourceTable`] so that an error names the value's own path.
+/// one struct of every kind's keys (see the module comment) so that an error names the
+/// value's own path.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(try_from = "SourceTable")]
 pub enum SourceConfig {

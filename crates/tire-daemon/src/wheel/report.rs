@@ -85,7 +85,7 @@ impl WheelProcessor {
         out
     }
 
-    /// True when the samples received for about [`IMPLAUSIBLE_AFTER_PERIODS`] revolution
+    /// True when the samples received for about three revolution
     /// periods (1 s before a period is known) yielded no contact-patch pass: the signal does
     /// not look like a rolling tire, so the wheel's last μ must not be trusted. Clears with
     /// the next pass.

@@ -38,6 +38,11 @@ struct Cli {
     /// SCHED_FIFO + mlockall when permitted (overrides [realtime] enabled).
     #[arg(long)]
     realtime: bool,
+    /// Read budget, ms (overrides [input] read_budget_ms): wake at most once per budget while
+    /// data flow, reading what arrived meanwhile in one go; fewer wake-ups, and a byte can
+    /// wait up to the budget longer before it is read. 0 reads input as it comes.
+    #[arg(long, value_name = "MS")]
+    read_budget_ms: Option<f64>,
     /// Serial device of the next wheel (repeat for up to four: FL, FR, RL, RR).
     #[arg(long, value_name = "DEVICE")]
     serial: Vec<PathBuf>,
@@ -126,6 +131,10 @@ fn load_config(cli: &Cli) -> Result<(Config, Origin, Vec<&'static str>), DaemonE
     }
     if cli.realtime {
         config.realtime.enabled = true;
+    }
+    if let Some(ms) = cli.read_budget_ms {
+        config.input.read_budget_ms = ms;
+        overridden.push("input.read_budget_ms");
     }
     if cli.demo {
         config.wheels = Config::demo().wheels;

@@ -36,6 +36,8 @@ pub struct Config {
     pub record: RecordConfig,
     /// Real-time scheduling.
     pub realtime: RealtimeConfig,
+    /// How the processing loop reads its inputs.
+    pub input: InputConfig,
     /// Up to four wheels, each with its own source.
     #[serde(rename = "wheel")]
     pub wheels: Vec<WheelConfig>,
@@ -117,6 +119,27 @@ impl Default for RealtimeConfig {
             enabled: false,
             priority: 50,
         }
+    }
+}
+
+/// Longest read budget accepted, ms: a tenth of a revolution at 50 km/h (144 ms).
+pub const MAX_READ_BUDGET_MS: f64 = 14.0;
+
+/// `[input]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InputConfig {
+    /// Read budget, ms (0..=[`MAX_READ_BUDGET_MS`]; 0, the default, reads input as it comes).
+    /// With a budget the loop wakes at most once per budget while data flow and reads what
+    /// arrived meanwhile in one go: fewer wake-ups and less CPU, and a byte can wait up to the
+    /// budget longer in the kernel before it is read (docs/performance.md, "The daemon's loop").
+    pub read_budget_ms: f64,
+}
+
+impl InputConfig {
+    /// The read budget as a duration (zero for none).
+    pub fn read_budget(&self) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(self.read_budget_ms.clamp(0.0, MAX_READ_BUDGET_MS) / 1e3)
     }
 }
 

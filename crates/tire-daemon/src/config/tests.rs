@@ -243,3 +243,20 @@ fn an_unknown_source_kind_is_named_at_its_key() {
         &["wheel[0].source.kind", "unknown variant `usb`"],
     );
 }
+
+#[test]
+fn a_read_budget_is_taken_in_range_and_named_by_its_path_outside_it() {
+    let c = parse(&format!("{GOOD}\n[input]\nread_budget_ms = 5\n")).unwrap();
+    assert_eq!(c.input.read_budget(), std::time::Duration::from_millis(5));
+    assert_eq!(
+        Config::default().input.read_budget(),
+        std::time::Duration::ZERO
+    );
+    for bad in ["-1", "20.5", "nan"] {
+        let e = parse(&format!("{GOOD}\n[input]\nread_budget_ms = {bad}\n")).unwrap_err();
+        match e {
+            ConfigFileError::Invalid { field, .. } => assert_eq!(field, "input.read_budget_ms"),
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+}

@@ -2,8 +2,8 @@
 //! path. One step per section; the first fault found stops start-up.
 
 use super::{
-    ChainSettings, Config, ConfigFileError, Origin, PublishConfig, RealtimeConfig, SourceConfig,
-    WheelConfig,
+    ChainSettings, Config, ConfigFileError, InputConfig, MAX_READ_BUDGET_MS, Origin, PublishConfig,
+    RealtimeConfig, SourceConfig, WheelConfig,
 };
 use crate::payload::MAX_WHEELS;
 
@@ -14,6 +14,7 @@ impl Config {
         check.chain(&self.chain)?;
         check.publish(&self.publish)?;
         check.realtime(&self.realtime)?;
+        check.input(&self.input)?;
         check.wheel_count(self.wheels.len())?;
         for (i, w) in self.wheels.iter().enumerate() {
             check.wheel(i, w, &self.wheels[..i])?;
@@ -89,6 +90,19 @@ impl Check<'_> {
             return Err(self.bad(
                 "realtime.priority",
                 format!("SCHED_FIFO priority must be 1..=99, got {}", r.priority),
+            ));
+        }
+        Ok(())
+    }
+
+    fn input(&self, i: &InputConfig) -> Result<(), ConfigFileError> {
+        if !(0.0..=MAX_READ_BUDGET_MS).contains(&i.read_budget_ms) {
+            return Err(self.bad(
+                "input.read_budget_ms",
+                format!(
+                    "must be within 0..={MAX_READ_BUDGET_MS} ms (a tenth of a revolution at 50 km/h), got {}",
+                    i.read_budget_ms
+                ),
             ));
         }
         Ok(())

@@ -107,10 +107,12 @@ impl Daemon {
             None
         };
 
-        let poller = Poller::new().map_err(|source| DaemonError::Spawn {
-            name: "epoll set",
-            source,
-        })?;
+        let poller = Poller::new()
+            .map_err(|source| DaemonError::Spawn {
+                name: "epoll set",
+                source,
+            })?
+            .with_read_budget(config.input.read_budget());
         let (inputs, source_threads) =
             source::start(&config.wheels, chain.sample_rate_hz, &poller.waker())?;
         for (name, path) in &source_threads.pty_paths {

@@ -114,7 +114,7 @@ proptest! {
             prop_assert!(msg.contains("/etc/tire-daemon/fuzzed.toml"), "file not named: {}", msg);
             match &e {
                 // A TOML syntax error is about a position, not always a field (the message
-                // then reads "field ``": cosmetic, reported); line and column are given.
+                // then reads "field `?`"); line and column are given.
                 ConfigFileError::Parse { line, column, .. } => {
                     prop_assert!(*line >= 1 && *column >= 1, "{}", msg);
                 }

@@ -105,11 +105,12 @@ def main() -> int:
         rows.append((f"Feature extractor, {kmh[:2]} km/h, per pass", "—",
                      fmt_ns(per(f"feature_extractor/per_pass/{kmh}")), crit_cmd.format(b="stages")))
     s = per("inference/single")
-    rows.append(("Inference (scale, clamp, 5-7-1, confidence), single call", "≤ 50 ns",
-                 f"{fmt_ns(s)} ({verdict(s is not None and s <= 50)})" if s else "missing", crit_cmd.format(b="stages")))
+    # The inference's own 50 ns goal is retired: it runs about 30 times a second per wheel.
+    rows.append(("Inference (scale, clamp, 5-7-1, confidence), single call", "— (runs ~30 times a second per wheel)",
+                 fmt_ns(s) if s else "missing", crit_cmd.format(b="stages")))
     r = per("inference/reference")
     rows.append(("Inference, definition-form reference (`predict_reference`: scaling, libm tanh) in the same run, single call", "—",
-                 fmt_ns(r) + (f" (load-time form is {r / s:.2f}× faster)" if r and s else ""), crit_cmd.format(b="stages")))
+                 fmt_ns(r) + (f" (the load-time form takes {s / r:.2f}× the reference's time)" if r and s else ""), crit_cmd.format(b="stages")))
     rows.append(("Inference, batch of 1024, per vector", "—", fmt_ns(per("inference/batch/1024")), crit_cmd.format(b="stages")))
     pf, pb = per("decode/per_frame"), per("decode/per_byte")
     rows.append(("Frame decode (COBS + CRC-32C + checks, 27 samples), per frame / per byte", "—",
@@ -350,7 +351,7 @@ def main() -> int:
         "- **Kernel wait**: what no timestamp inside the daemon sees, from a byte entering the kernel to the",
         "  loop's wait returning. `latency-publisher pty-wake` stamps each frame just before writing it into a pty",
         "  master and sleeps in the daemon's poller on the slave, opened as the daemon opens it; with",
-        "  `--realtime` the probe runs under `chrt -f 50`. The loop has no batching timer, so this is the whole",
+        "  `--realtime` the probe runs under `chrt -f 50`. Without a read budget (the default) this is the whole",
         "  wait: the pty's flush to the line discipline (a kernel worker) plus the loop's wake-up.",
         "- **Daemon load**: `sensor-feeder` (separate process) streams four simulated wheels into four ptys at",
         "  8 kHz; `tire-daemon --serial ×4 --quiet` reads them. CPU = Δ(utime + stime) over a 60 s window after",

@@ -1,4 +1,4 @@
-//! Calibration of the simulator against the paper's ratios (SPEC §4/§5), measured the way the
+//! Calibration of the simulator against the paper's ratios (docs/method.md §4 and §5), measured the way the
 //! product measures them: simulated radial acceleration and strain through
 //! `tire_dsp::FeatureChain`, nuisance off. All data are simulated.
 //!

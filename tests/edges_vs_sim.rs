@@ -5,7 +5,7 @@
 //! Truth convention, as documented on `tire_sim::PassTruth`: `entry_s`/`exit_s` are the
 //! instants of steepest fall/rise of the *noise-free, vibration-free* radial acceleration at
 //! the leading/trailing edge, and `contact_length_m` is the road distance rolled between
-//! them. That is SPEC §3's edge definition applied to the clean signal; the chain applies it
+//! them. That is the edge definition of docs/method.md §3 applied to the clean signal; the chain applies it
 //! to the measured one (noise, tread-block tone, quantisation). Errors are in samples
 //! (1 sample = 0.125 ms at 8 kHz).
 //!
@@ -390,7 +390,7 @@ fn feature_failures(o: &Outcome) -> Vec<String> {
     bad
 }
 
-/// Edge timing against a bound: the SPEC/issue target is median ≤ 1 sample, p99 ≤ 3.
+/// Edge timing against a bound: the target of docs/method.md §3 is median ≤ 1 sample, p99 ≤ 3.
 fn timing_failures(o: &Outcome, median_max: f64, p99_max: f64) -> Vec<String> {
     if o.median() <= median_max && o.p99() <= p99_max {
         return Vec::new();
@@ -504,7 +504,7 @@ fn surface_changes_at_constant_speed_keep_the_edges_on_target() {
 
 #[test]
 fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
-    // SPEC target at every speed. Before the strain edges, 10 km/h missed it (1.86 / 5.70):
+    // The docs/method.md §3 target at every speed. Before the strain edges, 10 km/h missed it (1.86 / 5.70):
     // the tread-block tone scattered the radial edge times by ±2.2–2.5 samples per pass.
     // The strain channel carries no tread tone, and the offset the mean radial shape puts
     // on it averages the tone out over the passes.
@@ -522,7 +522,7 @@ fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
 
 #[test]
 fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
-    // SPEC target at every speed. On the radial channel alone 10 km/h cannot meet it: the
+    // The docs/method.md §3 target at every speed. On the radial channel alone 10 km/h cannot meet it: the
     // 7.7 m/s² snow dip spread over ~140 samples under the run's 3.4 m/s² sensor noise bounds
     // one edge time at 2.5 samples s.d. (Cramér–Rao, `EDGES_DIAG=1`; measured 3.02 / 10.99
     // with `EDGES_RADIAL_ONLY=1`). The strain edge (a ~390 µε step under 2 µε noise) is
@@ -556,7 +556,7 @@ fn paper_braking_runs_over_cement_and_snow_detect_every_pass_above_10_kmh() {
                 o.label, o.required, o.missed, o.spurious
             ));
         }
-        // SPEC target in every run. (On the radial channel alone p99 from 40 and 50 km/h was
+        // The docs/method.md §3 target in every run. (On the radial channel alone p99 from 40 and 50 km/h was
         // 3.07 and 4.76: the last cement passes after the snow, where the restarted mean shape
         // held too few passes; strain-anchored passes need no mean shape to be timed.)
         bad.extend(timing_failures(&o, 1.0, 3.0));

@@ -11,7 +11,7 @@ use tire_io::{Encoder, EncoderConfig, RawSample, WheelPosition};
 use tire_nn::{Model, Network};
 use tire_sim::{Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
 
-/// Sample rate of every bench stream, Hz (SPEC).
+/// Sample rate of every bench stream, Hz (docs/method.md §2).
 pub const SAMPLE_RATE_HZ: f64 = 8000.0;
 
 /// A road with a 5 m fresh-snow patch every 40 m (the paper's snow section, repeated), so a

@@ -1,11 +1,11 @@
-//! The five per-revolution features of SPEC §3, in the order the network expects.
+//! The five per-revolution features of docs/method.md §3, in the order the network expects.
 
 use crate::history::History;
 
 /// Number of features in a [`FeatureVector`].
 pub const FEATURE_COUNT: usize = 5;
 
-/// Feature names, in network input order (SPEC §3).
+/// Feature names, in network input order (docs/method.md §3).
 pub const FEATURE_NAMES: [&str; FEATURE_COUNT] = ["V", "eps_peak", "W", "A_pp", "sigma"];
 
 /// Units of each feature, in network input order. The contact length `W` is carried in

@@ -53,7 +53,7 @@ fn check_all(shape: Shape, retained: f64, speeds: &[f64], med_max: f64, p99_max:
 
 const SPEEDS: [f64; 5] = [20.0, 30.0, 40.0, 50.0, 60.0];
 
-// SPEC target (median ≤ 1 sample, p99 ≤ 3) from 20 km/h up. At 10 km/h the 25.7 m/s² drop
+// edge-timing target (median ≤ 1 sample, p99 ≤ 3) from 20 km/h up. At 10 km/h the 25.7 m/s² drop
 // over a 20 mm transition is ~60 samples long and 3 m/s² white noise + 1 m/s² quantisation
 // leave about 1.3–1.5 samples median (measured): a known limit, held to its measured level
 // with a margin so a regression still fails.
@@ -78,7 +78,7 @@ fn asymmetric_pulsed_edges_are_timed_within_one_sample() {
 
 #[test]
 fn soft_medium_edges_with_shallow_dip_are_found_and_timed() {
-    // Dip only 0.3 v²/r and 2.5× broader edges: SPEC target from 30 km/h; 20 km/h is at
+    // Dip only 0.3 v²/r and 2.5× broader edges: edge-timing target from 30 km/h; 20 km/h is at
     // 1.4 samples median and 10 km/h at 6 samples (known limit, measured).
     check_all(Shape::Asymmetric, 0.7, &[30.0, 40.0, 50.0, 60.0], 1.0, 3.0);
     check_all(Shape::Asymmetric, 0.7, &[20.0], 1.8, 4.0);
@@ -102,7 +102,7 @@ fn with_and_without_gauge(shape: Shape, kmh: f64, retained: f64) -> (Vec<f64>, V
     )
 }
 
-/// Bounds (median, p99 in samples) of the settled strain-anchored edges where the SPEC target
+/// Bounds (median, p99 in samples) of the settled strain-anchored edges where the edge-timing target
 /// (1, 3) is not met: measured level with a small margin.
 fn strain_known_limit(shape: Shape, retained: f64, kmh: f64) -> (f64, f64) {
     match (shape, retained > 0.0, kmh as u32) {
@@ -122,7 +122,7 @@ fn a_strain_gauge_on_the_same_transition_is_calibrated_against_the_radial_edges(
     // The synthetic gauge steps at the gate centres and has no edge pulses, so on the pulsed
     // shapes its edges sit up to ~10 samples (soft medium, 10 km/h) from the radial truth: the
     // offset must come from the radial mean shape, not from the gauge. Once it is measured (10
-    // passes) the symmetric shapes meet the SPEC target at every speed, 10 km/h included
+    // passes) the symmetric shapes meet the edge-timing target at every speed, 10 km/h included
     // (where the radial channel alone does not). Known limit: on the asymmetric pulsed shapes
     // at low speed the offset measured on the mean shape keeps the bias of the edge-matched
     // derivative on that sharp lead pulse (on the noise-free signal −2.7 samples at 10 km/h;

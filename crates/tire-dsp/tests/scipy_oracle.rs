@@ -28,8 +28,8 @@ fn case(v: &Value) -> (usize, usize, u64) {
     )
 }
 
-/// The cases, against scipy itself.
-const SPEC_CASES: [(usize, usize); 4] = [(5, 2), (21, 4), (51, 2), (51, 3)];
+/// The (window, order) cases the scipy fixture holds, checked against scipy itself.
+const FIXTURE_CASES: [(usize, usize); 4] = [(5, 2), (21, 4), (51, 2), (51, 3)];
 
 #[test]
 fn coefficients_equal_scipy_savgol_coeffs_within_1e_12() {
@@ -37,7 +37,7 @@ fn coefficients_equal_scipy_savgol_coeffs_within_1e_12() {
     let mut seen = 0;
     for c in doc["coeffs"].as_array().unwrap() {
         let (w, p, d) = case(c);
-        if !SPEC_CASES.contains(&(w, p)) {
+        if !FIXTURE_CASES.contains(&(w, p)) {
             continue;
         }
         seen += 1;
@@ -52,7 +52,7 @@ fn coefficients_equal_scipy_savgol_coeffs_within_1e_12() {
             .fold(0.0, f64::max);
         assert!(worst <= 1e-12, "({w},{p}) deriv {d}: max |Δ| = {worst:e}");
     }
-    assert_eq!(seen, 8, "fixture lost SPEC cases (4 windows × value/slope)");
+    assert_eq!(seen, 8, "fixture lost cases (4 windows × value/slope)");
 }
 
 /// Every case, including high orders where scipy's own lstsq drifts (up to 7e-5 at (101, 8)),

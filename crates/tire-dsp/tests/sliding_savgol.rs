@@ -158,7 +158,7 @@ fn long_runs_do_not_drift_the_state_is_the_true_window_moments() {
 
 #[test]
 fn i64_evaluation_where_the_bound_allows_it_and_i128_otherwise() {
-    // The SPEC case and every order ≤ 3 evaluate in i64; the widest high-order fits need the
+    // The chain's case (W = 51, order 2) and every order ≤ 3 evaluate in i64; the widest high-order fits need the
     // i128 fall-back (both paths are compared with the direct form by the tests above).
     for w in [11, 51, 201, 255] {
         assert!(SlidingSavGolCoeffs::<2>::new(w).unwrap().evaluates_in_i64());

@@ -20,7 +20,7 @@ pub enum Shape {
     /// Linear ramp of half-width `w`; its slope is flat, the edge time is the ramp centre.
     LinearRamp,
     /// Raised cosine plus a Gaussian pulse just outside each edge (lead and trail differ):
-    /// the asymmetric case of the SPEC §3 caution. Truth from the noise-free profile.
+    /// the asymmetric edge case of docs/method.md §3. Truth from the noise-free profile.
     Asymmetric,
 }
 

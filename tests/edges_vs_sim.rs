@@ -502,22 +502,22 @@ fn surface_changes_at_constant_speed_keep_the_edges_on_target() {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
+/// 10–50 km/h, each held to the docs/method.md §3 target: (km/h, median, p99 bound in samples).
+const EVERY_SPEED_AT_TARGET: [(f64, f64, f64); 5] = [
+    (10.0, 1.0, 3.0),
+    (20.0, 1.0, 3.0),
+    (30.0, 1.0, 3.0),
+    (40.0, 1.0, 3.0),
+    (50.0, 1.0, 3.0),
+];
+
 #[test]
 fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
     // The docs/method.md §3 target at every speed. Before the strain edges, 10 km/h missed it (1.86 / 5.70):
     // the tread-block tone scattered the radial edge times by ±2.2–2.5 samples per pass.
     // The strain channel carries no tread tone, and the offset the mean radial shape puts
     // on it averages the tone out over the passes.
-    check(
-        SurfaceKind::Cement,
-        &[
-            (10.0, 1.0, 3.0),
-            (20.0, 1.0, 3.0),
-            (30.0, 1.0, 3.0),
-            (40.0, 1.0, 3.0),
-            (50.0, 1.0, 3.0),
-        ],
-    );
+    check(SurfaceKind::Cement, &EVERY_SPEED_AT_TARGET);
 }
 
 #[test]
@@ -528,16 +528,7 @@ fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
     // with `EDGES_RADIAL_ONLY=1`). The strain edge (a ~390 µε step under 2 µε noise) is
     // timed to a fraction of a sample, and the radial definition is carried over as an offset
     // measured on the mean radial shape of the passes, which averages the noise.
-    check(
-        SurfaceKind::FreshSnow,
-        &[
-            (10.0, 1.0, 3.0),
-            (20.0, 1.0, 3.0),
-            (30.0, 1.0, 3.0),
-            (40.0, 1.0, 3.0),
-            (50.0, 1.0, 3.0),
-        ],
-    );
+    check(SurfaceKind::FreshSnow, &EVERY_SPEED_AT_TARGET);
 }
 
 #[test]

@@ -393,6 +393,7 @@ pub fn start(
                     i as u64,
                 )));
             }
+            #[cfg(feature = "sim")]
             SourceConfig::Sim {
                 scenario,
                 speed_kmh,
@@ -402,47 +403,35 @@ pub fn start(
                 realtime,
                 layout,
             } => {
-                #[cfg(feature = "sim")]
-                {
-                    let plan = sim::SimPlan {
-                        scenario: *scenario,
-                        speed_kmh: *speed_kmh,
-                        seed: *seed,
-                        axle_offset_m: *axle_offset_m,
-                        repeat: *repeat,
-                        pacing: if *realtime {
-                            tire_io::node::Pacing::RealTime
-                        } else {
-                            tire_io::node::Pacing::Unpaced
-                        },
-                        wheel: w.index as u8,
-                        sample_rate_hz,
-                        // Validated with the configuration.
-                        layout: tire_io::Layout::from_data_id(*layout).unwrap_or_default(),
-                    };
-                    let slave_path = sim::start(&w.name, plan, &mut threads)?;
-                    threads.pty_paths.push((w.name.clone(), slave_path.clone()));
-                    inputs[i] = Some(WheelInput::Serial(SerialInput::new(
-                        &serial_config(&slave_path, 921_600),
-                        i as u64,
-                    )));
-                }
-                #[cfg(not(feature = "sim"))]
-                {
-                    let _ = (
-                        scenario,
-                        speed_kmh,
-                        seed,
-                        axle_offset_m,
-                        repeat,
-                        realtime,
-                        layout,
-                    );
-                    let _ = sample_rate_hz;
-                    return Err(SourceError::SimUnsupported {
-                        wheel: w.name.clone(),
-                    });
-                }
+                let plan = sim::SimPlan {
+                    scenario: *scenario,
+                    speed_kmh: *speed_kmh,
+                    seed: *seed,
+                    axle_offset_m: *axle_offset_m,
+                    repeat: *repeat,
+                    pacing: if *realtime {
+                        tire_io::node::Pacing::RealTime
+                    } else {
+                        tire_io::node::Pacing::Unpaced
+                    },
+                    wheel: w.index as u8,
+                    sample_rate_hz,
+                    // Validated with the configuration.
+                    layout: tire_io::Layout::from_data_id(*layout).unwrap_or_default(),
+                };
+                let slave_path = sim::start(&w.name, plan, &mut threads)?;
+                threads.pty_paths.push((w.name.clone(), slave_path.clone()));
+                inputs[i] = Some(WheelInput::Serial(SerialInput::new(
+                    &serial_config(&slave_path, 921_600),
+                    i as u64,
+                )));
+            }
+            #[cfg(not(feature = "sim"))]
+            SourceConfig::Sim { .. } => {
+                let _ = sample_rate_hz;
+                return Err(SourceError::SimUnsupported {
+                    wheel: w.name.clone(),
+                });
             }
             SourceConfig::Mcap {
                 path,

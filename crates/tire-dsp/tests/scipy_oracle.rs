@@ -8,8 +8,7 @@ use serde_json::Value;
 use tire_dsp::{SavGol, SavGolCoeffs};
 
 fn oracle() -> Value {
-    let text = include_str!("data/savgol_oracle.json");
-    serde_json::from_str(text).expect("oracle fixture is valid JSON")
+    common::savgol_oracle()
 }
 
 fn f64s(v: &Value) -> Vec<f64> {
@@ -195,16 +194,7 @@ fn f32_path_tracks_scipy_to_single_precision() {
 #[test]
 fn integer_path_on_counts_equals_savgol_filter_to_1e_12_scaled() {
     let doc = oracle();
-    let counts: Vec<i16> = doc["counts"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_i64().unwrap() as i16)
-        .collect();
-    let scale = counts
-        .iter()
-        .map(|v| v.unsigned_abs() as f64)
-        .fold(1.0, f64::max);
+    let (counts, scale) = common::oracle_counts(&doc);
     for f in doc["filters"].as_array().unwrap() {
         let (w, p, d) = case(f);
         let want = f64s(&f["counts"]);

@@ -1,6 +1,8 @@
 //! The fixed-window exact smoother (`SlidingSavGol`, `SlidingSavGolCoeffs`) against the
 //! direct integer form and scipy (`tests/data/savgol_oracle.json`).
 
+mod common;
+
 use proptest::prelude::*;
 use tire_dsp::{IntSavGolCoeffs, IntSmoothed, MAX_INT_ORDER, SlidingSavGol, SlidingSavGolCoeffs};
 
@@ -186,18 +188,8 @@ fn streaming_reset_and_window_above_the_ring_are_handled() {
 
 #[test]
 fn block_output_on_counts_equals_scipy_savgol_filter_to_1e_12_scaled() {
-    let doc: serde_json::Value =
-        serde_json::from_str(include_str!("data/savgol_oracle.json")).unwrap();
-    let counts: Vec<i16> = doc["counts"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_i64().unwrap() as i16)
-        .collect();
-    let scale = counts
-        .iter()
-        .map(|v| f64::from(v.unsigned_abs()))
-        .fold(1.0, f64::max);
+    let doc = common::savgol_oracle();
+    let (counts, scale) = common::oracle_counts(&doc);
     let mut seen = 0;
     for f in doc["filters"].as_array().unwrap() {
         let w = f["window"].as_u64().unwrap() as usize;

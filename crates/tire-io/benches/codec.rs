@@ -1,9 +1,8 @@
 //! Encoder and decoder throughput, both frame layouts. The decoder is compared with what four
 //! wheels at 8 kHz put on the line (282 kB/s in layout 1, 106 kB/s in layout 2):
 //! `cargo bench -p tire-io --bench codec`. Per layout, the time per second of four wheels is
-//! the figure to compare (the bytes differ). `crc32c_full_frame` compares, in the same run, the
-//! CRC the decoder uses (`frame_crc`: the CPU instruction where there is one) with the portable
-//! software path (`FRAME_CRC`, slice-by-16) on a frame of the largest length (`MAX_FRAME_LEN`).
+//! the figure to compare (the bytes differ). The CRC paths are compared in benches/stages.rs
+//! (`crc32c`).
 //! `decode_stream` is the decode-speed figure of docs/performance.md: one simulated wheel
 //! (tire-sim, 50 km/h, 1 s) in full frames of each layout, fed in one call, per byte; the
 //! framer alone (no stream tracking, no copy of the frame out) is measured beside it:
@@ -19,7 +18,6 @@ use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, 
 use std::hint::black_box;
 use tire_io::framer::Framer;
 use tire_io::node::Pacing;
-use tire_io::protocol::{FRAME_CRC, MAX_FRAME_LEN, frame_crc};
 use tire_io::sim::sensor_node;
 use tire_io::{Decoder, Encoder, EncoderConfig, Layout, RawSample, WheelPosition};
 use tire_sim::{Scenario, Simulator};
@@ -169,22 +167,9 @@ fn encode(c: &mut Criterion<ThreadCpuTime>) {
     group.finish();
 }
 
-fn crc(c: &mut Criterion<ThreadCpuTime>) {
-    let frame: Vec<u8> = (0..MAX_FRAME_LEN as u32)
-        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
-        .collect();
-    let mut group = c.benchmark_group("crc32c_full_frame");
-    group.throughput(Throughput::Bytes(frame.len() as u64));
-    group.bench_function("frame_crc", |b| b.iter(|| frame_crc(black_box(&frame))));
-    group.bench_function("software_slice16", |b| {
-        b.iter(|| FRAME_CRC.checksum(black_box(&frame)))
-    });
-    group.finish();
-}
-
 criterion_group! {
     name = benches;
     config = cpu_time::criterion();
-    targets = decode_stream, decode, crc, encode
+    targets = decode_stream, decode, encode
 }
 criterion_main!(benches);

@@ -1,6 +1,7 @@
-//! Synthetic in-tire radial signals with known edge times, built from edge shapes that
-//! tire-sim does not use (raised cosine, linear ramp, asymmetric raised cosine with Gaussian
-//! pulses), so the edge detector is not only tested on the simulator it was tuned on.
+//! Helpers shared by the tire-dsp tests: synthetic in-tire radial signals with known edge
+//! times, built from edge shapes that tire-sim does not use (raised cosine, linear ramp,
+//! asymmetric raised cosine with Gaussian pulses), so the edge detector is not only tested on
+//! the simulator it was tuned on; the exact smoother's outputs; the scipy oracle fixture.
 #![allow(dead_code)]
 
 /// Standard gravity, m/s².
@@ -299,4 +300,27 @@ pub fn exact_outputs(
         5 => run::<5>(w, xs, first_index),
         _ => unreachable!("MAX_INT_ORDER is 5"),
     }
+}
+
+/// The scipy oracle fixture (`tests/data/savgol_oracle.json`: savgol_coeffs and
+/// savgol_filter outputs for a random walk and for int16 counts).
+pub fn savgol_oracle() -> serde_json::Value {
+    serde_json::from_str(include_str!("../data/savgol_oracle.json"))
+        .expect("oracle fixture is valid JSON")
+}
+
+/// The fixture's int16 counts, and their largest magnitude (at least 1): the scale the
+/// tolerances on count inputs are relative to.
+pub fn oracle_counts(doc: &serde_json::Value) -> (Vec<i16>, f64) {
+    let counts: Vec<i16> = doc["counts"]
+        .as_array()
+        .expect("counts array")
+        .iter()
+        .map(|v| v.as_i64().expect("integer count") as i16)
+        .collect();
+    let scale = counts
+        .iter()
+        .map(|v| f64::from(v.unsigned_abs()))
+        .fold(1.0, f64::max);
+    (counts, scale)
 }

@@ -66,6 +66,34 @@ fn subscribers(
     (est, status, node)
 }
 
+/// Observes until the fake has finished streaming (at most 40 s), calling `each` after every
+/// poll with the number of statuses held before it, then `settle` longer for what is still in
+/// flight; returns the fake's result.
+fn observe_until_fake_done(
+    obs: &mut Observed,
+    est: &EstimateSubscriber,
+    status: &StatusSubscriber,
+    fake: &FakeBluez,
+    settle: Duration,
+    mut each: impl FnMut(&Observed, usize),
+) -> serde_json::Value {
+    let deadline = Instant::now() + Duration::from_secs(40);
+    let result = loop {
+        let before = obs.statuses.len();
+        obs.poll(est, status);
+        each(obs, before);
+        if let Some(r) = fake.wait_done(Duration::ZERO) {
+            break r;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the fake never finished streaming"
+        );
+    };
+    observe_until(obs, est, status, settle, |_| false);
+    result
+}
+
 /// Observes until `until` returns true or `timeout` passes.
 fn observe_until(
     obs: &mut Observed,
@@ -136,22 +164,14 @@ fn four_nodes_over_the_fake_bluez_give_the_same_estimates_as_the_same_frames_ove
     let cfg = config(dir.path(), &service, &sources);
     let daemon = daemon_on_bus(&cfg, &bus.address);
     let mut ble = Observed::default();
-    let result = {
-        let deadline = Instant::now() + Duration::from_secs(40);
-        loop {
-            ble.poll(&est, &status);
-            if let Some(r) = fake.wait_done(Duration::ZERO) {
-                break r;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "the fake never finished streaming"
-            );
-        }
-    };
-    observe_until(&mut ble, &est, &status, Duration::from_millis(500), |_| {
-        false
-    });
+    let result = observe_until_fake_done(
+        &mut ble,
+        &est,
+        &status,
+        &fake,
+        Duration::from_millis(500),
+        |_, _| (),
+    );
     let stderr = stop_daemon(daemon);
     let _ = fake.stop();
     eprintln!("{stderr}");
@@ -251,25 +271,17 @@ fn a_one_second_disconnect_is_a_measured_gap_with_stale_status_and_then_resumes(
     let daemon = daemon_on_bus(&cfg, &bus.address);
     let mut obs = Observed::default();
     let mut stamped: Vec<(u64, tire_daemon::DaemonStatus)> = Vec::new();
-    let result = {
-        let deadline = Instant::now() + Duration::from_secs(40);
-        loop {
-            let before = obs.statuses.len();
-            obs.poll(&est, &status);
+    let result = observe_until_fake_done(
+        &mut obs,
+        &est,
+        &status,
+        &fake,
+        Duration::from_millis(400),
+        |obs, before| {
             let now = tire_daemon::monotonic_ns();
             stamped.extend(obs.statuses[before..].iter().map(|s| (now, *s)));
-            if let Some(r) = fake.wait_done(Duration::ZERO) {
-                break r;
-            }
-            assert!(
-                Instant::now() < deadline,
-                "the fake never finished streaming"
-            );
-        }
-    };
-    observe_until(&mut obs, &est, &status, Duration::from_millis(400), |_| {
-        false
-    });
+        },
+    );
     let stderr = stop_daemon(daemon);
     let _ = fake.stop();
     eprintln!("{stderr}");
@@ -371,20 +383,14 @@ fn a_node_advertising_another_service_is_ignored() {
     );
     let daemon = daemon_on_bus(&cfg, &bus.address);
     let mut obs = Observed::default();
-    let deadline = Instant::now() + Duration::from_secs(40);
-    let result = loop {
-        obs.poll(&est, &status);
-        if let Some(r) = fake.wait_done(Duration::ZERO) {
-            break r;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "the fake never finished streaming"
-        );
-    };
-    observe_until(&mut obs, &est, &status, Duration::from_millis(300), |_| {
-        false
-    });
+    let result = observe_until_fake_done(
+        &mut obs,
+        &est,
+        &status,
+        &fake,
+        Duration::from_millis(300),
+        |_, _| (),
+    );
     let _ = stop_daemon(daemon);
     let _ = fake.stop();
     let (s, o) = (&result["nodes"][0], &result["nodes"][1]);
@@ -425,20 +431,14 @@ fn oversized_and_garbage_notifications_are_counted_and_never_stop_the_stream() {
     );
     let mut daemon = daemon_on_bus(&cfg, &bus.address);
     let mut obs = Observed::default();
-    let deadline = Instant::now() + Duration::from_secs(40);
-    let result = loop {
-        obs.poll(&est, &status);
-        if let Some(r) = fake.wait_done(Duration::ZERO) {
-            break r;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "the fake never finished streaming"
-        );
-    };
-    observe_until(&mut obs, &est, &status, Duration::from_millis(300), |_| {
-        false
-    });
+    let result = observe_until_fake_done(
+        &mut obs,
+        &est,
+        &status,
+        &fake,
+        Duration::from_millis(300),
+        |_, _| (),
+    );
     assert!(daemon.running(), "the daemon died");
     let stderr = stop_daemon(daemon);
     let _ = fake.stop();

@@ -1,6 +1,8 @@
 //! MCAP: record → replay gives back the same frames (bit for bit), the same feature records
 //! and estimates, with their log times; NaN/inf records are refused and counted.
 
+mod common;
+
 use tire_io::record::{Compression, Pace, RecordError, RecorderBuilder, Replay, ReplayItem};
 use tire_io::records::{EstimateRecord, FeatureRecord};
 use tire_io::{Encoder, EncoderConfig, Frame, RawSample, WheelPosition};
@@ -244,33 +246,14 @@ fn json_records_round_trip_every_float_bit_for_bit() {
 #[test]
 fn replay_refuses_records_that_overflow_to_infinity() {
     // Written by another tool: 1e39 is valid JSON but overflows f32 to infinity.
-    let mut out = std::io::Cursor::new(Vec::new());
-    {
-        let mut w = mcap::WriteOptions::new().create(&mut out).unwrap();
-        let schema = w
-            .add_schema(tire_io::records::FEATURES_SCHEMA_NAME, "jsonschema", b"{}")
-            .unwrap();
-        let ch = w
-            .add_channel(schema, "/tire/FL/features", "json", &Default::default())
-            .unwrap();
-        let good = serde_json::to_string(&features(0, 1)).unwrap();
-        let bad = good.replace("15.4", "1e39");
-        assert_ne!(good, bad);
-        for (i, data) in [&good, &bad, &good].iter().enumerate() {
-            w.write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id: ch,
-                    sequence: i as u32,
-                    log_time: i as u64,
-                    publish_time: i as u64,
-                },
-                data.as_bytes(),
-            )
-            .unwrap();
-        }
-        w.finish().unwrap();
-    }
-    let bytes = out.into_inner();
+    let good = serde_json::to_string(&features(0, 1)).unwrap();
+    let bad = good.replace("15.4", "1e39");
+    assert_ne!(good, bad);
+    let bytes = common::foreign_recording(
+        tire_io::records::FEATURES_SCHEMA_NAME,
+        "/tire/FL/features",
+        &[&good, &bad, &good],
+    );
     let mut replay = Replay::from_reader(std::io::Cursor::new(&bytes), bytes.len() as u64);
     let items: Vec<_> = replay.by_ref().collect();
     assert_eq!(items.len(), 3);

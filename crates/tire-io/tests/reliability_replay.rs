@@ -4,7 +4,8 @@
 //! (`1e39`) deserialises to ∞. Replay must reject such a record with an error (which the caller
 //! counts), and go on with the next message.
 
-use std::collections::BTreeMap;
+mod common;
+
 use std::io::Cursor;
 
 use tire_io::record::{Replay, ReplayItem};
@@ -41,29 +42,7 @@ fn recording(text: &str) -> Vec<u8> {
     let bad = serde_json::to_string(&record(0.25))
         .unwrap()
         .replace("0.25", text);
-    let mut out = Cursor::new(Vec::new());
-    let mut w = mcap::WriteOptions::new().create(&mut out).unwrap();
-    let schema = w
-        .add_schema(ESTIMATE_SCHEMA_NAME, "jsonschema", b"{}")
-        .unwrap();
-    let ch = w
-        .add_channel(schema, "/FL/estimate", "json", &BTreeMap::new())
-        .unwrap();
-    for (i, data) in [&good, &bad, &good].iter().enumerate() {
-        w.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: ch,
-                sequence: i as u32,
-                log_time: i as u64,
-                publish_time: i as u64,
-            },
-            data.as_bytes(),
-        )
-        .unwrap();
-    }
-    w.finish().unwrap();
-    drop(w);
-    out.into_inner()
+    common::foreign_recording(ESTIMATE_SCHEMA_NAME, "/FL/estimate", &[&good, &bad, &good])
 }
 
 /// Replays; returns (good records, errors).

@@ -16,6 +16,16 @@ use tire_sim::{PassTruth, Scenario, Simulator};
 
 const TIRE: &str = env!("CARGO_BIN_EXE_tire");
 
+/// Runs `cmd`, which must succeed (its stderr is the failure message).
+fn succeeds(cmd: &mut Command) {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
@@ -23,26 +33,21 @@ fn repo() -> PathBuf {
 /// Two wheels at 30 km/h, cement then fresh snow from 12 m, frames only.
 fn record(dir: &Path, name: &str, seed: u64) -> PathBuf {
     let path = dir.join(format!("{name}.mcap"));
-    let out = Command::new(TIRE)
-        .args([
-            "sim",
-            "--wheels",
-            "2",
-            "--speed-kmh",
-            "30",
-            "--duration-s",
-            "4",
-        ])
-        .args(["--road", "cement@0,fresh_snow@12", "--frames-only"])
-        .args(["--seed", &seed.to_string()])
-        .arg("--out")
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        Command::new(TIRE)
+            .args([
+                "sim",
+                "--wheels",
+                "2",
+                "--speed-kmh",
+                "30",
+                "--duration-s",
+                "4",
+            ])
+            .args(["--road", "cement@0,fresh_snow@12", "--frames-only"])
+            .args(["--seed", &seed.to_string()])
+            .arg("--out")
+            .arg(&path),
     );
     path
 }
@@ -254,22 +259,17 @@ fn one_label_file_can_name_several_recordings_and_the_library_counts_match() {
     }
     // The CLI writes the same rows.
     let csv = dir.path().join("ds.csv");
-    let out = Command::new(TIRE)
-        .arg("dataset")
-        .arg("--recording")
-        .arg(&a)
-        .arg("--recording")
-        .arg(&b)
-        .arg("--labels")
-        .arg(&labels)
-        .arg("--out")
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        Command::new(TIRE)
+            .arg("dataset")
+            .arg("--recording")
+            .arg(&a)
+            .arg("--recording")
+            .arg(&b)
+            .arg("--labels")
+            .arg(&labels)
+            .arg("--out")
+            .arg(&csv),
     );
     let read: Vec<DatasetRow> = dataset::read_csv(&csv).unwrap();
     assert_eq!(read.len(), rows.len());
@@ -461,22 +461,17 @@ fn rows_against_a_calibration_carry_its_reference_and_an_uncalibrated_wheel_is_n
     fr.save(&fr_path).unwrap();
 
     let csv = dir.path().join("ds.csv");
-    let out = Command::new(TIRE)
-        .arg("dataset")
-        .arg("--recording")
-        .arg(&mcap)
-        .arg("--labels")
-        .arg(&labels)
-        .args(["--calibration".as_ref(), fl_path.as_os_str()])
-        .args(["--calibration".as_ref(), fr_path.as_os_str()])
-        .arg("--out")
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeeds(
+        Command::new(TIRE)
+            .arg("dataset")
+            .arg("--recording")
+            .arg(&mcap)
+            .arg("--labels")
+            .arg(&labels)
+            .args(["--calibration".as_ref(), fl_path.as_os_str()])
+            .args(["--calibration".as_ref(), fr_path.as_os_str()])
+            .arg("--out")
+            .arg(&csv),
     );
     let rows = dataset::read_csv(&csv).unwrap();
     assert!(rows.iter().any(|r| r.wheel == "FL") && rows.iter().any(|r| r.wheel == "FR"));

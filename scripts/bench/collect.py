@@ -314,7 +314,7 @@ def main() -> int:
         "busy, until the pass in progress ends. The daemon's histograms start when the wait returns; the kernel's",
         "part is measured beside them (*kernel wait* rows), and a row adds the two.",
         "",
-        "`--read-budget-ms B` (TOML `read_budget_ms`) trades that latency for CPU: after a wait that saw input,",
+        "`--read-budget-ms B` (TOML `[input] read_budget_ms`) trades that latency for CPU: after a wait that saw input,",
         "the loop sleeps until B has passed since it returned, then reads everything that arrived meanwhile in one",
         "go, so it wakes at most 1000/B times a second while data flow. A byte can then wait up to B longer in the",
         "kernel before the daemon reads it; an estimate is published at most B later than without a budget",

@@ -484,14 +484,7 @@ impl Calibration {
     /// check still sees them.
     #[inline]
     pub fn relative(&self, f: &FeatureVector) -> FeatureVector {
-        let r = self.reference(f.speed_mps);
-        FeatureVector {
-            speed_mps: f.speed_mps,
-            strain_peak_ue: f.strain_peak_ue / r[0],
-            contact_length_m: f.contact_length_m / r[1],
-            accel_pp_mps2: f.accel_pp_mps2 / r[2],
-            sigma_mps2: f.sigma_mps2 / r[3],
-        }
+        relative_to(f, &self.reference(f.speed_mps))
     }
 
     /// True when every curve value is finite and every scale positive (what a loader checks).
@@ -502,6 +495,19 @@ impl Calibration {
                 && c.exponent.is_finite()
                 && c.residual_rms.is_finite()
         }) && self.speed_range_mps.iter().all(|v| v.is_finite())
+    }
+}
+
+/// `f` relative to the reference levels `r` (of `eps_peak`, `W`, `A_pp`, `sigma`, in that
+/// order): `V` unchanged, every other feature divided by its level.
+#[inline]
+pub fn relative_to(f: &FeatureVector, r: &[f32; REFERENCED]) -> FeatureVector {
+    FeatureVector {
+        speed_mps: f.speed_mps,
+        strain_peak_ue: f.strain_peak_ue / r[0],
+        contact_length_m: f.contact_length_m / r[1],
+        accel_pp_mps2: f.accel_pp_mps2 / r[2],
+        sigma_mps2: f.sigma_mps2 / r[3],
     }
 }
 

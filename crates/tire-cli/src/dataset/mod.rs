@@ -321,17 +321,8 @@ impl DatasetRow {
     /// The features the net is trained on: relative to the row's reference when it has one
     /// (V unchanged, the others divided by their reference level), else absolute.
     pub fn net_features(&self) -> FeatureVector {
-        match self.reference {
-            Some(r) => {
-                let f = self.features;
-                FeatureVector {
-                    speed_mps: f.speed_mps,
-                    strain_peak_ue: f.strain_peak_ue / r[0],
-                    contact_length_m: f.contact_length_m / r[1],
-                    accel_pp_mps2: f.accel_pp_mps2 / r[2],
-                    sigma_mps2: f.sigma_mps2 / r[3],
-                }
-            }
+        match &self.reference {
+            Some(r) => tire_nn::calibration::relative_to(&self.features, r),
             None => self.features,
         }
     }

@@ -11,7 +11,7 @@
 use std::io;
 use std::os::fd::{AsFd, BorrowedFd, OwnedFd};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rustix::event::epoll::{self, CreateFlags, Event, EventData, EventFlags};
 use rustix::event::{EventfdFlags, eventfd};
@@ -58,8 +58,8 @@ pub struct Poller {
     events: [Event; EVENTS],
     /// Shortest time between the returns of two waits that saw input (zero: none).
     read_budget: Duration,
-    /// When the last wait that saw input returned.
-    last_input: Option<Instant>,
+    /// When the last wait that saw input returned ([`crate::monotonic_ns`]).
+    last_input_ns: Option<u64>,
 }
 
 impl std::fmt::Debug for Poller {
@@ -86,7 +86,7 @@ impl Poller {
             waker: Waker { fd: Arc::new(fd) },
             events: [empty; EVENTS],
             read_budget: Duration::ZERO,
-            last_input: None,
+            last_input_ns: None,
         })
     }
 
@@ -123,8 +123,9 @@ impl Poller {
     /// returned ([`crate::monotonic_ns`]); returns `false` when a signal cut the wait short.
     /// Never allocates.
     pub fn wait(&mut self, mut timeout: Duration, mut ready: impl FnMut(Readiness, u64)) -> bool {
-        if let Some(last) = self.last_input {
-            let hold = self.read_budget.saturating_sub(last.elapsed()).min(timeout);
+        if let Some(last) = self.last_input_ns {
+            let since = Duration::from_nanos(crate::monotonic_ns().saturating_sub(last));
+            let hold = self.read_budget.saturating_sub(since).min(timeout);
             if !hold.is_zero() {
                 std::thread::sleep(hold);
                 timeout -= hold;
@@ -142,7 +143,7 @@ impl Poller {
         };
         let woke_ns = crate::monotonic_ns();
         if n > 0 && !self.read_budget.is_zero() {
-            self.last_input = Some(Instant::now());
+            self.last_input_ns = Some(woke_ns);
         }
         for e in &self.events[..n] {
             // The kernel's epoll_event is packed: copy the fields out before using them.
@@ -165,6 +166,7 @@ impl Poller {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::Instant;
 
     #[test]
     fn a_wake_from_another_thread_ends_the_wait_and_is_consumed() {

@@ -137,9 +137,11 @@ pub struct InputConfig {
 }
 
 impl InputConfig {
-    /// The read budget as a duration (zero for none).
+    /// The read budget as a duration (zero for none; validation keeps the value in range,
+    /// and an unvalidated NaN reads as none rather than panicking).
     pub fn read_budget(&self) -> std::time::Duration {
-        std::time::Duration::from_secs_f64(self.read_budget_ms.clamp(0.0, MAX_READ_BUDGET_MS) / 1e3)
+        let ms = self.read_budget_ms.clamp(0.0, MAX_READ_BUDGET_MS);
+        std::time::Duration::try_from_secs_f64(ms / 1e3).unwrap_or_default()
     }
 }
 

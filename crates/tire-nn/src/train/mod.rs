@@ -35,6 +35,7 @@ use crate::network::{ConfidenceModel, FeatureBounds, INPUTS, Network};
 pub use cross_validation::{CrossValidation, FeatureAblation, ablation, cross_validate};
 pub use metrics::{Evaluation, Metrics, Spread, evaluate, pearson, speed_bin_kmh};
 pub use optimiser::{EpochLoss, Fit};
+pub use parallel::parallel;
 pub use split::{Split, fold_assignment, group_fold_assignment, split_groups, split_indices};
 pub use timestamp::{rfc3339_utc, utc_timestamp};
 

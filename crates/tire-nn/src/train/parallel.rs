@@ -1,11 +1,8 @@
 //! Independent training jobs on scoped threads.
 
-/// Runs `jobs` closures on up to `threads` scoped threads; results in job order.
-pub(super) fn parallel<T: Send>(
-    jobs: usize,
-    threads: usize,
-    f: impl Fn(usize) -> T + Sync,
-) -> Vec<T> {
+/// Runs `jobs` closures on up to `threads` scoped threads; results in job order, whatever
+/// the thread count. A panicking job is re-raised on the caller's thread.
+pub fn parallel<T: Send>(jobs: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     let threads = threads.clamp(1, jobs.max(1));
     let next = std::sync::atomic::AtomicUsize::new(0);
     let mut results: Vec<Option<T>> = (0..jobs).map(|_| None).collect();

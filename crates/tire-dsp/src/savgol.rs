@@ -51,9 +51,11 @@ pub(crate) fn fit_weights<const N: usize>(
     slope: &mut [f64; N],
 ) {
     let m = (window / 2) as f64;
-    let mut prev = [0.0f64; N];
-    let mut cur = [0.0f64; N];
-    let mut next = [0.0f64; N];
+    // Three basis vectors q_{j−1}, q_j, q_{j+1}, rotated by reference each order (moving
+    // the arrays themselves cost more than the fit's arithmetic at the edge detector's widths).
+    let mut basis = [[0.0f64; N]; 3];
+    let [b0, b1, b2] = &mut basis;
+    let (mut prev, mut cur, mut next) = (b0, b1, b2);
     let q0 = 1.0 / libm::sqrt(window as f64);
     for v in cur.iter_mut().take(window) {
         *v = q0;
@@ -103,8 +105,7 @@ pub(crate) fn fit_weights<const N: usize>(
         d_prev = d_cur;
         d_cur = d_next;
         b_cur = b_next;
-        core::mem::swap(&mut prev, &mut cur);
-        core::mem::swap(&mut cur, &mut next);
+        (prev, cur, next) = (cur, next, prev);
     }
 }
 

@@ -75,6 +75,9 @@ pub struct EdgeDetector {
     /// The linear kernels of the wide radial derivative and of the strain edges.
     wide_slope: CachedSlope,
     strain_slope: CachedSlope,
+    /// A pass was emitted: the kernel caches fit the widths the next pass may need, one fit
+    /// per push between passes, so that no refit lands on the push completing a pass.
+    prefetch_due: bool,
 }
 
 impl EdgeDetector {
@@ -121,6 +124,7 @@ impl EdgeDetector {
             gains_period_s: f64::NAN,
             wide_slope: CachedSlope::new(1),
             strain_slope: CachedSlope::new(1),
+            prefetch_due: false,
         }
     }
 
@@ -198,6 +202,9 @@ impl EdgeDetector {
 
         match self.phase {
             Phase::Off => {
+                if self.prefetch_due {
+                    self.prefetch_due = self.prefetch_kernel();
+                }
                 if self.level - y > self.threshold() {
                     self.phase = Phase::In {
                         entry: index,
@@ -247,6 +254,15 @@ impl EdgeDetector {
                 self.advance_pass(hist, index)
             }
         }
+    }
+
+    /// One step of the kernel prefetch ([`CachedSlope::prefetch`]): at most one fit; false
+    /// when every cache holds the neighbours of its width.
+    fn prefetch_kernel(&mut self) -> bool {
+        self.wide_slope.prefetch()
+            || self.strain_slope.prefetch()
+            || self.entry_template.prefetch()
+            || self.exit_template.prefetch()
     }
 
     #[inline]
@@ -535,6 +551,7 @@ impl EdgeDetector {
                     Some((1.0 - PERIOD_GAIN_IMPLAUSIBLE) * est + PERIOD_GAIN_IMPLAUSIBLE * t);
             }
         }
+        self.prefetch_due = true;
         let dur = exit_pos - entry_pos;
         self.patch_est = Some(match self.patch_est {
             Some(p) => (1.0 - PATCH_GAIN) * p + PATCH_GAIN * dur,

@@ -26,13 +26,32 @@ pub(super) fn steepest<F: Fn(u64) -> f32>(
     line: &OddSlope,
     sign: f32,
 ) -> (f64, f32) {
+    let n = (hi - lo + 1) as usize;
+    // The scratch is zeroed on every call: sized to the span (a pass's span is usually a few
+    // hundred samples) rather than always the largest.
+    match n {
+        0..=256 => steepest_in::<F, 256>(x, lo, hi, line, sign),
+        257..=1024 => steepest_in::<F, 1024>(x, lo, hi, line, sign),
+        1025..=SLOPE_SCRATCH => steepest_in::<F, SLOPE_SCRATCH>(x, lo, hi, line, sign),
+        _ => {
+            let v = |c| sign * line.at(x, c) as f32;
+            let (pos, v) = steepest_of(&v, lo, hi, line.m, VERTEX_TOP);
+            (pos, sign * v)
+        }
+    }
+}
+
+/// [`steepest`] with the slopes kept in a scratch of `S ≥ hi − lo + 1` values.
+fn steepest_in<F: Fn(u64) -> f32, const S: usize>(
+    x: &F,
+    lo: u64,
+    hi: u64,
+    line: &OddSlope,
+    sign: f32,
+) -> (f64, f32) {
     let h = line.m;
     let n = (hi - lo + 1) as usize;
-    if n > SLOPE_SCRATCH {
-        let (pos, v) = steepest_of(&|c| sign * line.at(x, c) as f32, lo, hi, h, VERTEX_TOP);
-        return (pos, sign * v);
-    }
-    let mut slopes = [0.0f32; SLOPE_SCRATCH];
+    let mut slopes = [0.0f32; S];
     let w1 = line.w[1];
     let hf = h as f64;
     let (mut a, mut acc) = (0.0f64, 0.0f64);
@@ -205,34 +224,92 @@ impl OddSlope {
         hi: u64,
         sign: f64,
     ) -> f64 {
+        let mut slopes = [0.0f64; TEMPLATE_POINTS];
+        self.on_grid::<4, 4>(x, lo as usize, hi as usize, &mut slopes);
         let mut v = [0.0f32; TEMPLATE_POINTS];
-        for c in lo..=hi {
-            v[c as usize] = (sign * self.at_grid(x, c as usize)) as f32;
+        for c in lo as usize..=hi as usize {
+            v[c] = (sign * slopes[c]) as f32;
         }
         steepest_of(&|c| v[c as usize], lo, hi, self.m, LSQ_TOP).0
     }
 
-    /// [`at`](Self::at) on a template grid: slices instead of a closure, four partial sums
-    /// (the sum is latency-bound otherwise). `m ≤ c < TEMPLATE_POINTS − m` (the callers'
-    /// ranges keep `m + 2` points from either end).
-    #[inline]
-    pub(super) fn at_grid(&self, v: &[f32; TEMPLATE_POINTS], c: usize) -> f64 {
-        let m = self.m as usize;
-        let (right, left, w) = (&v[c + 1..=c + m], &v[c - m..c], &self.w[1..=m]);
-        let mut acc = [0.0f64; 4];
-        for (i, ((&wk, &r), &l)) in w.iter().zip(right).zip(left.iter().rev()).enumerate() {
-            acc[i % 4] += wk * (r - l) as f64;
+    /// The slope at every grid point `c` in `[lo, hi]` into `out[c]`, each summed over `k` in
+    /// `SUMS` partial sums (term `k` into sum `(k − 1) mod SUMS`, combined pairwise): 1 is the
+    /// single running sum of [`at`](Self::at), 4 four interleaved ones (a single sum is
+    /// latency-bound). Centres go `LANES` at a time, each lane doing exactly the operations of
+    /// its own centre in the same order, so the lanes' sums stay in vector registers and
+    /// nothing is reassociated: the per-pass template work is this loop. A range that does
+    /// not divide into blocks ends with a block shifted back onto centres already done (they
+    /// come out the same). `m ≤ lo ≤ hi < TEMPLATE_POINTS − m`.
+    pub(super) fn on_grid<const SUMS: usize, const LANES: usize>(
+        &self,
+        v: &[f32; TEMPLATE_POINTS],
+        lo: usize,
+        hi: usize,
+        out: &mut [f64; TEMPLATE_POINTS],
+    ) {
+        if hi + 1 - lo < LANES {
+            for (c, slot) in out.iter_mut().enumerate().take(hi + 1).skip(lo) {
+                *slot = self.on_block::<SUMS, 1>(v, c)[0];
+            }
+            return;
         }
-        (acc[0] + acc[1]) + (acc[2] + acc[3])
+        let mut c0 = lo;
+        loop {
+            let c = c0.min(hi + 1 - LANES);
+            out[c..c + LANES].copy_from_slice(&self.on_block::<SUMS, LANES>(v, c));
+            if c + LANES > hi {
+                return;
+            }
+            c0 += LANES;
+        }
+    }
+
+    /// The slopes at the `LANES` centres from `c0` (see [`on_grid`](Self::on_grid)).
+    #[inline(always)]
+    fn on_block<const SUMS: usize, const LANES: usize>(
+        &self,
+        v: &[f32; TEMPLATE_POINTS],
+        c0: usize,
+    ) -> [f64; LANES] {
+        let m = self.m as usize;
+        let mut acc = [[0.0f64; LANES]; SUMS];
+        let term = |acc: &mut [f64; LANES], k: usize| {
+            let wk = self.w[k];
+            let (right, left) = (&v[c0 + k..][..LANES], &v[c0 - k..][..LANES]);
+            for j in 0..LANES {
+                acc[j] += wk * (right[j] - left[j]) as f64;
+            }
+        };
+        let full = m / SUMS;
+        for q in 0..full {
+            for (s, a) in acc.iter_mut().enumerate() {
+                term(a, q * SUMS + s + 1);
+            }
+        }
+        for (s, a) in acc.iter_mut().enumerate().take(m % SUMS) {
+            term(a, full * SUMS + s + 1);
+        }
+        core::array::from_fn(|j| combine(acc.map(|a| a[j])))
     }
 
     /// Sub-sample extremum of this slope over `[lo, hi]` (see [`steepest`]), refined by a
-    /// 3-point parabola: for the quiet mean shape on its fine grid.
-    pub(super) fn steepest<F: Fn(u64) -> f32>(&self, x: &F, lo: u64, hi: u64, sign: f64) -> f64 {
+    /// 3-point parabola: for the quiet mean shape on its fine grid. `slopes` receives the
+    /// slope at every centre of the range (the values [`at`](Self::at) gives, bit for bit).
+    pub(super) fn steepest_grid(
+        &self,
+        x: &[f32; TEMPLATE_POINTS],
+        lo: u64,
+        hi: u64,
+        sign: f64,
+        slopes: &mut [f64; TEMPLATE_POINTS],
+    ) -> f64 {
+        let (lo, hi) = (lo as usize, hi as usize);
+        self.on_grid::<1, 8>(x, lo, hi, slopes);
         let mut best = lo;
         let mut best_v = f64::NEG_INFINITY;
-        for c in lo..=hi {
-            let v = sign * self.at(x, c);
+        for (c, &s) in slopes.iter().enumerate().take(hi + 1).skip(lo) {
+            let v = sign * s;
             if v > best_v {
                 best_v = v;
                 best = c;
@@ -240,8 +317,8 @@ impl OddSlope {
         }
         let mut pos = best as f64;
         if best > lo && best < hi {
-            let a = sign * self.at(x, best - 1);
-            let c = sign * self.at(x, best + 1);
+            let a = sign * slopes[best - 1];
+            let c = sign * slopes[best + 1];
             let den = a - 2.0 * best_v + c;
             if den < 0.0 {
                 pos += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
@@ -251,34 +328,90 @@ impl OddSlope {
     }
 }
 
-/// A slope kernel kept from one pass to the next and refitted only when the half-width it is
-/// asked for changes (the edge-timing widths follow the patch duration, which changes slowly).
+/// The partial sums of [`OddSlope::on_grid`] combined as the scalar forms combine them: one
+/// sum as it is, four as `(s₀ + s₁) + (s₂ + s₃)`, any other count in order.
+#[inline]
+fn combine<const SUMS: usize>(s: [f64; SUMS]) -> f64 {
+    match s.len() {
+        1 => s[0],
+        4 => (s[0] + s[1]) + (s[2] + s[3]),
+        _ => s.iter().fold(0.0, |a, b| a + b),
+    }
+}
+
+/// Slope kernels kept from one pass to the next and refitted only when a half-width they are
+/// asked for is not among the [`CACHED_KERNELS`] held. The edge-timing widths follow the patch
+/// duration and the measured edge width, which change slowly and drift by a grid point or a
+/// sample every few passes; a refit (about 1.5 µs at the quintic's widths) lands on the push
+/// that completes a pass, the costliest one. So [`prefetch`](Self::prefetch), called between
+/// passes, fits the neighbours of the width in use ahead of need.
 #[derive(Debug, Clone)]
 pub(super) struct CachedSlope {
     order: usize,
-    kernel: OddSlope,
+    kernels: [OddSlope; CACHED_KERNELS],
+    /// The kernel of the last [`get`](Self::get).
+    current: usize,
 }
+
+/// Kernels a [`CachedSlope`] keeps (about 1 KB each): the one in use, its two neighbours and
+/// one more.
+const CACHED_KERNELS: usize = 4;
 
 impl CachedSlope {
     /// A cache of fits of polynomial order `order`.
     pub(super) fn new(order: usize) -> Self {
         Self {
             order,
-            kernel: OddSlope::fit(0, order),
+            kernels: core::array::from_fn(|_| OddSlope::fit(0, order)),
+            current: 0,
         }
     }
 
     /// The kernel of half-width `m`.
     pub(super) fn get(&mut self, m: u64) -> &OddSlope {
-        if self.kernel.m != m.min(MAX_ODD_HALF as u64) {
-            self.kernel = OddSlope::fit(m, self.order);
+        let m = m.min(MAX_ODD_HALF as u64);
+        if self.kernels[self.current].m != m {
+            self.current = match self.slot_of(m) {
+                Some(i) => i,
+                None => self.fit_into_spare(m),
+            };
         }
-        &self.kernel
+        &self.kernels[self.current]
     }
 
     /// The kernel of the last [`get`](Self::get).
     pub(super) fn current(&self) -> &OddSlope {
-        &self.kernel
+        &self.kernels[self.current]
+    }
+
+    /// Fits one missing neighbour (half-width ± 1) of the kernel in use; false when both are
+    /// held already (nothing was done).
+    pub(super) fn prefetch(&mut self) -> bool {
+        let m = self.kernels[self.current].m;
+        let neighbours = [m.saturating_sub(1).max(1), (m + 1).min(MAX_ODD_HALF as u64)];
+        match neighbours.into_iter().find(|&n| self.slot_of(n).is_none()) {
+            Some(n) => {
+                self.fit_into_spare(n);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn slot_of(&self, m: u64) -> Option<usize> {
+        self.kernels.iter().position(|k| k.m == m)
+    }
+
+    /// Fits half-width `m` into the slot farthest in width from the kernel in use (never
+    /// that one) and returns the slot.
+    fn fit_into_spare(&mut self, m: u64) -> usize {
+        let in_use = self.kernels[self.current].m;
+        let spare = (0..CACHED_KERNELS)
+            .filter(|&i| i != self.current)
+            .max_by_key(|&i| self.kernels[i].m.abs_diff(in_use))
+            .unwrap_or(0);
+        self.kernels[spare] = OddSlope::fit(m, self.order);
+        spare
     }
 }
 
@@ -383,6 +516,65 @@ mod tests {
                 assert!(
                     (v - vd).abs() <= 1e-4 * vd.abs().max(1.0),
                     "h {h}: {v} vs {vd}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn grid_slopes_in_lanes_are_bit_identical_to_one_centre_at_a_time() {
+        let x = signal(1024);
+        let mut grid = [0.0f32; TEMPLATE_POINTS];
+        grid.copy_from_slice(&x[300..300 + TEMPLATE_POINTS]);
+        let f = |i: u64| grid[i as usize];
+        for m in [2u64, 3, 5, 16, 33, 64] {
+            let kernel = OddSlope::fit(m, 5);
+            let m_ = m as usize;
+            // Ranges shorter than a block, not a multiple of it, and the widest.
+            for (lo, hi) in [(m_ + 2, m_ + 4), (100, 117), (m_, TEMPLATE_POINTS - 1 - m_)] {
+                let mut one = [0.0f64; TEMPLATE_POINTS];
+                kernel.on_grid::<1, 8>(&grid, lo, hi, &mut one);
+                let mut four = [0.0f64; TEMPLATE_POINTS];
+                kernel.on_grid::<4, 4>(&grid, lo, hi, &mut four);
+                for c in lo..=hi {
+                    let direct = kernel.at(&f, c as u64);
+                    assert_eq!(one[c].to_bits(), direct.to_bits(), "m {m}, c {c}");
+                    // Four partial sums, term k into sum (k − 1) mod 4, written plainly.
+                    let mut acc = [0.0f64; 4];
+                    for k in 1..=m_ {
+                        acc[(k - 1) % 4] += kernel.w[k] * (grid[c + k] - grid[c - k]) as f64;
+                    }
+                    let want = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+                    assert_eq!(four[c].to_bits(), want.to_bits(), "m {m}, c {c}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_kernel_cache_gives_the_fit_of_the_width_asked_for() {
+        let mut cache = CachedSlope::new(5);
+        // More widths than it keeps, revisited out of order.
+        for m in [4u64, 9, 4, 12, 30, 9, 17, 4, 200] {
+            let want = OddSlope::fit(m, 5);
+            let got = cache.get(m);
+            assert_eq!(got.m, want.m);
+            assert!(
+                got.w
+                    .iter()
+                    .zip(&want.w)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+            assert_eq!(cache.current().m, want.m);
+            // Fitting the neighbours ahead changes neither the kernel in use nor what a later
+            // width gets.
+            while cache.prefetch() {}
+            assert_eq!(cache.current().m, want.m.min(MAX_ODD_HALF as u64));
+            for n in [want.m - 1, want.m + 1] {
+                let n = n.min(MAX_ODD_HALF as u64);
+                assert!(
+                    cache.kernels.iter().any(|k| k.m == n),
+                    "neighbour {n} of {m}"
                 );
             }
         }

@@ -12,7 +12,7 @@ use super::tuning::{
 use crate::history::History;
 
 /// What the mean shapes need to know of the pass being refined.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct PassScale {
     /// Pass duration (entry to exit), samples.
     pub patch: f64,
@@ -35,6 +35,10 @@ enum Locate {
     QuinticLsq { lo: u64, hi: u64 },
 }
 
+/// Longest span, samples, whose despiked values [`EdgeTemplate::add_pass`] computes once into
+/// a scratch array (8 KB on the stack): the template span of a 2 500-sample patch, fresh snow
+/// at about 5 km/h.
+const DESPIKED_SCRATCH: usize = 2048;
 /// Grid spacing of a template, patch durations.
 const GRID_STEP: f64 = 2.0 * TEMPLATE_HALF_SPAN / (TEMPLATE_POINTS - 1) as f64;
 /// Index of the template's centre point (the anchor).
@@ -107,6 +111,12 @@ impl EdgeTemplate {
         }
     }
 
+    /// Fits one kernel the next passes are likely to ask for ([`CachedSlope::prefetch`]);
+    /// false when there was none to fit.
+    pub(super) fn prefetch(&mut self) -> bool {
+        self.quintic.prefetch()
+    }
+
     /// Forgets the mean shape (a discontinuity); the carried offset prior is kept.
     pub(super) fn forget(&mut self) {
         self.count = 0;
@@ -177,11 +187,56 @@ impl EdgeTemplate {
         (lo, hi): (f64, f64),
         scale: f32,
     ) {
+        // The despiked samples the grid interpolates between, `lo` to `hi + 1`, computed once
+        // each rather than twice per grid point (a span longer than the scratch, below
+        // ~5 km/h, reads the history directly).
+        let n = (hi as u64 + 2 - lo as u64) as usize;
+        // The scratch is zeroed on every pass: sized to the span, not always the largest.
+        match n {
+            0..=512 => self.add_buffered::<H, 512>(hist, anchor, step, (lo, hi), scale),
+            513..=DESPIKED_SCRATCH => {
+                self.add_buffered::<H, DESPIKED_SCRATCH>(hist, anchor, step, (lo, hi), scale)
+            }
+            _ => self.accumulate(&|i| hist.raw_despiked(i), anchor, step, (lo, hi), scale),
+        }
+    }
+
+    /// [`add_pass`](Self::add_pass) through a scratch of `S` despiked samples, `S` at least
+    /// the span.
+    fn add_buffered<const H: usize, const S: usize>(
+        &mut self,
+        hist: &History<H>,
+        anchor: f64,
+        step: f64,
+        (lo, hi): (f64, f64),
+        scale: f32,
+    ) {
+        let base = lo as u64;
+        let n = (hi as u64 + 2 - base) as usize;
+        let mut despiked = [0.0f32; S];
+        for (j, v) in despiked[..n].iter_mut().enumerate() {
+            *v = hist.raw_despiked(base + j as u64);
+        }
+        let at = |i: u64| despiked[(i - base) as usize];
+        self.accumulate(&at, anchor, step, (lo, hi), scale);
+    }
+
+    /// [`add_pass`](Self::add_pass) on the despiked raw signal `despiked(i)`, held for every
+    /// `i` from `lo` to `hi + 1`.
+    fn accumulate<D: Fn(u64) -> f32>(
+        &mut self,
+        despiked: &D,
+        anchor: f64,
+        step: f64,
+        (lo, hi): (f64, f64),
+        scale: f32,
+    ) {
         let at = |t: f64| {
-            // t ≥ lo ≥ 2 here, so truncation is the floor (libm's floor was not inlined).
-            let i = t as u64;
+            // t ≥ lo ≥ 2 here, so truncation is the floor (libm's floor was not inlined); via
+            // i64, one instruction, where the saturating u64 conversion takes a dozen.
+            let i = t as i64 as u64;
             let f = (t - i as f64) as f32;
-            hist.raw_despiked(i) * (1.0 - f) + hist.raw_despiked(i + 1) * f
+            despiked(i) * (1.0 - f) + despiked(i + 1) * f
         };
         // Strain anchor: each grid point averages the samples of its own cell (points
         // `step / k` apart) instead of interpolating two, so at low speed, where the grid is
@@ -194,30 +249,33 @@ impl EdgeTemplate {
         };
         let sub = step / k as f64;
         let first_sub = -0.5 * (k - 1) as f64 * sub;
-        let sample = |t: f64| {
+        let centre = CENTRE as f64;
+        // The cell sums first (a gather, one point at a time), then the normalisation and the
+        // mean update as whole-grid loops of the same operations, which run in vector lanes.
+        for (g, one) in self.single.iter_mut().enumerate() {
+            let t = anchor + (g as f64 - centre) * step;
             let mut acc = 0.0f32;
             for j in 0..k {
                 acc += at((t + first_sub + j as f64 * sub).clamp(lo, hi));
             }
-            acc / (k as f32 * scale)
-        };
+            *one = acc;
+        }
+        let denom = k as f32 * scale;
+        for one in self.single.iter_mut() {
+            *one /= denom;
+        }
         let floor = if self.strain_anchor {
             1.0 / STRAIN_MEAN_PASSES as f32
         } else {
             TEMPLATE_MIN_WEIGHT
         };
         let alpha = (1.0 / (self.count + 1) as f32).max(floor);
-        let first = self.count == 0;
-        let centre = CENTRE as f64;
-        for (g, (v, one)) in self
-            .values
-            .iter_mut()
-            .zip(self.single.iter_mut())
-            .enumerate()
-        {
-            let x = sample(anchor + (g as f64 - centre) * step);
-            *one = x;
-            *v = if first { x } else { *v + alpha * (x - *v) };
+        if self.count == 0 {
+            self.values = self.single;
+        } else {
+            for (v, &x) in self.values.iter_mut().zip(&self.single) {
+                *v += alpha * (x - *v);
+            }
         }
         self.count = self.count.saturating_add(1);
     }
@@ -280,7 +338,9 @@ impl EdgeTemplate {
         let quintic = self.quintic.current();
         match locate {
             Locate::Linear { lo, hi } => steepest(&x, lo, hi, &self.fine_linear, sign).0,
-            Locate::Quintic { lo, hi } => quintic.steepest(&x, lo, hi, sign as f64),
+            Locate::Quintic { lo, hi } => {
+                quintic.steepest_grid(v, lo, hi, sign as f64, &mut [0.0; TEMPLATE_POINTS])
+            }
             Locate::QuinticLsq { lo, hi } => quintic.steepest_lsq(v, lo, hi, sign as f64),
         }
     }
@@ -289,19 +349,21 @@ impl EdgeTemplate {
     /// and smooths it over passes; the final derivative is matched to it.
     fn update_width(&mut self, reach: u64, sign: f32) {
         let vals = &self.values;
-        let x = |i: u64| vals[i as usize];
         let m0 = PROBE_HALF;
         let r0 = reach.min(CENTRE - m0 - 2);
         let (lo0, hi0) = (CENTRE - r0, CENTRE + r0);
-        let probe = &self.probe;
-        let u0 = libm::round(probe.steepest(&x, lo0, hi0, sign as f64)) as u64;
-        let peak = sign as f64 * probe.at(&x, u0);
+        let mut slopes = [0.0f64; TEMPLATE_POINTS];
+        let sign = sign as f64;
+        let u0 = libm::round(self.probe.steepest_grid(vals, lo0, hi0, sign, &mut slopes)) as u64;
+        // The probe's slopes over [lo0, hi0], as `probe.at` gives them.
+        let at = |c: u64| sign * slopes[c as usize];
+        let peak = at(u0);
         let mut l = u0;
-        while l > lo0 && sign as f64 * probe.at(&x, l - 1) > 0.5 * peak {
+        while l > lo0 && at(l - 1) > 0.5 * peak {
             l -= 1;
         }
         let mut r = u0;
-        while r < hi0 && sign as f64 * probe.at(&x, r + 1) > 0.5 * peak {
+        while r < hi0 && at(r + 1) > 0.5 * peak {
             r += 1;
         }
         let fwhm = (r - l + 1) as f64 * GRID_STEP;

@@ -17,11 +17,14 @@ enum Phase {
         entry: u64,
         min: f32,
     },
-    /// Patch left at `exit`; the edges are timed at `ready_at`.
+    /// Patch left at `exit`; the edges are timed at `ready_at`. The entry's samples are
+    /// usually all held when the patch is left, so its timing is done then (`early`), on a
+    /// push that has nothing else to do, not on the push that times the exit and corrects both.
     Tail {
         entry: u64,
         exit: u64,
         ready_at: u64,
+        early: Option<EntryTiming>,
     },
     /// Edges timed; the bias correction runs at `ready_at`.
     Timed {
@@ -232,10 +235,12 @@ impl EdgeDetector {
                         // its last slope needs `h + 1` more raw samples (median + derivative
                         // half-width; see `time_edges`).
                         let ready_at = index + pc / SEARCH_REACH_DIVISOR + 2 * h + 3;
+                        let early = self.time_entry(hist, entry, index);
                         self.phase = Phase::Tail {
                             entry,
                             exit: index,
                             ready_at,
+                            early,
                         };
                     } else {
                         self.phase = Phase::Off;
@@ -357,7 +362,8 @@ impl EdgeDetector {
                     entry,
                     exit,
                     ready_at,
-                } if index >= ready_at => match self.time_edges(hist, entry, exit) {
+                    early,
+                } if index >= ready_at => match self.time_edges(hist, entry, exit, early) {
                     Some(timed) => {
                         let ready_at = if self.config.bias_correction {
                             let span = TEMPLATE_HALF_SPAN * (timed.exit_pos - timed.entry_pos);
@@ -396,48 +402,101 @@ impl EdgeDetector {
         }
     }
 
-    /// Steepest fall and rise around the threshold crossings (stage 2 of the module doc).
+    /// The search ranges of a pass whose threshold crossings are `entry`, `exit`: the
+    /// derivative half-width and the entry and exit windows.
+    fn search(&self, entry: u64, exit: u64) -> Search {
+        let pc = exit - entry;
+        let h = self.edge_half_width(pc);
+        let reach = pc / SEARCH_REACH_DIVISOR + 2;
+        Search {
+            h,
+            entry: (entry.saturating_sub(reach + h), entry + reach),
+            exit: (exit.saturating_sub(reach), exit + reach + h),
+        }
+    }
+
+    /// The entry's timing (stage 2 on the entry alone, with the strain gate of the pass), if
+    /// every sample it reads is held; `None` otherwise (then [`time_edges`](Self::time_edges)
+    /// does it).
+    fn time_entry<const H: usize>(
+        &mut self,
+        hist: &History<H>,
+        entry: u64,
+        exit: u64,
+    ) -> Option<EntryTiming> {
+        let Search {
+            h,
+            entry: (e_lo, e_hi),
+            ..
+        } = self.search(entry, exit);
+        // The entry's radial slopes need h + 1 samples past `e_hi`, its strain slopes fewer.
+        if !hist.holds(e_lo.saturating_sub(2 * h + 2), e_hi + h + 2) || e_lo < 2 * h + 2 {
+            return None;
+        }
+        let despiked = |i: u64| hist.raw_despiked(i);
+        let line = self.wide_slope.get(h);
+        let (pos, slope) = steepest(&despiked, e_lo, e_hi, line, -1.0);
+        let mut timing = EntryTiming {
+            pos,
+            slope,
+            strain: None,
+        };
+        let pc = exit - entry;
+        if self.config.strain_edges && pc >= STRAIN_MIN_PATCH {
+            let fraction = self.config.window_fraction;
+            let gate = StrainGate::of(hist, entry, exit, h, fraction, &mut self.strain_slope);
+            let line = self.strain_slope.current();
+            // Strain rises into the patch (the flattened liner is in tension).
+            let edge = gate.edge(hist, pos, (e_lo, e_hi), h, line, 1.0);
+            timing.strain = Some((gate, edge));
+        }
+        Some(timing)
+    }
+
+    /// Steepest fall and rise around the threshold crossings (stage 2 of the module doc); the
+    /// entry's from `early` when [`time_entry`](Self::time_entry) could do it already.
     fn time_edges<const H: usize>(
         &mut self,
         hist: &History<H>,
         entry: u64,
         exit: u64,
+        early: Option<EntryTiming>,
     ) -> Option<TimedEdges> {
-        let pc = exit - entry;
-        let h = self.edge_half_width(pc);
-        let reach = pc / SEARCH_REACH_DIVISOR + 2;
-        let e_lo = entry.saturating_sub(reach + h);
-        let e_hi = entry + reach;
-        let x_lo = exit.saturating_sub(reach);
-        let x_hi = exit + reach + h;
+        let Search {
+            h,
+            entry: (e_lo, _),
+            exit: (x_lo, x_hi),
+        } = self.search(entry, exit);
         let h2 = 2 * h;
         // Slopes need h + 1 samples either side (median + derivative half-width); the older
         // side keeps a wider margin, it costs no latency.
         if !hist.holds(e_lo.saturating_sub(h2 + 2), x_hi + h + 2) || e_lo < h2 + 2 {
             return None;
         }
+        let entry_timing = match early {
+            Some(timing) => timing,
+            None => self.time_entry(hist, entry, exit)?,
+        };
         let despiked = |i: u64| hist.raw_despiked(i);
         let line = self.wide_slope.get(h);
-        let (entry_pos, entry_slope) = steepest(&despiked, e_lo, e_hi, line, -1.0);
         let (exit_pos, exit_slope) = steepest(&despiked, x_lo, x_hi, line, 1.0);
         let mut t = TimedEdges {
-            entry_pos,
+            entry_pos: entry_timing.pos,
             exit_pos,
-            entry_slope,
+            entry_slope: entry_timing.slope,
             exit_slope,
             h,
             entry_strain: false,
             exit_strain: false,
         };
-        if self.config.strain_edges && pc >= STRAIN_MIN_PATCH {
-            let fraction = self.config.window_fraction;
-            let gate = StrainGate::of(hist, entry, exit, h, fraction, &mut self.strain_slope);
+        if let Some((gate, entry_edge)) = entry_timing.strain {
+            // The gate left the strain derivative of this pass in the cache.
             let line = self.strain_slope.current();
-            // Strain rises into the patch (the flattened liner is in tension) and falls out.
-            if let Some(e) = gate.edge(hist, entry_pos, (e_lo, e_hi), h, line, 1.0) {
+            if let Some(e) = entry_edge {
                 t.entry_pos = e;
                 t.entry_strain = true;
             }
+            // Strain falls out of the patch.
             if let Some(x) = gate.edge(hist, exit_pos, (x_lo, x_hi), h, line, -1.0) {
                 t.exit_pos = x;
                 t.exit_strain = true;
@@ -575,6 +634,25 @@ impl EdgeDetector {
             period_plausible,
         }
     }
+}
+
+/// Search ranges of one pass (samples): the wide derivative's half-width and the windows the
+/// entry and exit are searched in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Search {
+    h: u64,
+    entry: (u64, u64),
+    exit: (u64, u64),
+}
+
+/// The entry's edge timing, done as soon as its samples are held.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct EntryTiming {
+    /// Wide-window steepest fall, samples, and its slope per sample.
+    pos: f64,
+    slope: f32,
+    /// The pass's strain gate and the strain edge at the entry, when strain edges are timed.
+    strain: Option<(StrainGate, Option<f64>)>,
 }
 
 /// Edge times of a pass in progress, samples.

@@ -9,7 +9,7 @@ use super::tuning::{
 use crate::history::History;
 
 /// What a strain edge must beat, for one pass.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct StrainGate {
     /// Smallest slope a strain edge may have, µε per sample.
     pub floor: f64,

@@ -177,14 +177,26 @@ impl OddSlope {
     fn fit(m: u64, order: usize) -> Self {
         let m = m.min(MAX_ODD_HALF as u64);
         let window = 2 * m as usize + 1;
-        let mut value = [0.0f64; FIT_POINTS];
-        let mut slope = [0.0f64; FIT_POINTS];
-        fit_weights(window, order.min(window - 1), &mut value, &mut slope);
+        let order = order.min(window - 1);
         let mut w = [0.0f64; MAX_ODD_HALF + 1];
-        for k in 1..=m as usize {
-            w[k] = slope[m as usize + k];
+        // The fit's scratch (five arrays of its capacity, zeroed) sized to the window: most
+        // kernels here are a few dozen samples wide.
+        match window {
+            0..=65 => Self::weights::<65>(window, order, &mut w),
+            66..=129 => Self::weights::<129>(window, order, &mut w),
+            _ => Self::weights::<FIT_POINTS>(window, order, &mut w),
         }
         Self { w, m }
+    }
+
+    /// The antisymmetric half `w[1..=m]` of the slope weights of a fit over `window = 2m + 1`
+    /// points, `N ≥ window`.
+    fn weights<const N: usize>(window: usize, order: usize, w: &mut [f64; MAX_ODD_HALF + 1]) {
+        let m = window / 2;
+        let mut value = [0.0f64; N];
+        let mut slope = [0.0f64; N];
+        fit_weights(window, order, &mut value, &mut slope);
+        w[1..=m].copy_from_slice(&slope[m + 1..=2 * m]);
     }
 
     /// Linear (= quadratic) fit over `c ± m`: `w_k = k / Σ_{j=−m..m} j²`.

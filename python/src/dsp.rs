@@ -130,11 +130,35 @@ fn savgol_coeffs<'py>(
 /// bits). It runs on the calling thread with the GIL released, so several arrays can be
 /// filtered from several Python threads at once.
 ///
+/// ``out``: a C-contiguous, writable float64 array of exactly the output's length to write
+/// into and return instead of a new array, as numpy's ``out=``. Filtering many arrays of one
+/// length into one buffer skips what fresh memory costs on first touch (the kernel's page
+/// faults, which at W = 51 take about as long as the filter itself).
+///
 /// Raises:
 ///     ConfigError: invalid window/order.
+///     ValueError: ``out`` of the wrong length, not C-contiguous, or not writable.
+///     TypeError: ``out`` not a float64 array.
 #[pyfunction]
-#[pyo3(signature = (x, window_length = 51, polyorder = 2))]
+#[pyo3(signature = (x, window_length = 51, polyorder = 2, *, out = None))]
 fn savgol<'py>(
+    py: Python<'py>,
+    x: &Bound<'py, PyAny>,
+    window_length: usize,
+    polyorder: usize,
+    out: Option<Bound<'py, PyArray1<f64>>>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    match out {
+        None => savgol_new(py, x, window_length, polyorder),
+        Some(out) => {
+            savgol_into(py, x, window_length, polyorder, &out)?;
+            Ok(out)
+        }
+    }
+}
+
+/// `savgol` into a fresh array.
+fn savgol_new<'py>(
     py: Python<'py>,
     x: &Bound<'py, PyAny>,
     window_length: usize,
@@ -164,6 +188,47 @@ fn savgol<'py>(
     // Float input (or an order/window outside the integer path): the direct form.
     let x: ArrayIn<'py> = x.extract()?;
     Ok(savgol_float(py, &x, &c, Kernel::best()))
+}
+
+/// `savgol` into the caller's `out` (checked: float64 by its type, then C-contiguous,
+/// writable, and of the output's length); the same values as [`savgol_new`], bit for bit.
+fn savgol_into<'py>(
+    py: Python<'py>,
+    x: &Bound<'py, PyAny>,
+    window_length: usize,
+    polyorder: usize,
+    out: &Bound<'py, PyArray1<f64>>,
+) -> PyResult<()> {
+    let bad_out = |why: String| pyo3::exceptions::PyValueError::new_err(format!("out: {why}"));
+    let c = coeffs(window_length, polyorder)?;
+    if !out.is_c_contiguous() {
+        return Err(bad_out("not C-contiguous".to_owned()));
+    }
+    let integer = x.cast::<PyArray1<i16>>().is_ok() || wide_counts(x).is_some();
+    if integer {
+        // The exact integer path makes its own result; it is copied into `out`.
+        let y = savgol_new(py, x, window_length, polyorder)?;
+        if y.len() != out.len() {
+            return Err(bad_out(format!(
+                "{} values, the output has {}",
+                out.len(),
+                y.len()
+            )));
+        }
+        return y.copy_to(out).map_err(|e| bad_out(e.to_string()));
+    }
+    let x: ArrayIn<'py> = x.extract()?;
+    let x = contiguous(&x);
+    let fir = SymmetricFir::savgol(c.smoothing(), c.order());
+    let mut guard = out
+        .try_readwrite()
+        .map_err(|e| bad_out(format!("not writable ({e})")))?;
+    let slot = guard
+        .as_slice_mut()
+        .map_err(|_| bad_out("not C-contiguous".to_owned()))?;
+    let kernel = Kernel::best();
+    py.detach(|| fir.apply_into(kernel, &x, slot))
+        .map_err(|n| bad_out(format!("{} values, the output has {n}", out.len())))
 }
 
 /// The float64 direct form of `savgol` with one kernel, the GIL released.

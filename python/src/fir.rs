@@ -140,8 +140,32 @@ impl SymmetricFir {
     /// `kernel` must be [`available`](Kernel::available); an unavailable one falls back to
     /// [`Kernel::Scalar`], which gives the same bits.
     pub fn apply(&self, kernel: Kernel, x: &[f64], y: &mut Vec<f64>) {
-        let n = (x.len() + 1).saturating_sub(self.window());
+        let n = self.outputs(x.len());
         y.reserve(n);
+        self.dispatch(kernel, x, n, y);
+    }
+
+    /// Outputs of the valid part for `len` input samples.
+    pub fn outputs(&self, len: usize) -> usize {
+        (len + 1).saturating_sub(self.window())
+    }
+
+    /// [`apply`](Self::apply) into `out`, which must hold exactly
+    /// [`outputs`](Self::outputs)`(x.len())` values (else `Err` with that count and nothing
+    /// written): a caller filtering many arrays of one length reuses one output buffer
+    /// instead of fresh memory, whose first touch (page faults) can cost more than the filter.
+    pub fn apply_into(&self, kernel: Kernel, x: &[f64], out: &mut [f64]) -> Result<(), usize> {
+        let n = self.outputs(x.len());
+        if out.len() != n {
+            return Err(n);
+        }
+        let mut sink = SliceSink { out, len: 0 };
+        self.dispatch(kernel, x, n, &mut sink);
+        debug_assert_eq!(sink.len, n);
+        Ok(())
+    }
+
+    fn dispatch<S: Sink>(&self, kernel: Kernel, x: &[f64], n: usize, y: &mut S) {
         if n == 0 {
             return;
         }
@@ -157,8 +181,8 @@ impl SymmetricFir {
                 unsafe { blocked_avx2(self, x, n, y) }
             }
             #[cfg(target_arch = "aarch64")]
-            Kernel::Neon => run::<32>(self, x, n, y),
-            _ => run::<1>(self, x, n, y),
+            Kernel::Neon => run::<32, S>(self, x, n, y),
+            _ => run::<1, S>(self, x, n, y),
         }
     }
 
@@ -176,27 +200,27 @@ impl SymmetricFir {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn blocked_avx2(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
+fn blocked_avx2<S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut S) {
     // 16 ymm registers: 32 outputs are 8 accumulators, which leaves registers for the
     // operands; measured faster than 16 (too few FMA chains) and 64 (spills).
-    run::<32>(fir, x, n, y);
+    run::<32, S>(fir, x, n, y);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-fn blocked_avx512(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
+fn blocked_avx512<S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut S) {
     // 32 zmm registers: 128 outputs are 16 accumulators; measured faster than 64 and 256.
-    run::<128>(fir, x, n, y);
+    run::<128, S>(fir, x, n, y);
 }
 
 /// All `n` outputs: super-blocks of `MOMENT_LANES × MOMENT_BLOCK` outputs by prefix moments
 /// where the weights allow it and the samples are finite, everything else by the FIR with
 /// `B` outputs per register block.
 #[inline(always)]
-fn run<const B: usize>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>) {
+fn run<const B: usize, S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut S) {
     let w = fir.window();
     let Some((a0, a2)) = fir.quadratic.filter(|_| w >= MOMENT_MIN_WINDOW) else {
-        return blocked::<B>(fir, x, 0, n, y);
+        return blocked::<B, S>(fir, x, 0, n, y);
     };
     let span = MOMENT_LANES * MOMENT_BLOCK;
     let mut sums = vec![[0.0f64; MOMENT_LANES]; 3 * (MOMENT_BLOCK + w)];
@@ -210,22 +234,22 @@ fn run<const B: usize>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut Vec<f64>
         {
             moments(a0, a2, w, inputs, y, &mut sums);
         } else {
-            blocked::<B>(fir, x, i, i + span, y);
+            blocked::<B, S>(fir, x, i, i + span, y);
         }
         i += span;
     }
-    blocked::<B>(fir, x, i, n, y);
+    blocked::<B, S>(fir, x, i, n, y);
 }
 
 /// `MOMENT_LANES` consecutive blocks of `MOMENT_BLOCK` outputs from `x` (their inputs), by
 /// block-local prefix sums; `sums` is scratch for the three running sums of every lane.
 #[inline(always)]
-fn moments(
+fn moments<S: Sink>(
     a0: f64,
     a2: f64,
     w: usize,
     x: &[f64],
-    y: &mut Vec<f64>,
+    y: &mut S,
     sums: &mut [[f64; MOMENT_LANES]],
 ) {
     const L: usize = MOMENT_BLOCK;
@@ -275,12 +299,12 @@ fn moments(
 /// Outputs `from..to`, `B` at a time held in one accumulator array across every tap, the
 /// rest one at a time; the same operations per output as [`SymmetricFir::one`].
 #[inline(always)]
-fn blocked<const B: usize>(
+fn blocked<const B: usize, S: Sink>(
     fir: &SymmetricFir,
     x: &[f64],
     from: usize,
     to: usize,
-    y: &mut Vec<f64>,
+    y: &mut S,
 ) {
     let n = to;
     let w = fir.window();
@@ -304,5 +328,43 @@ fn blocked<const B: usize>(
     }
     for i in i..n {
         y.push(fir.one(&x[i..]));
+    }
+}
+
+/// Where the kernels put their outputs, in order: a growing `Vec` or a caller's buffer.
+trait Sink {
+    /// Appends `v`.
+    fn extend_from_slice(&mut self, v: &[f64]);
+    /// Appends one value.
+    fn push(&mut self, v: f64);
+}
+
+impl Sink for Vec<f64> {
+    #[inline(always)]
+    fn extend_from_slice(&mut self, v: &[f64]) {
+        Vec::extend_from_slice(self, v);
+    }
+    #[inline(always)]
+    fn push(&mut self, v: f64) {
+        Vec::push(self, v);
+    }
+}
+
+/// A caller's buffer filled from the front; the kernels write exactly its length.
+struct SliceSink<'a> {
+    out: &'a mut [f64],
+    len: usize,
+}
+
+impl Sink for SliceSink<'_> {
+    #[inline(always)]
+    fn extend_from_slice(&mut self, v: &[f64]) {
+        self.out[self.len..self.len + v.len()].copy_from_slice(v);
+        self.len += v.len();
+    }
+    #[inline(always)]
+    fn push(&mut self, v: f64) {
+        self.out[self.len] = v;
+        self.len += 1;
     }
 }

@@ -129,3 +129,36 @@ def test_invalid_configuration_raises_config_error(window, order, kind):
             call()
         assert e.value.kind == kind
         assert isinstance(e.value, tf.TireFrictionError)
+
+
+@pytest.mark.parametrize("window,order", [(5, 2), (51, 2), (51, 4), (101, 2), (255, 3)])
+def test_out_gives_the_fresh_result_bit_for_bit_and_returns_out(window, order):
+    x = random_walk(5000)
+    fresh = tf.savgol(x, window, order)
+    # Reused for every call: stale contents must not leak into the result.
+    out = np.full(len(x) - window + 1, np.nan)
+    for _ in range(2):
+        got = tf.savgol(x, window, order, out=out)
+        assert got is out
+        np.testing.assert_array_equal(out, fresh)
+    # The exact integer path fills `out` too.
+    counts = (x * 50).astype(np.int16)
+    np.testing.assert_array_equal(tf.savgol(counts, window, order, out=out), tf.savgol(counts, window, order))
+
+
+def test_a_bad_out_is_refused_and_left_unwritten():
+    x = random_walk(400)
+    n = len(x) - 51 + 1
+    for bad in (np.zeros(n + 1), np.zeros(n - 1)):
+        with pytest.raises(ValueError, match="out: .*values, the output has"):
+            tf.savgol(x, 51, 2, out=bad)
+        assert not bad.any()
+    strided = np.zeros(2 * n)[::2]
+    with pytest.raises(ValueError, match="out: not C-contiguous"):
+        tf.savgol(x, 51, 2, out=strided)
+    frozen = np.zeros(n)
+    frozen.flags.writeable = False
+    with pytest.raises(ValueError, match="out: not writable"):
+        tf.savgol(x, 51, 2, out=frozen)
+    with pytest.raises(TypeError):
+        tf.savgol(x, 51, 2, out=np.zeros(n, dtype=np.float32))

@@ -262,6 +262,10 @@ def main() -> int:
                          f"{sg['ratio_scipy_over_tirefriction']:.1f}× ({sg['tirefriction_ns_per_sample']:.2f} vs {sg['scipy_ns_per_sample']:.2f} ns/sample{kernel}; "
                          f"max interior difference {sg['max_abs_diff_interior']:.1e}{rel}; "
                          f"{verdict(sg['ratio_scipy_over_tirefriction'] >= 10 and (sg.get('max_rel_diff_interior') or 0) <= 1e-9)})", py_cmd))
+            if "out_ratio_scipy_over_tirefriction" in sg:
+                rows.append((f"`tirefriction.savgol(..., out=buf)` (one output array reused by every call) vs `scipy.signal.savgol_filter` (a new array each call, it has no `out`), same loop, float64, W = 51, p = 2, {kmh[:2]} km/h minute", "≥ 10× faster, ≤ 1e-9 relative",
+                             f"{sg['out_ratio_scipy_over_tirefriction']:.1f}× ({sg['out_tirefriction_ns_per_sample']:.2f} vs {sg['scipy_ns_per_sample']:.2f} ns/sample, bit-identical to the fresh-array call; "
+                             f"{verdict(sg['out_ratio_scipy_over_tirefriction'] >= 10 and (sg.get('max_rel_diff_interior') or 0) <= 1e-9)})", py_cmd))
             rows.append((f"`tirefriction.savgol` on int16 ADXL372 counts (exact integer path) vs scipy on the same counts as float64, {kmh[:2]} km/h minute", "≥ 10× faster",
                          f"{sg['counts_ratio_scipy_over_tirefriction']:.1f}× ({sg['counts_tirefriction_ns_per_sample']:.2f} vs {sg['counts_scipy_ns_per_sample']:.2f} ns/sample, "
                          f"max interior difference {sg['counts_max_abs_diff_interior']:.1e} counts; "
@@ -362,6 +366,9 @@ def main() -> int:
         "  W − 1 edge samples, which scipy fits separately); agreement is the largest interior difference,",
         "  also as a fraction of the largest output. Its float64 kernel is the fastest this CPU runs",
         "  (AVX-512, AVX2 + FMA, NEON or scalar, all bit-identical), on the caller's thread: no threads.",
+        "  A fresh output array is new memory whose pages the kernel faults in on first write; at W = 51 that",
+        "  costs about as much as the filter, which is what the `out=` row (one buffer reused, as a caller",
+        "  filtering many arrays of one length would) takes away.",
         "  `Estimator.process` converts each sample and pushes it through `tire_nn::Estimator`; its time",
         "  is nearly all the Rust chain's.",
         "",

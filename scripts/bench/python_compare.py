@@ -218,10 +218,15 @@ def main() -> int:
         #    as float64, which is what a scipy user has to pass.
         counts = np.ascontiguousarray(run["accel_counts"][:, 2], dtype=np.int16)
         counts_f64 = counts.astype(np.float64)
-        t_tf, t_sp, t_tfi, t_spi = [], [], [], []
+        t_tf, t_sp, t_tfi, t_spi, t_out = [], [], [], [], []
+        # `out=`: one output buffer reused by every repeat (the fresh-array calls above pay
+        # the first touch of new memory; scipy's savgol_filter has no such parameter).
+        buf = np.empty(n - 50)
         for _ in range(args.repeats):
             dt, y_tf = timed(savgol, radial, 51, 2)
             t_tf.append(dt)
+            dt, y_out = timed(lambda a: savgol(a, 51, 2, out=buf), radial)
+            t_out.append(dt)
             dt, y_sp = timed(savgol_filter, radial, 51, 2)
             t_sp.append(dt)
             dt, yi_tf = timed(savgol, counts, 51, 2)
@@ -233,6 +238,8 @@ def main() -> int:
         agree_i = float(np.max(np.abs(yi_tf - yi_sp[m:n - m])))
         med_tf, med_sp = statistics.median(t_tf), statistics.median(t_sp)
         med_tfi, med_spi = statistics.median(t_tfi), statistics.median(t_spi)
+        med_out = statistics.median(t_out)
+        assert np.array_equal(y_out, y_tf), "savgol out= differs from the fresh result"
         result["savgol"][key] = {
             "samples": n,
             "kernel": _savgol_kernels()[0],
@@ -245,6 +252,8 @@ def main() -> int:
             "counts_scipy_ns_per_sample": med_spi / n,
             "counts_ratio_scipy_over_tirefriction": med_spi / med_tfi,
             "counts_max_abs_diff_interior": agree_i,
+            "out_tirefriction_ns_per_sample": med_out / n,
+            "out_ratio_scipy_over_tirefriction": med_sp / med_out,
         }
 
         # 1b. The other windows and orders `savgol` takes, float64, on the 20 km/h minute.

@@ -6,8 +6,13 @@
 //! every device that became readable meanwhile (see docs/performance.md, "The daemon's loop").
 //!
 //! A read budget ([`Poller::with_read_budget`]) trades latency for wake-ups: the loop then
-//! wakes at most once per budget, and a byte can wait that much longer in the kernel.
+//! wakes at most once per budget, and a byte can wait that much longer in the kernel. While
+//! every device has bytes at each wake-up (a budget longer than the nodes' frame period), the
+//! wait after the hold is skipped: asking epoll would cost a system call and a tty poll per
+//! device only to hear what the reads learn anyway (the serial inputs tell the poller what
+//! their reads found, [`Poller::note_read`]).
 
+use std::cell::Cell;
 use std::io;
 use std::os::fd::{AsFd, BorrowedFd, OwnedFd};
 use std::sync::Arc;
@@ -49,6 +54,18 @@ pub enum Readiness {
     },
     /// A source thread queued input.
     Woken,
+    /// The read budget has passed and every device read since the last report had bytes:
+    /// each open device is to be read (epoll was not asked; see [`Poller::note_read`]).
+    AllDevices,
+}
+
+/// What the reads of reported devices found since the last report.
+#[derive(Debug, Clone, Copy, Default)]
+struct ReadTally {
+    /// A read returned bytes.
+    bytes: bool,
+    /// A read found the device empty (or lost it).
+    empty: bool,
 }
 
 /// The epoll set of the processing loop.
@@ -60,6 +77,11 @@ pub struct Poller {
     read_budget: Duration,
     /// When the last wait that saw input returned ([`crate::monotonic_ns`]).
     last_input_ns: Option<u64>,
+    /// What the reads since the last report found (a `Cell`: the inputs note their reads
+    /// through the shared reference they are polled with).
+    reads: Cell<ReadTally>,
+    /// The last report was [`Readiness::AllDevices`].
+    swept: bool,
 }
 
 impl std::fmt::Debug for Poller {
@@ -87,6 +109,8 @@ impl Poller {
             events: [empty; EVENTS],
             read_budget: Duration::ZERO,
             last_input_ns: None,
+            reads: Cell::new(ReadTally::default()),
+            swept: false,
         })
     }
 
@@ -100,20 +124,36 @@ impl Poller {
         self
     }
 
+    /// Notes what a read of a device found: bytes (`true`) or nothing (`false`, also a lost
+    /// device). With a read budget, when every read since the last report found bytes, the
+    /// next wait reports [`Readiness::AllDevices`] once the budget has passed instead of
+    /// asking epoll; one empty read sends the next wait to epoll.
+    #[inline]
+    pub fn note_read(&self, found_bytes: bool) {
+        let mut t = self.reads.get();
+        if found_bytes {
+            t.bytes = true;
+        } else {
+            t.empty = true;
+        }
+        self.reads.set(t);
+    }
+
     /// A handle that wakes this poller.
     pub fn waker(&self) -> Waker {
         self.waker.clone()
     }
 
-    /// Watches `fd` for input under `token` (level-triggered: a device still holding bytes
-    /// after a read is reported again by the next wait). A closed descriptor leaves the set
-    /// by itself.
+    /// Watches `fd` for input under `token`, edge-triggered: a wait reports the device when
+    /// bytes arrive, and the caller reads until a read comes back short (bytes left behind
+    /// are not reported again). Level-triggered, every wait after a read would poll the
+    /// device once more only to find it empty. A closed descriptor leaves the set by itself.
     pub fn add(&self, fd: BorrowedFd<'_>, token: u64) -> io::Result<()> {
         epoll::add(
             &self.epoll,
             fd,
             EventData::new_u64(token),
-            EventFlags::IN | EventFlags::RDHUP,
+            EventFlags::IN | EventFlags::RDHUP | EventFlags::ET,
         )
         .map_err(io::Error::from)
     }
@@ -123,12 +163,28 @@ impl Poller {
     /// returned ([`crate::monotonic_ns`]); returns `false` when a signal cut the wait short.
     /// Never allocates.
     pub fn wait(&mut self, mut timeout: Duration, mut ready: impl FnMut(Readiness, u64)) -> bool {
+        let reads = self.reads.get();
+        if self.swept && reads.empty && !reads.bytes {
+            // The devices read after the last sweep were all empty: it saw no input.
+            self.last_input_ns = None;
+        }
         if let Some(last) = self.last_input_ns {
             let since = Duration::from_nanos(crate::monotonic_ns().saturating_sub(last));
-            let hold = self.read_budget.saturating_sub(since).min(timeout);
+            let remaining = self.read_budget.saturating_sub(since);
+            let hold = remaining.min(timeout);
             if !hold.is_zero() {
                 std::thread::sleep(hold);
                 timeout -= hold;
+            }
+            // A duty due before the budget ends the hold early; epoll then says what is there,
+            // so that wake-up reads it too.
+            if reads.bytes && !reads.empty && hold == remaining {
+                let now_ns = crate::monotonic_ns();
+                self.last_input_ns = Some(now_ns);
+                self.reads.take();
+                self.swept = true;
+                ready(Readiness::AllDevices, now_ns);
+                return true;
             }
         }
         let ts = rustix::time::Timespec {
@@ -142,8 +198,12 @@ impl Poller {
             Err(_) => return true,
         };
         let woke_ns = crate::monotonic_ns();
-        if n > 0 && !self.read_budget.is_zero() {
-            self.last_input_ns = Some(woke_ns);
+        if n > 0 {
+            self.reads.take();
+            self.swept = false;
+            if !self.read_budget.is_zero() {
+                self.last_input_ns = Some(woke_ns);
+            }
         }
         for e in &self.events[..n] {
             // The kernel's epoll_event is packed: copy the fields out before using them.
@@ -219,5 +279,111 @@ mod tests {
         assert!(p.wait(Duration::from_secs(5), |_, _| seen += 1));
         assert_eq!(seen, 1);
         assert!(t0.elapsed() < Duration::from_millis(500));
+    }
+
+    /// A readable descriptor standing in for a serial device: an eventfd holding a count.
+    fn device_with_bytes() -> OwnedFd {
+        let fd = eventfd(0, EventfdFlags::CLOEXEC | EventfdFlags::NONBLOCK).unwrap();
+        more_bytes(&fd);
+        fd
+    }
+
+    /// New input on a stand-in device (an edge for the edge-triggered set).
+    fn more_bytes(device: &OwnedFd) {
+        rustix::io::write(device, &1u64.to_ne_bytes()).unwrap();
+    }
+
+    #[test]
+    fn with_a_budget_reads_that_all_found_bytes_let_the_next_wait_report_every_device_without_epoll()
+     {
+        let budget = Duration::from_millis(30);
+        let mut p = Poller::new().unwrap().with_read_budget(budget);
+        let device = device_with_bytes();
+        p.add(device.as_fd(), 0).unwrap();
+        let mut seen = Vec::new();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(
+            seen,
+            [Readiness::Device {
+                token: 0,
+                hangup: false
+            }]
+        );
+        let first = Instant::now();
+        p.note_read(true);
+        seen.clear();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(seen, [Readiness::AllDevices]);
+        assert!(first.elapsed() >= budget, "after {:?}", first.elapsed());
+
+        // A duty due before the budget ends the hold early: epoll says what is there.
+        p.note_read(true);
+        more_bytes(&device);
+        seen.clear();
+        assert!(p.wait(Duration::from_millis(1), |r, _| seen.push(r)));
+        assert_eq!(
+            seen,
+            [Readiness::Device {
+                token: 0,
+                hangup: false
+            }]
+        );
+    }
+
+    #[test]
+    fn one_empty_read_sends_the_next_wait_to_epoll_and_a_sweep_that_found_nothing_holds_nothing() {
+        let budget = Duration::from_millis(30);
+        let mut p = Poller::new().unwrap().with_read_budget(budget);
+        let device = device_with_bytes();
+        p.add(device.as_fd(), 0).unwrap();
+        let mut seen = Vec::new();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        p.note_read(true);
+        p.note_read(false);
+        more_bytes(&device);
+        seen.clear();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(
+            seen,
+            [Readiness::Device {
+                token: 0,
+                hangup: false
+            }],
+            "epoll answered"
+        );
+
+        p.note_read(true);
+        seen.clear();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(seen, [Readiness::AllDevices]);
+        // Every read after the sweep was empty: the next wait asks epoll at once.
+        let mut counter = [0u8; 8];
+        rustix::io::read(&device, &mut counter).unwrap();
+        p.note_read(false);
+        seen.clear();
+        let t0 = Instant::now();
+        assert!(p.wait(Duration::from_millis(1), |r, _| seen.push(r)));
+        assert!(seen.is_empty());
+        assert!(t0.elapsed() < budget, "held {:?}", t0.elapsed());
+    }
+
+    #[test]
+    fn a_device_is_reported_when_bytes_arrive_not_again_for_bytes_left_unread() {
+        let mut p = Poller::new().unwrap();
+        let device = device_with_bytes();
+        p.add(device.as_fd(), 7).unwrap();
+        let reported = [Readiness::Device {
+            token: 7,
+            hangup: false,
+        }];
+        let mut seen = Vec::new();
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(seen, reported);
+        seen.clear();
+        assert!(p.wait(Duration::from_millis(20), |r, _| seen.push(r)));
+        assert!(seen.is_empty(), "the unread count was reported once");
+        more_bytes(&device);
+        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        assert_eq!(seen, reported);
     }
 }

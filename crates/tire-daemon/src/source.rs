@@ -191,7 +191,9 @@ impl SerialInput {
         if !self.readable {
             return None;
         }
-        match self.device.read(&mut self.buf) {
+        let read = self.device.read(&mut self.buf);
+        poller.note_read(matches!(read, DeviceRead::Data(_)));
+        match read {
             DeviceRead::Data(n) => {
                 // A short read emptied the kernel's buffer; a full one may have left more,
                 // which the next pass reads without waiting.

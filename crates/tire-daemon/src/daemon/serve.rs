@@ -92,13 +92,22 @@ impl Daemon {
                 self.schedule.sleep_for(now_ns, reopen)
             };
             let inputs = &mut self.inputs;
-            let uninterrupted = self.poller.wait(sleep, |readiness, woke_ns| {
-                if let Readiness::Device { token, hangup } = readiness
-                    && let Some(input) = inputs.get_mut(token as usize)
-                {
-                    input.mark_ready(token, hangup, woke_ns);
-                }
-            });
+            let uninterrupted = self
+                .poller
+                .wait(sleep, |readiness, woke_ns| match readiness {
+                    Readiness::Device { token, hangup } => {
+                        if let Some(input) = inputs.get_mut(token as usize) {
+                            input.mark_ready(token, hangup, woke_ns);
+                        }
+                    }
+                    // A wheel's token is its slot.
+                    Readiness::AllDevices => {
+                        for (slot, input) in inputs.iter_mut().enumerate() {
+                            input.mark_ready(slot as u64, false, woke_ns);
+                        }
+                    }
+                    Readiness::Woken => {}
+                });
             // iceoryx2 records SIGINT/SIGTERM; a signal also cuts the wait short. Reading the
             // flag costs a system call, so it is read on a signal and every IDLE_WAKE.
             let now_ns = sys::monotonic_ns();

@@ -42,7 +42,8 @@ use serve::Schedule;
 use sinks::Sinks;
 
 /// Longest the loop sleeps without input: bounds how late a stale wheel, a status period,
-/// the watchdog or a termination signal is noticed when no data wake it.
+/// the watchdog or a termination signal is noticed when no data wake it. A longer read
+/// budget takes its place (see `Schedule::new`).
 pub const IDLE_WAKE: Duration = Duration::from_millis(5);
 /// Inputs taken from one wheel per loop pass, so a flooding wheel cannot starve the others.
 const MAX_INPUTS_PER_WHEEL: usize = 8;

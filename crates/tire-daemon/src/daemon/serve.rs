@@ -24,16 +24,24 @@ pub(super) struct Schedule {
     next_watchdog_ns: u64,
     /// Termination requests are read from iceoryx2 at least this often.
     next_signal_check_ns: u64,
+    /// Longest sleep without a timed duty: [`IDLE_WAKE`], or the read budget when longer.
+    idle_wake_ns: u64,
 }
 
 impl Schedule {
     /// The duties of a loop starting at `start_ns`: the first status and keep-alive at once,
     /// the deadline `duration` later, keep-alives at half systemd's watchdog period.
+    ///
+    /// A read budget longer than [`IDLE_WAKE`] lengthens the idle sleep to the budget: the
+    /// poller's hold would otherwise end at every IDLE_WAKE and the loop would wake
+    /// 1000/IDLE_WAKE_ms times a second whatever the budget. A stale wheel is then noticed up
+    /// to the budget late, as a byte is read up to the budget late.
     pub(super) fn new(
         start_ns: u64,
         duration: Option<Duration>,
         status_period_ms: u64,
         notifier: Option<&notify::Notifier>,
+        read_budget: Duration,
     ) -> Self {
         Self {
             start_ns,
@@ -45,13 +53,15 @@ impl Schedule {
                 .map(|p| p.as_nanos() as u64 / 2),
             next_watchdog_ns: start_ns,
             next_signal_check_ns: start_ns,
+            idle_wake_ns: IDLE_WAKE.max(read_budget).as_nanos() as u64,
         }
     }
 
     /// How long the loop may sleep at `now_ns`: until the next timed duty, at most
-    /// [`IDLE_WAKE`], and never past a serial device's next reopen attempt (`reopen`).
+    /// [`IDLE_WAKE`] (or the longer read budget), and never past a serial device's next
+    /// reopen attempt (`reopen`).
     fn sleep_for(&self, now_ns: u64, reopen: Option<std::time::Instant>) -> Duration {
-        let mut due_ns = now_ns.saturating_add(IDLE_WAKE.as_nanos() as u64);
+        let mut due_ns = now_ns.saturating_add(self.idle_wake_ns);
         due_ns = due_ns.min(self.next_status_ns.max(now_ns));
         if self.watchdog_ns.is_some() {
             due_ns = due_ns.min(self.next_watchdog_ns.max(now_ns));
@@ -288,5 +298,22 @@ fn process_guarded(wheel: &mut WheelProcessor, data: Data<'_>, sinks: &mut Sinks
             wheel.index(),
             wheel.counters().faults
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_idle_sleep_lasts_idle_wake_or_a_longer_read_budget() {
+        let sleep = |budget| {
+            let mut s = Schedule::new(0, None, 1000, None, budget);
+            s.next_status_ns = u64::MAX;
+            s.sleep_for(1, None)
+        };
+        assert_eq!(sleep(Duration::ZERO), IDLE_WAKE);
+        assert_eq!(sleep(Duration::from_millis(2)), IDLE_WAKE);
+        assert_eq!(sleep(Duration::from_millis(10)), Duration::from_millis(10));
     }
 }

@@ -130,6 +130,7 @@ impl Daemon {
             options.duration,
             config.publish.status_period_ms,
             notifier.as_ref(),
+            config.input.read_budget(),
         );
         Ok(Self {
             latency_report: options.latency_report.clone(),

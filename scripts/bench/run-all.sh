@@ -4,7 +4,8 @@
 #   scripts/bench/run-all.sh            # all sections, about 15–35 min on a 2-core box (build included)
 #
 # Sections: criterion benches (benches/stages.rs, benches/chain.rs), the cross-process
-# latency pair (synthetic and pipeline), the daemon under load (60 s, normal and --realtime),
+# latency pair (synthetic and pipeline), the daemon under load (60 s, normal, --realtime and
+# two read budgets),
 # the Python comparison.
 # Raw results go to $RESULTS (default $CARGO_TARGET_DIR/bench-results); collect.py turns
 # them into docs/performance.md. All signals are simulated (tire-sim).
@@ -64,13 +65,15 @@ latency_pair synthetic publish_to_receive synthetic --count 10000 --interval-us 
 echo "== latency: daemon per-wheel path at sensor pace" >&2
 latency_pair pipeline last_sample_to_receive pipeline --wheels 4 --speed-kmh 50 --duration-s 30
 
-echo "== daemon under load (60 s, then 60 s with --realtime, then 60 s with a 5 ms read budget)" >&2
+echo "== daemon under load (60 s, then 60 s with --realtime, then 60 s each with a 5 and a 10 ms read budget)" >&2
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --out "$RESULTS/daemon_load.json"
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --realtime --out "$RESULTS/daemon_load_realtime.json"
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --read-budget-ms 5 --out "$RESULTS/daemon_load_budget.json"
+"$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
+  --read-budget-ms 10 --out "$RESULTS/daemon_load_budget_10ms.json"
 
 echo "== python comparison" >&2
 # The package under test is this tree's: (re)install it into the venv first.

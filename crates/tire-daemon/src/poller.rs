@@ -293,97 +293,74 @@ mod tests {
         rustix::io::write(device, &1u64.to_ne_bytes()).unwrap();
     }
 
+    /// A poller with `budget` watching a stand-in device (token 0) that holds bytes.
+    fn budgeted_with_a_device(budget: Duration) -> (Poller, OwnedFd) {
+        let p = Poller::new().unwrap().with_read_budget(budget);
+        let device = device_with_bytes();
+        p.add(device.as_fd(), 0).unwrap();
+        (p, device)
+    }
+
+    /// What one wait of at most `timeout` reported.
+    fn reports(p: &mut Poller, timeout: Duration) -> Vec<Readiness> {
+        let mut seen = Vec::new();
+        assert!(p.wait(timeout, |r, _| seen.push(r)));
+        seen
+    }
+
+    const DEVICE_0: Readiness = Readiness::Device {
+        token: 0,
+        hangup: false,
+    };
+    const LONG: Duration = Duration::from_secs(5);
+
     #[test]
     fn with_a_budget_reads_that_all_found_bytes_let_the_next_wait_report_every_device_without_epoll()
      {
         let budget = Duration::from_millis(30);
-        let mut p = Poller::new().unwrap().with_read_budget(budget);
-        let device = device_with_bytes();
-        p.add(device.as_fd(), 0).unwrap();
-        let mut seen = Vec::new();
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
-        assert_eq!(
-            seen,
-            [Readiness::Device {
-                token: 0,
-                hangup: false
-            }]
-        );
+        let (mut p, device) = budgeted_with_a_device(budget);
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0]);
         let first = Instant::now();
         p.note_read(true);
-        seen.clear();
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
-        assert_eq!(seen, [Readiness::AllDevices]);
+        assert_eq!(reports(&mut p, LONG), [Readiness::AllDevices]);
         assert!(first.elapsed() >= budget, "after {:?}", first.elapsed());
 
         // A duty due before the budget ends the hold early: epoll says what is there.
         p.note_read(true);
         more_bytes(&device);
-        seen.clear();
-        assert!(p.wait(Duration::from_millis(1), |r, _| seen.push(r)));
-        assert_eq!(
-            seen,
-            [Readiness::Device {
-                token: 0,
-                hangup: false
-            }]
-        );
+        assert_eq!(reports(&mut p, Duration::from_millis(1)), [DEVICE_0]);
     }
 
     #[test]
     fn one_empty_read_sends_the_next_wait_to_epoll_and_a_sweep_that_found_nothing_holds_nothing() {
         let budget = Duration::from_millis(30);
-        let mut p = Poller::new().unwrap().with_read_budget(budget);
-        let device = device_with_bytes();
-        p.add(device.as_fd(), 0).unwrap();
-        let mut seen = Vec::new();
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
+        let (mut p, device) = budgeted_with_a_device(budget);
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0]);
         p.note_read(true);
         p.note_read(false);
         more_bytes(&device);
-        seen.clear();
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
-        assert_eq!(
-            seen,
-            [Readiness::Device {
-                token: 0,
-                hangup: false
-            }],
-            "epoll answered"
-        );
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0], "epoll answered");
 
         p.note_read(true);
-        seen.clear();
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
-        assert_eq!(seen, [Readiness::AllDevices]);
+        assert_eq!(reports(&mut p, LONG), [Readiness::AllDevices]);
         // Every read after the sweep was empty: the next wait asks epoll at once.
         let mut counter = [0u8; 8];
         rustix::io::read(&device, &mut counter).unwrap();
         p.note_read(false);
-        seen.clear();
         let t0 = Instant::now();
-        assert!(p.wait(Duration::from_millis(1), |r, _| seen.push(r)));
-        assert!(seen.is_empty());
+        assert!(reports(&mut p, Duration::from_millis(1)).is_empty());
         assert!(t0.elapsed() < budget, "held {:?}", t0.elapsed());
     }
 
     #[test]
     fn a_device_is_reported_when_bytes_arrive_not_again_for_bytes_left_unread() {
-        let mut p = Poller::new().unwrap();
-        let device = device_with_bytes();
-        p.add(device.as_fd(), 7).unwrap();
-        let reported = [Readiness::Device {
-            token: 7,
-            hangup: false,
-        }];
-        let mut seen = Vec::new();
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
-        assert_eq!(seen, reported);
-        seen.clear();
-        assert!(p.wait(Duration::from_millis(20), |r, _| seen.push(r)));
-        assert!(seen.is_empty(), "the unread count was reported once");
+        let (mut p, device) = budgeted_with_a_device(Duration::ZERO);
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0]);
+        assert!(
+            reports(&mut p, Duration::from_millis(20)).is_empty(),
+            "the unread count was reported once"
+        );
         more_bytes(&device);
-        assert!(p.wait(Duration::from_secs(5), |r, _| seen.push(r)));
-        assert_eq!(seen, reported);
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0]);
     }
 }

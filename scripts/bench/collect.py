@@ -3,7 +3,7 @@
 
 Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
 latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
-daemon_load_realtime.json, daemon_load_budget.json,
+daemon_load_realtime.json, daemon_load_budget.json, daemon_load_budget_10ms.json,
 python_compare.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
 """
@@ -60,6 +60,7 @@ def main() -> int:
     load_ = load(os.path.join(res_dir, "daemon_load.json"))
     load_rt = load(os.path.join(res_dir, "daemon_load_realtime.json"))
     load_budget = load(os.path.join(res_dir, "daemon_load_budget.json"))
+    load_budget_10 = load(os.path.join(res_dir, "daemon_load_budget_10ms.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
 
     crit_cmd = "`cargo bench -p tire-friction --bench {b} -- --warm-up-time 1 --measurement-time 2`"
@@ -206,9 +207,11 @@ def main() -> int:
                      "< 1 % / — / ≤ 16 MiB",
                      f"{cpu:.2f} % / {load_rt.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB "
                      f"({verdict(cpu < 1.0 and hwm <= 16)})", rt_cmd))
-    budget_cmd = "`scripts/bench/daemon_load.py --read-budget-ms 5` (4 × `--serial` pty, 60 s)"
-    if load_budget:
-        b = load_budget
+    for b, ms_flag in ((load_budget, 5), (load_budget_10, 10)):
+        budget_cmd = f"`scripts/bench/daemon_load.py --read-budget-ms {ms_flag}` (4 × `--serial` pty, 60 s)"
+        if not b:
+            rows.append((f"tire-daemon with a {ms_flag} ms read budget: CPU / wake-ups / peak RSS", "< 1 % / — / ≤ 16 MiB", "missing", budget_cmd))
+            continue
         cpu, hwm, ms = b["cpu_percent_of_one_core"], b["vm_hwm_kib"] / 1024, b["read_budget_ms"]
         t = b["daemon_latency"]["receive_to_publish"]
         rows.append((f"tire-daemon with `--read-budget-ms {ms:g}` (reads batched, at most one wake-up per {ms:g} ms while data flows): CPU / wake-ups / peak RSS",
@@ -219,8 +222,6 @@ def main() -> int:
                      "—",
                      f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])}, + up to {ms:g} ms in the kernel (the price of the batching; the tail goal is measured without a budget)",
                      budget_cmd + " → `tire-daemon --latency-report`"))
-    else:
-        rows.append(("tire-daemon with a read budget: CPU / wake-ups / peak RSS", "< 1 % / — / ≤ 16 MiB", "missing", budget_cmd))
     for run, cmd, goal_us, label in ((load_, load_cmd, 100, "normal scheduling"),
                                      (load_rt, rt_cmd, 50, "--realtime")):
         if not run:
@@ -309,8 +310,9 @@ def main() -> int:
         "",
         "One thread reads every serial device and runs every wheel's chain: `tire_daemon::poller` holds the open",
         "ttys (opened non-blocking by `tire_io::serial::SerialDevice`) and an eventfd for the replay and BLE",
-        "threads in one epoll set; the loop sleeps in `epoll_wait` until a device is readable, reads each readable",
-        "one once (up to 4 KiB), decodes, runs the chain and publishes, and sleeps again. There is no reader",
+        "threads in one epoll set (edge-triggered); the loop sleeps in `epoll_wait` until a device is readable,",
+        "reads each readable one (4 KiB at a time, until a read comes back short), decodes, runs the chain and",
+        "publishes, and sleeps again. There is no reader",
         "thread and no queue between reading and processing; by default no batching either: wake-ups follow the",
         "data, and devices that became readable together (the four nodes send on one schedule) are served by one",
         "wake-up. A byte therefore waits in the kernel from its arrival until the loop's wait returns (the pty's or",
@@ -320,10 +322,13 @@ def main() -> int:
         "",
         "`--read-budget-ms B` (TOML `[input] read_budget_ms`) trades that latency for CPU: after a wait that saw input,",
         "the loop sleeps until B has passed since it returned, then reads everything that arrived meanwhile in one",
-        "go, so it wakes at most 1000/B times a second while data flow. A byte can then wait up to B longer in the",
+        "go, so it wakes at most 1000/B times a second while data flow. While every device had bytes at the last",
+        "wake-up, the loop reads them all after the hold without asking epoll (one empty read sends the next wait",
+        "back to epoll), and a budget above the 5 ms idle wake-up also lengthens the idle sleep, so a stale wheel",
+        "is noticed up to B late. A byte can then wait up to B longer in the",
         "kernel before the daemon reads it; an estimate is published at most B later than without a budget",
-        "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows measure it; the tail goals are measured",
-        "without one.",
+        "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows (5 and 10 ms) measure it; the tail goals",
+        "are measured without one.",
         "",
         "## What each figure measures",
         "",

@@ -31,6 +31,14 @@ enum Phase {
         timed: TimedEdges,
         ready_at: u64,
     },
+    /// The exit corrected (`exit`), the entry's correction left to the next push, with the
+    /// scale `pass` taken when the correction became due: the two corrections are the
+    /// costliest steps of a pass, and no single push need carry both.
+    Correcting {
+        timed: TimedEdges,
+        pass: PassScale,
+        exit: f64,
+    },
     /// Edges final; the pass is emitted at `ready_at`, once its whole window is held.
     Ready {
         timed: TimedEdges,
@@ -254,7 +262,10 @@ impl EdgeDetector {
                 }
                 None
             }
-            Phase::Tail { .. } | Phase::Timed { .. } | Phase::Ready { .. } => {
+            Phase::Tail { .. }
+            | Phase::Timed { .. }
+            | Phase::Correcting { .. }
+            | Phase::Ready { .. } => {
                 self.track_level(a_r, y);
                 self.advance_pass(hist, index)
             }
@@ -379,19 +390,24 @@ impl EdgeDetector {
                     }
                 },
                 Phase::Timed { timed, ready_at } if index >= ready_at => {
-                    match self.correct_edges(hist, timed) {
-                        Some(timed) => {
-                            let (_, window_end) = pass_window(&timed);
-                            self.phase = Phase::Ready {
-                                timed,
-                                ready_at: window_end - 1,
-                            };
-                        }
-                        None => {
-                            self.phase = Phase::Off;
-                            return None;
-                        }
+                    if !self.config.bias_correction {
+                        self.finish_correction(timed, timed.entry_pos, timed.exit_pos)?;
+                        continue;
                     }
+                    let pass = self.pass_scale(&timed);
+                    let exit = self.correct_edge(hist, &timed, &pass, Edge::Exit);
+                    if earliest_emission(&timed, exit) > index {
+                        // The pass cannot come out on this push whatever the entry's correction
+                        // does, so that correction can wait for the next one.
+                        self.phase = Phase::Correcting { timed, pass, exit };
+                        return None;
+                    }
+                    let entry = self.correct_edge(hist, &timed, &pass, Edge::Entry);
+                    self.finish_correction(timed, entry, exit)?;
+                }
+                Phase::Correcting { timed, pass, exit } => {
+                    let entry = self.correct_edge(hist, &timed, &pass, Edge::Entry);
+                    self.finish_correction(timed, entry, exit)?;
                 }
                 Phase::Ready { timed, ready_at } if index >= ready_at => {
                     self.phase = Phase::Off;
@@ -505,43 +521,58 @@ impl EdgeDetector {
         Some(t)
     }
 
-    /// Bias correction with the running mean shapes (stage 3); `None` when the edges cross.
-    fn correct_edges<const H: usize>(
+    /// What the mean shapes are told of a pass: its timed duration and derivative width, and
+    /// the detector's level and period estimate when the correction is due.
+    fn pass_scale(&self, t: &TimedEdges) -> PassScale {
+        PassScale {
+            patch: t.exit_pos - t.entry_pos,
+            h: t.h,
+            scale: self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2),
+            // Revolution period in samples, 0 before one is measured (no carried offset).
+            rev_samples: self.period_est_s.map_or(0.0, |t| t * self.fs),
+        }
+    }
+
+    /// Bias correction of one edge with its running mean shape (stage 3): the corrected
+    /// position, or the timed one when the mean shape cannot correct it. Each edge is
+    /// corrected from its timed position, independently of the other.
+    fn correct_edge<const H: usize>(
         &mut self,
         hist: &History<H>,
-        mut t: TimedEdges,
-    ) -> Option<TimedEdges> {
-        if self.config.bias_correction {
-            let p = t.exit_pos - t.entry_pos;
-            let scale = self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2);
-            // Revolution period in samples, 0 before one is measured (no carried offset).
-            let pass = PassScale {
-                patch: p,
-                h: t.h,
-                scale,
-                rev_samples: self.period_est_s.map_or(0.0, |t| t * self.fs),
+        t: &TimedEdges,
+        pass: &PassScale,
+        edge: Edge,
+    ) -> f64 {
+        let (pos, strain, sign, shape) = match edge {
+            Edge::Entry => (
+                t.entry_pos,
+                t.entry_strain,
+                -1.0f32,
+                &mut self.entry_template,
+            ),
+            Edge::Exit => (t.exit_pos, t.exit_strain, 1.0, &mut self.exit_template),
+        };
+        // Radial anchor: the wide extremum less the bias its mean shape shows (stage 3).
+        // Strain anchor: the strain edge plus the offset of the radial edge that the
+        // strain-anchored mean shape measures (stage 4).
+        shape.refine(hist, pos, pass, sign, strain).unwrap_or(pos)
+    }
+
+    /// The corrected edges take effect: the pass waits for its window, or is dropped when the
+    /// edges cross (`None`).
+    fn finish_correction(&mut self, mut t: TimedEdges, entry: f64, exit: f64) -> Option<()> {
+        (t.entry_pos, t.exit_pos) = (entry, exit);
+        if t.exit_pos > t.entry_pos {
+            let (_, window_end) = pass_window(&t);
+            self.phase = Phase::Ready {
+                timed: t,
+                ready_at: window_end - 1,
             };
-            let edges = [
-                (t.entry_pos, t.entry_strain, -1.0f32),
-                (t.exit_pos, t.exit_strain, 1.0),
-            ];
-            let mut out = [t.entry_pos, t.exit_pos];
-            for (k, (pos, strain, sign)) in edges.into_iter().enumerate() {
-                let shape = if k == 0 {
-                    &mut self.entry_template
-                } else {
-                    &mut self.exit_template
-                };
-                // Radial anchor: the wide extremum less the bias its mean shape shows (stage
-                // 3). Strain anchor: the strain edge plus the offset of the radial edge that
-                // the strain-anchored mean shape measures (stage 4).
-                if let Some(e) = shape.refine(hist, pos, &pass, sign, strain) {
-                    out[k] = e;
-                }
-            }
-            [t.entry_pos, t.exit_pos] = out;
+            Some(())
+        } else {
+            self.phase = Phase::Off;
+            None
         }
-        (t.exit_pos > t.entry_pos).then_some(t)
     }
 
     /// The pass with its levels over the pass window; updates the period and patch
@@ -668,6 +699,23 @@ struct TimedEdges {
     /// The entry / exit time is the strain edge (else the radial wide-window extremum).
     entry_strain: bool,
     exit_strain: bool,
+}
+
+/// One edge of a pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Edge {
+    Entry,
+    Exit,
+}
+
+/// The earliest sample a pass timed as `t` can be emitted at once its exit is corrected to
+/// `exit`, whatever the entry's correction does: that moves the entry by at most the
+/// derivative half-width `h` (a larger correction is not applied), so the patch, and with it
+/// the pass window past the exit, is at least `exit − entry − h` long.
+fn earliest_emission(t: &TimedEdges, exit: f64) -> u64 {
+    let shortest = (exit - (t.entry_pos + t.h as f64)).max(0.0);
+    // `pass_window`'s end less one: the sample the pass comes out at.
+    libm::ceil(exit) as u64 + libm::round(shortest) as u64
 }
 
 /// Shortest patch (threshold crossings apart, samples; ~95 km/h) whose edges are timed on the

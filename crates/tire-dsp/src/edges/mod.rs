@@ -60,6 +60,12 @@
 //!    radial edge; otherwise (no gauge, a dead or drifting channel, a patch shorter than
 //!    32 samples, ~95 km/h) that edge is timed by stages 2–3 alone.
 //!
+//! The work of a pass is spread over the pushes so that none carries much of it (the daemon's
+//! latency is that of its slowest push): the entry is timed on the push that leaves the patch,
+//! the exit is timed and corrected once its samples are held, and the entry's correction runs
+//! on the next push whenever that cannot delay the pass; kernels the next passes may need are
+//! fitted on pushes between passes. The results do not depend on it, bit for bit.
+//!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`
 //! at the workspace root; the crate README lists the numbers and the limits.

@@ -254,17 +254,20 @@ impl Decoder {
 
     /// Low-level step: consumes bytes up to and including the first delimiter that completes
     /// a block (or all of them) and returns how many were consumed and the block's outcome.
+    #[inline]
     pub fn push(&mut self, bytes: &[u8]) -> (usize, Option<Result<DecodedFrame, FrameError>>) {
         let (used, outcome) = self.framer.push(bytes);
-        let tracker = &mut self.tracker;
-        let outcome = outcome.map(|framed| {
-            let frame = framed?;
-            let continuity = tracker.track(&frame.header)?;
-            Ok(DecodedFrame {
-                frame: *frame,
-                continuity,
-            })
-        });
+        let outcome = match outcome {
+            None => None,
+            Some(Err(e)) => Some(Err(e)),
+            Some(Ok(frame)) => Some(match self.tracker.track(&frame.header) {
+                Ok(continuity) => Ok(DecodedFrame {
+                    frame: *frame,
+                    continuity,
+                }),
+                Err(e) => Err(e),
+            }),
+        };
         self.refresh_stats();
         (used, outcome)
     }

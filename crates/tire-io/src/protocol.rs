@@ -326,6 +326,17 @@ impl RawSample {
             .all(|c| (ACCEL_COUNT_MIN..=ACCEL_COUNT_MAX).contains(c))
     }
 
+    /// Non-zero when a layout-1 sample, as its 8 wire bytes read little-endian, has an
+    /// accelerometer count outside −2048..=2047 (not [`accel_in_range`](Self::accel_in_range)).
+    /// A 16-bit count is in range exactly when its bits 11 to 15 are equal, i.e. bits 12 to 15
+    /// of `word ^ (word << 1)` are 0 in each of the three accelerometer lanes; no branch, so the
+    /// check of a whole frame vectorises.
+    fn accel_out_of_range_bits(word: u64) -> u64 {
+        const _: () = assert!(ACCEL_COUNT_MIN == -2048 && ACCEL_COUNT_MAX == 2047);
+        const ACCEL_LANES_HIGH_BITS: u64 = 0x0000_F000_F000_F000;
+        (word ^ (word << 1)) & ACCEL_LANES_HIGH_BITS
+    }
+
     fn write_to(&self, out: &mut [u8]) {
         out[0..2].copy_from_slice(&self.accel_counts[0].to_le_bytes());
         out[2..4].copy_from_slice(&self.accel_counts[1].to_le_bytes());
@@ -617,22 +628,27 @@ impl Frame {
         if header.sample_rate_hz == 0 {
             return Err(ParseError::ZeroSampleRate);
         }
-        let wire = body[HEADER_LEN..].chunks_exact(step);
+        let wire = &body[HEADER_LEN..];
+        let samples = &mut self.samples[..n];
         match layout {
             Layout::Full => {
-                for (i, (slot, chunk)) in self.samples.iter_mut().zip(wire).enumerate() {
-                    *slot = RawSample::read_from(chunk);
-                    if !slot.accel_in_range() {
-                        return Err(ParseError::SampleOutOfRange { index: i as u8 });
-                    }
+                // Every sample is read first and the range checked after, over all of them at
+                // once: a loop without an exit per sample is one the compiler vectorises.
+                let mut out_of_range = 0;
+                for (slot, chunk) in samples.iter_mut().zip(wire.chunks_exact(SAMPLE_LEN)) {
+                    let word = u64::from_le_bytes(chunk.try_into().unwrap_or_default());
+                    out_of_range |= RawSample::accel_out_of_range_bits(word);
+                    *slot = RawSample::read_from(&word.to_le_bytes());
+                }
+                if out_of_range != 0 {
+                    let index = samples.iter().position(|s| !s.accel_in_range());
+                    return Err(ParseError::SampleOutOfRange {
+                        index: index.unwrap_or_default() as u8,
+                    });
                 }
             }
             // 12-bit fields cannot leave the range.
-            Layout::Compact => {
-                for (slot, chunk) in self.samples.iter_mut().zip(wire) {
-                    *slot = Layout::Compact.read_sample(chunk);
-                }
-            }
+            Layout::Compact => layout::read_packed(wire, samples),
         }
         self.header = header;
         Ok(())

@@ -140,21 +140,61 @@ impl Layout {
             }
         }
     }
+}
 
-    pub(super) fn read_sample(self, b: &[u8]) -> RawSample {
-        match self {
-            Self::Full => RawSample::read_from(b),
-            Self::Compact => {
-                let word = u32::from_le_bytes([b[0], b[1], b[2], 0]);
-                // Sign-extend a 12-bit field: move its sign bit to bit 31, shift back.
-                let field = |v: u32| (((v & 0xFFF) << 20) as i32 >> 20) as i16;
-                RawSample {
-                    accel_counts: [0, 0, field(word)],
-                    strain_counts: 2 * field(word >> 12),
-                }
-            }
+/// Reads the layout-2 samples in `wire` (3 bytes each) into `samples`, as many as both hold.
+///
+/// Four samples (12 bytes) at a time from two overlapping 8-byte loads; each sample's two
+/// fields are shifted straight from there into place ([`place`]), with no per-field masking
+/// or byte assembly, and stored as one 8-byte word.
+pub(super) fn read_packed(wire: &[u8], samples: &mut [RawSample]) {
+    const GROUP: usize = 4;
+    let (groups, rest) = wire.as_chunks::<{ GROUP * PACKED_SAMPLE_LEN }>();
+    let mut slots = samples.chunks_exact_mut(GROUP);
+    for (out, group) in (&mut slots).zip(groups) {
+        // Stream bits 0..64 and 32..96: samples 0 and 1 sit at bits 0 and 24 of `low`,
+        // samples 2 and 3 at bits 16 and 40 of `high`. Whole-word loads: two per group.
+        let (low, _) = group.split_first_chunk::<8>().unwrap_or((&[0; 8], &[]));
+        let (_, high) = group.split_last_chunk::<8>().unwrap_or((&[], &[0; 8]));
+        let (low, high) = (u64::from_le_bytes(*low), u64::from_le_bytes(*high));
+        let images = [
+            place(low, 0),
+            place(low, 24),
+            place(high, 16),
+            place(high, 40),
+        ];
+        for (slot, image) in out.iter_mut().zip(images) {
+            *slot = from_image(image);
         }
     }
+    let tail = rest.chunks_exact(PACKED_SAMPLE_LEN);
+    for (slot, b) in slots.into_remainder().iter_mut().zip(tail) {
+        *slot = from_image(place(
+            u64::from_le_bytes([b[0], b[1], b[2], 0, 0, 0, 0, 0]),
+            0,
+        ));
+    }
+}
+
+/// The layout-1 image (8 bytes, little-endian) of the layout-2 sample at bits `at..at + 24`
+/// of `bits` (`at` ≤ 40): x = y = 0, the radial field sign-extended into bytes 4–5, the
+/// strain field, doubled to 0.5 µε counts, into bytes 6–7. Each field is shifted to the top
+/// of the word and arithmetically back down, which sign-extends it and drops every bit
+/// around it; only the strain lane's lowest bit needs clearing.
+#[inline]
+fn place(bits: u64, at: u32) -> u64 {
+    const RADIAL_LANE: u64 = 0x0000_FFFF_0000_0000;
+    const STRAIN_LANE: u64 = 0xFFFE_0000_0000_0000;
+    let radial = ((bits << (52 - at)) as i64 >> 20) as u64 & RADIAL_LANE;
+    let strain = ((bits << (40 - at)) as i64 >> 3) as u64 & STRAIN_LANE;
+    radial | strain
+}
+
+/// A sample from its layout-1 image, read as layout 1 reads it: the compiler then stores it
+/// as one 8-byte word instead of field by field.
+#[inline]
+fn from_image(image: u64) -> RawSample {
+    RawSample::read_from(&image.to_le_bytes())
 }
 
 impl core::fmt::Display for Layout {

@@ -312,6 +312,7 @@ pub struct Feed<'d, 'b> {
 impl Iterator for Feed<'_, '_> {
     type Item = Result<DecodedFrame, FrameError>;
 
+    #[inline]
     fn next(&mut self) -> Option<Self::Item> {
         while !self.rest.is_empty() {
             let (used, outcome) = self.decoder.push(self.rest);

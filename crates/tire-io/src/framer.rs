@@ -37,7 +37,7 @@ pub struct Framer {
     buf: [u8; MAX_ENCODED_LEN + COPY_WIDTH],
     len: usize,
     /// The un-stuffed bytes of the block being finished (same slack).
-    frame_bytes: [u8; MAX_ENCODED_LEN + COPY_WIDTH],
+    frame_bytes: WordAligned,
     /// The last frame parsed, handed out by reference: a [`Frame`] is 608 bytes, and
     /// parsing in place saves a copy of it per frame.
     frame: Frame,
@@ -57,7 +57,7 @@ impl Framer {
         Self {
             buf: [0; MAX_ENCODED_LEN + COPY_WIDTH],
             len: 0,
-            frame_bytes: [0; MAX_ENCODED_LEN + COPY_WIDTH],
+            frame_bytes: WordAligned([0; MAX_ENCODED_LEN + COPY_WIDTH]),
             frame: Frame::placeholder(),
             discarding: false,
             stats: FramerStats::default(),
@@ -176,16 +176,23 @@ impl Framer {
             Source::Input(bytes) => bytes,
             Source::Buffer => &self.buf[..],
         };
-        let Some(decoded_len) = unstuff::decode_block(src, len, &mut self.frame_bytes) else {
+        let Some(decoded_len) = unstuff::decode_block(src, len, &mut self.frame_bytes.0) else {
             return Err(self.reject(FrameError::Cobs, len));
         };
-        if let Err(e) = self.frame.parse_from(&self.frame_bytes[..decoded_len]) {
+        if let Err(e) = self.frame.parse_from(&self.frame_bytes.0[..decoded_len]) {
             return Err(self.reject(FrameError::Invalid(e), len));
         }
         self.stats.frames += 1;
         Ok(&self.frame)
     }
 }
+
+/// A block's bytes at an 8-byte boundary: the CRC instruction path runs over whole 8-byte
+/// words from the first aligned one and takes the bytes before it one at a time, so a frame
+/// that starts aligned saves those steps (7 of 36 on a layout-1 frame).
+#[derive(Debug, Clone)]
+#[repr(align(8))]
+struct WordAligned([u8; MAX_ENCODED_LEN + COPY_WIDTH]);
 
 /// Where a finished block's encoded bytes are.
 #[derive(Clone, Copy)]

@@ -149,6 +149,8 @@ impl Layout {
 /// or byte assembly, and stored as one 8-byte word.
 pub(super) fn read_packed(wire: &[u8], samples: &mut [RawSample]) {
     const GROUP: usize = 4;
+    let n = samples.len().min(wire.len() / PACKED_SAMPLE_LEN);
+    let (wire, samples) = (&wire[..n * PACKED_SAMPLE_LEN], &mut samples[..n]);
     let (groups, rest) = wire.as_chunks::<{ GROUP * PACKED_SAMPLE_LEN }>();
     let mut slots = samples.chunks_exact_mut(GROUP);
     for (out, group) in (&mut slots).zip(groups) {
@@ -202,6 +204,44 @@ impl core::fmt::Display for Layout {
         match self {
             Self::Full => f.write_str("layout 1 (x/y/z + strain, i16)"),
             Self::Compact => f.write_str("layout 2 (radial + strain, 12-bit packed)"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A layout-2 sample read the plain way: two 12-bit two's-complement fields.
+    fn plain(b: &[u8]) -> RawSample {
+        let twelve = |v: u16| if v >= 2048 { v as i16 - 4096 } else { v as i16 };
+        let radial = u16::from(b[0]) | u16::from(b[1] & 0x0F) << 8;
+        let strain = u16::from(b[1] >> 4) | u16::from(b[2]) << 4;
+        RawSample {
+            accel_counts: [0, 0, twelve(radial)],
+            strain_counts: 2 * twelve(strain),
+        }
+    }
+
+    #[test]
+    fn packed_samples_read_as_plain_field_extraction_whatever_the_lengths() {
+        let wire: Vec<u8> = (0..300u32)
+            .map(|i| (i.wrapping_mul(151) ^ i >> 2) as u8)
+            .collect();
+        for bytes in [0, 2, 3, 11, 12, 13, 24, 27, 36, 219, 222, 223, 300] {
+            for slots in [0, 1, 3, 4, 5, 8, 73, 74] {
+                let mut samples = [RawSample::default(); MAX_SAMPLES_LAYOUT2];
+                read_packed(&wire[..bytes], &mut samples[..slots]);
+                let n = slots.min(bytes / PACKED_SAMPLE_LEN);
+                for (i, s) in samples.iter().enumerate() {
+                    let expected = if i < n {
+                        plain(&wire[3 * i..3 * i + 3])
+                    } else {
+                        RawSample::default()
+                    };
+                    assert_eq!(*s, expected, "{bytes} bytes, {slots} slots, sample {i}");
+                }
+            }
         }
     }
 }

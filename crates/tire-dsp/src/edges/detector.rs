@@ -506,7 +506,8 @@ impl EdgeDetector {
             exit_strain: false,
         };
         if let Some((gate, entry_edge)) = entry_timing.strain {
-            // The gate left the strain derivative of this pass in the cache.
+            // The gate left the strain derivative of this pass in the cache, and nothing has
+            // fitted a strain kernel since (the prefetch runs only between passes).
             let line = self.strain_slope.current();
             if let Some(e) = entry_edge {
                 t.entry_pos = e;
@@ -713,9 +714,13 @@ enum Edge {
 /// derivative half-width `h` (a larger correction is not applied), so the patch, and with it
 /// the pass window past the exit, is at least `exit − entry − h` long.
 fn earliest_emission(t: &TimedEdges, exit: f64) -> u64 {
-    let shortest = (exit - (t.entry_pos + t.h as f64)).max(0.0);
-    // `pass_window`'s end less one: the sample the pass comes out at.
-    libm::ceil(exit) as u64 + libm::round(shortest) as u64
+    let latest_entry = TimedEdges {
+        entry_pos: t.entry_pos + t.h as f64,
+        exit_pos: exit,
+        ..*t
+    };
+    // The pass comes out at its window's last sample.
+    pass_window(&latest_entry).1 - 1
 }
 
 /// Shortest patch (threshold crossings apart, samples; ~95 km/h) whose edges are timed on the

@@ -165,8 +165,23 @@ fn savgol_new<'py>(
     polyorder: usize,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let c = coeffs(window_length, polyorder)?;
-    // Integer counts: the exact path, reading an int16 array in place when contiguous.
-    let exact = if let Ok(a) = x.cast::<PyArray1<i16>>() {
+    if let Some(y) = savgol_exact(py, x, window_length, polyorder) {
+        return Ok(y.into_pyarray(py));
+    }
+    // Float input (or an order/window outside the integer path): the direct form.
+    let x: ArrayIn<'py> = x.extract()?;
+    Ok(savgol_float(py, &x, &c, Kernel::best()))
+}
+
+/// The exact integer path of `savgol` when `x` holds 16-bit counts and the window and order
+/// allow it (an int16 array is read in place when contiguous); `None` otherwise.
+fn savgol_exact(
+    py: Python<'_>,
+    x: &Bound<'_, PyAny>,
+    window_length: usize,
+    polyorder: usize,
+) -> Option<Vec<f64>> {
+    if let Ok(a) = x.cast::<PyArray1<i16>>() {
         let r = a.readonly();
         let copied: Vec<i16>;
         let counts = match r.as_slice() {
@@ -177,17 +192,10 @@ fn savgol_new<'py>(
             }
         };
         py.detach(|| savgol_counts(counts, window_length, polyorder))
-    } else if let Some(counts) = wide_counts(x) {
-        py.detach(|| savgol_counts(&counts, window_length, polyorder))
     } else {
-        None
-    };
-    if let Some(y) = exact {
-        return Ok(y.into_pyarray(py));
+        let counts = wide_counts(x)?;
+        py.detach(|| savgol_counts(&counts, window_length, polyorder))
     }
-    // Float input (or an order/window outside the integer path): the direct form.
-    let x: ArrayIn<'py> = x.extract()?;
-    Ok(savgol_float(py, &x, &c, Kernel::best()))
 }
 
 /// `savgol` into the caller's `out` (checked: float64 by its type, then C-contiguous,
@@ -200,35 +208,40 @@ fn savgol_into<'py>(
     out: &Bound<'py, PyArray1<f64>>,
 ) -> PyResult<()> {
     let bad_out = |why: String| pyo3::exceptions::PyValueError::new_err(format!("out: {why}"));
+    let wrong_length = |n: usize| bad_out(format!("{} values, the output has {n}", out.len()));
     let c = coeffs(window_length, polyorder)?;
     if !out.is_c_contiguous() {
         return Err(bad_out("not C-contiguous".to_owned()));
     }
-    let integer = x.cast::<PyArray1<i16>>().is_ok() || wide_counts(x).is_some();
-    if integer {
-        // The exact integer path makes its own result; it is copied into `out`.
-        let y = savgol_new(py, x, window_length, polyorder)?;
-        if y.len() != out.len() {
-            return Err(bad_out(format!(
-                "{} values, the output has {}",
-                out.len(),
-                y.len()
-            )));
-        }
-        return y.copy_to(out).map_err(|e| bad_out(e.to_string()));
+    // The input is taken (and borrowed) before `out` is borrowed for writing.
+    enum Filtered<'py> {
+        Exact(Vec<f64>),
+        Float(ArrayIn<'py>),
     }
-    let x: ArrayIn<'py> = x.extract()?;
-    let x = contiguous(&x);
-    let fir = SymmetricFir::savgol(c.smoothing(), c.order());
+    let input = match savgol_exact(py, x, window_length, polyorder) {
+        Some(y) => Filtered::Exact(y),
+        None => Filtered::Float(x.extract()?),
+    };
     let mut guard = out
         .try_readwrite()
         .map_err(|e| bad_out(format!("not writable ({e})")))?;
     let slot = guard
         .as_slice_mut()
         .map_err(|_| bad_out("not C-contiguous".to_owned()))?;
-    let kernel = Kernel::best();
-    py.detach(|| fir.apply_into(kernel, &x, slot))
-        .map_err(|n| bad_out(format!("{} values, the output has {n}", out.len())))
+    match input {
+        Filtered::Exact(y) if slot.len() != y.len() => Err(wrong_length(y.len())),
+        Filtered::Exact(y) => {
+            slot.copy_from_slice(&y);
+            Ok(())
+        }
+        Filtered::Float(x) => {
+            let x = contiguous(&x);
+            let fir = SymmetricFir::savgol(c.smoothing(), c.order());
+            let kernel = Kernel::best();
+            py.detach(|| fir.apply_into(kernel, &x, slot))
+                .map_err(wrong_length)
+        }
+    }
 }
 
 /// The float64 direct form of `savgol` with one kernel, the GIL released.

@@ -53,6 +53,20 @@ pub fn held_out() -> Vec<HeldOut> {
             },
         },
         HeldOut {
+            name: "snow strain ×0.55 beyond its curvature (A_pp's ratio unchanged)",
+            installation: Installation {
+                snow_strain_factor: 0.55,
+                ..n
+            },
+        },
+        HeldOut {
+            name: "snow strain ×1.7 beyond its curvature (A_pp's ratio unchanged)",
+            installation: Installation {
+                snow_strain_factor: 1.7,
+                ..n
+            },
+        },
+        HeldOut {
             name: "another vibration spectrum (texture 2800 Hz, Q 1.6, snow low-pass 1600 Hz)",
             installation: Installation {
                 texture_centre_hz: 2800.0,

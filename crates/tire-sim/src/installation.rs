@@ -45,6 +45,15 @@ pub struct Installation {
     pub snow_lowpass_hz: f64,
     /// Edge-transition width multiplier on every surface (edge shape).
     pub edge_width_factor: f64,
+    /// Fresh snow's strain relative to what its retained curvature gives (nominal 1): the
+    /// snow/cement strain ratio moves apart from the radial acceleration's ratio.
+    #[serde(default = "nominal_snow_strain_factor")]
+    pub snow_strain_factor: f64,
+}
+
+/// The nominal [`Installation::snow_strain_factor`].
+fn nominal_snow_strain_factor() -> f64 {
+    1.0
 }
 
 impl Default for Installation {
@@ -64,6 +73,7 @@ impl Default for Installation {
             snow_vibration_gain: 0.50,
             snow_lowpass_hz: 1000.0,
             edge_width_factor: 1.0,
+            snow_strain_factor: nominal_snow_strain_factor(),
         }
     }
 }
@@ -97,6 +107,14 @@ pub struct InstallationSpread {
     pub snow_lowpass_hz: [f64; 2],
     /// Edge width factor.
     pub edge_width_factor: [f64; 2],
+    /// Snow strain factor (log-uniform).
+    #[serde(default = "default_snow_strain_factor")]
+    pub snow_strain_factor: [f64; 2],
+}
+
+/// The training range of [`InstallationSpread::snow_strain_factor`].
+fn default_snow_strain_factor() -> [f64; 2] {
+    [0.7, 1.4]
 }
 
 impl Default for InstallationSpread {
@@ -118,6 +136,7 @@ impl Default for InstallationSpread {
             snow_vibration_gain: [0.35, 0.65],
             snow_lowpass_hz: [700.0, 1400.0],
             edge_width_factor: [0.75, 1.35],
+            snow_strain_factor: default_snow_strain_factor(),
         }
     }
 }
@@ -144,6 +163,8 @@ impl Installation {
             snow_vibration_gain: uniform(s.snow_vibration_gain),
             snow_lowpass_hz: uniform(s.snow_lowpass_hz),
             edge_width_factor: uniform(s.edge_width_factor),
+            // Drawn last: the draws above stay what they were before this field existed.
+            snow_strain_factor: log_uniform(s.snow_strain_factor, &mut uniform),
         }
     }
 
@@ -176,5 +197,6 @@ impl Installation {
         snow.contact_length_factor = self.snow_contact_factor;
         snow.vibration_gain = self.snow_vibration_gain;
         snow.vibration_lowpass_hz = self.snow_lowpass_hz;
+        snow.strain_factor = self.snow_strain_factor;
     }
 }

@@ -336,8 +336,9 @@ impl Simulator {
         } else {
             1.0
         };
-        let strain_bend = sc.strain.bending_ue * p.strain_gain;
-        let strain_membrane = sc.strain.membrane_ue * p.strain_gain * load / tire.static_load_n;
+        let strain_bend = sc.strain.bending_ue * p.strain_gain * sp.strain_factor;
+        let strain_membrane =
+            sc.strain.membrane_ue * p.strain_gain * sp.strain_factor * load / tire.static_load_n;
         self.pass = PassState {
             profile,
             half_len,

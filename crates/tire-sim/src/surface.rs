@@ -85,12 +85,23 @@ pub struct SurfaceParams {
     pub vibration_speed_exponent: f64,
     /// Corner frequency of the porous-medium low-pass on the vibration, Hz (0 = none).
     pub vibration_lowpass_hz: f64,
+    /// The gauge's strain on this surface relative to what the retained liner curvature alone
+    /// gives (1 = curvature only). A soft medium spreads the contact pressure and changes the
+    /// tread shear, which the gauge also reads: the strain ratio and the radial acceleration's
+    /// ratio need not move together. Optional in a table (default 1).
+    #[serde(default = "unit_factor")]
+    pub strain_factor: f64,
+}
+
+/// The default of [`SurfaceParams::strain_factor`].
+fn unit_factor() -> f64 {
+    1.0
 }
 
 impl SurfaceParams {
     /// Checks ranges; `surface` names the table entry in the error.
     fn validate(&self, surface: SurfaceKind) -> Result<(), SimError> {
-        let checks: [(&'static str, f64, f64, f64); 11] = [
+        let checks: [(&'static str, f64, f64, f64); 12] = [
             ("mu", self.mu, 0.0, 2.0),
             ("mu_sd", self.mu_sd, 0.0, 0.5),
             (
@@ -132,6 +143,7 @@ impl SurfaceParams {
                 0.0,
                 1.0e5,
             ),
+            ("strain_factor", self.strain_factor, 0.1, 5.0),
         ];
         for (field, value, min, max) in checks {
             if !(value.is_finite() && value >= min && value <= max) {
@@ -239,6 +251,25 @@ mod tests {
         let err = SurfaceTable::from_toml_str(&bad).unwrap_err();
         let msg = err.to_string();
         assert!(msg.contains("fresh_snow") && msg.contains("mu"), "{msg}");
+    }
+
+    #[test]
+    fn a_table_without_strain_factor_reads_it_as_one_and_a_bad_one_is_named() {
+        let older = BUILTIN_SURFACES_TOML.replace("strain_factor = 1.0\n", "");
+        assert!(!older.contains("strain_factor ="));
+        let t = SurfaceTable::from_toml_str(&older).unwrap();
+        assert!(
+            SurfaceKind::ALL
+                .iter()
+                .all(|k| t.get(*k).strain_factor == 1.0)
+        );
+        assert_eq!(&t, SurfaceTable::builtin());
+        let bad = BUILTIN_SURFACES_TOML.replacen("strain_factor = 1.0", "strain_factor = 0.0", 1);
+        let msg = SurfaceTable::from_toml_str(&bad).unwrap_err().to_string();
+        assert!(
+            msg.contains("cement") && msg.contains("strain_factor"),
+            "{msg}"
+        );
     }
 
     #[test]

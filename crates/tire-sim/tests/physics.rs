@@ -2,8 +2,8 @@
 //! closed-form law (v²/r, C/v, μg, road position).
 
 use tire_sim::{
-    BrakeStart, Road, RoadSegment, STANDARD_GRAVITY_MPS2, Scenario, SimRun, Simulator,
-    SpeedProfile, StopBehaviour, SurfaceKind, kmh_to_mps, simulate,
+    BrakeStart, Installation, Road, RoadSegment, STANDARD_GRAVITY_MPS2, Scenario, SimRun,
+    Simulator, SpeedProfile, StopBehaviour, SurfaceKind, kmh_to_mps, simulate,
 };
 
 const G: f64 = STANDARD_GRAVITY_MPS2;
@@ -387,6 +387,37 @@ fn strain_peaks_inside_the_patch() {
             assert!(run.strain_ue[peak] > 0.0);
         }
     }
+}
+
+#[test]
+fn snow_strain_factor_scales_the_strain_and_leaves_the_radial_channel_alone() {
+    // The installation's snow strain factor moves the snow/cement strain ratio apart from
+    // the radial dip (A_pp's ratio): the strain of a snow pass scales by it, the radial
+    // samples stay bit for bit, and cement (factor 1 in the table) is untouched.
+    let run_with = |surface, factor: f64| {
+        let mut s = quiet(Scenario::constant(
+            kmh_to_mps(30.0),
+            Road::uniform(surface),
+            1.0,
+            5,
+        ));
+        Installation {
+            snow_strain_factor: factor,
+            ..Installation::default()
+        }
+        .apply(&mut s);
+        simulate(&s).unwrap()
+    };
+    let peak = |run: &SimRun| run.strain_ue.iter().fold(0.0f32, |m, x| m.max(*x));
+    let snow_1 = run_with(SurfaceKind::FreshSnow, 1.0);
+    let snow_half = run_with(SurfaceKind::FreshSnow, 0.5);
+    assert_eq!(snow_1.radial_mps2, snow_half.radial_mps2);
+    let ratio = peak(&snow_half) / peak(&snow_1);
+    assert!((ratio - 0.5).abs() < 1e-4, "snow strain peak ratio {ratio}");
+    let cement_1 = run_with(SurfaceKind::Cement, 1.0);
+    let cement_half = run_with(SurfaceKind::Cement, 0.5);
+    assert_eq!(cement_1.strain_ue, cement_half.strain_ue);
+    assert_eq!(cement_1.radial_mps2, cement_half.radial_mps2);
 }
 
 #[test]

@@ -35,6 +35,9 @@ pub struct Reproduction {
     pub(super) ablation_cv: train::CrossValidation,
     /// One retraining per feature held at 0, in feature order.
     pub(super) ablation: Vec<FeatureAblation>,
+    /// The same ablation under other training seeds ([`ABLATION_SEED_OFFSETS`]): the shares
+    /// move with the initialisation, and a verdict should not rest on one draw.
+    pub(super) ablation_other_seeds: Vec<(u64, Vec<FeatureAblation>)>,
     /// Pearson correlation of the features over the whole dataset.
     pub(super) pearson: [[f64; FEATURE_COUNT]; FEATURE_COUNT],
     /// The deceleration baseline against the network.
@@ -82,6 +85,9 @@ pub(super) struct LabelDraw {
     pub(super) vectors: usize,
 }
 
+/// The ablation is repeated with the configured training seed plus each of these.
+pub(super) const ABLATION_SEED_OFFSETS: [u64; 2] = [1, 2];
+
 /// Runs the whole reproduction: dataset, training, ablation and every simulated study.
 pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
     let rows = dataset::generate(&config.dataset, config.threads)?;
@@ -98,6 +104,11 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
         &tc,
     )?;
     let (ablation_cv, ablation) = train::ablation(&data, &tc)?;
+    let mut ablation_other_seeds = Vec::new();
+    for seed in ABLATION_SEED_OFFSETS.map(|k| tc.seed.wrapping_add(k)) {
+        let other = TrainConfig { seed, ..tc.clone() };
+        ablation_other_seeds.push((seed, train::ablation(&data, &other)?.1));
+    }
     let pearson = train::pearson(&data);
     let identical = Model::load(&config.committed_model)
         .ok()
@@ -123,6 +134,7 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
         extreme_draw: extreme_draw(&rows),
         ablation_cv,
         ablation,
+        ablation_other_seeds,
         pearson,
         baseline,
         entry,

@@ -280,23 +280,42 @@ fn test_split(w: &mut String, r: &Reproduction) {
 /// The section "Feature ablation".
 fn ablation(w: &mut String, r: &Reproduction) {
     let _ = writeln!(w, "## Feature ablation\n");
+    let seed = r.train.seed;
+    let others: Vec<String> = r
+        .ablation_other_seeds
+        .iter()
+        .map(|(s, _)| s.to_string())
+        .collect();
     let _ = writeln!(
         w,
         "Each feature in turn is held at 0 (normalised) through training and test and the net \
          retrained under the same 10 folds; contribution = its RMSE increase over the full \
-         model's CV RMSE ({:.4}), as a share of the summed positive increases.\n",
-        r.ablation_cv.rmse.mean
+         model's CV RMSE ({:.4}), as a share of the summed positive increases. Training seed \
+         {seed}; the contribution is repeated with training seeds {} (same folds, other \
+         initialisation and shuffling), because it moves with them.\n",
+        r.ablation_cv.rmse.mean,
+        others.join(" and ")
+    );
+    let seed_cols: String = others.iter().map(|s| format!(" seed {s} |")).collect();
+    let _ = writeln!(
+        w,
+        "| feature removed | CV RMSE | increase | contribution |{seed_cols} paper |"
     );
     let _ = writeln!(
         w,
-        "| feature removed | CV RMSE | increase | contribution | paper |"
+        "|---|---:|---:|---:|{}---:|",
+        "---:|".repeat(others.len())
     );
-    let _ = writeln!(w, "|---|---:|---:|---:|---:|");
     let paper = [9.4, 15.3, 32.7, 18.5, 24.1];
-    for (a, p) in r.ablation.iter().zip(paper) {
+    for (k, (a, p)) in r.ablation.iter().zip(paper).enumerate() {
+        let other: String = r
+            .ablation_other_seeds
+            .iter()
+            .map(|(_, ab)| format!(" {:.1} % |", ab[k].contribution_pct))
+            .collect();
         let _ = writeln!(
             w,
-            "| {} | {:.4} ± {:.4} | {:+.4} | {:.1} % | {p} % |",
+            "| {} | {:.4} ± {:.4} | {:+.4} | {:.1} % |{other} {p} % |",
             a.feature, a.rmse.mean, a.rmse.std, a.rmse_increase, a.contribution_pct
         );
     }
@@ -306,41 +325,55 @@ fn ablation(w: &mut String, r: &Reproduction) {
         format!("cement {:.2}–{:.2}, snow {:.2}–{:.2}", c.0, c.1, s.0, s.1)
     };
     let sigma_slow = r.features.sigma_slow_range;
+    let strain_factor = tire_sim::InstallationSpread::default().snow_strain_factor;
+    let largest_other = r
+        .ablation_other_seeds
+        .iter()
+        .flat_map(|(s, ab)| ab.iter().map(move |a| (*s, a)))
+        .max_by(|a, b| a.1.contribution_pct.total_cmp(&b.1.contribution_pct));
     let worst = top.filter(|a| a.contribution_pct > 50.0);
+    let worst_other = largest_other.filter(|(_, a)| a.contribution_pct > 50.0);
     let _ = writeln!(
         w,
         "\nGoal (no feature above 50 %): {}.\n",
-        match worst {
-            Some(a) => format!(
-                "**missed**, {} carries {:.1} %",
+        match (worst, worst_other) {
+            (Some(a), _) => format!(
+                "**missed**, {} carries {:.1} % (seed {seed})",
                 a.feature, a.contribution_pct
             ),
-            None => verdict(true).to_owned(),
+            (None, Some((s, a))) => format!(
+                "**missed** under seed {s}, where {} carries {:.1} % (met under seed {seed})",
+                a.feature, a.contribution_pct
+            ),
+            (None, None) => format!("{} under every seed", verdict(true)),
         }
     );
     let _ = writeln!(
         w,
         "Why: the net's inputs are each feature over its installation's reference (1st–99th \
          percentile of the ratio over the dataset): eps_peak {}, W {}, A_pp {}, sigma {}. \
-         eps_peak and A_pp both measure how far the liner flattens in the patch, which on \
-         snow is set by one simulator parameter, the curvature the snow leaves \
-         (`snow_curvature_retained`, docs/simulator.md): they approach the gap between the \
-         classes together, on the same runs (Pearson of the two inputs {:+.2}). sigma is the \
-         weakest separator: at 10 km/h its ratio spans {:.2}–{:.2} on cement and {:.2}–{:.2} on \
-         snow, where the tread vibration is near the accelerometer's noise and quantisation \
-         floor, which the power-law reference (docs/calibration.md) does not model, and each \
-         run draws its own vibration level and speed exponent around the calibration drive's. \
-         W, a length free of every sensor gain, is the one input independent of the retained \
-         curvature: without it, the runs nearest the eps_peak/A_pp gap are scored toward the \
-         middle, which is most of the increase; every other feature is covered by W plus the \
-         rest. The increases are small against the RMSE floor of the per-run μ draw (about \
-         0.012), and increases smaller than the ± column are fold-to-fold noise. The paper's \
-         order comes from field data whose gauge, snow and noise we do not know; ours \
-         measures the simulator's redundancy, not the physical importance.\n",
+         Each input alone nearly separates the two surfaces, so a removed feature costs only \
+         what the others cannot cover: the passes where they are ambiguous, measured in \
+         thousandths above the RMSE floor of the per-run μ draw (about 0.012); increases \
+         smaller than the ± column are fold-to-fold noise. eps_peak and A_pp both follow how far \
+         the liner flattens in the patch, which on snow is set by the curvature the snow \
+         leaves (`snow_curvature_retained`, docs/simulator.md); each installation also draws \
+         the snow's strain apart from that curvature (`snow_strain_factor`, ×{:.2}–{:.2}), \
+         yet the two inputs still move together (Pearson {:+.2}). sigma is the weakest separator: \
+         at 10 km/h its ratio spans {:.2}–{:.2} on cement and {:.2}–{:.2} on snow, where the \
+         tread vibration is near the accelerometer's noise and quantisation floor, which the \
+         power-law reference (docs/calibration.md) does not model, and each run draws its own \
+         vibration level and speed exponent around the calibration drive's. W, a length free \
+         of every sensor gain and of the liner's curvature, covers the passes where the \
+         others are ambiguous, so removing it costs the most. The paper's order comes from \
+         field data whose gauge, snow and noise we do not know; ours measures the simulator's \
+         redundancy, not the physical importance.\n",
         gap(1),
         gap(2),
         gap(3),
         gap(4),
+        strain_factor[0],
+        strain_factor[1],
         r.pearson[1][3],
         sigma_slow[0].0,
         sigma_slow[0].1,

@@ -2,9 +2,13 @@
 //! 5 m fresh-snow patch every 40 m), at 20 and 50 km/h. All data are simulated.
 //!
 //! - `chain/estimator/*`: raw ADXL372 counts in → m/s² → `tire_nn::Estimator` (SG smoothing
-//!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out. THE chain.
-//! - `chain/feature_chain/*`: the same without the net (`tire_dsp::FeatureChain`), to show
-//!   what the net adds (once per revolution: nearly nothing).
+//!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out, 74 samples
+//!   (a daemon frame) per `push_block`, as the daemon and the Python package feed it. THE
+//!   chain.
+//! - `chain/estimator_per_sample/*`: the same with one `push` per sample (the path the block
+//!   API replaced; same estimates bit for bit, `tests/chain_block.rs`).
+//! - `chain/feature_chain/*`: the same without the net (`tire_dsp::FeatureChain`, blocks), to
+//!   show what the net adds (once per revolution: nearly nothing).
 //! - `chain/feature_chain_radial_only/*`: the feature chain with `strain_edges` off (edges
 //!   timed on the radial channel alone), the baseline of what the strain edges cost.
 //! - `chain/daemon_wheel/*`: wire bytes in → `tire_daemon::wheel::WheelProcessor` (frame
@@ -55,7 +59,25 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
         g.throughput(Throughput::Elements(counts.len() as u64));
         let id = format!("{kmh}kmh");
 
+        // As the daemon and the Python package run it: a block of samples at a time.
         g.bench_function(BenchmarkId::new("estimator", &id), |b| {
+            b.iter_batched_ref(
+                || estimator.clone(),
+                |est| {
+                    let (mut n, mut mu) = (0u32, 0.0f32);
+                    for_blocks(black_box(&counts), |block| {
+                        est.push_block(block, |_, e| {
+                            n += 1;
+                            mu += e.mu;
+                        });
+                    });
+                    black_box((n, mu))
+                },
+                BatchSize::LargeInput,
+            )
+        });
+        // The same, one `push` per sample (the path the block API replaces).
+        g.bench_function(BenchmarkId::new("estimator_per_sample", &id), |b| {
             b.iter_batched_ref(
                 || estimator.clone(),
                 |est| {
@@ -81,11 +103,9 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
                     || chain.clone(),
                     |chain| {
                         let mut n = 0u32;
-                        for r in &counts {
-                            if chain.push(to_sample(black_box(r))).is_some() {
-                                n += 1;
-                            }
-                        }
+                        for_blocks(black_box(&counts), |block| {
+                            chain.push_block(block, |_, _| n += 1);
+                        });
                         black_box(n)
                     },
                     BatchSize::LargeInput,
@@ -127,6 +147,17 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
         });
     }
     g.finish();
+}
+
+/// Hands `counts` on as chain samples, a daemon frame's worth (74) at a time.
+fn for_blocks(counts: &[tire_io::RawSample], mut f: impl FnMut(&[tire_dsp::Sample])) {
+    let mut block = [tire_dsp::Sample::default(); tire_io::MAX_SAMPLES_PER_FRAME];
+    for chunk in counts.chunks(block.len()) {
+        for (slot, r) in block.iter_mut().zip(chunk) {
+            *slot = to_sample(r);
+        }
+        f(&block[..chunk.len()]);
+    }
 }
 
 /// The chain state just before its slowest push over one revolution after 10 s, and the sample

@@ -75,4 +75,39 @@ fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
     // The run really exercised the chain: ~5.6 passes per second at 40 km/h.
     assert!(passes > 300, "only {passes} passes");
     assert!(trusted > 250, "only {trusted} trusted passes");
+
+    // The block path (the daemon's frames, the Python arrays): the same stream, 74 samples
+    // (one frame) per call, the same gap and speed changes between blocks.
+    let mut chain = Box::new(FeatureChain::new(&ChainConfig::default()).unwrap());
+    let mut block_passes = 0usize;
+    let region = Region::new(GLOBAL);
+    let mut start = 0;
+    while start < samples.len() {
+        let end = if start < 200_000 {
+            (start + 74).min(200_000)
+        } else if start < 300_000 {
+            (start + 74).min(300_000)
+        } else {
+            (start + 74).min(samples.len())
+        };
+        if start == 200_000 {
+            chain.gap(1234);
+        }
+        if start == 300_000 {
+            chain.set_external_speed(Some(40.0 / 3.6));
+        }
+        chain.push_block(&samples[start..end], |_, _| block_passes += 1);
+        start = end;
+    }
+    let change = region.change();
+    assert_eq!(
+        (
+            change.allocations,
+            change.reallocations,
+            change.bytes_allocated
+        ),
+        (0, 0, 0),
+        "block path allocated: {change:?}"
+    );
+    assert!(block_passes > 300, "only {block_passes} passes in blocks");
 }

@@ -126,18 +126,13 @@ pub fn calibrate(
         let strain = contiguous(strain);
         let mut chain = FeatureChain::new(&config).map_err(errors::config)?;
         py.detach(|| {
-            for (r, s) in radial.iter().zip(strain.iter()) {
-                let sample = tire_dsp::Sample {
-                    radial_mps2: *r as f32,
-                    strain_ue: *s as f32,
-                    ..tire_dsp::Sample::default()
-                };
-                if let Some(p) = chain.push(sample)
-                    && p.flags.trusted()
-                {
-                    passes.push(p.features);
-                }
-            }
+            crate::dsp::for_sample_blocks(&radial, &strain, |block| {
+                chain.push_block(block, |_, p| {
+                    if p.flags.trusted() {
+                        passes.push(p.features);
+                    }
+                });
+            });
         });
     }
     let cal =

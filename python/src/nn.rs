@@ -509,17 +509,10 @@ impl Estimator {
         let out = py.detach(|| {
             let mut out = Vec::new();
             if index.is_none() && saturated.is_none() && source_flags.is_none() {
-                // The common call (two float arrays): a loop with nothing but the chain in it.
-                for (&r, &s) in radial.iter().zip(strain.iter()) {
-                    let sample = tire_dsp::Sample {
-                        radial_mps2: r as f32,
-                        strain_ue: s as f32,
-                        ..Default::default()
-                    };
-                    if let Some(e) = est.push(sample) {
-                        out.push(Estimate { inner: e });
-                    }
-                }
+                // The common call (two float arrays): the chain a block at a time.
+                crate::dsp::for_sample_blocks(&radial, &strain, |block| {
+                    est.push_block(block, |_, e| out.push(Estimate { inner: e }));
+                });
                 return out;
             }
             for i in 0..n {

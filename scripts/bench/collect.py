@@ -134,8 +134,9 @@ def main() -> int:
                  (f"{fmt_ns(hw * 236)} / {fmt_ns(sw * 236)} (instruction path {sw / hw:.1f}× faster)" if hw and sw else "missing"),
                  crit_cmd.format(b="stages")))
     for kmh in ("20kmh", "50kmh"):
-        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator`)"),
-                            ("feature_chain", "Feature chain only (counts → features)"),
+        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_block`, 74 samples a block as the daemon and Python feed it)"),
+                            ("estimator_per_sample", "Whole chain, one `Estimator::push` per sample (the path `push_block` replaced), same run"),
+                            ("feature_chain", "Feature chain only (counts → features, `FeatureChain::push_block`)"),
                             ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`edges.strain_edges` off), same run"),
                             ("daemon_wheel", "Daemon per-wheel path (wire bytes → payload)")]:
             r = per(f"chain/{what}/{kmh}")
@@ -335,13 +336,17 @@ def main() -> int:
         "- **SG integer O(1)**: `tire_dsp::SlidingSavGol` on raw 16-bit counts: the window's moments slid by the",
         "  O(p) recurrence in wrapping `i64` (exact, no drift), the value a fixed combination of them; block form",
         "  over a slice and streaming form (ring of the last W counts); the Python `savgol` runs it on integer",
-        "  arrays. The direct forms (`SavGol<f32|f64>`) are a W-tap dot product; the chain smooths with the f32 one.",
+        "  arrays. The direct forms (`SavGol<f32|f64>`) are a W-tap dot product; the chain smooths with the f32 one,",
+        "  a block of samples at a time (`tire_dsp::real::dot_sliding`: eight neighbouring outputs side by side in",
+        "  vector lanes, each bit for bit the dot product's result).",
         "  The O(1) claim is the flat cost",
         "  from W = 11 to 201.",
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",
         "- **Whole chain**: one simulated minute (480 000 samples, a 5 m snow patch every 40 m) through",
-        "  `tire_nn::Estimator` from ADXL372 counts, converted as the daemon converts them. The feature chain",
+        "  `tire_nn::Estimator::push_block` (74 samples a call, as the daemon and the Python package feed it) from",
+        "  ADXL372 counts, converted as the daemon converts them, and with one `push` per sample in the same",
+        "  process (the path the block replaced; same estimates bit for bit, `tests/chain_block.rs`). The feature chain",
         "  with `strain_edges` off runs in the same process as the baseline of what the strain edges cost (a",
         "  per-pass cost: the offset measured on the strain-anchored mean edge shape).",
         "- **Publish → receive**: `latency-publisher synthetic` stamps `monotonic_ns` just before",

@@ -5,6 +5,7 @@ use crate::error::ConfigError;
 use crate::features::{FeatureExtractor, FeatureVector};
 use crate::history::{History, sample_bits};
 use crate::period::{MAX_ACCEL_G, PeriodCheck, PeriodVerdict};
+use crate::real::dot_sliding;
 use crate::savgol::{DEFAULT_MAX_WINDOW, SavGol, SavGolCoeffs, check_window};
 
 /// Standard gravity, m/s².
@@ -109,8 +110,9 @@ bitflags::bitflags! {
         const GAP = 1 << 1;
         /// No previous entry (first pass, or the first after a gap): no period.
         const NO_PERIOD = 1 << 2;
-        /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`], or the
-        /// source marked the strain of one clipped.
+        /// A raw sample in the pass window reached [`ChainConfig::clip_level_mps2`] (one
+        /// beyond [`IMPOSSIBLE_CLIP_FACTOR`] times it was replaced by the previous value), or
+        /// the source marked the strain of one clipped.
         const CLIPPED = 1 << 3;
         /// A non-finite input (NaN/±∞) in the pass window was replaced by the previous value.
         const NON_FINITE = 1 << 4;
@@ -195,6 +197,19 @@ fn conditions_of(bits: u8) -> PassFlags {
 
 /// Length of the delay line aligning strain and sample bits with the smoothed output.
 const DELAY_RING: usize = 256;
+
+/// A radial value beyond this many times [`ChainConfig::clip_level_mps2`] is no reading of
+/// the sensor (a corrupt value from a source without a range check, e.g. an array handed to
+/// the Python package): the previous value is held in its place and the sample is flagged
+/// clipped, so a single absurd value costs the revolution it falls in and no more.
+pub const IMPOSSIBLE_CLIP_FACTOR: f32 = 2.0;
+
+/// Samples [`FeatureChain::push_block`] smooths in one go.
+pub const BLOCK_SAMPLES: usize = 64;
+
+// A block writes the delay line up to BLOCK_SAMPLES − 1 samples ahead of the sample it hands
+// on; that must never reach the slot half a window behind it.
+const _: () = assert!((DEFAULT_MAX_WINDOW - 1) / 2 + BLOCK_SAMPLES < DELAY_RING);
 
 /// The per-wheel chain: Savitzky–Golay smoothing → contact-patch edges → five features.
 ///
@@ -307,14 +322,68 @@ impl FeatureChain {
 
     /// Feeds one sample; returns a pass when one has just been completed (at most one).
     pub fn push(&mut self, sample: Sample) -> Option<Pass> {
+        let (n, raw) = self.ingest(sample);
+        let y = self.smoother.push(&self.coeffs, raw)?;
+        let raw_c = self.smoother.centre().unwrap_or(raw);
+        self.smoothed(n, y, raw_c)
+    }
+
+    /// Feeds `samples` in order, exactly as many [`push`](Self::push) calls would, and hands
+    /// every completed pass to `on_pass` with the position in `samples` of the sample that
+    /// completed it. Bit for bit the same passes as [`push`](Self::push) (tested); faster,
+    /// because the smoothing of [`BLOCK_SAMPLES`] neighbouring samples runs side by side
+    /// ([`dot_sliding`]) instead of one dot product waiting on the next. No allocation: the
+    /// staging buffers live on the stack.
+    pub fn push_block(&mut self, samples: &[Sample], mut on_pass: impl FnMut(usize, Pass)) {
+        let w = self.coeffs.window();
+        let mut stage = [0.0f32; DEFAULT_MAX_WINDOW - 1 + BLOCK_SAMPLES];
+        let mut smooth = [0.0f32; BLOCK_SAMPLES];
+        for (b, chunk) in samples.chunks(BLOCK_SAMPLES).enumerate() {
+            // The window so far (its last W − 1 samples), then this chunk's inputs.
+            let before = self.smoother.window();
+            let keep = before.len().min(w - 1);
+            stage[..keep].copy_from_slice(&before[before.len() - keep..]);
+            let first = self.next_index;
+            for (k, s) in chunk.iter().enumerate() {
+                let (_, raw) = self.ingest(*s);
+                stage[keep + k] = raw;
+                self.smoother.append(raw);
+            }
+            let outputs = dot_sliding(
+                self.coeffs.smoothing(),
+                &stage[..keep + chunk.len()],
+                &mut smooth,
+            );
+            for (j, &y) in smooth[..outputs].iter().enumerate() {
+                // Output j is the window stage[j .. j + W], completed by chunk sample k.
+                let k = j + w - 1 - keep;
+                if let Some(pass) = self.smoothed(first + k as u64, y, stage[j + w / 2]) {
+                    on_pass(b * BLOCK_SAMPLES + k, pass);
+                }
+            }
+        }
+    }
+
+    /// A sample's bookkeeping before smoothing: its index, the raw value the smoother gets
+    /// (the last finite one when it is not finite) and its condition bits in the delay line.
+    #[inline(always)]
+    fn ingest(&mut self, sample: Sample) -> (u64, f32) {
         let n = self.next_index;
         self.next_index += 1;
         let mut bits = 0u8;
-        let raw = if sample.radial_mps2.is_finite() {
+        let raw = if sample.radial_mps2.is_finite()
+            && sample.radial_mps2.abs() <= IMPOSSIBLE_CLIP_FACTOR * self.config.clip_level_mps2
+        {
             self.last_raw = sample.radial_mps2;
             sample.radial_mps2
         } else {
-            bits |= sample_bits::NON_FINITE;
+            // Not a reading the sensor can make: its smoothed spike would throw the edge
+            // detector's level and noise trackers for many revolutions. Held like a NaN.
+            bits |= if sample.radial_mps2.is_finite() {
+                sample_bits::CLIPPED
+            } else {
+                sample_bits::NON_FINITE
+            };
             self.last_raw
         };
         let strain = if sample.strain_ue.is_finite() {
@@ -336,11 +405,15 @@ impl FeatureChain {
         let slot = (n as usize) % DELAY_RING;
         self.delay_strain[slot] = strain;
         self.delay_bits[slot] = bits;
+        (n, raw)
+    }
 
-        let y = self.smoother.push(&self.coeffs, raw)?;
+    /// Everything after smoothing, for the smoothed value `y` completed by sample `n` (the
+    /// window centre is `(W − 1)/2` samples earlier; `raw_c` is its raw value).
+    #[inline(always)]
+    fn smoothed(&mut self, n: u64, y: f32, raw_c: f32) -> Option<Pass> {
         let m = self.coeffs.delay_samples() as u64;
         let c = n - m;
-        let raw_c = self.smoother.centre().unwrap_or(raw);
         let cslot = (c as usize) % DELAY_RING;
         let bits_c = self.delay_bits[cslot];
         self.period_bits |= bits_c;

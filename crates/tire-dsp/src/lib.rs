@@ -12,7 +12,10 @@ pub mod period;
 pub mod real;
 pub mod savgol;
 
-pub use chain::{ChainConfig, FeatureChain, Pass, PassFlags, STANDARD_GRAVITY_MPS2, Sample};
+pub use chain::{
+    BLOCK_SAMPLES, ChainConfig, FeatureChain, IMPOSSIBLE_CLIP_FACTOR, Pass, PassFlags,
+    STANDARD_GRAVITY_MPS2, Sample,
+};
 pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector, MAX_EDGE_WINDOW};
 pub use error::ConfigError;
 pub use features::{FEATURE_COUNT, FEATURE_NAMES, FEATURE_UNITS, FeatureExtractor, FeatureVector};

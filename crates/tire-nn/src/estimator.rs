@@ -8,7 +8,7 @@
 //! `no_std`, fixed arrays only; `push` allocates nothing and cannot panic on any input.
 
 use tire_dsp::{
-    ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, PassFlags, Sample,
+    ChainConfig, ConfigError, ContactPatch, FeatureChain, FeatureVector, Pass, PassFlags, Sample,
 };
 
 use crate::network::{Network, Prediction, ReferenceSource};
@@ -127,6 +127,13 @@ pub struct FrictionEstimate {
 #[derive(Debug, Clone)]
 pub struct Estimator {
     chain: FeatureChain,
+    judge: Judge,
+}
+
+/// What turns a pass into an estimate: the net and the thresholds (apart from the chain, so
+/// that a block of samples can borrow both at once).
+#[derive(Debug, Clone)]
+struct Judge {
     network: Network,
     min_confidence: f32,
     sample_period_s: f64,
@@ -137,9 +144,11 @@ impl Estimator {
     pub fn new(network: Network, config: &ChainConfig) -> Result<Self, ConfigError> {
         Ok(Self {
             chain: FeatureChain::new(config)?,
-            network,
-            min_confidence: DEFAULT_MIN_CONFIDENCE,
-            sample_period_s: 1.0 / f64::from(config.sample_rate_hz),
+            judge: Judge {
+                network,
+                min_confidence: DEFAULT_MIN_CONFIDENCE,
+                sample_period_s: 1.0 / f64::from(config.sample_rate_hz),
+            },
         })
     }
 
@@ -147,19 +156,19 @@ impl Estimator {
     /// keeps the current value).
     pub fn with_min_confidence(mut self, min_confidence: f32) -> Self {
         if !min_confidence.is_nan() {
-            self.min_confidence = min_confidence.clamp(0.0, 1.0);
+            self.judge.min_confidence = min_confidence.clamp(0.0, 1.0);
         }
         self
     }
 
     /// The confidence threshold for VALID.
     pub fn min_confidence(&self) -> f32 {
-        self.min_confidence
+        self.judge.min_confidence
     }
 
     /// The network.
     pub fn network(&self) -> &Network {
-        &self.network
+        &self.judge.network
     }
 
     /// The feature chain.
@@ -177,8 +186,23 @@ impl Estimator {
     pub fn push(&mut self, sample: Sample) -> Option<FrictionEstimate> {
         let index = self.chain.sample_index();
         let pass = self.chain.push(sample)?;
-        let p = self.network.predict(&pass.features);
-        Some(self.estimate(index, &pass.patch, &pass.features, pass.flags, &p))
+        Some(self.judge.judge(index, &pass))
+    }
+
+    /// Feeds `samples` in order, exactly as many [`push`](Self::push) calls would, and hands
+    /// every estimate to `on_estimate` with the position in `samples` of the sample that
+    /// completed its pass. Bit for bit the estimates of [`push`](Self::push) (tested), faster
+    /// (the smoothing runs a block at a time: [`FeatureChain::push_block`]). No allocation.
+    pub fn push_block(
+        &mut self,
+        samples: &[Sample],
+        mut on_estimate: impl FnMut(usize, FrictionEstimate),
+    ) {
+        let first = self.chain.sample_index();
+        let judge = &self.judge;
+        self.chain.push_block(samples, |k, pass| {
+            on_estimate(k, judge.judge(first + k as u64, &pass));
+        });
     }
 
     /// Feeds a block of samples, writing up to `out.len()` estimates; returns how many were
@@ -186,14 +210,12 @@ impl Estimator {
     /// dropped), so time never slips.
     pub fn block(&mut self, samples: &[Sample], out: &mut [FrictionEstimate]) -> usize {
         let mut n = 0;
-        for s in samples {
-            if let Some(e) = self.push(*s)
-                && let Some(slot) = out.get_mut(n)
-            {
+        self.push_block(samples, |_, e| {
+            if let Some(slot) = out.get_mut(n) {
                 *slot = e;
                 n += 1;
             }
-        }
+        });
         n
     }
 
@@ -211,6 +233,15 @@ impl Estimator {
     /// Back to the freshly constructed state.
     pub fn reset(&mut self) {
         self.chain.reset();
+    }
+}
+
+impl Judge {
+    /// The estimate of `pass`, completed by sample `index`.
+    #[inline]
+    fn judge(&self, index: u64, pass: &Pass) -> FrictionEstimate {
+        let p = self.network.predict(&pass.features);
+        self.estimate(index, &pass.patch, &pass.features, pass.flags, &p)
     }
 
     fn estimate(

@@ -7,8 +7,8 @@
 
 use tire_dsp::ChainConfig;
 use tire_io::{
-    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness, Watchdog,
-    WheelPosition,
+    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness,
+    MAX_SAMPLES_PER_FRAME, Watchdog, WheelPosition,
 };
 use tire_nn::{Estimator, FrictionEstimate, Network};
 
@@ -452,19 +452,43 @@ impl WheelProcessor {
         now_ns: u64,
         on_event: &mut impl FnMut(WheelEvent<'_>),
     ) {
-        for sample in frame.chain_samples() {
-            self.next_sample += 1;
-            self.samples_since_pass = self.samples_since_pass.saturating_add(1);
-            if let Some(estimate) = self.estimator.push(sample) {
-                self.update_lateness(now_ns);
-                let published = self.make_payload(&estimate, now_ns);
-                on_event(WheelEvent::Estimate {
-                    published: &published,
-                    chain: &estimate,
-                    node_id: frame.header.node_id,
-                });
-            }
+        let mut samples = [tire_dsp::Sample::default(); MAX_SAMPLES_PER_FRAME];
+        let mut n = 0;
+        for (slot, sample) in samples.iter_mut().zip(frame.chain_samples()) {
+            *slot = sample;
+            n += 1;
         }
+        // The frame goes through the chain as one block (`Estimator::push_block`, the same
+        // estimates as sample by sample); each estimate is then handed on with the counters
+        // as they stood at the sample that completed it. A sample completes at most one
+        // pass, so `found` cannot overflow.
+        let mut found = [None; MAX_SAMPLES_PER_FRAME];
+        let mut count = 0;
+        self.estimator.push_block(&samples[..n], |k, e| {
+            if let Some(slot) = found.get_mut(count) {
+                *slot = Some((k, e));
+                count += 1;
+            }
+        });
+        let mut done = 0;
+        for (k, estimate) in found[..count].iter().flatten() {
+            self.count_pushed(k + 1 - done);
+            done = k + 1;
+            self.update_lateness(now_ns);
+            let published = self.make_payload(estimate, now_ns);
+            on_event(WheelEvent::Estimate {
+                published: &published,
+                chain: estimate,
+                node_id: frame.header.node_id,
+            });
+        }
+        self.count_pushed(n - done);
+    }
+
+    /// `pushed` more samples reached the chain.
+    fn count_pushed(&mut self, pushed: usize) {
+        self.next_sample += pushed as u64;
+        self.samples_since_pass = self.samples_since_pass.saturating_add(pushed as u64);
     }
 
     /// Why a frame must not reach the chain, if it must not.

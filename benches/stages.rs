@@ -86,6 +86,18 @@ fn savgol(c: &mut Criterion<ThreadCpuTime>) {
                 black_box(acc)
             })
         });
+        // The chain's block path: bit for bit the streaming f32 outputs, eight side by side.
+        let mut out32 = vec![0.0f32; radial_f32.len()];
+        g.bench_with_input(
+            BenchmarkId::new("direct_f32_block", w),
+            &radial_f32,
+            |b, x| {
+                b.iter(|| {
+                    let n = c32.smooth_valid(black_box(x), &mut out32);
+                    black_box(out32[n / 2])
+                })
+            },
+        );
         let mut out64 = vec![0.0f64; radial_f64.len()];
         g.bench_with_input(
             BenchmarkId::new("direct_f64_block", w),

@@ -85,10 +85,10 @@ def main() -> int:
                      f"{fmt_ns(blk)} ({verdict(blk <= 2.0)}) / {fmt_ns(sl)} ({verdict(sl <= 2.0)})",
                      crit_cmd.format(b="stages")))
     for w in (11, 51, 201):
-        f32, f64, f64b = (per(f"savgol/direct_f32/{w}"), per(f"savgol/direct_f64/{w}"),
-                          per(f"savgol/direct_f64_block/{w}"))
-        rows.append((f"SG other paths, W={w}, per sample: direct f32 / direct f64 streaming / direct f64 block (folded, vectorised)",
-                     "—", " / ".join(fmt_ns(x) for x in (f32, f64, f64b)), crit_cmd.format(b="stages")))
+        f32, f32b, f64, f64b = (per(f"savgol/direct_f32/{w}"), per(f"savgol/direct_f32_block/{w}"),
+                                per(f"savgol/direct_f64/{w}"), per(f"savgol/direct_f64_block/{w}"))
+        rows.append((f"SG other paths, W={w}, per sample: direct f32 streaming / direct f32 block (the chain's `push_block`: eight outputs side by side, bit-equal to streaming) / direct f64 streaming / direct f64 block (folded, vectorised)",
+                     "—", " / ".join(fmt_ns(x) for x in (f32, f32b, f64, f64b)), crit_cmd.format(b="stages")))
     i11, i201 = per("savgol/integer_block/11"), per("savgol/integer_block/201")
     d11, d201 = per("savgol/direct_f32/11"), per("savgol/direct_f32/201")
     if i11 and i201 and d11 and d201:

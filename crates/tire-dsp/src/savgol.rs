@@ -17,7 +17,7 @@
 //! [`crate::moments`] is faster still and independent of the window.
 
 use crate::error::ConfigError;
-use crate::real::{Real, dot};
+use crate::real::{Real, dot, dot_sliding};
 
 /// Default capacity (largest window) of the filter types, samples.
 pub const DEFAULT_MAX_WINDOW: usize = 255;
@@ -247,14 +247,8 @@ impl<T: Real, const N: usize> SavGolCoeffs<T, N> {
     }
 
     fn apply_valid(&self, h: &[T], x: &[T], y: &mut [T]) -> usize {
-        if x.len() < self.window {
-            return 0;
-        }
-        let n = (x.len() - self.window + 1).min(y.len());
-        for (i, out) in y.iter_mut().take(n).enumerate() {
-            *out = dot(h, &x[i..i + self.window]);
-        }
-        n
+        // Each output is `dot(h, window)` bit for bit; neighbouring outputs run side by side.
+        dot_sliding(&h[..self.window], x, y)
     }
 }
 

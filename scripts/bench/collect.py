@@ -4,7 +4,7 @@
 Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
 latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
 daemon_load_realtime.json, daemon_load_budget.json, daemon_load_budget_10ms.json,
-python_compare.json, machine.json. A missing input is reported as missing in the doc, never
+python_compare.json, chain_compare.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
 """
 
@@ -62,6 +62,7 @@ def main() -> int:
     load_budget = load(os.path.join(res_dir, "daemon_load_budget.json"))
     load_budget_10 = load(os.path.join(res_dir, "daemon_load_budget_10ms.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
+    chain_ab = load(os.path.join(res_dir, "chain_compare.json"))
 
     crit_cmd = "`cargo bench -p tire-friction --bench {b} -- --warm-up-time 1 --measurement-time 2`"
     rows = []
@@ -148,6 +149,15 @@ def main() -> int:
             if target and r is not None:
                 val += f" ({verdict(1e3 / r >= target)})"
             rows.append((f"{label}, simulated minute at {kmh[:2]} km/h", goal, val, crit_cmd.format(b="chain")))
+        # push_block against push, alternating in one process (the criterion rows above run
+        # seconds apart, while the shared box's speed drifts).
+        ab = (chain_ab or {}).get("speeds", {}).get(kmh)
+        rows.append((f"Whole chain, `push_block` vs one `push` per sample, alternating in one process ({ab['rounds'] if ab else '?'} rounds each, medians), {kmh[:2]} km/h",
+                     "—",
+                     "missing" if ab is None else
+                     f"{fmt_ns(ab['push_block_ns_per_sample'])} vs {fmt_ns(ab['push_ns_per_sample'])} per sample "
+                     f"(block path {ab['ratio_push_over_block']:.2f}× faster; {ab['estimates']} estimates, equal bit for bit)",
+                     "`target/release/examples/chain-compare`"))
         # The slowest single push of a revolution: the work done at once when a pass completes.
         r = per(f"chain/pass_work/{kmh}")
         rows.append((f"Feature chain, slowest push of a revolution (the work when a pass completes), {kmh[:2]} km/h",

@@ -48,6 +48,7 @@ echo "== criterion" >&2
 cargo bench -j "$JOBS" -p tire-friction --bench stages -- --warm-up-time 1 --measurement-time 2
 cargo bench -j "$JOBS" -p tire-friction --bench chain -- --warm-up-time 1 --measurement-time 2
 cargo bench -j "$JOBS" -p tire-io --features sim --bench codec -- --warm-up-time 1 --measurement-time 2 decode_stream
+"$BIN/examples/chain-compare" --out "$RESULTS/chain_compare.json"
 
 # Starts the subscriber, waits for its "ready", then runs the publisher.
 latency_pair() { # name label publisher-args...

@@ -1,0 +1,110 @@
+//! `Estimator::push_block` against one `Estimator::push` per sample, in one process,
+//! alternating: the block path's gain measured as a ratio against its baseline run beside it,
+//! so the shared machine's drifting speed (it changes by ×2 within minutes) falls on both.
+//!
+//! The input is the criterion chain bench's: a simulated minute at 20 and 50 km/h (tire-sim,
+//! nuisance on, a 5 m snow patch every 40 m), ADXL372 counts converted as the daemon converts
+//! them, 74 samples (a daemon frame) per block. Each round clones a fresh estimator for each
+//! path and times it on this thread's CPU clock; the two paths' estimates are checked equal
+//! every round. Writes JSON (`--out`): per speed, the medians in ns per sample and their ratio.
+//! All data are simulated.
+
+#[path = "../../benches/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+
+use clap::Parser;
+use rustix::time::{ClockId, clock_gettime};
+use tire_dsp::{ChainConfig, Sample};
+use tire_nn::Estimator;
+
+/// Command line.
+#[derive(Debug, Parser)]
+struct Args {
+    /// Rounds per speed (each times both paths once).
+    #[arg(long, default_value_t = 15)]
+    rounds: usize,
+    /// JSON file to write.
+    #[arg(long)]
+    out: Option<std::path::PathBuf>,
+}
+
+/// This thread's CPU time, ns (what the criterion benches measure, `benches/cpu_time`).
+fn thread_cpu_ns() -> u64 {
+    let t = clock_gettime(ClockId::ThreadCPUTime);
+    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    let estimator = Estimator::new(common::network(), &ChainConfig::default())?;
+    let mut speeds = serde_json::Map::new();
+    for kmh in [20.0, 50.0] {
+        let counts = common::simulated_counts(kmh, 60.0, 61);
+        let samples: Vec<Sample> = counts.iter().map(common::to_sample).collect();
+        let per_ns = |t0: u64| (thread_cpu_ns() - t0) as f64 / samples.len() as f64;
+        let (mut single, mut block) = (Vec::new(), Vec::new());
+        let mut reference: Option<Vec<u32>> = None;
+        for round in 0..args.rounds {
+            // Alternate which path goes first, so neither always runs on a warmer cache.
+            for path in [round % 2, 1 - round % 2] {
+                let mut est = estimator.clone();
+                let mut mus = Vec::with_capacity(1024);
+                let t0 = thread_cpu_ns();
+                if path == 0 {
+                    for s in &samples {
+                        if let Some(e) = est.push(black_box(*s)) {
+                            mus.push(e.mu.to_bits());
+                        }
+                    }
+                    single.push(per_ns(t0));
+                } else {
+                    for b in samples.chunks(tire_io::MAX_SAMPLES_PER_FRAME) {
+                        est.push_block(black_box(b), |_, e| mus.push(e.mu.to_bits()));
+                    }
+                    block.push(per_ns(t0));
+                }
+                match &reference {
+                    None => reference = Some(mus),
+                    Some(r) => assert_eq!(&mus, r, "the two paths gave different estimates"),
+                }
+            }
+        }
+        let (s, b) = (median(single), median(block));
+        let estimates = reference.map_or(0, |r| r.len());
+        eprintln!(
+            "{kmh} km/h: push {s:.1} ns/sample, push_block {b:.1} ns/sample ({:.2}x), {estimates} estimates",
+            s / b
+        );
+        speeds.insert(
+            format!("{kmh:.0}kmh"),
+            serde_json::json!({
+                "push_ns_per_sample": s,
+                "push_block_ns_per_sample": b,
+                "ratio_push_over_block": s / b,
+                "estimates": estimates,
+                "rounds": args.rounds,
+            }),
+        );
+    }
+    let doc = serde_json::json!({
+        "data": "simulated (tire-sim), the criterion chain bench's minute",
+        "block_samples": tire_io::MAX_SAMPLES_PER_FRAME,
+        "speeds": speeds,
+    });
+    if let Some(path) = args.out {
+        std::fs::write(path, serde_json::to_string_pretty(&doc)?)?;
+    }
+    Ok(())
+}

@@ -389,8 +389,8 @@ def main() -> int:
         "  A fresh output array is new memory whose pages the kernel faults in on first write; at W = 51 that",
         "  costs about as much as the filter, which is what the `out=` row (one buffer reused, as a caller",
         "  filtering many arrays of one length would) takes away.",
-        "  `Estimator.process` converts each sample and pushes it through `tire_nn::Estimator`; its time",
-        "  is nearly all the Rust chain's.",
+        "  `Estimator.process` converts the arrays to samples a few hundred at a time and runs",
+        "  `tire_nn::Estimator::push_block` on them; its time is nearly all the Rust chain's.",
         "",
     ]
     if load_:

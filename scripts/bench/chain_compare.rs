@@ -4,9 +4,11 @@
 //!
 //! The input is the criterion chain bench's: a simulated minute at 20 and 50 km/h (tire-sim,
 //! nuisance on, a 5 m snow patch every 40 m), ADXL372 counts converted as the daemon converts
-//! them, 74 samples (a daemon frame) per block. Each round clones a fresh estimator for each
-//! path and times it on this thread's CPU clock; the two paths' estimates are checked equal
-//! every round. Writes JSON (`--out`): per speed, the medians in ns per sample and their ratio.
+//! them, 74 samples (a daemon frame) per block, once from samples already converted (the
+//! Python package's case) and once converting counts inside the timed loop (the daemon's).
+//! Each round clones a fresh estimator for each path and times it on this thread's CPU clock;
+//! the two paths' estimates are checked equal every round. Writes JSON (`--out`): per speed
+//! and case, the medians in ns per sample and their ratio.
 //! All data are simulated.
 
 #[path = "../../benches/common/mod.rs"]
@@ -36,6 +38,27 @@ fn thread_cpu_ns() -> u64 {
     t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
 }
 
+/// What the timed loop starts from.
+#[derive(Debug, Clone, Copy)]
+enum Mode {
+    /// Chain samples already in memory (as the Python package has them: two float arrays,
+    /// converted by a cast).
+    Samples,
+    /// Wire counts converted to chain samples inside the timed loop (as the daemon converts a
+    /// frame's samples): in the per-sample path that conversion overlaps the smoothing's
+    /// latency, in the block path it does not.
+    Counts,
+}
+
+impl Mode {
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Samples => "samples",
+            Mode::Counts => "counts",
+        }
+    }
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -54,49 +77,77 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let counts = common::simulated_counts(kmh, 60.0, 61);
         let samples: Vec<Sample> = counts.iter().map(common::to_sample).collect();
         let per_ns = |t0: u64| (thread_cpu_ns() - t0) as f64 / samples.len() as f64;
-        let (mut single, mut block) = (Vec::new(), Vec::new());
-        let mut reference: Option<Vec<u32>> = None;
-        for round in 0..args.rounds {
-            // Alternate which path goes first, so neither always runs on a warmer cache.
-            for path in [round % 2, 1 - round % 2] {
-                let mut est = estimator.clone();
-                let mut mus = Vec::with_capacity(1024);
-                let t0 = thread_cpu_ns();
-                if path == 0 {
-                    for s in &samples {
-                        if let Some(e) = est.push(black_box(*s)) {
-                            mus.push(e.mu.to_bits());
+        let mut modes = serde_json::Map::new();
+        for mode in [Mode::Samples, Mode::Counts] {
+            let (mut single, mut block) = (Vec::new(), Vec::new());
+            let mut reference: Option<Vec<u32>> = None;
+            for round in 0..args.rounds {
+                // Alternate which path goes first, so neither always runs on a warmer cache.
+                for path in [round % 2, 1 - round % 2] {
+                    let mut est = estimator.clone();
+                    let mut mus = Vec::with_capacity(1024);
+                    let t0 = thread_cpu_ns();
+                    if path == 0 {
+                        let mut push = |s: Sample| {
+                            if let Some(e) = est.push(s) {
+                                mus.push(e.mu.to_bits());
+                            }
+                        };
+                        match mode {
+                            Mode::Samples => samples.iter().for_each(|s| push(black_box(*s))),
+                            Mode::Counts => counts
+                                .iter()
+                                .for_each(|r| push(common::to_sample(black_box(r)))),
                         }
+                        single.push(per_ns(t0));
+                    } else {
+                        const B: usize = tire_io::MAX_SAMPLES_PER_FRAME;
+                        match mode {
+                            Mode::Samples => {
+                                for b in samples.chunks(B) {
+                                    est.push_block(black_box(b), |_, e| mus.push(e.mu.to_bits()));
+                                }
+                            }
+                            Mode::Counts => {
+                                let mut buf = [Sample::default(); B];
+                                for c in counts.chunks(B) {
+                                    for (slot, r) in buf.iter_mut().zip(c) {
+                                        *slot = common::to_sample(black_box(r));
+                                    }
+                                    est.push_block(&buf[..c.len()], |_, e| {
+                                        mus.push(e.mu.to_bits())
+                                    });
+                                }
+                            }
+                        }
+                        block.push(per_ns(t0));
                     }
-                    single.push(per_ns(t0));
-                } else {
-                    for b in samples.chunks(tire_io::MAX_SAMPLES_PER_FRAME) {
-                        est.push_block(black_box(b), |_, e| mus.push(e.mu.to_bits()));
+                    match &reference {
+                        None => reference = Some(mus),
+                        Some(r) => assert_eq!(&mus, r, "the two paths gave different estimates"),
                     }
-                    block.push(per_ns(t0));
-                }
-                match &reference {
-                    None => reference = Some(mus),
-                    Some(r) => assert_eq!(&mus, r, "the two paths gave different estimates"),
                 }
             }
+            let (s, b) = (median(single), median(block));
+            let estimates = reference.map_or(0, |r| r.len());
+            eprintln!(
+                "{kmh} km/h, {}: push {s:.1} ns/sample, push_block {b:.1} ns/sample ({:.2}x), \
+                 {estimates} estimates",
+                mode.name(),
+                s / b
+            );
+            modes.insert(
+                mode.name().to_owned(),
+                serde_json::json!({
+                    "push_ns_per_sample": s,
+                    "push_block_ns_per_sample": b,
+                    "ratio_push_over_block": s / b,
+                    "estimates": estimates,
+                    "rounds": args.rounds,
+                }),
+            );
         }
-        let (s, b) = (median(single), median(block));
-        let estimates = reference.map_or(0, |r| r.len());
-        eprintln!(
-            "{kmh} km/h: push {s:.1} ns/sample, push_block {b:.1} ns/sample ({:.2}x), {estimates} estimates",
-            s / b
-        );
-        speeds.insert(
-            format!("{kmh:.0}kmh"),
-            serde_json::json!({
-                "push_ns_per_sample": s,
-                "push_block_ns_per_sample": b,
-                "ratio_push_over_block": s / b,
-                "estimates": estimates,
-                "rounds": args.rounds,
-            }),
-        );
+        speeds.insert(format!("{kmh:.0}kmh"), serde_json::Value::Object(modes));
     }
     let doc = serde_json::json!({
         "data": "simulated (tire-sim), the criterion chain bench's minute",

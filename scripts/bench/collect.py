@@ -151,13 +151,16 @@ def main() -> int:
             rows.append((f"{label}, simulated minute at {kmh[:2]} km/h", goal, val, crit_cmd.format(b="chain")))
         # push_block against push, alternating in one process (the criterion rows above run
         # seconds apart, while the shared box's speed drifts).
-        ab = (chain_ab or {}).get("speeds", {}).get(kmh)
-        rows.append((f"Whole chain, `push_block` vs one `push` per sample, alternating in one process ({ab['rounds'] if ab else '?'} rounds each, medians), {kmh[:2]} km/h",
-                     "—",
-                     "missing" if ab is None else
-                     f"{fmt_ns(ab['push_block_ns_per_sample'])} vs {fmt_ns(ab['push_ns_per_sample'])} per sample "
-                     f"(block path {ab['ratio_push_over_block']:.2f}× faster; {ab['estimates']} estimates, equal bit for bit)",
-                     "`target/release/examples/chain-compare`"))
+        ab = (chain_ab or {}).get("speeds", {}).get(kmh) or {}
+        for case, what in [("samples", "from samples already in memory (the Python package's case)"),
+                           ("counts", "wire counts converted inside the loop (the daemon's case)")]:
+            m = ab.get(case)
+            rows.append((f"Whole chain, `push_block` vs one `push` per sample, alternating in one process ({m['rounds'] if m else '?'} rounds each, medians), {what}, {kmh[:2]} km/h",
+                         "—",
+                         "missing" if m is None else
+                         f"{fmt_ns(m['push_block_ns_per_sample'])} vs {fmt_ns(m['push_ns_per_sample'])} per sample "
+                         f"(block path {m['ratio_push_over_block']:.2f}× as fast; {m['estimates']} estimates, equal bit for bit)",
+                         "`target/release/examples/chain-compare`"))
         # The slowest single push of a revolution: the work done at once when a pass completes.
         r = per(f"chain/pass_work/{kmh}")
         rows.append((f"Feature chain, slowest push of a revolution (the work when a pass completes), {kmh[:2]} km/h",

@@ -154,12 +154,12 @@ def main() -> int:
         ab = (chain_ab or {}).get("speeds", {}).get(kmh) or {}
         for case, what in [("samples", "from samples already in memory (the Python package's case)"),
                            ("counts", "wire counts converted inside the loop (the daemon's case)")]:
-            m = ab.get(case)
-            rows.append((f"Whole chain, `push_block` vs one `push` per sample, alternating in one process ({m['rounds'] if m else '?'} rounds each, medians), {what}, {kmh[:2]} km/h",
+            cm = ab.get(case)
+            rows.append((f"Whole chain, `push_block` vs one `push` per sample, alternating in one process ({cm['rounds'] if cm else '?'} rounds each, medians), {what}, {kmh[:2]} km/h",
                          "—",
-                         "missing" if m is None else
-                         f"{fmt_ns(m['push_block_ns_per_sample'])} vs {fmt_ns(m['push_ns_per_sample'])} per sample "
-                         f"(block path {m['ratio_push_over_block']:.2f}× as fast; {m['estimates']} estimates, equal bit for bit)",
+                         "missing" if cm is None else
+                         f"{fmt_ns(cm['push_block_ns_per_sample'])} vs {fmt_ns(cm['push_ns_per_sample'])} per sample "
+                         f"(block path {cm['ratio_push_over_block']:.2f}× as fast; {cm['estimates']} estimates, equal bit for bit)",
                          "`target/release/examples/chain-compare`"))
         # The slowest single push of a revolution: the work done at once when a pass completes.
         r = per(f"chain/pass_work/{kmh}")

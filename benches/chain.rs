@@ -32,7 +32,7 @@ use tire_dsp::{ChainConfig, EdgeConfig, FeatureChain};
 use tire_io::WheelPosition;
 use tire_nn::Estimator;
 
-use common::{SAMPLE_RATE_HZ, encode, network, simulated_counts, to_sample};
+use common::{SAMPLE_RATE_HZ, encode, for_frame_blocks, network, simulated_counts, to_sample};
 use cpu_time::ThreadCpuTime;
 
 const MINUTE_S: f64 = 60.0;
@@ -65,7 +65,7 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
                 || estimator.clone(),
                 |est| {
                     let (mut n, mut mu) = (0u32, 0.0f32);
-                    for_blocks(black_box(&counts), |block| {
+                    for_frame_blocks(black_box(&counts), |block| {
                         est.push_block(block, |_, e| {
                             n += 1;
                             mu += e.mu;
@@ -103,7 +103,7 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
                     || chain.clone(),
                     |chain| {
                         let mut n = 0u32;
-                        for_blocks(black_box(&counts), |block| {
+                        for_frame_blocks(black_box(&counts), |block| {
                             chain.push_block(block, |_, _| n += 1);
                         });
                         black_box(n)
@@ -147,17 +147,6 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
         });
     }
     g.finish();
-}
-
-/// Hands `counts` on as chain samples, a daemon frame's worth (74) at a time.
-fn for_blocks(counts: &[tire_io::RawSample], mut f: impl FnMut(&[tire_dsp::Sample])) {
-    let mut block = [tire_dsp::Sample::default(); tire_io::MAX_SAMPLES_PER_FRAME];
-    for chunk in counts.chunks(block.len()) {
-        for (slot, r) in block.iter_mut().zip(chunk) {
-            *slot = to_sample(r);
-        }
-        f(&block[..chunk.len()]);
-    }
 }
 
 /// The chain state just before its slowest push over one revolution after 10 s, and the sample

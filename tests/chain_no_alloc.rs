@@ -17,6 +17,20 @@ fn main() {
     println!("1 passed, 0 failed");
 }
 
+/// Fails when anything was allocated, reallocated or grown inside `region`.
+fn assert_allocated_nothing(region: &Region<'_, System>, what: &str) {
+    let change = region.change();
+    assert_eq!(
+        (
+            change.allocations,
+            change.reallocations,
+            change.bytes_allocated
+        ),
+        (0, 0, 0),
+        "{what} allocated: {change:?}"
+    );
+}
+
 fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
     // Simulate first (the simulator allocates), keep only the inputs.
     let scenario = Scenario::constant(40.0 / 3.6, Road::paper_site(), 60.0, 99);
@@ -62,16 +76,7 @@ fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
             trusted += usize::from(p.flags.trusted());
         }
     }
-    let change = region.change();
-    assert_eq!(
-        (
-            change.allocations,
-            change.reallocations,
-            change.bytes_allocated
-        ),
-        (0, 0, 0),
-        "per-sample path allocated: {change:?}"
-    );
+    assert_allocated_nothing(&region, "per-sample path");
     // The run really exercised the chain: ~5.6 passes per second at 40 km/h.
     assert!(passes > 300, "only {passes} passes");
     assert!(trusted > 250, "only {trusted} trusted passes");
@@ -99,15 +104,6 @@ fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
         chain.push_block(&samples[start..end], |_, _| block_passes += 1);
         start = end;
     }
-    let change = region.change();
-    assert_eq!(
-        (
-            change.allocations,
-            change.reallocations,
-            change.bytes_allocated
-        ),
-        (0, 0, 0),
-        "block path allocated: {change:?}"
-    );
+    assert_allocated_nothing(&region, "block path");
     assert!(block_passes > 300, "only {block_passes} passes in blocks");
 }

@@ -51,6 +51,18 @@ pub fn to_sample(raw: &RawSample) -> Sample {
     raw.chain_sample(tire_io::FrameFlags::empty())
 }
 
+/// Hands `counts` on as chain samples ([`to_sample`]), a daemon frame's worth (74) at a time:
+/// what the daemon gives `Estimator::push_block`.
+pub fn for_frame_blocks(counts: &[RawSample], mut f: impl FnMut(&[Sample])) {
+    let mut block = [Sample::default(); tire_io::MAX_SAMPLES_PER_FRAME];
+    for chunk in counts.chunks(block.len()) {
+        for (slot, r) in block.iter_mut().zip(chunk) {
+            *slot = to_sample(r);
+        }
+        f(&block[..chunk.len()]);
+    }
+}
+
 /// Path of the committed model.
 pub fn model_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/default.json")

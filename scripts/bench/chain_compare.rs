@@ -13,13 +13,17 @@
 
 #[path = "../../benches/common/mod.rs"]
 mod common;
+#[path = "../../benches/cpu_time/mod.rs"]
+#[allow(dead_code)] // only its thread clock; the criterion measurement is the benches'
+mod cpu_time;
 
 use std::hint::black_box;
 
 use clap::Parser;
-use rustix::time::{ClockId, clock_gettime};
 use tire_dsp::{ChainConfig, Sample};
 use tire_nn::Estimator;
+
+use cpu_time::thread_cpu_ns;
 
 /// Command line.
 #[derive(Debug, Parser)]
@@ -30,12 +34,6 @@ struct Args {
     /// JSON file to write.
     #[arg(long)]
     out: Option<std::path::PathBuf>,
-}
-
-/// This thread's CPU time, ns (what the criterion benches measure, `benches/cpu_time`).
-fn thread_cpu_ns() -> u64 {
-    let t = clock_gettime(ClockId::ThreadCPUTime);
-    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
 }
 
 /// What the timed loop starts from.
@@ -109,15 +107,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                                 }
                             }
                             Mode::Counts => {
-                                let mut buf = [Sample::default(); B];
-                                for c in counts.chunks(B) {
-                                    for (slot, r) in buf.iter_mut().zip(c) {
-                                        *slot = common::to_sample(black_box(r));
-                                    }
-                                    est.push_block(&buf[..c.len()], |_, e| {
-                                        mus.push(e.mu.to_bits())
-                                    });
-                                }
+                                common::for_frame_blocks(black_box(&counts), |b| {
+                                    est.push_block(b, |_, e| mus.push(e.mu.to_bits()));
+                                });
                             }
                         }
                         block.push(per_ns(t0));

@@ -19,21 +19,29 @@ enum Phase {
     },
     /// Patch left at `exit`; the edges are timed at `ready_at`. The entry's samples are
     /// usually all held when the patch is left, so its timing is done then (`early`), on a
-    /// push that has nothing else to do, not on the push that times the exit and corrects both.
+    /// push that has nothing else to do, not on the push that times the exit.
     Tail {
         entry: u64,
         exit: u64,
         ready_at: u64,
         early: Option<EntryTiming>,
     },
-    /// Edges timed; the bias correction runs at `ready_at`.
+    /// Edges timed at push `timed_at`; the bias correction is due at `ready_at`.
     Timed {
         timed: TimedEdges,
         ready_at: u64,
+        timed_at: u64,
     },
-    /// The exit corrected (`exit`), the entry's correction left to the next push, with the
-    /// scale `pass` taken when the correction became due: the two corrections are the
-    /// costliest steps of a pass, and no single push need carry both.
+    /// The correction due, with the scale `pass` taken on the push it became due (so the
+    /// result does not depend on which push runs it); the exit's correction is left to the
+    /// next push because this one timed the edges.
+    Scaled {
+        timed: TimedEdges,
+        pass: PassScale,
+    },
+    /// The exit corrected (`exit`), the entry's correction left to the next push: the two
+    /// corrections are the costliest steps of a pass, and no single push carries two of the
+    /// edge timing, a correction and the emission.
     Correcting {
         timed: TimedEdges,
         pass: PassScale,
@@ -264,6 +272,7 @@ impl EdgeDetector {
             }
             Phase::Tail { .. }
             | Phase::Timed { .. }
+            | Phase::Scaled { .. }
             | Phase::Correcting { .. }
             | Phase::Ready { .. } => {
                 self.track_level(a_r, y);
@@ -362,6 +371,16 @@ impl EdgeDetector {
     /// correction (the template span past the exit edge), then emission (the pass window:
     /// one patch length past the exit). Waiting for exactly those samples, not for the
     /// largest derivative window, is pure latency: ~30 ms less at 50 km/h.
+    ///
+    /// No push runs more than one of the exit's timing, the exit's correction, the entry's
+    /// correction and the emission (each 1–5 µs here; a caller pushing one sample at a time
+    /// waits for its slowest push): a correction due on the push that timed the edges runs on the next one, the
+    /// entry's on the push after the exit's, and the emission waits for the push after that
+    /// at least. On a steady surface at 10–50 km/h the window ends later than that anyway
+    /// (`tests/pass_schedule.rs`), so the spreading adds no latency there; with short patches
+    /// (80 km/h and more) and on the first passes after snow, whose derivative window still
+    /// has the snow's width, a pass comes out 1–3 samples (≤ 0.375 ms at 8 kHz) later than
+    /// with every step on one push (simulated runs, 10–250 km/h).
     fn advance_pass<const H: usize>(
         &mut self,
         hist: &History<H>,
@@ -382,32 +401,45 @@ impl EdgeDetector {
                         } else {
                             index
                         };
-                        self.phase = Phase::Timed { timed, ready_at };
+                        self.phase = Phase::Timed {
+                            timed,
+                            ready_at,
+                            timed_at: index,
+                        };
                     }
                     None => {
                         self.phase = Phase::Off;
                         return None;
                     }
                 },
-                Phase::Timed { timed, ready_at } if index >= ready_at => {
+                Phase::Timed {
+                    timed,
+                    ready_at,
+                    timed_at,
+                } if index >= ready_at => {
                     if !self.config.bias_correction {
-                        self.finish_correction(timed, timed.entry_pos, timed.exit_pos)?;
+                        self.finish_correction(timed, timed.entry_pos, timed.exit_pos, index)?;
                         continue;
                     }
                     let pass = self.pass_scale(&timed);
-                    let exit = self.correct_edge(hist, &timed, &pass, Edge::Exit);
-                    if earliest_emission(&timed, exit) > index {
-                        // The pass cannot come out on this push whatever the entry's correction
-                        // does, so that correction can wait for the next one.
+                    if timed_at == index {
+                        self.phase = Phase::Scaled { timed, pass };
+                    } else {
+                        let exit = self.correct_edge(hist, &timed, &pass, Edge::Exit);
                         self.phase = Phase::Correcting { timed, pass, exit };
-                        return None;
                     }
-                    let entry = self.correct_edge(hist, &timed, &pass, Edge::Entry);
-                    self.finish_correction(timed, entry, exit)?;
+                    return None;
+                }
+                Phase::Scaled { timed, pass } => {
+                    let exit = self.correct_edge(hist, &timed, &pass, Edge::Exit);
+                    self.phase = Phase::Correcting { timed, pass, exit };
+                    return None;
                 }
                 Phase::Correcting { timed, pass, exit } => {
                     let entry = self.correct_edge(hist, &timed, &pass, Edge::Entry);
-                    self.finish_correction(timed, entry, exit)?;
+                    // The emission waits for the next push at least.
+                    self.finish_correction(timed, entry, exit, index + 1)?;
+                    return None;
                 }
                 Phase::Ready { timed, ready_at } if index >= ready_at => {
                     self.phase = Phase::Off;
@@ -559,15 +591,21 @@ impl EdgeDetector {
         shape.refine(hist, pos, pass, sign, strain).unwrap_or(pos)
     }
 
-    /// The corrected edges take effect: the pass waits for its window, or is dropped when the
-    /// edges cross (`None`).
-    fn finish_correction(&mut self, mut t: TimedEdges, entry: f64, exit: f64) -> Option<()> {
+    /// The corrected edges take effect: the pass waits for its window (and for push `earliest`
+    /// at least), or is dropped when the edges cross (`None`).
+    fn finish_correction(
+        &mut self,
+        mut t: TimedEdges,
+        entry: f64,
+        exit: f64,
+        earliest: u64,
+    ) -> Option<()> {
         (t.entry_pos, t.exit_pos) = (entry, exit);
         if t.exit_pos > t.entry_pos {
             let (_, window_end) = pass_window(&t);
             self.phase = Phase::Ready {
                 timed: t,
-                ready_at: window_end - 1,
+                ready_at: (window_end - 1).max(earliest),
             };
             Some(())
         } else {
@@ -709,22 +747,6 @@ enum Edge {
     Exit,
 }
 
-/// The earliest sample a pass timed as `t` can be emitted at once its exit is corrected to
-/// `exit`, whatever the entry's correction does: that moves the entry by at most the
-/// derivative half-width `h` (a larger correction is not applied), so the patch, and with it
-/// the pass window past the exit, is at least `exit − entry − h` long.
-fn earliest_emission(t: &TimedEdges, exit: f64) -> u64 {
-    let latest_entry = TimedEdges {
-        entry_pos: t.entry_pos + t.h as f64,
-        exit_pos: exit,
-        ..*t
-    };
-    // The pass comes out at its window's last sample.
-    pass_window(&latest_entry).1 - 1
-}
-
-/// Shortest patch (threshold crossings apart, samples; ~95 km/h) whose edges are timed on the
-/// strain: the strain noise is estimated on the in-patch plateau, which needs some length.
 /// Pass window `[start, end)`: the patch plus one patch length on either side.
 fn pass_window(t: &TimedEdges) -> (u64, u64) {
     let p = libm::round(t.exit_pos - t.entry_pos) as u64;

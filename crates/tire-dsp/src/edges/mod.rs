@@ -60,11 +60,14 @@
 //!    radial edge; otherwise (no gauge, a dead or drifting channel, a patch shorter than
 //!    32 samples, ~95 km/h) that edge is timed by stages 2–3 alone.
 //!
-//! The work of a pass is spread over the pushes so that none carries much of it (the daemon's
-//! latency is that of its slowest push): the entry is timed on the push that leaves the patch,
-//! the exit is timed and corrected once its samples are held, and the entry's correction runs
-//! on the next push whenever that cannot delay the pass; kernels the next passes may need are
-//! fitted on pushes between passes. The results do not depend on it, bit for bit.
+//! The work of a pass is spread over the pushes so that none carries much of it (a caller
+//! pushing one sample at a time waits for the slowest push): the entry is timed on the push
+//! that leaves the patch, the exit once its samples are held, and the exit's correction, the
+//! entry's correction and the emission each run on a later push of their own; kernels the
+//! next passes may need are fitted on pushes between passes. A step's result does not depend
+//! on the push that runs it; the emission's push can move (by 1–3 samples with short patches
+//! or just after snow, never on a steady surface at 10–50 km/h: `advance_pass` in
+//! `detector.rs`), and the level trackers then take the new period that much later.
 //!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`

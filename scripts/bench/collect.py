@@ -3,7 +3,7 @@
 
 Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
 latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
-daemon_load_realtime.json, daemon_load_budget.json, daemon_load_budget_10ms.json,
+daemon_load_realtime.json, daemon_load_budget.json, daemon_load_budget_10ms.json, daemon_load_budget_14ms.json,
 python_compare.json, chain_compare.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
 """
@@ -61,6 +61,7 @@ def main() -> int:
     load_rt = load(os.path.join(res_dir, "daemon_load_realtime.json"))
     load_budget = load(os.path.join(res_dir, "daemon_load_budget.json"))
     load_budget_10 = load(os.path.join(res_dir, "daemon_load_budget_10ms.json"))
+    load_budget_14 = load(os.path.join(res_dir, "daemon_load_budget_14ms.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
     chain_ab = load(os.path.join(res_dir, "chain_compare.json"))
 
@@ -221,7 +222,7 @@ def main() -> int:
                      "< 1 % / — / ≤ 16 MiB",
                      f"{cpu:.2f} % / {load_rt.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB "
                      f"({verdict(cpu < 1.0 and hwm <= 16)})", rt_cmd))
-    for b, ms_flag in ((load_budget, 5), (load_budget_10, 10)):
+    for b, ms_flag in ((load_budget, 5), (load_budget_10, 10), (load_budget_14, 14)):
         budget_cmd = f"`scripts/bench/daemon_load.py --read-budget-ms {ms_flag}` (4 × `--serial` pty, 60 s)"
         if not b:
             rows.append((f"tire-daemon with a {ms_flag} ms read budget: CPU / wake-ups / peak RSS", "< 1 % / — / ≤ 16 MiB", "missing", budget_cmd))
@@ -341,7 +342,7 @@ def main() -> int:
         "back to epoll), and a budget above the 5 ms idle wake-up also lengthens the idle sleep, so a stale wheel",
         "is noticed up to B late. A byte can then wait up to B longer in the",
         "kernel before the daemon reads it; an estimate is published at most B later than without a budget",
-        "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows (5 and 10 ms) measure it; the tail goals",
+        "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows (5, 10 and 14 ms, the largest the daemon accepts) measure it; the tail goals",
         "are measured without one.",
         "",
         "## What each figure measures",

@@ -184,11 +184,13 @@ impl FrameFlags {
         self.0
     }
     /// True when every bit of `other` is set in `self`.
+    #[inline]
     pub const fn contains(self, other: Self) -> bool {
         self.0 & other.0 == other.0
     }
     /// `self` with the bits of `other` added.
     #[must_use]
+    #[inline]
     pub const fn union(self, other: Self) -> Self {
         Self(self.0 | other.0)
     }
@@ -198,6 +200,7 @@ impl FrameFlags {
     /// strain clipped likewise with `STRAIN_CLIPPED`; not stood behind
     /// ([`source_fault`](Self::source_fault)) when the frame says `SENSOR_FAULT` or
     /// `SOURCE_OVERRUN`.
+    #[inline]
     pub fn chain_sample(
         self,
         radial_mps2: f32,
@@ -215,6 +218,7 @@ impl FrameFlags {
     }
     /// True when the node does not stand behind this frame's samples: `SENSOR_FAULT`, or
     /// `SOURCE_OVERRUN` (samples were dropped right before them).
+    #[inline]
     pub const fn source_fault(self) -> bool {
         self.0 & (Self::SENSOR_FAULT.0 | Self::SOURCE_OVERRUN.0) != 0
     }
@@ -282,22 +286,26 @@ impl RawSample {
     }
 
     /// Acceleration in m/s² (x tangential, y lateral, z radial).
+    #[inline]
     pub fn accel_mps2(&self) -> [f32; 3] {
         self.accel_counts
             .map(|c| f32::from(c) * ACCEL_MPS2_PER_COUNT)
     }
 
     /// Radial acceleration (z) in m/s², positive toward the wheel axis.
+    #[inline]
     pub fn radial_mps2(&self) -> f32 {
         f32::from(self.accel_counts[2]) * ACCEL_MPS2_PER_COUNT
     }
 
     /// Strain in µε.
+    #[inline]
     pub fn strain_ue(&self) -> f32 {
         f32::from(self.strain_counts) * STRAIN_UE_PER_COUNT
     }
 
     /// True when any axis is at the ±200 g clip level.
+    #[inline]
     pub fn accel_saturated(&self) -> bool {
         self.accel_counts
             .iter()
@@ -305,12 +313,14 @@ impl RawSample {
     }
 
     /// True when the strain count sits at an i16 limit.
+    #[inline]
     pub fn strain_clipped(&self) -> bool {
         self.strain_counts == i16::MIN || self.strain_counts == i16::MAX
     }
 
     /// What the feature chain sees of this sample when it came in a frame with `flags`
     /// ([`FrameFlags::chain_sample`] with this sample's own clip checks).
+    #[inline]
     pub fn chain_sample(&self, flags: FrameFlags) -> tire_dsp::Sample {
         flags.chain_sample(
             self.radial_mps2(),
@@ -524,6 +534,7 @@ impl Frame {
     }
 
     /// The layout of this frame's samples.
+    #[inline]
     pub fn layout(&self) -> Layout {
         // Every constructor checked the data id.
         Layout::from_data_id(self.header.data_id).unwrap_or_default()
@@ -531,12 +542,14 @@ impl Frame {
 
     /// The samples carried by this frame (x and y are 0 in layout 2, which does not carry
     /// them; see [`Layout`]).
+    #[inline]
     pub fn samples(&self) -> &[RawSample] {
         &self.samples[..usize::from(self.header.sample_count).min(MAX_SAMPLES_PER_FRAME)]
     }
 
     /// The samples as the feature chain takes them, with this frame's flags applied
     /// ([`RawSample::chain_sample`]).
+    #[inline]
     pub fn chain_samples(&self) -> impl Iterator<Item = tire_dsp::Sample> + '_ {
         let flags = self.header.flags;
         self.samples().iter().map(move |s| s.chain_sample(flags))

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """tire-daemon under its real load: four simulated wheels at 8 kHz on pseudo-terminals.
 
-The sensor nodes run in their own process (``sensor-feeder``: tire-sim + frame encoder at
-sensor pace, all data simulated) and the daemon reads the pty slaves with ``--serial``, as it
+The sensor nodes run in their own process (``sensor-feeder``: tire-sim, run before streaming
+unless ``--live-feeder``, + frame encoder at sensor pace, all data simulated) and the daemon reads the pty slaves with ``--serial``, as it
 would read a BLE dongle, so the CPU and memory measured are the daemon's alone. A
 ``latency-subscriber`` on the daemon's estimate service records, for every estimate, host
 receipt minus the payload's ``monotonic_ns`` (when the daemon's serial reader received the
@@ -85,6 +85,8 @@ def main() -> int:
     ap.add_argument("--realtime", action="store_true", help="daemon with --realtime, probe under chrt -f")
     ap.add_argument("--read-budget-ms", type=float, default=0.0,
                     help="daemon with --read-budget-ms (reads batched: at most one wake-up per budget)")
+    ap.add_argument("--live-feeder", action="store_true",
+                    help="sensor-feeder simulates while streaming, beside the daemon (default: before)")
     ap.add_argument("--out")
     a = ap.parse_args()
 
@@ -93,7 +95,7 @@ def main() -> int:
     total_s = a.warmup_s + a.duration_s + 3.0
     feeder = subprocess.Popen(
         [f"{bins}/examples/sensor-feeder", "--wheels", "4", "--speed-kmh", str(a.speed_kmh),
-         "--duration-s", str(total_s + 5.0)],
+         "--duration-s", str(total_s + 5.0)] + (["--live"] if a.live_feeder else []),
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     ptys = []
     for line in feeder.stdout:
@@ -175,6 +177,7 @@ def main() -> int:
         "realtime": a.realtime,
         "read_budget_ms": a.read_budget_ms,
         "data": "simulated (tire-sim) sensor nodes in a separate process, on ptys",
+        "feeder_simulates_while_streaming": a.live_feeder,
         "window_s": wall,
         "cpu_percent_of_one_core": (c1 - c0) / CLK_TCK / wall * 100.0,
         "cpu_percent_by_thread": dict(sorted(per_thread.items(), key=lambda kv: -kv[1])),

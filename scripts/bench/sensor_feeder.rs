@@ -5,9 +5,15 @@
 //! Prints one slave path per line, then `ready`; streams after a line arrives on stdin (so
 //! the pty buffers do not fill before the daemon reads them). Each wheel: tire-sim at a
 //! constant speed on a road with a 5 m fresh-snow patch every 40 m (all data simulated),
-//! through `tire_io::sim::SimulatedNode` (27 samples per frame, layout 1), written at sensor
-//! pace (each frame when its last sample would have been acquired, on an absolute schedule,
-//! so a late write is caught up, not accumulated).
+//! through a `tire_io::node::SensorNode` on a `tire_io::serial::Pty` (27 samples per frame,
+//! layout 1), written at sensor pace (each frame when its last sample would have been
+//! acquired, on an absolute schedule, so a late write is caught up, not accumulated).
+//!
+//! The signals are simulated before `ready` and only encoded and written while streaming: in
+//! a car the nodes are microcontrollers of their own, and a simulation running beside the
+//! daemon on the same cores would take its caches and bill the daemon for the misses.
+//! `--live` simulates while streaming instead (the node behaviour of
+//! `tire_io::sim::SimulatedNode`), to measure what that costs the daemon.
 
 #[path = "../../benches/common/mod.rs"]
 mod common;
@@ -16,9 +22,10 @@ use std::io::{BufRead, Write};
 use std::time::Duration;
 
 use clap::Parser;
-use tire_io::node::Pacing;
-use tire_io::sim::SimulatedNode;
-use tire_io::{EncoderConfig, WheelPosition};
+use tire_io::node::{Pacing, SensorNode};
+use tire_io::serial::Pty;
+use tire_io::sim::WireSamples;
+use tire_io::{EncoderConfig, RawSample, WheelPosition};
 use tire_sim::{Scenario, Simulator, kmh_to_mps};
 
 /// Simulated sensor nodes on ptys.
@@ -33,6 +40,9 @@ struct Args {
     /// Seconds of signal per wheel.
     #[arg(long, default_value_t = 75.0)]
     duration_s: f64,
+    /// Simulate while streaming (beside the daemon) instead of before.
+    #[arg(long)]
+    live: bool,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -48,10 +58,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             wheel: WheelPosition(k),
             ..EncoderConfig::default()
         };
+        let samples = WireSamples::new(sim, config.layout);
+        let samples: Box<dyn Iterator<Item = RawSample> + Send> = if args.live {
+            Box::new(samples)
+        } else {
+            Box::new(samples.collect::<Vec<_>>().into_iter())
+        };
         // A frame the daemon does not take within a second is dropped and counted.
-        let node = SimulatedNode::create(Duration::from_secs(1))?;
-        println!("{}", node.path().display());
-        nodes.push((node, config, sim));
+        let pty = Pty::create(Duration::from_secs(1))?;
+        println!("{}", pty.path().display());
+        nodes.push((pty, config, samples));
     }
     println!("ready");
     std::io::stdout().flush()?;
@@ -60,8 +76,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let threads: Vec<_> = nodes
         .into_iter()
-        .map(|(mut node, config, sim)| {
-            std::thread::spawn(move || node.run(Pacing::RealTime, [(config, sim)], None))
+        .map(|(mut pty, config, samples)| {
+            std::thread::spawn(move || {
+                SensorNode::new(&mut pty.master, Pacing::RealTime)
+                    .stream(config, samples)?
+                    .run(None)
+            })
         })
         .collect();
     let mut dropped = 0;

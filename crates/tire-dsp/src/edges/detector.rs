@@ -4,7 +4,7 @@
 
 use super::slope::{CachedSlope, steepest};
 use super::strain::StrainGate;
-use super::template::{EdgeTemplate, PassScale};
+use super::template::{EdgeTemplate, Fitted, PassScale};
 use super::tuning::*;
 use super::{ContactPatch, DetectedPass, EdgeConfig};
 use crate::error::ConfigError;
@@ -39,13 +39,26 @@ enum Phase {
         timed: TimedEdges,
         pass: PassScale,
     },
-    /// The exit corrected (`exit`), the entry's correction left to the next push: the two
-    /// corrections are the costliest steps of a pass, and no single push carries two of the
-    /// edge timing, a correction and the emission.
+    /// The exit's pass added to its mean shape (`fitted`; `None`: the exit keeps its timed
+    /// position); the mean's steepest point is measured on the next push.
+    ExitFitted {
+        timed: TimedEdges,
+        pass: PassScale,
+        fitted: Option<Fitted>,
+    },
+    /// The exit corrected (`exit`), the entry's correction left to the next push.
     Correcting {
         timed: TimedEdges,
         pass: PassScale,
         exit: f64,
+    },
+    /// The entry's pass added to its mean shape; its steepest point is measured on the next
+    /// push.
+    EntryFitted {
+        timed: TimedEdges,
+        pass: PassScale,
+        exit: f64,
+        fitted: Option<Fitted>,
     },
     /// Edges final; the pass is emitted at `ready_at`, once its whole window is held.
     Ready {
@@ -273,7 +286,9 @@ impl EdgeDetector {
             Phase::Tail { .. }
             | Phase::Timed { .. }
             | Phase::Scaled { .. }
+            | Phase::ExitFitted { .. }
             | Phase::Correcting { .. }
+            | Phase::EntryFitted { .. }
             | Phase::Ready { .. } => {
                 self.track_level(a_r, y);
                 self.advance_pass(hist, index)
@@ -372,15 +387,17 @@ impl EdgeDetector {
     /// one patch length past the exit). Waiting for exactly those samples, not for the
     /// largest derivative window, is pure latency: ~30 ms less at 50 km/h.
     ///
-    /// No push runs more than one of the exit's timing, the exit's correction, the entry's
-    /// correction and the emission (each 1–5 µs here; a caller pushing one sample at a time
-    /// waits for its slowest push): a correction due on the push that timed the edges runs on the next one, the
-    /// entry's on the push after the exit's, and the emission waits for the push after that
-    /// at least. On a steady surface at 10–50 km/h the window ends later than that anyway
+    /// No push runs more than one of the exit's timing, the two halves of the exit's
+    /// correction (the pass added to the mean shape; the mean's steepest point), the two of
+    /// the entry's, and the emission (each 1–3 µs here; a caller pushing one sample at a
+    /// time waits for its slowest push): a correction due on the push that timed the edges
+    /// starts on the next one, each half and the entry's after the exit's take a push of
+    /// their own, and the emission waits for the push after the last at least. On a steady
+    /// surface at 10–50 km/h the window ends later than that anyway
     /// (`tests/pass_schedule.rs`), so the spreading adds no latency there; with short patches
     /// (80 km/h and more) and on the first passes after snow, whose derivative window still
-    /// has the snow's width, a pass comes out 1–3 samples (≤ 0.375 ms at 8 kHz) later than
-    /// with every step on one push (simulated runs, 10–250 km/h).
+    /// has the snow's width, a pass comes out up to 5 samples (0.625 ms at 8 kHz) later than
+    /// with every step on one push (simulated runs, 10–250 km/h; 6 samples once at 160 km/h).
     fn advance_pass<const H: usize>(
         &mut self,
         hist: &History<H>,
@@ -422,21 +439,53 @@ impl EdgeDetector {
                         continue;
                     }
                     let pass = self.pass_scale(&timed);
-                    if timed_at == index {
-                        self.phase = Phase::Scaled { timed, pass };
+                    self.phase = if timed_at == index {
+                        Phase::Scaled { timed, pass }
                     } else {
-                        let exit = self.correct_edge(hist, &timed, &pass, Edge::Exit);
-                        self.phase = Phase::Correcting { timed, pass, exit };
-                    }
+                        let fitted = self.fit_edge(hist, &timed, &pass, Edge::Exit);
+                        Phase::ExitFitted {
+                            timed,
+                            pass,
+                            fitted,
+                        }
+                    };
                     return None;
                 }
                 Phase::Scaled { timed, pass } => {
-                    let exit = self.correct_edge(hist, &timed, &pass, Edge::Exit);
+                    let fitted = self.fit_edge(hist, &timed, &pass, Edge::Exit);
+                    self.phase = Phase::ExitFitted {
+                        timed,
+                        pass,
+                        fitted,
+                    };
+                    return None;
+                }
+                Phase::ExitFitted {
+                    timed,
+                    pass,
+                    fitted,
+                } => {
+                    let exit = self.locate_edge(&timed, &pass, Edge::Exit, fitted);
                     self.phase = Phase::Correcting { timed, pass, exit };
                     return None;
                 }
                 Phase::Correcting { timed, pass, exit } => {
-                    let entry = self.correct_edge(hist, &timed, &pass, Edge::Entry);
+                    let fitted = self.fit_edge(hist, &timed, &pass, Edge::Entry);
+                    self.phase = Phase::EntryFitted {
+                        timed,
+                        pass,
+                        exit,
+                        fitted,
+                    };
+                    return None;
+                }
+                Phase::EntryFitted {
+                    timed,
+                    pass,
+                    exit,
+                    fitted,
+                } => {
+                    let entry = self.locate_edge(&timed, &pass, Edge::Entry, fitted);
                     // The emission waits for the next push at least.
                     self.finish_correction(timed, entry, exit, index + 1)?;
                     return None;
@@ -566,17 +615,42 @@ impl EdgeDetector {
         }
     }
 
-    /// Bias correction of one edge with its running mean shape (stage 3): the corrected
-    /// position, or the timed one when the mean shape cannot correct it. Each edge is
+    /// Bias correction of one edge with its running mean shape (stage 3), first half: the
+    /// pass added to the edge's mean shape ([`EdgeTemplate::add_pass`]). Each edge is
     /// corrected from its timed position, independently of the other.
-    fn correct_edge<const H: usize>(
+    fn fit_edge<const H: usize>(
         &mut self,
         hist: &History<H>,
         t: &TimedEdges,
         pass: &PassScale,
         edge: Edge,
+    ) -> Option<Fitted> {
+        let (pos, strain, sign, shape) = self.edge_parts(t, edge);
+        // Radial anchor: the wide extremum less the bias its mean shape shows (stage 3).
+        // Strain anchor: the strain edge plus the offset of the radial edge that the
+        // strain-anchored mean shape measures (stage 4).
+        shape.add_pass(hist, pos, pass, sign, strain)
+    }
+
+    /// Second half of an edge's correction: the corrected position, or the timed one when
+    /// the mean shape cannot correct it.
+    fn locate_edge(
+        &mut self,
+        t: &TimedEdges,
+        pass: &PassScale,
+        edge: Edge,
+        fitted: Option<Fitted>,
     ) -> f64 {
-        let (pos, strain, sign, shape) = match edge {
+        let (pos, strain, sign, shape) = self.edge_parts(t, edge);
+        fitted
+            .and_then(|f| shape.locate(f, pass, sign, strain))
+            .unwrap_or(pos)
+    }
+
+    /// An edge's timed position, whether it is the strain edge, its slope sign and its
+    /// mean shape.
+    fn edge_parts(&mut self, t: &TimedEdges, edge: Edge) -> (f64, bool, f32, &mut EdgeTemplate) {
+        match edge {
             Edge::Entry => (
                 t.entry_pos,
                 t.entry_strain,
@@ -584,11 +658,7 @@ impl EdgeDetector {
                 &mut self.entry_template,
             ),
             Edge::Exit => (t.exit_pos, t.exit_strain, 1.0, &mut self.exit_template),
-        };
-        // Radial anchor: the wide extremum less the bias its mean shape shows (stage 3).
-        // Strain anchor: the strain edge plus the offset of the radial edge that the
-        // strain-anchored mean shape measures (stage 4).
-        shape.refine(hist, pos, pass, sign, strain).unwrap_or(pos)
+        }
     }
 
     /// The corrected edges take effect: the pass waits for its window (and for push `earliest`

@@ -62,12 +62,13 @@
 //!
 //! The work of a pass is spread over the pushes so that none carries much of it (a caller
 //! pushing one sample at a time waits for the slowest push): the entry is timed on the push
-//! that leaves the patch, the exit once its samples are held, and the exit's correction, the
-//! entry's correction and the emission each run on a later push of their own; kernels the
-//! next passes may need are fitted on pushes between passes. A step's result does not depend
-//! on the push that runs it; the emission's push can move (by 1–3 samples with short patches
-//! or just after snow, never on a steady surface at 10–50 km/h: `advance_pass` in
-//! `detector.rs`), and the level trackers then take the new period that much later.
+//! that leaves the patch, the exit once its samples are held, and each half of each edge's
+//! correction (the pass added to the mean shape; the mean's steepest point) and the emission
+//! run on a later push of their own; kernels the next passes may need are fitted on pushes
+//! between passes. A step's result does not depend on the push that runs it; the emission's
+//! push can move (by up to 5 samples with short patches or just after snow, never on a
+//! steady surface at 10–50 km/h: `advance_pass` in `detector.rs`), and the level trackers
+//! then take the new period that much later.
 //!
 //! Measured on simulated signals (tire-sim, nuisance on) and on synthetic edge shapes the
 //! simulator does not produce: see `tests/edges_synthetic.rs` here and `tests/edges_vs_sim.rs`

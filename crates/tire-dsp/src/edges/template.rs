@@ -25,7 +25,7 @@ pub(super) struct PassScale {
 }
 
 /// Where a template's steepest point is measured.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Locate {
     /// The linear slope of half-width [`FINE_HALF`] over `[lo, hi]`.
     Linear { lo: u64, hi: u64 },
@@ -35,7 +35,18 @@ enum Locate {
     QuinticLsq { lo: u64, hi: u64 },
 }
 
-/// Longest span, samples, whose despiked values [`EdgeTemplate::add_pass`] computes once into
+/// A pass added to a mean shape whose steepest point is still to be measured
+/// ([`EdgeTemplate::add_pass`], then [`EdgeTemplate::locate`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Fitted {
+    /// The pass's anchor, samples.
+    coarse: f64,
+    /// Grid step, samples.
+    step: f64,
+    locate: Locate,
+}
+
+/// Longest span, samples, whose despiked values [`EdgeTemplate::accumulate_pass`] computes once into
 /// a scratch array (8 KB on the stack): the template span of a 2 500-sample patch, fresh snow
 /// at about 5 km/h.
 const DESPIKED_SCRATCH: usize = 2048;
@@ -122,18 +133,19 @@ impl EdgeTemplate {
         self.count = 0;
     }
 
-    /// Refines the edge time of one pass and updates the template with it.
-    ///
-    /// `coarse` is the anchor (the wide-window slope extremum, or the strain edge when
-    /// `strain_anchor`), samples. Returns the refined edge time, samples.
-    pub(super) fn refine<const H: usize>(
+    /// Refines the edge time of one pass and updates the template with it, in two halves
+    /// that the edge detector runs on two pushes. First half: adds the pass to the mean
+    /// shape around its anchor `coarse` (the wide-window slope extremum, or the strain edge
+    /// when `strain_anchor`, samples) and chooses where the steepest point is measured. `None` when the pass
+    /// cannot be used (too short, or its span not held); the edge then keeps `coarse`.
+    pub(super) fn add_pass<const H: usize>(
         &mut self,
         hist: &History<H>,
         coarse: f64,
         pass: &PassScale,
         sign: f32,
         strain_anchor: bool,
-    ) -> Option<f64> {
+    ) -> Option<Fitted> {
         let patch = pass.patch;
         let span = TEMPLATE_HALF_SPAN * patch;
         // Everything below reads the history within `coarse ± span`.
@@ -147,8 +159,30 @@ impl EdgeTemplate {
         let step = GRID_STEP * patch;
         // The pass is added around its anchor, then the bias is measured on the updated mean
         // (so the first pass corrects itself).
-        self.add_pass(hist, coarse, step, (lo, hi), pass.scale);
+        self.accumulate_pass(hist, coarse, step, (lo, hi), pass.scale);
         let locate = self.choose_locate(pass.h, step, sign);
+        Some(Fitted {
+            coarse,
+            step,
+            locate,
+        })
+    }
+
+    /// Second half of a refinement ([`add_pass`](Self::add_pass) first, with the same
+    /// `pass`, `sign` and anchor, and nothing else done to this template in between): the
+    /// steepest point of the updated mean, and the refined edge time it gives, samples.
+    pub(super) fn locate(
+        &mut self,
+        fitted: Fitted,
+        pass: &PassScale,
+        sign: f32,
+        strain_anchor: bool,
+    ) -> Option<f64> {
+        let Fitted {
+            coarse,
+            step,
+            locate,
+        } = fitted;
         let mut c = (self.steepest(locate, &self.values, sign) - CENTRE as f64) * step;
         if strain_anchor {
             let single = (self.steepest(locate, &self.single, sign) - CENTRE as f64) * step;
@@ -179,7 +213,7 @@ impl EdgeTemplate {
 
     /// Resamples the pass around `anchor` (samples) onto the grid of `step` samples, normalised
     /// by `scale`, into `single`, and adds it to the running mean.
-    fn add_pass<const H: usize>(
+    fn accumulate_pass<const H: usize>(
         &mut self,
         hist: &History<H>,
         anchor: f64,
@@ -201,7 +235,7 @@ impl EdgeTemplate {
         }
     }
 
-    /// [`add_pass`](Self::add_pass) through a scratch of `S` despiked samples, `S` at least
+    /// [`accumulate_pass`](Self::accumulate_pass) through a scratch of `S` despiked samples, `S` at least
     /// the span.
     fn add_buffered<const H: usize, const S: usize>(
         &mut self,
@@ -221,7 +255,7 @@ impl EdgeTemplate {
         self.accumulate(&at, anchor, step, (lo, hi), scale);
     }
 
-    /// [`add_pass`](Self::add_pass) on the despiked raw signal `despiked(i)`, held for every
+    /// [`accumulate_pass`](Self::accumulate_pass) on the despiked raw signal `despiked(i)`, held for every
     /// `i` from `lo` to `hi + 1`.
     fn accumulate<D: Fn(u64) -> f32>(
         &mut self,

@@ -2,7 +2,8 @@
 """tire-daemon under its real load: four simulated wheels at 8 kHz on pseudo-terminals.
 
 The sensor nodes run in their own process (``sensor-feeder``: tire-sim, run before streaming
-unless ``--live-feeder``, + frame encoder at sensor pace, all data simulated) and the daemon reads the pty slaves with ``--serial``, as it
+unless ``--live-feeder``, + frame encoder at sensor pace, all data simulated) and the daemon
+reads the pty slaves with ``--serial``, as it
 would read a BLE dongle, so the CPU and memory measured are the daemon's alone. A
 ``latency-subscriber`` on the daemon's estimate service records, for every estimate, host
 receipt minus the payload's ``monotonic_ns`` (when the daemon's serial reader received the

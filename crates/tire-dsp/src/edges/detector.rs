@@ -4,7 +4,7 @@
 
 use super::slope::{CachedSlope, steepest};
 use super::strain::StrainGate;
-use super::template::{EdgeTemplate, Fitted, PassScale};
+use super::template::{EdgeTemplate, Locate, PassScale};
 use super::tuning::*;
 use super::{ContactPatch, DetectedPass, EdgeConfig};
 use crate::error::ConfigError;
@@ -26,25 +26,24 @@ enum Phase {
         ready_at: u64,
         early: Option<EntryTiming>,
     },
-    /// Edges timed at push `timed_at`; the bias correction is due at `ready_at`.
+    /// Edges timed; the bias correction is due at `ready_at`.
     Timed {
         timed: TimedEdges,
         ready_at: u64,
-        timed_at: u64,
     },
     /// The correction due, with the scale `pass` taken on the push it became due (so the
-    /// result does not depend on which push runs it); the exit's correction is left to the
-    /// next push because this one timed the edges.
+    /// result does not depend on which push runs it); the exit's correction starts on this
+    /// push, or on the next when this one timed the edges.
     Scaled {
         timed: TimedEdges,
         pass: PassScale,
     },
-    /// The exit's pass added to its mean shape (`fitted`; `None`: the exit keeps its timed
-    /// position); the mean's steepest point is measured on the next push.
+    /// The exit's pass added to its mean shape (`fitted`, where to measure its steepest
+    /// point; `None`: the exit keeps its timed position); measured on the next push.
     ExitFitted {
         timed: TimedEdges,
         pass: PassScale,
-        fitted: Option<Fitted>,
+        fitted: Option<Locate>,
     },
     /// The exit corrected (`exit`), the entry's correction left to the next push.
     Correcting {
@@ -58,7 +57,7 @@ enum Phase {
         timed: TimedEdges,
         pass: PassScale,
         exit: f64,
-        fitted: Option<Fitted>,
+        fitted: Option<Locate>,
     },
     /// Edges final; the pass is emitted at `ready_at`, once its whole window is held.
     Ready {
@@ -411,45 +410,28 @@ impl EdgeDetector {
                     ready_at,
                     early,
                 } if index >= ready_at => match self.time_edges(hist, entry, exit, early) {
+                    Some(timed) if !self.config.bias_correction => {
+                        self.finish_correction(timed, timed.entry_pos, timed.exit_pos, index)?;
+                    }
                     Some(timed) => {
-                        let ready_at = if self.config.bias_correction {
-                            let span = TEMPLATE_HALF_SPAN * (timed.exit_pos - timed.entry_pos);
-                            (timed.exit_pos + span).max(0.0) as u64 + 2
-                        } else {
-                            index
-                        };
-                        self.phase = Phase::Timed {
-                            timed,
-                            ready_at,
-                            timed_at: index,
-                        };
+                        let span = TEMPLATE_HALF_SPAN * (timed.exit_pos - timed.entry_pos);
+                        let ready_at = (timed.exit_pos + span).max(0.0) as u64 + 2;
+                        if index >= ready_at {
+                            // Due at once: the correction starts on the next push.
+                            let pass = self.pass_scale(&timed);
+                            self.phase = Phase::Scaled { timed, pass };
+                            return None;
+                        }
+                        self.phase = Phase::Timed { timed, ready_at };
                     }
                     None => {
                         self.phase = Phase::Off;
                         return None;
                     }
                 },
-                Phase::Timed {
-                    timed,
-                    ready_at,
-                    timed_at,
-                } if index >= ready_at => {
-                    if !self.config.bias_correction {
-                        self.finish_correction(timed, timed.entry_pos, timed.exit_pos, index)?;
-                        continue;
-                    }
+                Phase::Timed { timed, ready_at } if index >= ready_at => {
                     let pass = self.pass_scale(&timed);
-                    self.phase = if timed_at == index {
-                        Phase::Scaled { timed, pass }
-                    } else {
-                        let fitted = self.fit_edge(hist, &timed, &pass, Edge::Exit);
-                        Phase::ExitFitted {
-                            timed,
-                            pass,
-                            fitted,
-                        }
-                    };
-                    return None;
+                    self.phase = Phase::Scaled { timed, pass };
                 }
                 Phase::Scaled { timed, pass } => {
                     let fitted = self.fit_edge(hist, &timed, &pass, Edge::Exit);
@@ -624,7 +606,7 @@ impl EdgeDetector {
         t: &TimedEdges,
         pass: &PassScale,
         edge: Edge,
-    ) -> Option<Fitted> {
+    ) -> Option<Locate> {
         let (pos, strain, sign, shape) = self.edge_parts(t, edge);
         // Radial anchor: the wide extremum less the bias its mean shape shows (stage 3).
         // Strain anchor: the strain edge plus the offset of the radial edge that the
@@ -639,11 +621,11 @@ impl EdgeDetector {
         t: &TimedEdges,
         pass: &PassScale,
         edge: Edge,
-        fitted: Option<Fitted>,
+        fitted: Option<Locate>,
     ) -> f64 {
         let (pos, strain, sign, shape) = self.edge_parts(t, edge);
         fitted
-            .and_then(|f| shape.locate(f, pass, sign, strain))
+            .and_then(|at| shape.locate(pos, at, pass, sign, strain))
             .unwrap_or(pos)
     }
 

@@ -24,9 +24,10 @@ pub(super) struct PassScale {
     pub rev_samples: f64,
 }
 
-/// Where a template's steepest point is measured.
+/// Where a template's steepest point is measured: what the first half of a refinement
+/// ([`EdgeTemplate::add_pass`]) leaves to the second ([`EdgeTemplate::locate`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Locate {
+pub(super) enum Locate {
     /// The linear slope of half-width [`FINE_HALF`] over `[lo, hi]`.
     Linear { lo: u64, hi: u64 },
     /// The edge-matched quintic slope over `[lo, hi]`.
@@ -35,19 +36,8 @@ enum Locate {
     QuinticLsq { lo: u64, hi: u64 },
 }
 
-/// A pass added to a mean shape whose steepest point is still to be measured
-/// ([`EdgeTemplate::add_pass`], then [`EdgeTemplate::locate`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Fitted {
-    /// The pass's anchor, samples.
-    coarse: f64,
-    /// Grid step, samples.
-    step: f64,
-    locate: Locate,
-}
-
-/// Longest span, samples, whose despiked values [`EdgeTemplate::accumulate_pass`] computes once into
-/// a scratch array (8 KB on the stack): the template span of a 2 500-sample patch, fresh snow
+/// Longest span, samples, whose despiked values [`EdgeTemplate::accumulate_pass`] computes
+/// once into a scratch array (8 KB on the stack): the template span of a 2 500-sample patch, fresh snow
 /// at about 5 km/h.
 const DESPIKED_SCRATCH: usize = 2048;
 /// Grid spacing of a template, patch durations.
@@ -136,8 +126,9 @@ impl EdgeTemplate {
     /// Refines the edge time of one pass and updates the template with it, in two halves
     /// that the edge detector runs on two pushes. First half: adds the pass to the mean
     /// shape around its anchor `coarse` (the wide-window slope extremum, or the strain edge
-    /// when `strain_anchor`, samples) and chooses where the steepest point is measured. `None` when the pass
-    /// cannot be used (too short, or its span not held); the edge then keeps `coarse`.
+    /// when `strain_anchor`, samples) and chooses where the steepest point is measured.
+    /// `None` when the pass cannot be used (too short, or its span not held); the edge then
+    /// keeps `coarse`.
     pub(super) fn add_pass<const H: usize>(
         &mut self,
         hist: &History<H>,
@@ -145,7 +136,7 @@ impl EdgeTemplate {
         pass: &PassScale,
         sign: f32,
         strain_anchor: bool,
-    ) -> Option<Fitted> {
+    ) -> Option<Locate> {
         let patch = pass.patch;
         let span = TEMPLATE_HALF_SPAN * patch;
         // Everything below reads the history within `coarse ± span`.
@@ -160,29 +151,22 @@ impl EdgeTemplate {
         // The pass is added around its anchor, then the bias is measured on the updated mean
         // (so the first pass corrects itself).
         self.accumulate_pass(hist, coarse, step, (lo, hi), pass.scale);
-        let locate = self.choose_locate(pass.h, step, sign);
-        Some(Fitted {
-            coarse,
-            step,
-            locate,
-        })
+        Some(self.choose_locate(pass.h, step, sign))
     }
 
     /// Second half of a refinement ([`add_pass`](Self::add_pass) first, with the same
-    /// `pass`, `sign` and anchor, and nothing else done to this template in between): the
-    /// steepest point of the updated mean, and the refined edge time it gives, samples.
+    /// anchor `coarse`, `pass`, `sign` and `strain_anchor`, and nothing else done to this
+    /// template in between): the steepest point of the updated mean where `locate` says,
+    /// and the refined edge time it gives, samples.
     pub(super) fn locate(
         &mut self,
-        fitted: Fitted,
+        coarse: f64,
+        locate: Locate,
         pass: &PassScale,
         sign: f32,
         strain_anchor: bool,
     ) -> Option<f64> {
-        let Fitted {
-            coarse,
-            step,
-            locate,
-        } = fitted;
+        let step = GRID_STEP * pass.patch;
         let mut c = (self.steepest(locate, &self.values, sign) - CENTRE as f64) * step;
         if strain_anchor {
             let single = (self.steepest(locate, &self.single, sign) - CENTRE as f64) * step;
@@ -235,8 +219,8 @@ impl EdgeTemplate {
         }
     }
 
-    /// [`accumulate_pass`](Self::accumulate_pass) through a scratch of `S` despiked samples, `S` at least
-    /// the span.
+    /// [`accumulate_pass`](Self::accumulate_pass) through a scratch of `S` despiked samples,
+    /// `S` at least the span.
     fn add_buffered<const H: usize, const S: usize>(
         &mut self,
         hist: &History<H>,
@@ -255,8 +239,8 @@ impl EdgeTemplate {
         self.accumulate(&at, anchor, step, (lo, hi), scale);
     }
 
-    /// [`accumulate_pass`](Self::accumulate_pass) on the despiked raw signal `despiked(i)`, held for every
-    /// `i` from `lo` to `hi + 1`.
+    /// [`accumulate_pass`](Self::accumulate_pass) on the despiked raw signal `despiked(i)`,
+    /// held for every `i` from `lo` to `hi + 1`.
     fn accumulate<D: Fn(u64) -> f32>(
         &mut self,
         despiked: &D,

@@ -53,6 +53,13 @@ pub fn held_out() -> Vec<HeldOut> {
             },
         },
         HeldOut {
+            name: "snow flattening the liner beyond the range (curvature kept 0.45)",
+            installation: Installation {
+                snow_curvature_retained: 0.45,
+                ..n
+            },
+        },
+        HeldOut {
             name: "snow strain ×0.55 beyond its curvature (A_pp's ratio unchanged)",
             installation: Installation {
                 snow_strain_factor: 0.55,

@@ -12,7 +12,7 @@ use super::{CEMENT, ReproduceConfig, SNOW};
 use crate::CliError;
 use crate::dataset::{self, DatasetRow};
 use crate::training::{self, DatasetOrigin, TrainingOutcome};
-use crate::transfer::{self, TransferResult};
+use crate::transfer::{self, Score, TransferResult};
 
 /// The computed results of `tire reproduce`; [`render`](super::render) writes them as
 /// docs/reproduction.md.
@@ -48,6 +48,72 @@ pub struct Reproduction {
     pub(super) first_revolution: FirstRevolutionStudy,
     /// The model on held-out installations.
     pub(super) transfer: Vec<TransferResult>,
+    /// The same recipe with the snow's kept curvature drawn down to 0.45: why the training
+    /// range starts at 0.50. `None` when the dataset draws no installations.
+    pub(super) compared: Option<SpreadStudy>,
+}
+
+/// The snow's kept-curvature range of [`SpreadStudy`]: the training range of
+/// `InstallationSpread::default` (0.50–0.85) extended down to 0.45.
+pub(super) const COMPARED_CURVATURE: [f64; 2] = [0.45, 0.85];
+
+/// The dataset, training, ablation and leave-one-tire-out evaluation rerun with one change to
+/// the training installations: the snow's kept curvature (which sets both its strain and its
+/// A_pp ratio) drawn from [`COMPARED_CURVATURE`]. Installations below 0.50 flatten the liner
+/// on snow nearly as far as on cement, so their snow passes look cement-like in eps_peak and
+/// A_pp at once; this study measures what including them does to the ablation and to the
+/// transfer.
+pub(super) struct SpreadStudy {
+    /// The range used.
+    pub(super) curvature: [f64; 2],
+    /// Feature statistics of its dataset.
+    pub(super) features: FeatureStats,
+    /// The ablation under each training seed (the main one first).
+    pub(super) ablation: Vec<(u64, Vec<FeatureAblation>)>,
+    /// Held-out installations, all together, with their own calibration.
+    pub(super) calibrated: Score,
+    /// Held-out installations, all together, on the model's default calibration.
+    pub(super) uncalibrated: Score,
+}
+
+impl SpreadStudy {
+    fn compute(config: &ReproduceConfig, tc: &TrainConfig) -> Result<Option<Self>, CliError> {
+        let mut dataset = config.dataset.clone();
+        let Some(plan) = dataset.installations.as_mut() else {
+            return Ok(None);
+        };
+        plan.spread.snow_curvature_retained = COMPARED_CURVATURE;
+        let rows = dataset::generate(&dataset, config.threads)?;
+        let data: Vec<LabelledVector> = rows.iter().map(DatasetRow::labelled).collect();
+        let origin = DatasetOrigin { seed: dataset.seed };
+        let model = training::train_model(&rows, &origin, tc)?.model;
+        let mut ablation = Vec::new();
+        for seed in
+            std::iter::once(tc.seed).chain(ABLATION_SEED_OFFSETS.map(|k| tc.seed.wrapping_add(k)))
+        {
+            let other = TrainConfig { seed, ..tc.clone() };
+            ablation.push((seed, train::ablation(&data, &other)?.1));
+        }
+        let held_out = transfer::evaluate(
+            &model,
+            &dataset.chain,
+            config.transfer_seeds,
+            config.threads,
+        )?;
+        let mut calibrated = Score::default();
+        let mut uncalibrated = Score::default();
+        for r in &held_out {
+            calibrated.merge(&r.calibrated);
+            uncalibrated.merge(&r.uncalibrated);
+        }
+        Ok(Some(Self {
+            curvature: COMPARED_CURVATURE,
+            features: FeatureStats::compute(&rows),
+            ablation,
+            calibrated,
+            uncalibrated,
+        }))
+    }
 }
 
 /// Statistics of the dataset's features and pass timing.
@@ -120,6 +186,7 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
     let first_revolution = FirstRevolutionStudy::compute(network, chain, config.threads)?;
     let transfer =
         transfer::evaluate(&outcome.model, chain, config.transfer_seeds, config.threads)?;
+    let compared = SpreadStudy::compute(config, &tc)?;
     Ok(Reproduction {
         config: config.clone(),
         train: tc,
@@ -140,6 +207,7 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
         entry,
         first_revolution,
         transfer,
+        compared,
     })
 }
 

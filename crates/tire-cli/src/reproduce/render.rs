@@ -7,7 +7,7 @@ use tire_dsp::FEATURE_NAMES;
 use tire_nn::EstimateFlags;
 use tire_nn::train::FeatureAblation;
 
-use super::compute::Reproduction;
+use super::compute::{FeatureStats, Reproduction, SpreadStudy};
 use super::entry::CLAIM_V0_KMH;
 use super::stats::{max, mean, median};
 use super::{baseline, entry, first_revolution, held_out};
@@ -379,6 +379,79 @@ fn ablation(w: &mut String, r: &Reproduction) {
         sigma_slow[0].1,
         sigma_slow[1].0,
         sigma_slow[1].1,
+    );
+    if let Some(c) = &r.compared {
+        compared_study(w, r, c);
+    }
+}
+
+/// The paragraph on [`SpreadStudy`]: why the snow's kept curvature is trained from 0.50.
+fn compared_study(w: &mut String, r: &Reproduction, n: &SpreadStudy) {
+    let trained = tire_sim::InstallationSpread::default().snow_curvature_retained;
+    let largest = |ab: &[FeatureAblation]| {
+        ab.iter()
+            .max_by(|a, b| a.contribution_pct.total_cmp(&b.contribution_pct))
+            .map(|a| (a.feature, a.contribution_pct))
+            .unwrap_or(("none", 0.0))
+    };
+    let per_seed: Vec<String> = n
+        .ablation
+        .iter()
+        .map(|(s, ab)| {
+            let (f, pct) = largest(ab);
+            format!("seed {s}: {f} {pct:.1} %")
+        })
+        .collect();
+    let shares: String = n.ablation.first().map_or(String::new(), |(_, ab)| {
+        ab.iter()
+            .map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct))
+            .collect::<Vec<_>>()
+            .join(", ")
+    });
+    let ablation_met = n.ablation.iter().all(|(_, ab)| largest(ab).1 <= 50.0);
+    let c = &n.calibrated;
+    let transfer_met = c.share_valid_within() >= 0.9
+        && c.valid_wrong_side == 0
+        && n.uncalibrated.valid_wrong_side == 0;
+    // 99th percentile of the snow's input (feature over its reference) in a dataset, and the
+    // 1st percentile of cement's: k = 1 eps_peak, 3 A_pp.
+    let snow_top = |f: &FeatureStats, k: usize| f.input_range[k][1].1;
+    let cement_low = |k: usize| r.features.input_range[k][0].0;
+    let _ = writeln!(
+        w,
+        "Why the snow's kept curvature is trained from {:.2} (docs/simulator.md): the same dataset \
+         recipe, training and ablation with it drawn from {:.2}–{:.2} instead of {:.2}–{:.2} give \
+         contributions (seed {}) {shares}; largest per seed: {} (goal {}). Below {:.2} the snow \
+         leaves more than half of cement's dip in the radial channel, and with its strain \
+         factor high its strain nears cement's too, so its passes look cement-like in eps_peak \
+         and A_pp at once and only W tells them apart: the snow's eps_peak and A_pp inputs \
+         reach {:.2} and {:.2} at their 99th percentile there, {:.2} and {:.2} in the dataset \
+         above, against cement's 1st percentile of {:.2} and {:.2} (the paper: A_pp falls to \
+         about 30 % of cement's on snow). Trained on that range, the model scores on the held-out \
+         installations above {:.1} % of passes VALID within 0.15 with its calibration, {} VALID \
+         on the wrong side, uncalibrated {} on the wrong side (transfer goal {}); the committed \
+         model does without those installations in training and meets the same goal, and a \
+         tire whose snow keeps only 0.45 of the curvature is one of its held-out installations. \
+         Simulated data.\n",
+        trained[0],
+        n.curvature[0],
+        n.curvature[1],
+        trained[0],
+        trained[1],
+        n.ablation.first().map_or(0, |(s, _)| *s),
+        per_seed.join(", "),
+        verdict(ablation_met),
+        trained[0],
+        snow_top(&n.features, 1),
+        snow_top(&n.features, 3),
+        snow_top(&r.features, 1),
+        snow_top(&r.features, 3),
+        cement_low(1),
+        cement_low(3),
+        100.0 * c.share_valid_within(),
+        c.valid_wrong_side,
+        n.uncalibrated.valid_wrong_side,
+        verdict(transfer_met),
     );
 }
 

@@ -53,7 +53,7 @@ pub fn held_out() -> Vec<HeldOut> {
             },
         },
         HeldOut {
-            name: "snow flattening the liner beyond the range (curvature kept 0.45)",
+            name: "snow flattening the liner most (curvature kept 0.45, the range's other end)",
             installation: Installation {
                 snow_curvature_retained: 0.45,
                 ..n

@@ -131,7 +131,7 @@ impl Default for InstallationSpread {
             vibration_gain: [0.6, 1.6],
             texture_centre_hz: [1200.0, 2400.0],
             texture_q: [0.5, 1.3],
-            snow_curvature_retained: [0.50, 0.85],
+            snow_curvature_retained: [0.45, 0.85],
             snow_contact_factor: [1.8, 2.35],
             snow_vibration_gain: [0.35, 0.65],
             snow_lowpass_hz: [700.0, 1400.0],

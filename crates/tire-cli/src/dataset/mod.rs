@@ -113,10 +113,17 @@ pub struct InstallationPlan {
     pub spread: InstallationSpread,
 }
 
+/// Installations a dataset draws by default. With 1200 vectors from about 200 runs, most runs
+/// get an installation of their own: the net then sees the installation spread itself, not
+/// the quirks of a few dozen draws, each repeated over several runs. The feature ablation
+/// measures the difference (docs/reproduction.md): with 60, a handful of installations whose
+/// snow looks cement-like in eps_peak and A_pp at once made W carry more than half of it.
+pub const DEFAULT_INSTALLATIONS: usize = 200;
+
 impl Default for InstallationPlan {
     fn default() -> Self {
         Self {
-            count: 60,
+            count: DEFAULT_INSTALLATIONS,
             spread: InstallationSpread::default(),
         }
     }

@@ -10,7 +10,7 @@ use super::first_revolution::FirstRevolutionStudy;
 use super::stats::{mean, median, percentile};
 use super::{CEMENT, ReproduceConfig, SNOW};
 use crate::CliError;
-use crate::dataset::{self, DatasetRow};
+use crate::dataset::{self, DatasetConfig, DatasetRow};
 use crate::training::{self, DatasetOrigin, TrainingOutcome};
 use crate::transfer::{self, Score, TransferResult};
 
@@ -48,26 +48,26 @@ pub struct Reproduction {
     pub(super) first_revolution: FirstRevolutionStudy,
     /// The model on held-out installations.
     pub(super) transfer: Vec<TransferResult>,
-    /// The same recipe with the snow's kept curvature drawn down to 0.45: why the training
-    /// range starts at 0.50. `None` when the dataset draws no installations.
-    pub(super) compared: Option<SpreadStudy>,
+    /// The ablation under other dataset seeds ([`OTHER_DATASET_SEED_OFFSETS`]; the training
+    /// seed as configured): each a new draw of runs and installations.
+    pub(super) ablation_other_data: Vec<(u64, Vec<FeatureAblation>)>,
+    /// The same recipe on fewer installations: why a dataset draws
+    /// [`dataset::DEFAULT_INSTALLATIONS`]. `None` when the dataset draws none.
+    pub(super) compared: Option<CountStudy>,
 }
 
-/// The snow's kept-curvature range of [`SpreadStudy`]: the training range of
-/// `InstallationSpread::default` (0.50–0.85) extended down to 0.45.
-pub(super) const COMPARED_CURVATURE: [f64; 2] = [0.45, 0.85];
+/// Installations of the dataset [`CountStudy`] compares with.
+pub(super) const COMPARED_INSTALLATIONS: usize = 60;
 
-/// The dataset, training, ablation and leave-one-tire-out evaluation rerun with one change to
-/// the training installations: the snow's kept curvature (which sets both its strain and its
-/// A_pp ratio) drawn from [`COMPARED_CURVATURE`]. Installations below 0.50 flatten the liner
-/// on snow nearly as far as on cement, so their snow passes look cement-like in eps_peak and
-/// A_pp at once; this study measures what including them does to the ablation and to the
-/// transfer.
-pub(super) struct SpreadStudy {
-    /// The range used.
-    pub(super) curvature: [f64; 2],
-    /// Feature statistics of its dataset.
-    pub(super) features: FeatureStats,
+/// The ablation is repeated under the configured dataset seed plus each of these.
+pub(super) const OTHER_DATASET_SEED_OFFSETS: [u64; 3] = [1, 2, 3];
+
+/// The dataset, training, ablation and leave-one-tire-out evaluation rerun with one change:
+/// the dataset draws [`COMPARED_INSTALLATIONS`] installations, so that each recurs over
+/// several runs.
+pub(super) struct CountStudy {
+    /// Installations drawn.
+    pub(super) count: usize,
     /// The ablation under each training seed (the main one first).
     pub(super) ablation: Vec<(u64, Vec<FeatureAblation>)>,
     /// Held-out installations, all together, with their own calibration.
@@ -76,13 +76,13 @@ pub(super) struct SpreadStudy {
     pub(super) uncalibrated: Score,
 }
 
-impl SpreadStudy {
+impl CountStudy {
     fn compute(config: &ReproduceConfig, tc: &TrainConfig) -> Result<Option<Self>, CliError> {
         let mut dataset = config.dataset.clone();
         let Some(plan) = dataset.installations.as_mut() else {
             return Ok(None);
         };
-        plan.spread.snow_curvature_retained = COMPARED_CURVATURE;
+        plan.count = COMPARED_INSTALLATIONS;
         let rows = dataset::generate(&dataset, config.threads)?;
         let data: Vec<LabelledVector> = rows.iter().map(DatasetRow::labelled).collect();
         let origin = DatasetOrigin { seed: dataset.seed };
@@ -107,13 +107,30 @@ impl SpreadStudy {
             uncalibrated.merge(&r.uncalibrated);
         }
         Ok(Some(Self {
-            curvature: COMPARED_CURVATURE,
-            features: FeatureStats::compute(&rows),
+            count: COMPARED_INSTALLATIONS,
             ablation,
             calibrated,
             uncalibrated,
         }))
     }
+}
+
+/// The ablation (training seed as configured) on the datasets of the other dataset seeds.
+fn ablation_other_data(
+    config: &ReproduceConfig,
+    tc: &TrainConfig,
+) -> Result<Vec<(u64, Vec<FeatureAblation>)>, CliError> {
+    let mut out = Vec::new();
+    for seed in OTHER_DATASET_SEED_OFFSETS.map(|k| config.dataset.seed.wrapping_add(k)) {
+        let dataset = DatasetConfig {
+            seed,
+            ..config.dataset.clone()
+        };
+        let rows = dataset::generate(&dataset, config.threads)?;
+        let data: Vec<LabelledVector> = rows.iter().map(DatasetRow::labelled).collect();
+        out.push((seed, train::ablation(&data, tc)?.1));
+    }
+    Ok(out)
 }
 
 /// Statistics of the dataset's features and pass timing.
@@ -186,7 +203,8 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
     let first_revolution = FirstRevolutionStudy::compute(network, chain, config.threads)?;
     let transfer =
         transfer::evaluate(&outcome.model, chain, config.transfer_seeds, config.threads)?;
-    let compared = SpreadStudy::compute(config, &tc)?;
+    let ablation_other_data = ablation_other_data(config, &tc)?;
+    let compared = CountStudy::compute(config, &tc)?;
     Ok(Reproduction {
         config: config.clone(),
         train: tc,
@@ -207,6 +225,7 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
         entry,
         first_revolution,
         transfer,
+        ablation_other_data,
         compared,
     })
 }

@@ -18,7 +18,7 @@ pub(super) fn section(w: &mut String, results: &[TransferResult], model: &Model)
         w,
         "The model is trained on randomised installations (`InstallationSpread::default`, \
          docs/calibration.md), each expressed relative to its own simulated calibration drive. \
-         Here it meets installations outside those draws. Each drives 10 s at 15 and 10 s at \
+         Here it meets installations at or beyond the edge of those draws. Each drives 10 s at 15 and 10 s at \
          40 km/h on cement (its calibration, fitted by `Calibration::fit`), then the paper's \
          nine conditions on cement and on fresh snow; every run goes through two estimators, \
          one with that calibration and one on the model's default (the nominal tire's). Scored: \

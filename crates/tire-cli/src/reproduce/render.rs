@@ -7,7 +7,7 @@ use tire_dsp::FEATURE_NAMES;
 use tire_nn::EstimateFlags;
 use tire_nn::train::FeatureAblation;
 
-use super::compute::{FeatureStats, Reproduction, SpreadStudy};
+use super::compute::{CountStudy, Reproduction};
 use super::entry::CLAIM_V0_KMH;
 use super::stats::{max, mean, median};
 use super::{baseline, entry, first_revolution, held_out};
@@ -333,19 +333,52 @@ fn ablation(w: &mut String, r: &Reproduction) {
         .max_by(|a, b| a.1.contribution_pct.total_cmp(&b.1.contribution_pct));
     let worst = top.filter(|a| a.contribution_pct > 50.0);
     let worst_other = largest_other.filter(|(_, a)| a.contribution_pct > 50.0);
+    // The same ablation on other draws of the dataset (training seed as above).
+    let per_data: Vec<String> = r
+        .ablation_other_data
+        .iter()
+        .map(|(s, ab)| {
+            let shares: Vec<String> = ab
+                .iter()
+                .map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct))
+                .collect();
+            format!("dataset seed {s}: {}", shares.join(", "))
+        })
+        .collect();
+    let worst_data = r
+        .ablation_other_data
+        .iter()
+        .flat_map(|(s, ab)| ab.iter().map(move |a| (*s, a)))
+        .filter(|(_, a)| a.contribution_pct > 50.0)
+        .max_by(|a, b| a.1.contribution_pct.total_cmp(&b.1.contribution_pct));
+    if !per_data.is_empty() {
+        let _ = writeln!(
+            w,
+            "\nThe same ablation on other draws of the dataset (new runs and installations, \
+             training seed {seed}): {}.",
+            per_data.join("; ")
+        );
+    }
     let _ = writeln!(
         w,
         "\nGoal (no feature above 50 %): {}.\n",
-        match (worst, worst_other) {
-            (Some(a), _) => format!(
+        match (worst, worst_other, worst_data) {
+            (Some(a), _, _) => format!(
                 "**missed**, {} carries {:.1} % (seed {seed})",
                 a.feature, a.contribution_pct
             ),
-            (None, Some((s, a))) => format!(
+            (None, Some((s, a)), _) => format!(
                 "**missed** under seed {s}, where {} carries {:.1} % (met under seed {seed})",
                 a.feature, a.contribution_pct
             ),
-            (None, None) => format!("{} under every seed", verdict(true)),
+            (None, None, Some((s, a))) => format!(
+                "**missed** on dataset seed {s}, where {} carries {:.1} % (met on dataset seed {})",
+                a.feature, a.contribution_pct, r.config.dataset.seed
+            ),
+            (None, None, None) => format!(
+                "{} under every training seed and every dataset seed",
+                verdict(true)
+            ),
         }
     );
     let _ = writeln!(
@@ -381,13 +414,12 @@ fn ablation(w: &mut String, r: &Reproduction) {
         sigma_slow[1].1,
     );
     if let Some(c) = &r.compared {
-        compared_study(w, r, c);
+        compared_study(w, c);
     }
 }
 
-/// The paragraph on [`SpreadStudy`]: why the snow's kept curvature is trained from 0.50.
-fn compared_study(w: &mut String, r: &Reproduction, n: &SpreadStudy) {
-    let trained = tire_sim::InstallationSpread::default().snow_curvature_retained;
+/// The paragraph on [`CountStudy`]: why a dataset draws as many installations as it does.
+fn compared_study(w: &mut String, n: &CountStudy) {
     let largest = |ab: &[FeatureAblation]| {
         ab.iter()
             .max_by(|a, b| a.contribution_pct.total_cmp(&b.contribution_pct))
@@ -413,41 +445,22 @@ fn compared_study(w: &mut String, r: &Reproduction, n: &SpreadStudy) {
     let transfer_met = c.share_valid_within() >= 0.9
         && c.valid_wrong_side == 0
         && n.uncalibrated.valid_wrong_side == 0;
-    // 99th percentile of the snow's input (feature over its reference) in a dataset, and the
-    // 1st percentile of cement's: k = 1 eps_peak, 3 A_pp.
-    let snow_top = |f: &FeatureStats, k: usize| f.input_range[k][1].1;
-    let cement_low = |k: usize| r.features.input_range[k][0].0;
     let _ = writeln!(
         w,
-        "Why the snow's kept curvature is trained from {:.2} (docs/simulator.md): the same dataset \
-         recipe, training and ablation with it drawn from {:.2}–{:.2} instead of {:.2}–{:.2} give \
-         contributions (seed {}) {shares}; largest per seed: {} (goal {}). Below {:.2} the snow \
-         leaves more than half of cement's dip in the radial channel, and with its strain \
-         factor high its strain nears cement's too, so its passes look cement-like in eps_peak \
-         and A_pp at once and only W tells them apart: the snow's eps_peak and A_pp inputs \
-         reach {:.2} and {:.2} at their 99th percentile there, {:.2} and {:.2} in the dataset \
-         above, against cement's 1st percentile of {:.2} and {:.2} (the paper: A_pp falls to \
-         about 30 % of cement's on snow). Trained on that range, the model scores on the held-out \
-         installations above {:.1} % of passes VALID within 0.15 with its calibration, {} VALID \
-         on the wrong side, uncalibrated {} on the wrong side (transfer goal {}); the committed \
-         model does without those installations in training and meets the same goal, and a \
-         tire whose snow keeps only 0.45 of the curvature is one of its held-out installations. \
-         Simulated data.\n",
-        trained[0],
-        n.curvature[0],
-        n.curvature[1],
-        trained[0],
-        trained[1],
+        "Why a dataset draws {} installations: the same recipe with {} (each then recurs over \
+         about three runs) gives contributions (seed {}) {shares}; largest per \
+         training seed: {} (goal {}). Its model on the held-out installations above: \
+         {:.1} % of passes VALID within 0.15 with their calibration, {} VALID on the wrong \
+         side, uncalibrated {} on the wrong side (transfer goal {}). The increases behind \
+         the shares are thousandths of RMSE, earned on the few passes where the other \
+         features are ambiguous: with few installations those passes come from a handful of \
+         draws, each repeated over several runs, so the shares measure those draws; with an \
+         installation of its own for most runs they measure the spread. Simulated data.\n",
+        dataset::DEFAULT_INSTALLATIONS,
+        n.count,
         n.ablation.first().map_or(0, |(s, _)| *s),
         per_seed.join(", "),
         verdict(ablation_met),
-        trained[0],
-        snow_top(&n.features, 1),
-        snow_top(&n.features, 3),
-        snow_top(&r.features, 1),
-        snow_top(&r.features, 3),
-        cement_low(1),
-        cement_low(3),
         100.0 * c.share_valid_within(),
         c.valid_wrong_side,
         n.uncalibrated.valid_wrong_side,

@@ -9,7 +9,7 @@
 
 use tire_dsp::ChainConfig;
 use tire_nn::{Calibration, Estimator, Model};
-use tire_sim::{Installation, Simulator, SurfaceKind};
+use tire_sim::{Installation, InstallationSpread, Simulator, SurfaceKind};
 
 use crate::CliError;
 use crate::dataset::{self, CALIBRATION_SECONDS_PER_SPEED, Condition, chain_sample};
@@ -95,6 +95,39 @@ pub fn held_out() -> Vec<HeldOut> {
             },
         },
     ]
+}
+
+/// Ranges beyond the training ones (`InstallationSpread::default`) on every axis, for
+/// [`beyond_training`]: each range reaches past both ends of its training range, so a draw
+/// is typically outside it on several axes at once.
+pub fn beyond_spread() -> InstallationSpread {
+    InstallationSpread {
+        rolling_circumference_m: [1.75, 2.35],
+        load_factor: [0.7, 1.35],
+        pressure_factor: [0.8, 1.2],
+        accel_gain: [0.85, 1.15],
+        strain_gain: [0.2, 5.0],
+        vibration_gain: [0.4, 2.5],
+        texture_centre_hz: [1000.0, 3000.0],
+        texture_q: [0.4, 1.8],
+        snow_curvature_retained: [0.40, 0.90],
+        snow_contact_factor: [1.6, 2.6],
+        snow_vibration_gain: [0.25, 0.8],
+        snow_lowpass_hz: [500.0, 1800.0],
+        edge_width_factor: [0.6, 1.6],
+        snow_strain_factor: [0.5, 2.0],
+    }
+}
+
+/// `count` installations drawn at random from [`beyond_spread`] (seeds fixed).
+pub fn beyond_training(count: u64) -> Vec<HeldOut> {
+    let spread = beyond_spread();
+    (0..count)
+        .map(|k| HeldOut {
+            name: "drawn beyond the training ranges",
+            installation: Installation::draw(&spread, 0xAB5E_0000 + k),
+        })
+        .collect()
 }
 
 /// Scores of one estimator mode on one installation.
@@ -193,7 +226,17 @@ pub fn evaluate(
     seeds_per_condition: u64,
     threads: usize,
 ) -> Result<Vec<TransferResult>, CliError> {
-    let cases = held_out();
+    evaluate_cases(model, chain, &held_out(), seeds_per_condition, threads)
+}
+
+/// [`evaluate`] on any list of installations (on `threads`), in its order.
+pub fn evaluate_cases(
+    model: &Model,
+    chain: &ChainConfig,
+    cases: &[HeldOut],
+    seeds_per_condition: u64,
+    threads: usize,
+) -> Result<Vec<TransferResult>, CliError> {
     let midpoint = 0.5 * (0.75 + 0.23);
     dataset::parallel_map(cases.len(), threads, |k| {
         let case = cases[k];

@@ -48,6 +48,9 @@ pub struct Reproduction {
     pub(super) first_revolution: FirstRevolutionStudy,
     /// The model on held-out installations.
     pub(super) transfer: Vec<TransferResult>,
+    /// The model on installations drawn at random beyond the training ranges
+    /// ([`transfer::beyond_training`], [`BEYOND_DRAWS`] of them, one run per condition).
+    pub(super) beyond: Vec<(tire_sim::Installation, TransferResult)>,
     /// The ablation under other dataset seeds ([`OTHER_DATASET_SEED_OFFSETS`]; the training
     /// seed as configured): each a new draw of runs and installations.
     pub(super) ablation_other_data: Vec<(u64, Vec<FeatureAblation>)>,
@@ -55,6 +58,9 @@ pub struct Reproduction {
     /// [`dataset::DEFAULT_INSTALLATIONS`]. `None` when the dataset draws none.
     pub(super) compared: Option<CountStudy>,
 }
+
+/// Installations drawn beyond the training ranges for [`Reproduction::beyond`].
+pub(super) const BEYOND_DRAWS: u64 = 24;
 
 /// Installations of the dataset [`CountStudy`] compares with.
 pub(super) const COMPARED_INSTALLATIONS: usize = 60;
@@ -203,6 +209,12 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
     let first_revolution = FirstRevolutionStudy::compute(network, chain, config.threads)?;
     let transfer =
         transfer::evaluate(&outcome.model, chain, config.transfer_seeds, config.threads)?;
+    let beyond_cases = transfer::beyond_training(BEYOND_DRAWS);
+    let beyond = transfer::evaluate_cases(&outcome.model, chain, &beyond_cases, 1, config.threads)?
+        .into_iter()
+        .zip(&beyond_cases)
+        .map(|(r, c)| (c.installation, r))
+        .collect();
     let ablation_other_data = ablation_other_data(config, &tc)?;
     let compared = CountStudy::compute(config, &tc)?;
     Ok(Reproduction {
@@ -225,6 +237,7 @@ pub fn compute(config: &ReproduceConfig) -> Result<Reproduction, CliError> {
         entry,
         first_revolution,
         transfer,
+        beyond,
         ablation_other_data,
         compared,
     })

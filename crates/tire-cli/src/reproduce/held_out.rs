@@ -5,6 +5,8 @@ use std::fmt::Write as _;
 use tire_nn::Model;
 
 use super::render::verdict;
+use tire_sim::Installation;
+
 use crate::transfer::{Score, TransferResult};
 
 /// The section "Leave-one-tire-out": each held-out installation, calibrated and not, and the
@@ -122,4 +124,106 @@ pub(super) fn section(w: &mut String, results: &[TransferResult], model: &Model)
             r.default_calibration.summary()
         );
     }
+}
+
+/// The section on installations drawn beyond the training ranges: where the guarantees of the
+/// section above end (not a target).
+pub(super) fn beyond_section(w: &mut String, beyond: &[(Installation, TransferResult)]) {
+    if beyond.is_empty() {
+        return;
+    }
+    let s = crate::transfer::beyond_spread();
+    let _ = writeln!(w, "### Beyond the training ranges on every axis\n");
+    let _ = writeln!(
+        w,
+        "{} installations drawn at random from ranges that reach past both ends of every training \
+         range (`tire_cli::transfer::beyond_spread`: circumference {:.2}–{:.2} m, load \
+         ×{:.2}–{:.2}, strain gain ×{:.1}–{:.1}, snow kept curvature {:.2}–{:.2}, snow strain \
+         ×{:.1}–{:.1}, snow contact ×{:.1}–{:.1}, and the vibration and edge ranges widened \
+         likewise), one run per condition and surface, scored as above. Not a target: it shows \
+         where the section above stops holding. Listed: every installation with a VALID pass on \
+         the wrong side or a failed calibration. Simulated data.\n",
+        beyond.len(),
+        s.rolling_circumference_m[0],
+        s.rolling_circumference_m[1],
+        s.load_factor[0],
+        s.load_factor[1],
+        s.strain_gain[0],
+        s.strain_gain[1],
+        s.snow_curvature_retained[0],
+        s.snow_curvature_retained[1],
+        s.snow_strain_factor[0],
+        s.snow_strain_factor[1],
+        s.snow_contact_factor[0],
+        s.snow_contact_factor[1],
+    );
+    let _ = writeln!(
+        w,
+        "| draw | circumference, m | load × | strain gain × | snow curvature kept | snow strain × | snow contact × | passes | calibrated: VALID within 0.15 | VALID wrong side | uncalibrated: VALID | VALID wrong side |"
+    );
+    let _ = writeln!(
+        w,
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    let mut cal_all = Score::default();
+    let mut unc_all = Score::default();
+    let (mut cal_bad, mut unc_bad, mut failed) = (0, 0, 0);
+    for (k, (i, r)) in beyond.iter().enumerate() {
+        cal_all.merge(&r.calibrated);
+        unc_all.merge(&r.uncalibrated);
+        cal_bad += usize::from(r.calibrated.valid_wrong_side > 0);
+        unc_bad += usize::from(r.uncalibrated.valid_wrong_side > 0);
+        failed += usize::from(r.calibration.is_err());
+        let listed = r.calibrated.valid_wrong_side > 0
+            || r.uncalibrated.valid_wrong_side > 0
+            || r.calibration.is_err();
+        if !listed {
+            continue;
+        }
+        let cal = if r.calibration.is_ok() {
+            format!(
+                "{:.1} % | {}",
+                100.0 * r.calibrated.share_valid_within(),
+                r.calibrated.valid_wrong_side
+            )
+        } else {
+            "calibration rejected | –".to_owned()
+        };
+        let _ = writeln!(
+            w,
+            "| {k} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {} | {cal} | {:.1} % | {} |",
+            i.rolling_circumference_m,
+            i.load_factor,
+            i.strain_gain,
+            i.snow_curvature_retained,
+            i.snow_strain_factor,
+            i.snow_contact_factor,
+            r.uncalibrated.passes,
+            100.0 * r.uncalibrated.share_valid(),
+            r.uncalibrated.valid_wrong_side,
+        );
+    }
+    let _ = writeln!(
+        w,
+        "| **all {}** | | | | | | | {} | {:.1} % | {} | {:.1} % | {} |\n",
+        beyond.len(),
+        unc_all.passes,
+        100.0 * cal_all.share_valid_within(),
+        cal_all.valid_wrong_side,
+        100.0 * unc_all.share_valid(),
+        unc_all.valid_wrong_side,
+    );
+    let _ = writeln!(
+        w,
+        "Calibrated: {} VALID passes on the wrong side, on {cal_bad} of {} installations (calibration \
+         drives rejected: {failed}); uncalibrated: {} of {} VALID passes on the wrong side, on \
+         {unc_bad} installations. The confidence measures each feature's distance from a \
+         training class on its own (docs/model-format.md), so a pass whose features each lie \
+         within a few spreads of a class but disagree with one another (one reading like \
+         cement, another like snow) can still be trusted.\n",
+        cal_all.valid_wrong_side,
+        beyond.len(),
+        unc_all.valid_wrong_side,
+        unc_all.valid,
+    );
 }

@@ -22,6 +22,7 @@ pub fn render(r: &Reproduction) -> String {
     setup(w, r);
     claims(w, r);
     held_out::section(w, &r.transfer, &r.outcome.model);
+    held_out::beyond_section(w, &r.beyond);
     first_revolution::section(w, &r.first_revolution);
     baseline::section(w, &r.baseline);
     test_split(w, r);

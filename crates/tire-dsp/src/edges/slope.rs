@@ -365,9 +365,11 @@ pub(super) struct CachedSlope {
     current: usize,
 }
 
-/// Kernels a [`CachedSlope`] keeps (about 1 KB each): the one in use, its two neighbours and
-/// one more.
-const CACHED_KERNELS: usize = 4;
+/// Kernels a [`CachedSlope`] keeps (about 1 KB each): the widths of the last passes and their
+/// neighbours. On a road that alternates surfaces the widths of both, and their drift, stay
+/// held: on the bench road at 50 km/h (cement with a snow patch every 40 m) the detector's
+/// four caches refitted about 3 kernels per pass when each kept 4, and 0.7 with 16.
+const CACHED_KERNELS: usize = 16;
 
 impl CachedSlope {
     /// A cache of fits of polynomial order `order`.
@@ -567,7 +569,16 @@ mod tests {
     fn a_kernel_cache_gives_the_fit_of_the_width_asked_for() {
         let mut cache = CachedSlope::new(5);
         // More widths than it keeps, revisited out of order.
-        for m in [4u64, 9, 4, 12, 30, 9, 17, 4, 200] {
+        let widths = [
+            4u64, 9, 4, 12, 30, 9, 17, 4, 200, 3, 21, 40, 6, 25, 50, 14, 60, 33, 8, 70, 4, 45, 12,
+        ];
+        let distinct = widths
+            .iter()
+            .enumerate()
+            .filter(|(i, m)| !widths[..*i].contains(m))
+            .count();
+        assert!(distinct > CACHED_KERNELS);
+        for m in widths {
             let want = OddSlope::fit(m, 5);
             let got = cache.get(m);
             assert_eq!(got.m, want.m);

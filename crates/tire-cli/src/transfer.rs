@@ -332,3 +332,39 @@ pub fn evaluate_cases(
         })
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every range of [`beyond_spread`] reaches past both ends of its training range, as the
+    /// reproduction's section says; a field added to the spread is checked too.
+    #[test]
+    fn the_beyond_spread_reaches_past_both_ends_of_every_training_range() {
+        let train = serde_json::to_value(InstallationSpread::default()).unwrap();
+        let beyond = serde_json::to_value(beyond_spread()).unwrap();
+        let train = train.as_object().unwrap();
+        assert!(!train.is_empty());
+        for (field, range) in train {
+            let t: [f64; 2] = serde_json::from_value(range.clone()).unwrap();
+            let b: [f64; 2] = serde_json::from_value(beyond[field].clone()).unwrap();
+            assert!(b[0] < t[0] && b[1] > t[1], "{field}: {b:?} against {t:?}");
+        }
+    }
+
+    /// The draws are fixed (the reproduction regenerates bit for bit) and inside the ranges.
+    #[test]
+    fn draws_beyond_training_are_fixed_and_inside_their_ranges() {
+        let a = beyond_training(6);
+        let b = beyond_training(6);
+        let s = beyond_spread();
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.installation, y.installation);
+            let c = x.installation.rolling_circumference_m;
+            assert!(c >= s.rolling_circumference_m[0] && c <= s.rolling_circumference_m[1]);
+            let g = x.installation.strain_gain;
+            assert!(g >= s.strain_gain[0] && g <= s.strain_gain[1]);
+        }
+        assert_ne!(a[0].installation, a[1].installation);
+    }
+}

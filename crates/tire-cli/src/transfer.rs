@@ -204,6 +204,17 @@ impl Score {
     }
 }
 
+/// The calibrated and the uncalibrated scores of `results`, each merged over all of them.
+pub fn totals<'a>(results: impl IntoIterator<Item = &'a TransferResult>) -> (Score, Score) {
+    let mut calibrated = Score::default();
+    let mut uncalibrated = Score::default();
+    for r in results {
+        calibrated.merge(&r.calibrated);
+        uncalibrated.merge(&r.uncalibrated);
+    }
+    (calibrated, uncalibrated)
+}
+
 /// The result on one held-out installation.
 #[derive(Debug, Clone)]
 pub struct TransferResult {

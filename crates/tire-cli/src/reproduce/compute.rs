@@ -72,8 +72,6 @@ pub(super) const OTHER_DATASET_SEED_OFFSETS: [u64; 3] = [1, 2, 3];
 /// the dataset draws [`COMPARED_INSTALLATIONS`] installations, so that each recurs over
 /// several runs.
 pub(super) struct CountStudy {
-    /// Installations drawn.
-    pub(super) count: usize,
     /// The ablation under each training seed (the main one first).
     pub(super) ablation: Vec<(u64, Vec<FeatureAblation>)>,
     /// Held-out installations, all together, with their own calibration.
@@ -106,14 +104,8 @@ impl CountStudy {
             config.transfer_seeds,
             config.threads,
         )?;
-        let mut calibrated = Score::default();
-        let mut uncalibrated = Score::default();
-        for r in &held_out {
-            calibrated.merge(&r.calibrated);
-            uncalibrated.merge(&r.uncalibrated);
-        }
+        let (calibrated, uncalibrated) = transfer::totals(&held_out);
         Ok(Some(Self {
-            count: COMPARED_INSTALLATIONS,
             ablation,
             calibrated,
             uncalibrated,

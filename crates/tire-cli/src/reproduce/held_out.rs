@@ -3,11 +3,10 @@
 use std::fmt::Write as _;
 
 use tire_nn::Model;
-
-use super::render::verdict;
 use tire_sim::Installation;
 
-use crate::transfer::{Score, TransferResult};
+use super::render::verdict;
+use crate::transfer::{self, TransferResult};
 
 /// The section "Leave-one-tire-out": each held-out installation, calibrated and not, and the
 /// model's calibration prior.
@@ -20,8 +19,8 @@ pub(super) fn section(w: &mut String, results: &[TransferResult], model: &Model)
         w,
         "The model is trained on randomised installations (`InstallationSpread::default`, \
          docs/calibration.md), each expressed relative to its own simulated calibration drive. \
-         Here it meets installations at or beyond the edge of those draws. Each drives 10 s at 15 and 10 s at \
-         40 km/h on cement (its calibration, fitted by `Calibration::fit`), then the paper's \
+         Here it meets installations at or beyond the edge of those draws. Each drives 10 s at \
+         15 and 10 s at 40 km/h on cement (its calibration, fitted by `Calibration::fit`), then the paper's \
          nine conditions on cement and on fresh snow; every run goes through two estimators, \
          one with that calibration and one on the model's default (the nominal tire's). Scored: \
          every pass the chain trusts (not the first two passes of a run: the first has no period, the second's period has nothing yet to be checked against) at \
@@ -36,11 +35,8 @@ pub(super) fn section(w: &mut String, results: &[TransferResult], model: &Model)
         w,
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"
     );
-    let mut cal_all = Score::default();
-    let mut unc_all = Score::default();
+    let (cal_all, unc_all) = transfer::totals(results);
     for r in results {
-        cal_all.merge(&r.calibrated);
-        unc_all.merge(&r.uncalibrated);
         let c = &r.calibrated;
         let u = &r.uncalibrated;
         let snow = match &r.snow_calibration {
@@ -132,7 +128,7 @@ pub(super) fn beyond_section(w: &mut String, beyond: &[(Installation, TransferRe
     if beyond.is_empty() {
         return;
     }
-    let s = crate::transfer::beyond_spread();
+    let s = transfer::beyond_spread();
     let _ = writeln!(w, "### Beyond the training ranges on every axis\n");
     let _ = writeln!(
         w,
@@ -165,12 +161,9 @@ pub(super) fn beyond_section(w: &mut String, beyond: &[(Installation, TransferRe
         w,
         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
-    let mut cal_all = Score::default();
-    let mut unc_all = Score::default();
+    let (cal_all, unc_all) = transfer::totals(beyond.iter().map(|(_, r)| r));
     let (mut cal_bad, mut unc_bad, mut failed) = (0, 0, 0);
     for (k, (i, r)) in beyond.iter().enumerate() {
-        cal_all.merge(&r.calibrated);
-        unc_all.merge(&r.uncalibrated);
         cal_bad += usize::from(r.calibrated.valid_wrong_side > 0);
         unc_bad += usize::from(r.uncalibrated.valid_wrong_side > 0);
         failed += usize::from(r.calibration.is_err());

@@ -7,7 +7,7 @@ use tire_dsp::FEATURE_NAMES;
 use tire_nn::EstimateFlags;
 use tire_nn::train::FeatureAblation;
 
-use super::compute::{CountStudy, Reproduction};
+use super::compute::{COMPARED_INSTALLATIONS, CountStudy, Reproduction};
 use super::entry::CLAIM_V0_KMH;
 use super::stats::{max, mean, median};
 use super::{baseline, entry, first_revolution, held_out};
@@ -338,13 +338,7 @@ fn ablation(w: &mut String, r: &Reproduction) {
     let per_data: Vec<String> = r
         .ablation_other_data
         .iter()
-        .map(|(s, ab)| {
-            let shares: Vec<String> = ab
-                .iter()
-                .map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct))
-                .collect();
-            format!("dataset seed {s}: {}", shares.join(", "))
-        })
+        .map(|(s, ab)| format!("dataset seed {s}: {}", shares(ab)))
         .collect();
     let worst_data = r
         .ablation_other_data
@@ -424,8 +418,7 @@ fn compared_study(w: &mut String, n: &CountStudy) {
     let largest = |ab: &[FeatureAblation]| {
         ab.iter()
             .max_by(|a, b| a.contribution_pct.total_cmp(&b.contribution_pct))
-            .map(|a| (a.feature, a.contribution_pct))
-            .unwrap_or(("none", 0.0))
+            .map_or(("none", 0.0), |a| (a.feature, a.contribution_pct))
     };
     let per_seed: Vec<String> = n
         .ablation
@@ -435,12 +428,10 @@ fn compared_study(w: &mut String, n: &CountStudy) {
             format!("seed {s}: {f} {pct:.1} %")
         })
         .collect();
-    let shares: String = n.ablation.first().map_or(String::new(), |(_, ab)| {
-        ab.iter()
-            .map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct))
-            .collect::<Vec<_>>()
-            .join(", ")
-    });
+    let first = n
+        .ablation
+        .first()
+        .map_or(String::new(), |(_, ab)| shares(ab));
     let ablation_met = n.ablation.iter().all(|(_, ab)| largest(ab).1 <= 50.0);
     let c = &n.calibrated;
     let transfer_met = c.share_valid_within() >= 0.9
@@ -449,7 +440,7 @@ fn compared_study(w: &mut String, n: &CountStudy) {
     let _ = writeln!(
         w,
         "Why a dataset draws {} installations: the same recipe with {} (each then recurs over \
-         about three runs) gives contributions (seed {}) {shares}; largest per \
+         about three runs) gives contributions (seed {}) {first}; largest per \
          training seed: {} (goal {}). Its model on the held-out installations above: \
          {:.1} % of passes VALID within 0.15 with their calibration, {} VALID on the wrong \
          side, uncalibrated {} on the wrong side (transfer goal {}). The increases behind \
@@ -458,7 +449,7 @@ fn compared_study(w: &mut String, n: &CountStudy) {
          draws, each repeated over several runs, so the shares measure those draws; with an \
          installation of its own for most runs they measure the spread. Simulated data.\n",
         dataset::DEFAULT_INSTALLATIONS,
-        n.count,
+        COMPARED_INSTALLATIONS,
         n.ablation.first().map_or(0, |(s, _)| *s),
         per_seed.join(", "),
         verdict(ablation_met),
@@ -498,6 +489,14 @@ fn pearson(w: &mut String, r: &Reproduction) {
          coefficients were computed (per surface, per speed, or pooled); pooled over our \
          balanced dataset they are not all below 0.6.\n"
     );
+}
+
+/// Each feature's contribution in one ablation, in feature order: `V 4.1 %, eps_peak …`.
+fn shares(ab: &[FeatureAblation]) -> String {
+    ab.iter()
+        .map(|a| format!("{} {:.1} %", a.feature, a.contribution_pct))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The ablations by contribution, largest first.

@@ -286,6 +286,20 @@ impl FeatureChain {
         &self.detector
     }
 
+    /// How many more samples can be pushed before a push may complete a pass (0: the next
+    /// may); `None` when the chain cannot tell (start, reset, gap: no patch seen since).
+    ///
+    /// A lower bound while a patch is being measured, a prediction from the revolution period
+    /// between patches ([`EdgeDetector::samples_to_pass`]). A reader that is not in a hurry
+    /// for raw samples can wait this long before feeding the chain without delaying an
+    /// estimate; the daemon's `--idle-hold-ms` does (docs/performance.md, "The daemon's
+    /// loop"). Never allocates.
+    pub fn samples_to_pass(&self) -> Option<u64> {
+        let next = self.next_index.saturating_sub(self.delay_samples() as u64);
+        self.detector
+            .samples_to_pass(next, self.config.max_accel_mps2)
+    }
+
     /// Use `speed_mps` for `V` (e.g. wheel speed from CAN) instead of circumference / period;
     /// `None` goes back to the tire's own period.
     pub fn set_external_speed(&mut self, speed_mps: Option<f32>) {

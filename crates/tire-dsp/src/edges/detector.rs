@@ -192,6 +192,63 @@ impl EdgeDetector {
         }
     }
 
+    /// How many more samples the detector can advance, from `next` (the index of its next
+    /// [`advance`](Self::advance)), before an advance may emit a pass; 0: the next may.
+    ///
+    /// A pass comes out once one patch length past its exit is held (its window's end), so
+    /// inside a pass this is a lower bound: while the patch lasts, twice the patch it has
+    /// already become (at least the shortest it is accepted as) from its entry; after the exit,
+    /// the window's end, less [`EMISSION_SLACK`] for the edge timing and bias correction
+    /// moving the edges. Between passes it is a prediction: the next entry one revolution
+    /// period after the last, as early as accelerating at `max_accel_mps2` makes it, then a
+    /// pass of twice [`PREDICTED_PATCH_SHARE`] of the recent patches. `None` when there is no
+    /// prediction (start, reset, or a gap: no entry since).
+    pub fn samples_to_pass(&self, next: u64, max_accel_mps2: f32) -> Option<u64> {
+        // Entry at `entry`, a patch of at least `patch` samples: out at its exit plus one
+        // patch length at the earliest.
+        let out_after = |entry: u64, patch: u64| (entry + 2 * patch).saturating_sub(EMISSION_SLACK);
+        let expected = self.expected_patch_samples();
+        let earliest = match self.phase {
+            Phase::Off => {
+                // The shortest period in sight: after a missed pass the smoothed one runs
+                // long for a few revolutions, and a prediction that is late delays a pass.
+                let (last, period) = (self.last_entry_s?, self.period_est_s?);
+                let period = [self.period_ref_s, self.last_interval_s]
+                    .into_iter()
+                    .flatten()
+                    .fold(period, f64::min);
+                // One revolution at `a` from the speed C/T shortens the period by
+                // T·aT/(C/T + aT) = aT³/(C + aT²).
+                let a = max_accel_mps2.max(0.0) as f64;
+                let c = self.circumference_m as f64;
+                let lead = a * period * period * period / (c + a * period * period);
+                let entry = libm::floor((last + period - lead) * self.fs).max(0.0) as u64;
+                let patch = libm::ceil(PREDICTED_PATCH_SHARE * expected) as u64;
+                out_after(entry.max(next), patch)
+            }
+            Phase::In { entry, .. } => {
+                let shortest = libm::ceil((MIN_PATCH_SHARE * expected).max(MIN_PATCH_SAMPLES));
+                let patch = (next.saturating_sub(entry)).max(shortest as u64);
+                out_after(entry, patch)
+            }
+            Phase::Tail {
+                entry,
+                exit,
+                ready_at,
+                ..
+            } => out_after(entry, exit.saturating_sub(entry)).max(ready_at),
+            Phase::Timed { timed, .. }
+            | Phase::Scaled { timed, .. }
+            | Phase::ExitFitted { timed, .. }
+            | Phase::Correcting { timed, .. }
+            | Phase::EntryFitted { timed, .. } => {
+                pass_window(&timed).1.saturating_sub(1 + EMISSION_SLACK)
+            }
+            Phase::Ready { ready_at, .. } => ready_at,
+        };
+        Some(earliest.saturating_sub(next))
+    }
+
     fn expected_patch_samples(&self) -> f64 {
         match self.patch_est {
             Some(p) => p,

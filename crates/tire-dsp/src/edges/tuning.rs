@@ -139,6 +139,17 @@ pub(super) const PERIOD_GAIN_IMPLAUSIBLE: f64 = 0.25;
 /// Weight of a new pass in the smoothed patch duration.
 pub(super) const PATCH_GAIN: f64 = 0.5;
 
+// --- When the next pass can come out (`EdgeDetector::samples_to_pass`) ---
+
+/// Between passes the next patch is taken to last at least this share of the recent ones (a
+/// change of surface changes it by about a third; a patch half as long as the last ones is
+/// still accepted as a pass, one a quarter as long too, but the next entry then finds the
+/// wheel read as its bytes come).
+pub(super) const PREDICTED_PATCH_SHARE: f64 = 0.5;
+/// Samples by which the edges' timing and bias correction may still move a pass window's end
+/// earlier than its threshold crossings or timed edges put it.
+pub(super) const EMISSION_SLACK: u64 = 24;
+
 // --- Strain edges (stage 4) ---
 
 /// Shortest patch (threshold crossings apart, samples; ~95 km/h) whose edges are timed on the

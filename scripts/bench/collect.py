@@ -62,6 +62,7 @@ def main() -> int:
     load_budget = load(os.path.join(res_dir, "daemon_load_budget.json"))
     load_budget_10 = load(os.path.join(res_dir, "daemon_load_budget_10ms.json"))
     load_budget_14 = load(os.path.join(res_dir, "daemon_load_budget_14ms.json"))
+    load_hold = load(os.path.join(res_dir, "daemon_load_idle_hold_10ms.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
     chain_ab = load(os.path.join(res_dir, "chain_compare.json"))
 
@@ -237,6 +238,21 @@ def main() -> int:
                      "—",
                      f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])}, + up to {ms:g} ms in the kernel (the price of the batching; the tail goal is measured without a budget)",
                      budget_cmd + " → `tire-daemon --latency-report`"))
+    hold_cmd = "`scripts/bench/daemon_load.py --idle-hold-ms 10` (4 × `--serial` pty, 60 s)"
+    if load_hold:
+        cpu, hwm = load_hold["cpu_percent_of_one_core"], load_hold["vm_hwm_kib"] / 1024
+        t = load_hold["daemon_latency"]["receive_to_publish"]
+        held = load_hold["daemon_latency"].get("from_held_reads", "?")
+        rows.append(("tire-daemon with `--idle-hold-ms 10` (a wheel with no pass near read once per 10 ms, the others as their bytes come): CPU / wake-ups / peak RSS",
+                     "< 1 % / — / ≤ 16 MiB",
+                     f"{cpu:.2f} % / {load_hold.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB ({verdict(cpu < 1.0 and hwm <= 16)})",
+                     hold_cmd))
+        rows.append(("tire-daemon with `--idle-hold-ms 10`: receive → published p50 / p99 inside the daemon, and estimates completed by bytes read after a hold",
+                     "p99 ≤ 100 µs",
+                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])}; {held} of {t.get('n', '?')} from held reads",
+                     hold_cmd + " → `tire-daemon --latency-report`"))
+    else:
+        rows.append(("tire-daemon with `--idle-hold-ms 10`: CPU / wake-ups / peak RSS", "< 1 % / — / ≤ 16 MiB", "missing", hold_cmd))
     for run, cmd, goal_us, label in ((load_, load_cmd, 100, "normal scheduling"),
                                      (load_rt, rt_cmd, 50, "--realtime")):
         if not run:
@@ -344,6 +360,15 @@ def main() -> int:
         "kernel before the daemon reads it; an estimate is published at most B later than without a budget",
         "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows (5, 10 and 14 ms, the largest the daemon accepts) measure it; the tail goals",
         "are measured without one.",
+        "",
+        "`--idle-hold-ms H` (TOML `[input] idle_hold_ms`; not with a read budget) holds only the wheels that need no",
+        "hurry: after reading a serial wheel the loop asks its chain how many samples can still come before one may",
+        "complete a pass (`FeatureChain::samples_to_pass`: a lower bound inside a pass, a prediction from the last",
+        "entry and the shortest recent period, as early as 1.2 g of acceleration makes it, between passes). While that",
+        "is more than H and one frame, the device is taken out of the epoll set's reports (`epoll_ctl`, no `IN`) and",
+        "read with the other held ones once every H; otherwise it is read as its bytes come. So the bytes that complete",
+        "a pass are read as without a hold; the daemon counts every estimate that came from a held read",
+        "(`from_held_reads` in `--latency-report`), and the *idle hold* rows report the count.",
         "",
         "## What each figure measures",
         "",

@@ -86,6 +86,8 @@ def main() -> int:
     ap.add_argument("--realtime", action="store_true", help="daemon with --realtime, probe under chrt -f")
     ap.add_argument("--read-budget-ms", type=float, default=0.0,
                     help="daemon with --read-budget-ms (reads batched: at most one wake-up per budget)")
+    ap.add_argument("--idle-hold-ms", type=float, default=0.0,
+                    help="daemon with --idle-hold-ms (wheels with no pass near read once per hold)")
     ap.add_argument("--live-feeder", action="store_true",
                     help="sensor-feeder simulates while streaming, beside the daemon (default: before)")
     ap.add_argument("--out")
@@ -115,6 +117,8 @@ def main() -> int:
         cmd += ["--realtime"]
     if a.read_budget_ms > 0:
         cmd += ["--read-budget-ms", str(a.read_budget_ms)]
+    if a.idle_hold_ms > 0:
+        cmd += ["--idle-hold-ms", str(a.idle_hold_ms)]
     for p in ptys:
         cmd += ["--serial", p]
     daemon = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
@@ -177,6 +181,7 @@ def main() -> int:
         "speed_kmh": a.speed_kmh,
         "realtime": a.realtime,
         "read_budget_ms": a.read_budget_ms,
+        "idle_hold_ms": a.idle_hold_ms,
         "data": "simulated (tire-sim) sensor nodes in a separate process, on ptys",
         "feeder_simulates_while_streaming": a.live_feeder,
         "window_s": wall,

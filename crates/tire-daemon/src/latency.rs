@@ -83,6 +83,9 @@ pub struct LatencyStats {
     pub queue_wait: Interval,
     /// Read → estimate published.
     pub process_and_publish: Interval,
+    /// Estimates completed by bytes read at a sweep of a held wheel (the idle hold): their
+    /// bytes may have waited up to the hold in the kernel before the times above start.
+    pub from_held_reads: u64,
 }
 
 impl Default for LatencyStats {
@@ -91,6 +94,7 @@ impl Default for LatencyStats {
             receive_to_publish: Interval::new(),
             queue_wait: Interval::new(),
             process_and_publish: Interval::new(),
+            from_held_reads: 0,
         }
     }
 }
@@ -112,7 +116,7 @@ impl LatencyStats {
         let us = |i: &Interval, q: f64| i.quantile_ns(q) as f64 / 1e3;
         format!(
             "latency over {} estimates (µs, p50/p99): receive→publish {:.1}/{:.1}, \
-             queue wait {:.1}/{:.1}, process+publish {:.1}/{:.1}",
+             queue wait {:.1}/{:.1}, process+publish {:.1}/{:.1}; {} from held reads",
             self.receive_to_publish.len(),
             us(&self.receive_to_publish, 0.5),
             us(&self.receive_to_publish, 0.99),
@@ -120,6 +124,7 @@ impl LatencyStats {
             us(&self.queue_wait, 0.99),
             us(&self.process_and_publish, 0.5),
             us(&self.process_and_publish, 0.99),
+            self.from_held_reads,
         )
     }
 
@@ -130,6 +135,7 @@ impl LatencyStats {
             "receive_to_publish": self.receive_to_publish.to_json(),
             "queue_wait": self.queue_wait.to_json(),
             "process_and_publish": self.process_and_publish.to_json(),
+            "from_held_reads": self.from_held_reads,
         })
     }
 

@@ -43,6 +43,11 @@ struct Cli {
     /// wait up to the budget longer before it is read. 0 reads input as it comes.
     #[arg(long, value_name = "MS")]
     read_budget_ms: Option<f64>,
+    /// Idle hold, ms (overrides [input] idle_hold_ms): a wheel with no pass near is read at
+    /// most once per hold, a wheel whose pass is under way or near as its bytes come, so
+    /// estimates are not delayed. 0 holds nothing.
+    #[arg(long, value_name = "MS")]
+    idle_hold_ms: Option<f64>,
     /// Serial device of the next wheel (repeat for up to four: FL, FR, RL, RR).
     #[arg(long, value_name = "DEVICE")]
     serial: Vec<PathBuf>,
@@ -135,6 +140,10 @@ fn load_config(cli: &Cli) -> Result<(Config, Origin, Vec<&'static str>), DaemonE
     if let Some(ms) = cli.read_budget_ms {
         config.input.read_budget_ms = ms;
         overridden.push("input.read_budget_ms");
+    }
+    if let Some(ms) = cli.idle_hold_ms {
+        config.input.idle_hold_ms = ms;
+        overridden.push("input.idle_hold_ms");
     }
     if cli.demo {
         config.wheels = Config::demo().wheels;

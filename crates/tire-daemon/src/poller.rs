@@ -158,6 +158,20 @@ impl Poller {
         .map_err(io::Error::from)
     }
 
+    /// Stops (`watched` false) or resumes reporting the device added under `token` (one
+    /// `epoll_ctl`, no allocation). An unwatched device does not wake the loop when bytes
+    /// arrive; its caller reads it on its own schedule (the idle hold's sweeps). Resuming
+    /// reports it at the next wait if bytes are already there. Hang-ups and errors are
+    /// reported either way.
+    pub fn watch(&self, fd: BorrowedFd<'_>, token: u64, watched: bool) -> io::Result<()> {
+        let flags = if watched {
+            EventFlags::IN | EventFlags::RDHUP | EventFlags::ET
+        } else {
+            EventFlags::ET
+        };
+        epoll::modify(&self.epoll, fd, EventData::new_u64(token), flags).map_err(io::Error::from)
+    }
+
     /// Sleeps until a registered device is readable, a source thread wakes the loop, or
     /// `timeout` passes (zero: only looks), and calls `ready` for each with the time the wait
     /// returned ([`crate::monotonic_ns`]); returns `false` when a signal cut the wait short.
@@ -350,6 +364,23 @@ mod tests {
         let t0 = Instant::now();
         assert!(reports(&mut p, Duration::from_millis(1)).is_empty());
         assert!(t0.elapsed() < budget, "held {:?}", t0.elapsed());
+    }
+
+    #[test]
+    fn an_unwatched_device_does_not_wake_the_wait_and_is_reported_once_watched_again() {
+        let (mut p, device) = budgeted_with_a_device(Duration::ZERO);
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0]);
+        p.watch(device.as_fd(), 0, false).unwrap();
+        more_bytes(&device);
+        let t0 = Instant::now();
+        assert!(reports(&mut p, Duration::from_millis(30)).is_empty());
+        assert!(
+            t0.elapsed() >= Duration::from_millis(25),
+            "woke after {:?}",
+            t0.elapsed()
+        );
+        p.watch(device.as_fd(), 0, true).unwrap();
+        assert_eq!(reports(&mut p, LONG), [DEVICE_0], "bytes already there");
     }
 
     #[test]

@@ -126,6 +126,9 @@ pub enum Input<'a> {
         /// When the poller's wait that reported the device readable returned
         /// ([`crate::monotonic_ns`]): the bytes were in the kernel by then.
         ready_ns: u64,
+        /// Read at a sweep of a held device (the idle hold): the bytes may have waited up to
+        /// the hold in the kernel before `ready_ns`.
+        held: bool,
     },
     /// One recorded frame, for the wheel's stream tracking (it needs no framing).
     Frame(Frame),
@@ -155,6 +158,10 @@ pub struct SerialInput {
     hangup: bool,
     /// When the wait that reported it readable returned.
     ready_ns: u64,
+    /// Taken out of the poller's reports by the idle hold: read only at its sweeps.
+    held: bool,
+    /// The pending read was set up by a sweep of the held device.
+    swept: bool,
 }
 
 impl SerialInput {
@@ -166,6 +173,8 @@ impl SerialInput {
             readable: false,
             hangup: false,
             ready_ns: 0,
+            held: false,
+            swept: false,
         }
     }
 
@@ -185,6 +194,9 @@ impl SerialInput {
             }
             self.readable = self.device.is_open();
             self.hangup = false;
+            // A new registration: watched, whatever the device was before.
+            self.held = false;
+            self.swept = false;
             self.ready_ns = crate::monotonic_ns();
             return Some(event_state(&event));
         }
@@ -201,6 +213,7 @@ impl SerialInput {
                 Some(Input::Bytes {
                     bytes: &self.buf[..n],
                     ready_ns: self.ready_ns,
+                    held: self.swept,
                 })
             }
             DeviceRead::Empty if self.hangup => {
@@ -244,9 +257,43 @@ impl WheelInput {
         {
             if !s.readable {
                 s.ready_ns = ready_ns;
+                s.swept = false;
             }
             s.readable = true;
             s.hangup |= hangup;
+        }
+    }
+
+    /// Holds (`held`) a serial wheel out of the poller's reports, or watches it again; a
+    /// no-op for other sources, a closed device, or one already so. If the poller refuses,
+    /// the device stays as it was (watched: nothing is delayed).
+    pub fn hold(&mut self, poller: &Poller, held: bool) {
+        if let Self::Serial(s) = self
+            && s.held != held
+            && let Some(fd) = s.device.fd()
+            && poller.watch(fd, s.token, !held).is_ok()
+        {
+            s.held = held;
+        }
+    }
+
+    /// A held serial wheel: it is read only when [`WheelInput::sweep`] says so.
+    pub fn is_held(&self) -> bool {
+        matches!(self, Self::Serial(s) if s.held && s.device.is_open())
+    }
+
+    /// The idle hold's sweep at `now_ns`: a held, open device is to be read (its bytes are
+    /// marked as having waited in a hold).
+    pub fn sweep(&mut self, now_ns: u64) {
+        if let Self::Serial(s) = self
+            && s.held
+            && s.device.is_open()
+        {
+            if !s.readable {
+                s.ready_ns = now_ns;
+                s.swept = true;
+            }
+            s.readable = true;
         }
     }
 

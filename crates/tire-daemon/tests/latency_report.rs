@@ -104,3 +104,68 @@ fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
     // The summary line is in the log.
     assert!(stderr.contains("receive→publish"), "{stderr}");
 }
+
+/// Two simulated wheels at 50 km/h for 5 s with `extra` arguments: the estimates seen, the
+/// latency report, the daemon's stderr.
+fn run_two_wheels(
+    extra: &[&str],
+) -> (
+    Vec<tire_daemon::payload::EstimatePayload>,
+    serde_json::Value,
+    String,
+) {
+    let service = unique_service("idle-hold");
+    let node = common::test_node();
+    let sub = EstimateSubscriber::new(&node, &service).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let mut toml = common::model_and_publish_toml(&common::any_model(), &service);
+    for i in 0..2 {
+        toml += &format!(
+            "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", speed_kmh = 50.0, seed = {} }}\n",
+            11 + i
+        );
+    }
+    let config = dir.path().join("daemon.toml");
+    std::fs::write(&config, toml).unwrap();
+    let report = dir.path().join("latency.json");
+    let mut args = vec![
+        "--duration",
+        "5",
+        "--latency-report",
+        report.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let daemon = Daemon::start(&config, &args);
+    let seen = collect(&sub, Duration::from_secs(8), |_| false);
+    let (status, stderr) = daemon.wait(Duration::from_secs(10));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "daemon failed: {stderr}"
+    );
+    let json = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    (seen, json, stderr)
+}
+
+#[test]
+fn with_an_idle_hold_no_estimate_is_lost_and_none_comes_from_a_held_read() {
+    let (plain, _, _) = run_two_wheels(&[]);
+    let (held, json, stderr) = run_two_wheels(&["--idle-hold-ms", "14"]);
+    for w in 0..2 {
+        let count = |v: &[tire_daemon::payload::EstimatePayload]| {
+            v.iter().filter(|e| e.wheel == w).count() as i64
+        };
+        let (a, b) = (count(&plain), count(&held));
+        assert!(a >= 5, "wheel {w}: {a} estimates without a hold");
+        // The same simulated node, started at a slightly different time: within a pass or two.
+        assert!(
+            (a - b).abs() <= 2,
+            "wheel {w}: {a} estimates without a hold, {b} with"
+        );
+    }
+    assert_eq!(
+        json["receive_to_publish"]["n"].as_u64(),
+        Some(held.len() as u64)
+    );
+    assert_eq!(json["from_held_reads"].as_u64(), Some(0), "{json}");
+    assert!(stderr.contains("; 0 from held reads"), "{stderr}");
+}

@@ -134,6 +134,12 @@ pub struct InputConfig {
     /// arrived meanwhile in one go: fewer wake-ups and less CPU, and a byte can wait up to the
     /// budget longer in the kernel before it is read (docs/performance.md, "The daemon's loop").
     pub read_budget_ms: f64,
+    /// Idle hold, ms (0..=[`MAX_READ_BUDGET_MS`]; 0, the default, holds nothing). A serial
+    /// wheel whose chain says no pass can complete within the hold and one frame
+    /// (`FeatureChain::samples_to_pass`) is read at most once per hold; a wheel whose pass is
+    /// under way or near is read as its bytes come, so estimates are not delayed, only the
+    /// raw bytes between passes. Not combined with `read_budget_ms`.
+    pub idle_hold_ms: f64,
 }
 
 impl InputConfig {
@@ -141,6 +147,12 @@ impl InputConfig {
     /// and an unvalidated NaN reads as none rather than panicking).
     pub fn read_budget(&self) -> std::time::Duration {
         let ms = self.read_budget_ms.clamp(0.0, MAX_READ_BUDGET_MS);
+        std::time::Duration::try_from_secs_f64(ms / 1e3).unwrap_or_default()
+    }
+
+    /// The idle hold as a duration (zero for none; like [`InputConfig::read_budget`]).
+    pub fn idle_hold(&self) -> std::time::Duration {
+        let ms = self.idle_hold_ms.clamp(0.0, MAX_READ_BUDGET_MS);
         std::time::Duration::try_from_secs_f64(ms / 1e3).unwrap_or_default()
     }
 }

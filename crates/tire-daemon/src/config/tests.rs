@@ -260,3 +260,25 @@ fn a_read_budget_is_taken_in_range_and_named_by_its_path_outside_it() {
         }
     }
 }
+
+#[test]
+fn an_idle_hold_is_taken_in_range_and_refused_beside_a_read_budget() {
+    let c = parse(&format!("{GOOD}\n[input]\nidle_hold_ms = 10\n")).unwrap();
+    assert_eq!(c.input.idle_hold(), std::time::Duration::from_millis(10));
+    assert_eq!(
+        Config::default().input.idle_hold(),
+        std::time::Duration::ZERO
+    );
+    for bad in [
+        "idle_hold_ms = -1",
+        "idle_hold_ms = 20.5",
+        "idle_hold_ms = nan",
+        "idle_hold_ms = 5\nread_budget_ms = 5",
+    ] {
+        let e = parse(&format!("{GOOD}\n[input]\n{bad}\n")).unwrap_err();
+        match e {
+            ConfigFileError::Invalid { field, .. } => assert_eq!(field, "input.idle_hold_ms"),
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+}

@@ -105,6 +105,23 @@ impl Check<'_> {
                 ),
             ));
         }
+        if !(0.0..=MAX_READ_BUDGET_MS).contains(&i.idle_hold_ms) {
+            return Err(self.bad(
+                "input.idle_hold_ms",
+                format!(
+                    "must be within 0..={MAX_READ_BUDGET_MS} ms (a tenth of a revolution at 50 km/h), got {}",
+                    i.idle_hold_ms
+                ),
+            ));
+        }
+        if i.idle_hold_ms > 0.0 && i.read_budget_ms > 0.0 {
+            return Err(self.bad(
+                "input.idle_hold_ms",
+                "cannot be combined with input.read_budget_ms (the budget holds every wheel, \
+                 the idle hold only wheels between passes): set one of them"
+                    .to_owned(),
+            ));
+        }
         Ok(())
     }
 

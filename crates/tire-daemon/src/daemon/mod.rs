@@ -7,10 +7,12 @@
 //! estimates. The loop takes what every source has without blocking, pushes the bytes
 //! through [`WheelProcessor`], publishes, and then sleeps in its [`Poller`] (epoll) until a
 //! serial device is readable, a source thread wakes it, or the next status, watchdog, stale
-//! check or reopen attempt is due (at most [`IDLE_WAKE`] later). There is no batching timer:
-//! a byte waits in the kernel only as long as the loop takes to wake, or to finish the pass
-//! it is in, and the latency the daemon reports starts when the wait that saw it returned
-//! (see [`crate::latency`]).
+//! check or reopen attempt is due (at most [`IDLE_WAKE`] later). By default there is no
+//! batching timer: a byte waits in the kernel only as long as the loop takes to wake, or to
+//! finish the pass it is in, and the latency the daemon reports starts when the wait that saw
+//! it returned (see [`crate::latency`]). A read budget (`[input] read_budget_ms`) holds every
+//! wait; an idle hold (`[input] idle_hold_ms`) takes only the serial wheels with no pass near
+//! out of the poller's reports and reads them once per hold (`serve::IdleHold`).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -38,7 +40,7 @@ mod serve;
 mod sinks;
 mod start;
 
-use serve::Schedule;
+use serve::{IdleHold, Schedule};
 use sinks::Sinks;
 
 /// Longest the loop sleeps without input: bounds how late a stale wheel, a status period,
@@ -234,6 +236,7 @@ struct Daemon {
     notifier: Option<notify::Notifier>,
     instant_clock: sys::InstantClock,
     schedule: Schedule,
+    idle_hold: Option<IdleHold>,
     status_sequence: u64,
     was_stale: [bool; MAX_WHEELS],
 }

@@ -77,7 +77,62 @@ impl Schedule {
     }
 }
 
+/// The idle hold (`[input] idle_hold_ms`): serial wheels with no pass near are taken out of
+/// the poller's reports and read together once per hold (a sweep).
+pub(super) struct IdleHold {
+    period_ns: u64,
+    /// A wheel is held while its chain can take more than this many samples before a pass
+    /// may complete: the hold's samples and one frame of the longest layout, so the frame
+    /// that completes a pass never arrives while its wheel is held.
+    lead_samples: u64,
+    next_sweep_ns: u64,
+}
+
+impl IdleHold {
+    /// The hold of `hold` (none when zero) for wheels sampled at `sample_rate_hz`.
+    pub(super) fn new(hold: Duration, sample_rate_hz: f32, now_ns: u64) -> Option<Self> {
+        if hold.is_zero() {
+            return None;
+        }
+        let samples = (hold.as_secs_f64() * sample_rate_hz as f64).ceil() as u64;
+        Some(Self {
+            period_ns: hold.as_nanos() as u64,
+            lead_samples: samples + tire_io::MAX_SAMPLES_PER_FRAME as u64,
+            next_sweep_ns: now_ns,
+        })
+    }
+
+    /// Whether a wheel whose chain says `samples_to_pass` is to be held.
+    fn holds(&self, samples_to_pass: Option<u64>) -> bool {
+        samples_to_pass.is_some_and(|s| s > self.lead_samples)
+    }
+}
+
 impl Daemon {
+    /// Holds the serial wheels with no pass near and watches the others again (idle hold).
+    fn update_holds(&mut self) {
+        let Some(hold) = &self.idle_hold else {
+            return;
+        };
+        for (wheel, input) in self.wheels.iter().zip(self.inputs.iter_mut()) {
+            input.hold(&self.poller, hold.holds(wheel.samples_to_pass()));
+        }
+    }
+
+    /// The sweep of the held wheels when it is due at `now_ns`: each is marked to be read.
+    fn sweep_if_due(&mut self, now_ns: u64) {
+        let Some(hold) = &mut self.idle_hold else {
+            return;
+        };
+        if now_ns < hold.next_sweep_ns {
+            return;
+        }
+        hold.next_sweep_ns = now_ns + hold.period_ns;
+        for input in &mut self.inputs {
+            input.sweep(now_ns);
+        }
+    }
+
     /// The processing loop; returns why it ended. Each pass: take what the sources have,
     /// publish status when due, keep systemd's watchdog fed, then sleep in the poller until
     /// a device is readable, a source thread wakes it, or the next duty is due.
@@ -88,6 +143,7 @@ impl Daemon {
                 return "duration elapsed";
             }
             let more = self.take_inputs();
+            self.update_holds();
             let now_ns = sys::monotonic_ns();
             self.publish_status_if_due(now_ns);
             self.feed_watchdog(now_ns);
@@ -99,7 +155,13 @@ impl Daemon {
                 Duration::ZERO
             } else {
                 let reopen = self.inputs.iter().filter_map(WheelInput::open_due).min();
-                self.schedule.sleep_for(now_ns, reopen)
+                let sleep = self.schedule.sleep_for(now_ns, reopen);
+                match &self.idle_hold {
+                    Some(h) if self.inputs.iter().any(WheelInput::is_held) => {
+                        sleep.min(Duration::from_nanos(h.next_sweep_ns.saturating_sub(now_ns)))
+                    }
+                    _ => sleep,
+                }
             };
             let inputs = &mut self.inputs;
             let uninterrupted = self
@@ -121,6 +183,7 @@ impl Daemon {
             // iceoryx2 records SIGINT/SIGTERM; a signal also cuts the wait short. Reading the
             // flag costs a system call, so it is read on a signal and every IDLE_WAKE.
             let now_ns = sys::monotonic_ns();
+            self.sweep_if_due(now_ns);
             if !uninterrupted || now_ns >= self.schedule.next_signal_check_ns {
                 self.schedule.next_signal_check_ns = now_ns + IDLE_WAKE.as_nanos() as u64;
                 if self.node.wait(Duration::ZERO).is_err() {
@@ -228,6 +291,7 @@ fn take_input(
     // The host time of the bytes: when the poller reported the device readable (serial) or
     // the BLE thread received the notification; replayed frames have none and take the
     // loop's time. Estimates, staleness and lateness run on it.
+    let held = matches!(item, Input::Bytes { held: true, .. });
     let receive_ns = match &item {
         Input::Bytes { ready_ns, .. } => Some(*ready_ns),
         Input::Notification(n) => Some(instant_clock.ns(n.received_at())),
@@ -237,6 +301,7 @@ fn take_input(
         received_ns: receive_ns.unwrap_or(taken_ns),
         receive_ns,
         taken_ns,
+        held,
     };
     let line = match item {
         Input::Bytes { bytes, .. } => {
@@ -266,6 +331,8 @@ struct InputTimes {
     received_ns: u64,
     receive_ns: Option<u64>,
     taken_ns: u64,
+    /// Read at a sweep of a held wheel.
+    held: bool,
 }
 
 /// What a wheel is fed.
@@ -284,7 +351,14 @@ fn process_guarded(wheel: &mut WheelProcessor, data: Data<'_>, sinks: &mut Sinks
     let index = wheel.index() as usize;
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut on_event = |event: WheelEvent<'_>| {
-            sinks.on_event(index, event, t.received_ns, t.receive_ns, t.taken_ns)
+            sinks.on_event(
+                index,
+                event,
+                t.received_ns,
+                t.receive_ns,
+                t.taken_ns,
+                t.held,
+            )
         };
         match data {
             Data::Frame(frame) => wheel.process_recorded_frame(frame, t.received_ns, &mut on_event),

@@ -34,6 +34,7 @@ impl Sinks {
         received_ns: u64,
         receive_ns: Option<u64>,
         taken_ns: u64,
+        held: bool,
     ) {
         match event {
             WheelEvent::Frame(frame) => self.record(RecordMessage::Frame {
@@ -51,6 +52,7 @@ impl Sinks {
                     self.summary
                         .latency
                         .record(receive_ns, taken_ns, sys::monotonic_ns());
+                    self.summary.latency.from_held_reads += u64::from(held);
                 }
                 self.summary.estimates[published.wheel as usize % MAX_WHEELS] += 1;
                 self.record(RecordMessage::Estimate {

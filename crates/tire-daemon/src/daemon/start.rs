@@ -13,7 +13,7 @@ use tire_io::WheelPosition;
 use tire_io::record::{RecorderBuilder, RecorderStats};
 use tire_nn::Network;
 
-use super::{Daemon, DaemonError, Prepared, RunOptions, RunSummary, Schedule, Sinks};
+use super::{Daemon, DaemonError, IdleHold, Prepared, RunOptions, RunSummary, Schedule, Sinks};
 use crate::config::{Config, ConfigFileError, Origin, SourceConfig};
 use crate::notify;
 use crate::payload::MAX_WHEELS;
@@ -154,6 +154,11 @@ impl Daemon {
             notifier,
             instant_clock: sys::InstantClock::new(),
             schedule,
+            idle_hold: IdleHold::new(
+                config.input.idle_hold(),
+                chain.sample_rate_hz,
+                sys::monotonic_ns(),
+            ),
             status_sequence: 0,
             was_stale: [true; MAX_WHEELS],
             config,

@@ -187,6 +187,12 @@ impl WheelProcessor {
         self.expected_position = position;
     }
 
+    /// How many more samples the wheel's chain can take before one may complete a pass
+    /// ([`tire_dsp::FeatureChain::samples_to_pass`]; `None`: it cannot tell).
+    pub fn samples_to_pass(&self) -> Option<u64> {
+        self.estimator.chain().samples_to_pass()
+    }
+
     /// Wheel index carried in the payload.
     pub fn index(&self) -> u32 {
         self.index

@@ -105,10 +105,6 @@ fn check(name: &str, scenario: &Scenario, min_held_share: f64) {
         for hold_ms in [5.0, 10.0, 14.0] {
             let r = replay(&s, frame, hold_ms / 1000.0);
             let share = r.held_frames as f64 / r.frames as f64;
-            eprintln!(
-                "{name} f{frame} h{hold_ms}: share {share:.2} passes {} late {}",
-                r.passes, r.late
-            );
             assert!(r.passes > 10, "{name}: {r:?}");
             assert_eq!(
                 r.late, 0,

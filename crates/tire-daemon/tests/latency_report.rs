@@ -5,11 +5,27 @@
 
 mod common;
 
+use std::path::PathBuf;
 use std::time::Duration;
 
 use common::{Daemon, collect, unique_service};
 use tire_daemon::monotonic_ns;
 use tire_daemon::publish::EstimateSubscriber;
+
+/// A config file in `dir` with two simulated wheels (the built-in node, read through the
+/// serial path) at `speed_kmh`, seeds `seed` and `seed + 1`, publishing on `service`.
+fn two_sim_wheels(dir: &std::path::Path, service: &str, speed_kmh: f64, seed: u64) -> PathBuf {
+    let mut toml = common::model_and_publish_toml(&common::any_model(), service);
+    for i in 0..2 {
+        toml += &format!(
+            "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", speed_kmh = {speed_kmh:?}, seed = {} }}\n",
+            seed + i
+        );
+    }
+    let config = dir.join("daemon.toml");
+    std::fs::write(&config, toml).unwrap();
+    config
+}
 
 #[test]
 fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
@@ -18,15 +34,7 @@ fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
 
     let dir = tempfile::tempdir().unwrap();
-    let mut toml = common::model_and_publish_toml(&common::any_model(), &service);
-    for i in 0..2 {
-        toml += &format!(
-            "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", speed_kmh = 40.0, seed = {} }}\n",
-            7 + i
-        );
-    }
-    let config = dir.path().join("daemon.toml");
-    std::fs::write(&config, toml).unwrap();
+    let config = two_sim_wheels(dir.path(), &service, 40.0, 7);
     let report = dir.path().join("latency.json");
     let daemon = Daemon::start(
         &config,
@@ -118,15 +126,7 @@ fn run_two_wheels(
     let node = common::test_node();
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let mut toml = common::model_and_publish_toml(&common::any_model(), &service);
-    for i in 0..2 {
-        toml += &format!(
-            "\n[[wheel]]\nname = \"W{i}\"\nindex = {i}\nsource = {{ kind = \"sim\", scenario = \"paper-constant\", speed_kmh = 50.0, seed = {} }}\n",
-            11 + i
-        );
-    }
-    let config = dir.path().join("daemon.toml");
-    std::fs::write(&config, toml).unwrap();
+    let config = two_sim_wheels(dir.path(), &service, 50.0, 11);
     let report = dir.path().join("latency.json");
     let mut args = vec![
         "--duration",

@@ -146,15 +146,19 @@ impl InputConfig {
     /// The read budget as a duration (zero for none; validation keeps the value in range,
     /// and an unvalidated NaN reads as none rather than panicking).
     pub fn read_budget(&self) -> std::time::Duration {
-        let ms = self.read_budget_ms.clamp(0.0, MAX_READ_BUDGET_MS);
-        std::time::Duration::try_from_secs_f64(ms / 1e3).unwrap_or_default()
+        hold_duration(self.read_budget_ms)
     }
 
     /// The idle hold as a duration (zero for none; like [`InputConfig::read_budget`]).
     pub fn idle_hold(&self) -> std::time::Duration {
-        let ms = self.idle_hold_ms.clamp(0.0, MAX_READ_BUDGET_MS);
-        std::time::Duration::try_from_secs_f64(ms / 1e3).unwrap_or_default()
+        hold_duration(self.idle_hold_ms)
     }
+}
+
+/// `ms` kept within 0..=[`MAX_READ_BUDGET_MS`] as a duration (NaN: zero).
+fn hold_duration(ms: f64) -> std::time::Duration {
+    let ms = ms.clamp(0.0, MAX_READ_BUDGET_MS);
+    std::time::Duration::try_from_secs_f64(ms / 1e3).unwrap_or_default()
 }
 
 /// `[[wheel]]`.

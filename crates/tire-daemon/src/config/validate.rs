@@ -96,23 +96,18 @@ impl Check<'_> {
     }
 
     fn input(&self, i: &InputConfig) -> Result<(), ConfigFileError> {
-        if !(0.0..=MAX_READ_BUDGET_MS).contains(&i.read_budget_ms) {
-            return Err(self.bad(
-                "input.read_budget_ms",
-                format!(
-                    "must be within 0..={MAX_READ_BUDGET_MS} ms (a tenth of a revolution at 50 km/h), got {}",
-                    i.read_budget_ms
-                ),
-            ));
-        }
-        if !(0.0..=MAX_READ_BUDGET_MS).contains(&i.idle_hold_ms) {
-            return Err(self.bad(
-                "input.idle_hold_ms",
-                format!(
-                    "must be within 0..={MAX_READ_BUDGET_MS} ms (a tenth of a revolution at 50 km/h), got {}",
-                    i.idle_hold_ms
-                ),
-            ));
+        for (field, ms) in [
+            ("input.read_budget_ms", i.read_budget_ms),
+            ("input.idle_hold_ms", i.idle_hold_ms),
+        ] {
+            if !(0.0..=MAX_READ_BUDGET_MS).contains(&ms) {
+                return Err(self.bad(
+                    field,
+                    format!(
+                        "must be within 0..={MAX_READ_BUDGET_MS} ms (a tenth of a revolution at 50 km/h), got {ms}"
+                    ),
+                ));
+            }
         }
         if i.idle_hold_ms > 0.0 && i.read_budget_ms > 0.0 {
             return Err(self.bad(

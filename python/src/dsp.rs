@@ -144,9 +144,11 @@ fn savgol_coeffs<'py>(
 /// Integer arrays (``int16``, or ``int32``/``int64`` whose values fit in 16 bits — sensor
 /// counts) take the exact integer path: sliding window moments, O(1) per sample whatever the
 /// window, the exact rational result rounded once to float64 (counts units). Any other input
-/// is converted to float64 and filtered by the direct form, folded at the window centre, with
-/// the fastest kernel this CPU has (AVX-512, AVX2 + FMA, NEON or scalar; all give the same
-/// bits). It runs on the calling thread with the GIL released, so several arrays can be
+/// is converted to float64 and filtered in floating point: for orders up to 3 and windows of
+/// 25 or more by the window's sums slid one sample at a time (a cost independent of the
+/// window, within about 1e-11 of the signal's scale of the direct dot product), otherwise by the
+/// direct form folded at the window centre; with the fastest kernel this CPU has (AVX-512,
+/// AVX2 + FMA, NEON or scalar; all give the same bits). It runs on the calling thread with the GIL released, so several arrays can be
 /// filtered from several Python threads at once.
 ///
 /// ``out``: a C-contiguous, writable float64 array of exactly the output's length to write
@@ -187,7 +189,7 @@ fn savgol_new<'py>(
     if let Some(y) = savgol_exact(py, x, window_length, polyorder) {
         return Ok(y.into_pyarray(py));
     }
-    // Float input (or an order/window outside the integer path): the direct form.
+    // Float input (or an order/window outside the integer path): floating point.
     let x: ArrayIn<'py> = x.extract()?;
     Ok(savgol_float(py, &x, &c, Kernel::best()))
 }
@@ -263,7 +265,7 @@ fn savgol_into<'py>(
     }
 }
 
-/// The float64 direct form of `savgol` with one kernel, the GIL released.
+/// The float64 path of `savgol` with one kernel, the GIL released.
 fn savgol_float<'py>(
     py: Python<'py>,
     x: &ArrayIn<'py>,

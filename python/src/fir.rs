@@ -6,13 +6,15 @@
 //!   for the tap pairs from the window's ends inward. A block of outputs stays in registers
 //!   across all taps, so each output is stored once and the block holds enough independent
 //!   FMA chains to keep the FMA units busy; about 2 floating-point operations per tap.
-//! - **Prefix moments** (orders 0–3, whose centre weights are a quadratic `a₀ + a₂k²` in the
-//!   tap offset k; long windows, where it is the faster form): per block of [`MOMENT_BLOCK`] outputs, running sums of `x`, `r·x` and
-//!   `r²·x` (r = offset from the block's centre) make each window's `Σx` and `Σk²x` two
-//!   differences, whatever the window: a cost independent of W. The block restarts the sums,
-//!   so rounding stays at the size of one block's terms (about 1e-12 of the output's
-//!   scale); a block with a non-finite or huge sample takes the FIR instead, so NaN and ∞
-//!   reach exactly the outputs whose window holds them, as in scipy.
+//! - **Sliding moments** (orders 0–3, whose centre weights are a quadratic `a₀ + a₂k²` in the
+//!   tap offset k; windows of [`MOMENT_MIN_WINDOW`] and more, where it is the faster form):
+//!   each output is `a₀Σx + a₂Σk²x`, and the window's `Σx`, `Σkx`, `Σk²x` slide one sample at
+//!   a time with a few operations, whatever the window. [`MOMENT_LANES`] blocks of
+//!   [`MOMENT_BLOCK`] outputs slide side by side in vector lanes; each block starts from its
+//!   first window's sums taken directly, so rounding stays at the size of one block's slides
+//!   (measured within 1e-11 of the inputs' scale from scipy, tested at 1e-9). A span with a
+//!   non-finite or huge sample takes the FIR instead, so NaN and ∞ reach exactly the outputs
+//!   whose window holds them, as in scipy.
 //!
 //! Every kernel runs the same body with the same operations in the same order per output,
 //! so all kernels are bit-identical: the vector kernels only put independent outputs (or
@@ -83,20 +85,22 @@ impl Kernel {
 pub struct SymmetricFir {
     centre: f64,
     pairs: Vec<f64>,
-    /// `(a₀, a₂)` when the weights are `a₀ + a₂k²`: the prefix-moment form applies.
+    /// `(a₀, a₂)` when the weights are `a₀ + a₂k²`: the sliding-moment form applies.
     quadratic: Option<(f64, f64)>,
 }
 
-/// Outputs per block of the prefix-moment form; [`MOMENT_LANES`] blocks run interleaved.
-pub const MOMENT_BLOCK: usize = 256;
-/// Blocks whose running sums advance together (independent add chains).
-const MOMENT_LANES: usize = 4;
-/// Samples beyond this magnitude send their block to the FIR (`r²·x` must not overflow).
+/// Outputs per block of the sliding-moment form; [`MOMENT_LANES`] blocks run side by side.
+pub const MOMENT_BLOCK: usize = 512;
+/// Blocks whose sums slide together: one AVX2 register per sum, so the three sums, the
+/// output and the two samples stay in registers (8 lanes spilled and measured slower).
+pub const MOMENT_LANES: usize = 4;
+/// Samples beyond this magnitude send their span to the FIR (`k²·x` must not overflow).
 const MOMENT_LIMIT: f64 = 1e150;
-/// Shortest window given to the prefix-moment form. Measured with `_savgol_with_kernel` on
-/// 480 000 samples (thread CPU time, medians): the moments cost 3.0–3.7 ns/sample at any
-/// window, the FIR 2.9 at W = 51 and 5.5 at W = 101, so the crossover lies between.
-const MOMENT_MIN_WINDOW: usize = 75;
+/// Shortest window given to the sliding-moment form. Measured with `_savgol_with_kernel`
+/// on 480 000 samples, both forms alternating in one process (thread CPU time, medians of
+/// 60 pairs): the moments cost 1.3–1.4 ns/sample at any window, the FIR 1.1 at W = 15,
+/// 1.45 at 21, 1.7 at 25 and 2.1 at 31, so the crossover lies near 21.
+pub const MOMENT_MIN_WINDOW: usize = 25;
 
 impl SymmetricFir {
     /// From odd-length weights in dot order. Savitzky–Golay smoothing weights are symmetric
@@ -213,7 +217,7 @@ fn blocked_avx512<S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut S) {
     run::<128, S>(fir, x, n, y);
 }
 
-/// All `n` outputs: super-blocks of `MOMENT_LANES × MOMENT_BLOCK` outputs by prefix moments
+/// All `n` outputs: spans of `MOMENT_LANES × MOMENT_BLOCK` outputs by sliding moments
 /// where the weights allow it and the samples are finite, everything else by the FIR with
 /// `B` outputs per register block.
 #[inline(always)]
@@ -223,17 +227,10 @@ fn run<const B: usize, S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut
         return blocked::<B, S>(fir, x, 0, n, y);
     };
     let span = MOMENT_LANES * MOMENT_BLOCK;
-    let mut sums = vec![[0.0f64; MOMENT_LANES]; 3 * (MOMENT_BLOCK + w)];
+    let mut lanes = vec![[0.0f64; MOMENT_LANES]; MOMENT_BLOCK + w];
     let mut i = 0;
     while i + span <= n {
-        let inputs = &x[i..i + span + w - 1];
-        // `&` over the whole slice (no early exit) vectorises; NaN compares false.
-        if inputs
-            .iter()
-            .fold(true, |ok, v| ok & (v.abs() <= MOMENT_LIMIT))
-        {
-            moments(a0, a2, w, inputs, y, &mut sums);
-        } else {
+        if !moments(a0, a2, w, &x[i..i + span + w - 1], y, &mut lanes) {
             blocked::<B, S>(fir, x, i, i + span, y);
         }
         i += span;
@@ -242,7 +239,18 @@ fn run<const B: usize, S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut
 }
 
 /// `MOMENT_LANES` consecutive blocks of `MOMENT_BLOCK` outputs from `x` (their inputs), by
-/// block-local prefix sums; `sums` is scratch for the three running sums of every lane.
+/// sliding moments; `lanes` is scratch for the inputs and outputs, one row per sample
+/// offset and one column per block.
+///
+/// Each block starts with its first window's moments summed directly, `M₀ = Σx`,
+/// `M₁ = Σkx`, `M₂ = Σk²x` (k = offset from the window's centre), and slides them one
+/// sample at a time: with `x₋` the sample leaving and `x₊` the one entering,
+/// `M₂ ← M₂ − 2M₁ + M₀ − (m+1)²x₋ + m²x₊`, `M₁ ← M₁ − M₀ + (m+1)x₋ + mx₊`,
+/// `M₀ ← M₀ − x₋ + x₊`; each output is `a₀M₀ + a₂M₂`. The blocks sit side by side in the
+/// columns, so one step advances every block at once (vector lanes) and the three add
+/// chains of one block wait on nothing else. The same fused steps (`mul_add`) on every
+/// kernel, so every kernel gives the same bits. Returns false, having written nothing, when
+/// a sample is not finite or beyond [`MOMENT_LIMIT`]: the caller takes the FIR for the span.
 #[inline(always)]
 fn moments<S: Sink>(
     a0: f64,
@@ -250,50 +258,61 @@ fn moments<S: Sink>(
     w: usize,
     x: &[f64],
     y: &mut S,
-    sums: &mut [[f64; MOMENT_LANES]],
-) {
+    lanes: &mut [[f64; MOMENT_LANES]],
+) -> bool {
     const L: usize = MOMENT_BLOCK;
     let m = w / 2;
-    let len = L + w;
-    let (q0s, rest) = sums.split_at_mut(len);
-    let (q1s, q2s) = rest.split_at_mut(len);
-    // r = offset from the block's centre keeps r²·x small next to what it is summed with.
-    let centre = ((L + w - 1) / 2) as f64;
-    let (mut q0, mut q1, mut q2) = (
-        [0.0f64; MOMENT_LANES],
-        [0.0f64; MOMENT_LANES],
-        [0.0f64; MOMENT_LANES],
-    );
-    q0s[0] = q0;
-    q1s[0] = q1;
-    q2s[0] = q2;
-    for s in 0..L + w - 1 {
-        let r = s as f64 - centre;
-        for j in 0..MOMENT_LANES {
-            let v = x[j * L + s];
-            let rv = r * v;
-            q0[j] += v;
-            q1[j] += rv;
-            q2[j] = r.mul_add(rv, q2[j]);
-        }
-        q0s[s + 1] = q0;
-        q1s[s + 1] = q1;
-        q2s[s + 1] = q2;
-    }
-    // Window of output u: k = s − u − m, r = k + c with c = u + m − centre, so
-    // Σx = Δq0 and Σk²x = Δq2 − 2c·Δq1 + c²·Δq0.
+    let rows = L + w - 1;
+    let lanes = &mut lanes[..rows];
+    // `&` over every sample (no early exit) keeps the copy a straight loop; NaN compares
+    // false.
+    let mut usable = true;
     for j in 0..MOMENT_LANES {
-        let mut out = [0.0f64; L];
-        for (u, o) in out.iter_mut().enumerate() {
-            let c = (u + m) as f64 - centre;
-            let s0 = q0s[u + w][j] - q0s[u][j];
-            let d1 = q1s[u + w][j] - q1s[u][j];
-            let d2 = q2s[u + w][j] - q2s[u][j];
-            let s2 = (c * c).mul_add(s0, (-2.0 * c).mul_add(d1, d2));
-            *o = a2.mul_add(s2, a0 * s0);
+        for (row, &v) in lanes.iter_mut().zip(&x[j * L..j * L + rows]) {
+            row[j] = v;
+            usable &= v.abs() <= MOMENT_LIMIT;
         }
-        y.extend_from_slice(&out);
     }
+    if !usable {
+        return false;
+    }
+    let zero = [0.0f64; MOMENT_LANES];
+    let (mut m0, mut m1, mut m2) = (zero, zero, zero);
+    for (i, row) in lanes[..w].iter().enumerate() {
+        let k = i as f64 - m as f64;
+        for j in 0..MOMENT_LANES {
+            let kv = k * row[j];
+            m0[j] += row[j];
+            m1[j] += kv;
+            m2[j] += k * kv;
+        }
+    }
+    // With d = x₊ − x₋ and q = m: the slides above, rearranged to fused steps.
+    let q = m as f64;
+    let (q2, r) = (q * q, -(2.0 * q + 1.0));
+    // Output u overwrites row u once its leaving sample (row u) has been read.
+    for u in 0..L {
+        let mut out = zero;
+        for j in 0..MOMENT_LANES {
+            out[j] = a2.mul_add(m2[j], a0 * m0[j]);
+        }
+        if u + 1 < L {
+            let (leave, enter) = (lanes[u], lanes[u + w]);
+            for j in 0..MOMENT_LANES {
+                let (xo, xi) = (leave[j], enter[j]);
+                let d = xi - xo;
+                let t = r.mul_add(xo, q2.mul_add(d, (-2.0f64).mul_add(m1[j], m0[j])));
+                m2[j] += t;
+                m1[j] += q.mul_add(xo + xi, xo) - m0[j];
+                m0[j] += d;
+            }
+        }
+        lanes[u] = out;
+    }
+    for j in 0..MOMENT_LANES {
+        y.extend_column(&lanes[..L], j);
+    }
+    true
 }
 
 /// Outputs `from..to`, `B` at a time held in one accumulator array across every tap, the
@@ -337,6 +356,9 @@ trait Sink {
     fn extend_from_slice(&mut self, v: &[f64]);
     /// Appends one value.
     fn push(&mut self, v: f64);
+    /// Appends column `j` of `rows`, in row order (one block of the sliding moments, written
+    /// straight from its lane: no staging copy).
+    fn extend_column(&mut self, rows: &[[f64; MOMENT_LANES]], j: usize);
 }
 
 impl Sink for Vec<f64> {
@@ -347,6 +369,10 @@ impl Sink for Vec<f64> {
     #[inline(always)]
     fn push(&mut self, v: f64) {
         Vec::push(self, v);
+    }
+    #[inline(always)]
+    fn extend_column(&mut self, rows: &[[f64; MOMENT_LANES]], j: usize) {
+        self.extend(rows.iter().map(|row| row[j]));
     }
 }
 
@@ -366,5 +392,15 @@ impl Sink for SliceSink<'_> {
     fn push(&mut self, v: f64) {
         self.out[self.len] = v;
         self.len += 1;
+    }
+    #[inline(always)]
+    fn extend_column(&mut self, rows: &[[f64; MOMENT_LANES]], j: usize) {
+        for (o, row) in self.out[self.len..self.len + rows.len()]
+            .iter_mut()
+            .zip(rows)
+        {
+            *o = row[j];
+        }
+        self.len += rows.len();
     }
 }

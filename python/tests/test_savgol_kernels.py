@@ -11,13 +11,14 @@ from tirefriction import _tirefriction as ext
 
 KERNELS = ext._savgol_kernels()
 VECTOR_KERNELS = [k for k in KERNELS if k != "scalar"]
-# Windows of 75 and more with orders up to 3 take the prefix-moment form, the rest the FIR.
-PAIRS = [(1, 0), (3, 1), (5, 2), (7, 3), (11, 0), (21, 4), (31, 1), (51, 2), (51, 3), (51, 4),
+# Windows of 25 and more with orders up to 3 take the sliding-moment form, the rest the FIR.
+PAIRS = [(1, 0), (3, 1), (5, 2), (7, 3), (11, 0), (21, 4), (23, 3), (25, 2), (31, 1), (51, 2),
+         (51, 3), (51, 4),
          (75, 0), (75, 1), (101, 2), (101, 4), (151, 2), (201, 3), (255, 3)]
-# Outputs per FIR block are 32 (AVX2, NEON) and 128 (AVX-512), per prefix-moment span 1024:
-# lengths around those multiples, and lengths with no output or a single one.
-EXTRA = [-1, 0, 1, 2, 31, 32, 33, 63, 64, 65, 127, 128, 129, 255, 256, 257, 1001, 1023, 1024,
-         1025, 2048 + 77]
+# Outputs per FIR block are 32 (AVX2, NEON) and 128 (AVX-512), per sliding-moment block 512
+# and span 2048: lengths around those multiples, and lengths with no output or a single one.
+EXTRA = [-1, 0, 1, 2, 31, 32, 33, 63, 64, 65, 127, 128, 129, 255, 256, 257, 511, 512, 513, 1001,
+         1023, 1024, 1025, 2047, 2048, 2049, 4096 + 77]
 
 
 def signal(n, seed=11):
@@ -90,7 +91,7 @@ def test_non_finite_samples_spread_exactly_as_in_scipys_convolution(kernel, wind
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_huge_samples_keep_the_prefix_moments_finite(kernel):
+def test_huge_samples_keep_the_sliding_moments_finite(kernel):
     x = signal(5000)
     x[2500] = 1e200  # r²·x would overflow in the running sums; its block takes the FIR
     m = 50
@@ -104,3 +105,20 @@ def test_an_unknown_kernel_is_a_config_error():
     with pytest.raises(tf.ConfigError) as e:
         ext._savgol_with_kernel(np.zeros(100), 51, 2, "sse9")
     assert e.value.kind == "kernel"
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+@pytest.mark.parametrize("window,order", [(25, 2), (51, 2), (255, 3)])
+def test_sliding_moments_round_at_the_inputs_scale_over_long_arrays(kernel, window, order):
+    # A large offset under the signal (sums far above the output's variation) and a
+    # sample-rate alternation the filter all but cancels (outputs far below the inputs):
+    # the slid sums must stay within 1e-9 of the inputs' scale from scipy over many blocks.
+    n = 200_003
+    rng = np.random.default_rng(5)
+    offset = 1e4 + signal(n)
+    alternating = 1e3 * (-1.0) ** np.arange(n) + rng.normal(scale=1e-3, size=n)
+    m = window // 2
+    for x in (offset, alternating):
+        ours = ext._savgol_with_kernel(x, window, order, kernel)
+        ref = savgol_filter(x, window, order)[m:n - m]
+        assert np.max(np.abs(ours - ref)) <= 1e-9 * np.max(np.abs(x))

@@ -3,7 +3,7 @@
 with numpy/scipy instead.
 
 1. ``tirefriction.savgol`` vs ``scipy.signal.savgol_filter`` (window 51, order 2) on one
-   simulated minute of radial acceleration (float64: the direct form), and on the same
+   simulated minute of radial acceleration (float64: the slid window sums), and on the same
    minute's radial ADXL372 counts (int16 into tirefriction's exact integer path, the same
    counts as float64 into scipy). Then, on the 20 km/h float64 minute, every (window, order)
    of ``SWEEP``: the goal (≥ 10×, agreement ≤ 1e-9 of the output's scale) holds for all of
@@ -213,7 +213,7 @@ def main() -> int:
         key = f"{kmh:g}kmh"
 
         # 1. Savitzky–Golay, interior compared for agreement. Two inputs, each given to both
-        #    sides: the float64 radial acceleration (direct form), and the radial ADXL372
+        #    sides: the float64 radial acceleration (floating point), and the radial ADXL372
         #    counts as int16 (tirefriction's exact integer path) — scipy gets the same counts
         #    as float64, which is what a scipy user has to pass.
         counts = np.ascontiguousarray(run["accel_counts"][:, 2], dtype=np.int16)

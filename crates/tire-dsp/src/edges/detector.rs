@@ -262,6 +262,11 @@ impl EdgeDetector {
     /// Advances to the sample at `index`, which must already be written to `hist` (the
     /// detector reads the history, it holds no samples of its own). Returns a pass once its
     /// trailing window has been seen.
+    ///
+    /// The per-sample part (trackers, the search for a patch) is inlined into the caller's
+    /// loop; the stages of a pass run out of line, so their stack frame is not set up for
+    /// every sample.
+    #[inline(always)]
     pub fn advance<const H: usize>(
         &mut self,
         hist: &History<H>,
@@ -314,19 +319,7 @@ impl EdgeDetector {
                         && dur >= MIN_PATCH_SHARE * expected
                         && dur <= max_patch
                     {
-                        let pc = index - entry;
-                        let h = self.edge_half_width(pc);
-                        // The edge search reaches `pc/4 + 2 + h` past the exit crossing and
-                        // its last slope needs `h + 1` more raw samples (median + derivative
-                        // half-width; see `time_edges`).
-                        let ready_at = index + pc / SEARCH_REACH_DIVISOR + 2 * h + 3;
-                        let early = self.time_entry(hist, entry, index);
-                        self.phase = Phase::Tail {
-                            entry,
-                            exit: index,
-                            ready_at,
-                            early,
-                        };
+                        self.leave_patch(hist, entry, index);
                     } else {
                         self.phase = Phase::Off;
                     }
@@ -352,8 +345,27 @@ impl EdgeDetector {
         }
     }
 
+    /// The patch entered at `entry` was left at `exit` (the sample now): the pass moves to
+    /// its tail, and the entry is timed now if its samples are held.
+    #[inline(never)]
+    fn leave_patch<const H: usize>(&mut self, hist: &History<H>, entry: u64, exit: u64) {
+        let pc = exit - entry;
+        let h = self.edge_half_width(pc);
+        // The edge search reaches `pc/4 + 2 + h` past the exit crossing and its last slope
+        // needs `h + 1` more raw samples (median + derivative half-width; see `time_edges`).
+        let ready_at = exit + pc / SEARCH_REACH_DIVISOR + 2 * h + 3;
+        let early = self.time_entry(hist, entry, exit);
+        self.phase = Phase::Tail {
+            entry,
+            exit,
+            ready_at,
+            early,
+        };
+    }
+
     /// One step of the kernel prefetch ([`CachedSlope::prefetch`]): at most one fit; false
     /// when every cache holds the neighbours of its width.
+    #[inline(never)]
     fn prefetch_kernel(&mut self) -> bool {
         self.wide_slope.prefetch()
             || self.strain_slope.prefetch()
@@ -454,6 +466,7 @@ impl EdgeDetector {
     /// (80 km/h and more) and on the first passes after snow, whose derivative window still
     /// has the snow's width, a pass comes out up to 5 samples (0.625 ms at 8 kHz) later than
     /// with every step on one push (simulated runs, 10–250 km/h; 6 samples once at 160 km/h).
+    #[inline(never)]
     fn advance_pass<const H: usize>(
         &mut self,
         hist: &History<H>,

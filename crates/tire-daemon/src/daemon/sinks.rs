@@ -37,7 +37,7 @@ impl Sinks {
         held: bool,
     ) {
         match event {
-            WheelEvent::Frame(frame) => self.record(RecordMessage::Frame {
+            WheelEvent::Frame(frame) => self.record(|| RecordMessage::Frame {
                 log_time_ns: received_ns,
                 frame: *frame,
             }),
@@ -55,7 +55,7 @@ impl Sinks {
                     self.summary.latency.from_held_reads += u64::from(held);
                 }
                 self.summary.estimates[published.wheel as usize % MAX_WHEELS] += 1;
-                self.record(RecordMessage::Estimate {
+                self.record(|| RecordMessage::Estimate {
                     log_time_ns: received_ns,
                     node_id,
                     chain: *chain,
@@ -77,10 +77,12 @@ impl Sinks {
         }
     }
 
-    /// Queues a record without waiting; a full queue drops it (counted).
-    fn record(&mut self, message: RecordMessage) {
+    /// Queues the record `message` makes without waiting; a full queue drops it (counted).
+    /// Without a recorder the message is never made (a frame's is a 600-byte copy).
+    #[inline]
+    fn record(&mut self, message: impl FnOnce() -> RecordMessage) {
         if let Some(tx) = &self.record_tx
-            && tx.try_send(message).is_err()
+            && tx.try_send(message()).is_err()
         {
             self.summary.records_dropped += 1;
         }

@@ -206,7 +206,11 @@ impl Daemon {
             ..
         } = self;
         let mut more = false;
-        for (wheel, input) in wheels.iter_mut().zip(inputs.iter_mut()) {
+        let (order, count) = service_order(wheels.iter().map(WheelProcessor::samples_to_pass));
+        for &slot in &order[..count] {
+            let (Some(wheel), Some(input)) = (wheels.get_mut(slot), inputs.get_mut(slot)) else {
+                continue;
+            };
             let mut taken = 0;
             while taken < MAX_INPUTS_PER_WHEEL {
                 let Some(item) = input.poll(poller) else {
@@ -276,6 +280,26 @@ impl Daemon {
             self.schedule.next_watchdog_ns = now_ns + period;
         }
     }
+}
+
+/// The order in which [`Daemon::take_inputs`] serves the wheels, as slots: the nearest pass
+/// first (fewest [`samples_to_pass`](WheelProcessor::samples_to_pass), a wheel that cannot
+/// tell last), ties in configured order. The bytes completing a pass then wait behind no other
+/// wheel's work in the same wake-up; every wheel is still served on every pass of the loop.
+/// At most [`MAX_WHEELS`] wheels (the configuration's limit); no allocation.
+fn service_order(to_pass: impl Iterator<Item = Option<u64>>) -> ([usize; MAX_WHEELS], usize) {
+    let mut keys = [(u64::MAX, 0usize); MAX_WHEELS];
+    let mut count = 0;
+    for (slot, s) in to_pass.take(MAX_WHEELS).enumerate() {
+        keys[slot] = (s.unwrap_or(u64::MAX), slot);
+        count = slot + 1;
+    }
+    keys[..count].sort_unstable();
+    let mut order = [0usize; MAX_WHEELS];
+    for (o, &(_, slot)) in order.iter_mut().zip(&keys[..count]) {
+        *o = slot;
+    }
+    (order, count)
 }
 
 /// One input of a wheel's source: bytes and recorded frames go through the wheel, a state
@@ -378,6 +402,24 @@ fn process_guarded(wheel: &mut WheelProcessor, data: Data<'_>, sinks: &mut Sinks
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_wheel_nearest_its_pass_is_served_first() {
+        let order = |keys: &[Option<u64>]| {
+            let (o, n) = service_order(keys.iter().copied());
+            o[..n].to_vec()
+        };
+        assert_eq!(
+            order(&[Some(900), Some(40), None, Some(40)]),
+            vec![1, 3, 0, 2]
+        );
+        assert_eq!(order(&[None, None, None]), vec![0, 1, 2]);
+        assert_eq!(order(&[Some(0)]), vec![0]);
+        assert!(order(&[]).is_empty());
+        // More than the configuration allows: the first MAX_WHEELS, each once.
+        let many = vec![Some(5); MAX_WHEELS + 2];
+        assert_eq!(order(&many), (0..MAX_WHEELS).collect::<Vec<_>>());
+    }
 
     #[test]
     fn an_idle_sleep_lasts_idle_wake_or_a_longer_read_budget() {

@@ -191,6 +191,12 @@ def main() -> int:
                      "—",
                      f"{fmt_ns(l['p50_ns'])} / {fmt_ns(l['p99_ns'])} / {fmt_ns(l['max_ns'])} (n = {l['n']})",
                      pipe_cmd))
+        if "publish_call" in pipe_pub:
+            a, b = pipe_pub["last_sample_to_estimate"], pipe_pub["publish_call"]
+            rows.append(("Of which: frame handed over → estimate out of the wheel (decode, chain, net, payload) / `publish_estimate` call (loan, write, send, notify), p50 / p99",
+                         "—",
+                         f"{fmt_ns(a['p50_ns'])} / {fmt_ns(a['p99_ns'])}; {fmt_ns(b['p50_ns'])} / {fmt_ns(b['p99_ns'])}",
+                         pipe_cmd))
         e = pipe_pub["exit_to_last_sample"]
         rows.append(("Savitzky–Golay lag (separate, never in a total)", "—",
                      f"{pipe_pub['sg_lag_samples']} samples = {pipe_pub['sg_lag_ms']:.3f} ms", pipe_cmd))

@@ -13,7 +13,9 @@
 //!   published with `DaemonPublisher`. Recorded: from handing over the frame that holds the
 //!   pass's last sample (the sample that completes it) to `publish_estimate` returning. The
 //!   payload's `monotonic_ns` is that hand-over time, so the subscriber sees hand-over →
-//!   receive. Also reported: the algorithmic delay from the patch exit to that last sample
+//!   receive. Split in two: hand-over → the wheel's estimate event (decode, chain, net,
+//!   payload) and the `publish_estimate` call (loan, write, send, and the notification that
+//!   wakes the subscriber's process). Also reported: the algorithmic delay from the patch exit to that last sample
 //!   (trailing pass window + edge-timing margin) and the Savitzky–Golay lag, separately.
 //!
 //! - `pty-wake`: the kernel's share, which no timestamp inside the daemon sees: a writer
@@ -200,6 +202,10 @@ fn pipeline(
     let publisher = publisher(&node, service)?;
     let mut to_publish = Vec::with_capacity(1 << 14);
     let mut exit_to_estimate_us = Vec::with_capacity(1 << 14);
+    // The two parts of `to_publish`: the wheel's own work (decode, chain, net, payload) up to
+    // the estimate event, and the publish call (loan, write, send, notify).
+    let mut to_estimate = Vec::with_capacity(1 << 14);
+    let mut publish_call = Vec::with_capacity(1 << 14);
     let (mut estimates, mut valid, mut failures) = (0u64, 0u64, 0u64);
     let start = Instant::now();
     for &(due_ns, w, j) in &schedule {
@@ -214,10 +220,14 @@ fn pipeline(
                 published, chain, ..
             } = event
             {
+                let handed_on = monotonic_ns();
+                to_estimate.push(handed_on - t0);
                 if publisher.publish_estimate(published).is_err() {
                     failures += 1;
                 }
-                to_publish.push(monotonic_ns() - t0);
+                let done = monotonic_ns();
+                publish_call.push(done - handed_on);
+                to_publish.push(done - t0);
                 estimates += 1;
                 valid += u64::from(published.is_valid());
                 exit_to_estimate_us
@@ -235,12 +245,16 @@ fn pipeline(
         "valid": valid,
         "send_failures": failures,
         "last_sample_to_publish": latency_common::summary(&mut to_publish),
+        "last_sample_to_estimate": latency_common::summary(&mut to_estimate),
+        "publish_call": latency_common::summary(&mut publish_call),
         "exit_to_last_sample": latency_common::summary(&mut exit_ns),
         "sg_lag_samples": sg_lag_samples,
         "sg_lag_ms": sg_lag_samples as f64 / fs * 1e3,
         "sample_rate_hz": fs,
     });
     latency_common::print_summary("last sample → published", &s["last_sample_to_publish"]);
+    latency_common::print_summary("  of which to the estimate", &s["last_sample_to_estimate"]);
+    latency_common::print_summary("  of which the publish call", &s["publish_call"]);
     latency_common::print_summary(
         "patch exit → last sample of the pass",
         &s["exit_to_last_sample"],

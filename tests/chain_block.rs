@@ -8,27 +8,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tire_dsp::{ChainConfig, FeatureChain, Sample};
 use tire_nn::{Estimator, Model};
-use tire_sim::{Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
+use tire_sim::{Road, Scenario, Simulator, kmh_to_mps};
 
-/// A cement road with a snow section, so passes on both surfaces and the change between.
+/// A cement road with a 6 m snow patch every 20 m, so passes on both surfaces and the change
+/// between.
 fn road(length_m: f64) -> Road {
-    let mut segments = vec![RoadSegment {
-        start_m: 0.0,
-        surface: SurfaceKind::Cement,
-    }];
-    let mut at = 12.0;
-    while at < length_m {
-        segments.push(RoadSegment {
-            start_m: at,
-            surface: SurfaceKind::FreshSnow,
-        });
-        segments.push(RoadSegment {
-            start_m: at + 6.0,
-            surface: SurfaceKind::Cement,
-        });
-        at += 20.0;
-    }
-    Road::new(segments).unwrap()
+    Road::snow_patches(12.0, 6.0, 20.0, length_m).unwrap()
 }
 
 /// One simulated run as chain samples, damaged at random places; and where gaps fall

@@ -6,9 +6,7 @@
 //! most of each revolution held (the CPU the hold saves).
 
 use tire_dsp::{ChainConfig, FeatureChain, Sample};
-use tire_sim::{
-    BrakeStart, Road, RoadSegment, Scenario, Simulator, SpeedProfile, SurfaceKind, kmh_to_mps,
-};
+use tire_sim::{BrakeStart, Road, Scenario, Simulator, SpeedProfile, SurfaceKind, kmh_to_mps};
 
 const FS: f64 = 8000.0;
 
@@ -80,23 +78,7 @@ fn samples(scenario: &Scenario) -> Vec<Sample> {
 
 /// Cement with a 5 m snow patch every 25 m: the patch length changes by half at each border.
 fn patchy(length_m: f64) -> Road {
-    let mut segments = vec![RoadSegment {
-        start_m: 0.0,
-        surface: SurfaceKind::Cement,
-    }];
-    let mut at = 10.0;
-    while at < length_m {
-        segments.push(RoadSegment {
-            start_m: at,
-            surface: SurfaceKind::FreshSnow,
-        });
-        segments.push(RoadSegment {
-            start_m: at + 5.0,
-            surface: SurfaceKind::Cement,
-        });
-        at += 25.0;
-    }
-    Road::new(segments).unwrap()
+    Road::snow_patches(10.0, 5.0, 25.0, length_m).unwrap()
 }
 
 fn check(name: &str, scenario: &Scenario, min_held_share: f64) {

@@ -9,28 +9,15 @@ use std::path::PathBuf;
 use tire_dsp::Sample;
 use tire_io::{Encoder, EncoderConfig, RawSample, WheelPosition};
 use tire_nn::{Model, Network};
-use tire_sim::{Road, RoadSegment, Scenario, Simulator, SurfaceKind, kmh_to_mps};
+use tire_sim::{Road, Scenario, Simulator, kmh_to_mps};
 
 /// Sample rate of every bench stream, Hz (docs/method.md §2).
 pub const SAMPLE_RATE_HZ: f64 = 8000.0;
 
-/// A road with a 5 m fresh-snow patch every 40 m (the paper's snow section, repeated), so a
-/// long run keeps exercising surface changes instead of settling on cement.
+/// Cement with a 10 m fresh-snow patch every 40 m, the first at 30 m, so a long run keeps
+/// exercising surface changes instead of settling on cement.
 pub fn patchy_road(length_m: f64) -> Road {
-    let mut segments = Vec::new();
-    let mut start_m = 0.0;
-    while start_m < length_m + 40.0 {
-        segments.push(RoadSegment {
-            start_m,
-            surface: SurfaceKind::Cement,
-        });
-        segments.push(RoadSegment {
-            start_m: start_m + 30.0,
-            surface: SurfaceKind::FreshSnow,
-        });
-        start_m += 35.0 + 5.0;
-    }
-    Road::new(segments).expect("increasing segment starts")
+    Road::snow_patches(30.0, 10.0, 40.0, length_m).expect("valid snow patches")
 }
 
 /// `duration_s` of one simulated wheel at a constant `speed_kmh` on [`patchy_road`], as the

@@ -83,6 +83,41 @@ impl Road {
         }
     }
 
+    /// Cement with a fresh-snow patch `patch_m` long every `every_m`, the first at `first_m`,
+    /// for every patch that starts before `length_m`: a long run keeps crossing surface
+    /// changes instead of settling on one surface. An error unless
+    /// `0 < first_m` and `0 < patch_m < every_m`.
+    pub fn snow_patches(
+        first_m: f64,
+        patch_m: f64,
+        every_m: f64,
+        length_m: f64,
+    ) -> Result<Road, SimError> {
+        if !(patch_m > 0.0 && every_m > patch_m) {
+            return Err(SimError::InvalidRoad {
+                index: 1,
+                reason: "snow patches need 0 < patch_m < every_m",
+            });
+        }
+        let mut segments = vec![RoadSegment {
+            start_m: 0.0,
+            surface: SurfaceKind::Cement,
+        }];
+        let mut at = first_m;
+        while at < length_m {
+            segments.push(RoadSegment {
+                start_m: at,
+                surface: SurfaceKind::FreshSnow,
+            });
+            segments.push(RoadSegment {
+                start_m: at + patch_m,
+                surface: SurfaceKind::Cement,
+            });
+            at += every_m;
+        }
+        Road::new(segments)
+    }
+
     /// The segments, sorted by start.
     pub fn segments(&self) -> &[RoadSegment] {
         &self.segments
@@ -146,6 +181,24 @@ mod tests {
             assert_eq!(c.surface_at(&r, x), r.surface_at(x));
             x += 0.01;
         }
+    }
+
+    #[test]
+    fn snow_patches_alternate_and_overlapping_ones_are_rejected() {
+        let r = Road::snow_patches(10.0, 5.0, 25.0, 60.0).unwrap();
+        let starts: Vec<(f64, SurfaceKind)> = r
+            .segments()
+            .iter()
+            .map(|s| (s.start_m, s.surface))
+            .collect();
+        use SurfaceKind::{Cement as C, FreshSnow as S};
+        assert_eq!(
+            starts,
+            [(0.0, C), (10.0, S), (15.0, C), (35.0, S), (40.0, C)]
+        );
+        assert!(Road::snow_patches(10.0, 25.0, 25.0, 60.0).is_err());
+        assert!(Road::snow_patches(10.0, 5.0, 0.0, 60.0).is_err());
+        assert!(Road::snow_patches(0.0, 5.0, 25.0, 60.0).is_err());
     }
 
     #[test]

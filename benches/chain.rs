@@ -1,5 +1,5 @@
 //! The whole per-wheel chain per sample over a simulated minute (tire-sim, nuisance on, a
-//! 5 m fresh-snow patch every 40 m), at 20 and 50 km/h. All data are simulated.
+//! 10 m fresh-snow patch every 40 m), at 20 and 50 km/h. All data are simulated.
 //!
 //! - `chain/estimator/*`: raw ADXL372 counts in → m/s² → `tire_nn::Estimator` (SG smoothing
 //!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out, 74 samples

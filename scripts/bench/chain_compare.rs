@@ -3,7 +3,7 @@
 //! so the shared machine's drifting speed (it changes by ×2 within minutes) falls on both.
 //!
 //! The input is the criterion chain bench's: a simulated minute at 20 and 50 km/h (tire-sim,
-//! nuisance on, a 5 m snow patch every 40 m), ADXL372 counts converted as the daemon converts
+//! nuisance on, a 10 m snow patch every 40 m), ADXL372 counts converted as the daemon converts
 //! them, 74 samples (a daemon frame) per block, once from samples already converted (the
 //! Python package's case) and once converting counts inside the timed loop (the daemon's).
 //! Each round clones a fresh estimator for each path and times it on this thread's CPU clock;

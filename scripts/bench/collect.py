@@ -389,7 +389,7 @@ def main() -> int:
         "  from W = 11 to 201.",
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",
-        "- **Whole chain**: one simulated minute (480 000 samples, a 5 m snow patch every 40 m) through",
+        "- **Whole chain**: one simulated minute (480 000 samples, a 10 m snow patch every 40 m) through",
         "  `tire_nn::Estimator::push_block` (74 samples a call, as the daemon and the Python package feed it) from",
         "  ADXL372 counts, converted as the daemon converts them, and with one `push` per sample in the same",
         "  process (the path the block replaced; same estimates bit for bit, `tests/chain_block.rs`). The feature chain",

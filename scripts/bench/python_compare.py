@@ -55,7 +55,7 @@ LINER_RADIUS_M = 0.30
 
 
 def patchy_road(length_m: float):
-    """Cement with a 5 m fresh-snow patch every 40 m (as benches/common/mod.rs)."""
+    """Cement with a 10 m fresh-snow patch every 40 m (as benches/common/mod.rs)."""
     segs, start = [], 0.0
     while start < length_m + 40.0:
         segs += [(start, "cement"), (start + 30.0, "fresh_snow")]

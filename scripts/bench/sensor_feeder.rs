@@ -4,7 +4,7 @@
 //!
 //! Prints one slave path per line, then `ready`; streams after a line arrives on stdin (so
 //! the pty buffers do not fill before the daemon reads them). Each wheel: tire-sim at a
-//! constant speed on a road with a 5 m fresh-snow patch every 40 m (all data simulated),
+//! constant speed on a road with a 10 m fresh-snow patch every 40 m (all data simulated),
 //! through a `tire_io::node::SensorNode` on a `tire_io::serial::Pty` (27 samples per frame,
 //! layout 1), written at sensor pace (each frame when its last sample would have been
 //! acquired, on an absolute schedule, so a late write is caught up, not accumulated).

@@ -116,16 +116,22 @@ pub fn dot_sliding<T: Real>(h: &[T], x: &[T], y: &mut [T]) -> usize {
         // acc[l][o]: partial sum `l` of output `i + o`, one partial sum at a time (its
         // additions depend on each other; the next one's do not, so they overlap).
         let mut acc = [[T::ZERO; L]; 8];
-        for (l, acc_l) in acc.iter_mut().enumerate() {
-            let mut a = [T::ZERO; L];
-            for k in (l..full).step_by(8) {
-                let c = h[k];
-                let xs = &xw[k..k + L];
-                for o in 0..L {
-                    a[o] += c * xs[o];
+        // Partial sums four at a time (their lanes fill half the vector registers), over the
+        // taps in groups of eight: sum `l` still takes taps l, l + 8, … in that order.
+        for (half, acc_half) in acc.chunks_exact_mut(4).enumerate() {
+            let mut a = [[T::ZERO; L]; 4];
+            for (q, hq) in h[..full].chunks_exact(8).enumerate() {
+                let xq = &xw[8 * q..8 * q + 8 + L - 1];
+                for (s, a_s) in a.iter_mut().enumerate() {
+                    let l = 4 * half + s;
+                    let c = hq[l];
+                    let xs = &xq[l..l + L];
+                    for o in 0..L {
+                        a_s[o] += c * xs[o];
+                    }
                 }
             }
-            *acc_l = a;
+            acc_half.copy_from_slice(&a);
         }
         let mut tail = [T::ZERO; L];
         for (k, &c) in h.iter().enumerate().skip(full) {

@@ -368,12 +368,27 @@ impl FeatureChain {
                 &stage[..keep + chunk.len()],
                 &mut smooth,
             );
-            for (j, &y) in smooth[..outputs].iter().enumerate() {
-                // Output j is the window stage[j .. j + W], completed by chunk sample k.
+            let m = self.coeffs.delay_samples() as u64;
+            let mut j = 0;
+            while j < outputs {
+                // Output j is the window stage[j .. j + W], completed by chunk sample k; its
+                // centre is sample n − (W − 1)/2.
                 let k = j + w - 1 - keep;
-                if let Some(pass) = self.smoothed(first + k as u64, y, stage[j + w / 2]) {
+                let n = first + k as u64;
+                // Between passes the detector takes a run of outputs at once (the same
+                // operations as one `advance` each); their history is written after.
+                let run = self.detector.advance_off_run(&smooth[j..outputs], n - m);
+                if run > 0 {
+                    for i in j..j + run {
+                        self.keep_sample(n - m + (i - j) as u64, smooth[i], stage[i + w / 2]);
+                    }
+                    j += run;
+                    continue;
+                }
+                if let Some(pass) = self.smoothed(n, smooth[j], stage[j + w / 2]) {
                     on_pass(b * BLOCK_SAMPLES + k, pass);
                 }
+                j += 1;
             }
         }
     }
@@ -426,15 +441,21 @@ impl FeatureChain {
     /// window centre is `(W − 1)/2` samples earlier; `raw_c` is its raw value).
     #[inline(always)]
     fn smoothed(&mut self, n: u64, y: f32, raw_c: f32) -> Option<Pass> {
-        let m = self.coeffs.delay_samples() as u64;
-        let c = n - m;
+        let c = n - self.coeffs.delay_samples() as u64;
+        self.keep_sample(c, y, raw_c);
+        let det = self.detector.advance(&self.history, c)?;
+        Some(self.assemble(det))
+    }
+
+    /// The sample at window centre `c` into the history: raw `raw_c`, smoothed `y`, and its
+    /// strain and condition bits from the delay line (also into the period's bits).
+    #[inline(always)]
+    fn keep_sample(&mut self, c: u64, y: f32, raw_c: f32) {
         let cslot = (c as usize) % DELAY_RING;
         let bits_c = self.delay_bits[cslot];
         self.period_bits |= bits_c;
         self.history
             .write(c, raw_c, y, self.delay_strain[cslot], bits_c);
-        let det = self.detector.advance(&self.history, c)?;
-        Some(self.assemble(det))
     }
 
     /// Speed at the pass from the tire itself. `circumference / period` is the mean speed over

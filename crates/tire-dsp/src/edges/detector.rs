@@ -66,6 +66,86 @@ enum Phase {
     },
 }
 
+/// The per-sample trackers of the smoothed signal. Every update is one of these methods, so
+/// the run between passes ([`EdgeDetector::advance_off_run`], on a local copy held in
+/// registers) does exactly the operations of [`EdgeDetector::advance`].
+#[derive(Debug, Clone, Copy, Default)]
+struct Trackers {
+    /// Off-patch level `R`, m/s² (frozen inside the patch): Brown's double exponential
+    /// smoothing `2·s1 − s2`, which follows a ramp (the gravity wobble) without lag.
+    level: f32,
+    s1: f32,
+    s2: f32,
+    /// Centripetal level `C`, m/s².
+    centripetal: f32,
+    /// Variance of the smoothed signal about the off-patch level, (m/s²)².
+    noise_var: f32,
+}
+
+impl Trackers {
+    #[inline(always)]
+    fn finite(&self) -> bool {
+        self.level.is_finite() && self.centripetal.is_finite() && self.noise_var.is_finite()
+    }
+
+    /// Every tracker at `y` (the first sample, or after a restart).
+    fn start(&mut self, y: f32) {
+        self.level = y;
+        self.s1 = y;
+        self.s2 = y;
+        self.centripetal = y.abs();
+    }
+
+    #[inline(always)]
+    fn follow_centripetal(&mut self, a_c: f32, y: f32) {
+        self.centripetal = (1.0 - a_c) * self.centripetal + a_c * y;
+    }
+
+    #[inline(always)]
+    fn track_level(&mut self, a: f32, y: f32) {
+        let d = y - self.level;
+        // Written as `(1 − a)·s + a·x`, not `s + a·(x − s)`: the loop-carried dependency of
+        // each tracker is then one multiply and one add per sample instead of three
+        // operations, and these chains bound the per-sample cost.
+        let b = NOISE_GAIN_SHARE * a;
+        self.noise_var = (1.0 - b) * self.noise_var + b * (d * d);
+        self.s1 = (1.0 - a) * self.s1 + a * y;
+        self.s2 = (1.0 - a) * self.s2 + a * self.s1;
+        self.level = 2.0 * self.s1 - self.s2;
+    }
+
+    fn restart_level(&mut self, y: f32) {
+        self.s1 = y;
+        self.s2 = y;
+        self.level = y;
+    }
+
+    /// Depth below the off-patch level that starts and ends a pass, m/s².
+    ///
+    /// It follows the centripetal level, but never sinks into the noise: at 5 km/h v²/r is
+    /// only 6.4 m/s² and 15 % of it is ~1.5σ of the smoothed sensor noise, which would start
+    /// a candidate pass every few milliseconds.
+    #[inline(always)]
+    fn threshold_level(&self, detect_fraction: f32) -> f32 {
+        (detect_fraction * self.centripetal.max(0.0))
+            .max(NOISE_SIGMAS * libm::sqrtf(self.noise_var))
+    }
+
+    /// [`threshold_level`](Self::threshold_level), or +∞ while it is not positive (no pass
+    /// can start on a zero threshold).
+    #[inline(always)]
+    fn threshold(&self, detect_fraction: f32) -> f32 {
+        let t = self.threshold_level(detect_fraction);
+        if t > 0.0 { t } else { f32::INFINITY }
+    }
+
+    /// Whether `y` is deep enough below the level to start a pass.
+    #[inline(always)]
+    fn enters(&self, y: f32, detect_fraction: f32) -> bool {
+        self.level - y > self.threshold(detect_fraction)
+    }
+}
+
 /// Streaming contact-patch detector over a [`History`] of smoothed and raw samples.
 #[derive(Debug, Clone)]
 pub struct EdgeDetector {
@@ -77,15 +157,8 @@ pub struct EdgeDetector {
     /// Liner radius guess, m (circumference / 2π × 0.95), only for the start-up period guess.
     radius_m: f32,
     initialised: bool,
-    /// Off-patch level `R`, m/s² (frozen inside the patch): Brown's double exponential
-    /// smoothing `2·s1 − s2`, which follows a ramp (the gravity wobble) without lag.
-    level: f32,
-    s1: f32,
-    s2: f32,
-    /// Centripetal level `C`, m/s².
-    centripetal: f32,
-    /// Variance of the smoothed signal about the off-patch level, (m/s²)².
-    noise_var: f32,
+    /// The level, centripetal and noise trackers.
+    trackers: Trackers,
     phase: Phase,
     /// Smoothed revolution period, s.
     period_est_s: Option<f64>,
@@ -138,11 +211,7 @@ impl EdgeDetector {
             circumference_m,
             radius_m: circumference_m / core::f32::consts::TAU * LINER_RADIUS_SHARE,
             initialised: false,
-            level: 0.0,
-            s1: 0.0,
-            s2: 0.0,
-            centripetal: 0.0,
-            noise_var: 0.0,
+            trackers: Trackers::default(),
             phase: Phase::Off,
             period_est_s: None,
             patch_est: None,
@@ -177,7 +246,7 @@ impl EdgeDetector {
 
     /// Measured centripetal level (≈ v²/r at the sensor), m/s².
     pub fn centripetal_mps2(&self) -> f32 {
-        self.centripetal
+        self.trackers.centripetal
     }
 
     /// Revolution period the detector currently assumes, s.
@@ -185,7 +254,7 @@ impl EdgeDetector {
         match self.period_est_s {
             Some(t) => t,
             None => {
-                let c = self.centripetal.max(MIN_CENTRIPETAL_MPS2);
+                let c = self.trackers.centripetal.max(MIN_CENTRIPETAL_MPS2);
                 let v = libm::sqrtf(c * self.radius_m);
                 (self.circumference_m / v) as f64
             }
@@ -276,35 +345,32 @@ impl EdgeDetector {
         if !y.is_finite() {
             return None;
         }
-        if !(self.level.is_finite() && self.centripetal.is_finite() && self.noise_var.is_finite()) {
+        if !self.trackers.finite() {
             // Absurd but finite input (e.g. 1e38 m/s²) overflowed a tracker: start afresh
             // rather than stay stuck on NaN.
             self.initialised = false;
-            self.noise_var = 0.0;
+            self.trackers.noise_var = 0.0;
             self.phase = Phase::Off;
         }
         if !self.initialised {
             self.initialised = true;
-            self.level = y;
-            self.s1 = y;
-            self.s2 = y;
-            self.centripetal = y.abs();
+            self.trackers.start(y);
         }
         let (a_c, a_r) = self.gains();
-        self.centripetal = (1.0 - a_c) * self.centripetal + a_c * y;
+        self.trackers.follow_centripetal(a_c, y);
 
         match self.phase {
             Phase::Off => {
                 if self.prefetch_due {
                     self.prefetch_due = self.prefetch_kernel();
                 }
-                if self.level - y > self.threshold() {
+                if self.trackers.enters(y, self.config.detect_fraction) {
                     self.phase = Phase::In {
                         entry: index,
                         min: y,
                     };
                 } else {
-                    self.track_level(a_r, y);
+                    self.trackers.track_level(a_r, y);
                 }
                 None
             }
@@ -314,7 +380,8 @@ impl EdgeDetector {
                 let expected = self.expected_patch_samples();
                 // A quarter of the history: the pass window (three patches) and its margins must fit.
                 let max_patch = (MAX_PATCH_FACTOR * expected).min(H as f64 / 4.0);
-                if y > self.level - self.threshold_level() {
+                let t = &self.trackers;
+                if y > t.level - t.threshold_level(self.config.detect_fraction) {
                     if dur >= MIN_PATCH_SAMPLES
                         && dur >= MIN_PATCH_SHARE * expected
                         && dur <= max_patch
@@ -326,7 +393,7 @@ impl EdgeDetector {
                 } else if dur > max_patch {
                     // Stuck below the line (speed collapsed, or a bad level): start afresh.
                     self.phase = Phase::Off;
-                    self.restart_level(y);
+                    self.trackers.restart_level(y);
                 } else {
                     self.phase = Phase::In { entry, min };
                 }
@@ -339,10 +406,52 @@ impl EdgeDetector {
             | Phase::Correcting { .. }
             | Phase::EntryFitted { .. }
             | Phase::Ready { .. } => {
-                self.track_level(a_r, y);
+                self.trackers.track_level(a_r, y);
                 self.advance_pass(hist, index)
             }
         }
+    }
+
+    /// [`advance`](Self::advance) over a run of samples between passes, from the sample at
+    /// `first` on, with smoothed values `ys`: exactly what that many `advance` calls do (the
+    /// same operations in the same order, on the trackers held in registers), for as long as
+    /// nothing but the trackers can change. Returns how many samples it took, at most
+    /// `ys.len()`; the last one taken may have started a pass. It takes none unless the
+    /// detector is between passes with its gains fixed by a measured period and no kernel
+    /// prefetch due, and it stops before a non-finite value or an overflowed tracker, which
+    /// `advance` then handles. It reads no history, so the caller may write the run's
+    /// samples to the history before or after.
+    #[inline]
+    pub fn advance_off_run(&mut self, ys: &[f32], first: u64) -> usize {
+        if !(matches!(self.phase, Phase::Off)
+            && self.initialised
+            && !self.prefetch_due
+            && self.period_est_s == Some(self.gains_period_s))
+        {
+            return 0;
+        }
+        let (a_c, a_r) = self.gains;
+        let fraction = self.config.detect_fraction;
+        let mut t = self.trackers;
+        let mut taken = ys.len();
+        for (i, &y) in ys.iter().enumerate() {
+            if !(y.is_finite() && t.finite()) {
+                taken = i;
+                break;
+            }
+            t.follow_centripetal(a_c, y);
+            if t.enters(y, fraction) {
+                self.phase = Phase::In {
+                    entry: first + i as u64,
+                    min: y,
+                };
+                taken = i + 1;
+                break;
+            }
+            t.track_level(a_r, y);
+        }
+        self.trackers = t;
+        taken
     }
 
     /// The patch entered at `entry` was left at `exit` (the sample now): the pass moves to
@@ -373,25 +482,6 @@ impl EdgeDetector {
             || self.exit_template.prefetch()
     }
 
-    #[inline]
-    fn track_level(&mut self, a: f32, y: f32) {
-        let d = y - self.level;
-        // Written as `(1 − a)·s + a·x`, not `s + a·(x − s)`: the loop-carried dependency of
-        // each tracker is then one multiply and one add per sample instead of three
-        // operations, and these chains bound the per-sample cost.
-        let b = NOISE_GAIN_SHARE * a;
-        self.noise_var = (1.0 - b) * self.noise_var + b * (d * d);
-        self.s1 = (1.0 - a) * self.s1 + a * y;
-        self.s2 = (1.0 - a) * self.s2 + a * self.s1;
-        self.level = 2.0 * self.s1 - self.s2;
-    }
-
-    fn restart_level(&mut self, y: f32) {
-        self.s1 = y;
-        self.s2 = y;
-        self.level = y;
-    }
-
     /// Gains of the centripetal (`a_c`, ≈ 2 revolutions) and off-patch level (`a_r`, 1/24
     /// revolution) trackers. They change only with the period estimate, so they are kept
     /// from one sample to the next instead of two f64 divisions per sample.
@@ -409,25 +499,6 @@ impl EdgeDetector {
         // Only a measured period is stable; the start-up guess follows `C` every sample.
         self.gains_period_s = self.period_est_s.unwrap_or(f64::NAN);
         self.gains
-    }
-
-    /// Depth below the off-patch level that starts and ends a pass, m/s².
-    ///
-    /// It follows the centripetal level, but never sinks into the noise: at 5 km/h v²/r is
-    /// only 6.4 m/s² and 15 % of it is ~1.5σ of the smoothed sensor noise, which would start
-    /// a candidate pass every few milliseconds.
-    #[inline]
-    fn threshold_level(&self) -> f32 {
-        (self.config.detect_fraction * self.centripetal.max(0.0))
-            .max(NOISE_SIGMAS * libm::sqrtf(self.noise_var))
-    }
-
-    /// [`threshold_level`](Self::threshold_level), or +∞ while it is not positive (no pass
-    /// can start on a zero threshold).
-    #[inline]
-    fn threshold(&self) -> f32 {
-        let t = self.threshold_level();
-        if t > 0.0 { t } else { f32::INFINITY }
     }
 
     /// Half-width of the edge-timing derivative for a pass whose threshold crossings are
@@ -661,7 +732,7 @@ impl EdgeDetector {
         PassScale {
             patch: t.exit_pos - t.entry_pos,
             h: t.h,
-            scale: self.centripetal.abs().max(MIN_CENTRIPETAL_MPS2),
+            scale: self.trackers.centripetal.abs().max(MIN_CENTRIPETAL_MPS2),
             // Revolution period in samples, 0 before one is measured (no carried offset).
             rev_samples: self.period_est_s.map_or(0.0, |t| t * self.fs),
         }

@@ -236,13 +236,13 @@ def main() -> int:
             continue
         cpu, hwm, ms = b["cpu_percent_of_one_core"], b["vm_hwm_kib"] / 1024, b["read_budget_ms"]
         t = b["daemon_latency"]["receive_to_publish"]
-        rows.append((f"tire-daemon with `--read-budget-ms {ms:g}` (reads batched, at most one wake-up per {ms:g} ms while data flows): CPU / wake-ups / peak RSS",
+        rows.append((f"tire-daemon with `--read-budget-ms {ms:g}` (reads batched, at most one wake-up per {ms:g} ms while data flows, fewer between passes): CPU / wake-ups / peak RSS",
                      "< 1 % / — / ≤ 16 MiB",
                      f"{cpu:.2f} % / {b.get('wakeups_per_s', 0):.0f} /s / {hwm:.1f} MiB ({verdict(cpu < 1.0 and hwm <= 16)})",
                      budget_cmd))
-        rows.append((f"tire-daemon with `--read-budget-ms {ms:g}`: receive → published p50 / p99 inside the daemon; a byte's wait in the kernel grows by up to the budget",
+        rows.append((f"tire-daemon with `--read-budget-ms {ms:g}`: receive → published p50 / p99 inside the daemon; the wait in the kernel of a byte that completes a pass grows by up to the budget (of any other byte, by up to 3 budgets)",
                      "—",
-                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])}, + up to {ms:g} ms in the kernel (the price of the batching; the tail goal is measured without a budget)",
+                     f"{fmt_ns(t['p50_ns'])} / {fmt_ns(t['p99_ns'])}, + up to {ms:g} ms in the kernel for the bytes completing a pass (the price of the batching; the tail goal is measured without a budget)",
                      budget_cmd + " → `tire-daemon --latency-report`"))
     hold_cmd = "`scripts/bench/daemon_load.py --idle-hold-ms 10` (4 × `--serial` pty, 60 s)"
     if load_hold:
@@ -360,13 +360,15 @@ def main() -> int:
         "",
         "`--read-budget-ms B` (TOML `[input] read_budget_ms`) trades that latency for CPU: after a wait that saw input,",
         "the loop sleeps until B has passed since it returned, then reads everything that arrived meanwhile in one",
-        "go, so it wakes at most 1000/B times a second while data flow. While every device had bytes at the last",
-        "wake-up, the loop reads them all after the hold without asking epoll (one empty read sends the next wait",
-        "back to epoll), and a budget above the 5 ms idle wake-up also lengthens the idle sleep, so a stale wheel",
-        "is noticed up to B late. A byte can then wait up to B longer in the",
-        "kernel before the daemon reads it; an estimate is published at most B later than without a budget",
-        "(a revolution lasts 144 ms at 50 km/h). The *read budget* rows (5, 10 and 14 ms, the largest the daemon accepts) measure it; the tail goals",
-        "are measured without one.",
+        "go, so it wakes at most 1000/B times a second while data flow. Between passes it sleeps longer: B plus the",
+        "time in which no wheel can complete a pass (the fewest `samples_to_pass` of any wheel, below, less one",
+        "frame, at the sample rate; at most 2 B more, and nothing while a wheel cannot tell). While every device had",
+        "bytes at the last wake-up, the loop reads them all after the hold without asking epoll (one empty read",
+        "sends the next wait back to epoll), and a budget above the 5 ms idle wake-up also lengthens the idle sleep",
+        "to 3 B, so a stale wheel is noticed up to 3 B late. A byte that completes a pass can then wait up to B",
+        "longer in the kernel before the daemon reads it, so an estimate is published at most B later than without a",
+        "budget (a revolution lasts 144 ms at 50 km/h); any other byte up to 3 B. The *read budget* rows (5, 10 and",
+        "14 ms, the largest the daemon accepts) measure it; the tail goals are measured without one.",
         "",
         "`--idle-hold-ms H` (TOML `[input] idle_hold_ms`; not with a read budget) holds only the wheels that need no",
         "hurry: after reading a serial wheel the loop asks its chain how many samples can still come before one may",

@@ -39,8 +39,10 @@ struct Cli {
     #[arg(long)]
     realtime: bool,
     /// Read budget, ms (overrides [input] read_budget_ms): wake at most once per budget while
-    /// data flow, reading what arrived meanwhile in one go; fewer wake-ups, and a byte can
-    /// wait up to the budget longer before it is read. 0 reads input as it comes.
+    /// data flow, reading what arrived meanwhile in one go, and less often while no wheel can
+    /// complete a pass; fewer wake-ups, and a byte that completes a pass can wait up to the
+    /// budget longer before it is read (any other byte up to three budgets). 0 reads input
+    /// as it comes.
     #[arg(long, value_name = "MS")]
     read_budget_ms: Option<f64>,
     /// Idle hold, ms (overrides [input] idle_hold_ms): a wheel with no pass near is read at

@@ -75,6 +75,8 @@ pub struct Poller {
     events: [Event; EVENTS],
     /// Shortest time between the returns of two waits that saw input (zero: none).
     read_budget: Duration,
+    /// How much longer than the budget the next hold lasts ([`Poller::set_lead`]).
+    lead: Duration,
     /// When the last wait that saw input returned ([`crate::monotonic_ns`]).
     last_input_ns: Option<u64>,
     /// What the reads since the last report found (a `Cell`: the inputs note their reads
@@ -108,6 +110,7 @@ impl Poller {
             waker: Waker { fd: Arc::new(fd) },
             events: [empty; EVENTS],
             read_budget: Duration::ZERO,
+            lead: Duration::ZERO,
             last_input_ns: None,
             reads: Cell::new(ReadTally::default()),
             swept: false,
@@ -122,6 +125,13 @@ impl Poller {
     pub fn with_read_budget(mut self, budget: Duration) -> Self {
         self.read_budget = budget;
         self
+    }
+
+    /// With a read budget: the next hold lasts `lead` longer than the budget, because no
+    /// byte that can complete a pass arrives sooner (the loop works it out from its wheels'
+    /// chains, `serve::BudgetLead`). Zero, the default, holds for the budget alone.
+    pub fn set_lead(&mut self, lead: Duration) {
+        self.lead = lead;
     }
 
     /// Notes what a read of a device found: bytes (`true`) or nothing (`false`, also a lost
@@ -184,7 +194,7 @@ impl Poller {
         }
         if let Some(last) = self.last_input_ns {
             let since = Duration::from_nanos(crate::monotonic_ns().saturating_sub(last));
-            let remaining = self.read_budget.saturating_sub(since);
+            let remaining = (self.read_budget + self.lead).saturating_sub(since);
             let hold = remaining.min(timeout);
             if !hold.is_zero() {
                 std::thread::sleep(hold);
@@ -279,6 +289,31 @@ mod tests {
         let t0 = Instant::now();
         assert!(p.wait(Duration::from_millis(1), |_, _| seen += 1));
         assert!(t0.elapsed() < budget, "held {:?}", t0.elapsed());
+    }
+
+    #[test]
+    fn a_lead_lengthens_the_budget_hold_by_itself_only() {
+        let (budget, lead) = (Duration::from_millis(20), Duration::from_millis(40));
+        let mut p = Poller::new().unwrap().with_read_budget(budget);
+        let w = p.waker();
+        w.wake();
+        assert!(p.wait(Duration::from_secs(5), |_, _| {}));
+        let first = Instant::now();
+        p.set_lead(lead);
+        w.wake();
+        assert!(p.wait(Duration::from_secs(5), |_, _| {}));
+        assert!(
+            first.elapsed() >= budget + lead,
+            "woke after {:?}",
+            first.elapsed()
+        );
+        // Back to no lead: the next hold is the budget alone.
+        let second = Instant::now();
+        p.set_lead(Duration::ZERO);
+        w.wake();
+        assert!(p.wait(Duration::from_secs(5), |_, _| {}));
+        let held = second.elapsed();
+        assert!(held >= budget && held < budget + lead, "held {held:?}");
     }
 
     #[test]

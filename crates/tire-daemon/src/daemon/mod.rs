@@ -40,7 +40,7 @@ mod serve;
 mod sinks;
 mod start;
 
-use serve::{IdleHold, Schedule};
+use serve::{BudgetLead, IdleHold, Schedule};
 use sinks::Sinks;
 
 /// Longest the loop sleeps without input: bounds how late a stale wheel, a status period,
@@ -237,6 +237,8 @@ struct Daemon {
     instant_clock: sys::InstantClock,
     schedule: Schedule,
     idle_hold: Option<IdleHold>,
+    /// The read budget's lead between passes (with a budget only).
+    budget_lead: Option<serve::BudgetLead>,
     status_sequence: u64,
     was_stale: [bool; MAX_WHEELS],
 }

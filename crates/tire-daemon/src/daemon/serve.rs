@@ -32,10 +32,11 @@ impl Schedule {
     /// The duties of a loop starting at `start_ns`: the first status and keep-alive at once,
     /// the deadline `duration` later, keep-alives at half systemd's watchdog period.
     ///
-    /// A read budget longer than [`IDLE_WAKE`] lengthens the idle sleep to the budget: the
-    /// poller's hold would otherwise end at every IDLE_WAKE and the loop would wake
-    /// 1000/IDLE_WAKE_ms times a second whatever the budget. A stale wheel is then noticed up
-    /// to the budget late, as a byte is read up to the budget late.
+    /// A read budget longer than [`IDLE_WAKE`] lengthens the idle sleep to the longest hold
+    /// (the budget and its [`BudgetLead`]): the poller's hold would otherwise end at every
+    /// IDLE_WAKE and the loop would wake 1000/IDLE_WAKE_ms times a second whatever the
+    /// budget. A stale wheel is then noticed up to that hold late, as a byte is read up to
+    /// that hold late.
     pub(super) fn new(
         start_ns: u64,
         duration: Option<Duration>,
@@ -53,7 +54,9 @@ impl Schedule {
                 .map(|p| p.as_nanos() as u64 / 2),
             next_watchdog_ns: start_ns,
             next_signal_check_ns: start_ns,
-            idle_wake_ns: IDLE_WAKE.max(read_budget).as_nanos() as u64,
+            idle_wake_ns: IDLE_WAKE
+                .max(read_budget * (1 + MAX_LEAD_BUDGETS))
+                .as_nanos() as u64,
         }
     }
 
@@ -74,6 +77,51 @@ impl Schedule {
             Some(t) => sleep.min(t.saturating_duration_since(std::time::Instant::now())),
             None => sleep,
         }
+    }
+}
+
+/// The longest lead a read budget's hold gets, in budgets: a byte that cannot complete a pass
+/// waits at most `1 + MAX_LEAD_BUDGETS` budgets in the kernel (42 ms at the largest budget,
+/// well inside the 4 KiB a tty buffers for a reader: about 60 ms of a full-layout node).
+pub(super) const MAX_LEAD_BUDGETS: u32 = 2;
+
+/// With a read budget (`[input] read_budget_ms`), the hold after a wake-up is lengthened by
+/// the time no wheel can complete a pass: the fewest samples any wheel's chain can still take
+/// before a push may complete one ([`WheelProcessor::samples_to_pass`]), less one frame of the
+/// longest layout (a frame's samples can be in hand at once), at the sample rate, at most
+/// [`MAX_LEAD_BUDGETS`] budgets. The bytes that complete a pass still wait at most the budget
+/// in the kernel; the others wait longer, and the loop wakes less between passes. A wheel that
+/// cannot tell (start, gap: no patch seen) gives no lead.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct BudgetLead {
+    sample_rate_hz: f64,
+    max: Duration,
+}
+
+impl BudgetLead {
+    /// The lead for a read budget of `budget` (none when zero) at `sample_rate_hz`.
+    pub(super) fn new(budget: Duration, sample_rate_hz: f32) -> Option<Self> {
+        (!budget.is_zero()).then(|| Self {
+            sample_rate_hz: sample_rate_hz as f64,
+            max: budget * MAX_LEAD_BUDGETS,
+        })
+    }
+
+    /// The lead when the wheels' chains say `to_pass`. Never allocates or panics.
+    pub(super) fn lead(&self, to_pass: impl Iterator<Item = Option<u64>>) -> Duration {
+        let mut fewest = u64::MAX;
+        for s in to_pass {
+            match s {
+                Some(s) => fewest = fewest.min(s),
+                None => return Duration::ZERO,
+            }
+        }
+        if fewest == u64::MAX {
+            return Duration::ZERO;
+        }
+        let samples = fewest.saturating_sub(tire_io::MAX_SAMPLES_PER_FRAME as u64);
+        Duration::try_from_secs_f64(samples as f64 / self.sample_rate_hz)
+            .map_or(self.max, |d| d.min(self.max))
     }
 }
 
@@ -149,6 +197,10 @@ impl Daemon {
             self.feed_watchdog(now_ns);
             if self.inputs.iter().all(|i| matches!(i, WheelInput::Done)) {
                 return "all sources finished";
+            }
+            if let Some(lead) = &self.budget_lead {
+                self.poller
+                    .set_lead(lead.lead(self.wheels.iter().map(WheelProcessor::samples_to_pass)));
             }
             // A wheel that hit its per-pass limit has more: only look for new readiness.
             let sleep = if more {
@@ -429,7 +481,31 @@ mod tests {
             s.sleep_for(1, None)
         };
         assert_eq!(sleep(Duration::ZERO), IDLE_WAKE);
-        assert_eq!(sleep(Duration::from_millis(2)), IDLE_WAKE);
-        assert_eq!(sleep(Duration::from_millis(10)), Duration::from_millis(10));
+        assert_eq!(sleep(Duration::from_millis(1)), IDLE_WAKE);
+        // The budget and its longest lead.
+        assert_eq!(sleep(Duration::from_millis(2)), Duration::from_millis(6));
+        assert_eq!(sleep(Duration::from_millis(10)), Duration::from_millis(30));
+    }
+
+    #[test]
+    fn a_budget_lead_is_the_time_no_wheel_can_complete_a_pass() {
+        let budget = Duration::from_millis(10);
+        assert!(BudgetLead::new(Duration::ZERO, 8000.0).is_none());
+        let lead = BudgetLead::new(budget, 8000.0).unwrap();
+        let frame = tire_io::MAX_SAMPLES_PER_FRAME as u64;
+        let at = |keys: &[Option<u64>]| lead.lead(keys.iter().copied());
+        // The wheel nearest its pass sets it, less one frame, at 8 kHz.
+        assert_eq!(
+            at(&[Some(900), Some(frame + 80), Some(5000)]),
+            Duration::from_millis(10)
+        );
+        assert_eq!(at(&[Some(frame + 8)]), Duration::from_millis(1));
+        // A pass within a frame, or a wheel that cannot tell: no lead.
+        assert_eq!(at(&[Some(3), Some(900)]), Duration::ZERO);
+        assert_eq!(at(&[Some(900), None]), Duration::ZERO);
+        assert_eq!(at(&[]), Duration::ZERO);
+        // At most MAX_LEAD_BUDGETS budgets, also when no pass is in sight for long.
+        assert_eq!(at(&[Some(u64::MAX - 1)]), budget * MAX_LEAD_BUDGETS);
+        assert_eq!(at(&[Some(8000)]), budget * MAX_LEAD_BUDGETS);
     }
 }

@@ -13,7 +13,9 @@ use tire_io::WheelPosition;
 use tire_io::record::{RecorderBuilder, RecorderStats};
 use tire_nn::Network;
 
-use super::{Daemon, DaemonError, IdleHold, Prepared, RunOptions, RunSummary, Schedule, Sinks};
+use super::{
+    BudgetLead, Daemon, DaemonError, IdleHold, Prepared, RunOptions, RunSummary, Schedule, Sinks,
+};
 use crate::config::{Config, ConfigFileError, Origin, SourceConfig};
 use crate::notify;
 use crate::payload::MAX_WHEELS;
@@ -154,6 +156,7 @@ impl Daemon {
             notifier,
             instant_clock: sys::InstantClock::new(),
             schedule,
+            budget_lead: BudgetLead::new(config.input.read_budget(), chain.sample_rate_hz),
             idle_hold: IdleHold::new(
                 config.input.idle_hold(),
                 chain.sample_rate_hz,

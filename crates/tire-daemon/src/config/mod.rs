@@ -132,7 +132,8 @@ pub struct InputConfig {
     /// Read budget, ms (0..=[`MAX_READ_BUDGET_MS`]; 0, the default, reads input as it comes).
     /// With a budget the loop wakes at most once per budget while data flow and reads what
     /// arrived meanwhile in one go, and it holds longer (up to two budgets more) while no wheel
-    /// can complete a pass: fewer wake-ups and less CPU. A byte that completes a pass can wait
+    /// can complete a pass (when every source comes at the sample rate): fewer wake-ups and
+    /// less CPU. A byte that completes a pass can wait
     /// up to the budget longer in the kernel before it is read, any other byte up to three
     /// budgets (docs/performance.md, "The daemon's loop").
     pub read_budget_ms: f64,

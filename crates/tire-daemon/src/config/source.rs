@@ -88,6 +88,19 @@ pub enum SourceConfig {
 }
 
 /// The frame layout a simulated node sends unless configured.
+impl SourceConfig {
+    /// Whether the source delivers samples at their sample rate (a device, a node, a paced
+    /// simulation or replay), so that a count of samples is also a time; a replay or a
+    /// simulation run as fast as possible is not.
+    pub fn paced_in_real_time(&self) -> bool {
+        match self {
+            Self::Serial { .. } | Self::Ble { .. } => true,
+            Self::Mcap { pace, .. } => *pace == ReplayPace::Recorded,
+            Self::Sim { realtime, .. } => *realtime,
+        }
+    }
+}
+
 pub(super) fn default_layout() -> u8 {
     tire_io::Layout::Full.data_id()
 }

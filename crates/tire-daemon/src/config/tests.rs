@@ -282,3 +282,35 @@ fn an_idle_hold_is_taken_in_range_and_refused_beside_a_read_budget() {
         }
     }
 }
+
+#[test]
+fn only_sources_at_the_sample_rate_count_as_paced() {
+    let serial = SourceConfig::Serial {
+        device: "/dev/ttyUSB0".into(),
+        baud_rate: 921_600,
+    };
+    let ble = SourceConfig::Ble {
+        address: None,
+        node_id: Some(7),
+        adapter: "hci0".into(),
+    };
+    let mcap = |pace| SourceConfig::Mcap {
+        path: "run.mcap".into(),
+        pace,
+        recorded_wheel: None,
+    };
+    let sim = |realtime| SourceConfig::Sim {
+        scenario: SimScenario::PaperConstant,
+        speed_kmh: 50.0,
+        seed: 1,
+        axle_offset_m: 0.0,
+        repeat: false,
+        realtime,
+        layout: source::default_layout(),
+    };
+    assert!(serial.paced_in_real_time() && ble.paced_in_real_time());
+    assert!(mcap(ReplayPace::Recorded).paced_in_real_time());
+    assert!(!mcap(ReplayPace::Fast).paced_in_real_time());
+    assert!(sim(true).paced_in_real_time());
+    assert!(!sim(false).paced_in_real_time());
+}

@@ -91,7 +91,9 @@ pub(super) const MAX_LEAD_BUDGETS: u32 = 2;
 /// longest layout (a frame's samples can be in hand at once), at the sample rate, at most
 /// [`MAX_LEAD_BUDGETS`] budgets. The bytes that complete a pass still wait at most the budget
 /// in the kernel; the others wait longer, and the loop wakes less between passes. A wheel that
-/// cannot tell (start, gap: no patch seen) gives no lead.
+/// cannot tell (start, gap: no patch seen) gives no lead, and there is none when a source is
+/// not paced at the sample rate (a replay or simulation run as fast as possible), where a
+/// count of samples says nothing about time.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct BudgetLead {
     sample_rate_hz: f64,

@@ -156,7 +156,9 @@ impl Daemon {
             notifier,
             instant_clock: sys::InstantClock::new(),
             schedule,
-            budget_lead: BudgetLead::new(config.input.read_budget(), chain.sample_rate_hz),
+            // Samples are time only when every source comes at the sample rate.
+            budget_lead: BudgetLead::new(config.input.read_budget(), chain.sample_rate_hz)
+                .filter(|_| config.wheels.iter().all(|w| w.source.paced_in_real_time())),
             idle_hold: IdleHold::new(
                 config.input.idle_hold(),
                 chain.sample_rate_hz,

@@ -113,11 +113,11 @@ pub fn dot_sliding<T: Real>(h: &[T], x: &[T], y: &mut [T]) -> usize {
     let mut i = 0;
     while i + L <= n {
         let xw = &x[i..i + w + L - 1];
-        // acc[l][o]: partial sum `l` of output `i + o`, one partial sum at a time (its
-        // additions depend on each other; the next one's do not, so they overlap).
+        // acc[l][o]: partial sum `l` of output `i + o`, four partial sums at a time (their
+        // lanes fill half the vector registers; each one's additions depend on each other,
+        // the others' do not, so they overlap), over the taps in groups of eight: sum `l`
+        // takes taps l, l + 8, … in that order.
         let mut acc = [[T::ZERO; L]; 8];
-        // Partial sums four at a time (their lanes fill half the vector registers), over the
-        // taps in groups of eight: sum `l` still takes taps l, l + 8, … in that order.
         for (half, acc_half) in acc.chunks_exact_mut(4).enumerate() {
             let mut a = [[T::ZERO; L]; 4];
             for (q, hq) in h[..full].chunks_exact(8).enumerate() {

@@ -238,7 +238,7 @@ struct Daemon {
     schedule: Schedule,
     idle_hold: Option<IdleHold>,
     /// The read budget's lead between passes (with a budget only).
-    budget_lead: Option<serve::BudgetLead>,
+    budget_lead: Option<BudgetLead>,
     status_sequence: u64,
     was_stale: [bool; MAX_WHEELS],
 }

@@ -144,6 +144,12 @@ impl Trackers {
     fn enters(&self, y: f32, detect_fraction: f32) -> bool {
         self.level - y > self.threshold(detect_fraction)
     }
+
+    /// Whether `y` is back above the line that ends a pass.
+    #[inline(always)]
+    fn leaves(&self, y: f32, detect_fraction: f32) -> bool {
+        y > self.level - self.threshold_level(detect_fraction)
+    }
 }
 
 /// Streaming contact-patch detector over a [`History`] of smoothed and raw samples.
@@ -380,8 +386,7 @@ impl EdgeDetector {
                 let expected = self.expected_patch_samples();
                 // A quarter of the history: the pass window (three patches) and its margins must fit.
                 let max_patch = (MAX_PATCH_FACTOR * expected).min(H as f64 / 4.0);
-                let t = &self.trackers;
-                if y > t.level - t.threshold_level(self.config.detect_fraction) {
+                if self.trackers.leaves(y, self.config.detect_fraction) {
                     if dur >= MIN_PATCH_SAMPLES
                         && dur >= MIN_PATCH_SHARE * expected
                         && dur <= max_patch

@@ -182,7 +182,7 @@ def main() -> int:
         rows.append(("Publish → receive across processes", "p99 ≤ 20 µs", "missing", lat_cmd))
     if syn_pub:
         pc = syn_pub["publish_call"]
-        rows.append(("`DaemonPublisher::publish_estimate` call (loan, write, send, notify), p50 / p99", "—",
+        rows.append(("`DaemonPublisher::publish_estimate` call (write, send, notify; the sample loaned ahead by `prepare_estimate`), p50 / p99", "—",
                      f"{fmt_ns(pc['p50_ns'])} / {fmt_ns(pc['p99_ns'])}", lat_cmd))
     pipe_cmd = "`latency-publisher pipeline --wheels 4 --speed-kmh 50 --duration-s 30` + subscriber"
     if pipe_pub:
@@ -193,7 +193,7 @@ def main() -> int:
                      pipe_cmd))
         if "publish_call" in pipe_pub:
             a, b = pipe_pub["last_sample_to_estimate"], pipe_pub["publish_call"]
-            rows.append(("Of which: frame handed over → estimate out of the wheel (decode, chain, net, payload) / `publish_estimate` call (loan, write, send, notify), p50 / p99",
+            rows.append(("Of which: frame handed over → estimate out of the wheel (decode, chain, net, payload) / `publish_estimate` call (write, send, notify; sample loaned ahead), p50 / p99",
                          "—",
                          f"{fmt_ns(a['p50_ns'])} / {fmt_ns(a['p99_ns'])}; {fmt_ns(b['p50_ns'])} / {fmt_ns(b['p99_ns'])}",
                          pipe_cmd))

@@ -14,8 +14,9 @@
 //!   pass's last sample (the sample that completes it) to `publish_estimate` returning. The
 //!   payload's `monotonic_ns` is that hand-over time, so the subscriber sees hand-over →
 //!   receive. Split in two: hand-over → the wheel's estimate event (decode, chain, net,
-//!   payload) and the `publish_estimate` call (loan, write, send, and the notification that
-//!   wakes the subscriber's process). Also reported: the algorithmic delay from the patch exit to that last sample
+//!   payload) and the `publish_estimate` call (write, send, and the notification that wakes
+//!   the subscriber's process; the sample was loaned by `prepare_estimate` before the sleep
+//!   that preceded the frame, as the daemon loans it before its wait). Also reported: the algorithmic delay from the patch exit to that last sample
 //!   (trailing pass window + edge-timing margin) and the Savitzky–Golay lag, separately.
 //!
 //! - `pty-wake`: the kernel's share, which no timestamp inside the daemon sees: a writer
@@ -151,6 +152,7 @@ fn synthetic(
             failures += 1;
         }
         calls.push(monotonic_ns() - t0);
+        publisher.prepare_estimate();
         std::thread::sleep(Duration::from_micros(interval_us));
     }
     let mut s = json!({
@@ -203,7 +205,8 @@ fn pipeline(
     let mut to_publish = Vec::with_capacity(1 << 14);
     let mut exit_to_estimate_us = Vec::with_capacity(1 << 14);
     // The two parts of `to_publish`: the wheel's own work (decode, chain, net, payload) up to
-    // the estimate event, and the publish call (loan, write, send, notify).
+    // the estimate event, and the publish call (write, send, notify; the sample was loaned
+    // before the sleep, as the daemon loans it before its wait).
     let mut to_estimate = Vec::with_capacity(1 << 14);
     let mut publish_call = Vec::with_capacity(1 << 14);
     let (mut estimates, mut valid, mut failures) = (0u64, 0u64, 0u64);
@@ -212,6 +215,8 @@ fn pipeline(
         let due = start + Duration::from_nanos(due_ns);
         let now = Instant::now();
         if due > now {
+            // As the daemon does before each wait for input.
+            publisher.prepare_estimate();
             std::thread::sleep(due - now);
         }
         let t0 = monotonic_ns();

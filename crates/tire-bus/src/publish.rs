@@ -5,6 +5,8 @@
 //! open the services with the same quality-of-service settings ([`crate::payload::qos`]);
 //! `python/tirefriction/ipc.py` repeats the same numbers.
 
+use core::cell::Cell;
+use core::mem::MaybeUninit;
 use core::time::Duration;
 
 use iceoryx2::port::listener::Listener;
@@ -13,6 +15,7 @@ use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::port::{LoanError, SendError};
 use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -254,9 +257,16 @@ impl StatusSubscriber {
     }
 }
 
+/// A loaned, not yet written estimate sample.
+type EstimateLoan = SampleMutUninit<ipc::Service, MaybeUninit<EstimatePayload>, ()>;
+
 /// The daemon's publishing side: ports are created at start-up, so publishing allocates
 /// nothing.
 pub struct DaemonPublisher {
+    /// The sample the next estimate is written into, loaned ahead by
+    /// [`prepare_estimate`](Self::prepare_estimate). Declared before the publisher, so that
+    /// it goes back to the pool before the port is dropped.
+    next_estimate: Cell<Option<EstimateLoan>>,
     estimates: Publisher<ipc::Service, EstimatePayload, ()>,
     estimate_notifier: Notifier<ipc::Service>,
     status: Publisher<ipc::Service, DaemonStatus, ()>,
@@ -286,13 +296,16 @@ impl DaemonPublisher {
             service: name.to_owned(),
             source,
         };
+        let estimates = estimate_service
+            .publisher_builder()
+            // Our own loans: the next estimate's sample (held between estimates by
+            // `prepare_estimate`) and one taken by `publish_estimate` when none is held.
+            .max_loaned_samples(2)
+            .create()
+            .map_err(|e| publisher(estimate_name, e))?;
         Ok(Self {
-            estimates: estimate_service
-                .publisher_builder()
-                // Samples in flight: the subscriber buffers + history + our own loan.
-                .max_loaned_samples(2)
-                .create()
-                .map_err(|e| publisher(estimate_name, e))?,
+            next_estimate: Cell::new(None),
+            estimates,
             estimate_notifier: estimate_event
                 .notifier_builder()
                 .create()
@@ -314,8 +327,15 @@ impl DaemonPublisher {
     }
 
     /// Publishes one estimate and wakes the listeners.
+    ///
+    /// The estimate goes into the sample [`prepare_estimate`](Self::prepare_estimate) loaned
+    /// beforehand, when there is one, so that the path from an estimate to its subscribers is
+    /// a write, the send and the notification; otherwise it loans its own.
     pub fn publish_estimate(&self, estimate: &EstimatePayload) -> Result<(), SendFailure> {
-        let sample = self.estimates.loan_uninit().map_err(SendFailure::Loan)?;
+        let sample = match self.next_estimate.take() {
+            Some(sample) => sample,
+            None => self.estimates.loan_uninit().map_err(SendFailure::Loan)?,
+        };
         sample
             .write_payload(*estimate)
             .send()
@@ -325,6 +345,20 @@ impl DaemonPublisher {
             .estimate_notifier
             .notify_with_custom_event_id(EventId::new(EVENT_ESTIMATE));
         Ok(())
+    }
+
+    /// Loans the sample the next estimate will be written into, unless one is held already;
+    /// call it off the estimates' path (the daemon does before each wait for input).
+    ///
+    /// A loan reads the pool's and the subscribers' shared queues: after tens of milliseconds
+    /// of other work they are cold, and right after a send the subscriber is using them, so
+    /// inside [`publish_estimate`](Self::publish_estimate) a loan cost ~9 µs on average at pass
+    /// rate on the bench box (`latency-publisher pipeline`, loan timed apart). A failed loan
+    /// is not an error here: the next estimate then loans its own, and reports the failure.
+    pub fn prepare_estimate(&self) {
+        let held = self.next_estimate.take();
+        self.next_estimate
+            .set(held.or_else(|| self.estimates.loan_uninit().ok()));
     }
 
     /// Publishes one status and wakes the listeners.

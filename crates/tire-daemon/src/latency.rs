@@ -14,7 +14,9 @@
 //! - **queue wait**: the wait returned → the loop read the bytes (the time the device waited
 //!   behind the other wheels' work in the same pass);
 //! - **process + publish**: read → `publish_estimate` returned (decode, chain, net,
-//!   loan/write/send/notify).
+//!   write/send/notify; the estimate's sample was loaned before the loop's wait, by
+//!   `DaemonPublisher::prepare_estimate`, unless an earlier estimate of the same wake-up
+//!   took it, in which case the call loans its own).
 //!
 //! BLE notifications start at their receive time on the BLE thread, so their queue wait
 //! includes the hand-over between threads. Inputs without a host receive time (MCAP replay)

@@ -2,6 +2,8 @@
 //! error and a lost frame) → gap handling → estimator → payload, plus the status snapshot,
 //! under a counting global allocator. Publishing through iceoryx2 0.10 is measured apart:
 //! its `loan` allocates (and `send` frees) one small block per sample, which this test pins.
+//! An estimate's sample is loaned ahead (`DaemonPublisher::prepare_estimate`, as the daemon
+//! does before each wait), so publishing an estimate allocates nothing either.
 
 mod common;
 
@@ -106,33 +108,58 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
             let _ = wheel.is_stale(now);
             (n.min(64), status)
         };
-    let publish = |estimates: &[EstimatePayload], status: &DaemonStatus| {
+    // Each estimate's sample is loaned ahead, outside the regions, as the daemon loans it
+    // before each wait; the status loans its own.
+    let publish = |estimates: &[EstimatePayload],
+                   status: &DaemonStatus,
+                   publishing: &mut Stats,
+                   status_publishing: &mut Stats| {
         for e in estimates {
+            publisher.prepare_estimate();
+            let region = Region::new(GLOBAL);
             publisher.publish_estimate(e).unwrap();
+            add(publishing, region.change());
         }
+        let region = Region::new(GLOBAL);
         publisher.publish_status(status).unwrap();
-        estimates.len() + 1
+        add(status_publishing, region.change());
     };
 
     // Warm-up pass: iceoryx2 connects the subscriber on the first sends.
+    let mut ignored = (Stats::default(), Stats::default());
     for chunk in wire[..warm_up].chunks(4096) {
         let (n, status) = process(&mut wheel, chunk, &mut pending);
-        publish(&pending[..n], &status);
+        publish(&pending[..n], &status, &mut ignored.0, &mut ignored.1);
     }
+    // A second preparation keeps the sample already held: it loans (and allocates) nothing.
+    publisher.prepare_estimate();
+    let region = Region::new(GLOBAL);
+    publisher.prepare_estimate();
+    let again = region.change();
+    assert_eq!(
+        (again.allocations, again.deallocations),
+        (0, 0),
+        "{again:?}"
+    );
 
     let mut processing = Stats::default();
     let mut publishing = Stats::default();
+    let mut status_publishing = Stats::default();
     let mut estimates = 0usize;
     let mut gap_flagged = 0usize;
     let mut valid = 0usize;
-    let mut sends = 0usize;
+    let mut status_sends = 0usize;
     for chunk in wire[warm_up..].chunks(4096) {
         let region = Region::new(GLOBAL);
         let (n, status) = process(&mut wheel, chunk, &mut pending);
         add(&mut processing, region.change());
-        let region = Region::new(GLOBAL);
-        sends += publish(&pending[..n], &status);
-        add(&mut publishing, region.change());
+        publish(
+            &pending[..n],
+            &status,
+            &mut publishing,
+            &mut status_publishing,
+        );
+        status_sends += 1;
         estimates += n;
         gap_flagged += pending[..n]
             .iter()
@@ -157,19 +184,29 @@ fn the_processing_loop_body_allocates_nothing_after_start_up() {
         (0, 0, 0),
         "processing: {processing:?}"
     );
-    // iceoryx2 0.10's loan allocates one small reference-counted block per sample
-    // (ChunkMutSharedState) and frees it on send: pinned here so a change shows up.
-    assert_eq!(publishing.allocations, sends, "publishing: {publishing:?}");
+    // An estimate with its sample loaned ahead: no allocation; its send frees the block
+    // iceoryx2 0.10's loan allocated (a reference-counted ChunkMutSharedState).
+    assert_eq!(publishing.allocations, 0, "publishing: {publishing:?}");
     assert_eq!(
-        publishing.deallocations, sends,
+        publishing.deallocations, estimates,
         "publishing: {publishing:?}"
+    );
+    // The status loans in the call: one small block per send, pinned so a change shows up.
+    assert_eq!(
+        status_publishing.allocations, status_sends,
+        "status: {status_publishing:?}"
+    );
+    assert_eq!(
+        status_publishing.deallocations, status_sends,
+        "status: {status_publishing:?}"
     );
     assert!(
-        publishing.bytes_allocated <= 64 * sends,
-        "publishing: {publishing:?}"
+        status_publishing.bytes_allocated <= 64 * status_sends,
+        "status: {status_publishing:?}"
     );
     eprintln!(
-        "{estimates} estimates, {sends} sends; processing {processing:?}; publishing {publishing:?}"
+        "{estimates} estimates, {status_sends} status sends; processing {processing:?}; \
+         publishing {publishing:?}; status {status_publishing:?}"
     );
 
     // The paths that matter were exercised inside the regions.

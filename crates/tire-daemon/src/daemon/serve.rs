@@ -204,6 +204,8 @@ impl Daemon {
                 self.poller
                     .set_lead(lead.lead(self.wheels.iter().map(WheelProcessor::samples_to_pass)));
             }
+            // The next estimate's sample is loaned here, off the estimates' path.
+            self.sinks.publisher.prepare_estimate();
             // A wheel that hit its per-pass limit has more: only look for new readiness.
             let sleep = if more {
                 Duration::ZERO

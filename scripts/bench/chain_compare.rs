@@ -9,7 +9,11 @@
 //! Each round clones a fresh estimator for each path and times it on this thread's CPU clock;
 //! the two paths' estimates are checked equal every round. Writes JSON (`--out`): per speed
 //! and case, the medians in ns per sample and their ratio.
-//! All data are simulated.
+//!
+//! Then, the same way, `push_block` on the instruction set the chain's vector kernels pick
+//! (`tire_dsp::isa`: AVX2 where the CPU has it) against `push_block` held to the build's
+//! baseline (`set_vector_extensions(false)`), from samples in memory: the `isa` entry of each
+//! speed. All data are simulated.
 
 #[path = "../../benches/common/mod.rs"]
 mod common;
@@ -20,6 +24,7 @@ mod cpu_time;
 use std::hint::black_box;
 
 use clap::Parser;
+use tire_dsp::isa::{Isa, set_vector_extensions};
 use tire_dsp::{ChainConfig, Sample};
 use tire_nn::Estimator;
 
@@ -65,6 +70,49 @@ fn median(mut v: Vec<f64>) -> f64 {
     } else {
         0.5 * (v[n / 2 - 1] + v[n / 2])
     }
+}
+
+/// `push_block` on the instruction set the vector kernels pick against the baseline,
+/// alternating; the estimates checked equal every round.
+fn compare_isa(estimator: &Estimator, samples: &[Sample], rounds: usize) -> serde_json::Value {
+    let active = set_vector_extensions(true);
+    let (mut fast, mut base) = (Vec::new(), Vec::new());
+    let mut reference: Option<Vec<u32>> = None;
+    for round in 0..rounds {
+        for on in [round % 2 == 0, round % 2 == 1] {
+            set_vector_extensions(on);
+            let mut est = estimator.clone();
+            let mut mus = Vec::with_capacity(1024);
+            let t0 = thread_cpu_ns();
+            for b in samples.chunks(tire_io::MAX_SAMPLES_PER_FRAME) {
+                est.push_block(black_box(b), |_, e| mus.push(e.mu.to_bits()));
+            }
+            let ns = (thread_cpu_ns() - t0) as f64 / samples.len() as f64;
+            if on { &mut fast } else { &mut base }.push(ns);
+            match &reference {
+                None => reference = Some(mus),
+                Some(r) => assert_eq!(&mus, r, "the instruction sets gave different estimates"),
+            }
+        }
+    }
+    set_vector_extensions(true);
+    let (f, b) = (median(fast), median(base));
+    let estimates = reference.map_or(0, |r| r.len());
+    eprintln!(
+        "  push_block on {} {f:.1} ns/sample, on {} {b:.1} ns/sample ({:.2}x), {estimates} \
+         estimates",
+        active.name(),
+        Isa::Baseline.name(),
+        b / f
+    );
+    serde_json::json!({
+        "active_isa": active.name(),
+        "active_ns_per_sample": f,
+        "baseline_ns_per_sample": b,
+        "ratio_baseline_over_active": b / f,
+        "estimates": estimates,
+        "rounds": rounds,
+    })
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -139,6 +187,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }),
             );
         }
+        modes.insert(
+            "isa".to_owned(),
+            compare_isa(&estimator, &samples, args.rounds),
+        );
         speeds.insert(format!("{kmh:.0}kmh"), serde_json::Value::Object(modes));
     }
     let doc = serde_json::json!({

@@ -163,6 +163,14 @@ def main() -> int:
                          f"{fmt_ns(cm['push_block_ns_per_sample'])} vs {fmt_ns(cm['push_ns_per_sample'])} per sample "
                          f"(block path {cm['ratio_push_over_block']:.2f}× as fast; {cm['estimates']} estimates, equal bit for bit)",
                          "`target/release/examples/chain-compare`"))
+        # The chain's vector kernels on the instruction set they pick against the baseline.
+        ia = ab.get("isa")
+        rows.append((f"Whole chain, `push_block` with the vector kernels on the CPU's instruction set vs held to the build's baseline (`tire_dsp::isa`), alternating in one process ({ia['rounds'] if ia else '?'} rounds each, medians), samples in memory, {kmh[:2]} km/h",
+                     "—",
+                     "missing" if ia is None else
+                     f"{ia['active_isa']} {fmt_ns(ia['active_ns_per_sample'])} vs baseline {fmt_ns(ia['baseline_ns_per_sample'])} per sample "
+                     f"({ia['ratio_baseline_over_active']:.2f}× as fast; {ia['estimates']} estimates, equal bit for bit)",
+                     "`target/release/examples/chain-compare`"))
         # The slowest single push of a revolution: the work done at once when a pass completes.
         r = per(f"chain/pass_work/{kmh}")
         rows.append((f"Feature chain, slowest push of a revolution (the work when a pass completes), {kmh[:2]} km/h",
@@ -387,7 +395,10 @@ def main() -> int:
         "  over a slice and streaming form (ring of the last W counts); the Python `savgol` runs it on integer",
         "  arrays. The direct forms (`SavGol<f32|f64>`) are a W-tap dot product; the chain smooths with the f32 one,",
         "  a block of samples at a time (`tire_dsp::real::dot_sliding`: eight neighbouring outputs side by side in",
-        "  vector lanes, each bit for bit the dot product's result).",
+        "  vector lanes, each bit for bit the dot product's result). It, the per-sample part of the chain's",
+        "  `push_block` and the edge templates' slope grid run with AVX2 where the CPU has it (`tire_dsp::isa`,",
+        "  detected at run time; the same results bit for bit, `tests/isa_paths.rs`); the *instruction set* rows",
+        "  compare the two paths in one process.",
         "  The O(1) claim is the flat cost",
         "  from W = 11 to 201.",
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",

@@ -348,7 +348,19 @@ impl FeatureChain {
     /// because the smoothing of [`BLOCK_SAMPLES`] neighbouring samples runs side by side
     /// ([`dot_sliding`]) instead of one dot product waiting on the next. No allocation: the
     /// staging buffers live on the stack.
+    ///
+    /// The per-sample part (ingest, history, the detector between passes) runs with AVX2
+    /// where the CPU has it ([`isa`](crate::isa)): the same results bit for bit.
     pub fn push_block(&mut self, samples: &[Sample], mut on_pass: impl FnMut(usize, Pass)) {
+        crate::isa::with_active_isa(
+            #[inline(always)]
+            || self.push_block_body(samples, &mut on_pass),
+        );
+    }
+
+    /// The body of [`push_block`](Self::push_block), inlined into each instruction set's copy.
+    #[inline(always)]
+    fn push_block_body(&mut self, samples: &[Sample], on_pass: &mut impl FnMut(usize, Pass)) {
         let w = self.coeffs.window();
         let mut stage = [0.0f32; DEFAULT_MAX_WINDOW - 1 + BLOCK_SAMPLES];
         let mut smooth = [0.0f32; BLOCK_SAMPLES];

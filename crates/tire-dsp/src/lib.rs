@@ -1,12 +1,14 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
-#![forbid(unsafe_code)]
+// Unsafe code only in `isa`: calls of AVX2 copies of two kernels, guarded by CPU detection.
+#![deny(unsafe_code)]
 
 pub mod chain;
 pub mod edges;
 pub mod error;
 pub mod features;
 pub mod history;
+pub mod isa;
 pub mod moments;
 pub mod period;
 pub mod real;

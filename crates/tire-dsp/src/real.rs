@@ -101,8 +101,17 @@ pub const SLIDING_LANES: usize = 8;
 /// coefficient: output `i + o` sits in vector lane `o` and does exactly the scalar operations
 /// [`dot`] does for it, in the same order (the same eight partial sums, the same tail, the
 /// same final tree), so nothing is reassociated and the chains of the outputs overlap.
+///
+/// Runs with AVX2 where the CPU has it ([`isa`](crate::isa)): wider lanes, the same results
+/// bit for bit.
 #[inline]
 pub fn dot_sliding<T: Real>(h: &[T], x: &[T], y: &mut [T]) -> usize {
+    crate::isa::dot_sliding(h, x, y)
+}
+
+/// The body of [`dot_sliding`], inlined into each instruction set's copy.
+#[inline(always)]
+pub(crate) fn dot_sliding_body<T: Real>(h: &[T], x: &[T], y: &mut [T]) -> usize {
     let w = h.len();
     if x.len() < w {
         return 0;

@@ -253,7 +253,25 @@ impl OddSlope {
     /// nothing is reassociated: the per-pass template work is this loop. A range that does
     /// not divide into blocks ends with a block shifted back onto centres already done (they
     /// come out the same). `m ≤ lo ≤ hi < TEMPLATE_POINTS − m`.
+    ///
+    /// Runs with AVX2 where the CPU has it ([`isa`](crate::isa)): wider lanes, the same
+    /// results bit for bit.
     pub(super) fn on_grid<const SUMS: usize, const LANES: usize>(
+        &self,
+        v: &[f32; TEMPLATE_POINTS],
+        lo: usize,
+        hi: usize,
+        out: &mut [f64; TEMPLATE_POINTS],
+    ) {
+        crate::isa::with_active_isa(
+            #[inline(always)]
+            || self.on_grid_body::<SUMS, LANES>(v, lo, hi, out),
+        );
+    }
+
+    /// The body of [`on_grid`](Self::on_grid), inlined into each instruction set's copy.
+    #[inline(always)]
+    fn on_grid_body<const SUMS: usize, const LANES: usize>(
         &self,
         v: &[f32; TEMPLATE_POINTS],
         lo: usize,

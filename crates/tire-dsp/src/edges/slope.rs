@@ -229,20 +229,20 @@ impl OddSlope {
     /// Sub-sample extremum of this slope over `[lo, hi]`, refined by the least-squares
     /// parabola of [`steepest_of`] over the top [`LSQ_TOP`] of the slope pulse: on a noisy mean
     /// with a flat-topped slope (broad edges) three points mostly fit the noise.
+    /// `slopes` receives the slope at every centre of the range (its other entries are left
+    /// as they were).
     pub(super) fn steepest_lsq(
         &self,
         x: &[f32; TEMPLATE_POINTS],
         lo: u64,
         hi: u64,
         sign: f64,
+        slopes: &mut [f64; TEMPLATE_POINTS],
     ) -> f64 {
-        let mut slopes = [0.0f64; TEMPLATE_POINTS];
-        self.on_grid::<4, 4>(x, lo as usize, hi as usize, &mut slopes);
-        let mut v = [0.0f32; TEMPLATE_POINTS];
-        for c in lo as usize..=hi as usize {
-            v[c] = (sign * slopes[c]) as f32;
-        }
-        steepest_of(&|c| v[c as usize], lo, hi, self.m, LSQ_TOP).0
+        self.on_grid::<4, 4>(x, lo as usize, hi as usize, slopes);
+        // `steepest_of` reads only centres in [lo, hi].
+        let v = |c: u64| (sign * slopes[c as usize]) as f32;
+        steepest_of(&v, lo, hi, self.m, LSQ_TOP).0
     }
 
     /// The slope at every grid point `c` in `[lo, hi]` into `out[c]`, each summed over `k` in

@@ -36,6 +36,15 @@ pub(super) enum Locate {
     QuinticLsq { lo: u64, hi: u64 },
 }
 
+/// Which of a template's shapes a locate measures.
+#[derive(Debug, Clone, Copy)]
+enum Shape {
+    /// The running mean.
+    Mean,
+    /// The pass being refined, alone.
+    Single,
+}
+
 /// Longest span, samples, whose despiked values [`EdgeTemplate::accumulate_pass`] computes
 /// once into a scratch array (8 KB on the stack): the template span of a 2 500-sample patch, fresh snow
 /// at about 5 km/h.
@@ -91,6 +100,9 @@ pub(super) struct EdgeTemplate {
     fine_linear: OddSlope,
     probe: OddSlope,
     quintic: CachedSlope,
+    /// Scratch of the grid slopes (each use writes the centres it reads; nothing is carried
+    /// from one use to the next): kept here so that no refinement zeroes 2 KB on the stack.
+    grid_slopes: [f64; TEMPLATE_POINTS],
 }
 
 impl EdgeTemplate {
@@ -109,6 +121,7 @@ impl EdgeTemplate {
             fine_linear: OddSlope::linear(FINE_HALF),
             probe: OddSlope::cubic(PROBE_HALF),
             quintic: CachedSlope::new(5),
+            grid_slopes: [0.0; TEMPLATE_POINTS],
         }
     }
 
@@ -167,9 +180,9 @@ impl EdgeTemplate {
         strain_anchor: bool,
     ) -> Option<f64> {
         let step = GRID_STEP * pass.patch;
-        let mut c = (self.steepest(locate, &self.values, sign) - CENTRE as f64) * step;
+        let mut c = (self.steepest(locate, Shape::Mean, sign) - CENTRE as f64) * step;
         if strain_anchor {
-            let single = (self.steepest(locate, &self.single, sign) - CENTRE as f64) * step;
+            let single = (self.steepest(locate, Shape::Single, sign) - CENTRE as f64) * step;
             c = self.shrink_offset(c, single, pass.rev_samples);
         }
         // Never move an edge by more than the wide window itself.
@@ -240,8 +253,25 @@ impl EdgeTemplate {
     }
 
     /// [`accumulate_pass`](Self::accumulate_pass) on the despiked raw signal `despiked(i)`,
-    /// held for every `i` from `lo` to `hi + 1`.
+    /// held for every `i` from `lo` to `hi + 1`. Its grid loops run with AVX2 where the CPU
+    /// has it ([`isa`](crate::isa)): the same results bit for bit.
     fn accumulate<D: Fn(u64) -> f32>(
+        &mut self,
+        despiked: &D,
+        anchor: f64,
+        step: f64,
+        span: (f64, f64),
+        scale: f32,
+    ) {
+        crate::isa::with_active_isa(
+            #[inline(always)]
+            || self.accumulate_body(despiked, anchor, step, span, scale),
+        );
+    }
+
+    /// The body of [`accumulate`](Self::accumulate), inlined into each instruction set's copy.
+    #[inline(always)]
+    fn accumulate_body<D: Fn(u64) -> f32>(
         &mut self,
         despiked: &D,
         anchor: f64,
@@ -350,16 +380,19 @@ impl EdgeTemplate {
         }
     }
 
-    /// Sub-sample grid position of the steepest fall (`sign` −1) or rise (+1) of `v`.
-    fn steepest(&self, locate: Locate, v: &[f32; TEMPLATE_POINTS], sign: f32) -> f64 {
+    /// Sub-sample grid position of the steepest fall (`sign` −1) or rise (+1) of `shape`.
+    fn steepest(&mut self, locate: Locate, shape: Shape, sign: f32) -> f64 {
+        let v = match shape {
+            Shape::Mean => &self.values,
+            Shape::Single => &self.single,
+        };
         let x = |i: u64| v[i as usize];
         let quintic = self.quintic.current();
+        let slopes = &mut self.grid_slopes;
         match locate {
             Locate::Linear { lo, hi } => steepest(&x, lo, hi, &self.fine_linear, sign).0,
-            Locate::Quintic { lo, hi } => {
-                quintic.steepest_grid(v, lo, hi, sign as f64, &mut [0.0; TEMPLATE_POINTS])
-            }
-            Locate::QuinticLsq { lo, hi } => quintic.steepest_lsq(v, lo, hi, sign as f64),
+            Locate::Quintic { lo, hi } => quintic.steepest_grid(v, lo, hi, sign as f64, slopes),
+            Locate::QuinticLsq { lo, hi } => quintic.steepest_lsq(v, lo, hi, sign as f64, slopes),
         }
     }
 
@@ -370,9 +403,9 @@ impl EdgeTemplate {
         let m0 = PROBE_HALF;
         let r0 = reach.min(CENTRE - m0 - 2);
         let (lo0, hi0) = (CENTRE - r0, CENTRE + r0);
-        let mut slopes = [0.0f64; TEMPLATE_POINTS];
+        let slopes = &mut self.grid_slopes;
         let sign = sign as f64;
-        let u0 = libm::round(self.probe.steepest_grid(vals, lo0, hi0, sign, &mut slopes)) as u64;
+        let u0 = libm::round(self.probe.steepest_grid(vals, lo0, hi0, sign, slopes)) as u64;
         // The probe's slopes over [lo0, hi0], as `probe.at` gives them.
         let at = |c: u64| sign * slopes[c as usize];
         let peak = at(u0);

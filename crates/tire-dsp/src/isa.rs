@@ -140,21 +140,7 @@ fn run_avx2<R>(body: impl FnOnce() -> R) -> R {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A deterministic, sign-mixed, wide-range sequence.
-    fn signal(n: usize, seed: u32) -> [f32; 700] {
-        let mut out = [0.0f32; 700];
-        let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
-        for v in out.iter_mut().take(n) {
-            s ^= s << 13;
-            s ^= s >> 17;
-            s ^= s << 5;
-            let unit = (s >> 8) as f32 / (1u32 << 24) as f32 - 0.5;
-            let scale = [1e-3f32, 1.0, 37.0, 2.5e3][(s & 3) as usize];
-            *v = unit * scale;
-        }
-        out
-    }
+    use crate::real::sliding_tests::signal;
 
     #[test]
     fn both_paths_of_the_sliding_dot_product_are_bit_identical() {
@@ -163,9 +149,9 @@ mod tests {
         }
         for w in [1usize, 5, 8, 11, 51, 64, 201] {
             let h = signal(w, 7 + w as u32);
-            let x = signal(700, 3);
-            for len in [w, w + 7, w + 8, 300, 700] {
-                let (mut a, mut b) = ([0.0f32; 700], [0.0f32; 700]);
+            let x = signal(600, 3);
+            for len in [w, w + 7, w + 8, 300, 600] {
+                let (mut a, mut b) = ([0.0f32; 600], [0.0f32; 600]);
                 let na = crate::real::dot_sliding_body(&h[..w], &x[..len], &mut a);
                 // SAFETY: guarded by the detection above.
                 let nb = unsafe { dot_sliding_avx2(&h[..w], &x[..len], &mut b) };
@@ -174,9 +160,9 @@ mod tests {
                     assert_eq!(a[i].to_bits(), b[i].to_bits(), "w {w}, len {len}, i {i}");
                 }
                 // The same in f64.
-                let h64: [f64; 201] = core::array::from_fn(|i| f64::from(h[i % 700]));
-                let x64: [f64; 700] = core::array::from_fn(|i| f64::from(x[i]) * 1.000_1);
-                let (mut a, mut b) = ([0.0f64; 700], [0.0f64; 700]);
+                let h64: [f64; 201] = core::array::from_fn(|i| f64::from(h[i]));
+                let x64: [f64; 600] = core::array::from_fn(|i| f64::from(x[i]) * 1.000_1);
+                let (mut a, mut b) = ([0.0f64; 600], [0.0f64; 600]);
                 let na = crate::real::dot_sliding_body(&h64[..w], &x64[..len], &mut a);
                 // SAFETY: guarded by the detection above.
                 let nb = unsafe { dot_sliding_avx2(&h64[..w], &x64[..len], &mut b) };

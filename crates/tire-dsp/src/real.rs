@@ -164,11 +164,11 @@ pub(crate) fn dot_sliding_body<T: Real>(h: &[T], x: &[T], y: &mut [T]) -> usize 
 }
 
 #[cfg(test)]
-mod sliding_tests {
+pub(crate) mod sliding_tests {
     use super::*;
 
     /// A deterministic, sign-mixed, wide-range sequence (no RNG dependency in no_std tests).
-    fn signal(n: usize, seed: u32) -> [f32; 600] {
+    pub(crate) fn signal(n: usize, seed: u32) -> [f32; 600] {
         let mut out = [0.0f32; 600];
         let mut s = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
         for v in out.iter_mut().take(n) {

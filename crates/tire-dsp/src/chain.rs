@@ -373,8 +373,8 @@ impl FeatureChain {
             for (k, s) in chunk.iter().enumerate() {
                 let (_, raw) = self.ingest(*s);
                 stage[keep + k] = raw;
-                self.smoother.append(raw);
             }
+            self.smoother.extend(&stage[keep..keep + chunk.len()]);
             let outputs = dot_sliding(
                 self.coeffs.smoothing(),
                 &stage[..keep + chunk.len()],

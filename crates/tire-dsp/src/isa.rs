@@ -1,15 +1,19 @@
-//! The instruction set the chain's two vector kernels run with: AVX2 where the CPU has it
+//! The instruction set the chain's vector kernels run with: AVX2 where the CPU has it
 //! (detected at run time, once), else the build's baseline (SSE2 on x86-64, NEON on aarch64).
 //!
-//! The kernels are [`real::dot_sliding`](crate::real::dot_sliding) (the chain's block
-//! smoothing, eight outputs side by side in vector lanes) and the slope of the edge
-//! templates at every grid point (`OddSlope::on_grid`, the per-pass refinement's inner loop).
-//! Both put independent outputs in independent lanes and do, per output, the scalar
-//! operations in the scalar order; AVX2 only makes the lanes wider (eight `f32` or four `f64`
-//! per register instead of four or two) and the instructions three-operand. Rust never fuses a
-//! multiply and an add by itself, and AVX2 alone enables no FMA, so the results are
-//! bit-identical on either path: tests compare them bit for bit, here and on whole simulated
-//! runs (`tests/isa_paths.rs`), and the golden passes (`tests/edges_vs_sim.rs`) hold on both.
+//! The kernels are the bodies of [`real::dot_sliding`](crate::real::dot_sliding) (the
+//! chain's block smoothing, eight outputs side by side in vector lanes), of
+//! [`FeatureChain::push_block`](crate::FeatureChain::push_block) (its per-sample part:
+//! ingest, history, the edge detector between passes), of the edge templates' slope at every
+//! grid point (`OddSlope::on_grid`, the per-pass refinement's inner loop) and of their mean
+//! update (`EdgeTemplate::accumulate`). Each copy inlines what its body inlines; what the
+//! body calls out of line runs on the baseline. The vector loops put independent outputs in
+//! independent lanes and do, per output, the scalar operations in the scalar order; AVX2 only
+//! makes the lanes wider (eight `f32` or four `f64` per register instead of four or two) and
+//! the instructions three-operand. Rust never fuses a multiply and an add by itself, and AVX2
+//! alone enables no FMA, so the results are bit-identical on either path: tests compare them
+//! bit for bit, here and on whole simulated runs (`tests/isa_paths.rs`), and the golden
+//! passes (`tests/edges_vs_sim.rs`, recorded on the baseline) hold on AVX2.
 //!
 //! A build for a CPU that has AVX2 anyway (`-C target-cpu=native`) compiles every path with
 //! it; detection then changes nothing. Detection uses the `cpufeatures` crate (CPUID and the

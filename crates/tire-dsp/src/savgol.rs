@@ -335,6 +335,29 @@ impl<T: Real, const N: usize> SavGol<T, N> {
         }
     }
 
+    /// Appends `xs` in order without computing outputs: the state [`append`](Self::append)
+    /// one sample at a time leaves, bit for bit, written as at most four slice copies (only
+    /// the last `W` samples can still be in the window).
+    #[inline]
+    pub fn extend(&mut self, xs: &[T]) {
+        let w = self.window;
+        if w == 0 {
+            return;
+        }
+        let skip = xs.len().saturating_sub(w);
+        let tail = &xs[skip..];
+        let pos = (self.pos + skip) % w;
+        let first = (w - pos).min(tail.len());
+        let (head, wrapped) = tail.split_at(first);
+        let flat = self.buf.as_flattened_mut();
+        flat[pos..pos + first].copy_from_slice(head);
+        flat[pos + w..pos + w + first].copy_from_slice(head);
+        flat[..wrapped.len()].copy_from_slice(wrapped);
+        flat[w..w + wrapped.len()].copy_from_slice(wrapped);
+        self.pos = (pos + tail.len()) % w;
+        self.filled = (self.filled + xs.len()).min(w);
+    }
+
     /// The current window, oldest sample first (shorter than `W` until full).
     #[inline]
     pub fn window(&self) -> &[T] {

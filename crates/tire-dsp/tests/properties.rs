@@ -154,6 +154,31 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// `SavGol::extend` (the chain's block path) leaves the state one `append` per sample
+    /// leaves: the whole ring, its position and fill, then the same outputs.
+    #[test]
+    fn extending_by_a_slice_is_appending_each_sample(
+        half in 0usize..40,
+        runs in prop::collection::vec(prop::collection::vec(-1e4f32..1e4, 0..200), 1..8),
+    ) {
+        let c = SavGolCoeffs::<f32>::new(2 * half + 1, 2.min(2 * half)).unwrap();
+        let (mut one, mut block) = (SavGol::new(&c), SavGol::new(&c));
+        for run in &runs {
+            for &x in run {
+                one.append(x);
+            }
+            block.extend(run);
+            prop_assert_eq!(format!("{one:?}"), format!("{block:?}"));
+        }
+        for x in [1.0f32, -2.0, 3.5] {
+            prop_assert_eq!(one.push(&c, x).map(f32::to_bits), block.push(&c, x).map(f32::to_bits));
+        }
+    }
+}
+
 #[test]
 fn integer_weights_of_the_spec_filter_are_the_textbook_fractions() {
     // SG(51, 2): h_k = (1949 − 5k²)/44149 (centre 1949/44149, ends −24/901); slope k/11050.

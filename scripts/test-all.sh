@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Runs every check this project has, on a fresh machine: formatting, clippy, all Rust tests,
-# then the Python package built and installed into a venv and its pytest suite (which uses
-# scipy, numpy, the PyPI mcap reader and the iceoryx2 Python client as oracles).
+# Runs every check this project has, on a fresh machine: formatting, clippy, doc links, all
+# Rust tests, then the Python package built and installed into a venv and its pytest suite
+# (which uses scipy, numpy, the PyPI mcap reader and the iceoryx2 Python client as oracles).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -39,6 +39,9 @@ cargo fmt --all -- --check
 step "cargo clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets -- -D warnings
 cargo clippy -p tire-daemon --all-targets --features ble -- -D warnings
+
+step "cargo doc (broken intra-doc links are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 
 step "no_std builds (tire-dsp, tire-nn, tire-io without their std features)"
 cargo check -p tire-dsp -p tire-nn -p tire-io --no-default-features

@@ -1,6 +1,6 @@
 //! `tire sim`: the sensor emulator. It composes the simulator (tire-sim, which knows nothing
 //! of frames) with the frame encoder (tire-io): each wheel's simulated samples become
-//! [`RawSample`]s, are framed like a node would frame them, and go to an MCAP file
+//! [`RawSample`](tire_io::RawSample)s, are framed like a node would frame them, and go to an MCAP file
 //! (`--out`), a new pseudo-terminal (`--pty`) or an existing serial device (`--tty`).
 //!
 //! All data are simulated. Four wheels share one road: the rear wheels run one wheelbase

@@ -1,7 +1,7 @@
 //! The nodes' GATT profile (normative in `docs/protocol.md`, section 9) and what the BLE
 //! source hands the processing loop. Compiled in every build, so the profile's constants and
-//! identity layout are tested without BlueZ; the BLE source itself is [`crate::ble`]
-//! (cargo feature `ble`).
+//! identity layout are tested without BlueZ; the BLE source itself is the `ble`
+//! module (cargo feature `ble`).
 
 use std::time::Instant;
 

@@ -14,7 +14,7 @@ use crate::track::{StreamTracker, TrackerStats};
 pub struct DecoderConfig {
     /// A frame whose first sample lies further back than this, relative to the next expected
     /// sample, is taken as a node restart (counters reset without
-    /// [`FrameFlags::STREAM_START`]), not as a late frame. Default 80 000 samples (10 s at
+    /// [`FrameFlags::STREAM_START`](crate::FrameFlags::STREAM_START)), not as a late frame. Default 80 000 samples (10 s at
     /// 8 kHz).
     pub restart_after_samples: u32,
 }
@@ -40,10 +40,10 @@ pub enum Continuity {
         /// Samples between the end of the previous frame and the start of this one.
         missing_samples: u32,
         /// Frames lost according to the sequence counter (0 when the node itself dropped
-        /// samples, see [`FrameFlags::SOURCE_OVERRUN`]).
+        /// samples, see [`FrameFlags::SOURCE_OVERRUN`](crate::FrameFlags::SOURCE_OVERRUN)).
         missing_frames: u16,
     },
-    /// The node restarted (flag [`FrameFlags::STREAM_START`] on a frame that cannot be a late
+    /// The node restarted (flag [`FrameFlags::STREAM_START`](crate::FrameFlags::STREAM_START) on a frame that cannot be a late
     /// one — more than [`REPLAY_WINDOW_FRAMES`] behind or ahead of the stream — or counters
     /// that jumped back by more than [`DecoderConfig::restart_after_samples`]); time starts
     /// afresh, the consumer resets its chain.

@@ -273,11 +273,11 @@ impl EdgeDetector {
     /// A pass comes out once one patch length past its exit is held (its window's end), so
     /// inside a pass this is a lower bound: while the patch lasts, twice the patch it has
     /// already become (at least the shortest it is accepted as) from its entry; after the exit,
-    /// the window's end, less [`EMISSION_SLACK`] for the edge timing and bias correction
-    /// moving the edges. Between passes it is a prediction: the next entry one revolution
-    /// period after the last, as early as accelerating at `max_accel_mps2` makes it, then a
-    /// pass of twice [`PREDICTED_PATCH_SHARE`] of the recent patches. `None` when there is no
-    /// prediction (start, reset, or a gap: no entry since).
+    /// the window's end, less a slack (`EMISSION_SLACK`, 24 samples) for the edge timing and
+    /// bias correction moving the edges. Between passes it is a prediction: the next entry one
+    /// revolution period after the last, as early as accelerating at `max_accel_mps2` makes
+    /// it, then a pass of twice `PREDICTED_PATCH_SHARE` (one half) of the recent patches.
+    /// `None` when there is no prediction (start, reset, or a gap: no entry since).
     pub fn samples_to_pass(&self, next: u64, max_accel_mps2: f32) -> Option<u64> {
         // Entry at `entry`, a patch of at least `patch` samples: out at its exit plus one
         // patch length at the earliest.

@@ -70,19 +70,9 @@ pub fn active() -> Isa {
 
 #[cold]
 fn decide() -> Isa {
-    let isa = if cpu_has_avx2() {
-        Isa::Avx2
-    } else {
-        Isa::Baseline
-    };
-    STATE.store(
-        match isa {
-            Isa::Avx2 => AVX2,
-            Isa::Baseline => BASELINE,
-        },
-        Relaxed,
-    );
-    isa
+    let avx2 = cpu_has_avx2();
+    STATE.store(if avx2 { AVX2 } else { BASELINE }, Relaxed);
+    if avx2 { Isa::Avx2 } else { Isa::Baseline }
 }
 
 fn cpu_has_avx2() -> bool {
@@ -104,7 +94,10 @@ pub fn set_vector_extensions(enabled: bool) -> Isa {
     active()
 }
 
-/// [`real::dot_sliding`](crate::real::dot_sliding) on the active instruction set.
+/// [`real::dot_sliding`](crate::real::dot_sliding) on the active instruction set. Its own
+/// `#[target_feature]` copy rather than [`with_active_isa`]: through the closure, this
+/// generic body came out without AVX2 (callgrind: 13.6 → 29.9 M instructions for the
+/// smoothing of 20 s at 50 km/h).
 #[inline]
 pub(crate) fn dot_sliding<T: Real>(h: &[T], x: &[T], y: &mut [T]) -> usize {
     #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]

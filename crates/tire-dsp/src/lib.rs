@@ -1,6 +1,6 @@
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
-// Unsafe code only in `isa`: calls of AVX2 copies of two kernels, guarded by CPU detection.
+// Unsafe code only in `isa`: calls of the kernels' AVX2 copies, guarded by CPU detection.
 #![deny(unsafe_code)]
 
 pub mod chain;

@@ -153,8 +153,11 @@ fn savgol_coeffs<'py>(
 ///
 /// ``out``: a C-contiguous, writable float64 array of exactly the output's length to write
 /// into and return instead of a new array, as numpy's ``out=``. Filtering many arrays of one
-/// length into one buffer skips what fresh memory costs on first touch (the kernel's page
-/// faults, which at W = 51 take about as long as the filter itself).
+/// length into one buffer skips what fresh memory costs on first touch: the kernel maps its
+/// pages when they are first written, which at W = 51 can take longer than the filter. (On
+/// Linux a new output of 256 KiB or more that is not yet resident is mapped in one call,
+/// ``MADV_POPULATE_WRITE``, before the filter writes it: cheaper than a fault per page, not
+/// free.)
 ///
 /// Raises:
 ///     ConfigError: invalid window/order.
@@ -276,6 +279,7 @@ fn savgol_float<'py>(
     let fir = SymmetricFir::savgol(c.smoothing(), c.order());
     let y = py.detach(|| {
         let mut y = Vec::new();
+        crate::fresh::populate_spare(&mut y, fir.outputs(x.len()));
         fir.apply(kernel, &x, &mut y);
         y
     });
@@ -339,7 +343,10 @@ fn wide_counts(x: &Bound<'_, PyAny>) -> Option<Vec<i16>> {
 fn savgol_counts(x: &[i16], window: usize, order: usize) -> Option<Vec<f64>> {
     fn run<const P: usize>(x: &[i16], window: usize) -> Option<Vec<f64>> {
         let c = SlidingSavGolCoeffs::<P>::new(window).ok()?;
-        let mut y = vec![0.0; (x.len() + 1).saturating_sub(window)];
+        let n = (x.len() + 1).saturating_sub(window);
+        let mut y = Vec::new();
+        crate::fresh::populate_spare(&mut y, n);
+        y.resize(n, 0.0);
         c.value_valid(x, 1.0, &mut y);
         Some(y)
     }

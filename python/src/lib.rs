@@ -8,6 +8,7 @@ mod calibration;
 mod dsp;
 mod errors;
 mod fir;
+mod fresh;
 mod nn;
 mod recording;
 mod sim;

@@ -146,6 +146,24 @@ def test_out_gives_the_fresh_result_bit_for_bit_and_returns_out(window, order):
     np.testing.assert_array_equal(tf.savgol(counts, window, order, out=out), tf.savgol(counts, window, order))
 
 
+def test_large_fresh_outputs_equal_scipy_and_out_on_both_paths():
+    # Outputs of 256 KiB and more are faulted in before the filter writes them (Linux,
+    # `fresh.rs`): new mappings and reused heap blocks alike must give the same values.
+    x = random_walk(300_000, seed=11)
+    m = 25
+    ref = savgol_filter(x, 51, 2)[m:len(x) - m]
+    counts = np.clip(x * 20, -32768, 32767).astype(np.int16)
+    ref_counts = savgol_filter(counts.astype(np.float64), 51, 2)[m:len(x) - m]
+    out = np.full(len(x) - 50, np.nan)
+    for _ in range(3):
+        fresh = tf.savgol(x, 51, 2)
+        np.testing.assert_allclose(fresh, ref, rtol=1e-9, atol=0)
+        np.testing.assert_array_equal(tf.savgol(x, 51, 2, out=out), fresh)
+        exact = tf.savgol(counts, 51, 2)
+        np.testing.assert_allclose(exact, ref_counts, rtol=0, atol=1e-6)
+        del fresh, exact
+
+
 def test_a_bad_out_is_refused_and_left_unwritten():
     x = random_walk(400)
     n = len(x) - 51 + 1

@@ -146,8 +146,9 @@ fn savgol_coeffs<'py>(
 /// window, the exact rational result rounded once to float64 (counts units). Any other input
 /// is converted to float64 and filtered in floating point: for orders up to 3 and windows of
 /// 25 or more by the window's sums slid one sample at a time (a cost independent of the
-/// window, within about 1e-11 of the signal's scale of the direct dot product), otherwise by the
-/// direct form folded at the window centre; with the fastest kernel this CPU has (AVX-512,
+/// window, within about 1e-11 of the signal's scale of the direct dot product), for orders 4
+/// and 5 and windows of 31 or more likewise with five sums in shorter blocks (a cost that
+/// grows slowly with the window), otherwise by the direct form folded at the window centre; with the fastest kernel this CPU has (AVX-512,
 /// AVX2 + FMA, NEON or scalar; all give the same bits). It runs on the calling thread with the GIL released, so several arrays can be
 /// filtered from several Python threads at once.
 ///

@@ -15,6 +15,13 @@
 //!   (measured within 1e-11 of the inputs' scale from scipy, tested at 1e-9). A span with a
 //!   non-finite or huge sample takes the FIR instead, so NaN and ∞ reach exactly the outputs
 //!   whose window holds them, as in scipy.
+//! - **Quartic sliding moments** (orders 4 and 5, weights `a₀ + a₂k² + a₄k⁴`; windows of
+//!   [`QUARTIC_MIN_WINDOW`] and more): the same with five sums `Σkᵖx`, p = 0..4, in shorter
+//!   blocks of [`QUARTIC_BLOCK`] (a first sum's rounding reaches `Σk⁴x` as the fourth power
+//!   of the steps), so a block's direct start costs about `W/25` operations per output: 2.0
+//!   ns/sample at W = 51 and 3.4 at 255 against the FIR's 3.4 and 16.7 (measured on this
+//!   machine, 480 000 samples, `out=`). Within 5e-13 of the exact rational weights'
+//!   result; scipy's own least-squares weights drift from those by up to 1.4e-8 at W = 255.
 //!
 //! Every kernel runs the same body with the same operations in the same order per output,
 //! so all kernels are bit-identical: the vector kernels only put independent outputs (or
@@ -85,8 +92,19 @@ impl Kernel {
 pub struct SymmetricFir {
     centre: f64,
     pairs: Vec<f64>,
-    /// `(a₀, a₂)` when the weights are `a₀ + a₂k²`: the sliding-moment form applies.
-    quadratic: Option<(f64, f64)>,
+    /// The weights as an even polynomial in the tap offset k, when the sliding-moment form
+    /// applies.
+    even: Option<EvenWeights>,
+}
+
+/// Savitzky–Golay smoothing weights as an even polynomial in the tap offset k from the
+/// window's centre (the odd terms of the fit do not reach the centre value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum EvenWeights {
+    /// Orders 0–3: `a₀ + a₂k²`.
+    Quadratic { a0: f64, a2: f64 },
+    /// Orders 4 and 5: `a₀ + a₂k² + a₄k⁴`.
+    Quartic { a0: f64, a2: f64, a4: f64 },
 }
 
 /// Outputs per block of the sliding-moment form; [`MOMENT_LANES`] blocks run side by side.
@@ -101,6 +119,14 @@ const MOMENT_LIMIT: f64 = 1e150;
 /// 60 pairs): the moments cost 1.3–1.4 ns/sample at any window, the FIR 1.1 at W = 15,
 /// 1.45 at 21, 1.7 at 25 and 2.1 at 31, so the crossover lies near 21.
 pub const MOMENT_MIN_WINDOW: usize = 25;
+/// Outputs per block of the quartic sliding-moment form. Its slides carry a rounding error
+/// of a block's first sums into `M₄` as the fourth power of the steps taken (a Pascal-matrix
+/// recurrence), so its blocks are shorter: measured on a random walk, 512 outputs left
+/// 2e-8 of the output's scale at W = 31, a fourth power of 4 more than this length.
+pub const QUARTIC_BLOCK: usize = 128;
+/// Shortest window given to the quartic sliding-moment form (orders 4 and 5: five sums
+/// slide instead of three).
+pub const QUARTIC_MIN_WINDOW: usize = 31;
 
 impl SymmetricFir {
     /// From odd-length weights in dot order. Savitzky–Golay smoothing weights are symmetric
@@ -112,22 +138,33 @@ impl SymmetricFir {
         Self {
             centre: h[c],
             pairs: (0..c).map(|k| 0.5 * (h[k] + h[w - 1 - k])).collect(),
-            quadratic: None,
+            even: None,
         }
     }
 
     /// The Savitzky–Golay smoothing filter of `window` (odd) and `order`, from its weights
     /// `h` in dot order. Orders up to 3 also get the exact quadratic form of their weights
     /// (Savitzky & Golay's closed form, m = W/2): `a₀ = 3(3m² + 3m − 1)/D`, `a₂ = −15/D`,
-    /// D = (2m + 3)(2m + 1)(2m − 1), and `1/W` for orders 0 and 1.
+    /// D = (2m + 3)(2m + 1)(2m − 1), and `1/W` for orders 0 and 1. Orders 4 and 5 get the
+    /// quartic form ([`quartic_weights`]).
     pub fn savgol(h: &[f64], order: usize) -> Self {
         let mut fir = Self::from_symmetric(h);
         let m = (h.len() / 2) as f64;
-        fir.quadratic = match order {
-            0 | 1 => Some((1.0 / h.len() as f64, 0.0)),
+        fir.even = match order {
+            0 | 1 => Some(EvenWeights::Quadratic {
+                a0: 1.0 / h.len() as f64,
+                a2: 0.0,
+            }),
             2 | 3 if h.len() >= 3 => {
                 let d = (2.0 * m + 3.0) * (2.0 * m + 1.0) * (2.0 * m - 1.0);
-                Some((3.0 * (3.0 * m * m + 3.0 * m - 1.0) / d, -15.0 / d))
+                Some(EvenWeights::Quadratic {
+                    a0: 3.0 * (3.0 * m * m + 3.0 * m - 1.0) / d,
+                    a2: -15.0 / d,
+                })
+            }
+            4 | 5 if h.len() >= 5 => {
+                let [a0, a2, a4] = quartic_weights(h.len() / 2);
+                Some(EvenWeights::Quartic { a0, a2, a4 })
             }
             _ => None,
         };
@@ -223,24 +260,70 @@ fn blocked_avx512<S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut S) {
 #[inline(always)]
 fn run<const B: usize, S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut S) {
     let w = fir.window();
-    let Some((a0, a2)) = fir.quadratic.filter(|_| w >= MOMENT_MIN_WINDOW) else {
-        return blocked::<B, S>(fir, x, 0, n, y);
-    };
-    let span = MOMENT_LANES * MOMENT_BLOCK;
-    let mut lanes = vec![[0.0f64; MOMENT_LANES]; MOMENT_BLOCK + w];
+    match fir.even {
+        Some(EvenWeights::Quadratic { a0, a2 }) if w >= MOMENT_MIN_WINDOW => {
+            slide_spans::<MOMENT_BLOCK, B, S>(fir, x, n, y, |lanes| moments(a0, a2, w, lanes));
+        }
+        Some(EvenWeights::Quartic { a0, a2, a4 }) if w >= QUARTIC_MIN_WINDOW => {
+            slide_spans::<QUARTIC_BLOCK, B, S>(fir, x, n, y, |lanes| {
+                moments_quartic([a0, a2, a4], w, lanes)
+            });
+        }
+        _ => blocked::<B, S>(fir, x, 0, n, y),
+    }
+}
+
+/// All `n` outputs in spans of [`MOMENT_LANES`] blocks of `L` outputs by `slide` (the
+/// sliding moments, in place on the loaded lanes) where every sample of the span is usable,
+/// the FIR for the rest.
+#[inline(always)]
+fn slide_spans<const L: usize, const B: usize, S: Sink>(
+    fir: &SymmetricFir,
+    x: &[f64],
+    n: usize,
+    y: &mut S,
+    mut slide: impl FnMut(&mut [[f64; MOMENT_LANES]]),
+) {
+    let w = fir.window();
+    let span = MOMENT_LANES * L;
+    let mut lanes = vec![[0.0f64; MOMENT_LANES]; L + w];
     let mut i = 0;
     while i + span <= n {
-        if !moments(a0, a2, w, &x[i..i + span + w - 1], y, &mut lanes) {
-            blocked::<B, S>(fir, x, i, i + span, y);
+        let x = &x[i..i + span + w - 1];
+        if load_lanes::<L>(x, w, &mut lanes) {
+            slide(&mut lanes);
+            for j in 0..MOMENT_LANES {
+                y.extend_column(&lanes[..L], j);
+            }
+        } else {
+            blocked::<B, S>(fir, x, 0, span, y);
         }
         i += span;
     }
     blocked::<B, S>(fir, x, i, n, y);
 }
 
-/// `MOMENT_LANES` consecutive blocks of `MOMENT_BLOCK` outputs from `x` (their inputs), by
-/// sliding moments; `lanes` is scratch for the inputs and outputs, one row per sample
-/// offset and one column per block.
+/// The inputs of [`MOMENT_LANES`] consecutive blocks of `L` outputs from `x` into the
+/// columns of `lanes` (one row per sample offset); false, with the copy partial, when a
+/// sample is not finite or beyond [`MOMENT_LIMIT`]: the caller takes the FIR for the span.
+#[inline(always)]
+fn load_lanes<const L: usize>(x: &[f64], w: usize, lanes: &mut [[f64; MOMENT_LANES]]) -> bool {
+    let rows = L + w - 1;
+    // `&` over every sample (no early exit) keeps the copy a straight loop; NaN compares
+    // false.
+    let mut usable = true;
+    for j in 0..MOMENT_LANES {
+        for (row, &v) in lanes[..rows].iter_mut().zip(&x[j * L..j * L + rows]) {
+            row[j] = v;
+            usable &= v.abs() <= MOMENT_LIMIT;
+        }
+    }
+    usable
+}
+
+/// `MOMENT_LANES` consecutive blocks of `MOMENT_BLOCK` outputs by sliding moments, in place:
+/// `lanes` holds their inputs ([`load_lanes`]), one row per sample offset and one column per
+/// block, and its first `MOMENT_BLOCK` rows receive the outputs.
 ///
 /// Each block starts with its first window's moments summed directly, `M₀ = Σx`,
 /// `M₁ = Σkx`, `M₂ = Σk²x` (k = offset from the window's centre), and slides them one
@@ -249,33 +332,11 @@ fn run<const B: usize, S: Sink>(fir: &SymmetricFir, x: &[f64], n: usize, y: &mut
 /// `M₀ ← M₀ − x₋ + x₊`; each output is `a₀M₀ + a₂M₂`. The blocks sit side by side in the
 /// columns, so one step advances every block at once (vector lanes) and the three add
 /// chains of one block wait on nothing else. The same fused steps (`mul_add`) on every
-/// kernel, so every kernel gives the same bits. Returns false, having written nothing, when
-/// a sample is not finite or beyond [`MOMENT_LIMIT`]: the caller takes the FIR for the span.
+/// kernel, so every kernel gives the same bits.
 #[inline(always)]
-fn moments<S: Sink>(
-    a0: f64,
-    a2: f64,
-    w: usize,
-    x: &[f64],
-    y: &mut S,
-    lanes: &mut [[f64; MOMENT_LANES]],
-) -> bool {
+fn moments(a0: f64, a2: f64, w: usize, lanes: &mut [[f64; MOMENT_LANES]]) {
     const L: usize = MOMENT_BLOCK;
     let m = w / 2;
-    let rows = L + w - 1;
-    let lanes = &mut lanes[..rows];
-    // `&` over every sample (no early exit) keeps the copy a straight loop; NaN compares
-    // false.
-    let mut usable = true;
-    for j in 0..MOMENT_LANES {
-        for (row, &v) in lanes.iter_mut().zip(&x[j * L..j * L + rows]) {
-            row[j] = v;
-            usable &= v.abs() <= MOMENT_LIMIT;
-        }
-    }
-    if !usable {
-        return false;
-    }
     let zero = [0.0f64; MOMENT_LANES];
     let (mut m0, mut m1, mut m2) = (zero, zero, zero);
     for (i, row) in lanes[..w].iter().enumerate() {
@@ -309,10 +370,79 @@ fn moments<S: Sink>(
         }
         lanes[u] = out;
     }
-    for j in 0..MOMENT_LANES {
-        y.extend_column(&lanes[..L], j);
+}
+
+/// [`moments`] for orders 4 and 5: five moments `M_p = Σkᵖx` (p = 0..4) slide, by the
+/// binomial expansion of `(k − 1)ᵖ` for the samples that stay,
+/// `M_p ← Σ_{j≤p} C(p, j)(−1)^(p−j) M_j − (−(m+1))ᵖ x₋ + mᵖ x₊`, and each output is
+/// `a₀M₀ + a₂M₂ + a₄M₄`. The same fused steps on every kernel.
+#[inline(always)]
+fn moments_quartic([a0, a2, a4]: [f64; 3], w: usize, lanes: &mut [[f64; MOMENT_LANES]]) {
+    const L: usize = QUARTIC_BLOCK;
+    let m = w / 2;
+    let zero = [0.0f64; MOMENT_LANES];
+    let mut mm = [zero; 5];
+    for (i, row) in lanes[..w].iter().enumerate() {
+        let k = i as f64 - m as f64;
+        for j in 0..MOMENT_LANES {
+            let mut kp = row[j];
+            for p in &mut mm {
+                p[j] += kp;
+                kp *= k;
+            }
+        }
     }
-    true
+    let q = m as f64;
+    let q1 = q + 1.0;
+    // The leaving sample's coefficient −(−(m+1))ᵖ and the entering one's mᵖ, p = 1..4.
+    let leave_c = [q1, -(q1 * q1), q1 * q1 * q1, -(q1 * q1 * q1 * q1)];
+    let enter_c = [q, q * q, q * q * q, q * q * q * q];
+    for u in 0..L {
+        let mut out = zero;
+        for j in 0..MOMENT_LANES {
+            out[j] = a4.mul_add(mm[4][j], a2.mul_add(mm[2][j], a0 * mm[0][j]));
+        }
+        if u + 1 < L {
+            let (leave, enter) = (lanes[u], lanes[u + w]);
+            for j in 0..MOMENT_LANES {
+                let (xo, xi) = (leave[j], enter[j]);
+                let [s0, s1, s2, s3] = [mm[0][j], mm[1][j], mm[2][j], mm[3][j]];
+                let t4 = (-4.0f64).mul_add(s3, 6.0f64.mul_add(s2, (-4.0f64).mul_add(s1, s0)));
+                let t3 = (-3.0f64).mul_add(s2, 3.0f64.mul_add(s1, -s0));
+                let t2 = (-2.0f64).mul_add(s1, s0);
+                let t1 = -s0;
+                let t = [t1, t2, t3, t4];
+                for p in 0..4 {
+                    let step = leave_c[p].mul_add(xo, enter_c[p].mul_add(xi, t[p]));
+                    mm[p + 1][j] += step;
+                }
+                mm[0][j] += xi - xo;
+            }
+        }
+        lanes[u] = out;
+    }
+}
+
+/// `[a₀, a₂, a₄]` of the Savitzky–Golay smoothing weights of orders 4 and 5 over `k = −m..m`,
+/// `h_k = a₀ + a₂k² + a₄k⁴`: the centre value of the least-squares fit on the even basis
+/// 1, k², k⁴, i.e. the first row of the inverse of its normal equations (the power sums
+/// `s_p = Σk²ᵖ`), by Cramer's rule in exact integers (`i128` holds them for every window up
+/// to 255).
+fn quartic_weights(m: usize) -> [f64; 3] {
+    let mut s = [0i128; 5];
+    for k in -(m as i128)..=(m as i128) {
+        let k2 = k * k;
+        let mut kp = 1i128;
+        for v in &mut s {
+            *v += kp;
+            kp *= k2;
+        }
+    }
+    let [s0, s1, s2, s3, s4] = s;
+    let (c0, c1, c2) = (s2 * s4 - s3 * s3, s2 * s3 - s1 * s4, s1 * s3 - s2 * s2);
+    let d = s0 * c0 + s1 * c1 + s2 * c2;
+    // Each integer rounds once to f64 and the quotient once more: within a few ulp.
+    [c0, c1, c2].map(|c| c as f64 / d as f64)
 }
 
 /// Outputs `from..to`, `B` at a time held in one accumulator array across every tap, the

@@ -49,7 +49,7 @@ def test_derivative_coefficients_equal_scipy(window, order, use):
                                rtol=0, atol=1e-11)
 
 
-@pytest.mark.parametrize("window,order", [(51, 2), (201, 4), (101, 6)])
+@pytest.mark.parametrize("window,order", [(51, 2), (201, 4), (255, 5), (101, 6)])
 def test_coefficients_equal_exact_rational_weights(window, order):
     # At long windows and higher orders scipy's lstsq drifts (1.2e-10 at (201, 4)); the
     # exact rational solution is the better oracle there.

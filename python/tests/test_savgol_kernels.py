@@ -8,15 +8,18 @@ from scipy.signal import savgol_coeffs, savgol_filter
 
 import tirefriction as tf
 from tirefriction import _tirefriction as ext
+from test_savgol import exact_weights
 
 KERNELS = ext._savgol_kernels()
 VECTOR_KERNELS = [k for k in KERNELS if k != "scalar"]
-# Windows of 25 and more with orders up to 3 take the sliding-moment form, the rest the FIR.
-PAIRS = [(1, 0), (3, 1), (5, 2), (7, 3), (11, 0), (21, 4), (23, 3), (25, 2), (31, 1), (51, 2),
-         (51, 3), (51, 4),
-         (75, 0), (75, 1), (101, 2), (101, 4), (151, 2), (201, 3), (255, 3)]
+# Windows of 25 and more with orders up to 3 take the sliding-moment form, of 31 and more with
+# orders 4 and 5 the quartic one, the rest the FIR.
+PAIRS = [(1, 0), (3, 1), (5, 2), (7, 3), (11, 0), (21, 4), (23, 3), (25, 2), (29, 4), (31, 1),
+         (31, 4), (51, 2), (51, 3), (51, 4), (51, 5),
+         (75, 0), (75, 1), (101, 2), (101, 4), (101, 5), (151, 2), (201, 3), (255, 3)]
 # Outputs per FIR block are 32 (AVX2, NEON) and 128 (AVX-512), per sliding-moment block 512
-# and span 2048: lengths around those multiples, and lengths with no output or a single one.
+# (quartic 128) and span 2048 (512): lengths around those multiples, and lengths with no
+# output or a single one.
 EXTRA = [-1, 0, 1, 2, 31, 32, 33, 63, 64, 65, 127, 128, 129, 255, 256, 257, 511, 512, 513, 1001,
          1023, 1024, 1025, 2047, 2048, 2049, 4096 + 77]
 
@@ -73,7 +76,7 @@ def test_tiny_inputs_give_no_output_or_one(kernel):
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-@pytest.mark.parametrize("window,order", [(51, 2), (101, 2), (201, 3)])
+@pytest.mark.parametrize("window,order", [(51, 2), (101, 2), (201, 3), (51, 4), (101, 5)])
 def test_non_finite_samples_spread_exactly_as_in_scipys_convolution(kernel, window, order):
     x = signal(6000)
     x[[100, 700, 701, 5990]] = [np.nan, np.inf, -np.inf, np.inf]
@@ -91,12 +94,13 @@ def test_non_finite_samples_spread_exactly_as_in_scipys_convolution(kernel, wind
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-def test_huge_samples_keep_the_sliding_moments_finite(kernel):
+@pytest.mark.parametrize("order", [2, 4])
+def test_huge_samples_keep_the_sliding_moments_finite(kernel, order):
     x = signal(5000)
-    x[2500] = 1e200  # r²·x would overflow in the running sums; its block takes the FIR
+    x[2500] = 1e200  # kᵖ·x would overflow in the running sums; its block takes the FIR
     m = 50
-    ours = ext._savgol_with_kernel(x, 101, 2, kernel)
-    ref = convolve1d(x, savgol_coeffs(101, 2), mode="constant")[m:len(x) - m]
+    ours = ext._savgol_with_kernel(x, 101, order, kernel)
+    ref = convolve1d(x, savgol_coeffs(101, order), mode="constant")[m:len(x) - m]
     assert np.all(np.isfinite(ours))
     np.testing.assert_allclose(ours, ref, rtol=1e-9, atol=1e-9 * np.max(np.abs(signal(5000))))
 
@@ -108,7 +112,7 @@ def test_an_unknown_kernel_is_a_config_error():
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
-@pytest.mark.parametrize("window,order", [(25, 2), (51, 2), (255, 3)])
+@pytest.mark.parametrize("window,order", [(25, 2), (51, 2), (255, 3), (31, 4), (51, 4), (255, 5)])
 def test_sliding_moments_round_at_the_inputs_scale_over_long_arrays(kernel, window, order):
     # A large offset under the signal (sums far above the output's variation) and a
     # sample-rate alternation the filter all but cancels (outputs far below the inputs):
@@ -120,5 +124,10 @@ def test_sliding_moments_round_at_the_inputs_scale_over_long_arrays(kernel, wind
     m = window // 2
     for x in (offset, alternating):
         ours = ext._savgol_with_kernel(x, window, order, kernel)
-        ref = savgol_filter(x, window, order)[m:n - m]
+        if order < 4:
+            ref = savgol_filter(x, window, order)[m:n - m]
+        else:
+            # scipy's least-squares weights drift by up to 1.4e-8 of the scale at (255, 5):
+            # the exact rational weights are the oracle there.
+            ref = np.convolve(x, exact_weights(window, order)[::-1], mode="valid")
         assert np.max(np.abs(ours - ref)) <= 1e-9 * np.max(np.abs(x))

@@ -96,10 +96,8 @@ pub struct WheelCounters {
 /// The per-wheel chain with its decoder, counters and health.
 #[derive(Debug, Clone)]
 pub struct WheelProcessor {
-    index: u32,
     decoder: Decoder,
     estimator: Estimator,
-    sample_rate_hz: f64,
     /// Wheel position a frame's header must carry (or [`WheelPosition::UNASSIGNED`]).
     expected_position: Option<WheelPosition>,
     /// Frames of the followed stream were rejected since the last accepted one: their
@@ -112,6 +110,20 @@ pub struct WheelProcessor {
     /// Gaps and lost samples across reconnects, which the decoder cannot see.
     reconnect_gaps: u64,
     reconnect_missing_samples: u64,
+    state: SourceState,
+    /// Time of the last checked frame: garbage bytes from a babbling device do not keep a
+    /// wheel fresh, only frames that pass the CRC do.
+    watchdog: Watchdog,
+    report: Report,
+}
+
+/// What a wheel keeps to report its estimates: its sample clock, pass bookkeeping, lateness
+/// and counters. Held apart from the decoder and the estimator, so that the estimator's
+/// callback reports each estimate as it comes (no buffer of estimates per frame).
+#[derive(Debug, Clone)]
+struct Report {
+    index: u32,
+    sample_rate_hz: f64,
     /// Sensor sample counter (unwrapped) of the estimator's sample 0.
     origin_sample: u64,
     /// Sensor sample counter (unwrapped) of the next sample to push.
@@ -126,11 +138,7 @@ pub struct WheelProcessor {
     /// Samples were lost since the last estimate (the chain drops the pass they touch).
     gap_pending: bool,
     counters: WheelCounters,
-    state: SourceState,
     stale_after_ns: u64,
-    /// Time of the last checked frame: garbage bytes from a babbling device do not keep a
-    /// wheel fresh, only frames that pass the CRC do.
-    watchdog: Watchdog,
     last_estimate_ns: Option<u64>,
     last_mu: f32,
     /// Smallest (host time − sensor time) seen, ns, drifting up by the allowance: the
@@ -149,10 +157,8 @@ impl WheelProcessor {
         stale_after_ns: u64,
     ) -> Result<Self, tire_dsp::ConfigError> {
         Ok(Self {
-            index,
             decoder: Decoder::default(),
             estimator: Estimator::new(network, chain)?,
-            sample_rate_hz: f64::from(chain.sample_rate_hz),
             expected_position: u8::try_from(index)
                 .ok()
                 .filter(|&p| p != WheelPosition::UNASSIGNED.0)
@@ -162,21 +168,25 @@ impl WheelProcessor {
             previous_stream: None,
             reconnect_gaps: 0,
             reconnect_missing_samples: 0,
-            origin_sample: 0,
-            next_sample: 0,
-            sequence: 0,
-            samples_since_pass: 0,
-            last_period_s: None,
-            gap_pending: false,
-            counters: WheelCounters::default(),
             state: SourceState::Connecting,
-            stale_after_ns,
             watchdog: Watchdog::new(stale_after_ns),
-            last_estimate_ns: None,
-            last_mu: f32::NAN,
-            baseline_offset_ns: None,
-            baseline_at_ns: 0,
-            lateness_ns: 0,
+            report: Report {
+                index,
+                sample_rate_hz: f64::from(chain.sample_rate_hz),
+                origin_sample: 0,
+                next_sample: 0,
+                sequence: 0,
+                samples_since_pass: 0,
+                last_period_s: None,
+                gap_pending: false,
+                counters: WheelCounters::default(),
+                stale_after_ns,
+                last_estimate_ns: None,
+                last_mu: f32::NAN,
+                baseline_offset_ns: None,
+                baseline_at_ns: 0,
+                lateness_ns: 0,
+            },
         })
     }
 
@@ -195,7 +205,7 @@ impl WheelProcessor {
 
     /// Wheel index carried in the payload.
     pub fn index(&self) -> u32 {
-        self.index
+        self.report.index
     }
 
     /// Decoder counters (frames, CRC errors, gaps, missing samples...).
@@ -205,7 +215,7 @@ impl WheelProcessor {
 
     /// Own counters.
     pub fn counters(&self) -> &WheelCounters {
-        &self.counters
+        &self.report.counters
     }
 
     /// Sets the source state (from the source thread's events).
@@ -228,9 +238,9 @@ impl WheelProcessor {
         self.estimator.reset();
         self.stream = None;
         self.previous_stream = None;
-        self.baseline_offset_ns = None;
-        self.gap_pending = true;
-        self.counters.faults += 1;
+        self.report.baseline_offset_ns = None;
+        self.report.gap_pending = true;
+        self.report.counters.faults += 1;
     }
 
     /// Current source state.
@@ -323,14 +333,14 @@ impl WheelProcessor {
         if std::mem::take(&mut self.skipped_since_accept) {
             // Rejected frames of this stream came between: their samples are missing for the
             // chain, exactly like samples lost on the link.
-            let ahead = h.first_sample.wrapping_sub(self.next_sample as u32);
+            let ahead = h.first_sample.wrapping_sub(self.report.next_sample as u32);
             if ahead > 0 && ahead < u32::MAX / 2 {
                 self.skip_samples(u64::from(ahead));
             }
         }
         on_event(WheelEvent::Frame(frame));
         self.push_samples(frame, now_ns, on_event);
-        self.update_lateness(now_ns);
+        self.report.update_lateness(now_ns);
     }
 
     /// Counts and skips a frame whose header contradicts the configuration, before anything
@@ -342,7 +352,7 @@ impl WheelProcessor {
         reason: Rejection,
         on_event: &mut impl FnMut(WheelEvent<'_>),
     ) {
-        self.counters.rejected_frames += 1;
+        self.report.counters.rejected_frames += 1;
         if self.stream == Some((h.node_id, h.wheel.0)) {
             self.skipped_since_accept = true;
         }
@@ -373,7 +383,7 @@ impl WheelProcessor {
                 Some(continuity)
             }
             Some(s) if s != id => {
-                self.counters.foreign_frames += 1;
+                self.report.counters.foreign_frames += 1;
                 on_event(WheelEvent::ForeignStream {
                     node_id: h.node_id,
                     wheel: h.wheel.0,
@@ -421,7 +431,7 @@ impl WheelProcessor {
         h: &FrameHeader,
         on_event: &mut impl FnMut(WheelEvent<'_>),
     ) {
-        let ahead = h.first_sample.wrapping_sub(self.next_sample as u32);
+        let ahead = h.first_sample.wrapping_sub(self.report.next_sample as u32);
         if previous == (h.node_id, h.wheel.0) && ahead < u32::MAX / 2 {
             if ahead > 0 {
                 self.skip_samples(u64::from(ahead));
@@ -429,16 +439,16 @@ impl WheelProcessor {
                 self.reconnect_missing_samples += u64::from(ahead);
             }
         } else {
-            self.gap_pending = true;
+            self.report.gap_pending = true;
             self.restart_chain(h.first_sample, on_event);
         }
     }
 
     /// The chain starts afresh at the stream's `first_sample` (a node restart).
     fn restart_chain(&mut self, first_sample: u32, on_event: &mut impl FnMut(WheelEvent<'_>)) {
-        self.counters.restarts += 1;
+        self.report.counters.restarts += 1;
         self.estimator.reset();
-        self.baseline_offset_ns = None;
+        self.report.baseline_offset_ns = None;
         self.start_at(first_sample);
         on_event(WheelEvent::Restart);
     }
@@ -447,8 +457,8 @@ impl WheelProcessor {
     /// estimate carries GAP.
     fn skip_samples(&mut self, missing: u64) {
         self.estimator.gap(missing);
-        self.next_sample += missing;
-        self.gap_pending = true;
+        self.report.next_sample += missing;
+        self.report.gap_pending = true;
     }
 
     /// Pushes the frame's samples through the estimator, handing on each estimate.
@@ -465,42 +475,31 @@ impl WheelProcessor {
             n += 1;
         }
         // The frame goes through the chain as one block (`Estimator::push_block`, the same
-        // estimates as sample by sample); each estimate is then handed on with the counters
-        // as they stood at the sample that completed it. A sample completes at most one
-        // pass, so `found` cannot overflow.
-        let mut found = [None; MAX_SAMPLES_PER_FRAME];
-        let mut count = 0;
-        self.estimator.push_block(&samples[..n], |k, e| {
-            if let Some(slot) = found.get_mut(count) {
-                *slot = Some((k, e));
-                count += 1;
-            }
-        });
+        // estimates as sample by sample); each estimate is handed on as it comes, with the
+        // counters as they stood at the sample that completed it.
+        let node_id = frame.header.node_id;
+        let Self {
+            estimator, report, ..
+        } = self;
         let mut done = 0;
-        for (k, estimate) in found[..count].iter().flatten() {
-            self.count_pushed(k + 1 - done);
+        estimator.push_block(&samples[..n], |k, estimate| {
+            report.count_pushed(k + 1 - done);
             done = k + 1;
-            self.update_lateness(now_ns);
-            let published = self.make_payload(estimate, now_ns);
+            report.update_lateness(now_ns);
+            let published = report.make_payload(&estimate, now_ns);
             on_event(WheelEvent::Estimate {
                 published: &published,
-                chain: estimate,
-                node_id: frame.header.node_id,
+                chain: &estimate,
+                node_id,
             });
-        }
-        self.count_pushed(n - done);
-    }
-
-    /// `pushed` more samples reached the chain.
-    fn count_pushed(&mut self, pushed: usize) {
-        self.next_sample += pushed as u64;
-        self.samples_since_pass = self.samples_since_pass.saturating_add(pushed as u64);
+        });
+        report.count_pushed(n - done);
     }
 
     /// Why a frame must not reach the chain, if it must not.
     fn check_header(&self, h: &FrameHeader) -> Option<Rejection> {
         // The configured rate may be fractional; the wire carries whole hertz.
-        if (f64::from(h.sample_rate_hz) - self.sample_rate_hz).abs() > 0.5 {
+        if (f64::from(h.sample_rate_hz) - self.report.sample_rate_hz).abs() > 0.5 {
             return Some(Rejection::SampleRate {
                 header_hz: h.sample_rate_hz,
             });
@@ -517,8 +516,8 @@ impl WheelProcessor {
     }
 
     fn start_at(&mut self, first_sample: u32) {
-        self.samples_since_pass = 0;
-        self.origin_sample = u64::from(first_sample);
-        self.next_sample = u64::from(first_sample);
+        self.report.samples_since_pass = 0;
+        self.report.origin_sample = u64::from(first_sample);
+        self.report.next_sample = u64::from(first_sample);
     }
 }

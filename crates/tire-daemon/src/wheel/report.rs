@@ -3,7 +3,7 @@
 
 use tire_nn::FrictionEstimate;
 
-use super::WheelProcessor;
+use super::{Report, WheelProcessor};
 use crate::payload::{EstimatePayload, WheelStatus, flags};
 
 /// Lateness tracking lets the sensor clock run up to this much slower than the host clock
@@ -22,7 +22,13 @@ const IMPLAUSIBLE_AFTER_NO_PERIOD_S: f64 = 1.0;
 /// unnoticed for long.
 const IMPLAUSIBLE_LIMIT_BOUNDS_S: (f64, f64) = (0.25, 3.0);
 
-impl WheelProcessor {
+impl Report {
+    /// `pushed` more samples reached the chain.
+    pub(super) fn count_pushed(&mut self, pushed: usize) {
+        self.next_sample += pushed as u64;
+        self.samples_since_pass = self.samples_since_pass.saturating_add(pushed as u64);
+    }
+
     /// Host time minus sensor time of the newest sample, compared with its running minimum.
     pub(super) fn update_lateness(&mut self, now_ns: u64) {
         let sensor_ns = (self.next_sample as f64 / self.sample_rate_hz * 1e9) as i64;
@@ -84,7 +90,9 @@ impl WheelProcessor {
         self.last_mu = e.mu;
         out
     }
+}
 
+impl WheelProcessor {
     /// True when the samples received for about three revolution
     /// periods (1 s before a period is known) yielded no contact-patch pass: the signal does
     /// not look like a rolling tire, so the wheel's last μ must not be trusted. Clears with
@@ -92,12 +100,13 @@ impl WheelProcessor {
     pub fn is_implausible(&self) -> bool {
         let (min_s, max_s) = IMPLAUSIBLE_LIMIT_BOUNDS_S;
         let limit_s = self
+            .report
             .last_period_s
             .map_or(IMPLAUSIBLE_AFTER_NO_PERIOD_S, |p| {
                 IMPLAUSIBLE_AFTER_PERIODS * p
             })
             .clamp(min_s, max_s);
-        self.samples_since_pass as f64 > limit_s * self.sample_rate_hz
+        self.report.samples_since_pass as f64 > limit_s * self.report.sample_rate_hz
     }
 
     /// The status entry of this wheel at `now_ns`.
@@ -106,15 +115,16 @@ impl WheelProcessor {
         WheelStatus {
             frames: d.frames,
             crc_errors: d.crc_errors,
-            rejected_frames: self.counters.rejected_frames,
+            rejected_frames: self.report.counters.rejected_frames,
             gaps: d.gaps + self.reconnect_gaps,
             missing_samples: d.missing_samples + self.reconnect_missing_samples,
-            passes: self.counters.passes,
+            passes: self.report.counters.passes,
             bytes: d.bytes,
             last_estimate_age_ns: self
+                .report
                 .last_estimate_ns
                 .map_or(u64::MAX, |t| now_ns.saturating_sub(t)),
-            last_mu: self.last_mu,
+            last_mu: self.report.last_mu,
             source_state: self.state as u32,
             stale: u32::from(self.is_stale(now_ns)),
             configured: 1,
@@ -128,10 +138,10 @@ impl WheelProcessor {
             sequence_mismatches: d.sequence_mismatches,
             resyncs: d.resyncs,
             discarded_bytes: d.discarded_bytes,
-            restarts: self.counters.restarts,
-            foreign_frames: self.counters.foreign_frames,
+            restarts: self.report.counters.restarts,
+            foreign_frames: self.report.counters.foreign_frames,
             evicted_streams: d.evicted_streams,
-            implausible_periods: self.counters.implausible_periods,
+            implausible_periods: self.report.counters.implausible_periods,
         }
     }
 }

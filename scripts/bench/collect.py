@@ -39,6 +39,13 @@ def criterion_results(root):
     return out
 
 
+def per_wake_us(cpu_percent, wakeups_per_s):
+    """CPU time per wake-up, µs, from a share of one core and a wake-up rate."""
+    if not wakeups_per_s:
+        return "—"
+    return f"{cpu_percent * 1e4 / wakeups_per_s:.1f} µs of CPU per wake-up"
+
+
 def fmt_ns(ns):
     if ns is None:
         return "missing"
@@ -63,6 +70,7 @@ def main() -> int:
     load_budget_10 = load(os.path.join(res_dir, "daemon_load_budget_10ms.json"))
     load_budget_14 = load(os.path.join(res_dir, "daemon_load_budget_14ms.json"))
     load_hold = load(os.path.join(res_dir, "daemon_load_idle_hold_10ms.json"))
+    load_floor = load(os.path.join(res_dir, "daemon_load_floor.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
     chain_ab = load(os.path.join(res_dir, "chain_compare.json"))
 
@@ -226,8 +234,17 @@ def main() -> int:
         rows.append(("tire-daemon CPU, 4 wheels × 8 kHz from ptys, 60 s", "< 1 % of one core",
                      f"{cpu:.2f} % ({verdict(cpu < 1.0)})", load_cmd))
         if wake is not None:
-            rows.append(("tire-daemon wake-ups (voluntary context switches, all threads)", "—",
-                         f"{wake:.0f} /s", load_cmd))
+            rows.append(("tire-daemon wake-ups (voluntary context switches, all threads), and CPU per wake-up", "—",
+                         f"{wake:.0f} /s ({per_wake_us(cpu, wake)})", load_cmd))
+    floor_cmd = "`scripts/bench/daemon_load.py --floor` (4 × `--serial` pty, 60 s) → `latency-publisher read-floor`"
+    if load_floor:
+        cpu, wake = load_floor["cpu_percent_of_one_core"], load_floor["wakeups_per_s"]
+        rows.append(("The floor without a read budget: the daemon's poller and serial reads alone on the same four ptys "
+                     "(`latency-publisher read-floor`: no decoding, chain or publishing): CPU / wake-ups / CPU per wake-up",
+                     "—", f"{cpu:.2f} % / {wake:.0f} /s / {per_wake_us(cpu, wake)}", floor_cmd))
+    else:
+        rows.append(("The floor without a read budget (poller and reads alone)", "—", "missing", floor_cmd))
+    if load_:
         rows.append(("tire-daemon peak RSS (VmHWM)", "≤ 16 MiB", f"{hwm:.1f} MiB ({verdict(hwm <= 16)})", load_cmd))
     else:
         rows.append(("tire-daemon CPU / peak RSS", "< 1 % / ≤ 16 MiB", "missing", load_cmd))
@@ -433,6 +450,13 @@ def main() -> int:
         "  3–6 % more CPU in two alternating pairs of 25 s runs); `tire-daemon --serial ×4 --quiet` reads them. CPU = Δ(utime + stime) over a 60 s window after",
         "  5 s of warm-up, from `/proc/<pid>/stat`; wake-ups = Δ voluntary context switches of all its threads;",
         "  peak RSS = `VmHWM`.",
+        "- **Read floor**: `latency-publisher read-floor` in the daemon's place on the same feeder: the",
+        "  daemon's own poller and `SerialDevice` reads (each readable device read until a read comes back",
+        "  short), and nothing else. Without a read budget the daemon wakes about once per frame that",
+        "  arrives apart from the others (four nodes, 296 frames a second each at 27 samples a frame; how",
+        "  many arrive together varies from run to run, hence the wake-up counts), and each wake-up costs",
+        "  its CPU whatever the work done in it: the floor's CPU per wake-up is what the loop's waiting and",
+        "  reading alone cost on this machine. Its wake-ups and the daemon's come from different runs.",
         "- **Python**: same process, same arrays, thread CPU time, medians over repeats, tirefriction and",
         "  numpy/scipy interleaved in every repeat. `savgol` returns the interior (scipy's output without its",
         "  W − 1 edge samples, which scipy fits separately); agreement is the largest interior difference,",

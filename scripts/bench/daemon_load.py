@@ -76,6 +76,47 @@ def status_kib(pid: int, key: str) -> int:
     raise KeyError(key)
 
 
+def window(a, pid: int) -> dict:
+    """CPU share and wake-ups of `pid` over the measured window, after the warm-up."""
+    time.sleep(a.warmup_s)
+    _, c0 = cpu_ticks(pid)
+    v0 = wakeups(pid)
+    w0 = time.monotonic()
+    time.sleep(a.duration_s)
+    _, c1 = cpu_ticks(pid)
+    v1 = wakeups(pid)
+    wall = time.monotonic() - w0
+    return {"window_s": wall, "cpu_percent_of_one_core": (c1 - c0) / CLK_TCK / wall * 100.0,
+            "wakeups_per_s": (v1 - v0) / wall}
+
+
+def read_floor(a, bins: str, feeder, ptys: list[str], total_s: float) -> int:
+    """`--floor`: the poller and reads alone, measured as the daemon is."""
+    cmd = [f"{bins}/examples/latency-publisher", "read-floor", "--duration-s", str(total_s)]
+    for p in ptys:
+        cmd += ["--serial", p]
+    reader = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    time.sleep(0.5)
+    feeder.stdin.write("go\n")
+    feeder.stdin.flush()
+    result = {"mode": "read-floor", "wheels": 4, "sample_rate_hz": 8000, "speed_kmh": a.speed_kmh,
+              "data": "simulated (tire-sim) sensor nodes in a separate process, on ptys"}
+    result.update(window(a, reader.pid))
+    out, _ = reader.communicate(timeout=60)
+    feeder.terminate()
+    feeder.wait(timeout=60)
+    result["reader_summary"] = out.strip()
+    print(f"read floor: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, "
+          f"{result['wakeups_per_s']:.0f} wake-ups/s ({out.strip()})", file=sys.stderr)
+    text = json.dumps(result, indent=2)
+    if a.out:
+        with open(a.out, "w") as f:
+            f.write(text)
+    else:
+        print(text)
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bin-dir", required=True, help="directory with tire-daemon and the examples")
@@ -90,6 +131,9 @@ def main() -> int:
                     help="daemon with --idle-hold-ms (wheels with no pass near read once per hold)")
     ap.add_argument("--live-feeder", action="store_true",
                     help="sensor-feeder simulates while streaming, beside the daemon (default: before)")
+    ap.add_argument("--floor", action="store_true",
+                    help="instead of the daemon, `latency-publisher read-floor`: the daemon's poller and "
+                         "serial reads alone on the same ptys (no decode, chain or publishing)")
     ap.add_argument("--out")
     a = ap.parse_args()
 
@@ -107,6 +151,8 @@ def main() -> int:
             break
         ptys.append(line)
     assert len(ptys) == 4, f"feeder gave {ptys}"
+    if a.floor:
+        return read_floor(a, bins, feeder, ptys, total_s)
     report = f"/tmp/{service.replace('/', '_')}_latency.json"
     cmd = [f"{bins}/tire-daemon", "--quiet", "--service", service,
            "--status-service", f"{service}/status", "--duration", str(total_s),

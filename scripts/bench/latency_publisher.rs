@@ -26,6 +26,12 @@
 //!   Recorded: write → wait returned, i.e. how long a byte waits in the kernel before the
 //!   daemon's loop sees it. Run it under `chrt -f` to see the `--realtime` case.
 //!
+//! - `read-floor`: the floor under the daemon's CPU without a read budget: the daemon's own
+//!   poller and serial reads (`Poller`, `SerialDevice`, edge-triggered, each device read until
+//!   a read comes back short) on the `--serial` devices, and nothing else: no decoding, no
+//!   chain, no publishing. `scripts/bench/daemon_load.py --floor` runs it on the same four
+//!   simulated wheels as the daemon and measures its CPU and wake-ups the same way.
+//!
 //! Not covered by `pipeline` (the real daemon adds them): reading the device and the loop's
 //! wake-up. `scripts/bench/daemon_load.py` measures the real daemon with its own timestamps
 //! (`tire-daemon --latency-report`: the wait that saw the bytes returned → published) and
@@ -102,6 +108,15 @@ enum Mode {
         /// Write the JSON summary here (default: stdout).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// The daemon's poller and serial reads alone on `--serial` devices, for `--duration-s`.
+    ReadFloor {
+        /// Serial devices to read (pty slaves of `sensor-feeder`).
+        #[arg(long, required = true)]
+        serial: Vec<PathBuf>,
+        /// How long to read, s.
+        #[arg(long, default_value_t = 30.0)]
+        duration_s: f64,
     },
 }
 
@@ -268,6 +283,50 @@ fn pipeline(
     Ok(())
 }
 
+/// `read-floor`: every device in one epoll set, read as the daemon reads them (until a read
+/// comes back short) whenever the poller reports it; prints the bytes and wake-ups on exit.
+fn read_floor(serial: &[PathBuf], duration_s: f64) -> Result<(), Box<dyn std::error::Error>> {
+    use tire_daemon::poller::{Poller, Readiness};
+    use tire_io::serial::{DeviceRead, SerialConfig, SerialDevice};
+
+    let mut poller = Poller::new()?;
+    let mut devices = Vec::new();
+    for (token, path) in serial.iter().enumerate() {
+        let mut device = SerialDevice::new(&SerialConfig::new(path));
+        if let Some(tire_io::serial::SourceEvent::OpenFailed { error, .. }) =
+            device.poll_open(Instant::now())
+        {
+            return Err(format!("{}: {error}", path.display()).into());
+        }
+        poller.add(device.fd().ok_or("device not open")?, token as u64)?;
+        devices.push(device);
+    }
+    let mut buf = vec![0u8; 4096];
+    let mut ready = vec![false; devices.len()];
+    let (mut bytes, mut waits) = (0u64, 0u64);
+    let end = Instant::now() + Duration::from_secs_f64(duration_s);
+    while let Some(left) = end.checked_duration_since(Instant::now()) {
+        poller.wait(left.min(Duration::from_millis(5)), |r, _| match r {
+            Readiness::Device { token, .. } => ready[token as usize] = true,
+            Readiness::AllDevices => ready.iter_mut().for_each(|r| *r = true),
+            Readiness::Woken => {}
+        });
+        waits += 1;
+        for (device, ready) in devices.iter_mut().zip(&mut ready) {
+            if std::mem::take(ready) {
+                while let DeviceRead::Data(n) = device.read(&mut buf) {
+                    bytes += n as u64;
+                    if n < buf.len() {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    println!("read-floor: {bytes} bytes in {waits} waits over {duration_s} s");
+    Ok(())
+}
+
 fn pty_wake(
     count: u64,
     interval_us: u64,
@@ -360,5 +419,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             interval_us,
             out,
         } => pty_wake(count, interval_us, &out),
+        Mode::ReadFloor { serial, duration_s } => read_floor(&serial, duration_s),
     }
 }

@@ -66,7 +66,7 @@ latency_pair synthetic publish_to_receive synthetic --count 10000 --interval-us 
 echo "== latency: daemon per-wheel path at sensor pace" >&2
 latency_pair pipeline last_sample_to_receive pipeline --wheels 4 --speed-kmh 50 --duration-s 30
 
-echo "== daemon under load (60 s, then 60 s with --realtime, then 60 s each with a 5, a 10 and a 14 ms (the largest accepted) read budget, then 60 s with a 10 ms idle hold)" >&2
+echo "== daemon under load (60 s, then 60 s with --realtime, then 60 s each with a 5, a 10 and a 14 ms (the largest accepted) read budget, then 60 s with a 10 ms idle hold; then the read floor)" >&2
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --out "$RESULTS/daemon_load.json"
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
@@ -79,6 +79,8 @@ echo "== daemon under load (60 s, then 60 s with --realtime, then 60 s each with
   --read-budget-ms 14 --out "$RESULTS/daemon_load_budget_14ms.json"
 "$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --model "$ROOT/models/default.json" \
   --idle-hold-ms 10 --out "$RESULTS/daemon_load_idle_hold_10ms.json"
+echo "== the floor: the daemon's poller and serial reads alone on the same ptys (60 s)" >&2
+"$PY" scripts/bench/daemon_load.py --bin-dir "$BIN" --duration-s 60 --floor --out "$RESULTS/daemon_load_floor.json"
 
 echo "== python comparison" >&2
 # The package under test is this tree's: (re)install it into the venv first.

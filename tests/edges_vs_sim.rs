@@ -524,7 +524,7 @@ fn cement_constant_speed_10_to_50_kmh_edges_and_features() {
 fn fresh_snow_constant_speed_10_to_50_kmh_edges_and_features() {
     // The docs/method.md §3 target at every speed. On the radial channel alone 10 km/h cannot meet it: the
     // 7.7 m/s² snow dip spread over ~140 samples under the run's 3.4 m/s² sensor noise bounds
-    // one edge time at 2.5 samples s.d. (Cramér–Rao, `EDGES_DIAG=1`; measured 3.02 / 10.99
+    // one edge time at 2.5 samples s.d. (Cramér–Rao, `EDGES_DIAG=1`; measured 2.88 / 10.88
     // with `EDGES_RADIAL_ONLY=1`). The strain edge (a ~390 µε step under 2 µε noise) is
     // timed to a fraction of a sample, and the radial definition is carried over as an offset
     // measured on the mean radial shape of the passes, which averages the noise.

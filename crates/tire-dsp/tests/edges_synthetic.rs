@@ -79,7 +79,7 @@ fn asymmetric_pulsed_edges_are_timed_within_one_sample() {
 #[test]
 fn soft_medium_edges_with_shallow_dip_are_found_and_timed() {
     // Dip only 0.3 v²/r and 2.5× broader edges: edge-timing target from 30 km/h; 20 km/h is at
-    // 1.4 samples median and 10 km/h at 6 samples (known limit, measured).
+    // 1.5 samples median and 10 km/h at 6 samples (known limit, measured).
     check_all(Shape::Asymmetric, 0.7, &[30.0, 40.0, 50.0, 60.0], 1.0, 3.0);
     check_all(Shape::Asymmetric, 0.7, &[20.0], 1.8, 4.0);
     check_all(Shape::Asymmetric, 0.7, &[10.0], 8.0, 13.0);

@@ -149,10 +149,14 @@ pub(super) fn steepest_of<V: Fn(u64) -> f32>(
     (pos, val)
 }
 
-/// Largest half-width of the slope kernels, samples or grid points: the widest edge-timing
-/// derivative ([`MAX_EDGE_WINDOW`] / 2) and half a template.
-pub(super) const MAX_ODD_HALF: usize = TEMPLATE_POINTS / 2;
-const _: () = assert!(MAX_EDGE_WINDOW / 2 <= MAX_ODD_HALF);
+/// Largest half-width of the slope kernels, samples or grid points: the wider of the widest
+/// edge-timing derivative ([`MAX_EDGE_WINDOW`] / 2) and half a template.
+pub(super) const MAX_ODD_HALF: usize = max(MAX_EDGE_WINDOW / 2, TEMPLATE_POINTS / 2);
+
+/// The larger of two, at compile time.
+const fn max(a: usize, b: usize) -> usize {
+    if a > b { a } else { b }
+}
 /// Capacity of the window the kernels are fitted over.
 const FIT_POINTS: usize = 2 * MAX_ODD_HALF + 1;
 
@@ -510,7 +514,15 @@ mod tests {
             (3, OddSlope::cubic),
             (5, quintic),
         ] {
-            for m in [order as u64 / 2 + 1, 4, 16, 40, 64, 127, 128] {
+            for m in [
+                order as u64 / 2 + 1,
+                4,
+                16,
+                40,
+                64,
+                127,
+                MAX_ODD_HALF as u64,
+            ] {
                 let k = kernel(m);
                 let want = closed_form(m, order);
                 let scale = want.iter().fold(0.0f64, |a, w| a.max(w.abs()));
@@ -562,8 +574,14 @@ mod tests {
         for m in [2u64, 3, 5, 16, 33, 64] {
             let kernel = OddSlope::fit(m, 5);
             let m_ = m as usize;
-            // Ranges shorter than a block, not a multiple of it, and the widest.
-            for (lo, hi) in [(m_ + 2, m_ + 4), (100, 117), (m_, TEMPLATE_POINTS - 1 - m_)] {
+            // Ranges shorter than a block, not a multiple of it (18 centres about the
+            // middle, where the kernel fits), and the widest.
+            let top = TEMPLATE_POINTS - 1 - m_;
+            let middle = (
+                (TEMPLATE_POINTS / 2 - 8).max(m_),
+                (TEMPLATE_POINTS / 2 + 9).min(top),
+            );
+            for (lo, hi) in [((m_ + 2).min(top), (m_ + 4).min(top)), middle, (m_, top)] {
                 let mut one = [0.0f64; TEMPLATE_POINTS];
                 kernel.on_grid::<1, 8>(&grid, lo, hi, &mut one);
                 let mut four = [0.0f64; TEMPLATE_POINTS];

@@ -286,15 +286,14 @@ impl EdgeTemplate {
             let f = (t - i as f64) as f32;
             despiked(i) * (1.0 - f) + despiked(i + 1) * f
         };
-        // Strain anchor: each grid point averages the samples of its own cell (points
-        // `step / k` apart) instead of interpolating two, so at low speed, where the grid is
-        // coarser than the samples, the mean uses every sample's noise averaging. (Kept to the
-        // span the history was checked for.)
-        let k = if self.strain_anchor {
-            (libm::ceil(step) as usize).clamp(1, MAX_CELL_SAMPLES)
-        } else {
-            1
-        };
+        // Each grid point averages the samples of its own cell (points `step / k` apart)
+        // instead of interpolating two, so at low speed, where the grid is coarser than the
+        // samples, the mean uses every sample's noise averaging. (Kept to the span the
+        // history was checked for.) Once only with the strain anchor; with the grid at 129
+        // points the radial anchor needs it too: interpolating alone, the soft-medium radial
+        // edges at 10 km/h (a 4.5-sample grid) went from 11.1 to 14.4 samples p99
+        // (tire-dsp `edges_synthetic`), and with the cells they time as on 257 points.
+        let k = (libm::ceil(step) as usize).clamp(1, MAX_CELL_SAMPLES);
         let sub = step / k as f64;
         let first_sub = -0.5 * (k - 1) as f64 * sub;
         let centre = CENTRE as f64;

@@ -168,8 +168,14 @@ pub(super) const STRAIN_EDGE_DOMINANCE: f64 = 4.0;
 
 // --- Mean edge shapes (stages 3 and 4) ---
 
-/// Grid points of an edge template.
-pub(super) const TEMPLATE_POINTS: usize = 257;
+/// Grid points of an edge template: 0.8 patch durations in 128 steps, a sixth of a sample
+/// at 50 km/h on the default tire and two samples at 10 km/h. The refinement's work is a few
+/// slope kernels over this grid per pass, so it scales with the points: 257 points cost 30 %
+/// of the chain's instructions at 50 km/h, 129 cost 19 % (callgrind). Measured against the
+/// simulator's truth (`tests/edges_vs_sim.rs`, every case) 129 points time the edges as 257
+/// did: medians within 0.03 samples, the same p99 to 0.03. 65 points were measured too and
+/// missed the target on fresh snow at 10 km/h (p99 3.01 samples, bound 3).
+pub(super) const TEMPLATE_POINTS: usize = 129;
 /// Half-span of an edge template, in patch durations.
 pub(super) const TEMPLATE_HALF_SPAN: f64 = 0.4;
 /// The mean shape restarts when the patch duration differs from its reference by more than
@@ -177,7 +183,7 @@ pub(super) const TEMPLATE_HALF_SPAN: f64 = 0.4;
 pub(super) const TEMPLATE_RESTART_SHARE: f64 = 0.25;
 /// Weight of a new pass in the template's reference patch duration.
 pub(super) const TEMPLATE_PATCH_GAIN: f64 = 0.2;
-/// Most sub-samples a strain-anchored grid point averages (its cell at low speed).
+/// Most sub-samples a grid point averages (its cell at low speed).
 pub(super) const MAX_CELL_SAMPLES: usize = 8;
 /// Derivative half-width used to locate the steepest point on the averaged template, in patch
 /// durations (window ≈ 16 % of the patch). Narrower windows have less bias on noise-free

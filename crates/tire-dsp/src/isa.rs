@@ -13,7 +13,7 @@
 //! the instructions three-operand. Rust never fuses a multiply and an add by itself, and AVX2
 //! alone enables no FMA, so the results are bit-identical on either path: tests compare them
 //! bit for bit, here and on whole simulated runs (`tests/isa_paths.rs`), and the golden
-//! passes (`tests/edges_vs_sim.rs`, recorded on the baseline) hold on AVX2.
+//! passes (`tests/edges_vs_sim.rs`, last recorded on AVX2) hold on the baseline too.
 //!
 //! A build for a CPU that has AVX2 anyway (`-C target-cpu=native`) compiles every path with
 //! it; detection then changes nothing. Detection uses the `cpufeatures` crate (CPUID and the

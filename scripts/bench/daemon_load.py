@@ -76,6 +76,16 @@ def status_kib(pid: int, key: str) -> int:
     raise KeyError(key)
 
 
+def write_result(result: dict, out: str | None) -> None:
+    """The result as JSON into `out`, or on stdout."""
+    text = json.dumps(result, indent=2)
+    if out:
+        with open(out, "w") as f:
+            f.write(text)
+    else:
+        print(text)
+
+
 def window(a, pid: int) -> dict:
     """CPU share and wake-ups of `pid` over the measured window, after the warm-up."""
     time.sleep(a.warmup_s)
@@ -108,12 +118,7 @@ def read_floor(a, bins: str, feeder, ptys: list[str], total_s: float) -> int:
     result["reader_summary"] = out.strip()
     print(f"read floor: CPU {result['cpu_percent_of_one_core']:.2f} % of one core, "
           f"{result['wakeups_per_s']:.0f} wake-ups/s ({out.strip()})", file=sys.stderr)
-    text = json.dumps(result, indent=2)
-    if a.out:
-        with open(a.out, "w") as f:
-            f.write(text)
-    else:
-        print(text)
+    write_result(result, a.out)
     return 0
 
 
@@ -249,12 +254,7 @@ def main() -> int:
           f"{latency['n']} estimates received; in-daemon receive->publish p50 {r2p['p50_ns'] / 1e3:.1f} us "
           f"p99 {r2p['p99_ns'] / 1e3:.1f} us (n = {r2p['n']}); kernel wait p99 "
           f"{kernel_wait['p99_ns'] / 1e3:.1f} us", file=sys.stderr)
-    text = json.dumps(result, indent=2)
-    if a.out:
-        with open(a.out, "w") as f:
-            f.write(text)
-    else:
-        print(text)
+    write_result(result, a.out)
     return 0
 
 

@@ -20,8 +20,10 @@
 //!   blocks of [`QUARTIC_BLOCK`] (a first sum's rounding reaches `Σk⁴x` as the fourth power
 //!   of the steps), so a block's direct start costs about `W/25` operations per output: 2.0
 //!   ns/sample at W = 51 and 3.4 at 255 against the FIR's 3.4 and 16.7 (measured on this
-//!   machine, 480 000 samples, `out=`). Within 5e-13 of the exact rational weights'
-//!   result; scipy's own least-squares weights drift from those by up to 1.4e-8 at W = 255.
+//!   machine, 480 000 samples, `out=`). Measured within 1e-11 of the inputs' scale from
+//!   the exact rational weights' result (a random walk, and a signal on a 1e4 offset; W 31
+//!   to 255), tested at 1e-9; scipy's own least-squares weights drift from those by up to
+//!   1.4e-8 at W = 255.
 //!
 //! Every kernel runs the same body with the same operations in the same order per output,
 //! so all kernels are bit-identical: the vector kernels only put independent outputs (or

@@ -172,8 +172,9 @@ pub(super) const STRAIN_EDGE_DOMINANCE: f64 = 4.0;
 /// at 50 km/h on the default tire and two samples at 10 km/h. The refinement's work is a few
 /// slope kernels over this grid per pass, so it scales with the points: 257 points cost 30 %
 /// of the chain's instructions at 50 km/h, 129 cost 19 % (callgrind). Measured against the
-/// simulator's truth (`tests/edges_vs_sim.rs`, every case) 129 points time the edges as 257
-/// did: medians within 0.03 samples, the same p99 to 0.03. 65 points were measured too and
+/// simulator's truth (`tests/edges_vs_sim.rs`, every case) 129 points, with every grid point
+/// averaging its cell (`EdgeTemplate::accumulate`), time the edges as 257 did: medians
+/// within 0.03 samples, p99 within 0.06. 65 points (measured before the cell averaging)
 /// missed the target on fresh snow at 10 km/h (p99 3.01 samples, bound 3).
 pub(super) const TEMPLATE_POINTS: usize = 129;
 /// Half-span of an edge template, in patch durations.

@@ -148,8 +148,9 @@ fn savgol_coeffs<'py>(
 /// 25 or more by the window's sums slid one sample at a time (a cost independent of the
 /// window, within about 1e-11 of the signal's scale of the direct dot product), for orders 4
 /// and 5 and windows of 31 or more likewise with five sums in shorter blocks (a cost that
-/// grows slowly with the window), otherwise by the direct form folded at the window centre; with the fastest kernel this CPU has (AVX-512,
-/// AVX2 + FMA, NEON or scalar; all give the same bits). It runs on the calling thread with the GIL released, so several arrays can be
+/// grows slowly with the window), otherwise by the direct form folded at the window centre;
+/// with the fastest kernel this CPU has (AVX-512, AVX2 + FMA, NEON or scalar; all give the
+/// same bits). It runs on the calling thread with the GIL released, so several arrays can be
 /// filtered from several Python threads at once.
 ///
 /// ``out``: a C-contiguous, writable float64 array of exactly the output's length to write
@@ -344,10 +345,10 @@ fn wide_counts(x: &Bound<'_, PyAny>) -> Option<Vec<i16>> {
 fn savgol_counts(x: &[i16], window: usize, order: usize) -> Option<Vec<f64>> {
     fn run<const P: usize>(x: &[i16], window: usize) -> Option<Vec<f64>> {
         let c = SlidingSavGolCoeffs::<P>::new(window).ok()?;
-        let n = (x.len() + 1).saturating_sub(window);
-        let mut y = Vec::new();
-        crate::fresh::populate_spare(&mut y, n);
-        y.resize(n, 0.0);
+        // Zeroed by the allocator (a fresh mapping is zero already, so nothing is written
+        // twice), then mapped in one call if it is not resident yet.
+        let mut y = vec![0.0; (x.len() + 1).saturating_sub(window)];
+        crate::fresh::populate_slice(&mut y);
         c.value_valid(x, 1.0, &mut y);
         Some(y)
     }

@@ -16,12 +16,12 @@ const MIN_BYTES: usize = 256 * 1024;
 /// Faults in the pages wholly inside `len` bytes from `ptr` when any of them is not
 /// resident yet. Writes nothing: the caller's memory keeps its contents.
 #[cfg(target_os = "linux")]
-pub fn populate(ptr: *mut u8, len: usize) {
+fn populate(ptr: *mut u8, len: usize) {
     if len < MIN_BYTES {
         return;
     }
     // SAFETY (whole function): `sysconf` reads a constant; `mincore` reads the page tables of
-    // the caller's own allocation into a local vector; `madvise(MADV_POPULATE_WRITE)` on pages
+    // the caller's own allocation into a local array; `madvise(MADV_POPULATE_WRITE)` on pages
     // of that allocation maps them without changing their contents. Each call's failure
     // (ENOMEM, EINVAL on a kernel without the advice) only leaves the pages to fault in.
     #[allow(unsafe_code)]
@@ -77,12 +77,16 @@ unsafe fn any_missing(start: usize, end: usize, page: usize) -> bool {
 
 /// Elsewhere the pages fault in on first write.
 #[cfg(not(target_os = "linux"))]
-pub fn populate(_ptr: *mut u8, _len: usize) {}
+fn populate(_ptr: *mut u8, _len: usize) {}
 
-/// [`populate`] on the spare capacity of `v` that `additional` more values will fill
+/// [`populate`] on the memory of `v`, initialised or not (its contents are kept).
+pub fn populate_slice<T>(v: &mut [T]) {
+    populate(v.as_mut_ptr().cast(), std::mem::size_of_val(v));
+}
+
+/// [`populate_slice`] on the spare capacity of `v` that `additional` more values will fill
 /// (reserved first).
 pub fn populate_spare(v: &mut Vec<f64>, additional: usize) {
     v.reserve(additional);
-    let spare = &mut v.spare_capacity_mut()[..additional];
-    populate(spare.as_mut_ptr().cast(), std::mem::size_of_val(spare));
+    populate_slice(&mut v.spare_capacity_mut()[..additional]);
 }

@@ -283,21 +283,28 @@ fn pipeline(
     Ok(())
 }
 
+/// A serial device opened as the daemon opens it (non-blocking, raw).
+fn open_device(
+    path: &std::path::Path,
+) -> Result<tire_io::serial::SerialDevice, Box<dyn std::error::Error>> {
+    use tire_io::serial::{SerialConfig, SerialDevice, SourceEvent};
+    let mut device = SerialDevice::new(&SerialConfig::new(path));
+    if let Some(SourceEvent::OpenFailed { error, .. }) = device.poll_open(Instant::now()) {
+        return Err(format!("{}: {error}", path.display()).into());
+    }
+    Ok(device)
+}
+
 /// `read-floor`: every device in one epoll set, read as the daemon reads them (until a read
 /// comes back short) whenever the poller reports it; prints the bytes and wake-ups on exit.
 fn read_floor(serial: &[PathBuf], duration_s: f64) -> Result<(), Box<dyn std::error::Error>> {
     use tire_daemon::poller::{Poller, Readiness};
-    use tire_io::serial::{DeviceRead, SerialConfig, SerialDevice};
+    use tire_io::serial::DeviceRead;
 
     let mut poller = Poller::new()?;
     let mut devices = Vec::new();
     for (token, path) in serial.iter().enumerate() {
-        let mut device = SerialDevice::new(&SerialConfig::new(path));
-        if let Some(tire_io::serial::SourceEvent::OpenFailed { error, .. }) =
-            device.poll_open(Instant::now())
-        {
-            return Err(format!("{}: {error}", path.display()).into());
-        }
+        let device = open_device(path)?;
         poller.add(device.fd().ok_or("device not open")?, token as u64)?;
         devices.push(device);
     }
@@ -335,18 +342,13 @@ fn pty_wake(
     use std::sync::Arc;
     use std::sync::atomic::{AtomicU64, Ordering};
     use tire_daemon::poller::{Poller, Readiness};
-    use tire_io::serial::{DeviceRead, Pty, SerialConfig, SerialDevice};
+    use tire_io::serial::{DeviceRead, Pty};
 
     let counts = common::simulated_counts(50.0, 1.0, 7);
     let frame = common::encode(&counts, 1, WheelPosition(0)).swap_remove(0);
     let frame_len = frame.len() as u64;
     let pty = Pty::create(Duration::from_secs(1))?;
-    let mut device = SerialDevice::new(&SerialConfig::new(pty.path()));
-    if let Some(tire_io::serial::SourceEvent::OpenFailed { error, .. }) =
-        device.poll_open(Instant::now())
-    {
-        return Err(error.into());
-    }
+    let mut device = open_device(pty.path())?;
     let mut poller = Poller::new()?;
     poller.add(device.fd().ok_or("pty slave not open")?, 0)?;
     let written: Arc<Vec<AtomicU64>> = Arc::new((0..count).map(|_| AtomicU64::new(0)).collect());

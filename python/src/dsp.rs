@@ -16,6 +16,7 @@ use tire_dsp::{
 
 use crate::errors;
 use crate::fir::{Kernel, SymmetricFir};
+use crate::fresh::{Mapping, Output};
 
 /// Float64 coefficients with the crate's default capacity (windows up to 255 samples).
 pub type Coeffs = SavGolCoeffs<f64, DEFAULT_MAX_WINDOW>;
@@ -157,9 +158,11 @@ fn savgol_coeffs<'py>(
 /// into and return instead of a new array, as numpy's ``out=``. Filtering many arrays of one
 /// length into one buffer skips what fresh memory costs on first touch: the kernel maps its
 /// pages when they are first written, which at W = 51 can take longer than the filter. (On
-/// Linux a new output of 256 KiB or more that is not yet resident is mapped in one call,
-/// ``MADV_POPULATE_WRITE``, before the filter writes it: cheaper than a fault per page, not
-/// free.)
+/// Linux a new output of 1 MiB or more gets a mapping of its own, advised as transparent huge
+/// pages and mapped in one call, ``MADV_POPULATE_WRITE``, before the filter writes it; its
+/// ``base`` is the mapping's owner, which unmaps it when the array and its views are gone. A
+/// new output of 256 KiB or more on the heap that is not yet resident is mapped in one call
+/// too. Cheaper than a fault per 4 KiB page, not free.)
 ///
 /// Raises:
 ///     ConfigError: invalid window/order.
@@ -192,11 +195,11 @@ fn savgol_new<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let c = coeffs(window_length, polyorder)?;
     if let Some(y) = savgol_exact(py, x, window_length, polyorder) {
-        return Ok(y.into_pyarray(py));
+        return y.into_pyarray(py);
     }
     // Float input (or an order/window outside the integer path): floating point.
     let x: ArrayIn<'py> = x.extract()?;
-    Ok(savgol_float(py, &x, &c, Kernel::best()))
+    savgol_float(py, &x, &c, Kernel::best())
 }
 
 /// The exact integer path of `savgol` when `x` holds 16-bit counts and the window and order
@@ -206,7 +209,7 @@ fn savgol_exact(
     x: &Bound<'_, PyAny>,
     window_length: usize,
     polyorder: usize,
-) -> Option<Vec<f64>> {
+) -> Option<Output> {
     if let Ok(a) = x.cast::<PyArray1<i16>>() {
         let r = a.readonly();
         let copied: Vec<i16>;
@@ -241,7 +244,7 @@ fn savgol_into<'py>(
     }
     // The input is taken (and borrowed) before `out` is borrowed for writing.
     enum Filtered<'py> {
-        Exact(Vec<f64>),
+        Exact(Output),
         Float(ArrayIn<'py>),
     }
     let input = match savgol_exact(py, x, window_length, polyorder) {
@@ -255,9 +258,11 @@ fn savgol_into<'py>(
         .as_slice_mut()
         .map_err(|_| bad_out("not C-contiguous".to_owned()))?;
     match input {
-        Filtered::Exact(y) if slot.len() != y.len() => Err(wrong_length(y.len())),
+        Filtered::Exact(y) if slot.len() != y.as_slice().len() => {
+            Err(wrong_length(y.as_slice().len()))
+        }
         Filtered::Exact(y) => {
-            slot.copy_from_slice(&y);
+            slot.copy_from_slice(y.as_slice());
             Ok(())
         }
         Filtered::Float(x) => {
@@ -276,14 +281,21 @@ fn savgol_float<'py>(
     x: &ArrayIn<'py>,
     c: &Coeffs,
     kernel: Kernel,
-) -> Bound<'py, PyArray1<f64>> {
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let x = contiguous(x);
     let fir = SymmetricFir::savgol(c.smoothing(), c.order());
     let y = py.detach(|| {
+        let n = fir.outputs(x.len());
+        if let Some(mut m) = Mapping::new(n)
+            && fir.apply_into(kernel, &x, m.as_mut_slice()).is_ok()
+        {
+            return Output::Mapped(m);
+        }
+        // Heap memory left uninitialised until the filter writes it.
         let mut y = Vec::new();
-        crate::fresh::populate_spare(&mut y, fir.outputs(x.len()));
+        crate::fresh::populate_spare(&mut y, n);
         fir.apply(kernel, &x, &mut y);
-        y
+        Output::Heap(y)
     });
     y.into_pyarray(py)
 }
@@ -320,7 +332,7 @@ fn _savgol_with_kernel<'py>(
                 format!("kernel {kernel:?} is not one of {:?}", _savgol_kernels()),
             )
         })?;
-    Ok(savgol_float(py, &x, &c, k))
+    savgol_float(py, &x, &c, k)
 }
 
 /// An `int32`/`int64` array narrowed to 16-bit counts, or `None` for any other input or a
@@ -342,14 +354,13 @@ fn wide_counts(x: &Bound<'_, PyAny>) -> Option<Vec<i16>> {
 }
 
 /// The exact integer path for `savgol`; `None` when (window, order) is outside it.
-fn savgol_counts(x: &[i16], window: usize, order: usize) -> Option<Vec<f64>> {
-    fn run<const P: usize>(x: &[i16], window: usize) -> Option<Vec<f64>> {
+fn savgol_counts(x: &[i16], window: usize, order: usize) -> Option<Output> {
+    fn run<const P: usize>(x: &[i16], window: usize) -> Option<Output> {
         let c = SlidingSavGolCoeffs::<P>::new(window).ok()?;
-        // Zeroed by the allocator (a fresh mapping is zero already, so nothing is written
-        // twice), then mapped in one call if it is not resident yet.
-        let mut y = vec![0.0; (x.len() + 1).saturating_sub(window)];
-        crate::fresh::populate_slice(&mut y);
-        c.value_valid(x, 1.0, &mut y);
+        // Zero from the kernel or the allocator (a fresh mapping is zero already, so nothing
+        // is written twice), and resident before the filter writes it.
+        let mut y = Output::zeroed((x.len() + 1).saturating_sub(window));
+        c.value_valid(x, 1.0, y.as_mut_slice());
         Some(y)
     }
     match order {

@@ -8,6 +8,17 @@
 //! reused from an earlier call) is left alone: populating it again only walks its page tables.
 //! Where the call is missing (older kernels, other systems) nothing changes: the pages fault
 //! in on first write, as they always did.
+//!
+//! An output of 1 MiB or more gets a mapping of its own instead ([`Output`]), aligned to
+//! 2 MiB and advised `MADV_HUGEPAGE`, so that where transparent huge pages are enabled
+//! ("madvise" or "always") the kernel maps it 2 MiB at a time. On the development machine (a
+//! shared VM; an ad-hoc measurement, median of 31 mappings of 4 MiB, not one of the benches)
+//! populating cost 4.0 ns per float64 in 4 KiB pages and 0.15 ns in huge pages, against
+//! about 2 ns per sample for the W = 51 filter. The array's memory is unmapped when numpy
+//! frees the array.
+
+use numpy::{IntoPyArray, PyArray1, ndarray::ArrayView1};
+use pyo3::prelude::*;
 
 /// Outputs smaller than this are left to fault in page by page (a few faults cost less than
 /// the two system calls).
@@ -89,4 +100,199 @@ pub fn populate_slice<T>(v: &mut [T]) {
 pub fn populate_spare(v: &mut Vec<f64>, additional: usize) {
     v.reserve(additional);
     populate_slice(&mut v.spare_capacity_mut()[..additional]);
+}
+
+/// A new float64 output, zero-filled: a mapping of its own (huge pages where the kernel
+/// gives them) when it is large, else a heap vector whose pages are faulted in by
+/// [`populate_slice`].
+pub enum Output {
+    /// Below [`Mapping::MIN_BYTES`], or when the mapping failed.
+    Heap(Vec<f64>),
+    /// A dedicated, 2 MiB-aligned anonymous mapping.
+    Mapped(Mapping),
+}
+
+impl Output {
+    /// `n` zeros, resident before the caller writes them.
+    pub fn zeroed(n: usize) -> Self {
+        match Mapping::new(n) {
+            Some(m) => Output::Mapped(m),
+            None => {
+                let mut y = vec![0.0; n];
+                populate_slice(&mut y);
+                Output::Heap(y)
+            }
+        }
+    }
+
+    /// The values.
+    pub fn as_slice(&self) -> &[f64] {
+        match self {
+            Output::Heap(v) => v,
+            Output::Mapped(m) => m.as_slice(),
+        }
+    }
+
+    /// The values, to write.
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        match self {
+            Output::Heap(v) => v,
+            Output::Mapped(m) => m.as_mut_slice(),
+        }
+    }
+
+    /// A numpy array that owns the memory (no copy): a vector's through numpy's own
+    /// container, a mapping's through a [`MappedOutput`] as the array's base, unmapped when
+    /// the array is freed.
+    pub fn into_pyarray(self, py: Python<'_>) -> PyResult<Bound<'_, PyArray1<f64>>> {
+        match self {
+            Output::Heap(v) => Ok(v.into_pyarray(py)),
+            Output::Mapped(m) => {
+                let (ptr, n) = (m.ptr(), m.len());
+                let owner = Bound::new(py, MappedOutput { _mapping: m })?;
+                // SAFETY: `ptr` points at `n` initialised f64 owned by `owner`'s mapping,
+                // which numpy keeps alive as the array's base for as long as the array (or
+                // any view of it) exists; the mapping never moves, and nothing else
+                // references its memory.
+                #[allow(unsafe_code)]
+                let array = unsafe {
+                    let view = ArrayView1::from_shape_ptr(n, ptr);
+                    PyArray1::borrow_from_array(&view, owner.into_any())
+                };
+                Ok(array)
+            }
+        }
+    }
+}
+
+/// The owner of a mapped output array's memory (the array's ``base``): holding it keeps
+/// the mapping alive, dropping it unmaps.
+#[pyclass(module = "tirefriction", name = "_MappedOutput", frozen)]
+pub struct MappedOutput {
+    _mapping: Mapping,
+}
+
+/// A zero-filled anonymous mapping of `len` float64, aligned to 2 MiB, advised as huge
+/// pages and populated; unmapped on drop.
+pub struct Mapping {
+    /// Start of the mapping (2 MiB-aligned).
+    addr: usize,
+    /// Bytes mapped (a multiple of the page size).
+    mapped: usize,
+    /// Values.
+    len: usize,
+}
+
+impl Mapping {
+    /// Smaller outputs stay on the heap: a huge page would be mostly waste, and the filter
+    /// is short next to the mmap and munmap calls.
+    pub const MIN_BYTES: usize = 1 << 20;
+    /// The huge-page size that alignment and rounding assume (x86-64 and arm64 with 4 KiB
+    /// pages; elsewhere the advice is just not taken).
+    const HUGE: usize = 2 << 20;
+
+    /// The mapping for `len` values; `None` below [`Self::MIN_BYTES`], off Linux, or when a
+    /// system call fails (the caller then uses the heap).
+    #[cfg(target_os = "linux")]
+    pub fn new(len: usize) -> Option<Self> {
+        let bytes = len.checked_mul(std::mem::size_of::<f64>())?;
+        if bytes < Self::MIN_BYTES {
+            return None;
+        }
+        // SAFETY (whole block): `sysconf` reads a constant; `mmap` of fresh anonymous memory
+        // aliases nothing; the `munmap`s release only the parts of that mapping outside the
+        // kept range; `madvise` on the kept range changes how it is backed, not its (zero)
+        // contents. Any failure unmaps what was mapped and returns `None`.
+        #[allow(unsafe_code)]
+        unsafe {
+            let page = match libc::sysconf(libc::_SC_PAGESIZE) {
+                p if p > 0 => p as usize,
+                _ => return None,
+            };
+            // Whole huge pages, and the last partial one as a huge page too when it is at
+            // least half full (so at most a third of the mapping is padding); otherwise the
+            // tail stays in small pages.
+            let rem = bytes % Self::HUGE;
+            let mapped = if rem == 0 || rem >= Self::HUGE / 2 {
+                bytes.checked_next_multiple_of(Self::HUGE)?
+            } else {
+                bytes.checked_next_multiple_of(page)?
+            };
+            let reserve = mapped.checked_add(Self::HUGE)?;
+            let raw = libc::mmap(
+                std::ptr::null_mut(),
+                reserve,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_PRIVATE | libc::MAP_ANONYMOUS,
+                -1,
+                0,
+            );
+            if raw == libc::MAP_FAILED {
+                return None;
+            }
+            let raw = raw as usize;
+            let addr = raw.next_multiple_of(Self::HUGE);
+            let head = addr - raw;
+            let tail = reserve - head - mapped;
+            if head > 0 {
+                libc::munmap(raw as *mut libc::c_void, head);
+            }
+            if tail > 0 {
+                libc::munmap((addr + mapped) as *mut libc::c_void, tail);
+            }
+            // Either advice may be refused (THP off, an old kernel): the pages then come
+            // 4 KiB at a time, populated here or on first write.
+            let _ = libc::madvise(addr as *mut libc::c_void, mapped, libc::MADV_HUGEPAGE);
+            let _ = libc::madvise(
+                addr as *mut libc::c_void,
+                bytes.next_multiple_of(page),
+                libc::MADV_POPULATE_WRITE,
+            );
+            Some(Mapping { addr, mapped, len })
+        }
+    }
+
+    /// Off Linux outputs stay on the heap.
+    #[cfg(not(target_os = "linux"))]
+    pub fn new(_len: usize) -> Option<Self> {
+        None
+    }
+
+    fn ptr(&self) -> *mut f64 {
+        self.addr as *mut f64
+    }
+
+    /// Values held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// The values.
+    pub fn as_slice(&self) -> &[f64] {
+        // SAFETY: `len` f64 (zero or since written) in the live, aligned mapping.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::slice::from_raw_parts(self.ptr(), self.len)
+        }
+    }
+
+    /// The values, to write.
+    pub fn as_mut_slice(&mut self) -> &mut [f64] {
+        // SAFETY: as `as_slice`, borrowed mutably through `self`.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::slice::from_raw_parts_mut(self.ptr(), self.len)
+        }
+    }
+}
+
+impl Drop for Mapping {
+    fn drop(&mut self) {
+        // SAFETY: the mapping made in `new`, unmapped once.
+        #[cfg(target_os = "linux")]
+        #[allow(unsafe_code)]
+        unsafe {
+            libc::munmap(self.addr as *mut libc::c_void, self.mapped);
+        }
+    }
 }

@@ -164,6 +164,29 @@ def test_large_fresh_outputs_equal_scipy_and_out_on_both_paths():
         del fresh, exact
 
 
+@pytest.mark.parametrize("outputs", [131_071, 131_072, 262_144 + 1, 262_144 + 131_072, 524_288 - 1, 600_000])
+def test_outputs_in_their_own_mapping_are_whole_writable_and_outlive_their_views(outputs):
+    # Outputs of 1 MiB and more get a mapping of their own (huge pages, `fresh.rs`), sized by
+    # how full its last 2 MiB unit is: each size here sits on one side of a rounding rule.
+    x = random_walk(outputs + 50, seed=outputs)
+    ref = tf.savgol(x, 51, 2, out=np.empty(outputs))
+    y = tf.savgol(x, 51, 2)
+    assert y.shape == (outputs,) and y.dtype == np.float64 and y.flags.writeable
+    np.testing.assert_array_equal(y, ref)
+    counts = np.clip(x * 20, -32768, 32767).astype(np.int16)
+    np.testing.assert_array_equal(tf.savgol(counts, 51, 2), tf.savgol(counts, 51, 2, out=np.empty(outputs)))
+    # A view keeps the memory alive after the array itself is gone; writes go through.
+    tail = y[-1000:]
+    head = y[:1000].copy()
+    del y
+    for _ in range(3):
+        tf.savgol(x, 51, 2)  # fresh mappings made and freed around the view
+    np.testing.assert_array_equal(tail, ref[-1000:])
+    tail[:] = 1.5
+    assert np.all(tail == 1.5)
+    np.testing.assert_array_equal(head, ref[:1000])
+
+
 def test_a_bad_out_is_refused_and_left_unwritten():
     x = random_walk(400)
     n = len(x) - 51 + 1

@@ -46,6 +46,16 @@ def per_wake_us(cpu_percent, wakeups_per_s):
     return f"{cpu_percent * 1e4 / wakeups_per_s:.1f} µs of CPU per wake-up"
 
 
+def thp_mode():
+    """The transparent-huge-page setting in force (the bracketed word), or "unknown"."""
+    try:
+        with open("/sys/kernel/mm/transparent_hugepage/enabled") as f:
+            words = f.read().split()
+    except OSError:
+        return "unknown"
+    return next((w.strip("[]") for w in words if w.startswith("[")), "unknown")
+
+
 def fmt_ns(ns):
     if ns is None:
         return "missing"
@@ -465,12 +475,14 @@ def main() -> int:
         "  lanes, each started from a direct sum: a cost independent of W), at orders 4 and 5 and W ≥ 31 the",
         "  five sums Σkᵖx, p ≤ 4, in blocks of 128 (their direct starts cost about W/25 operations an output),",
         "  other windows and orders take the folded W-tap dot product; the kernel is the fastest this CPU runs (AVX-512, AVX2 + FMA, NEON or",
-        "  scalar, all bit-identical), on the caller's thread: no threads. A fresh output array is often new",
-        "  memory whose pages the kernel maps on first write (whether it is depends on the allocator's history:",
-        "  a freed block of the size may be reused); such an output of 256 KiB or more is mapped in one",
-        "  `MADV_POPULATE_WRITE` call before the filter writes it (python/src/fresh.rs), which costs less than",
-        "  a fault per page but is not free on this virtual machine. The `out=` row (one buffer reused, as a",
-        "  caller filtering many arrays of one length would) takes that cost away.",
+        "  scalar, all bit-identical), on the caller's thread: no threads. A fresh output array is new memory",
+        "  whose pages the kernel maps on first write, a fault per 4 KiB page, which on this virtual machine",
+        "  costs more than the filter. An output of 1 MiB or more (a minute at 8 kHz is 3.7 MiB) gets a",
+        "  mapping of its own, 2 MiB-aligned and advised `MADV_HUGEPAGE`, mapped in one `MADV_POPULATE_WRITE`",
+        f"  call before the filter writes it (python/src/fresh.rs; transparent huge pages: \"{thp_mode()}\"",
+        "  on this machine when the figures were taken). Smaller outputs stay on the heap, populated in one",
+        "  call from 256 KiB where not yet resident. The `out=` row (one buffer reused, as a caller filtering",
+        "  many arrays of one length would) takes what remains of that cost away.",
         "  `Estimator.process` converts the arrays to samples a few hundred at a time and runs",
         "  `tire_nn::Estimator::push_block` on them; its time is nearly all the Rust chain's.",
         "",

@@ -2,7 +2,8 @@
 """Writes docs/performance.md from the results of scripts/bench/run-all.sh.
 
 Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,benchmark}.json),
-latency_synthetic_{pub,sub}.json, latency_pipeline_{pub,sub}.json, daemon_load.json,
+latency_synthetic_{pub,sub}.json, latency_synthetic_idle_{pub,sub}.json, latency_pipeline_{pub,sub}.json,
+daemon_load.json,
 daemon_load_realtime.json, daemon_load_budget.json, daemon_load_budget_10ms.json, daemon_load_budget_14ms.json,
 python_compare.json, chain_compare.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
@@ -56,6 +57,15 @@ def thp_mode():
     return next((w.strip("[]") for w in words if w.startswith("[")), "unknown")
 
 
+def cpuidle_governor():
+    """The cpuidle governor in force, or "unknown"."""
+    try:
+        with open("/sys/devices/system/cpu/cpuidle/current_governor") as f:
+            return f.read().strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
 def fmt_ns(ns):
     if ns is None:
         return "missing"
@@ -72,6 +82,8 @@ def main() -> int:
     m = load(os.path.join(res_dir, "machine.json")) or {}
     syn_sub = load(os.path.join(res_dir, "latency_synthetic_sub.json"))
     syn_pub = load(os.path.join(res_dir, "latency_synthetic_pub.json"))
+    idle_sub = load(os.path.join(res_dir, "latency_synthetic_idle_sub.json"))
+    idle_pub = load(os.path.join(res_dir, "latency_synthetic_idle_pub.json"))
     pipe_pub = load(os.path.join(res_dir, "latency_pipeline_pub.json"))
     pipe_sub = load(os.path.join(res_dir, "latency_pipeline_sub.json"))
     load_ = load(os.path.join(res_dir, "daemon_load.json"))
@@ -210,6 +222,13 @@ def main() -> int:
         pc = syn_pub["publish_call"]
         rows.append(("`DaemonPublisher::publish_estimate` call (write, send, notify; the sample loaned ahead by `prepare_estimate`), p50 / p99", "—",
                      f"{fmt_ns(pc['p50_ns'])} / {fmt_ns(pc['p99_ns'])}", lat_cmd))
+    idle_cmd = "`latency-subscriber` + `latency-publisher synthetic --count 500 --interval-us 36000`"
+    if idle_sub and idle_pub:
+        pc = idle_pub["publish_call"]
+        rows.append(("The same at the estimates' pace (one every 36 ms, as 4 wheels at 50 km/h publish: the subscriber's process idle between): publish → receive p50 / p99; the publish call p50 / p99",
+                     "—",
+                     f"{fmt_ns(idle_sub['p50_ns'])} / {fmt_ns(idle_sub['p99_ns'])} (n = {idle_sub['n']}, lost {idle_sub['lost']}); "
+                     f"{fmt_ns(pc['p50_ns'])} / {fmt_ns(pc['p99_ns'])}", idle_cmd))
     pipe_cmd = "`latency-publisher pipeline --wheels 4 --speed-kmh 50 --duration-s 30` + subscriber"
     if pipe_pub:
         l = pipe_pub["last_sample_to_publish"]
@@ -314,7 +333,11 @@ def main() -> int:
             rows.append((f"tire-daemon, {label}: kernel wait + receive → published, sum of the two p99s (by the union bound, at most 2 % of estimates exceed it)",
                          f"p99 ≤ {goal_us} µs", f"{fmt_ns(both)} ({verdict(both <= goal_us * 1000)})", cmd))
         for key, what in (("queue_wait", "of which: the wait returned → the loop read the bytes"),
-                          ("process_and_publish", "of which: read → decode + chain + net + publish")):
+                          ("process_and_publish", "of which: read → decode + chain + net + publish"),
+                          ("publish_call", "of that: the publish call alone (write, send, notify)"),
+                          ("receive_to_publish_call", "the wait returned → the publish call made (the daemon's own part: all but the call)")):
+            if key not in d:
+                continue
             q = d[key]
             rows.append((f"tire-daemon, {label}, {what}, p50 / p99", "—",
                          f"{fmt_ns(q['p50_ns'])} / {fmt_ns(q['p99_ns'])}", cmd + " → `tire-daemon --latency-report`"))
@@ -438,7 +461,13 @@ def main() -> int:
         "  per-pass cost: the offset measured on the strain-anchored mean edge shape).",
         "- **Publish → receive**: `latency-publisher synthetic` stamps `monotonic_ns` just before",
         "  `DaemonPublisher::publish_estimate` (the daemon's own code, service QoS and payload) once per ms; the",
-        "  subscriber (another process) sleeps on the iceoryx2 event and stamps on receipt.",
+        "  subscriber (another process) sleeps on the iceoryx2 event and stamps on receipt. Run again at one",
+        "  sample every 36 ms, the pace of the daemon's estimates: the same call then costs several times as",
+        "  much. The call's time grows with how long the subscriber slept: the notification is a datagram",
+        "  `sendto` that wakes the subscriber's process, and on a virtual machine waking a CPU that has gone",
+        f"  idle is expensive (our reading of it; the idle governor here is {cpuidle_governor()}). That cost is the",
+        "  platform's, not the chain's, and it is most of the daemon's receive → published time (the",
+        "  *publish call* rows).",
         "- **Last sample → published**: `latency-publisher pipeline` hands each simulated wheel's frames, at",
         "  sensor pace, to `tire_daemon::wheel::WheelProcessor` (decoder → Estimator → payload) and publishes with",
         "  `DaemonPublisher`, as the daemon loop does; measured from handing over the frame that holds the sample",
@@ -446,7 +475,9 @@ def main() -> int:
         "- **tire-daemon receive → publish**: the daemon binary's own histograms (`--latency-report`, module",
         "  `tire_daemon::latency`): from the return of the loop's epoll wait that reported the device holding the",
         "  bytes completing a pass readable to `publish_estimate` returning, split into the wait for the loop to",
-        "  read that device (behind the other wheels' work in the same pass) and the processing itself. The",
+        "  read that device (behind the other wheels' work in the same pass) and the processing itself, and",
+        "  the `publish_estimate` call timed alone (with, beside it, receive → that call made: the daemon's",
+        "  own part, everything but the call). The",
         "  payload's `monotonic_ns` is that receive time, so a subscriber's `now − monotonic_ns` is the age of",
         "  the data. The Savitzky–Golay lag and the detector's look-ahead are sample counts, reported above.",
         "- **Kernel wait**: what no timestamp inside the daemon sees, from a byte entering the kernel to the",

@@ -63,6 +63,8 @@ latency_pair() { # name label publisher-args...
 }
 echo "== latency: synthetic publish -> receive" >&2
 latency_pair synthetic publish_to_receive synthetic --count 10000 --interval-us 1000
+echo "== latency: the same at the estimates' pace (one every 36 ms: the subscriber idle between)" >&2
+latency_pair synthetic_idle publish_to_receive_idle synthetic --count 500 --interval-us 36000
 echo "== latency: daemon per-wheel path at sensor pace" >&2
 latency_pair pipeline last_sample_to_receive pipeline --wheels 4 --speed-kmh 50 --duration-s 30
 

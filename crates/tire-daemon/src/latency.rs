@@ -1,6 +1,6 @@
 //! The daemon's own latency, measured inside the process on `CLOCK_MONOTONIC`.
 //!
-//! Three intervals per published estimate, each in its own histogram (HdrHistogram, three
+//! Five intervals per published estimate, each in its own histogram (HdrHistogram, three
 //! significant digits, memory fixed at start-up, so recording never allocates):
 //!
 //! - **receive → publish**: from the return of the poller's wait that reported the serial
@@ -16,7 +16,11 @@
 //! - **process + publish**: read → `publish_estimate` returned (decode, chain, net,
 //!   write/send/notify; the estimate's sample was loaned before the loop's wait, by
 //!   `DaemonPublisher::prepare_estimate`, unless an earlier estimate of the same wake-up
-//!   took it, in which case the call loans its own).
+//!   took it, in which case the call loans its own);
+//! - **publish call**: that call alone (write, send, and the notification: a datagram that
+//!   wakes each listener's process, whose cost grows with how long the listener slept);
+//! - **receive → publish call**: receive → the call made, the daemon's own part (receive →
+//!   publish less the call).
 //!
 //! BLE notifications start at their receive time on the BLE thread, so their queue wait
 //! includes the hand-over between threads. Inputs without a host receive time (MCAP replay)
@@ -85,6 +89,12 @@ pub struct LatencyStats {
     pub queue_wait: Interval,
     /// Read → estimate published.
     pub process_and_publish: Interval,
+    /// Of that, the publish call alone (write, send, and the notification that wakes the
+    /// subscribers' processes).
+    pub publish_call: Interval,
+    /// Received → the publish call made: the daemon's own part of receive → published
+    /// (everything but the call).
+    pub receive_to_publish_call: Interval,
     /// Estimates completed by bytes read at a sweep of a held wheel (the idle hold): their
     /// bytes may have waited up to the hold in the kernel before the times above start.
     pub from_held_reads: u64,
@@ -96,6 +106,8 @@ impl Default for LatencyStats {
             receive_to_publish: Interval::new(),
             queue_wait: Interval::new(),
             process_and_publish: Interval::new(),
+            publish_call: Interval::new(),
+            receive_to_publish_call: Interval::new(),
             from_held_reads: 0,
         }
     }
@@ -103,14 +115,25 @@ impl Default for LatencyStats {
 
 impl LatencyStats {
     /// Records one published estimate: bytes received at `received_ns`, taken by the loop at
-    /// `taken_ns`, publish returned at `published_ns` (all `CLOCK_MONOTONIC`, ns).
+    /// `taken_ns`, the publish call made at `publishing_ns` and returned at `published_ns`
+    /// (all `CLOCK_MONOTONIC`, ns).
     #[inline]
-    pub fn record(&mut self, received_ns: u64, taken_ns: u64, published_ns: u64) {
+    pub fn record(
+        &mut self,
+        received_ns: u64,
+        taken_ns: u64,
+        publishing_ns: u64,
+        published_ns: u64,
+    ) {
         self.receive_to_publish
             .record(published_ns.saturating_sub(received_ns));
         self.queue_wait.record(taken_ns.saturating_sub(received_ns));
         self.process_and_publish
             .record(published_ns.saturating_sub(taken_ns));
+        self.publish_call
+            .record(published_ns.saturating_sub(publishing_ns));
+        self.receive_to_publish_call
+            .record(publishing_ns.saturating_sub(received_ns));
     }
 
     /// One line for the log: p50/p99 of each interval in µs.
@@ -118,7 +141,8 @@ impl LatencyStats {
         let us = |i: &Interval, q: f64| i.quantile_ns(q) as f64 / 1e3;
         format!(
             "latency over {} estimates (µs, p50/p99): receive→publish {:.1}/{:.1}, \
-             queue wait {:.1}/{:.1}, process+publish {:.1}/{:.1}; {} from held reads",
+             queue wait {:.1}/{:.1}, process+publish {:.1}/{:.1} (publish call {:.1}/{:.1}); \
+             {} from held reads",
             self.receive_to_publish.len(),
             us(&self.receive_to_publish, 0.5),
             us(&self.receive_to_publish, 0.99),
@@ -126,6 +150,8 @@ impl LatencyStats {
             us(&self.queue_wait, 0.99),
             us(&self.process_and_publish, 0.5),
             us(&self.process_and_publish, 0.99),
+            us(&self.publish_call, 0.5),
+            us(&self.publish_call, 0.99),
             self.from_held_reads,
         )
     }
@@ -137,6 +163,8 @@ impl LatencyStats {
             "receive_to_publish": self.receive_to_publish.to_json(),
             "queue_wait": self.queue_wait.to_json(),
             "process_and_publish": self.process_and_publish.to_json(),
+            "publish_call": self.publish_call.to_json(),
+            "receive_to_publish_call": self.receive_to_publish_call.to_json(),
             "from_held_reads": self.from_held_reads,
         })
     }

@@ -76,7 +76,7 @@ struct Cli {
     #[arg(long, conflicts_with = "print")]
     quiet: bool,
     /// At shutdown, write the daemon's own latency histograms (bytes received → estimate
-    /// published, and its two parts) as JSON to this file.
+    /// published, its parts, and the publish call alone) as JSON to this file.
     #[arg(long, value_name = "FILE")]
     latency_report: Option<PathBuf>,
     /// Colour of the printout.

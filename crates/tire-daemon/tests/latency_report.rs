@@ -68,7 +68,13 @@ fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
     let total = &json["receive_to_publish"];
     // Every estimate published had a receive time (serial path), and was recorded once.
     assert_eq!(total["n"].as_u64(), Some(seen.len() as u64), "{text}");
-    for part in ["receive_to_publish", "queue_wait", "process_and_publish"] {
+    for part in [
+        "receive_to_publish",
+        "queue_wait",
+        "process_and_publish",
+        "publish_call",
+        "receive_to_publish_call",
+    ] {
         let p = &json[part];
         let (p50, p99, max) = (
             p["p50_ns"].as_u64().unwrap(),
@@ -87,6 +93,15 @@ fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
         "{text}"
     );
     assert!(q("process_and_publish", "max_ns") <= q("receive_to_publish", "max_ns") * slack);
+    // The publish call is a part of process and publish, estimate by estimate.
+    assert!(q("publish_call", "max_ns") <= q("process_and_publish", "max_ns") * slack);
+    assert!(q("publish_call", "p50_ns") <= q("process_and_publish", "p50_ns") * slack);
+    // Received → the call made is the total without the call, estimate by estimate.
+    assert!(q("receive_to_publish_call", "max_ns") <= q("receive_to_publish", "max_ns") * slack);
+    assert!(
+        q("receive_to_publish", "max_ns")
+            <= (q("receive_to_publish_call", "max_ns") + q("publish_call", "max_ns")) * slack
+    );
     assert!(
         q("receive_to_publish", "max_ns")
             <= (q("queue_wait", "max_ns") + q("process_and_publish", "max_ns")) * slack,

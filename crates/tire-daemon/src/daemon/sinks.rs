@@ -46,12 +46,17 @@ impl Sinks {
                 chain,
                 node_id,
             } => {
+                let publishing_ns = receive_ns.map(|_| sys::monotonic_ns());
                 if self.publisher.publish_estimate(published).is_err() {
                     self.summary.send_failures += 1;
-                } else if let Some(receive_ns) = receive_ns {
-                    self.summary
-                        .latency
-                        .record(receive_ns, taken_ns, sys::monotonic_ns());
+                } else if let (Some(receive_ns), Some(publishing_ns)) = (receive_ns, publishing_ns)
+                {
+                    self.summary.latency.record(
+                        receive_ns,
+                        taken_ns,
+                        publishing_ns,
+                        sys::monotonic_ns(),
+                    );
                     self.summary.latency.from_held_reads += u64::from(held);
                 }
                 self.summary.estimates[published.wheel as usize % MAX_WHEELS] += 1;

@@ -357,9 +357,10 @@ fn wide_counts(x: &Bound<'_, PyAny>) -> Option<Vec<i16>> {
 fn savgol_counts(x: &[i16], window: usize, order: usize) -> Option<Output> {
     fn run<const P: usize>(x: &[i16], window: usize) -> Option<Output> {
         let c = SlidingSavGolCoeffs::<P>::new(window).ok()?;
-        // Zero from the kernel or the allocator (a fresh mapping is zero already, so nothing
-        // is written twice), and resident before the filter writes it.
-        let mut y = Output::zeroed((x.len() + 1).saturating_sub(window));
+        // Resident before the filter writes it (every value: `value_valid` writes one per
+        // window). Zero from the kernel or the allocator, so nothing is written twice, or a
+        // reused mapping's earlier values.
+        let mut y = Output::new((x.len() + 1).saturating_sub(window));
         c.value_valid(x, 1.0, y.as_mut_slice());
         Some(y)
     }

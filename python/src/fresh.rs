@@ -14,8 +14,9 @@
 //! ("madvise" or "always") the kernel maps it 2 MiB at a time. On the development machine (a
 //! shared VM; an ad-hoc measurement, median of 31 mappings of 4 MiB, not one of the benches)
 //! populating cost 4.0 ns per float64 in 4 KiB pages and 0.15 ns in huge pages, against
-//! about 2 ns per sample for the W = 51 filter. The array's memory is unmapped when numpy
-//! frees the array.
+//! about 2 ns per sample for the W = 51 filter. When numpy frees the array, its mapping is
+//! kept for the next output of the same size (at most four, 64 MiB in all), as an allocator
+//! keeps a freed block: a caller filtering arrays of one length in a loop then maps once.
 
 use numpy::{IntoPyArray, PyArray1, ndarray::ArrayView1};
 use pyo3::prelude::*;
@@ -102,9 +103,8 @@ pub fn populate_spare(v: &mut Vec<f64>, additional: usize) {
     populate_slice(&mut v.spare_capacity_mut()[..additional]);
 }
 
-/// A new float64 output, zero-filled: a mapping of its own (huge pages where the kernel
-/// gives them) when it is large, else a heap vector whose pages are faulted in by
-/// [`populate_slice`].
+/// A new float64 output: a mapping of its own (huge pages where the kernel gives them) when
+/// it is large, else a heap vector whose pages are faulted in by [`populate_slice`].
 pub enum Output {
     /// Below [`Mapping::MIN_BYTES`], or when the mapping failed.
     Heap(Vec<f64>),
@@ -113,8 +113,9 @@ pub enum Output {
 }
 
 impl Output {
-    /// `n` zeros, resident before the caller writes them.
-    pub fn zeroed(n: usize) -> Self {
+    /// `n` values, resident before the caller writes them: zeros, or (a reused mapping) the
+    /// values an earlier output left, so the caller must write every one.
+    pub fn new(n: usize) -> Self {
         match Mapping::new(n) {
             Some(m) => Output::Mapped(m),
             None => {
@@ -142,14 +143,14 @@ impl Output {
     }
 
     /// A numpy array that owns the memory (no copy): a vector's through numpy's own
-    /// container, a mapping's through a [`MappedOutput`] as the array's base, unmapped when
-    /// the array is freed.
+    /// container, a mapping's through a [`MappedOutput`] as the array's base, which gives
+    /// the mapping back ([`recycle`]) when the array and its views are freed.
     pub fn into_pyarray(self, py: Python<'_>) -> PyResult<Bound<'_, PyArray1<f64>>> {
         match self {
             Output::Heap(v) => Ok(v.into_pyarray(py)),
             Output::Mapped(m) => {
                 let (ptr, n) = (m.ptr(), m.len());
-                let owner = Bound::new(py, MappedOutput { _mapping: m })?;
+                let owner = Bound::new(py, MappedOutput(m))?;
                 // SAFETY: `ptr` points at `n` initialised f64 owned by `owner`'s mapping,
                 // which numpy keeps alive as the array's base for as long as the array (or
                 // any view of it) exists; the mapping never moves, and nothing else
@@ -166,14 +167,44 @@ impl Output {
 }
 
 /// The owner of a mapped output array's memory (the array's ``base``): holding it keeps
-/// the mapping alive, dropping it unmaps.
+/// the mapping alive; dropping it gives the mapping back ([`recycle`]).
 #[pyclass(module = "tirefriction", name = "_MappedOutput", frozen)]
-pub struct MappedOutput {
-    _mapping: Mapping,
+pub struct MappedOutput(#[allow(dead_code, reason = "held for its drop")] Mapping);
+
+/// Mappings of freed outputs, kept for the next output of the same mapped size, as an
+/// allocator keeps a freed block for the next request: a reused mapping is resident
+/// already, so it costs no page faults at all (a caller filtering arrays of one length in a
+/// loop, each into a new array, pays the mapping once). At most [`KEPT`] mappings and
+/// [`KEPT_BYTES`] in all, the oldest unmapped first; larger ones are unmapped at once.
+static FREED: std::sync::Mutex<Vec<Mapping>> = std::sync::Mutex::new(Vec::new());
+/// See [`FREED`].
+const KEPT: usize = 4;
+/// See [`FREED`].
+const KEPT_BYTES: usize = 64 << 20;
+
+/// A mapping no longer used, into [`FREED`] (or unmapped).
+fn recycle(m: Mapping) {
+    if m.mapped > KEPT_BYTES {
+        m.unmap();
+        return;
+    }
+    let mut freed = FREED.lock().unwrap_or_else(|e| e.into_inner());
+    freed.push(m);
+    while freed.len() > KEPT || freed.iter().map(|m| m.mapped).sum::<usize>() > KEPT_BYTES {
+        freed.remove(0).unmap();
+    }
 }
 
-/// A zero-filled anonymous mapping of `len` float64, aligned to 2 MiB, advised as huge
-/// pages and populated; unmapped on drop.
+/// A freed mapping of exactly `mapped` bytes, if one is kept.
+fn reuse(mapped: usize) -> Option<Mapping> {
+    let mut freed = FREED.lock().unwrap_or_else(|e| e.into_inner());
+    let at = freed.iter().rposition(|m| m.mapped == mapped)?;
+    Some(freed.remove(at))
+}
+
+/// An anonymous mapping of `len` float64, aligned to 2 MiB, advised as huge pages and
+/// populated; zero-filled when new, holding an earlier output's values when reused from
+/// [`FREED`]; given back to [`FREED`] on drop ([`recycle`]).
 pub struct Mapping {
     /// Start of the mapping (2 MiB-aligned).
     addr: usize,
@@ -218,6 +249,10 @@ impl Mapping {
             } else {
                 bytes.checked_next_multiple_of(page)?
             };
+            if let Some(mut m) = reuse(mapped) {
+                m.len = len;
+                return Some(m);
+            }
             let reserve = mapped.checked_add(Self::HUGE)?;
             let raw = libc::mmap(
                 std::ptr::null_mut(),
@@ -269,7 +304,8 @@ impl Mapping {
 
     /// The values.
     pub fn as_slice(&self) -> &[f64] {
-        // SAFETY: `len` f64 (zero or since written) in the live, aligned mapping.
+        // SAFETY: `len` initialised f64 (zero, an earlier output's, or since written) in the
+        // live, aligned mapping.
         #[allow(unsafe_code)]
         unsafe {
             std::slice::from_raw_parts(self.ptr(), self.len)
@@ -286,13 +322,32 @@ impl Mapping {
     }
 }
 
-impl Drop for Mapping {
-    fn drop(&mut self) {
-        // SAFETY: the mapping made in `new`, unmapped once.
+impl Mapping {
+    /// Unmaps the memory now (not through [`FREED`]).
+    fn unmap(mut self) {
+        // SAFETY: the mapping made in `new`, unmapped once: `mapped = 0` below tells the
+        // drop that follows that it is gone.
         #[cfg(target_os = "linux")]
         #[allow(unsafe_code)]
         unsafe {
             libc::munmap(self.addr as *mut libc::c_void, self.mapped);
         }
+        self.mapped = 0;
+    }
+}
+
+impl Drop for Mapping {
+    fn drop(&mut self) {
+        if self.mapped == 0 {
+            return; // unmapped already (`unmap`)
+        }
+        // The same memory under a new owner, kept for reuse; this one then owns nothing.
+        let kept = Mapping {
+            addr: self.addr,
+            mapped: self.mapped,
+            len: self.len,
+        };
+        self.mapped = 0;
+        recycle(kept);
     }
 }

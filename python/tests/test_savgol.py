@@ -148,8 +148,14 @@ def test_out_gives_the_fresh_result_bit_for_bit_and_returns_out(window, order):
 
 def test_large_fresh_outputs_equal_scipy_and_out_on_both_paths():
     # Outputs of 256 KiB and more are faulted in before the filter writes them (Linux,
-    # `fresh.rs`): new mappings and reused heap blocks alike must give the same values.
-    x = random_walk(300_000, seed=11)
+    # `fresh.rs`; from 1 MiB in a mapping of their own): new mappings and reused heap blocks
+    # alike must give the same values. 300 000 outputs take the mapping, 40 000 the heap.
+    for n in (300_000, 40_000):
+        _large_fresh_outputs_equal_scipy_and_out(n)
+
+
+def _large_fresh_outputs_equal_scipy_and_out(n):
+    x = random_walk(n, seed=11)
     m = 25
     ref = savgol_filter(x, 51, 2)[m:len(x) - m]
     counts = np.clip(x * 20, -32768, 32767).astype(np.int16)
@@ -185,6 +191,27 @@ def test_outputs_in_their_own_mapping_are_whole_writable_and_outlive_their_views
     tail[:] = 1.5
     assert np.all(tail == 1.5)
     np.testing.assert_array_equal(head, ref[:1000])
+
+
+def test_a_reused_output_mapping_holds_only_the_new_values():
+    # A freed output's mapping is kept for the next output of its mapped size (`fresh.rs`),
+    # holding the old values: every new output must overwrite all of them, on both paths,
+    # also when the new output is shorter than the old one within the same mapped size, and
+    # when a NaN sends part of the input to the FIR instead of the sliding sums.
+    n = 480_000
+    for i, length in enumerate([n, n, n - 3000, n, n - 1]):
+        x = random_walk(length, seed=100 + i) * (1 + i)
+        if i == 3:
+            x[length // 2] = np.nan
+        ref = tf.savgol(x, 51, 2, out=np.full(length - 50, np.nan))
+        got = tf.savgol(x, 51, 2)
+        assert got.shape == ref.shape
+        np.testing.assert_array_equal(got, ref)
+        counts = np.clip(x[np.isfinite(x)] * 20, -32768, 32767).astype(np.int16)
+        np.testing.assert_array_equal(
+            tf.savgol(counts, 51, 4), tf.savgol(counts, 51, 4, out=np.full(len(counts) - 50, np.nan))
+        )
+        del got  # its mapping goes back for the next round
 
 
 def test_a_bad_out_is_refused_and_left_unwritten():

@@ -160,9 +160,10 @@ fn savgol_coeffs<'py>(
 /// pages when they are first written, which at W = 51 can take longer than the filter. (On
 /// Linux a new output of 1 MiB or more gets a mapping of its own, advised as transparent huge
 /// pages and mapped in one call, ``MADV_POPULATE_WRITE``, before the filter writes it; its
-/// ``base`` is the mapping's owner, which unmaps it when the array and its views are gone. A
-/// new output of 256 KiB or more on the heap that is not yet resident is mapped in one call
-/// too. Cheaper than a fault per 4 KiB page, not free.)
+/// ``base`` is the mapping's owner. When the array and its views are gone the mapping is kept
+/// for the next output of its size, as an allocator keeps a freed block (at most four
+/// mappings, 64 MiB in all), so a loop of calls maps memory once. A new output of 256 KiB or
+/// more on the heap that is not yet resident is mapped in one call too.)
 ///
 /// Raises:
 ///     ConfigError: invalid window/order.

@@ -47,23 +47,26 @@ def per_wake_us(cpu_percent, wakeups_per_s):
     return f"{cpu_percent * 1e4 / wakeups_per_s:.1f} µs of CPU per wake-up"
 
 
-def thp_mode():
-    """The transparent-huge-page setting in force (the bracketed word), or "unknown"."""
+def sysfs_setting(path):
+    """A kernel setting as sysfs shows it: the bracketed word of a choice list ("always
+    [madvise] never"), else the whole value; "unknown" when it cannot be read."""
     try:
-        with open("/sys/kernel/mm/transparent_hugepage/enabled") as f:
+        with open(path) as f:
             words = f.read().split()
     except OSError:
         return "unknown"
-    return next((w.strip("[]") for w in words if w.startswith("[")), "unknown")
+    chosen = [w.strip("[]") for w in words if w.startswith("[")]
+    return (chosen or words or ["unknown"])[0]
+
+
+def thp_mode():
+    """The transparent-huge-page setting in force."""
+    return sysfs_setting("/sys/kernel/mm/transparent_hugepage/enabled")
 
 
 def cpuidle_governor():
-    """The cpuidle governor in force, or "unknown"."""
-    try:
-        with open("/sys/devices/system/cpu/cpuidle/current_governor") as f:
-            return f.read().strip() or "unknown"
-    except OSError:
-        return "unknown"
+    """The cpuidle governor in force."""
+    return sysfs_setting("/sys/devices/system/cpu/cpuidle/current_governor")
 
 
 def fmt_ns(ns):

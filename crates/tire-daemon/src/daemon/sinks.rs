@@ -46,11 +46,10 @@ impl Sinks {
                 chain,
                 node_id,
             } => {
-                let publishing_ns = receive_ns.map(|_| sys::monotonic_ns());
+                let publishing_ns = sys::monotonic_ns();
                 if self.publisher.publish_estimate(published).is_err() {
                     self.summary.send_failures += 1;
-                } else if let (Some(receive_ns), Some(publishing_ns)) = (receive_ns, publishing_ns)
-                {
+                } else if let Some(receive_ns) = receive_ns {
                     self.summary.latency.record(
                         receive_ns,
                         taken_ns,

@@ -3,8 +3,8 @@
 //!
 //! - `chain/estimator/*`: raw ADXL372 counts in → m/s² → `tire_nn::Estimator` (SG smoothing
 //!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out, 74 samples
-//!   (a daemon frame) per `push_block`, as the daemon and the Python package feed it. THE
-//!   chain.
+//!   (a daemon frame) per `push_block_from`, each sample converted as the chain takes it, as
+//!   the daemon and the Python package feed it. THE chain.
 //! - `chain/estimator_per_sample/*`: the same with one `push` per sample (the path the block
 //!   API replaced; same estimates bit for bit, `tests/chain_block.rs`).
 //! - `chain/feature_chain/*`: the same without the net (`tire_dsp::FeatureChain`, blocks), to
@@ -32,7 +32,9 @@ use tire_dsp::{ChainConfig, EdgeConfig, FeatureChain};
 use tire_io::WheelPosition;
 use tire_nn::Estimator;
 
-use common::{SAMPLE_RATE_HZ, encode, for_frame_blocks, network, simulated_counts, to_sample};
+use common::{
+    SAMPLE_RATE_HZ, encode, for_frame_blocks, network, push_frame, simulated_counts, to_sample,
+};
 use cpu_time::ThreadCpuTime;
 
 const MINUTE_S: f64 = 60.0;
@@ -65,8 +67,8 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
                 || estimator.clone(),
                 |est| {
                     let (mut n, mut mu) = (0u32, 0.0f32);
-                    for_frame_blocks(black_box(&counts), |block| {
-                        est.push_block(block, |_, e| {
+                    for_frame_blocks(black_box(&counts), |frame| {
+                        push_frame(est, frame, |_, e| {
                             n += 1;
                             mu += e.mu;
                         });
@@ -103,8 +105,12 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
                     || chain.clone(),
                     |chain| {
                         let mut n = 0u32;
-                        for_frame_blocks(black_box(&counts), |block| {
-                            chain.push_block(block, |_, _| n += 1);
+                        for_frame_blocks(black_box(&counts), |frame| {
+                            chain.push_block_from(
+                                frame.len(),
+                                |i| to_sample(&frame[i]),
+                                |_, _| n += 1,
+                            );
                         });
                         black_box(n)
                     },

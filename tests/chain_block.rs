@@ -6,7 +6,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tire_dsp::{ChainConfig, FeatureChain, Sample};
+use tire_dsp::{ChainConfig, FeatureChain, Sample, Values};
 use tire_nn::{Estimator, Model};
 use tire_sim::{Road, Scenario, Simulator, kmh_to_mps};
 
@@ -38,6 +38,10 @@ fn damaged_run(kmh: f64, seconds: f64, seed: u64) -> (Vec<Sample>, Vec<(usize, u
                 3 => x.strain_clipped = true,
                 4 => x.source_fault = true,
                 5 => x.radial_mps2 = 1.0e6,
+                // At or past the clip level but a reading the sensor can make: kept, flagged
+                // CLIPPED (by the block ingest's fast path when nothing else is wrong).
+                6 => x.radial_mps2 = -2500.0,
+                7 => x.strain_ue = f32::NAN,
                 _ => {}
             }
             x
@@ -153,4 +157,38 @@ fn estimator_blocks_give_the_estimates_of_single_pushes_bit_for_bit() {
         .map(|w| w.split_once(' ').unwrap().1.to_owned())
         .collect();
     assert_eq!(via_out, bare);
+}
+
+#[test]
+fn value_arrays_give_the_passes_of_single_pushes_bit_for_bit() {
+    // Two arrays of values (`Values`, the Python package's input) carry no flags: the run's
+    // damage in them is the non-finite, absurd and clipped values alone.
+    let config = ChainConfig::default();
+    let (samples, _) = damaged_run(30.0, 6.0, 21);
+    let radial: Vec<f64> = samples.iter().map(|s| f64::from(s.radial_mps2)).collect();
+    let strain: Vec<f64> = samples.iter().map(|s| f64::from(s.strain_ue)).collect();
+    let bare = |i: usize| Sample {
+        radial_mps2: radial[i] as f32,
+        strain_ue: strain[i] as f32,
+        ..Default::default()
+    };
+    let mut one = FeatureChain::new(&config).unwrap();
+    let want: Vec<String> = (0..samples.len())
+        .filter_map(|i| one.push(bare(i)).map(|p| format!("{i} {p:?}")))
+        .collect();
+    let mut block = FeatureChain::new(&config).unwrap();
+    let mut got = Vec::new();
+    for (a, b) in blocks(samples.len(), &[], 22) {
+        let values = Values {
+            radial_mps2: &radial[a..b],
+            strain_ue: &strain[a..b],
+        };
+        block.push_samples(&values, |j, p| got.push(format!("{} {p:?}", a + j)));
+    }
+    assert!(want.len() > 10, "only {} passes", want.len());
+    assert_eq!(got, want);
+    assert!(
+        want.iter().any(|p| p.contains("NON_FINITE")) && want.iter().any(|p| p.contains("CLIPPED")),
+        "the damage reaches the passes"
+    );
 }

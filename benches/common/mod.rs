@@ -38,16 +38,22 @@ pub fn to_sample(raw: &RawSample) -> Sample {
     raw.chain_sample(tire_io::FrameFlags::empty())
 }
 
-/// Hands `counts` on as chain samples ([`to_sample`]), a daemon frame's worth (74) at a time:
-/// what the daemon gives `Estimator::push_block`.
-pub fn for_frame_blocks(counts: &[RawSample], mut f: impl FnMut(&[Sample])) {
-    let mut block = [Sample::default(); tire_io::MAX_SAMPLES_PER_FRAME];
-    for chunk in counts.chunks(block.len()) {
-        for (slot, r) in block.iter_mut().zip(chunk) {
-            *slot = to_sample(r);
-        }
-        f(&block[..chunk.len()]);
-    }
+/// Hands `counts` on a daemon frame's worth (74) at a time, to be fed as the daemon feeds a
+/// frame: `Estimator::push_block_from` converting each sample ([`to_sample`]) as the chain
+/// takes it ([`push_frame`] does).
+pub fn for_frame_blocks(counts: &[RawSample], f: impl FnMut(&[RawSample])) {
+    counts.chunks(tire_io::MAX_SAMPLES_PER_FRAME).for_each(f);
+}
+
+/// One frame's counts through `est` as the daemon pushes a frame
+/// (`Estimator::push_block_from` with [`to_sample`]).
+#[inline]
+pub fn push_frame(
+    est: &mut tire_nn::Estimator,
+    frame: &[RawSample],
+    on_estimate: impl FnMut(usize, tire_nn::FrictionEstimate),
+) {
+    est.push_block_from(frame.len(), |i| to_sample(&frame[i]), on_estimate);
 }
 
 /// Path of the committed model.

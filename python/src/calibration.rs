@@ -126,12 +126,14 @@ pub fn calibrate(
         let strain = contiguous(strain);
         let mut chain = FeatureChain::new(&config).map_err(errors::config)?;
         py.detach(|| {
-            crate::dsp::for_sample_blocks(&radial, &strain, |block| {
-                chain.push_block(block, |_, p| {
-                    if p.flags.trusted() {
-                        passes.push(p.features);
-                    }
-                });
+            let values = tire_dsp::Values {
+                radial_mps2: &radial[..],
+                strain_ue: &strain[..],
+            };
+            chain.push_samples(&values, |_, p| {
+                if p.flags.trusted() {
+                    passes.push(p.features);
+                }
             });
         });
     }

@@ -32,25 +32,6 @@ pub fn contiguous<'a>(a: &'a ArrayIn<'_>) -> Cow<'a, [f64]> {
     }
 }
 
-/// Hands two float arrays to `block` as chain samples, a few of the chain's blocks at a time
-/// (f64 → f32 as the chain takes them, no flags): what `Estimator.process` and `calibrate`
-/// feed to `push_block`. Stops at the shorter array.
-pub fn for_sample_blocks(radial: &[f64], strain: &[f64], mut block: impl FnMut(&[Sample])) {
-    const CHUNK: usize = 4 * tire_dsp::BLOCK_SAMPLES;
-    let mut samples = [Sample::default(); CHUNK];
-    for (r, s) in radial.chunks(CHUNK).zip(strain.chunks(CHUNK)) {
-        let n = r.len().min(s.len());
-        for (slot, (&r, &s)) in samples.iter_mut().zip(r.iter().zip(s)) {
-            *slot = Sample {
-                radial_mps2: r as f32,
-                strain_ue: s as f32,
-                ..Sample::default()
-            };
-        }
-        block(&samples[..n]);
-    }
-}
-
 fn coeffs(window_length: usize, polyorder: usize) -> PyResult<Coeffs> {
     Coeffs::new(window_length, polyorder).map_err(errors::config)
 }

@@ -510,9 +510,11 @@ impl Estimator {
             let mut out = Vec::new();
             if index.is_none() && saturated.is_none() && source_flags.is_none() {
                 // The common call (two float arrays): the chain a block at a time.
-                crate::dsp::for_sample_blocks(&radial, &strain, |block| {
-                    est.push_block(block, |_, e| out.push(Estimate { inner: e }));
-                });
+                let values = tire_dsp::Values {
+                    radial_mps2: &radial[..],
+                    strain_ue: &strain[..],
+                };
+                est.push_samples(&values, |_, e| out.push(Estimate { inner: e }));
                 return out;
             }
             for i in 0..n {

@@ -37,6 +37,17 @@ def test_chunked_process_equals_one_call(braking_run):
     assert [as_tuple(e) for e in single] == [as_tuple(e) for e in ref]
 
 
+def test_the_block_path_equals_the_sample_by_sample_path(braking_run):
+    # Two float arrays take the block path (values read straight into the chain's blocks);
+    # a sample_index array takes the path that pushes one sample at a time. Same estimates.
+    r = braking_run
+    n = len(r["radial_mps2"])
+    block = tf.Estimator().process(r["radial_mps2"], r["strain_ue"])
+    single = tf.Estimator().process(r["radial_mps2"], r["strain_ue"], sample_index=np.arange(n))
+    assert len(block) >= 5
+    assert [as_tuple(e) for e in block] == [as_tuple(e) for e in single]
+
+
 def test_estimates_follow_the_surface_truth(braking_run):
     r = braking_run
     ests = tf.Estimator().process(r["radial_mps2"], r["strain_ue"], saturated=r["saturated"])

@@ -1,11 +1,12 @@
-//! `Estimator::push_block` against one `Estimator::push` per sample, in one process,
-//! alternating: the block path's gain measured as a ratio against its baseline run beside it,
+//! The chain's block paths (`Estimator::push_samples`, `Estimator::push_block_from`) against
+//! one `Estimator::push` per sample, in one process, alternating: the block path's gain measured as a ratio against its baseline run beside it,
 //! so the shared machine's drifting speed (it changes by ×2 within minutes) falls on both.
 //!
 //! The input is the criterion chain bench's: a simulated minute at 20 and 50 km/h (tire-sim,
 //! nuisance on, a 10 m snow patch every 40 m), ADXL372 counts converted as the daemon converts
-//! them, 74 samples (a daemon frame) per block, once from samples already converted (the
-//! Python package's case) and once converting counts inside the timed loop (the daemon's).
+//! them, once from two arrays of values already converted, the whole minute in one
+//! `push_samples` call (the Python package's case), and once converting counts inside the
+//! timed loop, 74 samples (a daemon frame) per `push_block_from` (the daemon's).
 //! Each round clones a fresh estimator for each path and times it on this thread's CPU clock;
 //! the two paths' estimates are checked equal every round. Writes JSON (`--out`): per speed
 //! and case, the medians in ns per sample and their ratio.
@@ -25,7 +26,7 @@ use std::hint::black_box;
 
 use clap::Parser;
 use tire_dsp::isa::{Isa, set_vector_extensions};
-use tire_dsp::{ChainConfig, Sample};
+use tire_dsp::{ChainConfig, Sample, Values};
 use tire_nn::Estimator;
 
 use cpu_time::thread_cpu_ns;
@@ -122,6 +123,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for kmh in [20.0, 50.0] {
         let counts = common::simulated_counts(kmh, 60.0, 61);
         let samples: Vec<Sample> = counts.iter().map(common::to_sample).collect();
+        // The same samples as two arrays of values, as the Python package holds them.
+        let radial: Vec<f32> = samples.iter().map(|s| s.radial_mps2).collect();
+        let strain: Vec<f32> = samples.iter().map(|s| s.strain_ue).collect();
+        let values = Values {
+            radial_mps2: &radial,
+            strain_ue: &strain,
+        };
         let per_ns = |t0: u64| (thread_cpu_ns() - t0) as f64 / samples.len() as f64;
         let mut modes = serde_json::Map::new();
         for mode in [Mode::Samples, Mode::Counts] {
@@ -147,16 +155,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         }
                         single.push(per_ns(t0));
                     } else {
-                        const B: usize = tire_io::MAX_SAMPLES_PER_FRAME;
                         match mode {
                             Mode::Samples => {
-                                for b in samples.chunks(B) {
-                                    est.push_block(black_box(b), |_, e| mus.push(e.mu.to_bits()));
-                                }
+                                est.push_samples(black_box(&values), |_, e| {
+                                    mus.push(e.mu.to_bits())
+                                });
                             }
                             Mode::Counts => {
-                                common::for_frame_blocks(black_box(&counts), |b| {
-                                    est.push_block(b, |_, e| mus.push(e.mu.to_bits()));
+                                common::for_frame_blocks(black_box(&counts), |f| {
+                                    common::push_frame(&mut est, f, |_, e| {
+                                        mus.push(e.mu.to_bits())
+                                    });
                                 });
                             }
                         }

@@ -170,9 +170,9 @@ def main() -> int:
                  (f"{fmt_ns(hw * 236)} / {fmt_ns(sw * 236)} (instruction path {sw / hw:.1f}× faster)" if hw and sw else "missing"),
                  crit_cmd.format(b="stages")))
     for kmh in ("20kmh", "50kmh"):
-        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_block`, 74 samples a block as the daemon and Python feed it)"),
+        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_block_from`, 74 samples a block, each converted as the chain takes it, as the daemon feeds it)"),
                             ("estimator_per_sample", "Whole chain, one `Estimator::push` per sample (the path `push_block` replaced), same run"),
-                            ("feature_chain", "Feature chain only (counts → features, `FeatureChain::push_block`)"),
+                            ("feature_chain", "Feature chain only (counts → features, `FeatureChain::push_block_from`)"),
                             ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`edges.strain_edges` off), same run"),
                             ("daemon_wheel", "Daemon per-wheel path (wire bytes → payload)")]:
             r = per(f"chain/{what}/{kmh}")
@@ -187,10 +187,10 @@ def main() -> int:
         # push_block against push, alternating in one process (the criterion rows above run
         # seconds apart, while the shared box's speed drifts).
         ab = (chain_ab or {}).get("speeds", {}).get(kmh) or {}
-        for case, what in [("samples", "from samples already in memory (the Python package's case)"),
-                           ("counts", "wire counts converted inside the loop (the daemon's case)")]:
+        for case, what in [("samples", "`push_samples` on two arrays of values already in memory, the minute in one call (the Python package's case)"),
+                           ("counts", "`push_block_from` converting wire counts inside the loop, 74 a call (the daemon's case)")]:
             cm = ab.get(case)
-            rows.append((f"Whole chain, `push_block` vs one `push` per sample, alternating in one process ({cm['rounds'] if cm else '?'} rounds each, medians), {what}, {kmh[:2]} km/h",
+            rows.append((f"Whole chain, the block path vs one `push` per sample, alternating in one process ({cm['rounds'] if cm else '?'} rounds each, medians), {what}, {kmh[:2]} km/h",
                          "—",
                          "missing" if cm is None else
                          f"{fmt_ns(cm['push_block_ns_per_sample'])} vs {fmt_ns(cm['push_ns_per_sample'])} per sample "
@@ -457,8 +457,8 @@ def main() -> int:
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",
         "- **Whole chain**: one simulated minute (480 000 samples, a 10 m snow patch every 40 m) through",
-        "  `tire_nn::Estimator::push_block` (74 samples a call, as the daemon and the Python package feed it) from",
-        "  ADXL372 counts, converted as the daemon converts them, and with one `push` per sample in the same",
+        "  `tire_nn::Estimator::push_block_from` (74 samples a call, each converted from ADXL372 counts as the",
+        "  chain takes it, as the daemon feeds a frame), and with one `push` per sample in the same",
         "  process (the path the block replaced; same estimates bit for bit, `tests/chain_block.rs`). The feature chain",
         "  with `strain_edges` off runs in the same process as the baseline of what the strain edges cost (a",
         "  per-pass cost: the offset measured on the strain-anchored mean edge shape).",
@@ -519,8 +519,9 @@ def main() -> int:
         "  freed arrays for its next ones: in a loop of calls, only the first maps new memory. Smaller outputs",
         "  stay on the heap, populated in one call from 256 KiB where not yet resident. The `out=` row (one",
         "  buffer reused, as a caller filtering many arrays of one length would) takes what remains away.",
-        "  `Estimator.process` converts the arrays to samples a few hundred at a time and runs",
-        "  `tire_nn::Estimator::push_block` on them; its time is nearly all the Rust chain's.",
+        "  `Estimator.process` hands the two arrays to `tire_nn::Estimator::push_samples` (`tire_dsp::Values`:",
+        "  read into the chain's 64-sample blocks in one go, no staging array); its time is nearly all the",
+        "  Rust chain's.",
         "",
     ]
     if load_:

@@ -195,6 +195,112 @@ fn conditions_of(bits: u8) -> PassFlags {
     flags
 }
 
+/// A block of input samples for [`FeatureChain::push_samples`]: a slice of [`Sample`]s,
+/// two arrays of values ([`Values`]), or samples made one by one ([`FromFn`]).
+pub trait Samples {
+    /// How many samples the block holds.
+    fn count(&self) -> usize;
+
+    /// The sample at `i`, `i < count()`.
+    fn sample(&self, i: usize) -> Sample;
+
+    /// The radial and strain values of the `radial.len()` samples from `start` on into
+    /// `radial` and `strain` (of equal length, within the block); true when any of those
+    /// samples carries a flag (`saturated`, `strain_clipped`, `source_fault`). The default
+    /// reads them with [`sample`](Self::sample); a source that holds the values in arrays
+    /// copies them in one go.
+    #[inline(always)]
+    fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
+        let mut flagged = false;
+        for (k, (r, s)) in radial.iter_mut().zip(strain).enumerate() {
+            let x = self.sample(start + k);
+            *r = x.radial_mps2;
+            *s = x.strain_ue;
+            flagged |= x.saturated | x.strain_clipped | x.source_fault;
+        }
+        flagged
+    }
+}
+
+impl Samples for [Sample] {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len()
+    }
+
+    #[inline(always)]
+    fn sample(&self, i: usize) -> Sample {
+        self[i]
+    }
+}
+
+/// Two arrays of values as a block of [`Samples`] with no flags: radial acceleration, m/s²,
+/// and strain, µε, the shorter length of the two (e.g. the Python package's float64 arrays).
+#[derive(Debug, Clone, Copy)]
+pub struct Values<'a, T> {
+    /// Radial acceleration, m/s².
+    pub radial_mps2: &'a [T],
+    /// Strain, µε.
+    pub strain_ue: &'a [T],
+}
+
+macro_rules! values_of {
+    ($t:ty) => {
+        impl Samples for Values<'_, $t> {
+            #[inline(always)]
+            fn count(&self) -> usize {
+                self.radial_mps2.len().min(self.strain_ue.len())
+            }
+
+            #[inline(always)]
+            fn sample(&self, i: usize) -> Sample {
+                Sample {
+                    radial_mps2: self.radial_mps2[i] as f32,
+                    strain_ue: self.strain_ue[i] as f32,
+                    ..Sample::default()
+                }
+            }
+
+            #[inline(always)]
+            fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
+                let n = radial.len();
+                for (d, &x) in radial.iter_mut().zip(&self.radial_mps2[start..start + n]) {
+                    *d = x as f32;
+                }
+                for (d, &x) in strain.iter_mut().zip(&self.strain_ue[start..start + n]) {
+                    *d = x as f32;
+                }
+                false
+            }
+        }
+    };
+}
+values_of!(f32);
+values_of!(f64);
+
+/// `count` samples that a function makes by position, as a block of [`Samples`] (e.g. wire
+/// counts converted as the chain takes them). The function may be called more than once for
+/// a position and must give the same sample each time.
+#[derive(Debug, Clone, Copy)]
+pub struct FromFn<F> {
+    /// How many samples.
+    pub count: usize,
+    /// The sample at a position below `count`.
+    pub sample_at: F,
+}
+
+impl<F: Fn(usize) -> Sample> Samples for FromFn<F> {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.count
+    }
+
+    #[inline(always)]
+    fn sample(&self, i: usize) -> Sample {
+        (self.sample_at)(i)
+    }
+}
+
 /// Length of the delay line aligning strain and sample bits with the smoothed output.
 const DELAY_RING: usize = 256;
 
@@ -236,6 +342,26 @@ pub struct FeatureChain {
     /// Condition bits of every sample from the previous pass's window start to now: the next
     /// period starts at that pass's entry, so its `V` rests on them.
     period_bits: u8,
+}
+
+/// What [`FeatureChain::keep_sample`] writes, borrowed apart from the edge detector.
+struct Keeper<'a> {
+    delay_strain: &'a [f32; DELAY_RING],
+    delay_bits: &'a [u8; DELAY_RING],
+    history: &'a mut History,
+    period_bits: &'a mut u8,
+}
+
+impl Keeper<'_> {
+    /// [`FeatureChain::keep_sample`].
+    #[inline(always)]
+    fn sample(&mut self, c: u64, y: f32, raw_c: f32) {
+        let cslot = (c as usize) % DELAY_RING;
+        let bits_c = self.delay_bits[cslot];
+        *self.period_bits |= bits_c;
+        self.history
+            .write(c, raw_c, y, self.delay_strain[cslot], bits_c);
+    }
 }
 
 impl FeatureChain {
@@ -351,33 +477,66 @@ impl FeatureChain {
     ///
     /// The per-sample part (ingest, history, the detector between passes) runs with AVX2
     /// where the CPU has it ([`isa`](crate::isa)): the same results bit for bit.
-    pub fn push_block(&mut self, samples: &[Sample], mut on_pass: impl FnMut(usize, Pass)) {
+    pub fn push_block(&mut self, samples: &[Sample], on_pass: impl FnMut(usize, Pass)) {
+        self.push_samples(samples, on_pass);
+    }
+
+    /// [`push_block`](Self::push_block) over `len` samples that `sample_at(i)` makes
+    /// ([`FromFn`]): for a source whose samples are not [`Sample`]s already (wire counts),
+    /// which then need no staging array. The same passes, bit for bit.
+    pub fn push_block_from(
+        &mut self,
+        len: usize,
+        sample_at: impl Fn(usize) -> Sample,
+        on_pass: impl FnMut(usize, Pass),
+    ) {
+        self.push_samples(
+            &FromFn {
+                count: len,
+                sample_at,
+            },
+            on_pass,
+        );
+    }
+
+    /// [`push_block`](Self::push_block) over any block of [`Samples`] (e.g. two arrays of
+    /// values, [`Values`], read into the chain's blocks in one go). The same passes, bit for
+    /// bit, as `push_block` over the samples the block holds.
+    pub fn push_samples<S: Samples + ?Sized>(
+        &mut self,
+        samples: &S,
+        mut on_pass: impl FnMut(usize, Pass),
+    ) {
         crate::isa::with_active_isa(
             #[inline(always)]
             || self.push_block_body(samples, &mut on_pass),
         );
     }
 
-    /// The body of [`push_block`](Self::push_block), inlined into each instruction set's copy.
+    /// The body of [`push_samples`](Self::push_samples), inlined into each instruction set's
+    /// copy.
     #[inline(always)]
-    fn push_block_body(&mut self, samples: &[Sample], on_pass: &mut impl FnMut(usize, Pass)) {
+    fn push_block_body<S: Samples + ?Sized>(
+        &mut self,
+        samples: &S,
+        on_pass: &mut impl FnMut(usize, Pass),
+    ) {
+        let len = samples.count();
         let w = self.coeffs.window();
         let mut stage = [0.0f32; DEFAULT_MAX_WINDOW - 1 + BLOCK_SAMPLES];
         let mut smooth = [0.0f32; BLOCK_SAMPLES];
-        for (b, chunk) in samples.chunks(BLOCK_SAMPLES).enumerate() {
+        for (b, start) in (0..len).step_by(BLOCK_SAMPLES).enumerate() {
+            let chunk_len = (len - start).min(BLOCK_SAMPLES);
             // The window so far (its last W − 1 samples), then this chunk's inputs.
             let before = self.smoother.window();
             let keep = before.len().min(w - 1);
             stage[..keep].copy_from_slice(&before[before.len() - keep..]);
             let first = self.next_index;
-            for (k, s) in chunk.iter().enumerate() {
-                let (_, raw) = self.ingest(*s);
-                stage[keep + k] = raw;
-            }
-            self.smoother.extend(&stage[keep..keep + chunk.len()]);
+            self.ingest_chunk(samples, start, &mut stage[keep..keep + chunk_len]);
+            self.smoother.extend(&stage[keep..keep + chunk_len]);
             let outputs = dot_sliding(
                 self.coeffs.smoothing(),
-                &stage[..keep + chunk.len()],
+                &stage[..keep + chunk_len],
                 &mut smooth,
             );
             let m = self.coeffs.delay_samples() as u64;
@@ -388,12 +547,13 @@ impl FeatureChain {
                 let k = j + w - 1 - keep;
                 let n = first + k as u64;
                 // Between passes the detector takes a run of outputs at once (the same
-                // operations as one `advance` each); their history is written after.
-                let run = self.detector.advance_off_run(&smooth[j..outputs], n - m);
+                // operations as one `advance` each), writing their history as it goes.
+                let c0 = n - m;
+                let (detector, mut keeper) = self.split_keep();
+                let run = detector.advance_off_run(&smooth[j..outputs], c0, |i| {
+                    keeper.sample(c0 + i as u64, smooth[j + i], stage[j + i + w / 2]);
+                });
                 if run > 0 {
-                    for i in j..j + run {
-                        self.keep_sample(n - m + (i - j) as u64, smooth[i], stage[i + w / 2]);
-                    }
                     j += run;
                     continue;
                 }
@@ -403,6 +563,52 @@ impl FeatureChain {
                 j += 1;
             }
         }
+    }
+
+    /// [`ingest`](Self::ingest) of the `raws.len()` (at most [`BLOCK_SAMPLES`]) samples of
+    /// `samples` from `start` on, their raw values into `raws`. When none carries a source
+    /// flag and every value is one the sensor can make (the usual block), the checks run over
+    /// the whole block at once and the values are copied in runs; otherwise sample by sample.
+    /// The same results either way.
+    #[inline(always)]
+    fn ingest_chunk<S: Samples + ?Sized>(&mut self, samples: &S, start: usize, raws: &mut [f32]) {
+        let len = raws.len().min(BLOCK_SAMPLES);
+        let mut strain = [0.0f32; BLOCK_SAMPLES];
+        let flagged = samples.values(start, &mut raws[..len], &mut strain[..len]);
+        let (raws, strain) = (&mut raws[..len], &strain[..len]);
+        let limit = IMPOSSIBLE_CLIP_FACTOR * self.config.clip_level_mps2;
+        // Non-short-circuiting folds, so that they compile to vector compares.
+        let plain = !flagged
+            & raws
+                .iter()
+                .fold(true, |ok, r| ok & (r.is_finite() & (r.abs() <= limit)))
+            & strain.iter().fold(true, |ok, s| ok & s.is_finite());
+        if !plain || len == 0 {
+            for (k, raw) in raws.iter_mut().enumerate() {
+                (_, *raw) = self.ingest(samples.sample(start + k));
+            }
+            return;
+        }
+        // Every sample as `ingest` takes it when its values are finite and in range and it
+        // carries no flag: the value itself, CLIPPED only at the clip level.
+        let clip = self.config.clip_level_mps2;
+        let n = self.next_index;
+        let slot = (n as usize) % DELAY_RING;
+        let first = len.min(DELAY_RING - slot);
+        for (runs, at) in [(0..first, slot), (first..len, 0)] {
+            let m = runs.len();
+            self.delay_strain[at..at + m].copy_from_slice(&strain[runs.clone()]);
+            for (bits, r) in self.delay_bits[at..at + m].iter_mut().zip(&raws[runs]) {
+                *bits = if r.abs() >= clip {
+                    sample_bits::CLIPPED
+                } else {
+                    0
+                };
+            }
+        }
+        self.last_raw = raws[len - 1];
+        self.last_strain = strain[len - 1];
+        self.next_index = n + len as u64;
     }
 
     /// A sample's bookkeeping before smoothing: its index, the raw value the smoother gets
@@ -463,11 +669,22 @@ impl FeatureChain {
     /// strain and condition bits from the delay line (also into the period's bits).
     #[inline(always)]
     fn keep_sample(&mut self, c: u64, y: f32, raw_c: f32) {
-        let cslot = (c as usize) % DELAY_RING;
-        let bits_c = self.delay_bits[cslot];
-        self.period_bits |= bits_c;
-        self.history
-            .write(c, raw_c, y, self.delay_strain[cslot], bits_c);
+        self.split_keep().1.sample(c, y, raw_c);
+    }
+
+    /// The detector, and apart from it what [`keep_sample`](Self::keep_sample) writes: the
+    /// run between passes drives the one and writes the other in the same loop.
+    #[inline(always)]
+    fn split_keep(&mut self) -> (&mut EdgeDetector, Keeper<'_>) {
+        (
+            &mut self.detector,
+            Keeper {
+                delay_strain: &self.delay_strain,
+                delay_bits: &self.delay_bits,
+                history: &mut self.history,
+                period_bits: &mut self.period_bits,
+            },
+        )
     }
 
     /// Speed at the pass from the tire itself. `circumference / period` is the mean speed over

@@ -68,11 +68,16 @@ fn runs_between_passes_equal_single_advances_bit_for_bit() {
                 }
                 let next_cut = i + 9000 - (i + 1) % 9000;
                 let stop = end.min(next_cut).max(i + 1);
-                let r = run.advance_off_run(&x[i..stop], i as u64);
+                // The history is written from the run's callback, as the chain does; the
+                // count of calls must match what the run says it took.
+                let mut calls = 0;
+                let r = run.advance_off_run(&x[i..stop], i as u64, |k| {
+                    assert_eq!(k, calls, "samples handed on in order");
+                    calls += 1;
+                    hist_run.record((i + k) as u64, x[i + k], x[i + k], 0.0);
+                });
+                assert_eq!(calls, r, "one call per sample taken");
                 if r > 0 {
-                    for (k, &y) in x.iter().enumerate().skip(i).take(r) {
-                        hist_run.record(k as u64, y, y, 0.0);
-                    }
                     i += r;
                     taken_in_runs += r;
                     continue;

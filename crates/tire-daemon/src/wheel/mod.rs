@@ -7,8 +7,8 @@
 
 use tire_dsp::ChainConfig;
 use tire_io::{
-    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness,
-    MAX_SAMPLES_PER_FRAME, Watchdog, WheelPosition,
+    Continuity, DecodedFrame, Decoder, DecoderStats, Frame, FrameHeader, Freshness, Watchdog,
+    WheelPosition,
 };
 use tire_nn::{Estimator, FrictionEstimate, Network};
 
@@ -468,31 +468,32 @@ impl WheelProcessor {
         now_ns: u64,
         on_event: &mut impl FnMut(WheelEvent<'_>),
     ) {
-        let mut samples = [tire_dsp::Sample::default(); MAX_SAMPLES_PER_FRAME];
-        let mut n = 0;
-        for (slot, sample) in samples.iter_mut().zip(frame.chain_samples()) {
-            *slot = sample;
-            n += 1;
-        }
-        // The frame goes through the chain as one block (`Estimator::push_block`, the same
-        // estimates as sample by sample); each estimate is handed on as it comes, with the
+        let (raw, flags) = (frame.samples(), frame.header.flags);
+        let n = raw.len();
+        // The frame goes through the chain as one block (`Estimator::push_block_from`, the
+        // same estimates as sample by sample), each sample converted as the chain takes it
+        // (`RawSample::chain_sample`); each estimate is handed on as it comes, with the
         // counters as they stood at the sample that completed it.
         let node_id = frame.header.node_id;
         let Self {
             estimator, report, ..
         } = self;
         let mut done = 0;
-        estimator.push_block(&samples[..n], |k, estimate| {
-            report.count_pushed(k + 1 - done);
-            done = k + 1;
-            report.update_lateness(now_ns);
-            let published = report.make_payload(&estimate, now_ns);
-            on_event(WheelEvent::Estimate {
-                published: &published,
-                chain: &estimate,
-                node_id,
-            });
-        });
+        estimator.push_block_from(
+            n,
+            |i| raw[i].chain_sample(flags),
+            |k, estimate| {
+                report.count_pushed(k + 1 - done);
+                done = k + 1;
+                report.update_lateness(now_ns);
+                let published = report.make_payload(&estimate, now_ns);
+                on_event(WheelEvent::Estimate {
+                    published: &published,
+                    chain: &estimate,
+                    node_id,
+                });
+            },
+        );
         report.count_pushed(n - done);
     }
 

@@ -140,9 +140,14 @@ impl Trackers {
     }
 
     /// Whether `y` is deep enough below the level to start a pass.
+    ///
+    /// The same answer as `level − y > threshold(detect_fraction)`, but the noise term (a
+    /// square root) is computed only when the depth already exceeds the centripetal term:
+    /// `d > max(a, b)` needs `d > a`, and between passes `d` rarely is.
     #[inline(always)]
     fn enters(&self, y: f32, detect_fraction: f32) -> bool {
-        self.level - y > self.threshold(detect_fraction)
+        let d = self.level - y;
+        d > detect_fraction * self.centripetal.max(0.0) && d > self.threshold(detect_fraction)
     }
 
     /// Whether `y` is back above the line that ends a pass.
@@ -424,10 +429,19 @@ impl EdgeDetector {
     /// `ys.len()`; the last one taken may have started a pass. It takes none unless the
     /// detector is between passes with its gains fixed by a measured period and no kernel
     /// prefetch due, and it stops before a non-finite value or an overflowed tracker, which
-    /// `advance` then handles. It reads no history, so the caller may write the run's
-    /// samples to the history before or after.
-    #[inline]
-    pub fn advance_off_run(&mut self, ys: &[f32], first: u64) -> usize {
+    /// `advance` then handles.
+    ///
+    /// `each(i)` is called for every sample taken, `i` its position in `ys`, before the
+    /// trackers take it. The run reads no history, so `each` may write that sample to it: the
+    /// chain does, in the same loop, so that the stores fill the time the trackers' serial
+    /// multiply–add chains leave idle.
+    #[inline(always)]
+    pub fn advance_off_run(
+        &mut self,
+        ys: &[f32],
+        first: u64,
+        mut each: impl FnMut(usize),
+    ) -> usize {
         if !(matches!(self.phase, Phase::Off)
             && self.initialised
             && !self.prefetch_due
@@ -444,6 +458,7 @@ impl EdgeDetector {
                 taken = i;
                 break;
             }
+            each(i);
             t.follow_centripetal(a_c, y);
             if t.enters(y, fraction) {
                 self.phase = Phase::In {

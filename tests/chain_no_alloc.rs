@@ -4,7 +4,7 @@
 
 use stats_alloc::{INSTRUMENTED_SYSTEM, Region, StatsAlloc};
 use std::alloc::System;
-use tire_dsp::{ChainConfig, FeatureChain, Sample};
+use tire_dsp::{ChainConfig, FeatureChain, Sample, Values};
 use tire_sim::{Road, Scenario, simulate};
 
 #[global_allocator]
@@ -106,4 +106,18 @@ fn sixty_seconds_through_the_chain_allocate_nothing_after_construction() {
     }
     assert_allocated_nothing(&region, "block path");
     assert!(block_passes > 300, "only {block_passes} passes in blocks");
+
+    // Two arrays of values (the Python package's input), the whole stream in one call.
+    let radial: Vec<f64> = samples.iter().map(|s| f64::from(s.radial_mps2)).collect();
+    let strain: Vec<f64> = samples.iter().map(|s| f64::from(s.strain_ue)).collect();
+    let values = Values {
+        radial_mps2: &radial,
+        strain_ue: &strain,
+    };
+    let mut chain = Box::new(FeatureChain::new(&ChainConfig::default()).unwrap());
+    let mut value_passes = 0usize;
+    let region = Region::new(GLOBAL);
+    chain.push_samples(&values, |_, _| value_passes += 1);
+    assert_allocated_nothing(&region, "values path");
+    assert!(value_passes > 300, "only {value_passes} passes from values");
 }

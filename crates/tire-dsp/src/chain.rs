@@ -208,7 +208,9 @@ pub trait Samples {
     /// `radial` and `strain` (of equal length, within the block); true when any of those
     /// samples carries a flag (`saturated`, `strain_clipped`, `source_fault`). The default
     /// reads them with [`sample`](Self::sample); a source that holds the values in arrays
-    /// copies them in one go.
+    /// copies them in one go. An implementation must agree with `sample`: the same values,
+    /// and true whenever one of the samples carries a flag, or the chain drops that flag (on
+    /// a true, the chain reads the block again sample by sample).
     #[inline(always)]
     fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
         let mut flagged = false;

@@ -3,7 +3,7 @@
 //!
 //! - `chain/estimator/*`: raw ADXL372 counts in → m/s² → `tire_nn::Estimator` (SG smoothing
 //!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out, 74 samples
-//!   (a daemon frame) per `push_block_from`, each sample converted as the chain takes it, as
+//!   (a daemon frame) per `push_samples`, each sample converted as the chain takes it, as
 //!   the daemon and the Python package feed it. THE chain.
 //! - `chain/estimator_per_sample/*`: the same with one `push` per sample (the path the block
 //!   API replaced; same estimates bit for bit, `tests/chain_block.rs`).
@@ -33,7 +33,8 @@ use tire_io::WheelPosition;
 use tire_nn::Estimator;
 
 use common::{
-    SAMPLE_RATE_HZ, encode, for_frame_blocks, network, push_frame, simulated_counts, to_sample,
+    SAMPLE_RATE_HZ, counts_block, encode, for_frame_blocks, network, push_frame, simulated_counts,
+    to_sample,
 };
 use cpu_time::ThreadCpuTime;
 
@@ -106,11 +107,7 @@ fn chain(c: &mut Criterion<ThreadCpuTime>) {
                     |chain| {
                         let mut n = 0u32;
                         for_frame_blocks(black_box(&counts), |frame| {
-                            chain.push_block_from(
-                                frame.len(),
-                                |i| to_sample(&frame[i]),
-                                |_, _| n += 1,
-                            );
+                            chain.push_samples(&counts_block(frame), |_, _| n += 1);
                         });
                         black_box(n)
                     },

@@ -39,21 +39,30 @@ pub fn to_sample(raw: &RawSample) -> Sample {
 }
 
 /// Hands `counts` on a daemon frame's worth (74) at a time, to be fed as the daemon feeds a
-/// frame: `Estimator::push_block_from` converting each sample ([`to_sample`]) as the chain
-/// takes it ([`push_frame`] does).
+/// frame, each sample converted ([`to_sample`]) as the chain takes it ([`push_frame`] does).
 pub fn for_frame_blocks(counts: &[RawSample], f: impl FnMut(&[RawSample])) {
     counts.chunks(tire_io::MAX_SAMPLES_PER_FRAME).for_each(f);
 }
 
-/// One frame's counts through `est` as the daemon pushes a frame
-/// (`Estimator::push_block_from` with [`to_sample`]).
+/// One frame's counts through `est` as the daemon pushes a frame (`Estimator::push_samples`,
+/// each sample made by [`to_sample`] as the chain takes it).
 #[inline]
 pub fn push_frame(
     est: &mut tire_nn::Estimator,
     frame: &[RawSample],
     on_estimate: impl FnMut(usize, tire_nn::FrictionEstimate),
 ) {
-    est.push_block_from(frame.len(), |i| to_sample(&frame[i]), on_estimate);
+    est.push_samples(&counts_block(frame), on_estimate);
+}
+
+/// A frame's counts as a block of chain input, each converted by [`to_sample`] when the chain
+/// takes it.
+#[inline]
+pub fn counts_block(frame: &[RawSample]) -> tire_dsp::FromFn<impl Fn(usize) -> Sample + '_> {
+    tire_dsp::FromFn {
+        count: frame.len(),
+        sample_at: move |i| to_sample(&frame[i]),
+    }
 }
 
 /// Path of the committed model.

@@ -1,12 +1,12 @@
-//! The chain's block paths (`Estimator::push_samples`, `Estimator::push_block_from`) against
-//! one `Estimator::push` per sample, in one process, alternating: the block path's gain measured as a ratio against its baseline run beside it,
-//! so the shared machine's drifting speed (it changes by ×2 within minutes) falls on both.
+//! The chain's block path (`Estimator::push_samples`) against one `Estimator::push` per
+//! sample, in one process, alternating: the block path's gain measured as a ratio against its
+//! baseline run beside it, so the shared machine's drifting speed (it changes by ×2 within minutes) falls on both.
 //!
 //! The input is the criterion chain bench's: a simulated minute at 20 and 50 km/h (tire-sim,
 //! nuisance on, a 10 m snow patch every 40 m), ADXL372 counts converted as the daemon converts
 //! them, once from two arrays of values already converted, the whole minute in one
 //! `push_samples` call (the Python package's case), and once converting counts inside the
-//! timed loop, 74 samples (a daemon frame) per `push_block_from` (the daemon's).
+//! timed loop, 74 samples (a daemon frame) per `push_samples` call (the daemon's).
 //! Each round clones a fresh estimator for each path and times it on this thread's CPU clock;
 //! the two paths' estimates are checked equal every round. Writes JSON (`--out`): per speed
 //! and case, the medians in ns per sample and their ratio.

@@ -170,9 +170,9 @@ def main() -> int:
                  (f"{fmt_ns(hw * 236)} / {fmt_ns(sw * 236)} (instruction path {sw / hw:.1f}× faster)" if hw and sw else "missing"),
                  crit_cmd.format(b="stages")))
     for kmh in ("20kmh", "50kmh"):
-        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_block_from`, 74 samples a block, each converted as the chain takes it, as the daemon feeds it)"),
+        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_samples`, 74 samples a block, each converted as the chain takes it, as the daemon feeds it)"),
                             ("estimator_per_sample", "Whole chain, one `Estimator::push` per sample (the path `push_block` replaced), same run"),
-                            ("feature_chain", "Feature chain only (counts → features, `FeatureChain::push_block_from`)"),
+                            ("feature_chain", "Feature chain only (counts → features, `FeatureChain::push_samples`)"),
                             ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`edges.strain_edges` off), same run"),
                             ("daemon_wheel", "Daemon per-wheel path (wire bytes → payload)")]:
             r = per(f"chain/{what}/{kmh}")
@@ -188,7 +188,7 @@ def main() -> int:
         # seconds apart, while the shared box's speed drifts).
         ab = (chain_ab or {}).get("speeds", {}).get(kmh) or {}
         for case, what in [("samples", "`push_samples` on two arrays of values already in memory, the minute in one call (the Python package's case)"),
-                           ("counts", "`push_block_from` converting wire counts inside the loop, 74 a call (the daemon's case)")]:
+                           ("counts", "`push_samples` converting wire counts inside the loop, 74 a call (the daemon's case)")]:
             cm = ab.get(case)
             rows.append((f"Whole chain, the block path vs one `push` per sample, alternating in one process ({cm['rounds'] if cm else '?'} rounds each, medians), {what}, {kmh[:2]} km/h",
                          "—",
@@ -457,7 +457,7 @@ def main() -> int:
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",
         "- **Whole chain**: one simulated minute (480 000 samples, a 10 m snow patch every 40 m) through",
-        "  `tire_nn::Estimator::push_block_from` (74 samples a call, each converted from ADXL372 counts as the",
+        "  `tire_nn::Estimator::push_samples` (74 samples a call, each converted from ADXL372 counts as the",
         "  chain takes it, as the daemon feeds a frame), and with one `push` per sample in the same",
         "  process (the path the block replaced; same estimates bit for bit, `tests/chain_block.rs`). The feature chain",
         "  with `strain_edges` off runs in the same process as the baseline of what the strain edges cost (a",

@@ -483,26 +483,9 @@ impl FeatureChain {
         self.push_samples(samples, on_pass);
     }
 
-    /// [`push_block`](Self::push_block) over `len` samples that `sample_at(i)` makes
-    /// ([`FromFn`]): for a source whose samples are not [`Sample`]s already (wire counts),
-    /// which then need no staging array. The same passes, bit for bit.
-    pub fn push_block_from(
-        &mut self,
-        len: usize,
-        sample_at: impl Fn(usize) -> Sample,
-        on_pass: impl FnMut(usize, Pass),
-    ) {
-        self.push_samples(
-            &FromFn {
-                count: len,
-                sample_at,
-            },
-            on_pass,
-        );
-    }
-
     /// [`push_block`](Self::push_block) over any block of [`Samples`] (e.g. two arrays of
-    /// values, [`Values`], read into the chain's blocks in one go). The same passes, bit for
+    /// values, [`Values`], read into the chain's blocks in one go; samples a closure makes by
+    /// position, [`FromFn`], such as wire counts converted as the chain takes them). The same passes, bit for
     /// bit, as `push_block` over the samples the block holds.
     pub fn push_samples<S: Samples + ?Sized>(
         &mut self,

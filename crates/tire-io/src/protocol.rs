@@ -430,6 +430,20 @@ pub struct Frame {
     samples: [RawSample; MAX_SAMPLES_PER_FRAME],
 }
 
+/// A frame is a block of chain input: its samples as [`Frame::chain_samples`] makes them, so
+/// the daemon pushes a frame with `Estimator::push_samples` and no staging array.
+impl tire_dsp::Samples for Frame {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.samples().len()
+    }
+
+    #[inline(always)]
+    fn sample(&self, i: usize) -> tire_dsp::Sample {
+        self.samples()[i].chain_sample(self.header.flags)
+    }
+}
+
 /// Why a byte slice is not a valid un-stuffed frame (see [`Frame::parse`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParseError {

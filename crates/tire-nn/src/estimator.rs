@@ -201,27 +201,9 @@ impl Estimator {
         self.push_samples(samples, on_estimate);
     }
 
-    /// [`push_block`](Self::push_block) over `len` samples that `sample_at(i)` makes, in
-    /// order ([`FeatureChain::push_block_from`]): for a source that would otherwise copy its
-    /// values into [`Sample`]s first (wire counts). The same estimates.
-    pub fn push_block_from(
-        &mut self,
-        len: usize,
-        sample_at: impl Fn(usize) -> Sample,
-        on_estimate: impl FnMut(usize, FrictionEstimate),
-    ) {
-        self.push_samples(
-            &tire_dsp::FromFn {
-                count: len,
-                sample_at,
-            },
-            on_estimate,
-        );
-    }
-
     /// [`push_block`](Self::push_block) over any block of [`Samples`](tire_dsp::Samples)
-    /// ([`FeatureChain::push_samples`]; e.g. two arrays of values, [`tire_dsp::Values`]). The
-    /// same estimates.
+    /// ([`FeatureChain::push_samples`]; e.g. two arrays of values, [`tire_dsp::Values`], or a
+    /// decoded `tire_io::Frame`). The same estimates.
     pub fn push_samples<S: tire_dsp::Samples + ?Sized>(
         &mut self,
         samples: &S,

@@ -468,32 +468,27 @@ impl WheelProcessor {
         now_ns: u64,
         on_event: &mut impl FnMut(WheelEvent<'_>),
     ) {
-        let (raw, flags) = (frame.samples(), frame.header.flags);
-        let n = raw.len();
-        // The frame goes through the chain as one block (`Estimator::push_block_from`, the
-        // same estimates as sample by sample), each sample converted as the chain takes it
-        // (`RawSample::chain_sample`); each estimate is handed on as it comes, with the
-        // counters as they stood at the sample that completed it.
+        let n = frame.samples().len();
+        // The frame goes through the chain as one block (`Estimator::push_samples`: a frame
+        // is a block of chain samples, the same estimates as sample by sample); each estimate
+        // is handed on as it comes, with the counters as they stood at the sample that
+        // completed it.
         let node_id = frame.header.node_id;
         let Self {
             estimator, report, ..
         } = self;
         let mut done = 0;
-        estimator.push_block_from(
-            n,
-            |i| raw[i].chain_sample(flags),
-            |k, estimate| {
-                report.count_pushed(k + 1 - done);
-                done = k + 1;
-                report.update_lateness(now_ns);
-                let published = report.make_payload(&estimate, now_ns);
-                on_event(WheelEvent::Estimate {
-                    published: &published,
-                    chain: &estimate,
-                    node_id,
-                });
-            },
-        );
+        estimator.push_samples(frame, |k, estimate| {
+            report.count_pushed(k + 1 - done);
+            done = k + 1;
+            report.update_lateness(now_ns);
+            let published = report.make_payload(&estimate, now_ns);
+            on_event(WheelEvent::Estimate {
+                published: &published,
+                chain: &estimate,
+                node_id,
+            });
+        });
         report.count_pushed(n - done);
     }
 

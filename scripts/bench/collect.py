@@ -427,7 +427,9 @@ def main() -> int:
         "at the sample rate, such as a replay run as fast as possible). While every device had",
         "bytes at the last wake-up, the loop reads them all after the hold without asking epoll (one empty read",
         "sends the next wait back to epoll), and a budget above the 5 ms idle wake-up also lengthens the idle sleep",
-        "to 3 B, so a stale wheel is noticed up to 3 B late. A byte that completes a pass can then wait up to B",
+        "to 3 B, so a stale wheel is noticed up to 3 B late. A periodic status does not end a hold either: it
+goes out at the first wake-up after it is due, and the loop wakes for it only if none came within 3 B (the
+status then runs up to 3 B late; the next is still due one period after the last was due). A byte that completes a pass can then wait up to B",
         "longer in the kernel before the daemon reads it, so an estimate is published at most B later than without a",
         "budget (a revolution lasts 144 ms at 50 km/h); any other byte up to 3 B. The *read budget* rows (5, 10 and",
         "14 ms, the largest the daemon accepts) measure it; the tail goals are measured without one.",

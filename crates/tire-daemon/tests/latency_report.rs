@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use common::{Daemon, collect, unique_service};
 use tire_daemon::monotonic_ns;
-use tire_daemon::publish::EstimateSubscriber;
+use tire_daemon::publish::{EstimateSubscriber, StatusSubscriber};
 
 /// A config file in `dir` with two simulated wheels (the built-in node, read through the
 /// serial path) at `speed_kmh`, seeds `seed` and `seed + 1`, publishing on `service`.
@@ -128,18 +128,21 @@ fn latency_report_counts_every_estimate_and_stays_below_what_subscribers_see() {
     assert!(stderr.contains("receive→publish"), "{stderr}");
 }
 
-/// Two simulated wheels at 50 km/h for 5 s with `extra` arguments: the estimates seen, the
-/// latency report, the daemon's stderr.
-fn run_two_wheels(
-    extra: &[&str],
-) -> (
+/// What [`run_two_wheels`] saw: the estimates, the latency report, the daemon's stderr and
+/// the publication times (`monotonic_ns`) of every status received.
+type TwoWheelRun = (
     Vec<tire_daemon::payload::EstimatePayload>,
     serde_json::Value,
     String,
-) {
-    let service = unique_service("idle-hold");
+    Vec<u64>,
+);
+
+/// Two simulated wheels at 50 km/h for 5 s with `extra` arguments.
+fn run_two_wheels(extra: &[&str]) -> TwoWheelRun {
+    let service = unique_service("two-wheels");
     let node = common::test_node();
     let sub = EstimateSubscriber::new(&node, &service).unwrap();
+    let status = StatusSubscriber::new(&node, &format!("{service}/status")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let config = two_sim_wheels(dir.path(), &service, 50.0, 11);
     let report = dir.path().join("latency.json");
@@ -151,36 +154,85 @@ fn run_two_wheels(
     ];
     args.extend_from_slice(extra);
     let daemon = Daemon::start(&config, &args);
-    let seen = collect(&sub, Duration::from_secs(8), |_| false);
-    let (status, stderr) = daemon.wait(Duration::from_secs(10));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "daemon failed: {stderr}"
-    );
+    let mut statuses = Vec::new();
+    // The estimates' wait returns at least every 100 ms: the status buffer holds 2 s.
+    let seen = collect(&sub, Duration::from_secs(8), |_| {
+        while let Ok(Some(s)) = status.subscriber.receive() {
+            statuses.push(s.monotonic_ns);
+        }
+        false
+    });
+    let (exit, stderr) = daemon.wait(Duration::from_secs(10));
+    assert!(exit.is_some_and(|s| s.success()), "daemon failed: {stderr}");
     let json = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
-    (seen, json, stderr)
+    (seen, json, stderr, statuses)
 }
 
-#[test]
-fn with_an_idle_hold_no_estimate_is_lost_and_none_comes_from_a_held_read() {
-    let (plain, _, _) = run_two_wheels(&[]);
-    let (held, json, stderr) = run_two_wheels(&["--idle-hold-ms", "14"]);
+/// Estimates per wheel of two runs of the same nodes agree within a pass or two (the node
+/// starts at a slightly different time in each run).
+fn same_estimate_counts(
+    plain: &[tire_daemon::payload::EstimatePayload],
+    other: &[tire_daemon::payload::EstimatePayload],
+    what: &str,
+) {
     for w in 0..2 {
         let count = |v: &[tire_daemon::payload::EstimatePayload]| {
             v.iter().filter(|e| e.wheel == w).count() as i64
         };
-        let (a, b) = (count(&plain), count(&held));
-        assert!(a >= 5, "wheel {w}: {a} estimates without a hold");
-        // The same simulated node, started at a slightly different time: within a pass or two.
+        let (a, b) = (count(plain), count(other));
+        assert!(a >= 5, "wheel {w}: {a} estimates without {what}");
         assert!(
             (a - b).abs() <= 2,
-            "wheel {w}: {a} estimates without a hold, {b} with"
+            "wheel {w}: {a} estimates without {what}, {b} with"
         );
     }
+}
+
+#[test]
+fn with_an_idle_hold_no_estimate_is_lost_and_none_comes_from_a_held_read() {
+    let (plain, ..) = run_two_wheels(&[]);
+    let (held, json, stderr, _) = run_two_wheels(&["--idle-hold-ms", "14"]);
+    same_estimate_counts(&plain, &held, "a hold");
     assert_eq!(
         json["receive_to_publish"]["n"].as_u64(),
         Some(held.len() as u64)
     );
     assert_eq!(json["from_held_reads"].as_u64(), Some(0), "{json}");
     assert!(stderr.contains("; 0 from held reads"), "{stderr}");
+}
+
+#[test]
+fn with_a_read_budget_no_estimate_is_lost_and_the_status_keeps_its_period() {
+    let (plain, ..) = run_two_wheels(&[]);
+    let (batched, json, _, statuses) = run_two_wheels(&["--read-budget-ms", "14"]);
+    same_estimate_counts(&plain, &batched, "a budget");
+    assert_eq!(
+        json["receive_to_publish"]["n"].as_u64(),
+        Some(batched.len() as u64)
+    );
+    // A status waits for a wake-up that comes anyway, at most the longest hold (3 budgets,
+    // 42 ms) late, and the next is due a period (100 ms) after the last was due: over the
+    // run the period holds. Stale changes at start and end add statuses of their own, so the
+    // steady middle is counted.
+    let (first, last) = (statuses[0], *statuses.last().unwrap());
+    let steady: Vec<u64> = statuses
+        .iter()
+        .copied()
+        .filter(|&t| t >= first + 1_000_000_000 && t <= last - 500_000_000)
+        .collect();
+    let span_ms = (steady.last().unwrap() - steady[0]) as f64 / 1e6;
+    let mean_ms = span_ms / (steady.len() - 1) as f64;
+    assert!(
+        (90.0..=110.0).contains(&mean_ms),
+        "mean status interval {mean_ms:.1} ms over {span_ms:.0} ms"
+    );
+    // Due every 100 ms, each up to 42 ms late, plus the scheduler's delay on a shared box.
+    let longest_ms = steady
+        .windows(2)
+        .map(|w| (w[1] - w[0]) as f64 / 1e6)
+        .fold(0.0, f64::max);
+    assert!(
+        longest_ms < 100.0 + 42.0 + 50.0,
+        "a status came {longest_ms:.1} ms after the last"
+    );
 }

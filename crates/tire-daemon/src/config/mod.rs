@@ -78,7 +78,8 @@ pub struct PublishConfig {
     pub service: String,
     /// Iceoryx2 service of the status (and of its event service).
     pub status_service: String,
-    /// Status period, ms.
+    /// Status period, ms. With a read budget (`[input] read_budget_ms`) a status goes out at
+    /// the first wake-up after it is due, up to three budgets late, rather than ending a hold.
     pub status_period_ms: u64,
     /// A wheel with no new sample for this long is stale, ms.
     pub stale_after_ms: u64,

@@ -19,6 +19,9 @@ pub(super) struct Schedule {
     deadline_ns: Option<u64>,
     status_period_ns: u64,
     next_status_ns: u64,
+    /// How long a due status may wait for a wake-up that comes anyway: zero, or with a read
+    /// budget the longest hold (the budget and its [`BudgetLead`]).
+    status_slack_ns: u64,
     /// Half the systemd watchdog period, when systemd asks for keep-alives.
     watchdog_ns: Option<u64>,
     next_watchdog_ns: u64,
@@ -37,6 +40,13 @@ impl Schedule {
     /// IDLE_WAKE and the loop would wake 1000/IDLE_WAKE_ms times a second whatever the
     /// budget. A stale wheel is then noticed up to that hold late, as a byte is read up to
     /// that hold late.
+    ///
+    /// With a read budget, a periodic status is published at the first wake-up after it is due
+    /// and the loop wakes for it only when no wake-up came within the longest hold: otherwise
+    /// each status would end a hold early and add a wake-up (ten a second at the default
+    /// period, a sixth of the loop's at a 14 ms budget). A status is then up to three budgets
+    /// late (42 ms at the largest); its period holds on average, as the next one is due a
+    /// period after the last one was due.
     pub(super) fn new(
         start_ns: u64,
         duration: Option<Duration>,
@@ -49,23 +59,30 @@ impl Schedule {
             deadline_ns: duration.map(|d| start_ns.saturating_add(d.as_nanos() as u64)),
             status_period_ns: status_period_ms * 1_000_000,
             next_status_ns: start_ns,
+            status_slack_ns: if read_budget.is_zero() {
+                0
+            } else {
+                longest_hold(read_budget).as_nanos() as u64
+            },
             watchdog_ns: notifier
                 .and_then(|n| n.watchdog_period())
                 .map(|p| p.as_nanos() as u64 / 2),
             next_watchdog_ns: start_ns,
             next_signal_check_ns: start_ns,
-            idle_wake_ns: IDLE_WAKE
-                .max(read_budget * (1 + MAX_LEAD_BUDGETS))
-                .as_nanos() as u64,
+            idle_wake_ns: IDLE_WAKE.max(longest_hold(read_budget)).as_nanos() as u64,
         }
     }
 
-    /// How long the loop may sleep at `now_ns`: until the next timed duty, at most
-    /// [`IDLE_WAKE`] (or the longer read budget), and never past a serial device's next
-    /// reopen attempt (`reopen`).
+    /// How long the loop may sleep at `now_ns`: until the next timed duty (a status up to its
+    /// slack late), at most [`IDLE_WAKE`] (or the longer read budget), and never past a serial
+    /// device's next reopen attempt (`reopen`).
     fn sleep_for(&self, now_ns: u64, reopen: Option<std::time::Instant>) -> Duration {
         let mut due_ns = now_ns.saturating_add(self.idle_wake_ns);
-        due_ns = due_ns.min(self.next_status_ns.max(now_ns));
+        due_ns = due_ns.min(
+            self.next_status_ns
+                .saturating_add(self.status_slack_ns)
+                .max(now_ns),
+        );
         if self.watchdog_ns.is_some() {
             due_ns = due_ns.min(self.next_watchdog_ns.max(now_ns));
         }
@@ -78,6 +95,11 @@ impl Schedule {
             None => sleep,
         }
     }
+}
+
+/// The longest hold of a read budget `budget`: the budget and its longest lead.
+fn longest_hold(budget: Duration) -> Duration {
+    budget * (1 + MAX_LEAD_BUDGETS)
 }
 
 /// The longest lead a read budget's hold gets, in budgets: a byte that cannot complete a pass
@@ -489,6 +511,27 @@ mod tests {
         // The budget and its longest lead.
         assert_eq!(sleep(Duration::from_millis(2)), Duration::from_millis(6));
         assert_eq!(sleep(Duration::from_millis(10)), Duration::from_millis(30));
+    }
+
+    #[test]
+    fn a_due_status_waits_for_a_wake_up_within_the_longest_hold_only_with_a_budget() {
+        let ms = |v: u64| v * 1_000_000;
+        let sleep = |budget: u64, status_in_ms: u64| {
+            let mut s = Schedule::new(0, None, 100, None, Duration::from_millis(budget));
+            s.next_status_ns = ms(1) + ms(status_in_ms);
+            s.sleep_for(ms(1), None)
+        };
+        // Without a budget the status ends the sleep when due.
+        assert_eq!(sleep(0, 3), Duration::from_millis(3));
+        // With one, the loop sleeps its longest hold (budget and lead) when the status is due
+        // within it, and wakes for the status at most that hold late.
+        assert_eq!(sleep(10, 3), Duration::from_millis(30));
+        assert_eq!(sleep(10, 0), Duration::from_millis(30));
+        assert_eq!(sleep(5, 1), Duration::from_millis(15));
+        // A status overdue by more than the slack (the loop slept through it) is published at once.
+        let mut s = Schedule::new(0, None, 100, None, Duration::from_millis(10));
+        s.next_status_ns = ms(1);
+        assert_eq!(s.sleep_for(ms(40), None), Duration::ZERO);
     }
 
     #[test]

@@ -5,7 +5,7 @@ Inputs (all in RESULTS_DIR): criterion/ (CRITERION_HOME: <bench>/new/{estimates,
 latency_synthetic_{pub,sub}.json, latency_synthetic_idle_{pub,sub}.json, latency_pipeline_{pub,sub}.json,
 daemon_load.json,
 daemon_load_realtime.json, daemon_load_budget.json, daemon_load_budget_10ms.json, daemon_load_budget_14ms.json,
-python_compare.json, chain_compare.json, machine.json. A missing input is reported as missing in the doc, never
+python_compare.json, chain_compare.json, wake_cost.json, machine.json. A missing input is reported as missing in the doc, never
 filled in. Every number in the doc comes from these files.
 """
 
@@ -98,6 +98,7 @@ def main() -> int:
     load_floor = load(os.path.join(res_dir, "daemon_load_floor.json"))
     py = load(os.path.join(res_dir, "python_compare.json"))
     chain_ab = load(os.path.join(res_dir, "chain_compare.json"))
+    wake_cost = load(os.path.join(res_dir, "wake_cost.json"))
 
     crit_cmd = "`cargo bench -p tire-friction --bench {b} -- --warm-up-time 1 --measurement-time 2`"
     rows = []
@@ -276,6 +277,20 @@ def main() -> int:
                      "—", f"{cpu:.2f} % / {wake:.0f} /s / {per_wake_us(cpu, wake)}", floor_cmd))
     else:
         rows.append(("The floor without a read budget (poller and reads alone)", "—", "missing", floor_cmd))
+    # What the daemon's sleep costs the chain's work after it (caches, TLBs, predictors).
+    wc_cmd = "`target/release/examples/wake-cost`"
+    sleeps = (wake_cost or {}).get("sleeps") or {}
+    for ms in ["2", "5", "14"]:
+        w = sleeps.get(ms)
+        rows.append((f"The chain's work after the loop's sleep: 4 wheels × {ms} ms of samples at 50 km/h (a wake-up's "
+                     f"input at a {ms} ms read budget), timed right after sleeping {ms} ms vs at once again, alternating "
+                     f"in one process ({w['cycles'] if w else '?'} cycles, medians): per sample, and the difference per wake-up",
+                     "—",
+                     "missing" if w is None else
+                     f"{fmt_ns(w['after_sleep_ns_per_sample'])} vs {fmt_ns(w['back_to_back_ns_per_sample'])} "
+                     f"({w['ratio']:.2f}× after a sleep; {w['extra_us_per_wake_up']:.1f} µs more CPU per wake-up of "
+                     f"{w['wheels'] * w['samples_per_wheel']} samples)",
+                     wc_cmd))
     if load_:
         rows.append(("tire-daemon peak RSS (VmHWM)", "≤ 16 MiB", f"{hwm:.1f} MiB ({verdict(hwm <= 16)})", load_cmd))
     else:
@@ -427,9 +442,10 @@ def main() -> int:
         "at the sample rate, such as a replay run as fast as possible). While every device had",
         "bytes at the last wake-up, the loop reads them all after the hold without asking epoll (one empty read",
         "sends the next wait back to epoll), and a budget above the 5 ms idle wake-up also lengthens the idle sleep",
-        "to 3 B, so a stale wheel is noticed up to 3 B late. A periodic status does not end a hold either: it
-goes out at the first wake-up after it is due, and the loop wakes for it only if none came within 3 B (the
-status then runs up to 3 B late; the next is still due one period after the last was due). A byte that completes a pass can then wait up to B",
+        "to 3 B, so a stale wheel is noticed up to 3 B late. A periodic status does not end a hold either: it goes",
+        "out at the first wake-up after it is due, and the loop wakes for it only if none came within 3 B (the",
+        "status then runs up to 3 B late; the next is still due one period after the last was due). A byte that",
+        "completes a pass can then wait up to B",
         "longer in the kernel before the daemon reads it, so an estimate is published at most B later than without a",
         "budget (a revolution lasts 144 ms at 50 km/h); any other byte up to 3 B. The *read budget* rows (5, 10 and",
         "14 ms, the largest the daemon accepts) measure it; the tail goals are measured without one.",
@@ -503,6 +519,14 @@ status then runs up to 3 B late; the next is still due one period after the last
         "  many arrive together varies from run to run, hence the wake-up counts), and each wake-up costs",
         "  its CPU whatever the work done in it: the floor's CPU per wake-up is what the loop's waiting and",
         "  reading alone cost on this machine. Its wake-ups and the daemon's come from different runs.",
+        "- **Wake cost**: `wake-cost` holds four estimators, as the daemon does, and feeds each B ms of a",
+        "  simulated 50 km/h stream in 27-sample frames (the load test's layout), once right after sleeping",
+        "  B ms and once at once again, every cycle, on the thread's CPU clock. While the loop sleeps the",
+        "  machine runs other work, and what the chain had in the core's caches, TLBs and branch predictors",
+        "  is gone when it wakes: the criterion chain bench, one wheel back to back, never pays that, the",
+        "  daemon pays it at every wake-up. It is a part of why the daemon's CPU per wake-up is many times",
+        "  what its samples cost in the bench, and why fewer wake-ups (a read budget) save more than the",
+        "  reads they spare.",
         "- **Python**: same process, same arrays, thread CPU time, medians over repeats, tirefriction and",
         "  numpy/scipy interleaved in every repeat. `savgol` returns the interior (scipy's output without its",
         "  W − 1 edge samples, which scipy fits separately); agreement is the largest interior difference,",

@@ -49,6 +49,7 @@ cargo bench -j "$JOBS" -p tire-friction --bench stages -- --warm-up-time 1 --mea
 cargo bench -j "$JOBS" -p tire-friction --bench chain -- --warm-up-time 1 --measurement-time 2
 cargo bench -j "$JOBS" -p tire-io --features sim --bench codec -- --warm-up-time 1 --measurement-time 2 decode_stream
 "$BIN/examples/chain-compare" --out "$RESULTS/chain_compare.json"
+"$BIN/examples/wake-cost" --out "$RESULTS/wake_cost.json"
 
 # Starts the subscriber, waits for its "ready", then runs the publisher.
 latency_pair() { # name label publisher-args...

@@ -311,14 +311,14 @@ fn slide_spans<const L: usize, const B: usize, S: Sink>(
 #[inline(always)]
 fn load_lanes<const L: usize>(x: &[f64], w: usize, lanes: &mut [[f64; MOMENT_LANES]]) -> bool {
     let rows = L + w - 1;
-    // `&` over every sample (no early exit) keeps the copy a straight loop; NaN compares
-    // false.
+    let columns: [&[f64]; MOMENT_LANES] = core::array::from_fn(|j| &x[j * L..j * L + rows]);
+    // A row at a time, each lane's sample loaded and the row stored whole: column-wise
+    // stores compile to scatters under AVX-512, which are slow (Zen 4). `&` over every
+    // sample (no early exit) keeps the copy a straight loop; NaN compares false.
     let mut usable = true;
-    for j in 0..MOMENT_LANES {
-        for (row, &v) in lanes[..rows].iter_mut().zip(&x[j * L..j * L + rows]) {
-            row[j] = v;
-            usable &= v.abs() <= MOMENT_LIMIT;
-        }
+    for (r, row) in lanes[..rows].iter_mut().enumerate() {
+        *row = core::array::from_fn(|j| columns[j][r]);
+        usable &= row.iter().fold(true, |u, v| u & (v.abs() <= MOMENT_LIMIT));
     }
     usable
 }

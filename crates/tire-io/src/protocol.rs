@@ -442,6 +442,28 @@ impl tire_dsp::Samples for Frame {
     fn sample(&self, i: usize) -> tire_dsp::Sample {
         self.samples()[i].chain_sample(self.header.flags)
     }
+
+    /// The counts converted in one pass over the frame (the same products as
+    /// [`RawSample::radial_mps2`] and [`RawSample::strain_ue`]), and whether any of those
+    /// samples carries a flag: the frame's own, or a sample's clip
+    /// ([`RawSample::chain_sample`]). Non-short-circuiting, so the loop stays one vector loop.
+    #[inline(always)]
+    fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
+        let flags = self.header.flags;
+        let mut flagged = flags.source_fault()
+            | flags.contains(FrameFlags::ACCEL_SATURATED)
+            | flags.contains(FrameFlags::STRAIN_CLIPPED);
+        let clip = ACCEL_CLIP_COUNTS.unsigned_abs();
+        let samples = &self.samples()[start..start + radial.len()];
+        for ((r, st), x) in radial.iter_mut().zip(strain.iter_mut()).zip(samples) {
+            *r = f32::from(x.accel_counts[2]) * ACCEL_MPS2_PER_COUNT;
+            *st = f32::from(x.strain_counts) * STRAIN_UE_PER_COUNT;
+            let [a, b, c] = x.accel_counts.map(i16::unsigned_abs);
+            flagged |= (a >= clip) | (b >= clip) | (c >= clip);
+            flagged |= (x.strain_counts == i16::MIN) | (x.strain_counts == i16::MAX);
+        }
+        flagged
+    }
 }
 
 /// Why a byte slice is not a valid un-stuffed frame (see [`Frame::parse`]).

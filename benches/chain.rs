@@ -3,8 +3,8 @@
 //!
 //! - `chain/estimator/*`: raw ADXL372 counts in → m/s² → `tire_nn::Estimator` (SG smoothing
 //!   → contact-patch edges → five features → 5-7-1 net → μ + trust flags) out, 74 samples
-//!   (a daemon frame) per `push_samples`, each sample converted as the chain takes it, as
-//!   the daemon and the Python package feed it. THE chain.
+//!   (a daemon frame) per `push_samples`, the frame's counts converted in one pass
+//!   (`tire_io::ChainBlock`), as the daemon feeds a decoded frame. THE chain.
 //! - `chain/estimator_per_sample/*`: the same with one `push` per sample (the path the block
 //!   API replaced; same estimates bit for bit, `tests/chain_block.rs`).
 //! - `chain/feature_chain/*`: the same without the net (`tire_dsp::FeatureChain`, blocks), to

@@ -39,13 +39,13 @@ pub fn to_sample(raw: &RawSample) -> Sample {
 }
 
 /// Hands `counts` on a daemon frame's worth (74) at a time, to be fed as the daemon feeds a
-/// frame, each sample converted ([`to_sample`]) as the chain takes it ([`push_frame`] does).
+/// frame ([`push_frame`] does).
 pub fn for_frame_blocks(counts: &[RawSample], f: impl FnMut(&[RawSample])) {
     counts.chunks(tire_io::MAX_SAMPLES_PER_FRAME).for_each(f);
 }
 
-/// One frame's counts through `est` as the daemon pushes a frame (`Estimator::push_samples`,
-/// each sample made by [`to_sample`] as the chain takes it).
+/// One frame's counts through `est` as the daemon pushes a frame (`Estimator::push_samples`
+/// on the frame's [`counts_block`]).
 #[inline]
 pub fn push_frame(
     est: &mut tire_nn::Estimator,
@@ -55,13 +55,14 @@ pub fn push_frame(
     est.push_samples(&counts_block(frame), on_estimate);
 }
 
-/// A frame's counts as a block of chain input, each converted by [`to_sample`] when the chain
-/// takes it.
+/// A frame's counts as a block of chain input, as a decoded frame hands them to the chain
+/// (`tire_io::ChainBlock`, here with no frame flags set: the block converted in one pass,
+/// each sample as [`to_sample`] makes it).
 #[inline]
-pub fn counts_block(frame: &[RawSample]) -> tire_dsp::FromFn<impl Fn(usize) -> Sample + '_> {
-    tire_dsp::FromFn {
-        count: frame.len(),
-        sample_at: move |i| to_sample(&frame[i]),
+pub fn counts_block(frame: &[RawSample]) -> tire_io::ChainBlock<'_> {
+    tire_io::ChainBlock {
+        samples: frame,
+        flags: tire_io::FrameFlags::empty(),
     }
 }
 

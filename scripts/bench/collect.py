@@ -171,7 +171,7 @@ def main() -> int:
                  (f"{fmt_ns(hw * 236)} / {fmt_ns(sw * 236)} (instruction path {sw / hw:.1f}× faster)" if hw and sw else "missing"),
                  crit_cmd.format(b="stages")))
     for kmh in ("20kmh", "50kmh"):
-        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_samples`, 74 samples a block, each converted as the chain takes it, as the daemon feeds it)"),
+        for what, label in [("estimator", "Whole chain (counts → μ, `Estimator::push_samples`, 74 samples a block, converted from counts a block at a time as the daemon feeds a decoded frame: `tire_io::ChainBlock`)"),
                             ("estimator_per_sample", "Whole chain, one `Estimator::push` per sample (the path `push_block` replaced), same run"),
                             ("feature_chain", "Feature chain only (counts → features, `FeatureChain::push_samples`)"),
                             ("feature_chain_radial_only", "Feature chain, edges on the radial channel alone (`edges.strain_edges` off), same run"),
@@ -475,8 +475,8 @@ def main() -> int:
         "- **Edge detector / feature extractor** run standalone on a pre-smoothed, aligned stream",
         "  (`History::record`); per pass = the run's time divided by its passes.",
         "- **Whole chain**: one simulated minute (480 000 samples, a 10 m snow patch every 40 m) through",
-        "  `tire_nn::Estimator::push_samples` (74 samples a call, each converted from ADXL372 counts as the",
-        "  chain takes it, as the daemon feeds a frame), and with one `push` per sample in the same",
+        "  `tire_nn::Estimator::push_samples` (74 samples a call, converted from ADXL372 counts a block at a",
+        "  time, as the daemon feeds a decoded frame: `tire_io::ChainBlock`), and with one `push` per sample in the same",
         "  process (the path the block replaced; same estimates bit for bit, `tests/chain_block.rs`). The feature chain",
         "  with `strain_edges` off runs in the same process as the baseline of what the strain edges cost (a",
         "  per-pass cost: the offset measured on the strain-anchored mean edge shape).",

@@ -76,6 +76,6 @@ pub use decode::{
 };
 pub use encode::{Encoder, EncoderConfig, EncoderConfigError, WireFrame};
 pub use protocol::{
-    Frame, FrameFlags, FrameHeader, Layout, MAX_SAMPLES_PER_FRAME, MAX_WIRE_FRAME_LEN, ParseError,
-    RawSample, WheelPosition,
+    ChainBlock, Frame, FrameFlags, FrameHeader, Layout, MAX_SAMPLES_PER_FRAME, MAX_WIRE_FRAME_LEN,
+    ParseError, RawSample, WheelPosition,
 };

@@ -430,31 +430,41 @@ pub struct Frame {
     samples: [RawSample; MAX_SAMPLES_PER_FRAME],
 }
 
-/// A frame is a block of chain input: its samples as [`Frame::chain_samples`] makes them, so
-/// the daemon pushes a frame with `Estimator::push_samples` and no staging array.
-impl tire_dsp::Samples for Frame {
+/// Wire samples that arrived with frame flags `flags`, as a block of chain input: each sample
+/// as [`RawSample::chain_sample`] makes it. A decoded [`Frame`] is one
+/// ([`Frame::chain_block`]), so the daemon pushes a frame with `Estimator::push_samples` and no
+/// staging array.
+#[derive(Debug, Clone, Copy)]
+pub struct ChainBlock<'a> {
+    /// The samples, in order.
+    pub samples: &'a [RawSample],
+    /// The flags of the frame they came in.
+    pub flags: FrameFlags,
+}
+
+impl tire_dsp::Samples for ChainBlock<'_> {
     #[inline(always)]
     fn count(&self) -> usize {
-        self.samples().len()
+        self.samples.len()
     }
 
     #[inline(always)]
     fn sample(&self, i: usize) -> tire_dsp::Sample {
-        self.samples()[i].chain_sample(self.header.flags)
+        self.samples[i].chain_sample(self.flags)
     }
 
-    /// The counts converted in one pass over the frame (the same products as
-    /// [`RawSample::radial_mps2`] and [`RawSample::strain_ue`]), and whether any of those
-    /// samples carries a flag: the frame's own, or a sample's clip
-    /// ([`RawSample::chain_sample`]). Non-short-circuiting, so the loop stays one vector loop.
+    /// The counts converted in one pass (the same products as [`RawSample::radial_mps2`] and
+    /// [`RawSample::strain_ue`]), and whether any of those samples carries a flag: the
+    /// frame's own, or a sample's clip ([`RawSample::chain_sample`]). Non-short-circuiting,
+    /// so the loop stays one vector loop.
     #[inline(always)]
     fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
-        let flags = self.header.flags;
+        let flags = self.flags;
         let mut flagged = flags.source_fault()
             | flags.contains(FrameFlags::ACCEL_SATURATED)
             | flags.contains(FrameFlags::STRAIN_CLIPPED);
         let clip = ACCEL_CLIP_COUNTS.unsigned_abs();
-        let samples = &self.samples()[start..start + radial.len()];
+        let samples = &self.samples[start..start + radial.len()];
         for ((r, st), x) in radial.iter_mut().zip(strain.iter_mut()).zip(samples) {
             *r = f32::from(x.accel_counts[2]) * ACCEL_MPS2_PER_COUNT;
             *st = f32::from(x.strain_counts) * STRAIN_UE_PER_COUNT;
@@ -463,6 +473,24 @@ impl tire_dsp::Samples for Frame {
             flagged |= (x.strain_counts == i16::MIN) | (x.strain_counts == i16::MAX);
         }
         flagged
+    }
+}
+
+/// A frame is a block of chain input: its [`ChainBlock`].
+impl tire_dsp::Samples for Frame {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.samples().len()
+    }
+
+    #[inline(always)]
+    fn sample(&self, i: usize) -> tire_dsp::Sample {
+        tire_dsp::Samples::sample(&self.chain_block(), i)
+    }
+
+    #[inline(always)]
+    fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
+        tire_dsp::Samples::values(&self.chain_block(), start, radial, strain)
     }
 }
 
@@ -581,6 +609,15 @@ impl Frame {
     #[inline]
     pub fn samples(&self) -> &[RawSample] {
         &self.samples[..usize::from(self.header.sample_count).min(MAX_SAMPLES_PER_FRAME)]
+    }
+
+    /// This frame's samples with its flags, as a block of chain input.
+    #[inline(always)]
+    pub fn chain_block(&self) -> ChainBlock<'_> {
+        ChainBlock {
+            samples: self.samples(),
+            flags: self.header.flags,
+        }
     }
 
     /// The samples as the feature chain takes them, with this frame's flags applied

@@ -66,6 +66,17 @@ pub fn counts_block(frame: &[RawSample]) -> tire_io::ChainBlock<'_> {
     }
 }
 
+/// Median of `v` (the mean of the middle two for an even count); NaN-free input.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// Path of the committed model.
 pub fn model_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models/default.json")

@@ -29,6 +29,7 @@ use tire_dsp::isa::{Isa, set_vector_extensions};
 use tire_dsp::{ChainConfig, Sample, Values};
 use tire_nn::Estimator;
 
+use common::median;
 use cpu_time::thread_cpu_ns;
 
 /// Command line.
@@ -60,16 +61,6 @@ impl Mode {
             Mode::Samples => "samples",
             Mode::Counts => "counts",
         }
-    }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
 

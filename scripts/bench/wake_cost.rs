@@ -25,6 +25,7 @@ use tire_dsp::ChainConfig;
 use tire_io::RawSample;
 use tire_nn::Estimator;
 
+use common::median;
 use cpu_time::thread_cpu_ns;
 
 /// Command line.
@@ -45,16 +46,6 @@ struct Args {
 const FRAME_SAMPLES: usize = 27;
 /// Wheels, as in the daemon load test.
 const WHEELS: usize = 4;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
 
 /// The wheels' streams: wheel `w` reads `counts` from its own offset, wrapping.
 struct Streams<'a> {

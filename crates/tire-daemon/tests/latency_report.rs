@@ -168,48 +168,41 @@ fn run_two_wheels(extra: &[&str]) -> TwoWheelRun {
     (seen, json, stderr, statuses)
 }
 
-/// Estimates per wheel of two runs of the same nodes agree within a pass or two (the node
-/// starts at a slightly different time in each run).
-fn same_estimate_counts(
-    plain: &[tire_daemon::payload::EstimatePayload],
-    other: &[tire_daemon::payload::EstimatePayload],
-    what: &str,
-) {
+/// [`run_two_wheels`] with `extra` (`what` it adds, for messages) beside a run without: the
+/// same estimates per wheel within a pass or two (the node starts at a slightly different
+/// time in each run), each recorded in the latency report. The report, stderr and status
+/// times of the run with `extra`.
+fn beside_a_plain_run(extra: &[&str], what: &str) -> (serde_json::Value, String, Vec<u64>) {
+    let (plain, ..) = run_two_wheels(&[]);
+    let (other, json, stderr, statuses) = run_two_wheels(extra);
     for w in 0..2 {
         let count = |v: &[tire_daemon::payload::EstimatePayload]| {
             v.iter().filter(|e| e.wheel == w).count() as i64
         };
-        let (a, b) = (count(plain), count(other));
+        let (a, b) = (count(&plain), count(&other));
         assert!(a >= 5, "wheel {w}: {a} estimates without {what}");
         assert!(
             (a - b).abs() <= 2,
             "wheel {w}: {a} estimates without {what}, {b} with"
         );
     }
+    assert_eq!(
+        json["receive_to_publish"]["n"].as_u64(),
+        Some(other.len() as u64)
+    );
+    (json, stderr, statuses)
 }
 
 #[test]
 fn with_an_idle_hold_no_estimate_is_lost_and_none_comes_from_a_held_read() {
-    let (plain, ..) = run_two_wheels(&[]);
-    let (held, json, stderr, _) = run_two_wheels(&["--idle-hold-ms", "14"]);
-    same_estimate_counts(&plain, &held, "a hold");
-    assert_eq!(
-        json["receive_to_publish"]["n"].as_u64(),
-        Some(held.len() as u64)
-    );
+    let (json, stderr, _) = beside_a_plain_run(&["--idle-hold-ms", "14"], "a hold");
     assert_eq!(json["from_held_reads"].as_u64(), Some(0), "{json}");
     assert!(stderr.contains("; 0 from held reads"), "{stderr}");
 }
 
 #[test]
 fn with_a_read_budget_no_estimate_is_lost_and_the_status_keeps_its_period() {
-    let (plain, ..) = run_two_wheels(&[]);
-    let (batched, json, _, statuses) = run_two_wheels(&["--read-budget-ms", "14"]);
-    same_estimate_counts(&plain, &batched, "a budget");
-    assert_eq!(
-        json["receive_to_publish"]["n"].as_u64(),
-        Some(batched.len() as u64)
-    );
+    let (_, _, statuses) = beside_a_plain_run(&["--read-budget-ms", "14"], "a budget");
     // A status waits for a wake-up that comes anyway, at most the longest hold (3 budgets,
     // 42 ms) late, and the next is due a period (100 ms) after the last was due: over the
     // run the period holds. Stale changes at start and end add statuses of their own, so the

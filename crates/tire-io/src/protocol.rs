@@ -307,15 +307,16 @@ impl RawSample {
     /// True when any axis is at the ±200 g clip level.
     #[inline]
     pub fn accel_saturated(&self) -> bool {
-        self.accel_counts
-            .iter()
-            .any(|&c| c.unsigned_abs() >= ACCEL_CLIP_COUNTS.unsigned_abs())
+        // Every axis tested (no early exit), so a block's checks vectorise (ChainBlock).
+        self.accel_counts.iter().fold(false, |s, &c| {
+            s | (c.unsigned_abs() >= ACCEL_CLIP_COUNTS.unsigned_abs())
+        })
     }
 
     /// True when the strain count sits at an i16 limit.
     #[inline]
     pub fn strain_clipped(&self) -> bool {
-        self.strain_counts == i16::MIN || self.strain_counts == i16::MAX
+        (self.strain_counts == i16::MIN) | (self.strain_counts == i16::MAX)
     }
 
     /// What the feature chain sees of this sample when it came in a frame with `flags`
@@ -453,24 +454,18 @@ impl tire_dsp::Samples for ChainBlock<'_> {
         self.samples[i].chain_sample(self.flags)
     }
 
-    /// The counts converted in one pass (the same products as [`RawSample::radial_mps2`] and
-    /// [`RawSample::strain_ue`]), and whether any of those samples carries a flag: the
-    /// frame's own, or a sample's clip ([`RawSample::chain_sample`]). Non-short-circuiting,
-    /// so the loop stays one vector loop.
+    /// The samples' values in one pass, and whether any of them carries a flag: the frame's
+    /// own (what [`FrameFlags::chain_sample`] adds to every sample) or a sample's clip.
+    /// Non-short-circuiting, so the loop stays one vector loop.
     #[inline(always)]
     fn values(&self, start: usize, radial: &mut [f32], strain: &mut [f32]) -> bool {
-        let flags = self.flags;
-        let mut flagged = flags.source_fault()
-            | flags.contains(FrameFlags::ACCEL_SATURATED)
-            | flags.contains(FrameFlags::STRAIN_CLIPPED);
-        let clip = ACCEL_CLIP_COUNTS.unsigned_abs();
+        let frame = self.flags.chain_sample(0.0, 0.0, false, false);
+        let mut flagged = frame.saturated | frame.strain_clipped | frame.source_fault;
         let samples = &self.samples[start..start + radial.len()];
         for ((r, st), x) in radial.iter_mut().zip(strain.iter_mut()).zip(samples) {
-            *r = f32::from(x.accel_counts[2]) * ACCEL_MPS2_PER_COUNT;
-            *st = f32::from(x.strain_counts) * STRAIN_UE_PER_COUNT;
-            let [a, b, c] = x.accel_counts.map(i16::unsigned_abs);
-            flagged |= (a >= clip) | (b >= clip) | (c >= clip);
-            flagged |= (x.strain_counts == i16::MIN) | (x.strain_counts == i16::MAX);
+            *r = x.radial_mps2();
+            *st = x.strain_ue();
+            flagged |= x.accel_saturated() | x.strain_clipped();
         }
         flagged
     }

@@ -59,11 +59,7 @@ impl Schedule {
             deadline_ns: duration.map(|d| start_ns.saturating_add(d.as_nanos() as u64)),
             status_period_ns: status_period_ms * 1_000_000,
             next_status_ns: start_ns,
-            status_slack_ns: if read_budget.is_zero() {
-                0
-            } else {
-                longest_hold(read_budget).as_nanos() as u64
-            },
+            status_slack_ns: longest_hold(read_budget).as_nanos() as u64,
             watchdog_ns: notifier
                 .and_then(|n| n.watchdog_period())
                 .map(|p| p.as_nanos() as u64 / 2),

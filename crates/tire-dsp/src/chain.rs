@@ -196,7 +196,8 @@ fn conditions_of(bits: u8) -> PassFlags {
 }
 
 /// A block of input samples for [`FeatureChain::push_samples`]: a slice of [`Sample`]s,
-/// two arrays of values ([`Values`]), or samples made one by one ([`FromFn`]).
+/// two arrays of values ([`Values`]), or any source that makes them by position (tire-io's
+/// `ChainBlock`: a frame's wire counts).
 pub trait Samples {
     /// How many samples the block holds.
     fn count(&self) -> usize;
@@ -279,29 +280,6 @@ macro_rules! values_of {
 }
 values_of!(f32);
 values_of!(f64);
-
-/// `count` samples that a function makes by position, as a block of [`Samples`] (e.g. wire
-/// counts converted as the chain takes them). The function may be called more than once for
-/// a position and must give the same sample each time.
-#[derive(Debug, Clone, Copy)]
-pub struct FromFn<F> {
-    /// How many samples.
-    pub count: usize,
-    /// The sample at a position below `count`.
-    pub sample_at: F,
-}
-
-impl<F: Fn(usize) -> Sample> Samples for FromFn<F> {
-    #[inline(always)]
-    fn count(&self) -> usize {
-        self.count
-    }
-
-    #[inline(always)]
-    fn sample(&self, i: usize) -> Sample {
-        (self.sample_at)(i)
-    }
-}
 
 /// Length of the delay line aligning strain and sample bits with the smoothed output.
 const DELAY_RING: usize = 256;
@@ -484,8 +462,7 @@ impl FeatureChain {
     }
 
     /// [`push_block`](Self::push_block) over any block of [`Samples`] (e.g. two arrays of
-    /// values, [`Values`], read into the chain's blocks in one go; samples a closure makes by
-    /// position, [`FromFn`], such as wire counts converted as the chain takes them). The same passes, bit for
+    /// values, [`Values`], read into the chain's blocks in one go). The same passes, bit for
     /// bit, as `push_block` over the samples the block holds.
     pub fn push_samples<S: Samples + ?Sized>(
         &mut self,

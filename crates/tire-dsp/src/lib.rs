@@ -15,7 +15,7 @@ pub mod real;
 pub mod savgol;
 
 pub use chain::{
-    BLOCK_SAMPLES, ChainConfig, FeatureChain, FromFn, IMPOSSIBLE_CLIP_FACTOR, Pass, PassFlags,
+    BLOCK_SAMPLES, ChainConfig, FeatureChain, IMPOSSIBLE_CLIP_FACTOR, Pass, PassFlags,
     STANDARD_GRAVITY_MPS2, Sample, Samples, Values,
 };
 pub use edges::{ContactPatch, DetectedPass, EdgeConfig, EdgeDetector, MAX_EDGE_WINDOW};

@@ -440,8 +440,15 @@ impl<const ORDER: usize> SlidingSavGolCoeffs<ORDER> {
         let (o, n) = (i64::from(leaving), i64::from(entering));
         // T_r = M_r − (−h)^r·o + (h+1)^r·n  (old centre), then shift the centre by one:
         // M'_r = Σ_s C(r,s) (−1)^{r−s} T_s. With ORDER const, BINOM and the signs fold.
+        // The first two weights need no table: (h+1)⁰·n − (−h)⁰·o = n − o, and
+        // (h+1)·n − (−h)·o = h·(n + o) + n, one multiplication instead of two.
+        let h = -self.leave_pow[1.min(ORDER)];
         let mut t = [0i64; NM];
-        for r in 0..ORDER + 1 {
+        t[0] = m[0].wrapping_add(n.wrapping_sub(o));
+        if ORDER >= 1 {
+            t[1] = m[1].wrapping_add(h.wrapping_mul(n.wrapping_add(o)).wrapping_add(n));
+        }
+        for r in 2..ORDER + 1 {
             let d = self.enter_pow[r]
                 .wrapping_mul(n)
                 .wrapping_sub(self.leave_pow[r].wrapping_mul(o));

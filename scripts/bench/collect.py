@@ -277,19 +277,41 @@ def main() -> int:
                      "—", f"{cpu:.2f} % / {wake:.0f} /s / {per_wake_us(cpu, wake)}", floor_cmd))
     else:
         rows.append(("The floor without a read budget (poller and reads alone)", "—", "missing", floor_cmd))
-    # What the daemon's sleep costs the chain's work after it (caches, TLBs, predictors).
+    # What the daemon's pause costs the work after it (the chain; one system call).
     wc_cmd = "`target/release/examples/wake-cost`"
     sleeps = (wake_cost or {}).get("sleeps") or {}
     for ms in ["2", "5", "14"]:
         w = sleeps.get(ms)
-        rows.append((f"The chain's work after the loop's sleep: 4 wheels × {ms} ms of samples at 50 km/h (a wake-up's "
-                     f"input at a {ms} ms read budget), timed right after sleeping {ms} ms vs at once again, alternating "
-                     f"in one process ({w['cycles'] if w else '?'} cycles, medians): per sample, and the difference per wake-up",
+        spin = "" if w is None or "after_spin_ns_per_sample" not in w else \
+            f", after spinning as long {fmt_ns(w['after_spin_ns_per_sample'])} ({w['spin_ratio']:.2f}×)"
+        rows.append((f"The chain's work after the loop's pause: 4 wheels × {ms} ms of samples at 50 km/h (a wake-up's "
+                     f"input at a {ms} ms read budget), timed right after sleeping {ms} ms vs at once again, and right "
+                     f"after spinning {ms} ms in user space (no idle state), alternating in one process "
+                     f"({w['cycles'] if w else '?'} cycles, medians): per sample, and the difference per wake-up",
                      "—",
                      "missing" if w is None else
                      f"{fmt_ns(w['after_sleep_ns_per_sample'])} vs {fmt_ns(w['back_to_back_ns_per_sample'])} "
                      f"({w['ratio']:.2f}× after a sleep; {w['extra_us_per_wake_up']:.1f} µs more CPU per wake-up of "
-                     f"{w['wheels'] * w['samples_per_wheel']} samples)",
+                     f"{w['wheels'] * w['samples_per_wheel']} samples){spin}",
+                     wc_cmd))
+    calls = (wake_cost or {}).get("syscall") or {}
+    # After spinning as a share of after sleeping (chain medians, system call p50s): the prose's range.
+    spin_shares = [w["after_spin_ns_per_sample"] / w["after_sleep_ns_per_sample"]
+                   for w in sleeps.values() if "after_spin_ns_per_sample" in w] + \
+                  [c["after_spin"]["p50_us"] / c["after_sleep"]["p50_us"] for c in calls.values()]
+    spin_range = (f"{min(spin_shares):.2f}–{max(spin_shares):.2f} of the cost after a sleep in this run"
+                  if spin_shares else "not measured in this run")
+    for ms in ["2", "5", "14", "36"]:
+        c = calls.get(ms)
+        pq = (lambda d: f"{d['p50_us']:.1f} / {d['p99_us']:.1f} µs")
+        rows.append((f"One system call after a {ms} ms pause: a datagram `send` on a private socket pair (the call "
+                     f"iceoryx2's notification makes, to a socket no process waits on: nobody is woken), right after "
+                     f"sleeping {ms} ms, right after spinning {ms} ms, and at once again, p50 / p99 "
+                     f"({c['cycles'] if c else '?'} cycles, wall-clock)",
+                     "—",
+                     "missing" if c is None else
+                     f"after a sleep {pq(c['after_sleep'])}; after spinning {pq(c['after_spin'])}; "
+                     f"at once again {pq(c['back_to_back'])}",
                      wc_cmd))
     if load_:
         rows.append(("tire-daemon peak RSS (VmHWM)", "≤ 16 MiB", f"{hwm:.1f} MiB ({verdict(hwm <= 16)})", load_cmd))
@@ -484,11 +506,15 @@ def main() -> int:
         "  `DaemonPublisher::publish_estimate` (the daemon's own code, service QoS and payload) once per ms; the",
         "  subscriber (another process) sleeps on the iceoryx2 event and stamps on receipt. Run again at one",
         "  sample every 36 ms, the pace of the daemon's estimates: the same call then costs several times as",
-        "  much. The call's time grows with how long the subscriber slept: the notification is a datagram",
-        "  `sendto` that wakes the subscriber's process, and on a virtual machine waking a CPU that has gone",
-        f"  idle is expensive (our reading of it; the idle governor here is {cpuidle_governor()}). That cost is the",
-        "  platform's, not the chain's, and it is most of the daemon's receive → published time (the",
-        "  *publish call* rows).",
+        "  much. The call's time grows with the pause before it, and not because a process is woken: the",
+        "  notification is a datagram `sendto`, and the *one system call* rows time the same call on a",
+        "  private socket pair that no process waits on, after the same pauses: after 14 or 36 ms it costs",
+        "  several times what it costs at once again, and after a user-space spin most of what it costs after a sleep, so most",
+        "  of it is neither the wake-up of another process nor an idle state of this CPU (the idle governor",
+        f"  here is {cpuidle_governor()}): on this shared virtual machine, what the kernel's path had in the",
+        "  caches is gone within a few milliseconds. That cost is the platform's, not the chain's, and it is most of",
+        "  the daemon's receive → published time (the *publish call* rows): without a read budget every",
+        "  estimate's wake-up pays at least its reads and the notification cold.",
         "- **Last sample → published**: `latency-publisher pipeline` hands each simulated wheel's frames, at",
         "  sensor pace, to `tire_daemon::wheel::WheelProcessor` (decoder → Estimator → payload) and publishes with",
         "  `DaemonPublisher`, as the daemon loop does; measured from handing over the frame that holds the sample",
@@ -521,12 +547,15 @@ def main() -> int:
         "  reading alone cost on this machine. Its wake-ups and the daemon's come from different runs.",
         "- **Wake cost**: `wake-cost` holds four estimators, as the daemon does, and feeds each B ms of a",
         "  simulated 50 km/h stream in 27-sample frames (the load test's layout), once right after sleeping",
-        "  B ms and once at once again, every cycle, on the thread's CPU clock. While the loop sleeps the",
-        "  machine runs other work, and what the chain had in the core's caches, TLBs and branch predictors",
-        "  is gone when it wakes: the criterion chain bench, one wheel back to back, never pays that, the",
-        "  daemon pays it at every wake-up. It is a part of why the daemon's CPU per wake-up is many times",
-        "  what its samples cost in the bench, and why fewer wake-ups (a read budget) save more than the",
-        "  reads they spare.",
+        "  B ms, once at once again, and once right after spinning B ms in user space, every cycle, on the",
+        "  thread's CPU clock; then it times one datagram `send` after the same pauses. The work after a pause",
+        "  costs several times the same work back to back, and after spinning most of what it costs after",
+        f"  sleeping ({spin_range}): mostly not the CPU's idle state but the machine's other work (other guests, on a",
+        "  shared host) takes what the chain and the kernel had in the caches, TLBs and branch predictors",
+        "  within a few milliseconds (our reading: this virtual machine has no hardware counters to show it). The",
+        "  criterion chain bench, one wheel back to back, never pays that, the daemon pays it at every",
+        "  wake-up. It is a part of why the daemon's CPU per wake-up is many times what its samples cost in",
+        "  the bench, and why fewer wake-ups (a read budget) save more than the reads they spare.",
         "- **Python**: same process, same arrays, thread CPU time, medians over repeats, tirefriction and",
         "  numpy/scipy interleaved in every repeat. `savgol` returns the interior (scipy's output without its",
         "  W − 1 edge samples, which scipy fits separately); agreement is the largest interior difference,",

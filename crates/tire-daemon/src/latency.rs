@@ -17,8 +17,9 @@
 //!   write/send/notify; the estimate's sample was loaned before the loop's wait, by
 //!   `DaemonPublisher::prepare_estimate`, unless an earlier estimate of the same wake-up
 //!   took it, in which case the call loans its own);
-//! - **publish call**: that call alone (write, send, and the notification: a datagram that
-//!   wakes each listener's process, whose cost grows with how long the listener slept);
+//! - **publish call**: that call alone (write, send, and the notification: a datagram to each
+//!   listener's process; like any system call its cost grows with the pause before it, see
+//!   the *one system call* rows of docs/performance.md);
 //! - **receive → publish call**: receive → the call made, the daemon's own part (receive →
 //!   publish less the call).
 //!

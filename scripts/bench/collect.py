@@ -299,7 +299,7 @@ def main() -> int:
     spin_shares = [w["after_spin_ns_per_sample"] / w["after_sleep_ns_per_sample"]
                    for w in sleeps.values() if "after_spin_ns_per_sample" in w] + \
                   [c["after_spin"]["p50_us"] / c["after_sleep"]["p50_us"] for c in calls.values()]
-    spin_range = (f"{min(spin_shares):.2f}–{max(spin_shares):.2f} of the cost after a sleep in this run"
+    spin_range = (f"{min(spin_shares):.2f}–{max(spin_shares):.2f} times the cost after a sleep in this run"
                   if spin_shares else "not measured in this run")
     for ms in ["2", "5", "14", "36"]:
         c = calls.get(ms)
@@ -509,7 +509,7 @@ def main() -> int:
         "  much. The call's time grows with the pause before it, and not because a process is woken: the",
         "  notification is a datagram `sendto`, and the *one system call* rows time the same call on a",
         "  private socket pair that no process waits on, after the same pauses: after 14 or 36 ms it costs",
-        "  several times what it costs at once again, and after a user-space spin most of what it costs after a sleep, so most",
+        "  several times what it costs at once again, and after a user-space spin about what it costs after a sleep, so most",
         "  of it is neither the wake-up of another process nor an idle state of this CPU (the idle governor",
         f"  here is {cpuidle_governor()}): on this shared virtual machine, what the kernel's path had in the",
         "  caches is gone within a few milliseconds. That cost is the platform's, not the chain's, and it is most of",
@@ -549,7 +549,7 @@ def main() -> int:
         "  simulated 50 km/h stream in 27-sample frames (the load test's layout), once right after sleeping",
         "  B ms, once at once again, and once right after spinning B ms in user space, every cycle, on the",
         "  thread's CPU clock; then it times one datagram `send` after the same pauses. The work after a pause",
-        "  costs several times the same work back to back, and after spinning most of what it costs after",
+        "  costs several times the same work back to back, and after spinning about what it costs after",
         f"  sleeping ({spin_range}): mostly not the CPU's idle state but the machine's other work (other guests, on a",
         "  shared host) takes what the chain and the kernel had in the caches, TLBs and branch predictors",
         "  within a few milliseconds (our reading: this virtual machine has no hardware counters to show it). The",

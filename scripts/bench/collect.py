@@ -299,6 +299,12 @@ def main() -> int:
     spin_shares = [w["after_spin_ns_per_sample"] / w["after_sleep_ns_per_sample"]
                    for w in sleeps.values() if "after_spin_ns_per_sample" in w] + \
                   [c["after_spin"]["p50_us"] / c["after_sleep"]["p50_us"] for c in calls.values()]
+    c36 = calls.get("36")
+    cold_share = (f"That cold call alone (p50 {c36['after_sleep']['p50_us']:.1f} µs after 36 ms) is "
+                  f"{100 * c36['after_sleep']['p50_us'] * 1e3 / idle_pub['publish_call']['p50_ns']:.0f} % of the "
+                  f"publish call's p50 at the estimates' pace; the rest is the subscriber's wake-up and iceoryx2's own "
+                  f"path, cold as well."
+                  if c36 and idle_pub else "")
     spin_range = (f"{min(spin_shares):.2f}–{max(spin_shares):.2f} times the cost after a sleep in this run"
                   if spin_shares else "not measured in this run")
     for ms in ["2", "5", "14", "36"]:
@@ -506,13 +512,13 @@ def main() -> int:
         "  `DaemonPublisher::publish_estimate` (the daemon's own code, service QoS and payload) once per ms; the",
         "  subscriber (another process) sleeps on the iceoryx2 event and stamps on receipt. Run again at one",
         "  sample every 36 ms, the pace of the daemon's estimates: the same call then costs several times as",
-        "  much. The call's time grows with the pause before it, and not because a process is woken: the",
-        "  notification is a datagram `sendto`, and the *one system call* rows time the same call on a",
-        "  private socket pair that no process waits on, after the same pauses: after 14 or 36 ms it costs",
-        "  several times what it costs at once again, and after a user-space spin about what it costs after a sleep, so most",
-        "  of it is neither the wake-up of another process nor an idle state of this CPU (the idle governor",
-        f"  here is {cpuidle_governor()}): on this shared virtual machine, what the kernel's path had in the",
-        "  caches is gone within a few milliseconds. That cost is the platform's, not the chain's, and it is most of",
+        "  much. The call's time grows with the pause before it, and only partly because a process is woken:",
+        "  the notification is a datagram `sendto`, and the *one system call* rows time the same call on a",
+        "  private socket pair that no process waits on, after the same pauses. After 14 or 36 ms it costs",
+        "  several times what it costs at once again, and after a user-space spin about what it costs after",
+        f"  a sleep (the idle governor here is {cpuidle_governor()}): on this shared virtual machine, what the",
+        f"  kernel's path had in the caches is gone within a few milliseconds. {cold_share}",
+        "  That cost is the platform's, not the chain's, and it is most of",
         "  the daemon's receive → published time (the *publish call* rows): without a read budget every",
         "  estimate's wake-up pays at least its reads and the notification cold.",
         "- **Last sample → published**: `latency-publisher pipeline` hands each simulated wheel's frames, at",

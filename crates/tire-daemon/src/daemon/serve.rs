@@ -255,7 +255,8 @@ impl Daemon {
                     Readiness::Woken => {}
                 });
             // iceoryx2 records SIGINT/SIGTERM; a signal also cuts the wait short. Reading the
-            // flag costs a system call, so it is read on a signal and every IDLE_WAKE.
+            // flag takes iceoryx2's process-wide signal-handler lock (no system call: strace of
+            // the loop shows none), so it is read on a signal and every IDLE_WAKE only.
             let now_ns = sys::monotonic_ns();
             self.sweep_if_due(now_ns);
             if !uninterrupted || now_ns >= self.schedule.next_signal_check_ns {

@@ -295,18 +295,28 @@ def main() -> int:
                      f"{w['wheels'] * w['samples_per_wheel']} samples){spin}",
                      wc_cmd))
     calls = (wake_cost or {}).get("syscall") or {}
-    # After spinning as a share of after sleeping (chain medians, system call p50s): the prose's range.
-    spin_shares = [w["after_spin_ns_per_sample"] / w["after_sleep_ns_per_sample"]
-                   for w in sleeps.values() if "after_spin_ns_per_sample" in w] + \
-                  [c["after_spin"]["p50_us"] / c["after_sleep"]["p50_us"] for c in calls.values()]
+    # How much of the excess over back to back remains after spinning instead of sleeping (chain
+    # medians, system call p50s, pauses of 5 ms or more): the prose's range.
+    spin_shares = [(w["after_spin_ns_per_sample"] - w["back_to_back_ns_per_sample"])
+                   / (w["after_sleep_ns_per_sample"] - w["back_to_back_ns_per_sample"])
+                   for w in sleeps.values()
+                   if "after_spin_ns_per_sample" in w and w["sleep_ms"] >= 5
+                   and w["after_sleep_ns_per_sample"] > w["back_to_back_ns_per_sample"]] + \
+                  [(c["after_spin"]["p50_us"] - c["back_to_back"]["p50_us"])
+                   / (c["after_sleep"]["p50_us"] - c["back_to_back"]["p50_us"])
+                   for c in calls.values()
+                   if c["sleep_ms"] >= 5 and c["after_sleep"]["p50_us"] > c["back_to_back"]["p50_us"]]
     c36 = calls.get("36")
     cold_share = (f"That cold call alone (p50 {c36['after_sleep']['p50_us']:.1f} µs after 36 ms) is "
                   f"{100 * c36['after_sleep']['p50_us'] * 1e3 / idle_pub['publish_call']['p50_ns']:.0f} % of the "
                   f"publish call's p50 at the estimates' pace; the rest is the subscriber's wake-up and iceoryx2's own "
                   f"path, cold as well."
                   if c36 and idle_pub else "")
-    spin_range = (f"{min(spin_shares):.2f}–{max(spin_shares):.2f} times the cost after a sleep in this run"
-                  if spin_shares else "not measured in this run")
+    spin_range = ((("most" if min(spin_shares) >= 0.5 else "part") +
+                   f" of that excess remains after spinning instead ({100 * min(spin_shares):.0f}–"
+                   f"{100 * max(spin_shares):.0f} % of it in this run after pauses of 5 ms or more; after 2 ms, see "
+                   f"the rows)")
+                  if spin_shares else "spinning instead was not measured in this run")
     for ms in ["2", "5", "14", "36"]:
         c = calls.get(ms)
         pq = (lambda d: f"{d['p50_us']:.1f} / {d['p99_us']:.1f} µs")
@@ -515,7 +525,7 @@ def main() -> int:
         "  much. The call's time grows with the pause before it, and only partly because a process is woken:",
         "  the notification is a datagram `sendto`, and the *one system call* rows time the same call on a",
         "  private socket pair that no process waits on, after the same pauses. After 14 or 36 ms it costs",
-        "  several times what it costs at once again, and after a user-space spin about what it costs after",
+        "  several times what it costs at once again, and after a user-space spin much the same as after",
         f"  a sleep (the idle governor here is {cpuidle_governor()}): on this shared virtual machine, what the",
         f"  kernel's path had in the caches is gone within a few milliseconds. {cold_share}",
         "  That cost is the platform's, not the chain's, and it is most of",
@@ -555,8 +565,8 @@ def main() -> int:
         "  simulated 50 km/h stream in 27-sample frames (the load test's layout), once right after sleeping",
         "  B ms, once at once again, and once right after spinning B ms in user space, every cycle, on the",
         "  thread's CPU clock; then it times one datagram `send` after the same pauses. The work after a pause",
-        "  costs several times the same work back to back, and after spinning about what it costs after",
-        f"  sleeping ({spin_range}): mostly not the CPU's idle state but the machine's other work (other guests, on a",
+        "  costs several times the same work back to back, and",
+        f"  {spin_range}: mostly not the CPU's idle state but the machine's other work (other guests, on a",
         "  shared host) takes what the chain and the kernel had in the caches, TLBs and branch predictors",
         "  within a few milliseconds (our reading: this virtual machine has no hardware counters to show it). The",
         "  criterion chain bench, one wheel back to back, never pays that, the daemon pays it at every",

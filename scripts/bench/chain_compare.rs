@@ -32,7 +32,8 @@ use tire_nn::Estimator;
 use common::median;
 use cpu_time::thread_cpu_ns;
 
-/// Command line.
+/// The chain's block path against one push per sample, alternating in one process (simulated
+/// data; JSON summary).
 #[derive(Debug, Parser)]
 struct Args {
     /// Rounds per speed (each times both paths once).

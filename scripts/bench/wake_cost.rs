@@ -36,7 +36,8 @@ use tire_nn::Estimator;
 use common::median;
 use cpu_time::thread_cpu_ns;
 
-/// Command line.
+/// What a wake-up costs: the chain and one datagram send, right after a sleep, right after a
+/// spin as long, and back to back (simulated data; JSON summary).
 #[derive(Debug, Parser)]
 struct Args {
     /// Sleeps to measure, ms (each also the batch a wheel takes per wake-up).

@@ -297,15 +297,15 @@ def main() -> int:
     calls = (wake_cost or {}).get("syscall") or {}
     # How much of the excess over back to back remains after spinning instead of sleeping (chain
     # medians, system call p50s, pauses of 5 ms or more): the prose's range.
-    spin_shares = [(w["after_spin_ns_per_sample"] - w["back_to_back_ns_per_sample"])
-                   / (w["after_sleep_ns_per_sample"] - w["back_to_back_ns_per_sample"])
-                   for w in sleeps.values()
-                   if "after_spin_ns_per_sample" in w and w["sleep_ms"] >= 5
-                   and w["after_sleep_ns_per_sample"] > w["back_to_back_ns_per_sample"]] + \
-                  [(c["after_spin"]["p50_us"] - c["back_to_back"]["p50_us"])
-                   / (c["after_sleep"]["p50_us"] - c["back_to_back"]["p50_us"])
-                   for c in calls.values()
-                   if c["sleep_ms"] >= 5 and c["after_sleep"]["p50_us"] > c["back_to_back"]["p50_us"]]
+    def excess_share(sleep, spin, hot):
+        return (spin - hot) / (sleep - hot) if sleep > hot else None
+    spin_shares = [s for s in
+                   [excess_share(w["after_sleep_ns_per_sample"], w["after_spin_ns_per_sample"],
+                                 w["back_to_back_ns_per_sample"])
+                    for w in sleeps.values() if "after_spin_ns_per_sample" in w and w["sleep_ms"] >= 5] +
+                   [excess_share(c["after_sleep"]["p50_us"], c["after_spin"]["p50_us"], c["back_to_back"]["p50_us"])
+                    for c in calls.values() if c["sleep_ms"] >= 5]
+                   if s is not None]
     c36 = calls.get("36")
     cold_share = (f"That cold call alone (p50 {c36['after_sleep']['p50_us']:.1f} µs after 36 ms) is "
                   f"{100 * c36['after_sleep']['p50_us'] * 1e3 / idle_pub['publish_call']['p50_ns']:.0f} % of the "

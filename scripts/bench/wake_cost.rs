@@ -24,6 +24,8 @@ mod common;
 #[path = "../../benches/cpu_time/mod.rs"]
 #[allow(dead_code)] // only its thread clock; the criterion measurement is the benches'
 mod cpu_time;
+#[path = "latency_common.rs"]
+mod latency_common;
 
 use std::os::unix::net::UnixDatagram;
 use std::time::{Duration, Instant};
@@ -88,18 +90,11 @@ impl Pause {
     }
 }
 
-/// Nearest-rank quantile `q` of `v`, µs (`v` in ns).
-fn quantile_us(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
-    v[i] / 1e3
-}
-
 /// One datagram send on `tx`, wall-clock ns.
-fn timed_send(tx: &UnixDatagram) -> std::io::Result<f64> {
+fn timed_send(tx: &UnixDatagram) -> std::io::Result<u64> {
     let t = Instant::now();
     tx.send(b"estimate")?;
-    Ok(t.elapsed().as_nanos() as f64)
+    Ok(t.elapsed().as_nanos() as u64)
 }
 
 /// The system call after each pause and back to back, `cycles` times per pause: p50 / p99, µs.
@@ -117,7 +112,11 @@ fn syscall_cost(ms: u64, cycles: usize) -> std::io::Result<serde_json::Value> {
             rx.recv(&mut buf)?;
         }
     }
-    let q = |v: &mut Vec<f64>| serde_json::json!({ "p50_us": quantile_us(v, 0.5), "p99_us": quantile_us(v, 0.99) });
+    let q = |v: &mut Vec<u64>| {
+        v.sort_unstable();
+        let us = |p| latency_common::percentile(v, p) as f64 / 1e3;
+        serde_json::json!({ "p50_us": us(0.5), "p99_us": us(0.99) })
+    };
     Ok(serde_json::json!({
         "sleep_ms": ms,
         "cycles": cycles,

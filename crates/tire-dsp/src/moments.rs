@@ -442,7 +442,7 @@ impl<const ORDER: usize> SlidingSavGolCoeffs<ORDER> {
         // M'_r = Σ_s C(r,s) (−1)^{r−s} T_s. With ORDER const, BINOM and the signs fold.
         // The first two weights need no table: (h+1)⁰·n − (−h)⁰·o = n − o, and
         // (h+1)·n − (−h)·o = h·(n + o) + n, one multiplication instead of two.
-        let h = -self.leave_pow[1.min(ORDER)];
+        let h = self.delay_samples() as i64;
         let mut t = [0i64; NM];
         t[0] = m[0].wrapping_add(n.wrapping_sub(o));
         if ORDER >= 1 {
